@@ -1,0 +1,346 @@
+//! Plant files: `kind: coupled_lti` (3.6) or `kind: three_tank` (3.17)-(3.18).
+//! The format is documented in DESIGN.md section 6 and in `params/plants/*.yaml`.
+
+use super::{matrix, parse_yaml, subsystem_index, InputError, Rows};
+use crate::plant::three_tank::{ActuatorFaultEntry, LinearisationPoint, ThreeTankParams};
+use crate::plant::{Coupling, CoupledPlant, PlantError, Subsystem};
+use nalgebra::{DMatrix, DVector};
+use serde::Deserialize;
+use std::path::Path;
+
+/// A loaded plant description.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlantDescription {
+    /// General coupled LTI sub-systems.
+    CoupledLti(CoupledPlant),
+    /// The three-tank from its physical parameters.
+    ThreeTank(ThreeTankParams),
+}
+
+impl PlantDescription {
+    /// The coupled LTI plant (the three-tank linearised as configured).
+    ///
+    /// # Errors
+    /// For the three-tank, a [`PlantError`] from its parameter checks.
+    pub fn plant(&self) -> Result<CoupledPlant, PlantError> {
+        match self {
+            PlantDescription::CoupledLti(p) => Ok(p.clone()),
+            PlantDescription::ThreeTank(t) => t.plant(),
+        }
+    }
+
+    /// The `kind` of the file.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            PlantDescription::CoupledLti(_) => "coupled_lti",
+            PlantDescription::ThreeTank(_) => "three_tank",
+        }
+    }
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File<T> {
+    plant: T,
+}
+
+#[derive(Deserialize)]
+struct KindOnly {
+    kind: Option<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CoupledLtiSpec {
+    #[allow(dead_code)]
+    kind: String,
+    subsystems: Vec<SubsystemSpec>,
+    #[serde(default)]
+    couplings: Vec<CouplingSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SubsystemSpec {
+    name: String,
+    t_cyc: f64,
+    a: Rows,
+    #[serde(default)]
+    b: Option<Rows>,
+    c: Rows,
+    #[serde(default)]
+    bd: Option<Rows>,
+    #[serde(default)]
+    ef: Option<Rows>,
+    #[serde(default)]
+    ff: Option<Rows>,
+    #[serde(default)]
+    affine: Option<Vec<f64>>,
+    #[serde(default)]
+    fault_channels: Option<Vec<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CouplingSpec {
+    to: String,
+    from: String,
+    a: Rows,
+}
+
+fn default_three_tank() -> ThreeTankParams {
+    ThreeTankParams::default()
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ThreeTankSpec {
+    #[allow(dead_code)]
+    kind: String,
+    #[serde(default = "d_cross_section")]
+    cross_section: f64,
+    #[serde(default = "d_pipe")]
+    pipe_cross_section: f64,
+    #[serde(default = "d_coef")]
+    outflow_coefficients: [f64; 3],
+    #[serde(default = "d_g")]
+    g: f64,
+    #[serde(default = "d_x0")]
+    operating_point: [f64; 3],
+    #[serde(default)]
+    linearise_at: LinPoint,
+    #[serde(default = "d_pump")]
+    pump_max: [f64; 2],
+    #[serde(default = "d_tcyc")]
+    t_cyc: [f64; 3],
+    #[serde(default)]
+    faults: Option<FaultsSpec>,
+}
+
+fn d_cross_section() -> f64 {
+    default_three_tank().cross_section
+}
+fn d_pipe() -> f64 {
+    default_three_tank().pipe_cross_section
+}
+fn d_coef() -> [f64; 3] {
+    default_three_tank().outflow_coefficients
+}
+fn d_g() -> f64 {
+    default_three_tank().g
+}
+fn d_x0() -> [f64; 3] {
+    default_three_tank().operating_point
+}
+fn d_pump() -> [f64; 2] {
+    default_three_tank().pump_max
+}
+fn d_tcyc() -> [f64; 3] {
+    default_three_tank().t_cyc
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum LinPoint {
+    #[default]
+    OperatingPoint,
+    Equilibrium,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultsSpec {
+    #[serde(default)]
+    sensor: Option<SensorFaultSpec>,
+    #[serde(default)]
+    actuator: Option<ActuatorFaultSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SensorFaultSpec {
+    gain: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ActuatorFaultSpec {
+    entry: Entry,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum Entry {
+    Flow,
+    LevelRate,
+}
+
+/// Loads a plant file.
+///
+/// # Errors
+/// An [`InputError`] naming the file and field for unreadable files, YAML errors,
+/// missing or unknown fields, wrong matrix sizes and invalid parameters.
+pub fn load_plant(path: &Path) -> Result<PlantDescription, InputError> {
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "(file)", e))?;
+    let kind: File<KindOnly> = parse_yaml(path, &text)
+        .map_err(|e| if e.field == "(yaml)" { e } else { InputError::new(path, "plant", e.message) })?;
+    match kind.plant.kind.as_deref() {
+        Some("coupled_lti") => {
+            let spec: File<CoupledLtiSpec> = parse_yaml(path, &text)?;
+            coupled_lti(path, spec.plant).map(PlantDescription::CoupledLti)
+        }
+        Some("three_tank") => {
+            let spec: File<ThreeTankSpec> = parse_yaml(path, &text)?;
+            let params = three_tank(spec.plant);
+            params.plant().map_err(|e| plant_error(path, e))?;
+            Ok(PlantDescription::ThreeTank(params))
+        }
+        Some(other) => Err(InputError::new(
+            path,
+            "plant.kind",
+            format!("unknown kind `{other}`; expected `coupled_lti` or `three_tank`"),
+        )),
+        None => Err(InputError::new(path, "plant.kind", "missing; expected `coupled_lti` or `three_tank`")),
+    }
+}
+
+fn plant_error(path: &Path, e: PlantError) -> InputError {
+    let field = format!("plant.{}", e.field());
+    let message = e.to_string();
+    let message = message.strip_prefix(&format!("{}: ", e.field())).unwrap_or(&message).to_string();
+    InputError::new(path, field, message)
+}
+
+fn three_tank(s: ThreeTankSpec) -> ThreeTankParams {
+    let faults = s.faults.unwrap_or(FaultsSpec { sensor: None, actuator: None });
+    ThreeTankParams {
+        cross_section: s.cross_section,
+        pipe_cross_section: s.pipe_cross_section,
+        outflow_coefficients: s.outflow_coefficients,
+        g: s.g,
+        operating_point: s.operating_point,
+        linearise_at: match s.linearise_at {
+            LinPoint::OperatingPoint => LinearisationPoint::OperatingPoint,
+            LinPoint::Equilibrium => LinearisationPoint::Equilibrium,
+        },
+        pump_max: s.pump_max,
+        t_cyc: s.t_cyc,
+        sensor_fault_gain: faults.sensor.map(|f| f.gain),
+        actuator_faults: faults.actuator.map(|a| match a.entry {
+            Entry::Flow => ActuatorFaultEntry::Flow,
+            Entry::LevelRate => ActuatorFaultEntry::LevelRate,
+        }),
+    }
+}
+
+fn coupled_lti(path: &Path, spec: CoupledLtiSpec) -> Result<CoupledPlant, InputError> {
+    let mut subsystems = Vec::with_capacity(spec.subsystems.len());
+    for (k, s) in spec.subsystems.iter().enumerate() {
+        let field = |name: &str| format!("plant.subsystems[{k}].{name}");
+        let a = matrix(path, &field("a"), &s.a)?;
+        let c = matrix(path, &field("c"), &s.c)?;
+        let (n, m) = (a.nrows(), c.nrows());
+        let opt = |name: &str, rows: &Option<Rows>, default_rows: usize, default_cols: usize| match rows {
+            Some(r) => matrix(path, &field(name), r),
+            None => Ok(DMatrix::zeros(default_rows, default_cols)),
+        };
+        let b = opt("b", &s.b, n, 0)?;
+        let bd = opt("bd", &s.bd, n, 0)?;
+        let n_faults = [&s.ef, &s.ff].iter().find_map(|r| r.as_ref().and_then(|r| r.first().map(Vec::len)));
+        let n_faults = n_faults.unwrap_or(0);
+        let ef = opt("ef", &s.ef, n, n_faults)?;
+        let ff = opt("ff", &s.ff, m, n_faults)?;
+        let affine = s.affine.clone().map_or_else(|| DVector::zeros(n), DVector::from_vec);
+        let channels = s
+            .fault_channels
+            .clone()
+            .unwrap_or_else(|| (0..ef.ncols()).map(|c| format!("{}.f{}", s.name, c + 1)).collect());
+        subsystems.push(
+            Subsystem::new(s.name.clone(), s.t_cyc, a, b, c)
+                .with_bd(bd)
+                .with_faults(ef, ff, channels)
+                .with_affine(affine),
+        );
+    }
+    let names: Vec<String> = spec.subsystems.iter().map(|s| s.name.clone()).collect();
+    let mut couplings = Vec::with_capacity(spec.couplings.len());
+    for (k, c) in spec.couplings.iter().enumerate() {
+        let field = |name: &str| format!("plant.couplings[{k}].{name}");
+        couplings.push(Coupling {
+            to: subsystem_index(path, &field("to"), &names, &c.to)?,
+            from: subsystem_index(path, &field("from"), &names, &c.from)?,
+            a: matrix(path, &field("a"), &c.a)?,
+        });
+    }
+    CoupledPlant::new(subsystems, couplings).map_err(|e| plant_error(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn load_str(text: &str) -> Result<PlantDescription, InputError> {
+        let dir = std::env::temp_dir().join(format!("wncs-plant-{}-{}", std::process::id(), text.len()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("p.yaml");
+        std::fs::write(&path, text).unwrap();
+        let r = load_plant(&path);
+        std::fs::remove_dir_all(&dir).unwrap();
+        r
+    }
+
+    const TWO: &str = "plant:\n  kind: coupled_lti\n  subsystems:\n    - {name: s1, t_cyc: 0.008, a: [[-1.0]], b: [[1.0]], c: [[1.0]]}\n    - {name: s2, t_cyc: 0.012, a: [[-2.0, 0.1], [0.0, -1.0]], c: [[1.0, 0.0]]}\n  couplings:\n    - {to: s1, from: s2, a: [[0.1, 0.0]]}\n";
+
+    #[test]
+    fn coupled_lti_loads() {
+        let PlantDescription::CoupledLti(p) = load_str(TWO).unwrap() else { panic!("kind") };
+        assert_eq!(p.len(), 2);
+        assert_eq!(p.subsystems()[1].q(), 0);
+        assert_eq!(p.coupling(0, 1).unwrap().shape(), (1, 2));
+    }
+
+    #[test]
+    fn missing_field_is_named() {
+        let err = load_str(&TWO.replace(", c: [[1.0, 0.0]]", "")).unwrap_err();
+        assert_eq!(err.field, "plant.subsystems[1]");
+        assert!(err.message.contains("missing field `c`"), "{err}");
+    }
+
+    #[test]
+    fn wrong_size_is_named() {
+        let err = load_str(&TWO.replace("a: [[0.1, 0.0]]", "a: [[0.1]]")).unwrap_err();
+        assert_eq!(err.field, "plant.couplings[0].a");
+        let err = load_str(&TWO.replace("b: [[1.0]]", "b: [[1.0], [2.0]]")).unwrap_err();
+        assert_eq!(err.field, "plant.subsystems[0].b");
+        let err = load_str(&TWO.replace("[[-2.0, 0.1], [0.0, -1.0]]", "[[-2.0, 0.1], [0.0]]")).unwrap_err();
+        assert_eq!(err.field, "plant.subsystems[1].a");
+        assert!(err.message.contains("row 1 has 1 entries"), "{err}");
+    }
+
+    #[test]
+    fn unknown_names_and_fields_are_named() {
+        let err = load_str(&TWO.replace("from: s2", "from: s9")).unwrap_err();
+        assert_eq!(err.field, "plant.couplings[0].from");
+        let err = load_str(&TWO.replace("t_cyc: 0.008,", "t_cyc: 0.008, tcyc: 1,")).unwrap_err();
+        assert_eq!(err.field, "plant.subsystems[0].tcyc");
+        assert!(err.message.contains("unknown field `tcyc`"), "{err}");
+        let err = load_str("plant:\n  kind: pendulum\n").unwrap_err();
+        assert_eq!(err.field, "plant.kind");
+    }
+
+    #[test]
+    fn three_tank_loads_with_defaults_and_checks_physics() {
+        let PlantDescription::ThreeTank(t) = load_str("plant:\n  kind: three_tank\n").unwrap() else { panic!() };
+        assert_eq!(t, ThreeTankParams { sensor_fault_gain: None, ..ThreeTankParams::default() });
+        let err = load_str("plant:\n  kind: three_tank\n  g: -1\n").unwrap_err();
+        assert_eq!(err.field, "plant.g");
+        let err = load_str("plant:\n  kind: three_tank\n  operating_point: [0.3, 0.2]\n").unwrap_err();
+        assert_eq!(err.field, "plant.operating_point");
+    }
+
+    #[test]
+    fn yaml_syntax_error_has_location() {
+        let err = load_str("plant: [\n").unwrap_err();
+        assert!(err.message.contains("line"), "{err}");
+    }
+}
