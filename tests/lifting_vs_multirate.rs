@@ -1,0 +1,198 @@
+//! The lifted model (3.12) against a direct multirate simulation of (3.7).
+//!
+//! The reference integrates the hybrid plant exactly on the `T_cyc,min` grid: each
+//! sub-system evolves by its own `e^{A_ii h}` with its input, disturbance and fault held
+//! since its last sample and every neighbour held at that neighbour's last sample
+//! (the assumption of (3.8)). That is (3.7) for each sub-system at its own rate, computed
+//! without any of the lifting's index bookkeeping or coupling-segment integrals. Over
+//! 1000 periods the lifted samples must agree to 1e-12 relative to the largest state.
+
+use nalgebra::{DMatrix, DVector};
+use proptest::prelude::*;
+use wncs::discretize::zoh;
+use wncs::model::{Model, ModelSettings};
+use wncs::plant::three_tank::ThreeTankParams;
+use wncs::plant::{Coupling, CoupledPlant, Subsystem};
+
+/// Small deterministic generator for test data (xorshift64*).
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
+        (v >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+    fn matrix(&mut self, r: usize, c: usize, scale: f64) -> DMatrix<f64> {
+        DMatrix::from_fn(r, c, |_, _| self.next() * scale)
+    }
+    fn vector(&mut self, n: usize, scale: f64) -> DVector<f64> {
+        DVector::from_fn(n, |_, _| self.next() * scale)
+    }
+}
+
+fn random_plant(rates: &[usize], seed: u64) -> CoupledPlant {
+    let mut rng = Rng(seed | 1);
+    let n_sub = rates.len();
+    let subs = rates
+        .iter()
+        .enumerate()
+        .map(|(i, &r)| {
+            let n = 1 + (rng.next().abs() * 2.0) as usize % 2;
+            let q = (rng.next().abs() * 2.0) as usize % 2;
+            let m = 1 + (rng.next().abs() * 2.0) as usize % 2;
+            let s = (rng.next().abs() * 2.0) as usize % 2;
+            let a = rng.matrix(n, n, 1.0) - DMatrix::identity(n, n) * 1.5;
+            Subsystem::new(format!("s{i}"), 0.006 * r as f64, a, rng.matrix(n, q, 1.0), rng.matrix(m, n, 1.0))
+                .with_bd(rng.matrix(n, 1, 0.5))
+                .with_faults(rng.matrix(n, s, 1.0), rng.matrix(m, s, 1.0), (0..s).map(|k| format!("f{i}{k}")).collect())
+                .with_affine(rng.vector(n, 0.1))
+        })
+        .collect::<Vec<_>>();
+    let mut couplings = Vec::new();
+    for to in 0..n_sub {
+        for from in 0..n_sub {
+            if to != from && rng.next() > -0.2 {
+                let a = rng.matrix(subs[to].n(), subs[from].n(), 2.0);
+                couplings.push(Coupling { to, from, a });
+            }
+        }
+    }
+    // Shift the diagonal blocks so the continuous plant is stable with margin 0.5: the
+    // states then stay O(1) over 1000 periods and the relative error is meaningful.
+    let plant = CoupledPlant::new(subs.clone(), couplings.clone()).unwrap();
+    let alpha = plant.continuous().0.complex_eigenvalues().iter().map(|z| z.re).fold(f64::MIN, f64::max);
+    let shift = (alpha + 0.5).max(0.0);
+    let subs = subs.into_iter().map(|mut s| {
+        let n = s.n();
+        s.a -= DMatrix::identity(n, n) * shift;
+        s
+    });
+    CoupledPlant::new(subs.collect(), couplings).unwrap()
+}
+
+/// Runs both simulations for `periods` periods and returns the worst relative error.
+fn worst_error(plant: CoupledPlant, periods: usize, seed: u64) -> f64 {
+    let model = Model::build(plant, &ModelSettings::default()).unwrap();
+    let (plant, sched, lifted) = (&model.plant, &model.schedule, &model.lifted);
+    let subs = plant.subsystems();
+    let n_sub = subs.len();
+    let h = sched.h;
+    let theta = sched.theta();
+    let tmin = sched.t_cyc_min;
+    let l: Vec<usize> = sched.subsystems.iter().map(|s| s.l).collect();
+    let mut rng = Rng(seed ^ 0x9e37_79b9_7f4a_7c15);
+
+    // Per-sample signals: u_i, d_i chosen at each sample of i; f per period.
+    let total = (periods + 1) * h; // base ticks from t = -h
+    let mut u_at: Vec<Vec<DVector<f64>>> = vec![Vec::new(); n_sub];
+    let mut d_at: Vec<Vec<DVector<f64>>> = vec![Vec::new(); n_sub];
+    for i in 0..n_sub {
+        for _ in 0..total / l[i] + 1 {
+            u_at[i].push(rng.vector(subs[i].q(), 1.0));
+            d_at[i].push(rng.vector(subs[i].p(), 1.0));
+        }
+    }
+    let f_per_period: Vec<Vec<DVector<f64>>> =
+        (0..=periods).map(|_| subs.iter().map(|s| rng.vector(s.s(), 1.0)).collect()).collect();
+
+    // Reference: exact hybrid integration on the T_cyc,min grid, from t = -h (tick 0).
+    let steps: Vec<_> = subs.iter().map(|s| zoh(&s.a, &DMatrix::identity(s.n(), s.n()), tmin)).collect();
+    let mut x: Vec<DVector<f64>> = subs.iter().map(|s| rng.vector(s.n(), 1.0)).collect();
+    let mut held = x.clone();
+    let mut samples: Vec<Vec<DVector<f64>>> = vec![Vec::new(); n_sub]; // samples[i][k] at tick k*l_i
+    for tick in 0..=total {
+        for i in 0..n_sub {
+            if tick % l[i] == 0 {
+                held[i] = x[i].clone();
+                samples[i].push(x[i].clone());
+            }
+        }
+        if tick == total {
+            break;
+        }
+        let period = tick / h;
+        let new: Vec<DVector<f64>> = (0..n_sub)
+            .map(|i| {
+                let s = &subs[i];
+                let k = tick / l[i];
+                let mut drive = &s.b * &u_at[i][k] + &s.bd * &d_at[i][k] + &s.ef * &f_per_period[period][i] + &s.affine;
+                for c in plant.couplings().iter().filter(|c| c.to == i) {
+                    drive += &c.a * &held[c.from];
+                }
+                let (phi, gam) = &steps[i];
+                phi * &x[i] + gam * drive
+            })
+            .collect();
+        x = new;
+    }
+
+    // Lifted model from the buffer of unit 0 of period 0 (tick h).
+    let layout0 = &lifted.layout[0];
+    let sample_of = |i: usize, tick: usize| &samples[i][tick / l[i]];
+    let tick_of = |e: &wncs::periodic::lifting::BufferEntry, k: usize| {
+        (k + if e.previous_period { 0 } else { 1 }) * h + sched.units[e.unit].offset_base
+    };
+    let mut xl = DVector::from_iterator(
+        lifted.n(),
+        layout0.iter().flat_map(|e| sample_of(e.subsystem, tick_of(e, 0)).iter().copied().collect::<Vec<_>>()),
+    );
+    let scale = samples.iter().flatten().map(|v| v.amax()).fold(1.0, f64::max);
+    let mut worst: f64 = 0.0;
+    let u_off = plant.offsets(|s| s.q());
+    for k in 0..periods {
+        for j in 0..theta {
+            let t_unit = (k + 1) * h + sched.units[j].offset_base;
+            // u(k, j): each sub-system's input since its last sample.
+            let mut u = DVector::zeros(u_off[n_sub]);
+            for i in 0..n_sub {
+                u.rows_mut(u_off[i], subs[i].q()).copy_from(&u_at[i][t_unit / l[i]]);
+            }
+            let layout = &lifted.layout[j];
+            let d = DVector::from_iterator(
+                lifted.bd[j].ncols(),
+                layout.iter().flat_map(|e| d_at[e.subsystem][tick_of(e, k) / l[e.subsystem]].iter().copied().collect::<Vec<_>>()),
+            );
+            let f = DVector::from_iterator(
+                lifted.ef[j].ncols(),
+                f_per_period[k + 1].iter().flat_map(|v| v.iter().copied().collect::<Vec<_>>()),
+            );
+            xl = &lifted.a[j] * &xl + &lifted.b[j] * &u + &lifted.bd[j] * &d + &lifted.ef[j] * &f + &lifted.affine[j];
+            let (k_next, j_next) = if j + 1 == theta { (k + 1, 0) } else { (k, j + 1) };
+            let mut off = 0;
+            for e in &lifted.layout[j_next] {
+                let want = sample_of(e.subsystem, tick_of(e, k_next));
+                let got = xl.rows(off, want.len());
+                worst = worst.max((got - want).amax() / scale);
+                off += want.len();
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn three_tank_lifted_equals_multirate_simulation() {
+    let plant = ThreeTankParams::default().plant().unwrap();
+    let err = worst_error(plant, 1000, 7);
+    assert!(err < 1e-12, "relative error {err:e}");
+}
+
+#[test]
+fn diss_example_1_rates_lifted_equals_multirate_simulation() {
+    let err = worst_error(random_plant(&[2, 3, 6], 11), 1000, 3);
+    assert!(err < 1e-12, "relative error {err:e}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
+    #[test]
+    fn random_plants_lifted_equal_multirate_simulation(
+        rates in prop::collection::vec(prop::sample::select(vec![1usize, 2, 3, 4, 6]), 2..=5),
+        seed in any::<u64>(),
+    ) {
+        let err = worst_error(random_plant(&rates, seed), 1000, seed);
+        prop_assert!(err < 1e-12, "rates {:?}: relative error {:e}", rates, err);
+    }
+}
