@@ -8,7 +8,8 @@
 //! * [`periodic`]: the lifted linear-periodic model (3.10)-(3.16) and the integrated
 //!   plant-scheduler model (3.26);
 //! * [`model`]: the whole chain of Chapter 3 from a plant and TDMA settings;
-//! * [`params`]: the YAML files under `params/`, with errors naming file and field.
+//! * [`params`]: the YAML files under `params/`, with errors naming file and field;
+//! * [`report`]: the JSON documents of the CLI.
 //!
 //! Units are SI, time in seconds. Units `j` are numbered from 0 as in Section 3.3.
 #![warn(missing_docs)]
@@ -18,4 +19,5 @@ pub mod model;
 pub mod params;
 pub mod periodic;
 pub mod plant;
+pub mod report;
 pub mod schedule;

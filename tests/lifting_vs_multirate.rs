@@ -12,7 +12,7 @@ use proptest::prelude::*;
 use wncs::discretize::zoh;
 use wncs::model::{Model, ModelSettings};
 use wncs::plant::three_tank::ThreeTankParams;
-use wncs::plant::{Coupling, CoupledPlant, Subsystem};
+use wncs::plant::{CoupledPlant, Coupling, Subsystem};
 
 /// Small deterministic generator for test data (xorshift64*).
 struct Rng(u64);
@@ -152,7 +152,9 @@ fn worst_error(plant: CoupledPlant, periods: usize, seed: u64) -> f64 {
             let layout = &lifted.layout[j];
             let d = DVector::from_iterator(
                 lifted.bd[j].ncols(),
-                layout.iter().flat_map(|e| d_at[e.subsystem][tick_of(e, k) / l[e.subsystem]].iter().copied().collect::<Vec<_>>()),
+                layout.iter().flat_map(|e| {
+                    d_at[e.subsystem][tick_of(e, k) / l[e.subsystem]].iter().copied().collect::<Vec<_>>()
+                }),
             );
             let f = DVector::from_iterator(
                 lifted.ef[j].ncols(),

@@ -120,8 +120,7 @@ fn monodromy_matches_continuous_time_eigenvalues() {
     let mut got: Vec<f64> = phi.complex_eigenvalues().iter().map(|z| z.norm()).collect();
     got.sort_by(|a, b| b.partial_cmp(a).unwrap());
     let (a, _, _) = m.plant.continuous();
-    let mut want: Vec<f64> =
-        a.complex_eigenvalues().iter().map(|z| (z.re * m.schedule.t_period).exp()).collect();
+    let mut want: Vec<f64> = a.complex_eigenvalues().iter().map(|z| (z.re * m.schedule.t_period).exp()).collect();
     want.sort_by(|a, b| b.partial_cmp(a).unwrap());
     for k in 0..3 {
         assert!((got[k] - want[k]).abs() < 1e-6, "eigenvalue {k}: {} vs {}", got[k], want[k]);
@@ -152,7 +151,7 @@ fn one_step_prediction_matches_exact_zoh() {
     for j in 0..4 {
         let layout = &m.lifted.layout[j];
         let offset = |e: &wncs::periodic::lifting::BufferEntry| {
-            (m.schedule.units[e.unit].offset_base + if e.previous_period { 0 } else { h }) as usize
+            m.schedule.units[e.unit].offset_base + if e.previous_period { 0 } else { h }
         };
         let x: Vec<f64> = layout.iter().map(|e| traj[offset(e)][e.subsystem]).collect();
         let x = nalgebra::DVector::from_vec(x);

@@ -55,11 +55,7 @@ type Rows = Vec<Vec<f64>>;
 fn matrix(path: &Path, field: &str, rows: &Rows) -> Result<nalgebra::DMatrix<f64>, InputError> {
     let ncols = rows.first().map_or(0, Vec::len);
     if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != ncols) {
-        return Err(InputError::new(
-            path,
-            field,
-            format!("row {k} has {} entries but row 0 has {ncols}", r.len()),
-        ));
+        return Err(InputError::new(path, field, format!("row {k} has {} entries but row 0 has {ncols}", r.len())));
     }
     Ok(nalgebra::DMatrix::from_fn(rows.len(), ncols, |r, c| rows[r][c]))
 }

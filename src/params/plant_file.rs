@@ -3,7 +3,7 @@
 
 use super::{matrix, parse_yaml, subsystem_index, InputError, Rows};
 use crate::plant::three_tank::{ActuatorFaultEntry, LinearisationPoint, ThreeTankParams};
-use crate::plant::{Coupling, CoupledPlant, PlantError, Subsystem};
+use crate::plant::{CoupledPlant, Coupling, PlantError, Subsystem};
 use nalgebra::{DMatrix, DVector};
 use serde::Deserialize;
 use std::path::Path;
@@ -182,8 +182,13 @@ enum Entry {
 /// missing or unknown fields, wrong matrix sizes and invalid parameters.
 pub fn load_plant(path: &Path) -> Result<PlantDescription, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "(file)", e))?;
-    let kind: File<KindOnly> = parse_yaml(path, &text)
-        .map_err(|e| if e.field == "(yaml)" { e } else { InputError::new(path, "plant", e.message) })?;
+    let kind: File<KindOnly> = parse_yaml(path, &text).map_err(|e| {
+        if e.field == "(yaml)" {
+            e
+        } else {
+            InputError::new(path, "plant", e.message)
+        }
+    })?;
     match kind.plant.kind.as_deref() {
         Some("coupled_lti") => {
             let spec: File<CoupledLtiSpec> = parse_yaml(path, &text)?;

@@ -134,9 +134,11 @@ pub fn load_schedule(path: &Path, names: &[String]) -> Result<ModelSettings, Inp
     let subsystems = names
         .iter()
         .map(|n| match s.subsystems.get(n) {
-            Some(sub) => {
-                SubsystemTdma { sensors: sub.sensors, t_cri: sub.t_cri, max_transmission_time: sub.max_transmission_time }
-            }
+            Some(sub) => SubsystemTdma {
+                sensors: sub.sensors,
+                t_cri: sub.t_cri,
+                max_transmission_time: sub.max_transmission_time,
+            },
             None => SubsystemTdma::default(),
         })
         .collect();

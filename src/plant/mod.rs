@@ -275,10 +275,7 @@ impl CoupledPlant {
             let field = format!("couplings[{k}]");
             let n = subsystems.len();
             if c.to >= n || c.from >= n {
-                return Err(PlantError::UnknownSubsystem {
-                    field,
-                    name: format!("index {}", c.to.max(c.from)),
-                });
+                return Err(PlantError::UnknownSubsystem { field, name: format!("index {}", c.to.max(c.from)) });
             }
             if c.to == c.from {
                 return Err(PlantError::SelfCoupling { field, name: subsystems[c.to].name.clone() });

@@ -20,7 +20,7 @@
 //! as a known constant input; [`LinearisationPoint::Equilibrium`] linearises at the true
 //! equilibrium, where that constant vanishes.
 
-use super::{Coupling, CoupledPlant, PlantError, Subsystem};
+use super::{CoupledPlant, Coupling, PlantError, Subsystem};
 use nalgebra::{DMatrix, DVector};
 
 /// Where the Torricelli model is linearised.
@@ -165,9 +165,7 @@ impl ThreeTankParams {
         if !(x1 > x3 && x3 > x2 && x2 > 0.0 && x1.is_finite()) {
             return Err(PlantError::Physical {
                 field: "operating_point".into(),
-                message: format!(
-                    "the linear model (3.18) needs x1 > x3 > x2 > 0, got [{x1}, {x2}, {x3}]"
-                ),
+                message: format!("the linear model (3.18) needs x1 > x3 > x2 > 0, got [{x1}, {x2}, {x3}]"),
             });
         }
         if let Some(gain) = self.sensor_fault_gain {

@@ -528,10 +528,7 @@ impl Schedule {
                     subsystem: names[i].clone(),
                     needed,
                     available: cyc,
-                    why: format!(
-                        "{} sensor slots, the uplink phase and its command slot (3.3)",
-                        sensors[i]
-                    ),
+                    why: format!("{} sensor slots, the uplink phase and its command slot (3.3)", sensors[i]),
                 });
             }
             subsystems.push(SubsystemTiming {
@@ -705,8 +702,10 @@ mod tests {
 
     #[test]
     fn critical_time_and_transmission_time_are_checked() {
-        let mut settings = TdmaSettings::default();
-        settings.subsystems = vec![SubsystemTdma::default(), SubsystemTdma { t_cri: Some(0.010), ..Default::default() }];
+        let settings = TdmaSettings {
+            subsystems: vec![SubsystemTdma::default(), SubsystemTdma { t_cri: Some(0.010), ..Default::default() }],
+            ..Default::default()
+        };
         let err = Schedule::build(&names(2), &[0.008, 0.012], &settings).unwrap_err();
         assert_eq!(err.field(), "schedule.subsystems.s2.t_cri");
         let settings = TdmaSettings { max_transmission_time: Some(0.0012), ..Default::default() };

@@ -125,6 +125,14 @@ pub struct SchedulerModel {
     pub delivered: Vec<Vec<Delivered>>,
 }
 
+/// Where a row of `y_s(k, j)` comes from: a row of `x_s` (`C_sy`) or of `y(k, j)` (`D_sy`).
+#[derive(Debug, Clone, Copy)]
+struct OutputRow {
+    delivered: Delivered,
+    from_state: Option<usize>,
+    from_output: Option<usize>,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Fate {
     OnTime,
@@ -185,7 +193,10 @@ impl SchedulerModel {
                 Some(r) if r >= m[subsystem] => {
                     return Err(ScheduleError::BadEntry {
                         field,
-                        message: format!("sub-system `{name}` has {} output rows, row {r} does not exist", m[subsystem]),
+                        message: format!(
+                            "sub-system `{name}` has {} output rows, row {r} does not exist",
+                            m[subsystem]
+                        ),
                     })
                 }
                 Some(r) => vec![r],
@@ -239,7 +250,7 @@ impl SchedulerModel {
         let mut a_s = vec![DMatrix::zeros(n_full, n_full); theta];
         let mut b_sy: Vec<DMatrix<f64>> = rows.iter().map(|r| DMatrix::zeros(n_full, r.len())).collect();
         let mut b_su = vec![DMatrix::zeros(n_full, q); theta];
-        let mut read: Vec<Vec<(Delivered, Option<usize>, Option<usize>)>> = vec![Vec::new(); theta];
+        let mut read: Vec<Vec<OutputRow>> = vec![Vec::new(); theta];
         let mut late: Vec<Vec<(usize, Delivered, usize)>> = vec![Vec::new(); theta];
         for (j0, fates) in fate.iter().enumerate() {
             for (pos, f) in fates.iter().enumerate() {
@@ -248,10 +259,14 @@ impl SchedulerModel {
                 b_sy[j0][(channel, pos)] = 1.0;
                 let entry = |delay, lost| Delivered { subsystem: i, row: r, sampled_unit: j0, delay, lost };
                 match *f {
-                    Fate::OnTime => read[j0].push((entry(0, false), None, Some(pos))),
+                    Fate::OnTime => read[j0].push(OutputRow {
+                        delivered: entry(0, false),
+                        from_state: None,
+                        from_output: Some(pos),
+                    }),
                     Fate::Lost => {
                         if spec.loss_form == LossForm::ZeroRow {
-                            read[j0].push((entry(0, true), None, None));
+                            read[j0].push(OutputRow { delivered: entry(0, true), from_state: None, from_output: None });
                         }
                     }
                     Fate::Delayed(tau) => {
@@ -276,7 +291,11 @@ impl SchedulerModel {
         }
         for (j, mut l) in late.into_iter().enumerate() {
             l.sort_by_key(|(tau, e, _)| (std::cmp::Reverse(*tau), y_off[e.subsystem] + e.row));
-            read[j].extend(l.into_iter().map(|(_, e, src)| (e, Some(src), None)));
+            read[j].extend(l.into_iter().map(|(_, e, src)| OutputRow {
+                delivered: e,
+                from_state: Some(src),
+                from_output: None,
+            }));
         }
         let mut c_sy = Vec::with_capacity(theta);
         let mut d_sy = Vec::with_capacity(theta);
@@ -284,17 +303,17 @@ impl SchedulerModel {
         for (j, rd) in read.iter().enumerate() {
             let mut c = DMatrix::zeros(rd.len(), n_full);
             let mut d = DMatrix::zeros(rd.len(), rows[j].len());
-            for (k, (_, from_state, from_output)) in rd.iter().enumerate() {
-                if let Some(s) = from_state {
-                    c[(k, *s)] = 1.0;
+            for (k, row) in rd.iter().enumerate() {
+                if let Some(s) = row.from_state {
+                    c[(k, s)] = 1.0;
                 }
-                if let Some(p) = from_output {
-                    d[(k, *p)] = 1.0;
+                if let Some(p) = row.from_output {
+                    d[(k, p)] = 1.0;
                 }
             }
             c_sy.push(c);
             d_sy.push(d);
-            delivered.push(rd.iter().map(|(e, _, _)| *e).collect());
+            delivered.push(rd.iter().map(|row| row.delivered).collect());
         }
 
         let keep: Vec<usize> = match spec.layout {

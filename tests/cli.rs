@@ -1,0 +1,186 @@
+//! The `wncs model` command: the JSON contract of DESIGN.md section 6, and exit code 2
+//! with a message naming the file and field for bad input (never a panic).
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+const PLANT: &str = "params/plants/three_tank.yaml";
+
+fn wncs(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_wncs"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run wncs")
+}
+
+fn json(args: &[&str]) -> Value {
+    let out = wncs(args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("valid JSON")
+}
+
+/// A file in a fresh temporary directory, removed on drop.
+struct TempFile(PathBuf);
+
+impl TempFile {
+    fn to_str(&self) -> Option<&str> {
+        self.0.to_str()
+    }
+}
+
+impl std::ops::Deref for TempFile {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        if let Some(dir) = self.0.parent() {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+fn temp_file(name: &str, text: &str) -> TempFile {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let dir =
+        std::env::temp_dir().join(format!("wncs-cli-{}-{}", std::process::id(), N.fetch_add(1, Ordering::SeqCst)));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    TempFile(path)
+}
+
+/// Runs `wncs model` on bad input: exit code 2, stderr naming `file` and `field`.
+fn rejects(args: &[&str], file: &Path, field: &str, phrase: &str) {
+    let out = wncs(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr: {err}");
+    assert!(err.contains(&file.display().to_string()), "no file name in: {err}");
+    assert!(err.contains(field), "no field `{field}` in: {err}");
+    assert!(err.contains(phrase), "no `{phrase}` in: {err}");
+}
+
+#[test]
+fn model_json_has_the_contract_keys() {
+    let v = json(&["model", "--params", PLANT, "--schedule", "params/schedules/sampling.yaml", "--json"]);
+    let scalars = v["scalars"].as_object().expect("scalars");
+    let keys = [
+        "a_d11", "a_d22", "a_d33", "a_d13", "a_d23", "a_d311", "a_d312", "a_d313", "a_d321", "a_d322", "b_d1", "b_d2",
+        "b_dd1", "b_dd2", "b_dd3",
+    ];
+    assert_eq!(scalars.len(), keys.len());
+    for k in keys {
+        assert!(scalars[k].is_f64(), "{k}");
+    }
+    assert!((scalars["b_d1"].as_f64().unwrap() - 0.5195).abs() < 0.5e-4);
+    assert_eq!(v["theta"], 4);
+    assert!((v["t_period"].as_f64().unwrap() - 0.024).abs() < 1e-15);
+    let offsets: Vec<f64> = v["units"].as_array().unwrap().iter().map(|u| u["offset"].as_f64().unwrap()).collect();
+    assert_eq!(offsets.iter().map(|o| (o * 1e3).round()).collect::<Vec<_>>(), [0.0, 8.0, 12.0, 16.0]);
+    assert_eq!(v["units"][0]["subsystems_updated"], serde_json::json!(["tank1", "tank2", "tank3"]));
+    for key in ["a", "b", "bd", "c"] {
+        assert_eq!(v["lifted"][key].as_array().unwrap().len(), 4, "lifted.{key}");
+    }
+    for key in ["a", "b", "bd", "c", "dd", "ef", "ff"] {
+        assert_eq!(v["integrated"][key].as_array().unwrap().len(), 4, "integrated.{key}");
+    }
+    // A(3) row 6 of (3.21): [A_d311, A_d321, A_d33, A_d312, A_d322, A_d313].
+    let row = &v["lifted"]["a"][3][5];
+    assert_eq!(row[2], scalars["a_d33"]);
+    assert_eq!(row[0], scalars["a_d311"]);
+    // Integrated state: 6 plant + 5 scheduler rows; y_s has 3 rows in unit 0, 1 after.
+    assert_eq!(v["integrated"]["a"][0].as_array().unwrap().len(), 11);
+    let ys_rows: Vec<usize> = (0..4).map(|j| v["integrated"]["c"][j].as_array().unwrap().len()).collect();
+    assert_eq!(ys_rows, [3, 1, 1, 1]);
+}
+
+#[test]
+fn delay_and_loss_schedules_change_the_outputs() {
+    let v = json(&["model", "--params", PLANT, "--schedule", "params/schedules/delay.yaml", "--json"]);
+    let ys_rows: Vec<usize> = (0..4).map(|j| v["integrated"]["c"][j].as_array().unwrap().len()).collect();
+    assert_eq!(ys_rows, [2, 2, 1, 1]);
+    // Reading 5: the delayed y3 delivered at unit 1 carries f3.
+    assert_eq!(v["integrated"]["ff"][1][1], serde_json::json!([0.0, 0.0, 2.5]));
+    let v = json(&["model", "--params", PLANT, "--schedule", "params/schedules/packet_loss.yaml", "--json"]);
+    let ys_rows: Vec<usize> = (0..4).map(|j| v["integrated"]["c"][j].as_array().unwrap().len()).collect();
+    assert_eq!(ys_rows, [3, 0, 1, 1]);
+}
+
+#[test]
+fn coupled_lti_file_and_summary() {
+    let out = wncs(&["model", "--params", "params/plants/example_1.yaml"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("theta = 4"), "{text}");
+    let v = json(&["model", "--params", "params/plants/example_1.yaml", "--json"]);
+    assert!(v["scalars"].is_null());
+    // n = 2 states x 3 samples + 1 x 2 + 1 x 1.
+    assert_eq!(v["lifted"]["a"][0].as_array().unwrap().len(), 9);
+}
+
+const LTI: &str = "plant:\n  kind: coupled_lti\n  subsystems:\n    - {name: s1, t_cyc: 0.008, a: [[-1.0]], b: [[1.0]], c: [[1.0]]}\n    - {name: s2, t_cyc: 0.012, a: [[-2.0]], c: [[1.0]]}\n  couplings:\n    - {to: s1, from: s2, a: [[0.1]]}\n";
+
+#[test]
+fn missing_field_exits_2() {
+    let f = temp_file("missing.yaml", &LTI.replace(", c: [[1.0]]}\n  couplings", "}\n  couplings"));
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant.subsystems[1]", "missing field `c`");
+}
+
+#[test]
+fn wrong_matrix_size_exits_2() {
+    let f = temp_file("size.yaml", &LTI.replace("b: [[1.0]]", "b: [[1.0], [0.0]]"));
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant.subsystems[0].b", "expected 1x1");
+}
+
+#[test]
+fn non_integer_rate_ratio_exits_2() {
+    let f = temp_file("rate.yaml", &LTI.replace("t_cyc: 0.012", "t_cyc: 0.0125"));
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "t_slot", "sub-system `s2`: T_cyc = 0.0125 s");
+    let f = temp_file("incommensurate.yaml", &LTI.replace("t_cyc: 0.008", "t_cyc: 9.973").replace("0.012", "10.009"));
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "t_slot", "choose rates with a smaller LCM");
+}
+
+#[test]
+fn infeasible_slots_exit_2() {
+    let s = temp_file("slots.yaml", "schedule:\n  t_slot: 0.002\n");
+    let args = ["model", "--params", PLANT, "--schedule", s.to_str().unwrap()];
+    rejects(&args, &s, "schedule.t_slot", "need 4 slots but T_cyc,min holds 2");
+    let s = temp_file("cri.yaml", "schedule:\n  subsystems:\n    tank3: {t_cri: 0.02}\n");
+    let args = ["model", "--params", PLANT, "--schedule", s.to_str().unwrap()];
+    rejects(&args, &s, "schedule.subsystems.tank3.t_cri", "exceeds its critical sampling time");
+    let s = temp_file("tx.yaml", "schedule:\n  max_transmission_time: 0.0015\n");
+    let args = ["model", "--params", PLANT, "--schedule", s.to_str().unwrap()];
+    rejects(&args, &s, "schedule.max_transmission_time", "shorter than the maximum transmission time");
+}
+
+#[test]
+fn bad_schedule_entries_exit_2() {
+    let s =
+        temp_file("delay.yaml", "schedule:\n  scheduler:\n    delays:\n      - {subsystem: tank9, unit: 0, tau: 1}\n");
+    let args = ["model", "--params", PLANT, "--schedule", s.to_str().unwrap()];
+    rejects(&args, &s, "schedule.scheduler.delays[0].subsystem", "no sub-system is named `tank9`");
+    let s = temp_file("loss.yaml", "schedule:\n  scheduler:\n    losses:\n      - {subsystem: tank3, unit: 2}\n");
+    let args = ["model", "--params", PLANT, "--schedule", s.to_str().unwrap()];
+    rejects(&args, &s, "schedule.scheduler.losses[0]", "not sampled at unit 2");
+    let s = temp_file("typo.yaml", "schedule:\n  tslot: 0.001\n");
+    let args = ["model", "--params", PLANT, "--schedule", s.to_str().unwrap()];
+    rejects(&args, &s, "schedule.tslot", "unknown field");
+}
+
+#[test]
+fn unreadable_and_malformed_files_exit_2() {
+    let missing = Path::new("no/such/plant.yaml");
+    rejects(&["model", "--params", "no/such/plant.yaml"], missing, "(file)", "No such file");
+    let f = temp_file("syntax.yaml", "plant:\n  kind: 'three_tank\n");
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant", "unexpected end of stream at line 3");
+    let f = temp_file("physics.yaml", "plant:\n  kind: three_tank\n  operating_point: [0.2, 0.3, 0.25]\n");
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant.operating_point", "x1 > x3 > x2 > 0");
+    let f = temp_file("shape.yaml", "plant: [1, 2]\n");
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant", "invalid type: sequence");
+}
