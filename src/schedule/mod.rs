@@ -207,7 +207,7 @@ impl Default for TdmaSettings {
 }
 
 /// Radio channel of a transmission: the MCU-level channel or a sub-system's local one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Channel {
     /// Between coordinators (or flat sensors) and the MCU.
