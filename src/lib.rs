@@ -9,15 +9,18 @@
 //!   plant-scheduler model (3.26);
 //! * [`model`]: the whole chain of Chapter 3 from a plant and TDMA settings;
 //! * [`params`]: the YAML files under `params/`, with errors naming file and field;
+//! * [`estimate`]: estimator design; so far [`estimate::lmi`], LMIs solved with clarabel;
 //! * [`report`]: the JSON documents of the CLI.
 //!
 //! Units are SI, time in seconds. Units `j` are numbered from 0 as in Section 3.3.
 #![warn(missing_docs)]
 
 pub mod discretize;
+pub mod estimate;
 pub mod model;
 pub mod params;
 pub mod periodic;
 pub mod plant;
 pub mod report;
 pub mod schedule;
+pub mod sim;

@@ -62,10 +62,10 @@ proptest! {
         let got: Vec<usize> = s.units.iter().map(|u| u.offset_base).collect();
         prop_assert_eq!(got, expected.iter().copied().collect::<Vec<_>>());
         prop_assert_eq!(&s.units[0].subsystems_updated, &(0..n).collect::<Vec<_>>());
-        for i in 0..n {
+        for (i, rate) in rates.iter().enumerate() {
             let units = s.sampling_units(i);
-            prop_assert_eq!(units.len(), h / (rates[i] / g));
-            prop_assert!(units.iter().all(|&j| s.units[j].offset_base % (rates[i] / g) == 0));
+            prop_assert_eq!(units.len(), h / (rate / g));
+            prop_assert!(units.iter().all(|&j| s.units[j].offset_base % (rate / g) == 0));
             let t = &s.subsystems[i];
             prop_assert_eq!(t.slots, t.sensors + 1 + t.reserved);
             // Every local cycle table holds its sensors and one command slot.

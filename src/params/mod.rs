@@ -34,12 +34,12 @@ impl InputError {
 }
 
 /// Reads `path` and deserialises it as `T`, reporting the field path of the first error.
-fn read_yaml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputError> {
+pub(crate) fn read_yaml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "(file)", e))?;
     parse_yaml(path, &text)
 }
 
-fn parse_yaml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, InputError> {
+pub(crate) fn parse_yaml<T: serde::de::DeserializeOwned>(path: &Path, text: &str) -> Result<T, InputError> {
     let de = serde_norway::Deserializer::from_str(text);
     serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();

@@ -130,6 +130,14 @@ pub struct ThreeTankScalars {
     pub b_dd3: f64,
 }
 
+/// One fault channel of a tank: its entries of `E_f,i`, `F_f,i` and its physical scale.
+struct FaultChannel {
+    name: String,
+    ef: f64,
+    ff: f64,
+    scale: f64,
+}
+
 fn signed_sqrt_flow(coef: f64, s_n: f64, g: f64, dh: f64) -> f64 {
     coef * s_n * dh.signum() * (2.0 * g * dh.abs()).sqrt()
 }
@@ -203,6 +211,37 @@ impl ThreeTankParams {
         [x1, x2, x3]
     }
 
+    /// The pump flows `[q13, q20 - q32]` (m^3/s) that hold tanks 1 and 2 still at levels `x`.
+    pub fn holding_flows(&self, x: [f64; 3]) -> [f64; 2] {
+        let [q13, q32, q20] = self.flows(x);
+        [q13, q20 - q32]
+    }
+
+    /// The fault channels of tank `i` (0-based): sensor fault `tank{i+1}.sensor` first,
+    /// then the pump fault `tank{i+1}.actuator` (tanks 1 and 2), as configured.
+    fn fault_channels(&self, i: usize, b: f64) -> Vec<FaultChannel> {
+        let mut out = Vec::new();
+        if let Some(gain) = self.sensor_fault_gain {
+            out.push(FaultChannel { name: format!("tank{}.sensor", i + 1), ef: 0.0, ff: gain, scale: gain });
+        }
+        if let (Some(entry), true) = (self.actuator_faults, i < 2) {
+            let (ef, scale) = match entry {
+                ActuatorFaultEntry::Flow => (b, 1.0),
+                ActuatorFaultEntry::LevelRate => (1.0, self.cross_section),
+            };
+            out.push(FaultChannel { name: format!("tank{}.actuator", i + 1), ef, ff: 0.0, scale });
+        }
+        out
+    }
+
+    /// Physical size of one unit of each fault channel of [`Self::plant`], in channel
+    /// order: a sensor fault `f` shifts the measurement by `gain * f` metres; a pump fault
+    /// `f` is `f` m^3/s ([`ActuatorFaultEntry::Flow`]) or `S f` m^3/s
+    /// ([`ActuatorFaultEntry::LevelRate`]).
+    pub fn fault_scales(&self) -> Vec<f64> {
+        (0..3).flat_map(|i| self.fault_channels(i, 1.0 / self.cross_section)).map(|c| c.scale).collect()
+    }
+
     /// (3.18) The linearisation at the chosen point.
     pub fn linearise(&self) -> Linearisation {
         let x = match self.linearise_at {
@@ -211,8 +250,7 @@ impl ThreeTankParams {
         };
         let [a1, a2, a3] = self.outflow_coefficients;
         let (s, sn, g) = (self.cross_section, self.pipe_cross_section, self.g);
-        let [q13, q32, q20] = self.flows(x);
-        let u = [q13, q20 - q32];
+        let u = self.holding_flows(x);
         let f = self.rhs(x, u);
         Linearisation {
             x,
@@ -240,22 +278,10 @@ impl ThreeTankParams {
         let subsystems = (0..3)
             .map(|i| {
                 let b = if i < 2 { scalar(lin.b) } else { DMatrix::zeros(1, 0) };
-                let mut ef = Vec::new();
-                let mut ff = Vec::new();
-                let mut names = Vec::new();
-                if let Some(gain) = self.sensor_fault_gain {
-                    ef.push(0.0);
-                    ff.push(gain);
-                    names.push(format!("tank{}.sensor", i + 1));
-                }
-                if let (Some(entry), true) = (self.actuator_faults, i < 2) {
-                    ef.push(match entry {
-                        ActuatorFaultEntry::Flow => lin.b,
-                        ActuatorFaultEntry::LevelRate => 1.0,
-                    });
-                    ff.push(0.0);
-                    names.push(format!("tank{}.actuator", i + 1));
-                }
+                let channels = self.fault_channels(i, lin.b);
+                let ef: Vec<f64> = channels.iter().map(|c| c.ef).collect();
+                let ff: Vec<f64> = channels.iter().map(|c| c.ff).collect();
+                let names: Vec<String> = channels.into_iter().map(|c| c.name).collect();
                 let s = names.len();
                 Subsystem::new(format!("tank{}", i + 1), self.t_cyc[i], scalar(diag[i]), b, scalar(1.0))
                     .with_bd(scalar(1.0))
@@ -400,11 +426,7 @@ mod tests {
         let p = ThreeTankParams::default();
         let x = p.equilibrium();
         assert!((x[2] - 0.2371).abs() < 1e-4, "{}", x[2]);
-        let u = {
-            let [q13, q32, q20] = p.flows(x);
-            [q13, q20 - q32]
-        };
-        let f = p.rhs(x, u);
+        let f = p.rhs(x, p.holding_flows(x));
         assert!(f.iter().all(|v| v.abs() < 1e-15), "{f:?}");
     }
 

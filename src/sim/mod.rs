@@ -1,0 +1,20 @@
+//! The closed-loop three-tank simulator (Section 6.2): a co-simulation of the components
+//! the node suite runs, one TDMA slot at a time.
+//!
+//! * [`tank`]: each tank integrates its own Torricelli ODE over one slot (fixed-step RK4)
+//!   with its neighbours' levels of the last slot held, as a tank node does;
+//! * [`controller`]: the thesis's discrete PI with saturation and anti-windup;
+//! * [`network`]: sampling, delivery per the scheduler model (delays, losses) and
+//!   random Bernoulli loss;
+//! * [`faults`]: sensor and actuator faults of the scenario, in physical units;
+//! * [`scenario`]: the scenario files under `params/scenarios/`;
+//! * [`run`]: the loop, producing a [`run::Trace`] and the [`metrics`] of DESIGN.md
+//!   section 6.
+
+pub mod controller;
+pub mod faults;
+pub mod metrics;
+pub mod network;
+pub mod run;
+pub mod scenario;
+pub mod tank;

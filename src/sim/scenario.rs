@@ -1,0 +1,369 @@
+//! Scenario files (`params/scenarios/*.yaml`): plant, schedule, estimator, controller,
+//! noise, random loss and faults of one closed-loop run. Paths inside a scenario are
+//! relative to the scenario file.
+
+use super::controller::{IntegralForm, PiSettings};
+use super::faults::{Fault, FaultTarget, Shape};
+use super::tank::PlantKind;
+use crate::estimate::krein::Horizon;
+use crate::estimate::krein_augmented::FaultModel;
+use crate::model::{Model, ModelSettings};
+use crate::params::{load_plant, load_schedule, read_yaml, InputError, PlantDescription};
+use crate::plant::three_tank::ThreeTankParams;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Which estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// Algorithm 1 as written (fault as memoryless unknown input).
+    Krein,
+    /// The fault-augmented Krein-space estimator (reading 8).
+    KreinAugmented,
+}
+
+/// Estimator settings of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorConfig {
+    /// Which estimator.
+    pub kind: EstimatorKind,
+    /// `γ`.
+    pub gamma: f64,
+    /// Riccati horizon (reading 7).
+    pub horizon: Horizon,
+    /// `Π0 = pi0 I` on the integrated state.
+    pub pi0: f64,
+    /// `Π0` on the fault states (augmented only).
+    pub pi0_fault: f64,
+    /// Fault model (augmented only).
+    pub fault: FaultModel,
+    /// Levels of the initial estimate (m); `None`: the run's initial levels.
+    pub initial_levels: Option<[f64; 3]>,
+}
+
+/// Noise levels and seed.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Noise {
+    /// Seed of the generator.
+    pub seed: u64,
+    /// Process noise: random-walk intensity of each level (m/sqrt(s)); each slot adds
+    /// `process_std sqrt(T_slot) N(0,1)`.
+    pub process_std: f64,
+    /// Measurement noise std (m), added to every sample.
+    pub measurement_std: f64,
+}
+
+/// Random Bernoulli loss of delivered packets.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RandomLoss {
+    /// Loss probability of every sensor packet.
+    pub probability: f64,
+    /// Seed.
+    pub seed: u64,
+}
+
+/// A loaded scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Name (file stem unless given).
+    pub name: String,
+    /// The scenario file.
+    pub file: PathBuf,
+    /// The three-tank.
+    pub params: ThreeTankParams,
+    /// Models of Chapter 3 under the scenario's schedule.
+    pub model: Model,
+    /// Periods to run.
+    pub periods: u64,
+    /// Physics of the tanks.
+    pub plant_kind: PlantKind,
+    /// Initial levels (m).
+    pub initial_levels: [f64; 3],
+    /// PI settings.
+    pub controller: PiSettings,
+    /// Estimator.
+    pub estimator: EstimatorConfig,
+    /// Noise.
+    pub noise: Noise,
+    /// Random loss.
+    pub random_loss: RandomLoss,
+    /// Faults.
+    pub faults: Vec<Fault>,
+    /// Seconds at the start excluded from the fault-free statistics.
+    pub warmup: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    scenario: Spec,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Spec {
+    #[serde(default)]
+    name: Option<String>,
+    plant: PathBuf,
+    #[serde(default)]
+    schedule: Option<PathBuf>,
+    periods: u64,
+    #[serde(default)]
+    plant_model: PlantModel,
+    #[serde(default)]
+    initial_levels: Option<[f64; 3]>,
+    #[serde(default)]
+    warmup_s: f64,
+    #[serde(default)]
+    controller: Option<ControllerSpec>,
+    estimator: EstimatorSpec,
+    #[serde(default)]
+    noise: Option<NoiseSpec>,
+    #[serde(default)]
+    random_loss: Option<LossSpec>,
+    #[serde(default)]
+    faults: Vec<FaultSpec>,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum PlantModel {
+    #[default]
+    Nonlinear,
+    Linear,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ControllerSpec {
+    kp: f64,
+    ki: f64,
+    #[serde(default)]
+    integral: Integral,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum Integral {
+    #[default]
+    PerSecond,
+    PerUpdate,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum HorizonSpec {
+    #[default]
+    Continuous,
+    ResetPerPeriod,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EstimatorSpec {
+    kind: EstimatorKind,
+    gamma: f64,
+    #[serde(default)]
+    horizon: HorizonSpec,
+    #[serde(default = "one")]
+    pi0: f64,
+    #[serde(default = "one")]
+    pi0_fault: f64,
+    #[serde(default)]
+    fault_weight: Option<f64>,
+    #[serde(default = "one")]
+    fault_leak: f64,
+    #[serde(default)]
+    initial_levels: Option<[f64; 3]>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NoiseSpec {
+    #[serde(default)]
+    seed: u64,
+    #[serde(default)]
+    process_std: f64,
+    #[serde(default)]
+    measurement_std: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LossSpec {
+    probability: f64,
+    #[serde(default)]
+    seed: u64,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum ShapeSpec {
+    Step,
+    Ramp,
+    Intermittent,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultSpec {
+    channel: String,
+    #[serde(default = "step")]
+    shape: ShapeSpec,
+    value: f64,
+    start_period: u64,
+    end_period: u64,
+    #[serde(default)]
+    on_periods: Option<u64>,
+    #[serde(default)]
+    off_periods: Option<u64>,
+}
+
+fn step() -> ShapeSpec {
+    ShapeSpec::Step
+}
+
+fn check(path: &Path, field: &str, ok: bool, message: &str) -> Result<(), InputError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(InputError::new(path, field, message))
+    }
+}
+
+/// Loads a scenario and builds its models.
+///
+/// # Errors
+/// An [`InputError`] naming the scenario file (or the plant/schedule file it refers to)
+/// and the field, for every invalid entry.
+pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
+    let spec: File = read_yaml(path)?;
+    let s = spec.scenario;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let plant_file = dir.join(&s.plant);
+    let params = match load_plant(&plant_file)? {
+        PlantDescription::ThreeTank(t) => t,
+        PlantDescription::CoupledLti(_) => {
+            return Err(InputError::new(
+                path,
+                "scenario.plant",
+                "the simulator runs the three-tank (`kind: three_tank`)",
+            ))
+        }
+    };
+    let plant = params.plant().map_err(|e| InputError::new(&plant_file, format!("plant.{}", e.field()), e))?;
+    let names: Vec<String> = plant.subsystems().iter().map(|s| s.name.clone()).collect();
+    let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
+    let settings = match &schedule_file {
+        Some(f) => load_schedule(f, &names)?,
+        None => ModelSettings::default(),
+    };
+    let model = Model::build(plant, &settings)
+        .map_err(|e| InputError::new(schedule_file.as_deref().unwrap_or(path), e.field(), e))?;
+    check(path, "scenario.periods", s.periods > 0, "must be at least 1")?;
+    let e = &s.estimator;
+    check(path, "scenario.estimator.gamma", e.gamma.is_finite() && e.gamma > 0.0, "must be > 0")?;
+    check(path, "scenario.estimator.pi0", e.pi0.is_finite() && e.pi0 > 0.0, "must be > 0")?;
+    check(path, "scenario.estimator.pi0_fault", e.pi0_fault.is_finite() && e.pi0_fault > 0.0, "must be > 0")?;
+    check(path, "scenario.estimator.fault_leak", e.fault_leak > 0.0 && e.fault_leak <= 1.0, "must be in (0, 1]")?;
+    let weight = e.fault_weight.unwrap_or(FaultModel::default().weight);
+    check(path, "scenario.estimator.fault_weight", weight.is_finite() && weight > 0.0, "must be > 0")?;
+    let initial_levels = s.initial_levels.unwrap_or_else(|| params.equilibrium());
+    for (field, levels) in
+        [("scenario.initial_levels", Some(initial_levels)), ("scenario.estimator.initial_levels", e.initial_levels)]
+    {
+        if let Some(l) = levels {
+            check(path, field, l.iter().all(|v| v.is_finite() && *v >= 0.0), "levels must be finite and >= 0")?;
+        }
+    }
+    let noise = s.noise.map_or(Noise { seed: 0, process_std: 0.0, measurement_std: 0.0 }, |n| Noise {
+        seed: n.seed,
+        process_std: n.process_std,
+        measurement_std: n.measurement_std,
+    });
+    check(path, "scenario.noise", noise.process_std >= 0.0 && noise.measurement_std >= 0.0, "std must be >= 0")?;
+    let random_loss = s
+        .random_loss
+        .map_or(RandomLoss { probability: 0.0, seed: 0 }, |l| RandomLoss { probability: l.probability, seed: l.seed });
+    check(
+        path,
+        "scenario.random_loss.probability",
+        (0.0..1.0).contains(&random_loss.probability),
+        "must be in [0, 1)",
+    )?;
+    let mut faults = Vec::with_capacity(s.faults.len());
+    for (k, f) in s.faults.iter().enumerate() {
+        let field = |name: &str| format!("scenario.faults[{k}].{name}");
+        let target = FaultTarget::parse(&f.channel).ok_or_else(|| {
+            InputError::new(
+                path,
+                field("channel"),
+                format!("unknown channel `{}`; use tank1..3.sensor or tank1..2.actuator", f.channel),
+            )
+        })?;
+        check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
+        check(path, &field("value"), f.value.is_finite(), "must be finite")?;
+        let shape = match f.shape {
+            ShapeSpec::Step => Shape::Step,
+            ShapeSpec::Ramp => Shape::Ramp,
+            ShapeSpec::Intermittent => Shape::Intermittent {
+                on: f
+                    .on_periods
+                    .ok_or_else(|| InputError::new(path, field("on_periods"), "needed for `intermittent`"))?,
+                off: f
+                    .off_periods
+                    .ok_or_else(|| InputError::new(path, field("off_periods"), "needed for `intermittent`"))?,
+            },
+        };
+        faults.push(Fault {
+            channel: f.channel.clone(),
+            target,
+            shape,
+            value: f.value,
+            start: f.start_period,
+            end: f.end_period,
+        });
+    }
+    let controller = s.controller.map_or(PiSettings::default(), |c| PiSettings {
+        kp: c.kp,
+        ki: c.ki,
+        integral: match c.integral {
+            Integral::PerSecond => IntegralForm::PerSecond,
+            Integral::PerUpdate => IntegralForm::PerUpdate,
+        },
+    });
+    Ok(Scenario {
+        name: s.name.unwrap_or_else(|| path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
+        file: path.to_path_buf(),
+        params,
+        model,
+        periods: s.periods,
+        plant_kind: match s.plant_model {
+            PlantModel::Nonlinear => PlantKind::Nonlinear,
+            PlantModel::Linear => PlantKind::Linear,
+        },
+        initial_levels,
+        controller,
+        estimator: EstimatorConfig {
+            kind: e.kind,
+            gamma: e.gamma,
+            horizon: match e.horizon {
+                HorizonSpec::Continuous => Horizon::Continuous,
+                HorizonSpec::ResetPerPeriod => Horizon::ResetPerPeriod,
+            },
+            pi0: e.pi0,
+            pi0_fault: e.pi0_fault,
+            fault: FaultModel { weight, leak: e.fault_leak },
+            initial_levels: e.initial_levels,
+        },
+        noise,
+        random_loss,
+        faults,
+        warmup: s.warmup_s,
+    })
+}
