@@ -184,3 +184,75 @@ fn unreadable_and_malformed_files_exit_2() {
     let f = temp_file("shape.yaml", "plant: [1, 2]\n");
     rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant", "invalid type: sequence");
 }
+
+#[test]
+fn simulate_writes_summary_and_trace() {
+    let dir = temp_file("keep", "");
+    let out = dir.parent().unwrap().join("run");
+    let o = wncs(&[
+        "simulate",
+        "--scenario",
+        "params/scenarios/centralized_sampling.yaml",
+        "--out",
+        out.to_str().unwrap(),
+        "--periods",
+        "9500",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    for key in ["scenario", "estimator", "gamma", "conditions_ok", "faults"] {
+        assert!(!v[key].is_null(), "summary.{key}");
+    }
+    assert_eq!(v["estimator"], "krein_augmented");
+    let f = &v["faults"][0];
+    for key in [
+        "channel",
+        "injected",
+        "estimated_amplitude",
+        "rise_amplitude",
+        "fall_amplitude",
+        "fault_free_mean",
+        "fault_free_std",
+        "detection_delay_s",
+        "settling_time_s",
+    ] {
+        assert!(f.get(key).is_some(), "faults[0].{key}");
+    }
+    let csv = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert!(csv.starts_with("t,k,j,x1,x2,x3,u1,u2,f_tank1.sensor,fhat_tank1.sensor"), "{}", &csv[..80]);
+    assert_eq!(csv.lines().count(), 1 + 9500 * 4);
+}
+
+#[test]
+fn gamma_min_of_the_scenario_estimator() {
+    let v = json(&[
+        "gamma-min",
+        "--scenario",
+        "params/scenarios/centralized_sampling.yaml",
+        "--estimator",
+        "krein",
+        "--periods",
+        "50",
+        "--json",
+    ]);
+    // reset_per_period: the first period decides (tests/krein.rs pins 0.624671).
+    assert!((v["gamma_min"].as_f64().unwrap() - 0.624671).abs() < 1e-6, "{v}");
+    assert_eq!(v["fails_below"]["condition"], "xi_negative");
+}
+
+#[test]
+fn bad_scenario_exits_2() {
+    let f = temp_file("scenario.yaml", "scenario:\n  plant: ../nowhere.yaml\n  periods: 10\n  estimator: krein\n");
+    rejects(
+        &["simulate", "--scenario", f.to_str().unwrap(), "--out", "/tmp/x"],
+        Path::new("nowhere.yaml"),
+        "(file)",
+        "No such file",
+    );
+    let text = std::fs::read_to_string("params/scenarios/centralized_sampling.yaml")
+        .unwrap()
+        .replace("../", &format!("{}/params/", env!("CARGO_MANIFEST_DIR")))
+        .replace("channel: tank2.sensor", "channel: tank4.sensor");
+    let f = temp_file("scenario.yaml", &text);
+    rejects(&["gamma-min", "--scenario", f.to_str().unwrap()], &f, "scenario.faults[1].channel", "unknown channel");
+}

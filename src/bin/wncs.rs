@@ -7,9 +7,13 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use wncs::estimate::krein::{gamma_min, KreinFilter, KreinSettings};
 use wncs::model::{Model, ModelSettings};
 use wncs::params::{load_plant, load_schedule, InputError, PlantDescription};
 use wncs::report::model::ModelReport;
+use wncs::report::summary::{summarise, write_trace};
+use wncs::sim::run::{estimator, simulate};
+use wncs::sim::scenario::{load_scenario, EstimatorKind, Scenario};
 
 #[derive(Parser)]
 #[command(name = "wncs", version, about = "Fault estimation for wireless networked control systems")]
@@ -34,6 +38,56 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Run a closed-loop scenario (params/scenarios/*.yaml): writes DIR/summary.json,
+    /// DIR/trace.csv and plots.
+    Simulate {
+        /// Scenario file.
+        #[arg(long, value_name = "FILE")]
+        scenario: PathBuf,
+        /// Output directory (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Override the scenario's number of periods.
+        #[arg(long, value_name = "N")]
+        periods: Option<u64>,
+        /// Run this estimator instead of the scenario's choice.
+        #[arg(long, value_enum)]
+        estimator: Option<EstimatorArg>,
+    },
+    /// Smallest gamma for which the scenario's estimator meets the existence conditions
+    /// (4.26) over the run (bisection to 1e-7).
+    GammaMin {
+        /// Scenario file.
+        #[arg(long, value_name = "FILE")]
+        scenario: PathBuf,
+        /// Override the scenario's number of periods.
+        #[arg(long, value_name = "N")]
+        periods: Option<u64>,
+        /// Use this estimator instead of the scenario's choice.
+        #[arg(long, value_enum)]
+        estimator: Option<EstimatorArg>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// The estimators of a scenario.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum EstimatorArg {
+    /// Algorithm 1 as written.
+    Krein,
+    /// The fault-augmented estimator (reading 8).
+    KreinAugmented,
+}
+
+impl From<EstimatorArg> for EstimatorKind {
+    fn from(e: EstimatorArg) -> Self {
+        match e {
+            EstimatorArg::Krein => EstimatorKind::Krein,
+            EstimatorArg::KreinAugmented => EstimatorKind::KreinAugmented,
+        }
+    }
 }
 
 fn main() -> ExitCode {
@@ -54,7 +108,109 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Model { params, schedule, json } => model(&params, schedule.as_deref(), json),
+        Command::Simulate { scenario: file, out, periods, estimator } => {
+            simulate_cmd(&scenario(&file, periods, estimator)?, &out)
+        }
+        Command::GammaMin { scenario: file, periods, estimator, json } => {
+            gamma_min_cmd(&scenario(&file, periods, estimator)?, json)
+        }
     }
+}
+
+fn scenario(path: &Path, periods: Option<u64>, estimator: Option<EstimatorArg>) -> Result<Scenario, InputError> {
+    let mut s = load_scenario(path, estimator.map(EstimatorKind::from))?;
+    if let Some(p) = periods {
+        if p == 0 {
+            return Err(InputError::new(path, "--periods", "must be at least 1"));
+        }
+        s.periods = p;
+    }
+    Ok(s)
+}
+
+fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let started = std::time::Instant::now();
+    let mut bar: Option<indicatif::ProgressBar> = None;
+    let trace = simulate(s, |k| {
+        if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
+            let b = indicatif::ProgressBar::new(s.periods);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} periods ({eta} left)")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b.set_message(s.name.clone());
+            bar = Some(b);
+        }
+        if let Some(b) = &bar {
+            b.set_position(k);
+        }
+    });
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let summary = summarise(s, &trace);
+    let summary_path = out.join("summary.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("writing {}", summary_path.display()))?;
+    let trace_path = out.join("trace.csv");
+    let file = std::fs::File::create(&trace_path).with_context(|| format!("creating {}", trace_path.display()))?;
+    write_trace(&trace, file).with_context(|| format!("writing {}", trace_path.display()))?;
+    println!(
+        "{}: {} periods in {:.2} s, conditions {}",
+        s.name,
+        s.periods,
+        started.elapsed().as_secs_f64(),
+        if summary.conditions_ok { "ok" } else { "violated" }
+    );
+    println!(
+        "  {:<16}{:>10}{:>12}{:>12}{:>12}{:>12}",
+        "fault", "injected", "estimated", "free mean", "free std", "settle/s"
+    );
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.5}"));
+    for f in &summary.faults {
+        println!(
+            "  {:<16}{:>10.4}{:>12}{:>12}{:>12}{:>12}",
+            f.channel,
+            f.injected,
+            opt(f.estimated_amplitude),
+            opt(f.fault_free_mean),
+            opt(f.fault_free_std),
+            f.settling_time_s.map_or("-".to_string(), |v| format!("{v:.1}"))
+        );
+    }
+    println!("  wrote {} and {}", summary_path.display(), trace_path.display());
+    Ok(())
+}
+
+fn gamma_min_cmd(s: &Scenario, json: bool) -> anyhow::Result<()> {
+    let (filter, _) = estimator(s);
+    let model = filter.model().clone();
+    let base: KreinSettings = filter.settings().clone();
+    let mut hi = 1.0;
+    while KreinFilter::first_violation(&model, &KreinSettings { gamma: hi, ..base.clone() }, s.periods).is_some() {
+        hi *= 2.0;
+        anyhow::ensure!(hi < 1e9, "no gamma below 1e9 meets the conditions over {} periods", s.periods);
+    }
+    let (g, below) =
+        gamma_min(&model, &base, s.periods, 1e-9, hi, 1e-7).ok_or_else(|| anyhow::anyhow!("gamma = {hi} fails"))?;
+    let report = serde_json::json!({
+        "scenario": s.name,
+        "estimator": s.estimator.kind,
+        "horizon": format!("{:?}", s.estimator.horizon),
+        "periods": s.periods,
+        "gamma_min": g,
+        "fails_below": below,
+    });
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("{}: gamma_min = {g:.7} over {} periods", s.name, s.periods);
+        if let Some(v) = below {
+            println!("  just below: {} fails at k = {}, j = {} (by {:.3e})", v.condition, v.k, v.j, v.amount);
+        }
+    }
+    Ok(())
 }
 
 /// Loads the plant and schedule and builds every model; problems are [`InputError`]s.

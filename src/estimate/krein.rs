@@ -233,6 +233,11 @@ impl KreinFilter {
         (self.k, self.j)
     }
 
+    /// The settings the filter started from.
+    pub fn settings(&self) -> &KreinSettings {
+        &self.settings
+    }
+
     /// The Riccati matrix `P(k, j)`.
     pub fn p(&self) -> &DMatrix<f64> {
         &self.p

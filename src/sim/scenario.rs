@@ -117,7 +117,14 @@ struct Spec {
     warmup_s: f64,
     #[serde(default)]
     controller: Option<ControllerSpec>,
-    estimator: EstimatorSpec,
+    /// Which of the two estimator blocks runs.
+    estimator: EstimatorKind,
+    #[serde(default)]
+    krein: Option<EstimatorSpec>,
+    #[serde(default)]
+    krein_augmented: Option<EstimatorSpec>,
+    #[serde(default)]
+    estimator_initial_levels: Option<[f64; 3]>,
     #[serde(default)]
     noise: Option<NoiseSpec>,
     #[serde(default)]
@@ -163,10 +170,9 @@ fn one() -> f64 {
     1.0
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, Clone)]
 #[serde(deny_unknown_fields)]
 struct EstimatorSpec {
-    kind: EstimatorKind,
     gamma: f64,
     #[serde(default)]
     horizon: HorizonSpec,
@@ -178,8 +184,6 @@ struct EstimatorSpec {
     fault_weight: Option<f64>,
     #[serde(default = "one")]
     fault_leak: f64,
-    #[serde(default)]
-    initial_levels: Option<[f64; 3]>,
 }
 
 #[derive(Deserialize)]
@@ -236,12 +240,13 @@ fn check(path: &Path, field: &str, ok: bool, message: &str) -> Result<(), InputE
     }
 }
 
-/// Loads a scenario and builds its models.
+/// Loads a scenario and builds its models; `estimator` overrides the scenario's choice
+/// between its `krein` and `krein_augmented` blocks.
 ///
 /// # Errors
 /// An [`InputError`] naming the scenario file (or the plant/schedule file it refers to)
-/// and the field, for every invalid entry.
-pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
+/// and the field, for every invalid entry, or a chosen estimator without its block.
+pub fn load_scenario(path: &Path, estimator: Option<EstimatorKind>) -> Result<Scenario, InputError> {
     let spec: File = read_yaml(path)?;
     let s = spec.scenario;
     let dir = path.parent().unwrap_or(Path::new("."));
@@ -266,17 +271,30 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
     let model = Model::build(plant, &settings)
         .map_err(|e| InputError::new(schedule_file.as_deref().unwrap_or(path), e.field(), e))?;
     check(path, "scenario.periods", s.periods > 0, "must be at least 1")?;
-    let e = &s.estimator;
-    check(path, "scenario.estimator.gamma", e.gamma.is_finite() && e.gamma > 0.0, "must be > 0")?;
-    check(path, "scenario.estimator.pi0", e.pi0.is_finite() && e.pi0 > 0.0, "must be > 0")?;
-    check(path, "scenario.estimator.pi0_fault", e.pi0_fault.is_finite() && e.pi0_fault > 0.0, "must be > 0")?;
-    check(path, "scenario.estimator.fault_leak", e.fault_leak > 0.0 && e.fault_leak <= 1.0, "must be in (0, 1]")?;
+    let kind = estimator.unwrap_or(s.estimator);
+    let block = match kind {
+        EstimatorKind::Krein => "krein",
+        EstimatorKind::KreinAugmented => "krein_augmented",
+    };
+    let e = match kind {
+        EstimatorKind::Krein => s.krein.clone(),
+        EstimatorKind::KreinAugmented => s.krein_augmented.clone(),
+    }
+    .ok_or_else(|| {
+        InputError::new(path, format!("scenario.{block}"), "missing: the settings of the chosen estimator")
+    })?;
+    let field = |name: &str| format!("scenario.{block}.{name}");
+    check(path, &field("gamma"), e.gamma.is_finite() && e.gamma > 0.0, "must be > 0")?;
+    check(path, &field("pi0"), e.pi0.is_finite() && e.pi0 > 0.0, "must be > 0")?;
+    check(path, &field("pi0_fault"), e.pi0_fault.is_finite() && e.pi0_fault > 0.0, "must be > 0")?;
+    check(path, &field("fault_leak"), e.fault_leak > 0.0 && e.fault_leak <= 1.0, "must be in (0, 1]")?;
     let weight = e.fault_weight.unwrap_or(FaultModel::default().weight);
-    check(path, "scenario.estimator.fault_weight", weight.is_finite() && weight > 0.0, "must be > 0")?;
+    check(path, &field("fault_weight"), weight.is_finite() && weight > 0.0, "must be > 0")?;
     let initial_levels = s.initial_levels.unwrap_or_else(|| params.equilibrium());
-    for (field, levels) in
-        [("scenario.initial_levels", Some(initial_levels)), ("scenario.estimator.initial_levels", e.initial_levels)]
-    {
+    for (field, levels) in [
+        ("scenario.initial_levels", Some(initial_levels)),
+        ("scenario.estimator_initial_levels", s.estimator_initial_levels),
+    ] {
         if let Some(l) = levels {
             check(path, field, l.iter().all(|v| v.is_finite() && *v >= 0.0), "levels must be finite and >= 0")?;
         }
@@ -350,7 +368,7 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
         initial_levels,
         controller,
         estimator: EstimatorConfig {
-            kind: e.kind,
+            kind,
             gamma: e.gamma,
             horizon: match e.horizon {
                 HorizonSpec::Continuous => Horizon::Continuous,
@@ -359,7 +377,7 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
             pi0: e.pi0,
             pi0_fault: e.pi0_fault,
             fault: FaultModel { weight, leak: e.fault_leak },
-            initial_levels: e.initial_levels,
+            initial_levels: s.estimator_initial_levels,
         },
         noise,
         random_loss,

@@ -1,0 +1,39 @@
+//! Closed-loop runs of the centralized scenarios (Section 6.2) with the fault-augmented
+//! estimator: the estimated amplitudes of the sensor faults (6.1).
+
+use std::path::Path;
+use wncs::report::summary::summarise;
+use wncs::sim::run::simulate;
+use wncs::sim::scenario::{load_scenario, EstimatorKind};
+use wncs::sim::tank::PlantKind;
+
+fn amplitudes(file: &str, plant: PlantKind) -> Vec<(f64, f64, f64)> {
+    let mut s = load_scenario(Path::new(file), Some(EstimatorKind::KreinAugmented)).unwrap();
+    s.plant_kind = plant;
+    let trace = simulate(&s, |_| {});
+    let summary = summarise(&s, &trace);
+    assert!(summary.conditions_ok, "{file}: {:?}", summary.first_violation);
+    summary.faults.iter().map(|f| (f.injected, f.estimated_amplitude.unwrap(), f.fault_free_mean.unwrap())).collect()
+}
+
+/// On the linear plant model (3.17) the estimate is within 1 % of each fault, noise-free
+/// (seen: within 0.05 %), and the fault-free mean is below 0.1 mm.
+#[test]
+fn linear_plant_sampling_schedule_within_1_percent() {
+    for (injected, estimated, free) in amplitudes("params/scenarios/centralized_sampling.yaml", PlantKind::Linear) {
+        assert!((estimated - injected).abs() < 0.01 * injected.abs(), "{estimated} vs {injected}");
+        assert!(free.abs() < 1e-4, "fault-free mean {free}");
+    }
+}
+
+/// On the Torricelli plant, noise-free, every schedule is within 5 % (seen: 1-3.3 % high,
+/// the linearisation error over the level changes the faults cause through the PI).
+#[test]
+fn nonlinear_plant_every_schedule_within_5_percent() {
+    for file in ["sampling", "delay", "packet_loss", "random_loss"] {
+        let path = format!("params/scenarios/centralized_{file}.yaml");
+        for (injected, estimated, _) in amplitudes(&path, PlantKind::Nonlinear) {
+            assert!((estimated - injected).abs() < 0.05 * injected.abs(), "{file}: {estimated} vs {injected}");
+        }
+    }
+}
