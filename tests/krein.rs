@@ -346,3 +346,19 @@ fn augmented_tracks_constant_sensor_faults_on_linear_model() {
         assert!((e - v).abs() < 0.01 * v.abs(), "channel {c}: {e} vs {v}");
     }
 }
+
+/// Unbounded runs (reading 8): with W_f = 0.1 the augmented estimator's γ_min grows with
+/// the run (24 at 1000 periods, 126 at 20000, 215 at 200000), but from γ ≈ 250 on the
+/// periodic Riccati recursion reaches a stationary solution, so at the scenarios' γ = 300
+/// the existence conditions hold for runs of any length. Below that it fails eventually.
+#[test]
+fn augmented_riccati_is_stationary_at_the_scenario_gamma() {
+    use wncs::estimate::krein::RiccatiOutcome;
+    let m = three_tank(None);
+    let model = augmented_model(&m.integrated, FaultModel::default());
+    let outcome = KreinFilter::run_riccati(&model, &settings(&model, 300.0, 1.0), 200_000, Some(1e-10));
+    let RiccatiOutcome::Stationary { periods } = outcome else { panic!("{outcome:?}") };
+    eprintln!("stationary after {periods} periods");
+    let outcome = KreinFilter::run_riccati(&model, &settings(&model, 200.0, 1.0), 200_000, Some(1e-10));
+    assert!(matches!(outcome, RiccatiOutcome::Violated(_)), "{outcome:?}");
+}

@@ -19,7 +19,7 @@ scenario:
     horizon: reset_per_period       # continuous | reset_per_period (reading 7)
     pi0: 1.0
   krein_augmented:                  # the fault as a state (reading 8)
-    gamma: 200.0
+    gamma: 300.0                    # above the infinite-horizon gamma (about 250): P converges
     horizon: continuous
     pi0: 1.0
     pi0_fault: 1.0

@@ -4,10 +4,23 @@
 //! error.
 
 use anyhow::Context;
+use std::io::Write as _;
+
+/// `println!` that returns the write error instead of panicking (a closed pipe, as in
+/// `wncs ... | head`, ends the program quietly).
+macro_rules! say {
+    ($($arg:tt)*) => {
+        writeln!(std::io::stdout().lock(), $($arg)*)?
+    };
+}
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use wncs::estimate::krein::{gamma_min, KreinFilter, KreinSettings};
+use wncs::estimate::krein::{gamma_min, gamma_stationary, KreinFilter, KreinSettings};
+
+/// Relative change of P(k, 0) per period below which the Riccati recursion counts as
+/// stationary.
+const STATIONARY_TOL: f64 = 1e-10;
 use wncs::model::{Model, ModelSettings};
 use wncs::params::{load_plant, load_schedule, InputError, PlantDescription};
 use wncs::report::model::ModelReport;
@@ -66,6 +79,11 @@ enum Command {
         /// Use this estimator instead of the scenario's choice.
         #[arg(long, value_enum)]
         estimator: Option<EstimatorArg>,
+        /// Also compute the infinite-horizon gamma: the smallest gamma at which the periodic
+        /// Riccati recursion becomes stationary within the run (then the conditions hold for
+        /// any run length).
+        #[arg(long)]
+        stationary: bool,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -94,6 +112,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe) => {
+            ExitCode::SUCCESS
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             if e.downcast_ref::<InputError>().is_some() {
@@ -111,8 +132,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Simulate { scenario: file, out, periods, estimator } => {
             simulate_cmd(&scenario(&file, periods, estimator)?, &out)
         }
-        Command::GammaMin { scenario: file, periods, estimator, json } => {
-            gamma_min_cmd(&scenario(&file, periods, estimator)?, json)
+        Command::GammaMin { scenario: file, periods, estimator, stationary, json } => {
+            gamma_min_cmd(&scenario(&file, periods, estimator)?, stationary, json)
         }
     }
 }
@@ -156,20 +177,25 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
     let trace_path = out.join("trace.csv");
     let file = std::fs::File::create(&trace_path).with_context(|| format!("creating {}", trace_path.display()))?;
     write_trace(&trace, file).with_context(|| format!("writing {}", trace_path.display()))?;
-    println!(
+    say!(
         "{}: {} periods in {:.2} s, conditions {}",
         s.name,
         s.periods,
         started.elapsed().as_secs_f64(),
         if summary.conditions_ok { "ok" } else { "violated" }
     );
-    println!(
+    say!(
         "  {:<16}{:>10}{:>12}{:>12}{:>12}{:>12}",
-        "fault", "injected", "estimated", "free mean", "free std", "settle/s"
+        "fault",
+        "injected",
+        "estimated",
+        "free mean",
+        "free std",
+        "settle/s"
     );
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.5}"));
     for f in &summary.faults {
-        println!(
+        say!(
             "  {:<16}{:>10.4}{:>12}{:>12}{:>12}{:>12}",
             f.channel,
             f.injected,
@@ -179,11 +205,11 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
             f.settling_time_s.map_or("-".to_string(), |v| format!("{v:.1}"))
         );
     }
-    println!("  wrote {} and {}", summary_path.display(), trace_path.display());
+    say!("  wrote {} and {}", summary_path.display(), trace_path.display());
     Ok(())
 }
 
-fn gamma_min_cmd(s: &Scenario, json: bool) -> anyhow::Result<()> {
+fn gamma_min_cmd(s: &Scenario, stationary: bool, json: bool) -> anyhow::Result<()> {
     let (filter, _) = estimator(s);
     let model = filter.model().clone();
     let base: KreinSettings = filter.settings().clone();
@@ -194,6 +220,20 @@ fn gamma_min_cmd(s: &Scenario, json: bool) -> anyhow::Result<()> {
     }
     let (g, below) =
         gamma_min(&model, &base, s.periods, 1e-9, hi, 1e-7).ok_or_else(|| anyhow::anyhow!("gamma = {hi} fails"))?;
+    let gamma_inf = if stationary {
+        let mut top = hi.max(g);
+        loop {
+            if let Some(v) = gamma_stationary(&model, &base, s.periods, STATIONARY_TOL, g, top, 1e-4 * top) {
+                break Some(v);
+            }
+            top *= 2.0;
+            if top > 1e9 {
+                break None;
+            }
+        }
+    } else {
+        None
+    };
     let report = serde_json::json!({
         "scenario": s.name,
         "estimator": s.estimator.kind,
@@ -201,13 +241,23 @@ fn gamma_min_cmd(s: &Scenario, json: bool) -> anyhow::Result<()> {
         "periods": s.periods,
         "gamma_min": g,
         "fails_below": below,
+        "gamma_stationary": gamma_inf,
+        "stationary_tol": STATIONARY_TOL,
     });
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        say!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        println!("{}: gamma_min = {g:.7} over {} periods", s.name, s.periods);
+        say!("{}: gamma_min = {g:.7} over {} periods", s.name, s.periods);
         if let Some(v) = below {
-            println!("  just below: {} fails at k = {}, j = {} (by {:.3e})", v.condition, v.k, v.j, v.amount);
+            say!("  just below: {} fails at k = {}, j = {} (by {:.3e})", v.condition, v.k, v.j, v.amount);
+        }
+        if stationary {
+            match gamma_inf {
+                Some(gi) => {
+                    say!("  stationary Riccati solution from gamma = {gi:.4} (within {} periods)", s.periods)
+                }
+                None => say!("  no stationary Riccati solution within {} periods below gamma = 1e9", s.periods),
+            }
         }
     }
     Ok(())
@@ -239,17 +289,17 @@ fn model(params: &Path, schedule: Option<&Path>, json: bool) -> anyhow::Result<(
     let report = ModelReport::new(description.kind(), &model, three_tank);
     if json {
         let text = serde_json::to_string_pretty(&report).context("serialising the model")?;
-        println!("{text}");
+        say!("{text}");
     } else {
-        print_summary(&report);
+        print_summary(&report)?;
     }
     Ok(())
 }
 
-fn print_summary(r: &ModelReport) {
+fn print_summary(r: &ModelReport) -> std::io::Result<()> {
     let ms = |t: f64| t * 1e3;
-    println!("plant: {} ({} sub-systems: {})", r.plant.kind, r.plant.subsystems.len(), r.plant.subsystems.join(", "));
-    println!(
+    say!("plant: {} ({} sub-systems: {})", r.plant.kind, r.plant.subsystems.len(), r.plant.subsystems.join(", "));
+    say!(
         "T_slot = {} ms, T_cyc,min = {} ms, T_period = {} ms (h = {}), theta = {} arithmetic units",
         ms(r.t_slot),
         ms(r.t_cyc_min),
@@ -257,37 +307,38 @@ fn print_summary(r: &ModelReport) {
         r.h,
         r.theta
     );
-    println!(
+    say!(
         "\n  {:<10}{:>9}{:>5}{:>5}{:>11}{:>7}   (3.3): slots = M + 1 + reserved",
-        "sub-system", "T_cyc/ms", "l", "M", "reserved", "slots"
+        "sub-system",
+        "T_cyc/ms",
+        "l",
+        "M",
+        "reserved",
+        "slots"
     );
     for s in &r.subsystems {
-        println!("  {:<10}{:>9}{:>5}{:>5}{:>11}{:>7}", s.name, ms(s.t_cyc), s.l, s.sensors, s.reserved, s.slots);
+        say!("  {:<10}{:>9}{:>5}{:>5}{:>11}{:>7}", s.name, ms(s.t_cyc), s.l, s.sensors, s.reserved, s.slots);
     }
-    println!("\n  {:<4}{:>12}  updated", "j", "offset/ms");
+    say!("\n  {:<4}{:>12}  updated", "j", "offset/ms");
     for u in &r.units {
-        println!("  {:<4}{:>12}  {}", u.j, ms(u.offset), u.subsystems_updated.join(", "));
+        say!("  {:<4}{:>12}  {}", u.j, ms(u.offset), u.subsystems_updated.join(", "));
     }
     let n = r.integrated.n_plant;
-    println!(
-        "\nlifted state n = {n}; scheduler n_s = {}; integrated n + n_s = {}",
-        r.scheduler.n_s,
-        n + r.scheduler.n_s
-    );
+    say!("\nlifted state n = {n}; scheduler n_s = {}; integrated n + n_s = {}", r.scheduler.n_s, n + r.scheduler.n_s);
     for (j, c) in r.integrated.c.iter().enumerate() {
-        println!("  unit {j}: y_s has {} row(s)", c.len());
+        say!("  unit {j}: y_s has {} row(s)", c.len());
     }
     if let Some(s) = &r.scalars {
-        println!("\nSection 6.1 scalars:");
+        say!("\nSection 6.1 scalars:");
         let v = serde_json::to_value(s).unwrap_or_default();
         if let Some(map) = v.as_object() {
             for (k, x) in map {
-                println!("  {k:<8} = {:.6}", x.as_f64().unwrap_or(f64::NAN));
+                say!("  {k:<8} = {:.6}", x.as_f64().unwrap_or(f64::NAN));
             }
         }
     }
     if let Some(l) = &r.linearisation {
-        println!(
+        say!(
             "\nlinearised at the {} x = {:?} m; Taylor constant f(x, u) = {:?} m/s; equilibrium {:?} m",
             l.at.replace('_', " "),
             l.levels,
@@ -295,4 +346,5 @@ fn print_summary(r: &ModelReport) {
             l.equilibrium
         );
     }
+    Ok(())
 }

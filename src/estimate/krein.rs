@@ -333,25 +333,62 @@ impl KreinFilter {
         StepOutput { f_hat: self.f_hat.clone(), fresh, z_hat, innovation, gamma_used: gamma, violations }
     }
 
-    /// Runs only the Riccati recursion (no data) for `periods` periods at `gamma` and
-    /// returns the first violated condition, if any. The recursion does not depend on
-    /// the data, so this decides (4.26) for a run of that length.
-    pub fn first_violation(model: &KreinModel, settings: &KreinSettings, periods: u64) -> Option<Violation> {
+    /// Runs only the Riccati recursion (no data) for up to `periods` periods. The
+    /// recursion does not depend on the data, so this decides (4.26) for a run of that
+    /// length. With `stationary_tol`, it stops as soon as `P(k, 0)` has converged,
+    /// `max|P(k+1, 0) - P(k, 0)| <= tol max|P(k, 0)|`: above the infinite-horizon `γ` the
+    /// periodic Riccati recursion has a stationary solution, and then (4.26) holds for
+    /// every run length.
+    pub fn run_riccati(
+        model: &KreinModel,
+        settings: &KreinSettings,
+        periods: u64,
+        stationary_tol: Option<f64>,
+    ) -> RiccatiOutcome {
         let mut f = KreinFilter::new(
             model.clone(),
             KreinSettings { z0: DVector::zeros(settings.z0.len()), ..settings.clone() },
         );
         let zeros: Vec<Vec<Option<f64>>> = model.steps.iter().map(|s| vec![Some(0.0); s.h.nrows()]).collect();
         let u: Vec<DVector<f64>> = model.steps.iter().map(|s| DVector::zeros(s.b.ncols())).collect();
-        for _ in 0..periods {
+        for k in 0..periods {
+            let start = f.p.clone();
             for j in 0..model.steps.len() {
                 if let Some(v) = f.step(&zeros[j], &u[j]).violations.first() {
-                    return Some(*v);
+                    return RiccatiOutcome::Violated(*v);
+                }
+            }
+            if let Some(tol) = stationary_tol {
+                if (&f.p - &start).amax() <= tol * start.amax() {
+                    return RiccatiOutcome::Stationary { periods: k + 1 };
                 }
             }
         }
-        None
+        RiccatiOutcome::Completed
     }
+
+    /// The first violated condition of (4.26) over `periods` periods at the settings'
+    /// `γ`, if any ([`Self::run_riccati`] without the stationarity test).
+    pub fn first_violation(model: &KreinModel, settings: &KreinSettings, periods: u64) -> Option<Violation> {
+        match KreinFilter::run_riccati(model, settings, periods, None) {
+            RiccatiOutcome::Violated(v) => Some(v),
+            _ => None,
+        }
+    }
+}
+
+/// How a data-free Riccati run ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RiccatiOutcome {
+    /// A condition of (4.26) failed.
+    Violated(Violation),
+    /// `P(k, 0)` converged after this many periods.
+    Stationary {
+        /// Periods run.
+        periods: u64,
+    },
+    /// All periods ran without violation (and without convergence, if it was tested).
+    Completed,
 }
 
 /// Fault channels that act at unit `j`: non-zero columns of `[Ē_f(j); F̄_f(j)]`
@@ -409,23 +446,49 @@ pub fn gamma_min(
     tol: f64,
 ) -> Option<(f64, Option<Violation>)> {
     let fails = |g: f64| KreinFilter::first_violation(model, &KreinSettings { gamma: g, ..settings.clone() }, periods);
-    if fails(hi).is_some() {
+    let g = bisect(lo, hi, tol, |g| fails(g).is_none())?;
+    Some((g, fails(g - tol)))
+}
+
+/// The infinite-horizon `γ` (to `tol`): the smallest `γ` in `[lo, hi]` at which the
+/// periodic Riccati recursion reaches a stationary solution (relative change per period
+/// below `stationary_tol`) within `max_periods` periods without violating (4.26).
+/// Above it, the conditions hold for runs of any length.
+pub fn gamma_stationary(
+    model: &KreinModel,
+    settings: &KreinSettings,
+    max_periods: u64,
+    stationary_tol: f64,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+) -> Option<f64> {
+    bisect(lo, hi, tol, |g| {
+        let s = KreinSettings { gamma: g, ..settings.clone() };
+        matches!(
+            KreinFilter::run_riccati(model, &s, max_periods, Some(stationary_tol)),
+            RiccatiOutcome::Stationary { .. }
+        )
+    })
+}
+
+/// Smallest `x` in `[lo, hi]` (to `tol`) with `ok(x)`, for a monotone `ok`; `None` if
+/// `ok(hi)` is false.
+fn bisect(lo: f64, hi: f64, tol: f64, ok: impl Fn(f64) -> bool) -> Option<f64> {
+    if !ok(hi) {
         return None;
     }
-    let (mut lo, mut hi) = (lo, hi);
-    let mut below = fails(lo);
-    if below.is_none() {
-        return Some((lo, None));
+    if ok(lo) {
+        return Some(lo);
     }
+    let (mut lo, mut hi) = (lo, hi);
     while hi - lo > tol {
         let mid = 0.5 * (lo + hi);
-        match fails(mid) {
-            Some(v) => {
-                lo = mid;
-                below = Some(v);
-            }
-            None => hi = mid,
+        if ok(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
         }
     }
-    Some((hi, below))
+    Some(hi)
 }

@@ -1,5 +1,7 @@
 //! Estimator design: the LMI modelling layer over clarabel's semidefinite cone.
 
+pub mod design;
 pub mod krein;
 pub mod krein_augmented;
 pub mod lmi;
+pub mod periodic_norm;

@@ -1,0 +1,832 @@
+//! (5.18)-(5.28) LMI design of the decentralized fault estimator: Theorems 1 (actuator
+//! faults) and 2 (sensor faults) as printed, and a feasible reformulation (DESIGN.md
+//! section 8, readings 9 and 10), each verified by the exact l2 gain of the period-lifted
+//! error system ([`super::periodic_norm`]).
+//!
+//! # The error model (5.20)/(5.22) with the lifted fault buffer
+//! The fault buffer `f(k, j)` has the layout of the state buffer `x(k, j)` (3.10), with
+//! block size `s_i` for sub-system `i`; for the three-tank with sensor faults
+//! `f(k, 0) = [f1(k-1,1), f2(k-1,2), f1(k-1,3), f1(k,0), f2(k,0), f3(k,0)]` (Section 6.3.1).
+//! Per step `j -> j+1`:
+//!
+//! * `A_f(j)` (6.6)/(6.11) shifts the buffer and gives each new entry of sub-system `i` the
+//!   value of `i`'s newest fault sample (the fault is constant between samples);
+//! * `E_f(j)` (6.11) puts `E_d,fi` on that newest fault sample in the rows of `i`'s new
+//!   state sample (the fault held over `i`'s sampling interval, as `B_d` holds `d`);
+//! * the residuals of step `j` are those CS `i` uses when it updates at unit `j+1`:
+//!   non-shared (5.2), `r_i` of `i`'s newest sample in `x(k, j)`; shared (5.11), also the
+//!   residuals of every sample of a coupled sub-system that `A(j)` uses in `i`'s update
+//!   (the held neighbour samples of (3.8)-(3.9)). A residual row of buffer entry `p` is
+//!   `C_i x_p + F_d,fi f_p + v`, which gives `C_r(j)`, `F_f(j)` (6.6) and `D_d = [0 I]`;
+//! * the gain pattern (5.6)/(5.7), (5.14)/(5.15): `L(j)` and `V(j)` are zero except in the
+//!   rows of the new samples, and the rows of sub-system `i` read only `i`'s own residual
+//!   (non-shared) or the residuals of the entries its row of `A(j)` reads (shared).
+//!
+//! ```text
+//!   e(k, j+1) = A_e(j) e(k, j) + B_e(j) w̄(k, j),  e = [e_x; e_f],  w̄ = [d; v; Δf]
+//!   A_e = A_e0 + Q A_e1,  A_e0 = [A E_f; 0 A_f],  A_e1 = -[C_r F_f],  Q = [L; V]
+//!   B_e = B_e0 + Q B_e1,  B_e0 = [B_d 0 0; 0 0 I], B_e1 = -[0 I 0]
+//! ```
+//!
+//! The scheduler state of (3.26) is left out: under the sampling schedule of Section 6.3,
+//! (6.7) has `C_sy = 0` and `A_s = 0`, so no residual reads it and its error is a copy of
+//! past output errors that no gain corrects (`L̄_s = [L_s; 0]`).
+//!
+//! # Theorems 1 and 2 as printed
+//! Both are the same LMIs on this model (Theorem 1 has `F_f = 0`, Theorem 2 `E_f = 0`):
+//!
+//! ```text
+//!   (5.24) [P(j+1) - 2I   A_e(j) - α I]          (5.25) [P(j+1) - 2I  A_e(j)  B_e(j)  0 ]
+//!          [*             -τ² P(j)   ] << 0             [*            -P(j)   0       I ]
+//!                                                       [*            *       -γ I    0 ]
+//!                                                       [*            *       *      -γ I] << 0
+//! ```
+//!
+//! with `P(j) >> 0`. [`literal`] reports them infeasible (reading 9: `P < 2I` and a buffer
+//! step that copies a sample) and runs LMI Lab's `feasp` on them.
+//!
+//! # The reformulation (reading 9)
+//! The bound `-P^{-1}(j+1) <= P(j+1) - 2I` is replaced by `-G P^{-1} G^T <= P(j+1) - G - G^T`
+//! with a slack `G(j)` that is block diagonal over the buffer entries, and `Z = G Q`:
+//!
+//! ```text
+//!   [P(j+1) - G - G^T   G A_e0 + Z A_e1   G B_e0 + Z B_e1   0 ]
+//!   [*                  -P(j)             0                 I ]
+//!   [*                  *                 -γ I              0 ]
+//!   [*                  *                 *                -γ I] << 0 ,   Q = G^{-1} Z .
+//! ```
+//!
+//! `G = I` gives back (5.25); a block-diagonal `G` keeps the gain pattern in `Q`, and the
+//! LMI implies the exact periodic bounded-real inequality (congruence with
+//! `diag(G^{-1}, I, I, I)`), hence `||e|| <= γ ||w̄||` and `ρ(Φ_e) < 1`. A bound `r` on the
+//! spectral radius of the error monodromy `Φ_e` (reading 10: not the per-unit poles) is
+//! imposed by the same dilation of the periodic Lyapunov inequality
+//! `A_e^T(j) P_r(j+1) A_e(j) <= β² P_r(j)` with `β = r^{1/θ}`, which gives
+//! `Φ_e^T P_r(0) Φ_e <= r² P_r(0)`.
+
+use super::lmi::{BlockMatrix, Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
+use super::periodic_norm::{NormError, PeriodicSystem, SweepSettings};
+use crate::model::Model;
+use crate::periodic::lifting::BufferEntry;
+use nalgebra::DMatrix;
+use std::time::Instant;
+
+/// Errors of the design.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DesignError {
+    /// The LMI layer failed (infeasible, no answer, verification).
+    #[error("LMI: {0}")]
+    Lmi(#[from] LmiError),
+    /// The exact l2 gain could not be computed.
+    #[error("l2 gain: {0}")]
+    Norm(#[from] NormError),
+    /// A given gain has an entry outside the derived pattern, or the wrong size.
+    #[error("gains, unit {unit}: {detail}")]
+    Gain {
+        /// The step `j`.
+        unit: usize,
+        /// What is wrong.
+        detail: String,
+    },
+    /// The plant has no fault channel.
+    #[error("the plant has no fault channel: nothing to estimate")]
+    NoFault,
+    /// A setting is out of range.
+    #[error("design setting `{field}`: {message}")]
+    Settings {
+        /// The field.
+        field: &'static str,
+        /// Why.
+        message: String,
+    },
+}
+
+/// The residual structure of the decentralized observer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Residuals {
+    /// (5.2): CS `i` uses only its own residual; gains (5.6)/(5.7).
+    NonShared,
+    /// (5.11): CS `i` also uses the residuals of the coupled CSs; gains (5.14)/(5.15).
+    Shared,
+}
+
+/// One residual row of step `j`: row `row` of `y_i` of the sample at `entry` of `x(k, j)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ResidualRow {
+    /// Position of the sample in the buffer layout of unit `j`.
+    pub entry: usize,
+    /// Sub-system.
+    pub subsystem: usize,
+    /// Row of `y_i`.
+    pub row: usize,
+}
+
+/// The error model (5.22) with the lifted fault buffer, per step `j` (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaultBufferModel {
+    /// The residual structure.
+    pub residuals: Residuals,
+    /// `A(j)`, `n x n` (3.12).
+    pub a: Vec<DMatrix<f64>>,
+    /// `B_d(j)`, `n x n_d` (3.12).
+    pub bd: Vec<DMatrix<f64>>,
+    /// `E_f(j)`, `n x n_f` (6.11).
+    pub ef: Vec<DMatrix<f64>>,
+    /// `A_f(j)`, `n_f x n_f` (6.6), (6.11).
+    pub af: Vec<DMatrix<f64>>,
+    /// `C_r(j)`, `m_r(j) x n`: the residual rows of step `j`.
+    pub c: Vec<DMatrix<f64>>,
+    /// `F_f(j)`, `m_r(j) x n_f` (6.6).
+    pub ff: Vec<DMatrix<f64>>,
+    /// What each residual row of step `j` is.
+    pub residual_rows: Vec<Vec<ResidualRow>>,
+    /// Free entries of `L(j)`, `n x m_r(j)`.
+    pub l_mask: Vec<DMatrix<bool>>,
+    /// Free entries of `V(j)`, `n_f x m_r(j)`.
+    pub v_mask: Vec<DMatrix<bool>>,
+    /// Buffer layout of `x(k, j)` and `f(k, j)`.
+    pub layout: Vec<Vec<BufferEntry>>,
+    /// Offsets of each entry in `x(k, j)`.
+    x_off: Vec<Vec<usize>>,
+    /// Offsets of each entry in `f(k, j)`.
+    f_off: Vec<Vec<usize>>,
+}
+
+/// The observer gains `L(j)` (`n x m_r(j)`) and `V(j)` (`n_f x m_r(j)`) of (5.19), zero
+/// outside the pattern.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Gains {
+    /// `L(j)`.
+    pub l: Vec<DMatrix<f64>>,
+    /// `V(j)`.
+    pub v: Vec<DMatrix<f64>>,
+}
+
+/// The exact figures of a design's error system (5.22).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Verification {
+    /// `ρ(Φ_e)`, the spectral radius of the error monodromy matrix.
+    pub spectral_radius: f64,
+    /// The exact l2 gain `w̄ -> e` of the period-lifted error system (infinite if
+    /// `ρ(Φ_e) >= 1`).
+    pub l2_gain: f64,
+    /// Where the gain peaks, radians per period.
+    pub frequency: f64,
+}
+
+/// Offsets of the entries of a layout for block sizes `size(i)`, and the total.
+fn entry_offsets(layout: &[BufferEntry], size: impl Fn(usize) -> usize) -> (Vec<usize>, usize) {
+    let mut acc = 0;
+    let offs = layout
+        .iter()
+        .map(|e| {
+            let o = acc;
+            acc += size(e.subsystem);
+            o
+        })
+        .collect();
+    (offs, acc)
+}
+
+impl FaultBufferModel {
+    /// The error model of `model`'s lifted plant with the residual structure `residuals`.
+    ///
+    /// # Errors
+    /// [`DesignError::NoFault`] if no sub-system has a fault channel.
+    pub fn build(model: &Model, residuals: Residuals) -> Result<Self, DesignError> {
+        let subs = model.plant.subsystems();
+        let lifted = &model.lifted;
+        let theta = lifted.theta();
+        let plant_f = model.plant.offsets(|s| s.s());
+        if plant_f[subs.len()] == 0 {
+            return Err(DesignError::NoFault);
+        }
+        let layout = lifted.layout.clone();
+        let (x_off, n): (Vec<Vec<usize>>, Vec<usize>) =
+            layout.iter().map(|l| entry_offsets(l, |i| subs[i].n())).unzip();
+        let (f_off, n_f): (Vec<Vec<usize>>, Vec<usize>) =
+            layout.iter().map(|l| entry_offsets(l, |i| subs[i].s())).unzip();
+        let mut out = FaultBufferModel {
+            residuals,
+            a: lifted.a.clone(),
+            bd: lifted.bd.clone(),
+            ef: Vec::with_capacity(theta),
+            af: Vec::with_capacity(theta),
+            c: Vec::with_capacity(theta),
+            ff: Vec::with_capacity(theta),
+            residual_rows: Vec::with_capacity(theta),
+            l_mask: Vec::with_capacity(theta),
+            v_mask: Vec::with_capacity(theta),
+            layout: layout.clone(),
+            x_off: x_off.clone(),
+            f_off: f_off.clone(),
+        };
+        for j in 0..theta {
+            let jn = (j + 1) % theta;
+            let (cur, next) = (&layout[j], &layout[jn]);
+            let newest = |i: usize| cur.iter().rposition(|e| e.subsystem == i).expect("every sub-system is buffered");
+            // The sample of `x(k, j)` that entry `e` of `x(k, j+1)` copies (a wrap to the next
+            // period turns this period's samples into the previous period's).
+            let source = |e: &BufferEntry| {
+                let old = BufferEntry { previous_period: e.previous_period && jn != 0, ..*e };
+                cur.iter().position(|c| *c == old).expect("a kept sample is in the buffer")
+            };
+            let is_new = |e: &BufferEntry| e.unit == jn && !e.previous_period;
+            let mut af = DMatrix::zeros(n_f[jn], n_f[j]);
+            let mut ef = DMatrix::zeros(n[jn], n_f[j]);
+            for (k, e) in next.iter().enumerate() {
+                let i = e.subsystem;
+                let (si, ni) = (subs[i].s(), subs[i].n());
+                let p = if is_new(e) { newest(i) } else { source(e) };
+                af.view_mut((f_off[jn][k], f_off[j][p]), (si, si)).fill_with_identity();
+                if is_new(e) {
+                    let efi = lifted.ef[j].view((x_off[jn][k], plant_f[i]), (ni, si));
+                    ef.view_mut((x_off[jn][k], f_off[j][p]), (ni, si)).copy_from(&efi);
+                }
+            }
+            // Entries whose residual CS i may use in its update at unit j+1.
+            let new_entries: Vec<usize> = (0..next.len()).filter(|&k| is_new(&next[k])).collect();
+            let reads = |k: usize, p: usize| -> bool {
+                let i = next[k].subsystem;
+                match residuals {
+                    Residuals::NonShared => p == newest(i),
+                    Residuals::Shared => {
+                        let blk =
+                            lifted.a[j].view((x_off[jn][k], x_off[j][p]), (subs[i].n(), subs[cur[p].subsystem].n()));
+                        blk.iter().any(|&v| v != 0.0)
+                    }
+                }
+            };
+            // Residual order: by CS for non-shared residuals as in (6.8), by buffer position
+            // (the invariant output of Remark 1) for shared ones as in (6.10).
+            let mut used: Vec<usize> = (0..cur.len()).filter(|&p| new_entries.iter().any(|&k| reads(k, p))).collect();
+            if residuals == Residuals::NonShared {
+                used.sort_by_key(|&p| cur[p].subsystem);
+            }
+            let rows: Vec<ResidualRow> = used
+                .iter()
+                .flat_map(|&p| {
+                    let i = cur[p].subsystem;
+                    (0..subs[i].m()).map(move |row| ResidualRow { entry: p, subsystem: i, row })
+                })
+                .collect();
+            let m_r = rows.len();
+            let mut c = DMatrix::zeros(m_r, n[j]);
+            let mut ff = DMatrix::zeros(m_r, n_f[j]);
+            let mut l_mask = DMatrix::from_element(n[jn], m_r, false);
+            let mut v_mask = DMatrix::from_element(n_f[jn], m_r, false);
+            for (r, rr) in rows.iter().enumerate() {
+                let sub = &subs[rr.subsystem];
+                c.view_mut((r, x_off[j][rr.entry]), (1, sub.n())).copy_from(&sub.c.row(rr.row));
+                ff.view_mut((r, f_off[j][rr.entry]), (1, sub.s())).copy_from(&sub.ff.row(rr.row));
+                for &k in new_entries.iter().filter(|&&k| reads(k, rr.entry)) {
+                    let i = next[k].subsystem;
+                    l_mask.view_mut((x_off[jn][k], r), (subs[i].n(), 1)).fill(true);
+                    v_mask.view_mut((f_off[jn][k], r), (subs[i].s(), 1)).fill(true);
+                }
+            }
+            out.af.push(af);
+            out.ef.push(ef);
+            out.c.push(c);
+            out.ff.push(ff);
+            out.residual_rows.push(rows);
+            out.l_mask.push(l_mask);
+            out.v_mask.push(v_mask);
+        }
+        Ok(out)
+    }
+
+    /// Number of units `theta`.
+    pub fn theta(&self) -> usize {
+        self.a.len()
+    }
+
+    /// `(n, n_f)` at unit `j`.
+    fn dims(&self, j: usize) -> (usize, usize) {
+        (self.a[j].ncols(), self.af[j].ncols())
+    }
+
+    /// `A_e0(j) = [A E_f; 0 A_f]`.
+    pub fn a_e0(&self, j: usize) -> DMatrix<f64> {
+        let ((n, nf), (n1, nf1)) = (self.dims(j), self.dims((j + 1) % self.theta()));
+        let mut m = DMatrix::zeros(n1 + nf1, n + nf);
+        m.view_mut((0, 0), (n1, n)).copy_from(&self.a[j]);
+        m.view_mut((0, n), (n1, nf)).copy_from(&self.ef[j]);
+        m.view_mut((n1, n), (nf1, nf)).copy_from(&self.af[j]);
+        m
+    }
+
+    /// `A_e1(j) = -[C_r F_f]`.
+    pub fn a_e1(&self, j: usize) -> DMatrix<f64> {
+        let (n, nf) = self.dims(j);
+        let mut m = DMatrix::zeros(self.c[j].nrows(), n + nf);
+        m.columns_mut(0, n).copy_from(&-&self.c[j]);
+        m.columns_mut(n, nf).copy_from(&-&self.ff[j]);
+        m
+    }
+
+    /// `B_e0(j) = [B_d 0 0; 0 0 I]` over `w̄ = [d; v; Δf]`.
+    pub fn b_e0(&self, j: usize) -> DMatrix<f64> {
+        let (n1, nf1) = self.dims((j + 1) % self.theta());
+        let (nd, m_r) = (self.bd[j].ncols(), self.c[j].nrows());
+        let mut m = DMatrix::zeros(n1 + nf1, nd + m_r + nf1);
+        m.view_mut((0, 0), (n1, nd)).copy_from(&self.bd[j]);
+        m.view_mut((n1, nd + m_r), (nf1, nf1)).fill_with_identity();
+        m
+    }
+
+    /// `B_e1(j) = -[0 I 0]`: the residual noise `v` of `D_d = [0 I]`.
+    pub fn b_e1(&self, j: usize) -> DMatrix<f64> {
+        let nf1 = self.dims((j + 1) % self.theta()).1;
+        let (nd, m_r) = (self.bd[j].ncols(), self.c[j].nrows());
+        let mut m = DMatrix::zeros(m_r, nd + m_r + nf1);
+        m.view_mut((0, nd), (m_r, m_r)).fill_diagonal(-1.0);
+        m
+    }
+
+    /// `Q(j) = [L(j); V(j)]`.
+    fn q(&self, gains: &Gains, j: usize) -> DMatrix<f64> {
+        let (l, v) = (&gains.l[j], &gains.v[j]);
+        let mut q = DMatrix::zeros(l.nrows() + v.nrows(), l.ncols());
+        q.rows_mut(0, l.nrows()).copy_from(l);
+        q.rows_mut(l.nrows(), v.nrows()).copy_from(v);
+        q
+    }
+
+    /// Checks that `gains` fit the model: sizes and the pattern.
+    ///
+    /// # Errors
+    /// [`DesignError::Gain`] naming the step.
+    pub fn check_gains(&self, gains: &Gains) -> Result<(), DesignError> {
+        if gains.l.len() != self.theta() || gains.v.len() != self.theta() {
+            return Err(DesignError::Gain { unit: 0, detail: format!("{} units expected", self.theta()) });
+        }
+        for j in 0..self.theta() {
+            for (name, g, mask) in [("L", &gains.l[j], &self.l_mask[j]), ("V", &gains.v[j], &self.v_mask[j])] {
+                if g.shape() != mask.shape() {
+                    let detail = format!("{name} is {:?}, the model needs {:?}", g.shape(), mask.shape());
+                    return Err(DesignError::Gain { unit: j, detail });
+                }
+                if let Some(k) = g.iter().zip(mask.iter()).position(|(&v, &free)| v != 0.0 && !free) {
+                    let (r, c) = (k % g.nrows(), k / g.nrows());
+                    let detail = format!("{name}[({r}, {c})] is outside the gain pattern");
+                    return Err(DesignError::Gain { unit: j, detail });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// (5.22) The error system `e(k, j+1) = A_e(j) e + B_e(j) w̄` with output `e` itself
+    /// (the performance index (5.23)).
+    ///
+    /// # Errors
+    /// [`DesignError::Gain`] as [`Self::check_gains`].
+    pub fn error_system(&self, gains: &Gains) -> Result<PeriodicSystem, DesignError> {
+        self.check_gains(gains)?;
+        let theta = self.theta();
+        let (mut a, mut b, mut c, mut d) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for j in 0..theta {
+            let q = self.q(gains, j);
+            let (n, nf) = self.dims(j);
+            let be = self.b_e0(j) + &q * self.b_e1(j);
+            a.push(self.a_e0(j) + &q * self.a_e1(j));
+            c.push(DMatrix::identity(n + nf, n + nf));
+            d.push(DMatrix::zeros(n + nf, be.ncols()));
+            b.push(be);
+        }
+        Ok(PeriodicSystem::new(a, b, c, d)?)
+    }
+
+    /// The exact spectral radius and l2 gain of the error system of `gains`.
+    ///
+    /// # Errors
+    /// [`DesignError::Gain`]; [`DesignError::Norm`] for bad sweep settings.
+    pub fn verify(&self, gains: &Gains, sweep: &SweepSettings) -> Result<Verification, DesignError> {
+        let sys = self.error_system(gains)?;
+        match sys.l2_gain(sweep) {
+            Ok(g) => Ok(Verification { spectral_radius: g.spectral_radius, l2_gain: g.gain, frequency: g.frequency }),
+            Err(NormError::Unstable { spectral_radius }) => {
+                Ok(Verification { spectral_radius, l2_gain: f64::INFINITY, frequency: f64::NAN })
+            }
+            Err(e) => Err(e.into()),
+        }
+    }
+
+    /// Gains from printed entries `(j, i, p, value)`: the gain of CS `i`'s new sample at
+    /// step `j` on the residual of buffer entry `p` of `x(k, j)` (0-based here; the thesis
+    /// prints `p + 1` as the column of `L_s(j)` in (6.10)).
+    ///
+    /// # Errors
+    /// [`DesignError::Gain`] if an entry is not in the pattern (or `p` has no residual).
+    pub fn gains_from_entries(
+        &self,
+        l: &[(usize, usize, usize, f64)],
+        v: &[(usize, usize, usize, f64)],
+    ) -> Result<Gains, DesignError> {
+        let theta = self.theta();
+        let mut gains = Gains {
+            l: (0..theta).map(|j| DMatrix::zeros(self.l_mask[j].nrows(), self.l_mask[j].ncols())).collect(),
+            v: (0..theta).map(|j| DMatrix::zeros(self.v_mask[j].nrows(), self.v_mask[j].ncols())).collect(),
+        };
+        for (entries, fault) in [(l, false), (v, true)] {
+            for &(j, i, p, value) in entries {
+                let jn = (j + 1) % theta;
+                let missing =
+                    |what: &str| DesignError::Gain { unit: j, detail: format!("sub-system {i}, entry {p}: {what}") };
+                let col =
+                    self.residual_rows[j].iter().position(|r| r.entry == p).ok_or_else(|| missing("no residual"))?;
+                let k = self.layout[jn]
+                    .iter()
+                    .position(|e| e.subsystem == i && e.unit == jn && !e.previous_period)
+                    .ok_or_else(|| missing("no new sample"))?;
+                let (row, g) =
+                    if fault { (self.f_off[jn][k], &mut gains.v[j]) } else { (self.x_off[jn][k], &mut gains.l[j]) };
+                g[(row, col)] = value;
+            }
+        }
+        self.check_gains(&gains)?;
+        Ok(gains)
+    }
+}
+
+/// Settings of [`literal`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LiteralSettings {
+    /// `γ` of (5.25), fixed as in the thesis; `None` makes it a decision variable (an
+    /// infeasible answer then holds for every `γ`).
+    pub gamma: Option<f64>,
+    /// `(α, τ)` of the region `D(α, τ)` of (5.24); `None` leaves (5.24) out.
+    pub region: Option<(f64, f64)>,
+    /// The LMI solver's settings.
+    pub lmi: LmiSettings,
+}
+
+/// What [`literal`] found.
+#[derive(Debug, Clone)]
+pub struct LiteralOutcome {
+    /// The solve of the strict LMIs: `Err(LmiError::Infeasible)` as reading 9 says.
+    pub solve: Result<Report, LmiError>,
+    /// LMI Lab's `feasp` on the same LMIs: `t_min > 0` means infeasible.
+    pub feasp_t: f64,
+    /// The gains at the feasp point.
+    pub gains: Gains,
+    /// Their exact figures.
+    pub verification: Verification,
+    /// Wall-clock time of the solve and feasp, seconds.
+    pub solve_seconds: f64,
+}
+
+/// The LMI variables shared by both designs: `P(j)` and the gain (or `Z = G Q`) blocks.
+struct Vars {
+    p: Vec<MatrixVar>,
+    l: Vec<MatrixVar>,
+    v: Vec<MatrixVar>,
+}
+
+fn variables(problem: &mut Problem, model: &FaultBufferModel, prefix: &str) -> Vars {
+    let theta = model.theta();
+    let p = (0..theta)
+        .map(|j| {
+            let (n, nf) = model.dims(j);
+            problem.symmetric(&format!("P({j})"), n + nf)
+        })
+        .collect();
+    let l = (0..theta).map(|j| problem.full_structured(&format!("{prefix}L({j})"), &model.l_mask[j])).collect();
+    let v = (0..theta).map(|j| problem.full_structured(&format!("{prefix}V({j})"), &model.v_mask[j])).collect();
+    Vars { p, l, v }
+}
+
+impl Vars {
+    /// `Q(j) M = [L; V] M` (or `Z M`) as an expression with `n_e` rows.
+    fn q_times(&self, model: &FaultBufferModel, j: usize, m: &DMatrix<f64>) -> Expr {
+        let (n1, nf1) = model.dims((j + 1) % model.theta());
+        let mut top = DMatrix::zeros(n1 + nf1, n1);
+        top.rows_mut(0, n1).fill_with_identity();
+        let mut bottom = DMatrix::zeros(n1 + nf1, nf1);
+        bottom.rows_mut(n1, nf1).fill_with_identity();
+        Expr::term(&top, self.l[j], m) + Expr::term(&bottom, self.v[j], m)
+    }
+}
+
+/// `-γ I_k` with `γ` fixed or a decision.
+fn minus_gamma(gamma: &Gamma, k: usize) -> Expr {
+    match gamma {
+        Gamma::Fixed(g) => Expr::constant(&(DMatrix::identity(k, k) * -*g)),
+        Gamma::Variable(s) => Expr::scalar(*s, &-DMatrix::identity(k, k)),
+    }
+}
+
+enum Gamma {
+    Fixed(f64),
+    Variable(super::lmi::ScalarVar),
+}
+
+/// The bounded-real LMI (5.25) of step `j` with the (1, 1) block `top` (`P(j+1) - 2I`
+/// printed, `P(j+1) - G - G^T` reformulated) and `M A_e0 + (Q or Z) A_e1` etc. with `M = I`
+/// (printed) or `G` (reformulated).
+fn brl(
+    model: &FaultBufferModel,
+    vars: &Vars,
+    j: usize,
+    top: Expr,
+    left: &dyn Fn(&DMatrix<f64>) -> Expr,
+    gamma: &Gamma,
+) -> BlockMatrix {
+    let ne = model.a_e0(j).ncols();
+    let ne1 = model.a_e0(j).nrows();
+    let nw = model.b_e0(j).ncols();
+    BlockMatrix::new(&[ne1, ne, nw, ne])
+        .block(0, 0, top)
+        .block(0, 1, left(&model.a_e0(j)) + vars.q_times(model, j, &model.a_e1(j)))
+        .block(0, 2, left(&model.b_e0(j)) + vars.q_times(model, j, &model.b_e1(j)))
+        .block(1, 1, -Expr::var(vars.p[j]))
+        .block(1, 3, Expr::identity(ne))
+        .block(2, 2, minus_gamma(gamma, nw))
+        .block(3, 3, minus_gamma(gamma, ne))
+}
+
+/// The pole LMI (5.24) (or its dilation) of step `j`: `[top, M A_e0 + Q A_e1 - α M; *, -τ² P(j)]`.
+fn region(
+    model: &FaultBufferModel,
+    vars: &Vars,
+    p: MatrixVar,
+    j: usize,
+    top: Expr,
+    left: &dyn Fn(&DMatrix<f64>) -> Expr,
+    (alpha, tau): (f64, f64),
+) -> BlockMatrix {
+    let a = model.a_e0(j);
+    let shift = DMatrix::identity(a.nrows(), a.ncols()) * alpha;
+    BlockMatrix::new(&[a.nrows(), a.ncols()])
+        .block(0, 0, top)
+        .block(0, 1, left(&(&a - shift)) + vars.q_times(model, j, &model.a_e1(j)))
+        .block(1, 1, Expr::var(p) * -(tau * tau))
+}
+
+/// Theorems 1 and 2 exactly as printed ((5.24), (5.25), `P(j) >> 0`): the solve, LMI Lab's
+/// `feasp` with its `t_min` and gains, and their exact figures.
+///
+/// # Errors
+/// [`DesignError::Lmi`] if feasp itself fails; [`DesignError::Settings`] for a
+/// non-positive `γ` or `τ`.
+pub fn literal(model: &FaultBufferModel, settings: &LiteralSettings) -> Result<LiteralOutcome, DesignError> {
+    if let Some(g) = settings.gamma.filter(|g| !(g.is_finite() && *g > 0.0)) {
+        return Err(DesignError::Settings { field: "gamma", message: format!("must be > 0, got {g}") });
+    }
+    let start = Instant::now();
+    let theta = model.theta();
+    let mut problem = Problem::new();
+    let vars = variables(&mut problem, model, "");
+    let gamma = match settings.gamma {
+        Some(g) => Gamma::Fixed(g),
+        None => Gamma::Variable(problem.scalar("gamma")),
+    };
+    let identity = |m: &DMatrix<f64>| Expr::constant(m);
+    for j in 0..theta {
+        let pn = vars.p[(j + 1) % theta];
+        let two = DMatrix::identity(pn.rows(), pn.rows()) * 2.0;
+        let top = || Expr::var(pn) - Expr::constant(&two);
+        problem.constrain(
+            &format!("P({j}) > 0"),
+            BlockMatrix::single(pn.rows(), Expr::var(vars.p[j])),
+            Sense::PositiveDefinite,
+        )?;
+        if let Some(r) = settings.region {
+            problem.constrain(
+                &format!("(5.24) j={j}"),
+                region(model, &vars, vars.p[j], j, top(), &identity, r),
+                Sense::NegativeDefinite,
+            )?;
+        }
+        problem.constrain(
+            &format!("(5.25) j={j}"),
+            brl(model, &vars, j, top(), &identity, &gamma),
+            Sense::NegativeDefinite,
+        )?;
+    }
+    let solve = problem.solve(&settings.lmi).map(|s| s.report);
+    let feasp = problem.feasp(&settings.lmi)?;
+    let gains = Gains {
+        l: vars.l.iter().map(|&l| feasp.solution.value(l).clone()).collect(),
+        v: vars.v.iter().map(|&v| feasp.solution.value(v).clone()).collect(),
+    };
+    let verification = model.verify(&gains, &SweepSettings::default())?;
+    Ok(LiteralOutcome {
+        solve,
+        feasp_t: feasp.t_min,
+        gains,
+        verification,
+        solve_seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Settings of [`design`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSettings {
+    /// `Some(γ)`: find gains for this `γ`; `None`: minimise `γ`.
+    pub gamma: Option<f64>,
+    /// A bound `r < 1` on the spectral radius of the error monodromy `Φ_e` (reading 10);
+    /// `None` for none beyond stability.
+    pub spectral_radius: Option<f64>,
+    /// The LMI solver's settings.
+    pub lmi: LmiSettings,
+}
+
+/// A verified design of the reformulation.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// The `γ` the LMIs certify (given or minimised).
+    pub gamma: f64,
+    /// The gains `Q = G^{-1} Z`.
+    pub gains: Gains,
+    /// Their exact figures: `l2_gain <= gamma`, `spectral_radius` below the bound.
+    pub verification: Verification,
+    /// The LMI solve's report (status, iterations, worst margin).
+    pub report: Report,
+    /// Wall-clock time of building, solving and verifying, seconds.
+    pub solve_seconds: f64,
+}
+
+/// The reformulated design (module docs): block-diagonal slack `G(j)`, gain pattern kept,
+/// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
+///
+/// # Errors
+/// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0` or
+/// a bound outside `(0, 1]`; [`DesignError::Norm`].
+pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Design, DesignError> {
+    if let Some(g) = settings.gamma.filter(|g| !(g.is_finite() && *g > 0.0)) {
+        return Err(DesignError::Settings { field: "gamma", message: format!("must be > 0, got {g}") });
+    }
+    if let Some(r) = settings.spectral_radius.filter(|r| !(*r > 0.0 && *r <= 1.0)) {
+        return Err(DesignError::Settings { field: "spectral_radius", message: format!("must be in (0, 1], got {r}") });
+    }
+    let start = Instant::now();
+    let theta = model.theta();
+    let mut problem = Problem::new();
+    let vars = variables(&mut problem, model, "Z");
+    let g_var = match settings.gamma {
+        Some(g) => Gamma::Fixed(g),
+        None => Gamma::Variable(problem.scalar("gamma")),
+    };
+    let slack: Vec<MatrixVar> =
+        (0..theta).map(|j| problem.full_structured(&format!("G({j})"), &slack_mask(model, (j + 1) % theta))).collect();
+    let p_r: Vec<MatrixVar> = match settings.spectral_radius {
+        Some(_) => (0..theta).map(|j| problem.symmetric(&format!("P_r({j})"), model.a_e0(j).ncols())).collect(),
+        None => Vec::new(),
+    };
+    for (j, &g) in slack.iter().enumerate() {
+        let top = |p: MatrixVar| Expr::var(p) - Expr::var(g).he();
+        let pn = vars.p[(j + 1) % theta];
+        problem.constrain(
+            &format!("P({j}) > 0"),
+            BlockMatrix::single(pn.rows(), Expr::var(vars.p[j])),
+            Sense::PositiveDefinite,
+        )?;
+        problem.constrain(
+            &format!("BRL j={j}"),
+            brl(model, &vars, j, top(pn), &|m| gm(g, m), &g_var),
+            Sense::NegativeDefinite,
+        )?;
+        if let Some(r) = settings.spectral_radius {
+            let beta = r.powf(1.0 / theta as f64);
+            let pr = p_r[j];
+            problem.constrain(
+                &format!("P_r({j}) > 0"),
+                BlockMatrix::single(pr.rows(), Expr::var(pr)),
+                Sense::PositiveDefinite,
+            )?;
+            problem.constrain(
+                &format!("rho j={j}"),
+                region(model, &vars, pr, j, top(p_r[(j + 1) % theta]), &|m| gm(g, m), (0.0, beta)),
+                Sense::NegativeDefinite,
+            )?;
+        }
+    }
+    if let Gamma::Variable(s) = g_var {
+        problem.minimize(&Objective::new().scalar(s, 1.0))?;
+    }
+    let solution = problem.solve(&settings.lmi)?;
+    let gamma = match g_var {
+        Gamma::Fixed(g) => g,
+        Gamma::Variable(s) => solution.scalar(s),
+    };
+    let mut gains = Gains { l: Vec::with_capacity(theta), v: Vec::with_capacity(theta) };
+    for (j, &g) in slack.iter().enumerate() {
+        let (n1, nf1) = model.dims((j + 1) % theta);
+        let mut z = DMatrix::zeros(n1 + nf1, model.c[j].nrows());
+        z.rows_mut(0, n1).copy_from(solution.value(vars.l[j]));
+        z.rows_mut(n1, nf1).copy_from(solution.value(vars.v[j]));
+        // The verified BRL gives G + G^T > P(j+1) > 0, so G is non-singular.
+        let q = solution.value(g).clone().lu().solve(&z).expect("G + G^T > 0 makes G non-singular");
+        gains.l.push(q.rows(0, n1).zip_map(&model.l_mask[j], |v, free| if free { v } else { 0.0 }));
+        gains.v.push(q.rows(n1, nf1).zip_map(&model.v_mask[j], |v, free| if free { v } else { 0.0 }));
+    }
+    let verification = model.verify(&gains, &SweepSettings::default())?;
+    Ok(Design { gamma, gains, verification, report: solution.report, solve_seconds: start.elapsed().as_secs_f64() })
+}
+
+/// `G M`: the slack times a constant of the error model.
+fn gm(g: MatrixVar, m: &DMatrix<f64>) -> Expr {
+    Expr::right_mul(g, m)
+}
+
+/// The block-diagonal pattern of `G(j)` over the entries of `[x(k, j+1); f(k, j+1)]`.
+fn slack_mask(model: &FaultBufferModel, jn: usize) -> DMatrix<bool> {
+    let (n, nf) = model.dims(jn);
+    let mut mask = DMatrix::from_element(n + nf, n + nf, false);
+    let layout = &model.layout[jn];
+    for (k, _) in layout.iter().enumerate() {
+        for (off, base, len) in [
+            (model.x_off[jn][k], 0, block_len(&model.x_off[jn], k, n)),
+            (model.f_off[jn][k], n, block_len(&model.f_off[jn], k, nf)),
+        ] {
+            mask.view_mut((base + off, base + off), (len, len)).fill(true);
+        }
+    }
+    mask
+}
+
+/// Length of block `k` of a stacked vector with offsets `off` and total `total`.
+fn block_len(off: &[usize], k: usize, total: usize) -> usize {
+    off.get(k + 1).copied().unwrap_or(total) - off[k]
+}
+
+/// Section 6.3: which printed design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ThesisCase {
+    /// Section 6.3.1, (6.8): sensor faults, non-shared residuals, `γ = 3.18`.
+    SensorNonShared,
+    /// Section 6.3.2, (6.10): sensor faults, shared residuals, `γ = 3.18`.
+    SensorShared,
+    /// Section 6.3.3, (6.13): actuator faults, non-shared residuals, `γ = 3.31`.
+    ActuatorNonShared,
+    /// Section 6.3.4, (6.14): actuator faults, shared residuals, `γ = 3.5`.
+    ActuatorShared,
+}
+
+impl ThesisCase {
+    /// The `γ` the thesis claims.
+    pub fn claimed_gamma(self) -> f64 {
+        match self {
+            ThesisCase::SensorNonShared | ThesisCase::SensorShared => 3.18,
+            ThesisCase::ActuatorNonShared => 3.31,
+            ThesisCase::ActuatorShared => 3.5,
+        }
+    }
+
+    /// The residual structure.
+    pub fn residuals(self) -> Residuals {
+        match self {
+            ThesisCase::SensorNonShared | ThesisCase::ActuatorNonShared => Residuals::NonShared,
+            ThesisCase::SensorShared | ThesisCase::ActuatorShared => Residuals::Shared,
+        }
+    }
+
+    /// The printed gains as `(j, i, p, value)` entries (0-based; see
+    /// [`FaultBufferModel::gains_from_entries`]) for `L` and `V`. The shared actuator
+    /// case prints `L_1(0) = 0.1682` where every other case has about 1.17; kept as
+    /// printed.
+    #[allow(clippy::type_complexity)]
+    pub fn printed(self) -> (Vec<(usize, usize, usize, f64)>, Vec<(usize, usize, usize, f64)>) {
+        // (j, CS, buffer position of the own newest sample) of the non-shared pattern.
+        const OWN: [(usize, usize, usize); 6] = [(0, 0, 3), (1, 1, 3), (2, 0, 4), (3, 0, 5), (3, 1, 4), (3, 2, 2)];
+        let own = |values: &[f64]| OWN.iter().zip(values).map(|(&(j, i, p), &v)| (j, i, p, v)).collect::<Vec<_>>();
+        match self {
+            ThesisCase::SensorNonShared => (
+                own(&[0.1505, 0.1400, 0.1378, 0.1496, 0.1400, 0.1145]),
+                own(&[0.3400, 0.3441, 0.3444, 0.3394, 0.3441, 0.3544]),
+            ),
+            ThesisCase::SensorShared => {
+                let mut l = own(&[0.1505, 0.1398, 0.1376, 0.1496, 0.1398, 0.1143]);
+                l.extend([
+                    (0, 0, 5, 0.0002),
+                    (1, 1, 4, 0.0003),
+                    (3, 2, 0, 0.0001),
+                    (3, 2, 3, 0.0002),
+                    (3, 2, 1, 0.0002),
+                ]);
+                let mut v = own(&[0.3400, 0.3441, 0.3445, 0.3394, 0.3441, 0.3545]);
+                v.push((2, 0, 3, -0.0001));
+                (l, v)
+            }
+            ThesisCase::ActuatorNonShared => {
+                (own(&[1.1710, 1.1984, 1.0672, 1.1767, 1.1984, 0.9992]), own(&[0.3294, 0.2538, 0.1303, 0.3406, 0.2538]))
+            }
+            ThesisCase::ActuatorShared => {
+                let mut l = own(&[0.1682, 1.1778, 1.0669, 1.1736, 1.1778, 0.9992]);
+                l.extend([
+                    (0, 0, 5, 0.0001),
+                    (1, 1, 4, 0.0002),
+                    (3, 2, 0, 0.0001),
+                    (3, 2, 3, 0.0002),
+                    (3, 2, 5, 0.0001),
+                    (3, 2, 1, 0.0002),
+                    (3, 2, 4, 0.0001),
+                ]);
+                (l, own(&[0.3250, 0.2232, 0.1267, 0.3354, 0.2232]))
+            }
+        }
+    }
+}
