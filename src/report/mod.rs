@@ -1,6 +1,7 @@
 //! Reports: the JSON documents of the CLI contract (DESIGN.md section 6).
 
 pub mod model;
+pub mod plot;
 pub mod summary;
 
 use nalgebra::{DMatrix, DVector};

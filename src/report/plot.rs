@@ -1,0 +1,194 @@
+//! PNG plots of a closed-loop run in the style of Figs. 6.2-6.6: the tank levels, each
+//! fault channel's injected value against its estimate, and the pump flows.
+//!
+//! Text is drawn with DejaVu Sans (Debian's `fonts-dejavu-core`, installed by
+//! `scripts/setup`), loaded once at run time.
+
+use crate::sim::run::Trace;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// Where the font is looked for.
+const FONT_PATHS: [&str; 2] =
+    ["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/dejavu/DejaVuSans.ttf"];
+
+/// A plotting failure.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// No font file was found.
+    #[error("no font for the plot labels: install fonts-dejavu-core (looked in {0:?})")]
+    NoFont(&'static [&'static str]),
+    /// Drawing or writing a PNG failed.
+    #[error("drawing {file}: {message}")]
+    Draw {
+        /// The PNG.
+        file: PathBuf,
+        /// What failed.
+        message: String,
+    },
+}
+
+fn font() -> Result<(), PlotError> {
+    static LOADED: OnceLock<bool> = OnceLock::new();
+    let ok = *LOADED.get_or_init(|| {
+        FONT_PATHS.iter().find_map(|p| std::fs::read(p).ok()).is_some_and(|bytes| {
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            register_font("sans-serif", FontStyle::Normal, bytes).is_ok()
+        })
+    });
+    if ok {
+        Ok(())
+    } else {
+        Err(PlotError::NoFont(&FONT_PATHS))
+    }
+}
+
+/// At most `max` evenly spaced indices of `0..n`.
+fn decimate(n: usize, max: usize) -> impl Iterator<Item = usize> {
+    let step = n.div_ceil(max).max(1);
+    (0..n).step_by(step)
+}
+
+/// A labelled line: name, colour, `(t, value)` points.
+type Line = (String, RGBColor, Vec<(f64, f64)>);
+
+/// One panel: a titled chart with a time axis and labelled lines.
+struct Panel<'a> {
+    title: String,
+    y_label: &'a str,
+    series: Vec<Line>,
+}
+
+fn draw(file: &Path, panels: &[Panel], height_each: u32) -> Result<(), PlotError> {
+    let err = |e: &dyn std::fmt::Display| PlotError::Draw { file: file.to_path_buf(), message: e.to_string() };
+    let root = BitMapBackend::new(file, (1100, height_each * panels.len() as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    for (area, panel) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
+        let points = panel.series.iter().flat_map(|s| s.2.iter());
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+        for &(x, y) in points {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if x0 > x1 {
+            continue;
+        }
+        let pad = ((y1 - y0) * 0.08).max(1e-6);
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
+            .map_err(|e| err(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(panel.y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(&e))?;
+        for (name, color, data) in &panel.series {
+            let color = *color;
+            chart
+                .draw_series(LineSeries::new(data.iter().copied(), color.stroke_width(2)))
+                .map_err(|e| err(&e))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))
+}
+
+const COLORS: [RGBColor; 3] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44)];
+
+/// Writes `levels.png` (Fig. 6.2), `faults.png` (Figs. 6.3-6.5: one panel per fault
+/// channel, injected against estimated) and `flows.png` (Fig. 6.6) into `dir`; returns
+/// the files written.
+///
+/// # Errors
+/// [`PlotError`] if the font is missing or a PNG cannot be written.
+pub fn write_plots(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    font()?;
+    let n = trace.t.len();
+    let idx: Vec<usize> = decimate(n, 3000).collect();
+    let series = |f: &dyn Fn(usize) -> f64| idx.iter().map(|&i| (trace.t[i], f(i))).collect::<Vec<_>>();
+    let levels = Panel {
+        title: "Water levels".into(),
+        y_label: "level (cm)",
+        series: (0..3)
+            .map(|k| (format!("tank {}", k + 1), COLORS[k], series(&|i| trace.levels[i][k] * 100.0)))
+            .collect(),
+    };
+    let flows = Panel {
+        title: "Pump flows".into(),
+        y_label: "flow (cm³/s)",
+        series: (0..2).map(|k| (format!("pump {}", k + 1), COLORS[k], series(&|i| trace.flows[i][k] * 1e6))).collect(),
+    };
+    let faults: Vec<Panel> = trace
+        .channels
+        .iter()
+        .enumerate()
+        .map(|(c, name)| {
+            let (unit, scale) = if name.ends_with(".sensor") { ("fault (cm)", 100.0) } else { ("fault (cm³/s)", 1e6) };
+            Panel {
+                title: format!("Fault and its estimate: {name}"),
+                y_label: unit,
+                series: vec![
+                    ("injected".into(), RGBColor(90, 90, 90), series(&|i| trace.f_true[i][c] * scale)),
+                    ("estimate".into(), COLORS[0], series(&|i| trace.f_hat[i][c] * scale)),
+                ],
+            }
+        })
+        .collect();
+    let files = [dir.join("levels.png"), dir.join("faults.png"), dir.join("flows.png")];
+    draw(&files[0], &[levels], 420)?;
+    draw(&files[1], &faults, 300)?;
+    draw(&files[2], &[flows], 420)?;
+    Ok(files.to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A short synthetic trace plots into three PNG files of the expected size.
+    #[test]
+    fn writes_three_pngs() {
+        let n = 500;
+        let trace = Trace {
+            channels: vec!["tank1.sensor".into(), "tank1.actuator".into()],
+            t_period: 0.024,
+            t: (0..n).map(|i| i as f64 * 0.1).collect(),
+            k: (0..n as u64).collect(),
+            j: vec![0; n],
+            levels: (0..n).map(|i| [0.3, 0.2, 0.25 + 1e-4 * i as f64]).collect(),
+            flows: vec![[2e-5, 5e-5]; n],
+            f_true: (0..n).map(|i| vec![if i > 200 { 0.07 } else { 0.0 }, 0.0]).collect(),
+            f_hat: (0..n).map(|i| vec![if i > 210 { 0.069 } else { 0.001 }, 1e-7]).collect(),
+            fresh: vec![vec![true, true]; n],
+            ..Default::default()
+        };
+        let dir = std::env::temp_dir().join(format!("wncs-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = write_plots(&trace, &dir).unwrap();
+        for (f, height) in files.iter().zip([420u32, 600, 420]) {
+            let bytes = std::fs::read(f).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG", "{}", f.display());
+            let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+            assert_eq!(h, height, "{}", f.display());
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
