@@ -26,6 +26,8 @@ scenario:
     pi0_fault: 1.0
     fault_weight: 0.1               # W_f: weight of the fault increment
     fault_leak: 1.0                 # rho: 1 = integrator
+    process_weight: 1.0             # sigma_d, sigma_v: sizes of d and v the estimator assumes
+    measurement_weight: 1.0         # (1, 1 as in the thesis)
   noise: {seed: 1, process_std: 0.0, measurement_std: 0.0}
   random_loss: {probability: 0.05, seed: 7}
   faults:                           # (6.1), periods inclusive

@@ -25,6 +25,8 @@ scenario:
     pi0_fault: 1.0
     fault_weight: 0.1               # W_f: weight of the fault increment
     fault_leak: 1.0                 # rho: 1 = integrator
+    process_weight: 1.0             # sigma_d, sigma_v: sizes of d and v the estimator assumes
+    measurement_weight: 1.0         # (1, 1 as in the thesis)
   noise: {seed: 1, process_std: 0.0, measurement_std: 0.0}
   faults:                           # (6.1), periods inclusive
     - {channel: tank1.sensor, value: 0.07, start_period: 8969, end_period: 13470}

@@ -60,6 +60,8 @@ pub struct IntegratedModel {
     pub n_plant: usize,
     /// Scheduler part of the state, `n_s`.
     pub n_s: usize,
+    /// Size of the lifted process disturbance `d`, the first block of `w`.
+    pub n_d: usize,
 }
 
 /// Stacks `[[a, b], [c, d]]`; the blocks must agree in size.
@@ -97,6 +99,7 @@ impl IntegratedModel {
             delivered: s.delivered.clone(),
             n_plant: n,
             n_s: s.n_s,
+            n_d: lifted.bd[0].ncols(),
         };
         for j in 0..theta {
             let (a, b, bd, c) = (&lifted.a[j], &lifted.b[j], &lifted.bd[j], &lifted.c[j]);
@@ -141,5 +144,21 @@ impl IntegratedModel {
     /// Number of units `theta`.
     pub fn theta(&self) -> usize {
         self.a.len()
+    }
+
+    /// The model with the unknown inputs weighted, `w = [σ_d d; σ_v v]` with `d`, `v` of
+    /// unit size: the first `n_d` columns of `B̄_d` and `D̄_d` (they carry `d`) are scaled
+    /// by `process`, the others (they carry `v`) by `measurement`. This tells an
+    /// H-infinity estimator the relative size of the disturbances (the thesis uses 1, 1).
+    pub fn with_noise_weights(&self, process: f64, measurement: f64) -> IntegratedModel {
+        let mut out = self.clone();
+        for (bd, dd) in out.bd.iter_mut().zip(out.dd.iter_mut()) {
+            for m in [bd, dd] {
+                let cols = m.ncols();
+                m.columns_mut(0, self.n_d).scale_mut(process);
+                m.columns_mut(self.n_d, cols - self.n_d).scale_mut(measurement);
+            }
+        }
+        out
     }
 }

@@ -29,6 +29,8 @@ pub struct Summary {
     pub network: NetworkStats,
     pub fault_weight: Option<f64>,
     pub fault_leak: Option<f64>,
+    pub process_weight: f64,
+    pub measurement_weight: f64,
 }
 
 /// The estimate series of channel `c`: the steps at which it was estimated.
@@ -87,6 +89,8 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         network: trace.network,
         fault_weight: augmented.then_some(s.estimator.fault.weight),
         fault_leak: augmented.then_some(s.estimator.fault.leak),
+        process_weight: s.estimator.process_weight,
+        measurement_weight: s.estimator.measurement_weight,
     }
 }
 

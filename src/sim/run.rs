@@ -54,8 +54,8 @@ pub struct Trace {
 /// The estimator of a scenario, ready to run: the filter and the physical scale of each
 /// fault channel (the estimate in m or m^3/s is `scale * f̂`).
 pub fn estimator(s: &Scenario) -> (KreinFilter, Vec<f64>) {
-    let m = &s.model.integrated;
     let e = &s.estimator;
+    let m = &s.model.integrated.with_noise_weights(e.process_weight, e.measurement_weight);
     let model = match e.kind {
         EstimatorKind::Krein => algorithm1_model(m),
         EstimatorKind::KreinAugmented => augmented_model(m, e.fault),

@@ -40,6 +40,10 @@ pub struct EstimatorConfig {
     pub fault: FaultModel,
     /// Levels of the initial estimate (m); `None`: the run's initial levels.
     pub initial_levels: Option<[f64; 3]>,
+    /// Weight `σ_d` of the process disturbance in the estimator's model (1: the thesis).
+    pub process_weight: f64,
+    /// Weight `σ_v` of the measurement noise in the estimator's model (1: the thesis).
+    pub measurement_weight: f64,
 }
 
 /// Noise levels and seed.
@@ -184,6 +188,10 @@ struct EstimatorSpec {
     fault_weight: Option<f64>,
     #[serde(default = "one")]
     fault_leak: f64,
+    #[serde(default = "one")]
+    process_weight: f64,
+    #[serde(default = "one")]
+    measurement_weight: f64,
 }
 
 #[derive(Deserialize)]
@@ -290,6 +298,9 @@ pub fn load_scenario(path: &Path, estimator: Option<EstimatorKind>) -> Result<Sc
     check(path, &field("fault_leak"), e.fault_leak > 0.0 && e.fault_leak <= 1.0, "must be in (0, 1]")?;
     let weight = e.fault_weight.unwrap_or(FaultModel::default().weight);
     check(path, &field("fault_weight"), weight.is_finite() && weight > 0.0, "must be > 0")?;
+    for (name, v) in [("process_weight", e.process_weight), ("measurement_weight", e.measurement_weight)] {
+        check(path, &field(name), v.is_finite() && v > 0.0, "must be > 0")?;
+    }
     let initial_levels = s.initial_levels.unwrap_or_else(|| params.equilibrium());
     for (field, levels) in [
         ("scenario.initial_levels", Some(initial_levels)),
@@ -378,6 +389,8 @@ pub fn load_scenario(path: &Path, estimator: Option<EstimatorKind>) -> Result<Sc
             pi0_fault: e.pi0_fault,
             fault: FaultModel { weight, leak: e.fault_leak },
             initial_levels: s.estimator_initial_levels,
+            process_weight: e.process_weight,
+            measurement_weight: e.measurement_weight,
         },
         noise,
         random_loss,
