@@ -48,6 +48,31 @@ pub(crate) fn parse_yaml<T: serde::de::DeserializeOwned>(path: &Path, text: &str
     })
 }
 
+/// Loads a plant file and an optional schedule file and builds every model of Chapter 3.
+/// Problems in the schedule itself are reported against `schedule` (or, with the default
+/// schedule, against `plant`).
+///
+/// # Errors
+/// An [`InputError`] naming the file and field.
+pub fn load_model(
+    plant: &Path,
+    schedule: Option<&Path>,
+) -> Result<(PlantDescription, crate::model::Model), InputError> {
+    let description = load_plant(plant)?;
+    let coupled = description.plant().map_err(|e| InputError::new(plant, format!("plant.{}", e.field()), e))?;
+    let names: Vec<String> = coupled.subsystems().iter().map(|s| s.name.clone()).collect();
+    let settings = match schedule {
+        Some(path) => load_schedule(path, &names)?,
+        None => crate::model::ModelSettings::default(),
+    };
+    let model = crate::model::Model::build(coupled, &settings).map_err(|e| {
+        let file = schedule.unwrap_or(plant);
+        let field = if schedule.is_some() { e.field() } else { format!("(default schedule) {}", e.field()) };
+        InputError::new(file, field, e)
+    })?;
+    Ok((description, model))
+}
+
 /// A matrix as a row-major list of rows.
 type Rows = Vec<Vec<f64>>;
 

@@ -92,8 +92,9 @@ pub fn buffer_layout(schedule: &Schedule, j: usize) -> Vec<BufferEntry> {
         .collect()
 }
 
-/// Offsets of the entries of a layout for block sizes `size(i)`, and the total.
-fn entry_offsets(layout: &[BufferEntry], size: impl Fn(usize) -> usize) -> (Vec<usize>, usize) {
+/// Offsets of the entries of a layout for block sizes `size(i)` of sub-system `i`, and
+/// the total size.
+pub fn entry_offsets(layout: &[BufferEntry], size: impl Fn(usize) -> usize) -> (Vec<usize>, usize) {
     let mut acc = 0;
     let offs = layout
         .iter()

@@ -7,8 +7,8 @@ use super::faults::{Fault, FaultTarget, Shape};
 use super::tank::PlantKind;
 use crate::estimate::krein::Horizon;
 use crate::estimate::krein_augmented::FaultModel;
-use crate::model::{Model, ModelSettings};
-use crate::params::{load_plant, load_schedule, read_yaml, InputError, PlantDescription};
+use crate::model::Model;
+use crate::params::{load_model, read_yaml, InputError, PlantDescription};
 use crate::plant::three_tank::ThreeTankParams;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -259,25 +259,11 @@ pub fn load_scenario(path: &Path, estimator: Option<EstimatorKind>) -> Result<Sc
     let s = spec.scenario;
     let dir = path.parent().unwrap_or(Path::new("."));
     let plant_file = dir.join(&s.plant);
-    let params = match load_plant(&plant_file)? {
-        PlantDescription::ThreeTank(t) => t,
-        PlantDescription::CoupledLti(_) => {
-            return Err(InputError::new(
-                path,
-                "scenario.plant",
-                "the simulator runs the three-tank (`kind: three_tank`)",
-            ))
-        }
-    };
-    let plant = params.plant().map_err(|e| InputError::new(&plant_file, format!("plant.{}", e.field()), e))?;
-    let names: Vec<String> = plant.subsystems().iter().map(|s| s.name.clone()).collect();
     let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
-    let settings = match &schedule_file {
-        Some(f) => load_schedule(f, &names)?,
-        None => ModelSettings::default(),
+    let (description, model) = load_model(&plant_file, schedule_file.as_deref())?;
+    let PlantDescription::ThreeTank(params) = description else {
+        return Err(InputError::new(path, "scenario.plant", "the simulator runs the three-tank (`kind: three_tank`)"));
     };
-    let model = Model::build(plant, &settings)
-        .map_err(|e| InputError::new(schedule_file.as_deref().unwrap_or(path), e.field(), e))?;
     check(path, "scenario.periods", s.periods > 0, "must be at least 1")?;
     let kind = estimator.unwrap_or(s.estimator);
     let block = match kind {
