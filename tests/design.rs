@@ -184,7 +184,7 @@ fn printed_gains_exact_l2_gain() {
 fn reformulated_sensor_design_is_feasible_and_verified() {
     for case in [ThesisCase::SensorNonShared, ThesisCase::SensorShared] {
         let m = fault_model(case);
-        let d = design(&m, &DesignSettings { gamma: Some(1e3), spectral_radius: None, lmi: lmi_settings() }).unwrap();
+        let d = design(&m, &DesignSettings { gamma: Some(1e3), ..Default::default() }).unwrap();
         eprintln!(
             "{case:?}: gamma {}, {:?}, margin {:e}, {:.2} s, {} iterations",
             d.gamma, d.verification, d.report.worst_margin, d.solve_seconds, d.report.iterations
@@ -196,4 +196,19 @@ fn reformulated_sensor_design_is_feasible_and_verified() {
         assert!(d.verification.l2_gain <= d.gamma);
         assert!(d.verification.spectral_radius < 1.0);
     }
+}
+
+/// Item (1): gamma minimised for the sensor case, non-shared residuals (the minimisation or,
+/// when it has no verified answer, the bisection over fixed-gamma solves); the returned gains
+/// pass the exact check (`design` refuses them otherwise).
+#[test]
+fn reformulated_sensor_gamma_minimised() {
+    let m = fault_model(ThesisCase::SensorNonShared);
+    let d = design(&m, &DesignSettings::default()).unwrap();
+    eprintln!("gamma {} ({}), {:?}, {:.1} s", d.gamma, d.search, d.verification, d.solve_seconds);
+    for t in &d.trials {
+        eprintln!("  {} -> {:?}", t.gamma, t.outcome);
+    }
+    assert!(d.verification.l2_gain <= d.gamma);
+    assert!(d.gamma <= 1e3, "the fixed gamma 1e3 is feasible");
 }

@@ -21,9 +21,11 @@ use wncs::estimate::krein::{gamma_min, gamma_stationary, KreinFilter, KreinSetti
 /// Relative change of P(k, 0) per period below which the Riccati recursion counts as
 /// stationary.
 const STATIONARY_TOL: f64 = 1e-10;
-use wncs::model::{Model, ModelSettings};
-use wncs::params::{load_plant, load_schedule, InputError, PlantDescription};
+use wncs::estimate::design_scenario::{load_design_scenario, DesignScenario};
+use wncs::params::{load_model, InputError, PlantDescription};
+use wncs::report::design::DesignReport;
 use wncs::report::model::ModelReport;
+use wncs::report::plot::write_plots;
 use wncs::report::summary::{summarise, write_trace};
 use wncs::sim::run::{estimator, simulate};
 use wncs::sim::scenario::{load_scenario, EstimatorKind, Scenario};
@@ -88,6 +90,17 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// LMI design of the decentralized fault estimator (Chapter 5; DESIGN.md reading 9):
+    /// Theorems 1-2 as printed, their reformulation, or the thesis's printed gains, each
+    /// checked by the exact l2 gain (params/scenarios/decentralized_*.yaml).
+    Design {
+        /// Design scenario file.
+        #[arg(long, value_name = "FILE")]
+        scenario: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 /// The estimators of a scenario.
@@ -135,7 +148,30 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::GammaMin { scenario: file, periods, estimator, stationary, json } => {
             gamma_min_cmd(&scenario(&file, periods, estimator)?, stationary, json)
         }
+        Command::Design { scenario: file, json } => design_cmd(&load_design_scenario(&file)?, json),
     }
+}
+
+fn design_cmd(s: &DesignScenario, json: bool) -> anyhow::Result<()> {
+    let r = DesignReport::run(s).with_context(|| format!("design of {}", s.name))?;
+    if json {
+        say!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.6}"));
+    say!("{}: {} design, {} residuals: {}", r.scenario, r.method, r.residuals, r.status);
+    say!(
+        "  gamma {} (claimed {}), l2 gain {}, spectral radius {}",
+        opt(r.gamma),
+        opt(r.claimed_gamma),
+        opt(r.l2_gain),
+        opt(r.spectral_radius)
+    );
+    say!("  worst margin {}, feasp t {}, {:.2} s", opt(r.worst_margin), opt(r.feasp_t), r.solve_seconds);
+    if let Some(e) = &r.error {
+        say!("  solver: {e}");
+    }
+    Ok(())
 }
 
 fn scenario(path: &Path, periods: Option<u64>, estimator: Option<EstimatorArg>) -> Result<Scenario, InputError> {
@@ -174,6 +210,7 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
     let summary_path = out.join("summary.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("writing {}", summary_path.display()))?;
+    let plots = write_plots(&trace, out).with_context(|| format!("plotting into {}", out.display()))?;
     let trace_path = out.join("trace.csv");
     let file = std::fs::File::create(&trace_path).with_context(|| format!("creating {}", trace_path.display()))?;
     write_trace(&trace, file).with_context(|| format!("writing {}", trace_path.display()))?;
@@ -205,7 +242,10 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
             f.settling_time_s.map_or("-".to_string(), |v| format!("{v:.1}"))
         );
     }
-    say!("  wrote {} and {}", summary_path.display(), trace_path.display());
+    say!("  wrote {}, {}", summary_path.display(), trace_path.display());
+    for p in plots {
+        say!("  wrote {}", p.display());
+    }
     Ok(())
 }
 
@@ -263,25 +303,8 @@ fn gamma_min_cmd(s: &Scenario, stationary: bool, json: bool) -> anyhow::Result<(
     Ok(())
 }
 
-/// Loads the plant and schedule and builds every model; problems are [`InputError`]s.
-fn build(params: &Path, schedule: Option<&Path>) -> Result<(PlantDescription, Model), InputError> {
-    let description = load_plant(params)?;
-    let plant = description.plant().map_err(|e| InputError::new(params, format!("plant.{}", e.field()), e))?;
-    let names: Vec<String> = plant.subsystems().iter().map(|s| s.name.clone()).collect();
-    let settings = match schedule {
-        Some(path) => load_schedule(path, &names)?,
-        None => ModelSettings::default(),
-    };
-    let model = Model::build(plant, &settings).map_err(|e| {
-        let file = schedule.unwrap_or(params);
-        let field = if schedule.is_some() { e.field() } else { format!("(default schedule) {}", e.field()) };
-        InputError::new(file, field, e)
-    })?;
-    Ok((description, model))
-}
-
 fn model(params: &Path, schedule: Option<&Path>, json: bool) -> anyhow::Result<()> {
-    let (description, model) = build(params, schedule)?;
+    let (description, model) = load_model(params, schedule)?;
     let three_tank = match &description {
         PlantDescription::ThreeTank(t) => Some(t),
         PlantDescription::CoupledLti(_) => None,

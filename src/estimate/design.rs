@@ -67,7 +67,7 @@
 use super::lmi::{BlockMatrix, Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
 use super::periodic_norm::{NormError, PeriodicSystem, SweepSettings};
 use crate::model::Model;
-use crate::periodic::lifting::BufferEntry;
+use crate::periodic::lifting::{entry_offsets, BufferEntry};
 use nalgebra::DMatrix;
 use std::time::Instant;
 
@@ -88,6 +88,18 @@ pub enum DesignError {
         unit: usize,
         /// What is wrong.
         detail: String,
+    },
+    /// The returned gains fail the exact check: l2 gain above `γ` or `ρ(Φ_e)` above the bound.
+    #[error(
+        "the design fails its exact check: l2 gain {l2_gain} for gamma {gamma}, spectral radius {spectral_radius}"
+    )]
+    NotVerified {
+        /// The `γ` the LMIs certified.
+        gamma: f64,
+        /// The exact l2 gain of the gains.
+        l2_gain: f64,
+        /// `ρ(Φ_e)`.
+        spectral_radius: f64,
     },
     /// The plant has no fault channel.
     #[error("the plant has no fault channel: nothing to estimate")]
@@ -173,20 +185,6 @@ pub struct Verification {
     pub l2_gain: f64,
     /// Where the gain peaks, radians per period.
     pub frequency: f64,
-}
-
-/// Offsets of the entries of a layout for block sizes `size(i)`, and the total.
-fn entry_offsets(layout: &[BufferEntry], size: impl Fn(usize) -> usize) -> (Vec<usize>, usize) {
-    let mut acc = 0;
-    let offs = layout
-        .iter()
-        .map(|e| {
-            let o = acc;
-            acc += size(e.subsystem);
-            o
-        })
-        .collect();
-    (offs, acc)
 }
 
 impl FaultBufferModel {
@@ -510,46 +508,93 @@ impl Vars {
     }
 }
 
-/// `-γ I_k` with `γ` fixed or a decision.
-fn minus_gamma(gamma: &Gamma, k: usize) -> Expr {
-    match gamma {
-        Gamma::Fixed(g) => Expr::constant(&(DMatrix::identity(k, k) * -*g)),
-        Gamma::Variable(s) => Expr::scalar(*s, &-DMatrix::identity(k, k)),
+/// The error model (5.22) of step `j` in the coordinates `e' = T e`, `T(j) = diag(I_n, s I_nf)`
+/// (the fault coordinates scaled by `s`):
+///
+/// ```text
+///   A'_e0 = T(j+1) A_e0 T(j)^-1,  A'_e1 = A_e1 T(j)^-1,  B'_e0 = T(j+1) B_e0,  B'_e1 = B_e1,
+///   e = C' e',  C' = T(j)^-1,      Q' = T(j+1) Q  (L' = L, V' = s V).
+/// ```
+///
+/// A change of state coordinates: the l2 gain `w̄ -> e` and the gain pattern are unchanged;
+/// `s = 1` is the model as it is. With `s` about the size of `E_d,f`, the fault part of
+/// `A'_e0` is of order 1 (the actuator case has `E_d,f` about 0.008).
+struct Step {
+    a0: DMatrix<f64>,
+    a1: DMatrix<f64>,
+    b0: DMatrix<f64>,
+    b1: DMatrix<f64>,
+    /// `C'`, square: the output `e` of the performance index (5.23).
+    c_out: DMatrix<f64>,
+}
+
+/// `diag(T(j))` of [`Step`].
+fn scaling(model: &FaultBufferModel, j: usize, s: f64) -> Vec<f64> {
+    let (n, nf) = model.dims(j);
+    std::iter::repeat_n(1.0, n).chain(std::iter::repeat_n(s, nf)).collect()
+}
+
+fn step(model: &FaultBufferModel, j: usize, s: f64) -> Step {
+    let (tj, tn) = (scaling(model, j, s), scaling(model, (j + 1) % model.theta(), s));
+    let rows = |m: DMatrix<f64>| DMatrix::from_fn(m.nrows(), m.ncols(), |r, c| m[(r, c)] * tn[r]);
+    let cols = |m: DMatrix<f64>| DMatrix::from_fn(m.nrows(), m.ncols(), |r, c| m[(r, c)] / tj[c]);
+    Step {
+        a0: cols(rows(model.a_e0(j))),
+        a1: cols(model.a_e1(j)),
+        b0: rows(model.b_e0(j)),
+        b1: model.b_e1(j),
+        c_out: DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(tj.len(), tj.iter().map(|t| 1.0 / t))),
     }
 }
 
+/// How `γ` enters the bounded-real LMI.
+#[derive(Clone, Copy)]
 enum Gamma {
+    /// `-γ I` blocks as printed in (5.25).
     Fixed(f64),
+    /// `γ` a decision variable (`-γ I` blocks).
     Variable(super::lmi::ScalarVar),
+}
+
+/// `-γ I_k` of (5.25) (`-I_k` when normalised).
+fn minus_gamma(gamma: Gamma, k: usize) -> Expr {
+    match gamma {
+        Gamma::Fixed(g) => Expr::constant(&(DMatrix::identity(k, k) * -g)),
+        Gamma::Variable(s) => Expr::scalar(s, &-DMatrix::identity(k, k)),
+    }
 }
 
 /// The bounded-real LMI (5.25) of step `j` with the (1, 1) block `top` (`P(j+1) - 2I`
 /// printed, `P(j+1) - G - G^T` reformulated) and `M A_e0 + (Q or Z) A_e1` etc. with `M = I`
-/// (printed) or `G` (reformulated).
+/// (printed) or `G` (reformulated); the (2, 4) block is the output matrix `C'^T` (`I` as
+/// printed).
 fn brl(
     model: &FaultBufferModel,
+    st: &Step,
     vars: &Vars,
     j: usize,
     top: Expr,
     left: &dyn Fn(&DMatrix<f64>) -> Expr,
-    gamma: &Gamma,
+    gamma: Gamma,
 ) -> BlockMatrix {
-    let ne = model.a_e0(j).ncols();
-    let ne1 = model.a_e0(j).nrows();
-    let nw = model.b_e0(j).ncols();
-    BlockMatrix::new(&[ne1, ne, nw, ne])
+    let (ne1, ne) = st.a0.shape();
+    let nw = st.b0.ncols();
+    let out = st.c_out.transpose();
+    BlockMatrix::new(&[ne1, ne, nw, st.c_out.nrows()])
         .block(0, 0, top)
-        .block(0, 1, left(&model.a_e0(j)) + vars.q_times(model, j, &model.a_e1(j)))
-        .block(0, 2, left(&model.b_e0(j)) + vars.q_times(model, j, &model.b_e1(j)))
+        .block(0, 1, left(&st.a0) + vars.q_times(model, j, &st.a1))
+        .block(0, 2, left(&st.b0) + vars.q_times(model, j, &st.b1))
         .block(1, 1, -Expr::var(vars.p[j]))
-        .block(1, 3, Expr::identity(ne))
+        .block(1, 3, Expr::constant(&out))
         .block(2, 2, minus_gamma(gamma, nw))
-        .block(3, 3, minus_gamma(gamma, ne))
+        .block(3, 3, minus_gamma(gamma, st.c_out.nrows()))
 }
 
 /// The pole LMI (5.24) (or its dilation) of step `j`: `[top, M A_e0 + Q A_e1 - α M; *, -τ² P(j)]`.
+#[allow(clippy::too_many_arguments)]
 fn region(
     model: &FaultBufferModel,
+    st: &Step,
     vars: &Vars,
     p: MatrixVar,
     j: usize,
@@ -557,11 +602,11 @@ fn region(
     left: &dyn Fn(&DMatrix<f64>) -> Expr,
     (alpha, tau): (f64, f64),
 ) -> BlockMatrix {
-    let a = model.a_e0(j);
+    let a = &st.a0;
     let shift = DMatrix::identity(a.nrows(), a.ncols()) * alpha;
     BlockMatrix::new(&[a.nrows(), a.ncols()])
         .block(0, 0, top)
-        .block(0, 1, left(&(&a - shift)) + vars.q_times(model, j, &model.a_e1(j)))
+        .block(0, 1, left(&(a - shift)) + vars.q_times(model, j, &st.a1))
         .block(1, 1, Expr::var(p) * -(tau * tau))
 }
 
@@ -585,6 +630,7 @@ pub fn literal(model: &FaultBufferModel, settings: &LiteralSettings) -> Result<L
     };
     let identity = |m: &DMatrix<f64>| Expr::constant(m);
     for j in 0..theta {
+        let st = step(model, j, 1.0);
         let pn = vars.p[(j + 1) % theta];
         let two = DMatrix::identity(pn.rows(), pn.rows()) * 2.0;
         let top = || Expr::var(pn) - Expr::constant(&two);
@@ -596,13 +642,13 @@ pub fn literal(model: &FaultBufferModel, settings: &LiteralSettings) -> Result<L
         if let Some(r) = settings.region {
             problem.constrain(
                 &format!("(5.24) j={j}"),
-                region(model, &vars, vars.p[j], j, top(), &identity, r),
+                region(model, &st, &vars, vars.p[j], j, top(), &identity, r),
                 Sense::NegativeDefinite,
             )?;
         }
         problem.constrain(
             &format!("(5.25) j={j}"),
-            brl(model, &vars, j, top(), &identity, &gamma),
+            brl(model, &st, &vars, j, top(), &identity, gamma),
             Sense::NegativeDefinite,
         )?;
     }
@@ -625,58 +671,127 @@ pub fn literal(model: &FaultBufferModel, settings: &LiteralSettings) -> Result<L
 /// Settings of [`design`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct DesignSettings {
-    /// `Some(γ)`: find gains for this `γ`; `None`: minimise `γ`.
+    /// `Some(γ)`: find gains for this `γ`; `None`: minimise `γ` (module docs).
     pub gamma: Option<f64>,
     /// A bound `r < 1` on the spectral radius of the error monodromy `Φ_e` (reading 10);
     /// `None` for none beyond stability.
     pub spectral_radius: Option<f64>,
+    /// The scale `s > 0` of the fault coordinates of [`Step`] (an exact change of
+    /// coordinates); `None`: 1. [`FaultBufferModel::fault_scale`] (the largest `|E_d,f|`
+    /// or `|F_d,f|`) is the natural choice, but measured on the actuator cases it did not
+    /// turn clarabel's NumericalError into an answer.
+    pub fault_scale: Option<f64>,
+    /// Relative width at which the bisection on `γ` stops (`γ_hi / γ_lo <= 1 + tol`).
+    /// Default `0.02`.
+    pub bisection_tol: f64,
     /// The LMI solver's settings.
     pub lmi: LmiSettings,
+}
+
+impl Default for DesignSettings {
+    /// `γ` minimised, no bound on `ρ(Φ_e)`, automatic fault scale, bisection to 2 %,
+    /// default LMI settings.
+    fn default() -> Self {
+        DesignSettings {
+            gamma: None,
+            spectral_radius: None,
+            fault_scale: None,
+            bisection_tol: 0.02,
+            lmi: LmiSettings::default(),
+        }
+    }
+}
+
+/// How `γ` was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GammaSearch {
+    /// Given by the caller.
+    Fixed,
+    /// The LMI minimum of `γ` (one solve that passed its eigenvalue check).
+    Minimised,
+    /// Bisection over fixed-`γ` solves (the minimisation had no verified answer).
+    Bisection,
+}
+
+impl std::fmt::Display for GammaSearch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            GammaSearch::Fixed => "fixed",
+            GammaSearch::Minimised => "minimised",
+            GammaSearch::Bisection => "bisection",
+        })
+    }
+}
+
+/// One fixed-`γ` solve of a search, and what came of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GammaTrial {
+    /// The `γ` tried.
+    pub gamma: f64,
+    /// `Ok(worst margin)` or the solver's error as text.
+    pub outcome: Result<f64, String>,
 }
 
 /// A verified design of the reformulation.
 #[derive(Debug, Clone)]
 pub struct Design {
-    /// The `γ` the LMIs certify (given or minimised).
+    /// The `γ` the LMIs certify (given, minimised or the bisection's upper end).
     pub gamma: f64,
-    /// The gains `Q = G^{-1} Z`.
+    /// How `γ` was found.
+    pub search: GammaSearch,
+    /// Every solve of the search in order (empty for [`GammaSearch::Fixed`]): the minimisation
+    /// attempt as `γ = NaN`, then the fixed-`γ` solves.
+    pub trials: Vec<GammaTrial>,
+    /// The fault scale `s` used.
+    pub fault_scale: f64,
+    /// The gains `Q = T^{-1} G^{-1} Z`.
     pub gains: Gains,
     /// Their exact figures: `l2_gain <= gamma`, `spectral_radius` below the bound.
     pub verification: Verification,
-    /// The LMI solve's report (status, iterations, worst margin).
+    /// The report of the solve that gave the gains (status, iterations, worst margin).
     pub report: Report,
-    /// Wall-clock time of building, solving and verifying, seconds.
+    /// Wall-clock time of building, solving (all solves of the search) and verifying, seconds.
     pub solve_seconds: f64,
 }
 
-/// The reformulated design (module docs): block-diagonal slack `G(j)`, gain pattern kept,
-/// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
-///
-/// # Errors
-/// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0` or
-/// a bound outside `(0, 1]`; [`DesignError::Norm`].
-pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Design, DesignError> {
-    if let Some(g) = settings.gamma.filter(|g| !(g.is_finite() && *g > 0.0)) {
-        return Err(DesignError::Settings { field: "gamma", message: format!("must be > 0, got {g}") });
+impl FaultBufferModel {
+    /// The largest `|E_d,f|` or `|F_d,f|` entry over all units: the default fault scale of
+    /// [`DesignSettings::fault_scale`] (1 if both are zero).
+    pub fn fault_scale(&self) -> f64 {
+        let m = self.ef.iter().chain(&self.ff).flat_map(|m| m.iter()).fold(0.0_f64, |a, v| a.max(v.abs()));
+        if m > 0.0 {
+            m
+        } else {
+            1.0
+        }
     }
-    if let Some(r) = settings.spectral_radius.filter(|r| !(*r > 0.0 && *r <= 1.0)) {
-        return Err(DesignError::Settings { field: "spectral_radius", message: format!("must be in (0, 1], got {r}") });
-    }
-    let start = Instant::now();
+}
+
+/// One solve of the reformulated LMIs in the coordinates of [`Step`] with scale `s`: `γ`
+/// fixed (normalised LMI) or minimised; returns `γ`, the gains in the original coordinates
+/// and the report.
+fn solve_reformulated(
+    model: &FaultBufferModel,
+    s: f64,
+    gamma: Option<f64>,
+    rho: Option<f64>,
+    lmi: &LmiSettings,
+) -> Result<(f64, Gains, Report), DesignError> {
     let theta = model.theta();
     let mut problem = Problem::new();
     let vars = variables(&mut problem, model, "Z");
-    let g_var = match settings.gamma {
+    let g_var = match gamma {
         Some(g) => Gamma::Fixed(g),
         None => Gamma::Variable(problem.scalar("gamma")),
     };
     let slack: Vec<MatrixVar> =
         (0..theta).map(|j| problem.full_structured(&format!("G({j})"), &slack_mask(model, (j + 1) % theta))).collect();
-    let p_r: Vec<MatrixVar> = match settings.spectral_radius {
+    let p_r: Vec<MatrixVar> = match rho {
         Some(_) => (0..theta).map(|j| problem.symmetric(&format!("P_r({j})"), model.a_e0(j).ncols())).collect(),
         None => Vec::new(),
     };
     for (j, &g) in slack.iter().enumerate() {
+        let st = step(model, j, s);
         let top = |p: MatrixVar| Expr::var(p) - Expr::var(g).he();
         let pn = vars.p[(j + 1) % theta];
         problem.constrain(
@@ -686,10 +801,10 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
         )?;
         problem.constrain(
             &format!("BRL j={j}"),
-            brl(model, &vars, j, top(pn), &|m| gm(g, m), &g_var),
+            brl(model, &st, &vars, j, top(pn), &|m| gm(g, m), g_var),
             Sense::NegativeDefinite,
         )?;
-        if let Some(r) = settings.spectral_radius {
+        if let Some(r) = rho {
             let beta = r.powf(1.0 / theta as f64);
             let pr = p_r[j];
             problem.constrain(
@@ -699,18 +814,18 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
             )?;
             problem.constrain(
                 &format!("rho j={j}"),
-                region(model, &vars, pr, j, top(p_r[(j + 1) % theta]), &|m| gm(g, m), (0.0, beta)),
+                region(model, &st, &vars, pr, j, top(p_r[(j + 1) % theta]), &|m| gm(g, m), (0.0, beta)),
                 Sense::NegativeDefinite,
             )?;
         }
     }
-    if let Gamma::Variable(s) = g_var {
-        problem.minimize(&Objective::new().scalar(s, 1.0))?;
+    if let Gamma::Variable(v) = g_var {
+        problem.minimize(&Objective::new().scalar(v, 1.0))?;
     }
-    let solution = problem.solve(&settings.lmi)?;
+    let solution = problem.solve(lmi)?;
     let gamma = match g_var {
+        Gamma::Variable(v) => solution.scalar(v),
         Gamma::Fixed(g) => g,
-        Gamma::Variable(s) => solution.scalar(s),
     };
     let mut gains = Gains { l: Vec::with_capacity(theta), v: Vec::with_capacity(theta) };
     for (j, &g) in slack.iter().enumerate() {
@@ -720,11 +835,136 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
         z.rows_mut(n1, nf1).copy_from(solution.value(vars.v[j]));
         // The verified BRL gives G + G^T > P(j+1) > 0, so G is non-singular.
         let q = solution.value(g).clone().lu().solve(&z).expect("G + G^T > 0 makes G non-singular");
+        // Q = T(j+1)^-1 Q': L = L', V = V' / s.
         gains.l.push(q.rows(0, n1).zip_map(&model.l_mask[j], |v, free| if free { v } else { 0.0 }));
-        gains.v.push(q.rows(n1, nf1).zip_map(&model.v_mask[j], |v, free| if free { v } else { 0.0 }));
+        gains.v.push(q.rows(n1, nf1).zip_map(&model.v_mask[j], |v, free| if free { v / s } else { 0.0 }));
     }
+    Ok((gamma, gains, solution.report))
+}
+
+/// Whether a solver error means "no verified answer at this `γ`" (the bisection moves up)
+/// rather than a bug or bad input (the search stops).
+fn no_answer(e: &DesignError) -> bool {
+    matches!(
+        e,
+        DesignError::Lmi(LmiError::Infeasible { .. } | LmiError::Unknown { .. } | LmiError::Verification { .. })
+    )
+}
+
+/// The reformulated design (module docs): block-diagonal slack `G(j)`, gain pattern kept,
+/// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
+///
+/// `γ` minimised: one solve with `γ` a decision; if it has no verified answer (clarabel stops
+/// at `AlmostSolved` just outside the margin, or with numerical trouble, as it does on these
+/// buffered models), bisection on `log γ` over fixed-`γ` solves: the upper end
+/// starts at 10 and grows tenfold to `1e8` until a solve is verified, then the bracket is
+/// halved until `γ_hi / γ_lo <= 1 + bisection_tol`. (Dividing the LMI by `γ` made every
+/// sensor solve fail, because the absolute margin `eps` then grows with `γ`.) A fixed-`γ` solve that fails for any
+/// reason counts as "not feasible" there, so the reported `γ` is an upper bound of the LMI's
+/// optimum to that tolerance where the solver is reliable ([`Design::trials`] lists them).
+///
+/// # Errors
+/// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0`, a
+/// bound outside `(0, 1]`, a scale `<= 0` or a tolerance `<= 0`; [`DesignError::Norm`];
+/// [`DesignError::NotVerified`] if the exact l2 gain of the gains exceeds `γ` or `ρ(Φ_e)`
+/// exceeds the bound (or 1).
+pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Design, DesignError> {
+    if let Some(g) = settings.gamma.filter(|g| !(g.is_finite() && *g > 0.0)) {
+        return Err(DesignError::Settings { field: "gamma", message: format!("must be > 0, got {g}") });
+    }
+    if let Some(r) = settings.spectral_radius.filter(|r| !(*r > 0.0 && *r <= 1.0)) {
+        return Err(DesignError::Settings { field: "spectral_radius", message: format!("must be in (0, 1], got {r}") });
+    }
+    if let Some(s) = settings.fault_scale.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(DesignError::Settings { field: "fault_scale", message: format!("must be > 0, got {s}") });
+    }
+    if !(settings.bisection_tol.is_finite() && settings.bisection_tol > 0.0) {
+        let message = format!("must be > 0, got {}", settings.bisection_tol);
+        return Err(DesignError::Settings { field: "bisection_tol", message });
+    }
+    let start = Instant::now();
+    let s = settings.fault_scale.unwrap_or(1.0);
+    let rho = settings.spectral_radius;
+    let mut trials = Vec::new();
+    let (search, (gamma, gains, report)) = match settings.gamma {
+        Some(g) => (GammaSearch::Fixed, solve_reformulated(model, s, Some(g), rho, &settings.lmi)?),
+        None => match solve_reformulated(model, s, None, rho, &settings.lmi) {
+            Ok(found) => (GammaSearch::Minimised, found),
+            Err(e) if no_answer(&e) => {
+                trials.push(GammaTrial { gamma: f64::NAN, outcome: Err(e.to_string()) });
+                (GammaSearch::Bisection, bisect(model, s, rho, settings, &mut trials)?)
+            }
+            Err(e) => return Err(e),
+        },
+    };
     let verification = model.verify(&gains, &SweepSettings::default())?;
-    Ok(Design { gamma, gains, verification, report: solution.report, solve_seconds: start.elapsed().as_secs_f64() })
+    let r_e = verification.spectral_radius;
+    if !(verification.l2_gain <= gamma && r_e < 1.0 && rho.is_none_or(|r| r_e <= r)) {
+        return Err(DesignError::NotVerified {
+            gamma,
+            l2_gain: verification.l2_gain,
+            spectral_radius: verification.spectral_radius,
+        });
+    }
+    Ok(Design {
+        gamma,
+        search,
+        trials,
+        fault_scale: s,
+        gains,
+        verification,
+        report,
+        solve_seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The bisection of [`design`] on `log γ`.
+fn bisect(
+    model: &FaultBufferModel,
+    s: f64,
+    rho: Option<f64>,
+    settings: &DesignSettings,
+    trials: &mut Vec<GammaTrial>,
+) -> Result<(f64, Gains, Report), DesignError> {
+    let attempt = |g: f64, trials: &mut Vec<GammaTrial>| -> Result<Option<(f64, Gains, Report)>, DesignError> {
+        match solve_reformulated(model, s, Some(g), rho, &settings.lmi) {
+            Ok(found) => {
+                trials.push(GammaTrial { gamma: g, outcome: Ok(found.2.worst_margin) });
+                Ok(Some(found))
+            }
+            Err(e) if no_answer(&e) => {
+                trials.push(GammaTrial { gamma: g, outcome: Err(e.to_string()) });
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    };
+    let (mut lo, mut hi) = (1.0, 10.0);
+    let mut best = loop {
+        if let Some(found) = attempt(hi, trials)? {
+            break found;
+        }
+        if hi >= 1e8 {
+            let status = trials.last().and_then(|t| t.outcome.clone().err()).unwrap_or_default();
+            return Err(DesignError::Lmi(LmiError::Unknown {
+                status: format!("no verified solve for gamma in [10, 1e8]; last: {status}"),
+                iterations: 0,
+            }));
+        }
+        lo = hi;
+        hi *= 10.0;
+    };
+    while hi / lo > 1.0 + settings.bisection_tol {
+        let mid = (lo * hi).sqrt();
+        match attempt(mid, trials)? {
+            Some(found) => {
+                hi = mid;
+                best = found;
+            }
+            None => lo = mid,
+        }
+    }
+    Ok(best)
 }
 
 /// `G M`: the slack times a constant of the error model.

@@ -1,5 +1,6 @@
 //! Reports: the JSON documents of the CLI contract (DESIGN.md section 6).
 
+pub mod design;
 pub mod model;
 pub mod plot;
 pub mod summary;

@@ -1,0 +1,180 @@
+//! Design scenarios (`params/scenarios/decentralized_*.yaml`) for `wncs design`: the plant,
+//! schedule and residual structure of Chapter 5, and which design runs: Theorems 1-2 as
+//! printed ([`super::design::literal`]), the reformulation ([`super::design::design`]) or the
+//! thesis's printed gains of Section 6.3 as fixed input. Paths are relative to the file.
+//!
+//! ```yaml
+//! design:
+//!   plant: ../plants/three_tank.yaml
+//!   schedule: ../schedules/sampling.yaml   # optional
+//!   residuals: non_shared                  # non_shared (5.2) | shared (5.11)
+//!   method: reformulated                   # reformulated | literal | printed
+//!   gamma: null                            # null: minimise (reformulated, literal); a number: fixed
+//!   spectral_radius: null                  # reformulated: bound on rho of the error monodromy
+//!   fault_scale: null                      # reformulated: scale of the fault coordinates
+//!   region: {alpha: 0.0, tau: 1.0}         # literal: D(alpha, tau) of (5.24); null leaves it out
+//! ```
+
+use super::design::{DesignSettings, FaultBufferModel, LiteralSettings, Residuals, ThesisCase};
+use crate::params::{load_model, read_yaml, InputError, PlantDescription};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    design: Spec,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Spec {
+    #[serde(default)]
+    name: Option<String>,
+    plant: PathBuf,
+    #[serde(default)]
+    schedule: Option<PathBuf>,
+    residuals: ResidualsSpec,
+    method: MethodSpec,
+    #[serde(default)]
+    gamma: Option<f64>,
+    #[serde(default)]
+    spectral_radius: Option<f64>,
+    #[serde(default)]
+    fault_scale: Option<f64>,
+    #[serde(default = "default_region")]
+    region: Option<RegionSpec>,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum ResidualsSpec {
+    NonShared,
+    Shared,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum MethodSpec {
+    Reformulated,
+    Literal,
+    Printed,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(deny_unknown_fields)]
+struct RegionSpec {
+    alpha: f64,
+    tau: f64,
+}
+
+fn default_region() -> Option<RegionSpec> {
+    Some(RegionSpec { alpha: 0.0, tau: 1.0 })
+}
+
+/// Which design a scenario runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum DesignMethod {
+    /// The reformulation (reading 9).
+    Reformulated(DesignSettings),
+    /// Theorems 1-2 as printed, with feasp.
+    Literal(LiteralSettings),
+    /// The thesis's printed gains of this case, verified exactly.
+    Printed(ThesisCase),
+}
+
+impl DesignMethod {
+    /// `reformulated`, `literal` or `printed`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            DesignMethod::Reformulated(_) => "reformulated",
+            DesignMethod::Literal(_) => "literal",
+            DesignMethod::Printed(_) => "printed",
+        }
+    }
+}
+
+/// A loaded design scenario.
+#[derive(Debug, Clone)]
+pub struct DesignScenario {
+    /// The scenario's name (the file stem unless given).
+    pub name: String,
+    /// The error model with the lifted fault buffer.
+    pub model: FaultBufferModel,
+    /// The thesis's case of Section 6.3 for a three-tank plant (sensor or pump faults and
+    /// the residual structure), `None` for other plants.
+    pub case: Option<ThesisCase>,
+    /// What runs.
+    pub method: DesignMethod,
+}
+
+fn check(path: &Path, field: &str, ok: bool, message: &str) -> Result<(), InputError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(InputError::new(path, field, message))
+    }
+}
+
+/// Loads a design scenario and builds its error model.
+///
+/// # Errors
+/// An [`InputError`] naming the scenario file (or the plant/schedule file it refers to)
+/// and the field for every invalid entry: unknown keys, `gamma <= 0`, `spectral_radius`
+/// outside `(0, 1]`, `fault_scale <= 0`, `tau <= 0`, `method: printed` on a plant that is
+/// not the three-tank, a plant without a fault channel.
+pub fn load_design_scenario(path: &Path) -> Result<DesignScenario, InputError> {
+    let spec: File = read_yaml(path)?;
+    let s = spec.design;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let plant_file = dir.join(&s.plant);
+    let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
+    let (description, model) = load_model(&plant_file, schedule_file.as_deref())?;
+    let residuals = match s.residuals {
+        ResidualsSpec::NonShared => Residuals::NonShared,
+        ResidualsSpec::Shared => Residuals::Shared,
+    };
+    let fault_model =
+        FaultBufferModel::build(&model, residuals).map_err(|e| InputError::new(&plant_file, "plant.faults", e))?;
+    let case = match &description {
+        PlantDescription::ThreeTank(t) => Some(match (t.actuator_faults.is_some(), residuals) {
+            (false, Residuals::NonShared) => ThesisCase::SensorNonShared,
+            (false, Residuals::Shared) => ThesisCase::SensorShared,
+            (true, Residuals::NonShared) => ThesisCase::ActuatorNonShared,
+            (true, Residuals::Shared) => ThesisCase::ActuatorShared,
+        }),
+        PlantDescription::CoupledLti(_) => None,
+    };
+    if let Some(g) = s.gamma {
+        check(path, "design.gamma", g.is_finite() && g > 0.0, "must be > 0 (or null to minimise)")?;
+    }
+    if let Some(r) = s.spectral_radius {
+        check(path, "design.spectral_radius", r > 0.0 && r <= 1.0, "must be in (0, 1]")?;
+    }
+    if let Some(f) = s.fault_scale {
+        check(path, "design.fault_scale", f.is_finite() && f > 0.0, "must be > 0")?;
+    }
+    if let Some(r) = s.region {
+        check(path, "design.region.tau", r.tau.is_finite() && r.tau > 0.0, "must be > 0")?;
+        check(path, "design.region.alpha", r.alpha.is_finite(), "must be finite")?;
+    }
+    let method = match s.method {
+        MethodSpec::Reformulated => DesignMethod::Reformulated(DesignSettings {
+            gamma: s.gamma,
+            spectral_radius: s.spectral_radius,
+            fault_scale: s.fault_scale,
+            ..DesignSettings::default()
+        }),
+        MethodSpec::Literal => DesignMethod::Literal(LiteralSettings {
+            gamma: s.gamma.or(case.map(ThesisCase::claimed_gamma)),
+            region: s.region.map(|r| (r.alpha, r.tau)),
+            lmi: Default::default(),
+        }),
+        MethodSpec::Printed => DesignMethod::Printed(case.ok_or_else(|| {
+            InputError::new(path, "design.method", "`printed` needs the three-tank plant (`kind: three_tank`)")
+        })?),
+    };
+    let name =
+        s.name.unwrap_or_else(|| path.file_stem().map_or_else(String::new, |n| n.to_string_lossy().into_owned()));
+    Ok(DesignScenario { name, model: fault_model, case, method })
+}
