@@ -362,3 +362,33 @@ fn augmented_riccati_is_stationary_at_the_scenario_gamma() {
     let outcome = KreinFilter::run_riccati(&model, &settings(&model, 200.0, 1.0), 200_000, Some(1e-10));
     assert!(matches!(outcome, RiccatiOutcome::Violated(_)), "{outcome:?}");
 }
+
+/// Reading 6's alternative: the literal (6.5) keeps the lost sample as a zero row, which
+/// makes Θ(k, 1) singular. The filter records the violation, drops the row for that step
+/// (a time update), and stays finite; NaN samples are treated as lost.
+#[test]
+fn singular_theta_and_nan_samples_are_handled() {
+    use wncs::estimate::krein::Condition;
+    use wncs::schedule::scheduler::LossForm;
+    let plant = ThreeTankParams::default().plant().unwrap();
+    let names: Vec<String> = plant.subsystems().iter().map(|s| s.name.clone()).collect();
+    let mut settings_file = load_schedule(std::path::Path::new("params/schedules/packet_loss.yaml"), &names).unwrap();
+    settings_file.scheduler.loss_form = LossForm::ZeroRow;
+    let m = Model::build(plant, &settings_file).unwrap();
+    let model = algorithm1_model(&m.integrated);
+    let mut f = KreinFilter::new(model.clone(), settings(&model, 2.0, 1.0));
+    let mut theta_violations = 0;
+    for k in 0..50 {
+        for (j, st) in model.steps.iter().enumerate() {
+            let mut y: Vec<Option<f64>> = vec![Some(0.001); st.h.nrows()];
+            if (k, j) == (7, 0) {
+                y[0] = Some(f64::NAN);
+            }
+            let out = f.step(&y, &DVector::zeros(2));
+            theta_violations += out.violations.iter().filter(|v| v.condition == Condition::ThetaPositive).count();
+            assert!(out.f_hat.iter().chain(out.z_hat.iter()).all(|v| v.is_finite()));
+        }
+    }
+    assert_eq!(theta_violations, 50, "one singular Theta per period, at unit 1");
+    assert!(f.p().iter().all(|v| v.is_finite()));
+}
