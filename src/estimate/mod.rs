@@ -5,4 +5,5 @@ pub mod design_scenario;
 pub mod krein;
 pub mod krein_augmented;
 pub mod lmi;
+pub mod observer;
 pub mod periodic_norm;
