@@ -676,7 +676,7 @@ pub struct DesignSettings {
     /// A bound `r < 1` on the spectral radius of the error monodromy `Φ_e` (reading 10);
     /// `None` for none beyond stability.
     pub spectral_radius: Option<f64>,
-    /// The scale `s > 0` of the fault coordinates of [`Step`] (an exact change of
+    /// The scale `s > 0` of the fault coordinates of `Step` (an exact change of
     /// coordinates); `None`: 1. [`FaultBufferModel::fault_scale`] (the largest `|E_d,f|`
     /// or `|F_d,f|`) is the natural choice, but measured on the actuator cases it did not
     /// turn clarabel's NumericalError into an answer.
