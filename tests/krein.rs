@@ -33,74 +33,75 @@ impl Rng {
     }
 }
 
-/// The Krein-space projection computed densely: stack every unknown of `steps` steps in
-/// one vector ξ = [z0; η_0..; v_0..] with Gramian diag(Π0, I, .., -γ² I, ..), and
-/// project s_a onto span{y_0..y_a, ŝ_0..ŝ_{a-1}} with the data and the earlier
-/// estimates as values. The recursion must give the same ŝ_a.
-fn dense_estimates(model: &KreinModel, s: &KreinSettings, ys: &[DVector<f64>]) -> Vec<DVector<f64>> {
-    let theta = model.steps.len();
-    let n = model.steps[0].a.nrows();
-    let steps = ys.len();
-    let p_dims: Vec<usize> = (0..steps).map(|a| model.steps[a % theta].gw.ncols()).collect();
-    let r_dims: Vec<usize> = (0..steps).map(|a| model.steps[a % theta].l.nrows()).collect();
-    let eta_off: Vec<usize> = p_dims
-        .iter()
-        .scan(n, |acc, p| {
-            let o = *acc;
-            *acc += p;
-            Some(o)
-        })
-        .collect();
-    let v_start = n + p_dims.iter().sum::<usize>();
-    let v_off: Vec<usize> = r_dims
-        .iter()
-        .scan(v_start, |acc, r| {
-            let o = *acc;
-            *acc += r;
-            Some(o)
-        })
-        .collect();
-    let dim = v_start + r_dims.iter().sum::<usize>();
-    let mut gram = DMatrix::zeros(dim, dim);
-    gram.view_mut((0, 0), (n, n)).copy_from(&s.pi0);
-    for a in 0..steps {
-        for k in 0..p_dims[a] {
-            gram[(eta_off[a] + k, eta_off[a] + k)] = 1.0;
+/// Every unknown of `steps` steps stacked in one vector ξ = [z0; η_0..; v_0..] with its
+/// Krein Gramian diag(Π0, I, .., -γ² I, ..), and per step the maps ξ -> y_a and
+/// ξ -> ŝ_a = s_a + v_a, the fictitious observation of the fault.
+struct DenseKrein {
+    gram: DMatrix<f64>,
+    y_maps: Vec<DMatrix<f64>>,
+    s_hat_maps: Vec<DMatrix<f64>>,
+}
+
+impl DenseKrein {
+    fn new(model: &KreinModel, s: &KreinSettings, steps: usize) -> Self {
+        let theta = model.steps.len();
+        let n = model.steps[0].a.nrows();
+        let p_dims: Vec<usize> = (0..steps).map(|a| model.steps[a % theta].gw.ncols()).collect();
+        let r_dims: Vec<usize> = (0..steps).map(|a| model.steps[a % theta].l.nrows()).collect();
+        let dim = n + p_dims.iter().sum::<usize>() + r_dims.iter().sum::<usize>();
+        let mut gram = DMatrix::zeros(dim, dim);
+        gram.view_mut((0, 0), (n, n)).copy_from(&s.pi0);
+        let mut z = DMatrix::zeros(n, dim);
+        z.view_mut((0, 0), (n, n)).fill_with_identity();
+        let (mut y_maps, mut s_hat_maps) = (Vec::new(), Vec::new());
+        let mut off = n;
+        let mut v_off = n + p_dims.iter().sum::<usize>();
+        for a in 0..steps {
+            let st = &model.steps[a % theta];
+            let mut eta = DMatrix::zeros(p_dims[a], dim);
+            eta.view_mut((0, off), (p_dims[a], p_dims[a])).fill_with_identity();
+            for k in 0..p_dims[a] {
+                gram[(off + k, off + k)] = 1.0;
+            }
+            let mut s_hat = &st.l * &z + &st.t * &eta;
+            for r in 0..r_dims[a] {
+                s_hat[(r, v_off + r)] = 1.0;
+                gram[(v_off + r, v_off + r)] = -s.gamma * s.gamma;
+            }
+            y_maps.push(&st.h * &z + &st.j * &eta);
+            s_hat_maps.push(s_hat);
+            z = &st.a * &z + &st.gw * &eta;
+            off += p_dims[a];
+            v_off += r_dims[a];
         }
-        for k in 0..r_dims[a] {
-            gram[(v_off[a] + k, v_off[a] + k)] = -s.gamma * s.gamma;
-        }
+        DenseKrein { gram, y_maps, s_hat_maps }
     }
-    // z_a as a map of ξ.
-    let mut z = DMatrix::zeros(n, dim);
-    z.view_mut((0, 0), (n, n)).fill_with_identity();
+}
+
+/// The Krein-space projection computed densely: project s_a onto
+/// span{y_0..y_a, ŝ_0..ŝ_{a-1}} with the data and the earlier estimates as values. The
+/// recursion must give the same ŝ_a. (`s_a` is `ŝ_a` without its own `v_a`, which is
+/// orthogonal to every earlier observation, so `⟨s_a, O⟩ = ⟨ŝ_a, O⟩`.)
+fn dense_estimates(model: &KreinModel, s: &KreinSettings, ys: &[DVector<f64>]) -> Vec<DVector<f64>> {
+    let d = DenseKrein::new(model, s, ys.len());
     let mut obs_rows: Vec<DVector<f64>> = Vec::new();
     let mut obs_vals: Vec<f64> = Vec::new();
     let mut out = Vec::new();
-    for a in 0..steps {
-        let st = &model.steps[a % theta];
-        let mut eta = DMatrix::zeros(p_dims[a], dim);
-        eta.view_mut((0, eta_off[a]), (p_dims[a], p_dims[a])).fill_with_identity();
-        let y_map = &st.h * &z + &st.j * &eta;
-        let s_map = &st.l * &z + &st.t * &eta;
-        for (r, value) in ys[a].iter().enumerate() {
-            obs_rows.push(y_map.row(r).transpose());
+    for (a, y) in ys.iter().enumerate() {
+        for (r, value) in y.iter().enumerate() {
+            obs_rows.push(d.y_maps[a].row(r).transpose());
             obs_vals.push(*value);
         }
         let o = DMatrix::from_columns(&obs_rows).transpose();
-        let g_oo = &o * &gram * o.transpose();
-        let g_so = &s_map * &gram * o.transpose();
-        let vals = DVector::from_vec(obs_vals.clone());
-        let est = g_so * g_oo.lu().solve(&vals).expect("Gramian invertible");
+        let g_oo = &o * &d.gram * o.transpose();
+        let g_so = &d.s_hat_maps[a] * &d.gram * o.transpose();
+        let est = g_so * g_oo.lu().solve(&DVector::from_vec(obs_vals.clone())).expect("Gramian invertible");
         // ŝ_a becomes an observation with the estimate as its value.
-        for r in 0..s_map.nrows() {
-            let mut row = s_map.row(r).transpose();
-            row[v_off[a] + r] = 1.0;
-            obs_rows.push(row);
+        for r in 0..d.s_hat_maps[a].nrows() {
+            obs_rows.push(d.s_hat_maps[a].row(r).transpose());
             obs_vals.push(est[r]);
         }
         out.push(est);
-        z = &st.a * &z + &st.gw * &eta;
     }
     out
 }
@@ -157,42 +158,18 @@ fn augmented_equals_dense_krein_projection() {
 /// definite `y` pivots and negative definite `ŝ` pivots (sequential Schur complements),
 /// which is what `Θ > 0`, `Ξ < 0` state step by step.
 fn dense_conditions_hold(model: &KreinModel, s: &KreinSettings, steps: usize) -> bool {
-    let theta = model.steps.len();
-    let n = model.steps[0].a.nrows();
-    let p_dims: Vec<usize> = (0..steps).map(|a| model.steps[a % theta].gw.ncols()).collect();
-    let r_dims: Vec<usize> = (0..steps).map(|a| model.steps[a % theta].l.nrows()).collect();
-    let dim = n + p_dims.iter().sum::<usize>() + r_dims.iter().sum::<usize>();
-    let mut gram = DMatrix::zeros(dim, dim);
-    gram.view_mut((0, 0), (n, n)).copy_from(&s.pi0);
+    let d = DenseKrein::new(model, s, steps);
     let mut rows: Vec<DVector<f64>> = Vec::new();
     let mut blocks: Vec<(usize, bool)> = Vec::new(); // (size, positive)
-    let mut z = DMatrix::zeros(n, dim);
-    z.view_mut((0, 0), (n, n)).fill_with_identity();
-    let mut off = n;
-    let mut v_off = n + p_dims.iter().sum::<usize>();
-    for a in 0..steps {
-        let st = &model.steps[a % theta];
-        let mut eta = DMatrix::zeros(p_dims[a], dim);
-        eta.view_mut((0, off), (p_dims[a], p_dims[a])).fill_with_identity();
-        for k in 0..p_dims[a] {
-            gram[(off + k, off + k)] = 1.0;
-        }
-        let y_map = &st.h * &z + &st.j * &eta;
-        let mut s_map = &st.l * &z + &st.t * &eta;
-        for r in 0..r_dims[a] {
-            s_map[(r, v_off + r)] = 1.0;
-            gram[(v_off + r, v_off + r)] = -s.gamma * s.gamma;
-        }
+    for (y_map, s_hat) in d.y_maps.iter().zip(&d.s_hat_maps) {
         rows.extend(y_map.row_iter().map(|r| r.transpose()));
         blocks.push((y_map.nrows(), true));
-        rows.extend(s_map.row_iter().map(|r| r.transpose()));
-        blocks.push((s_map.nrows(), false));
-        z = &st.a * &z + &st.gw * &eta;
-        off += p_dims[a];
-        v_off += r_dims[a];
+        rows.extend(s_hat.row_iter().map(|r| r.transpose()));
+        blocks.push((s_hat.nrows(), false));
     }
+    let gram = &d.gram;
     let o = DMatrix::from_columns(&rows).transpose();
-    let g = &o * &gram * o.transpose();
+    let g = &o * gram * o.transpose();
     let mut start = 0;
     for (size, positive) in blocks {
         if size == 0 {
