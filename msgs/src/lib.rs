@@ -1,4 +1,57 @@
-//! `wncs_msgs`: the Rust side of the ROS 2 interface package of the same name.
-//!
-//! Empty until the node-suite issue adds `msg/*.msg` and their generated types
+//! `wncs_msgs`: the Rust side of the ROS 2 interface package of the same name
 //! (DESIGN.md section 5).
+//!
+//! The types are generated at build time from `msg/*.msg` (and, for the standard
+//! interfaces the nodes use, from `ros_interfaces/<package>/msg/*.msg`) by `build.rs`, so
+//! the `.msg` files are the single source of truth: field names, types and order here
+//! are those of the files, which is what makes the CDR bytes match rosidl's.
+//!
+//! ```
+//! use wncs_msgs::{msg::FaultEstimate, RosMessage};
+//! assert_eq!(FaultEstimate::dds_type_name(), "wncs_msgs::msg::dds_::FaultEstimate_");
+//! assert!(FaultEstimate::DEFINITION.contains("float64[] estimate"));
+//! ```
+
+include!(concat!(env!("OUT_DIR"), "/generated.rs"));
+
+/// What every generated message knows about itself.
+pub trait RosMessage:
+    serde::Serialize + serde::de::DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Default + Send + 'static
+{
+    /// The interface package, e.g. `wncs_msgs`.
+    const PACKAGE: &'static str;
+    /// The message name, e.g. `FaultEstimate`.
+    const NAME: &'static str;
+    /// The `.msg` text, verbatim.
+    const DEFINITION: &'static str;
+    /// `pkg/msg/Type` of each nested message type, in order of first use.
+    const DEPENDENCIES: &'static [&'static str];
+    /// `(field name, Rust type)` in declaration order.
+    const FIELDS: &'static [(&'static str, &'static str)];
+
+    /// `pkg/msg/Type`, the name ROS 2 tools print.
+    fn ros_type_name() -> String {
+        format!("{}/msg/{}", Self::PACKAGE, Self::NAME)
+    }
+
+    /// The DDS type name rmw implementations register: `pkg::msg::dds_::Type_`.
+    fn dds_type_name() -> String {
+        format!("{}::msg::dds_::{}_", Self::PACKAGE, Self::NAME)
+    }
+}
+
+/// The `.msg` text of `pkg/msg/Type`, if the crate has it.
+pub fn definition(full_name: &str) -> Option<&'static str> {
+    DEFINITIONS.iter().find(|(n, _)| *n == full_name).map(|(_, t)| *t)
+}
+
+/// Slot time as a ROS 2 stamp: `slot * t_slot` seconds of sim time (DESIGN.md section 3).
+pub fn slot_stamp(slot: u64, t_slot: f64) -> builtin_interfaces::msg::Time {
+    let ns = (slot as f64 * t_slot * 1e9).round() as u128;
+    builtin_interfaces::msg::Time { sec: (ns / 1_000_000_000) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+}
+
+/// A header stamped with slot time.
+pub fn slot_header(slot: u64, t_slot: f64, frame_id: &str) -> std_msgs::msg::Header {
+    std_msgs::msg::Header { stamp: slot_stamp(slot, t_slot), frame_id: frame_id.to_string() }
+}

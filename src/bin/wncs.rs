@@ -27,7 +27,8 @@ use wncs::report::design::DesignReport;
 use wncs::report::model::ModelReport;
 use wncs::report::plot::write_plots;
 use wncs::report::summary::{summarise, write_trace};
-use wncs::sim::run::{estimator, simulate};
+use wncs::sim::mcu::estimator;
+use wncs::sim::run::simulate;
 use wncs::sim::scenario::{load_scenario, EstimatorKind, Scenario};
 
 #[derive(Parser)]

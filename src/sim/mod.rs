@@ -3,6 +3,8 @@
 //!
 //! * [`tank`]: each tank integrates its own Torricelli ODE over one slot (fixed-step RK4)
 //!   with its neighbours' levels of the last slot held, as a tank node does;
+//! * [`pump`]: a pump's flow from its last command and its actuator faults;
+//! * [`mcu`]: the main control unit: the estimator step per unit and the PI per period;
 //! * [`controller`]: the thesis's discrete PI with saturation and anti-windup;
 //! * [`network`]: sampling, delivery per the scheduler model (delays, losses) and
 //!   random Bernoulli loss;
@@ -13,8 +15,10 @@
 
 pub mod controller;
 pub mod faults;
+pub mod mcu;
 pub mod metrics;
 pub mod network;
+pub mod pump;
 pub mod run;
 pub mod scenario;
 pub mod tank;

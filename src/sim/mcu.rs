@@ -1,0 +1,127 @@
+//! The main control unit (centralized architecture, Chapter 4): the component an `mcu`
+//! node runs. At every arithmetic unit it runs one step of the scenario's estimator on
+//! the delivered samples `y_s(k, j)`, taken as deviations from the linearisation point,
+//! with the command in force as known input; at unit 0 it also updates the PI from the
+//! tank 1-2 levels delivered on time and issues the command for the next period.
+
+use super::controller::Pi;
+use super::scenario::{EstimatorKind, Scenario};
+use crate::estimate::krein::{algorithm1_model, KreinFilter, KreinSettings, Violation};
+use crate::estimate::krein_augmented::augmented_model;
+use crate::schedule::scheduler::Delivered;
+use nalgebra::{DMatrix, DVector};
+
+/// The estimator of a scenario, ready to run: the filter and the physical scale of each
+/// fault channel (the estimate in m or m^3/s is `scale * f̂`).
+pub fn estimator(s: &Scenario) -> (KreinFilter, Vec<f64>) {
+    let e = &s.estimator;
+    let m = &s.model.integrated.with_noise_weights(e.process_weight, e.measurement_weight);
+    let model = match e.kind {
+        EstimatorKind::Krein => algorithm1_model(m),
+        EstimatorKind::KreinAugmented => augmented_model(m, e.fault),
+    };
+    let n_bar = m.a[0].nrows();
+    let n = model.steps[0].a.nrows();
+    let mut pi0 = DMatrix::identity(n, n) * e.pi0;
+    for i in n_bar..n {
+        pi0[(i, i)] = e.pi0_fault;
+    }
+    let lin = s.params.linearise();
+    let levels = e.initial_levels.unwrap_or(s.initial_levels);
+    let mut z0 = DVector::zeros(n);
+    for (p, entry) in s.model.lifted.layout[0].iter().enumerate() {
+        z0[p] = levels[entry.subsystem] - lin.x[entry.subsystem];
+    }
+    let settings = KreinSettings { gamma: e.gamma, pi0, z0, horizon: e.horizon };
+    (KreinFilter::new(model, settings), s.params.fault_scales())
+}
+
+/// What one MCU step produces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct McuStep {
+    /// Fault estimate per channel in physical units (last value where not fresh).
+    pub f_hat: Vec<f64>,
+    /// Channels estimated at this step.
+    pub fresh: Vec<bool>,
+    /// The `γ` the step used.
+    pub gamma_used: f64,
+    /// Violations of (4.26) at this step.
+    pub violations: Vec<Violation>,
+    /// At unit 0: the command for the next period (m^3/s).
+    pub command: Option<[f64; 2]>,
+}
+
+/// The MCU's state.
+#[derive(Debug, Clone)]
+pub struct Mcu {
+    filter: KreinFilter,
+    scales: Vec<f64>,
+    delivered: Vec<Vec<Delivered>>,
+    x_lin: [f64; 3],
+    u_lin: [f64; 2],
+    pi: Pi,
+    in_force: [f64; 2],
+    pending: Option<[f64; 2]>,
+    last_measured: [f64; 2],
+}
+
+impl Mcu {
+    /// The MCU of a scenario; the pumps start at the flows that hold the set points, and
+    /// so does the PI's integrator.
+    pub fn new(s: &Scenario) -> Self {
+        let (filter, scales) = estimator(s);
+        let lin = s.params.linearise();
+        let setpoint = [s.params.operating_point[0], s.params.operating_point[1]];
+        let u_hold = s.params.holding_flows(s.params.equilibrium());
+        Mcu {
+            filter,
+            scales,
+            delivered: s.model.scheduler.delivered.clone(),
+            x_lin: lin.x,
+            u_lin: lin.u,
+            pi: Pi::new(s.controller, setpoint, s.params.pump_max, u_hold, s.model.schedule.t_period),
+            in_force: u_hold,
+            pending: None,
+            last_measured: setpoint,
+        }
+    }
+
+    /// The command in force (the one applied at the start of the current period).
+    pub fn command_in_force(&self) -> [f64; 2] {
+        self.in_force
+    }
+
+    /// Unit `j` with the delivered rows `ys` of `y_s(k, j)` (`None`: lost).
+    pub fn unit(&mut self, j: usize, ys: &[Option<f64>]) -> McuStep {
+        if j == 0 {
+            if let Some(next) = self.pending.take() {
+                self.in_force = next;
+            }
+        }
+        let delivered = &self.delivered[j];
+        let ys_dev: Vec<Option<f64>> = ys
+            .iter()
+            .zip(delivered)
+            .map(|(v, d)| v.map(|v| if d.lost { v } else { v - self.x_lin[d.subsystem] }))
+            .collect();
+        let u_dev = DVector::from_vec(vec![self.in_force[0] - self.u_lin[0], self.in_force[1] - self.u_lin[1]]);
+        let out = self.filter.step(&ys_dev, &u_dev);
+        let command = (j == 0).then(|| {
+            for (v, d) in ys.iter().zip(delivered) {
+                if let (Some(v), false, 0, true) = (v, d.lost, d.delay, d.subsystem < 2) {
+                    self.last_measured[d.subsystem] = *v;
+                }
+            }
+            let next = self.pi.update(self.last_measured);
+            self.pending = Some(next);
+            next
+        });
+        McuStep {
+            f_hat: out.f_hat.iter().zip(&self.scales).map(|(f, sc)| f * sc).collect(),
+            fresh: out.fresh,
+            gamma_used: out.gamma_used,
+            violations: out.violations,
+            command,
+        }
+    }
+}
