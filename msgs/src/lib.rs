@@ -16,7 +16,7 @@ include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
 /// What every generated message knows about itself.
 pub trait RosMessage:
-    serde::Serialize + serde::de::DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Default + Send + 'static
+    serde::Serialize + serde::de::DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
 {
     /// The interface package, e.g. `wncs_msgs`.
     const PACKAGE: &'static str;

@@ -1,4 +1,33 @@
-//! `wncs_nodes`: the ROS 2 node suite over DDS.
+//! `wncs_nodes`: the ROS 2 node suite over DDS (ros2-client, pure Rust).
 //!
-//! Empty until the node-suite issue (DESIGN.md sections 3-4); nodes will call the
-//! `wncs` library for every equation.
+//! Every tank, pump, the coordinator, the MCU, the supervisor and the TDMA clock is a
+//! ROS 2 node ([`node`]). The nodes call the library's components
+//! ([`wncs::sim::tank::Tank`], [`wncs::sim::pump::Pump`], [`wncs::sim::network::Network`],
+//! [`wncs::sim::mcu::Mcu`]), the very ones `wncs simulate` co-simulates in process, so a
+//! `lockstep` run over DDS reproduces `wncs simulate` bit for bit (tested).
+//!
+//! * [`context`]: the participant, scoped to localhost unless asked otherwise;
+//! * [`qos`]: QoS of every topic from the TDMA schedule;
+//! * [`suite`]: who runs, who publishes and reads what;
+//! * [`runtime`]: endpoints, the slot discipline, the slot watchdog;
+//! * [`launch`]: launch files and the built-in launcher (one process per node, or all
+//!   composed in one process on one participant).
+
+pub mod context;
+pub mod launch;
+pub mod node;
+pub mod qos;
+pub mod runtime;
+pub mod suite;
+
+/// How the clock paces the slots (DESIGN.md section 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Slot `s + 1` only after every node has finished slot `s` (within a window):
+    /// deterministic, faster than real time.
+    #[default]
+    Lockstep,
+    /// Wall-clock slots of `T_slot`.
+    Realtime,
+}

@@ -25,8 +25,7 @@ use wncs::estimate::design_scenario::{load_design_scenario, DesignScenario};
 use wncs::params::{load_model, InputError, PlantDescription};
 use wncs::report::design::DesignReport;
 use wncs::report::model::ModelReport;
-use wncs::report::plot::write_plots;
-use wncs::report::summary::{summarise, write_trace};
+use wncs::report::write_run;
 use wncs::sim::mcu::estimator;
 use wncs::sim::run::simulate;
 use wncs::sim::scenario::{load_scenario, EstimatorKind, Scenario};
@@ -207,14 +206,7 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let summary = summarise(s, &trace);
-    let summary_path = out.join("summary.json");
-    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)? + "\n")
-        .with_context(|| format!("writing {}", summary_path.display()))?;
-    let plots = write_plots(&trace, out).with_context(|| format!("plotting into {}", out.display()))?;
-    let trace_path = out.join("trace.csv");
-    let file = std::fs::File::create(&trace_path).with_context(|| format!("creating {}", trace_path.display()))?;
-    write_trace(&trace, file).with_context(|| format!("writing {}", trace_path.display()))?;
+    let (summary, files) = write_run(out, s, &trace)?;
     say!(
         "{}: {} periods in {:.2} s, conditions {}",
         s.name,
@@ -222,29 +214,8 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
         started.elapsed().as_secs_f64(),
         if summary.conditions_ok { "ok" } else { "violated" }
     );
-    say!(
-        "  {:<16}{:>10}{:>12}{:>12}{:>12}{:>12}",
-        "fault",
-        "injected",
-        "estimated",
-        "free mean",
-        "free std",
-        "settle/s"
-    );
-    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.5}"));
-    for f in &summary.faults {
-        say!(
-            "  {:<16}{:>10.4}{:>12}{:>12}{:>12}{:>12}",
-            f.channel,
-            f.injected,
-            opt(f.estimated_amplitude),
-            opt(f.fault_free_mean),
-            opt(f.fault_free_std),
-            f.settling_time_s.map_or("-".to_string(), |v| format!("{v:.1}"))
-        );
-    }
-    say!("  wrote {}, {}", summary_path.display(), trace_path.display());
-    for p in plots {
+    say!("{}", summary.table().trim_end());
+    for p in files {
         say!("  wrote {}", p.display());
     }
     Ok(())

@@ -34,7 +34,7 @@ impl InputError {
 }
 
 /// Reads `path` and deserialises it as `T`, reporting the field path of the first error.
-pub(crate) fn read_yaml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputError> {
+pub fn read_yaml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| InputError::new(path, "(file)", e))?;
     parse_yaml(path, &text)
 }

@@ -5,7 +5,58 @@ pub mod model;
 pub mod plot;
 pub mod summary;
 
+use crate::sim::run::Trace;
+use crate::sim::scenario::Scenario;
 use nalgebra::{DMatrix, DVector};
+use std::path::{Path, PathBuf};
+
+/// A run's outputs could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    /// A file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The plots could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
+}
+
+/// Writes `path` through a temporary file in the same directory and a rename, so a
+/// reader never sees half a file and a failed run leaves the previous one intact.
+fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>) -> Result<(), WriteError> {
+    let io = |source| WriteError::Io { path: path.to_path_buf(), source };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let mut file = std::io::BufWriter::new(std::fs::File::create(&tmp).map_err(io)?);
+    write(&mut file).map_err(io)?;
+    std::io::Write::flush(&mut file).map_err(io)?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// The outputs of a run in `dir` (DESIGN.md section 6): `summary.json`, `trace.csv` and
+/// the plots. Returns the summary and the files written. Used by `wncs simulate` and by
+/// the supervisor node, so both paths report the same figures.
+///
+/// # Errors
+/// [`WriteError`] naming the file that could not be written.
+pub fn write_run(dir: &Path, s: &Scenario, trace: &Trace) -> Result<(summary::Summary, Vec<PathBuf>), WriteError> {
+    std::fs::create_dir_all(dir).map_err(|source| WriteError::Io { path: dir.to_path_buf(), source })?;
+    let summary = summary::summarise(s, trace);
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| WriteError::Io { path: dir.join("summary.json"), source: e.into() })?;
+    let summary_path = dir.join("summary.json");
+    write_atomically(&summary_path, |w| writeln!(w, "{json}"))?;
+    let trace_path = dir.join("trace.csv");
+    write_atomically(&trace_path, |w| summary::write_trace(trace, w))?;
+    let mut files = vec![summary_path, trace_path];
+    files.extend(plot::write_plots(trace, dir)?);
+    Ok((summary, files))
+}
 
 /// A matrix as row-major rows.
 pub fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {

@@ -44,6 +44,30 @@ fn series(trace: &Trace, c: usize) -> (Vec<f64>, Vec<f64>) {
         .unzip()
 }
 
+impl Summary {
+    /// The table a person reads after a run: one row per fault.
+    pub fn table(&self) -> String {
+        let opt = |v: Option<f64>, digits: usize| v.map_or("-".to_string(), |v| format!("{v:.digits$}"));
+        let mut t = format!(
+            "  {:<16}{:>10}{:>12}{:>12}{:>12}{:>12}{:>12}\n",
+            "fault", "injected", "estimated", "delay/s", "free mean", "free std", "settle/s"
+        );
+        for f in &self.faults {
+            t += &format!(
+                "  {:<16}{:>10.4}{:>12}{:>12}{:>12}{:>12}{:>12}\n",
+                f.channel,
+                f.injected,
+                opt(f.estimated_amplitude, 5),
+                opt(f.detection_delay_s, 2),
+                opt(f.fault_free_mean, 5),
+                opt(f.fault_free_std, 5),
+                opt(f.settling_time_s, 1),
+            );
+        }
+        t
+    }
+}
+
 /// Summarises a run.
 pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
     let tp = trace.t_period;

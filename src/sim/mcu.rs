@@ -2,7 +2,8 @@
 //! node runs. At every arithmetic unit it runs one step of the scenario's estimator on
 //! the delivered samples `y_s(k, j)`, taken as deviations from the linearisation point,
 //! with the command in force as known input; at unit 0 it also updates the PI from the
-//! tank 1-2 levels delivered on time and issues the command for the next period.
+//! tank 1-2 levels delivered on time (a lost or non-finite one keeps the last value) and
+//! issues the command for the next period.
 
 use super::controller::Pi;
 use super::scenario::{EstimatorKind, Scenario};
@@ -109,7 +110,9 @@ impl Mcu {
         let command = (j == 0).then(|| {
             for (v, d) in ys.iter().zip(delivered) {
                 if let (Some(v), false, 0, true) = (v, d.lost, d.delay, d.subsystem < 2) {
-                    self.last_measured[d.subsystem] = *v;
+                    if v.is_finite() {
+                        self.last_measured[d.subsystem] = *v;
+                    }
                 }
             }
             let next = self.pi.update(self.last_measured);

@@ -23,6 +23,16 @@ pub enum EstimatorKind {
     KreinAugmented,
 }
 
+impl EstimatorKind {
+    /// The name used in scenario files, summaries and messages.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EstimatorKind::Krein => "krein",
+            EstimatorKind::KreinAugmented => "krein_augmented",
+        }
+    }
+}
+
 /// Estimator settings of a scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorConfig {

@@ -1,0 +1,175 @@
+//! `wncs-node`: the node suite's executable. `wncs launch` and `wncs demo` run it.
+//!
+//! ```text
+//! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--keep-going]
+//! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--out DIR]
+//! wncs-node demo [--out DIR] [--periods N] [--composed]
+//! ```
+//! Exit codes (DESIGN.md section 6): 0 ok, 2 bad input (the message names file and
+//! field), 1 a node failed or another internal error.
+
+use anyhow::{anyhow, Result};
+use clap::{Args, Parser, Subcommand};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+use wncs::params::InputError;
+use wncs_nodes::launch::{handle_signals, run_composed, run_node, run_processes, Launch, Overrides};
+use wncs_nodes::runtime::Stopped;
+use wncs_nodes::suite::Role;
+use wncs_nodes::Mode;
+
+#[derive(Parser)]
+#[command(name = "wncs-node", version, about = "The wncs ROS 2 node suite over DDS")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Args, Clone)]
+struct RunArgs {
+    /// Clock mode (overrides the launch file).
+    #[arg(long, value_enum)]
+    mode: Option<Mode>,
+    /// Periods to run (overrides the launch file and the scenario).
+    #[arg(long)]
+    periods: Option<u64>,
+    /// Where the supervisor writes summary.json, trace.csv and plots.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Start the suite of a launch file (launch_scripts/*.yaml).
+    Launch {
+        /// The launch file.
+        file: PathBuf,
+        #[command(flatten)]
+        run: RunArgs,
+        /// Every node in this process, on one DDS participant.
+        #[arg(long)]
+        composed: bool,
+        /// A node's death is reported but does not stop the others.
+        #[arg(long)]
+        keep_going: bool,
+    },
+    /// Run one node of a launch file.
+    Node {
+        /// The launch file.
+        #[arg(long)]
+        launch: PathBuf,
+        /// The node (clock, tank1..3, pump1..2, coordinator1, mcu, supervisor).
+        #[arg(long)]
+        node: String,
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
+    /// in lockstep; writes out/demo.
+    Demo {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Every node in this process, on one DDS participant.
+        #[arg(long)]
+        composed: bool,
+    },
+}
+
+/// The demo's launch file: next to the sources this binary was built from, else in the
+/// working directory.
+fn demo_launch_file() -> PathBuf {
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch_scripts/centralized.yaml");
+    if built.exists() {
+        built
+    } else {
+        PathBuf::from("launch_scripts/centralized.yaml")
+    }
+}
+
+fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Result<()> {
+    let o = Overrides { mode: run.mode, periods: run.periods, composed };
+    let l = Launch::load(file, &o)?;
+    let out = run.out.as_deref();
+    let started = Instant::now();
+    let periods = l.suite.end_slot / l.suite.slots_per_period();
+    eprintln!(
+        "[launch] {}: {} nodes, {:?}, {} periods ({:.0} s of plant time), {}",
+        file.display(),
+        l.suite.roles().len(),
+        l.suite.mode,
+        periods,
+        periods as f64 * l.suite.t_period(),
+        if l.composed { "composed in one process" } else { "one process per node" }
+    );
+    if l.composed {
+        let outcomes = run_composed(&l, out)?;
+        for (_, o) in outcomes {
+            if let Some(c) = o.clock {
+                eprintln!(
+                    "[launch] {} slots in {:.1} s: {:.0} slots/s, {:.1}x real time",
+                    c.slots,
+                    c.wall_s,
+                    c.slots_per_s,
+                    c.slots_per_s * l.suite.t_slot()
+                );
+            }
+        }
+    } else {
+        let exe = std::env::current_exe()?;
+        let failed = run_processes(&exe, &l, out, keep_going)?;
+        if !failed.is_empty() {
+            return Err(anyhow!("node(s) failed: {}", failed.join(", ")));
+        }
+        eprintln!("[launch] done in {:.1} s", started.elapsed().as_secs_f64());
+    }
+    if wncs_nodes::runtime::stop_requested() {
+        return Err(Stopped.into());
+    }
+    Ok(())
+}
+
+fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
+    let role = Role::parse(name).ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
+    let l = Launch::load(file, &Overrides { mode: run.mode, periods: run.periods, composed: false })?;
+    let outcome = run_node(&l, role, run.out.as_deref())?;
+    if let Some(c) = outcome.clock {
+        eprintln!("[clock] {} slots in {:.1} s: {:.0} slots/s, {:.1}x real time", c.slots, c.wall_s, c.slots_per_s, c.slots_per_s * l.suite.t_slot());
+        if let Some([p50, p99, max]) = c.jitter_us {
+            eprintln!("[clock] tick lateness p50 {p50:.0} us, p99 {p99:.0} us, max {max:.0} us; {} deadline misses", c.deadline_misses);
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Err(e) = handle_signals() {
+        eprintln!("wncs-node: {e:#}");
+        return ExitCode::from(1);
+    }
+    let r = match &cli.command {
+        Cmd::Launch { file, run, composed, keep_going } => launch(file, run, *composed, *keep_going),
+        Cmd::Node { launch, node: name, run } => node(launch, name, run),
+        Cmd::Demo { run, composed } => {
+            let mut run = run.clone();
+            run.out.get_or_insert_with(|| PathBuf::from("out/demo"));
+            launch(&demo_launch_file(), &run, *composed, false)
+        }
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<Stopped>().is_some() => {
+            eprintln!("wncs-node: stopped");
+            ExitCode::from(130)
+        }
+        Err(e) => {
+            eprintln!("wncs-node: {e:#}");
+            if e.downcast_ref::<InputError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

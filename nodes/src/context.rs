@@ -1,0 +1,50 @@
+//! The DDS participant of a process, scoped as ROS 2 scopes it (DESIGN.md section 4).
+//!
+//! `ROS_DOMAIN_ID` selects the domain (default 0; ros2-client's `Context::new()` ignores
+//! it, so the participant is built here). `ROS_AUTOMATIC_DISCOVERY_RANGE` follows ROS 2:
+//! `LOCALHOST` (the default) joins multicast and advertises locators on 127.0.0.1 only, so
+//! no run sends discovery traffic beyond the machine; `SUBNET` is the opt-in for
+//! multi-host runs; `OFF` is treated as `LOCALHOST` (RustDDS still needs same-host
+//! discovery to find the suite's own participants).
+
+use anyhow::{bail, Context as _, Result};
+use ros2_client::Context;
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use std::net::{IpAddr, Ipv4Addr};
+
+/// Discovery scope of `ROS_AUTOMATIC_DISCOVERY_RANGE`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// This machine only (loopback).
+    Localhost,
+    /// Every interface.
+    Subnet,
+}
+
+/// The domain and range from the environment, with errors naming the variable.
+pub fn from_env() -> Result<(u16, DiscoveryRange)> {
+    let domain = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(v) if !v.trim().is_empty() => match v.trim().parse::<u16>() {
+            Ok(d) if d <= 232 => d,
+            _ => bail!("ROS_DOMAIN_ID: `{v}` is not a domain id (0..=232)"),
+        },
+        _ => 0,
+    };
+    let range = match std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref().map(str::trim) {
+        Err(_) | Ok("") | Ok("LOCALHOST") | Ok("OFF") | Ok("SYSTEM_DEFAULT") => DiscoveryRange::Localhost,
+        Ok("SUBNET") => DiscoveryRange::Subnet,
+        Ok(v) => bail!("ROS_AUTOMATIC_DISCOVERY_RANGE: `{v}` is not one of LOCALHOST, SUBNET, OFF, SYSTEM_DEFAULT"),
+    };
+    Ok((domain, range))
+}
+
+/// A ros2-client context on its own participant, scoped by the environment.
+pub fn context() -> Result<Context> {
+    let (domain, range) = from_env()?;
+    let mut builder = DomainParticipantBuilder::new(domain);
+    if range == DiscoveryRange::Localhost {
+        builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    let participant = builder.build().with_context(|| format!("creating the DDS participant in domain {domain}"))?;
+    Context::from_domain_participant(participant).context("creating the ROS 2 context")
+}

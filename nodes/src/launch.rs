@@ -1,0 +1,256 @@
+//! Launch files (`launch_scripts/*.yaml`) and the built-in launcher.
+//!
+//! ```yaml
+//! launch:
+//!   scenario: ../params/scenarios/centralized_sampling.yaml   # relative to this file
+//!   mode: lockstep            # lockstep | realtime
+//!   periods: 20000            # optional: the scenario's by default
+//!   composed: false           # true: every node in one process on one participant
+//!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
+//! ```
+//!
+//! The launcher starts one process per node (`wncs-node node --launch FILE --node NAME`)
+//! or all nodes composed in its own process, forwards their logs (stderr lines prefixed
+//! with the node's name, stdout as is), and stops everything cleanly on SIGINT/SIGTERM or
+//! when a node dies, naming it.
+
+use crate::node::supervisor::SupervisorSettings;
+use crate::node::Outcome;
+use crate::suite::{Role, Suite};
+use crate::{context, runtime, Mode};
+use anyhow::{anyhow, Context as _, Result};
+use serde::Deserialize;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+use wncs::params::{read_yaml, InputError};
+use wncs::sim::scenario::load_scenario;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LaunchDoc {
+    launch: LaunchSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LaunchSpec {
+    scenario: PathBuf,
+    #[serde(default)]
+    mode: Mode,
+    periods: Option<u64>,
+    #[serde(default)]
+    composed: bool,
+    #[serde(default)]
+    supervisor: SupervisorSettings,
+}
+
+/// A loaded launch file, with the command line's overrides applied.
+#[derive(Debug, Clone)]
+pub struct Launch {
+    /// The launch file.
+    pub file: PathBuf,
+    /// The suite it describes.
+    pub suite: Suite,
+    /// Composition.
+    pub composed: bool,
+    /// Supervisor settings.
+    pub supervisor: SupervisorSettings,
+}
+
+/// Command-line overrides of a launch file.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// Clock mode.
+    pub mode: Option<Mode>,
+    /// Periods to run.
+    pub periods: Option<u64>,
+    /// Compose every node into one process.
+    pub composed: bool,
+}
+
+impl Launch {
+    /// Loads `file` and the scenario it names.
+    ///
+    /// # Errors
+    /// [`InputError`] naming the file and field.
+    pub fn load(file: &Path, o: &Overrides) -> Result<Launch, InputError> {
+        let doc: LaunchDoc = read_yaml(file)?;
+        let spec = doc.launch;
+        let base = file.parent().unwrap_or(Path::new("."));
+        let scenario = load_scenario(&base.join(&spec.scenario), None)?;
+        let periods = o.periods.or(spec.periods).unwrap_or(scenario.periods);
+        if periods == 0 {
+            return Err(InputError::new(file, "launch.periods", "must be at least 1"));
+        }
+        let sup = spec.supervisor;
+        if !(sup.persistence_s >= 0.0 && sup.sensor_threshold > 0.0 && sup.actuator_threshold > 0.0) {
+            return Err(InputError::new(file, "launch.supervisor", "thresholds must be > 0 and persistence_s >= 0"));
+        }
+        Ok(Launch {
+            file: file.to_path_buf(),
+            suite: Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods),
+            composed: o.composed || spec.composed,
+            supervisor: sup,
+        })
+    }
+}
+
+/// Installs the SIGINT/SIGTERM handler that asks every node to stop.
+pub fn handle_signals() -> Result<()> {
+    ctrlc::set_handler(runtime::request_stop).context("installing the signal handler")
+}
+
+/// Runs one node of `launch` in this process on its own participant.
+pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome> {
+    let context = context::context()?;
+    smol::block_on(crate::node::run(&launch.suite, role, &context, launch.supervisor, out))
+}
+
+/// Runs every node of `launch` in this process on one participant (composition): the
+/// clock on a thread of its own (its realtime pacing sleeps), the others on a second.
+pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>> {
+    let context = context::context()?;
+    let roles = launch.suite.roles();
+    std::thread::scope(|scope| {
+        let clock = scope.spawn(|| {
+            let r = smol::block_on(crate::node::run(&launch.suite, Role::Clock, &context, launch.supervisor, out));
+            if r.is_err() {
+                runtime::request_stop();
+            }
+            r
+        });
+        let executor = smol::Executor::new();
+        let tasks: Vec<_> = roles
+            .iter()
+            .filter(|&&r| r != Role::Clock)
+            .map(|&role| {
+                let fut = crate::node::run(&launch.suite, role, &context, launch.supervisor, out);
+                (role, fut)
+            })
+            .collect();
+        let results: Vec<(Role, Result<Outcome>)> = smol::block_on(executor.run(async {
+            let handles: Vec<_> = tasks
+                .into_iter()
+                .map(|(role, fut)| {
+                    let h = executor.spawn(async move {
+                        let r = fut.await;
+                        if r.is_err() {
+                            runtime::request_stop();
+                        }
+                        r
+                    });
+                    (role, h)
+                })
+                .collect();
+            let mut results = Vec::new();
+            for (role, h) in handles {
+                results.push((role, h.await));
+            }
+            results
+        }));
+        let clock = clock.join().map_err(|_| anyhow!("the clock thread panicked"))?;
+        let mut outcomes = vec![(Role::Clock, clock.with_context(|| "node clock")?)];
+        for (role, r) in results {
+            outcomes.push((role, r.with_context(|| format!("node {}", role.name()))?));
+        }
+        Ok(outcomes)
+    })
+}
+
+/// One child process of the launcher.
+struct Proc {
+    role: Role,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+enum Line {
+    Out(String),
+    Err(Role, String),
+}
+
+/// Runs every node of `launch` as its own process (`exe node ...`); returns the names of
+/// the nodes that failed (empty: all exited 0). `keep_going`: a node's death is reported
+/// but does not stop the others.
+pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going: bool) -> Result<Vec<String>> {
+    let (tx, rx) = mpsc::channel::<Line>();
+    let mut procs = Vec::new();
+    for &role in launch.suite.roles() {
+        let mut cmd = Command::new(exe);
+        cmd.arg("node").arg("--launch").arg(&launch.file).arg("--node").arg(role.name());
+        cmd.arg("--mode").arg(match launch.suite.mode {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        });
+        cmd.arg("--periods").arg(launch.suite.end_slot.div_ceil(launch.suite.slots_per_period()).to_string());
+        if let (Some(o), Role::Supervisor) = (out, role) {
+            cmd.arg("--out").arg(o);
+        }
+        cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+        let mut child = cmd.spawn().with_context(|| format!("starting {} ({})", role.name(), exe.display()))?;
+        if let Some(stdout) = child.stdout.take() {
+            let tx = tx.clone();
+            std::thread::spawn(move || {
+                for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                    let _ = tx.send(Line::Out(line));
+                }
+            });
+        }
+        if let Some(stderr) = child.stderr.take() {
+            let tx = tx.clone();
+            std::thread::spawn(move || {
+                for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                    let _ = tx.send(Line::Err(role, line));
+                }
+            });
+        }
+        procs.push(Proc { role, child, status: None });
+    }
+    drop(tx);
+    let mut failed = Vec::new();
+    let mut stopping: Option<Instant> = None;
+    loop {
+        while let Ok(line) = rx.recv_timeout(Duration::from_millis(50)) {
+            match line {
+                Line::Out(l) => println!("{l}"),
+                Line::Err(_, l) if l.starts_with('[') => eprintln!("{l}"),
+                Line::Err(role, l) => eprintln!("[{}] {l}", role.name()),
+            }
+        }
+        for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+            if let Some(status) = p.child.try_wait()? {
+                p.status = Some(status);
+                if !status.success() && stopping.is_none() {
+                    eprintln!("[launch] node {} died ({status})", p.role.name());
+                    failed.push(p.role.name());
+                    if !keep_going {
+                        stopping = Some(Instant::now());
+                    }
+                } else if !status.success() {
+                    failed.push(p.role.name());
+                }
+            }
+        }
+        if procs.iter().all(|p| p.status.is_some()) {
+            break;
+        }
+        if runtime::stop_requested() && stopping.is_none() {
+            eprintln!("[launch] stopping every node");
+            stopping = Some(Instant::now());
+        }
+        if let Some(since) = stopping {
+            for p in procs.iter_mut().filter(|p| p.status.is_none()) {
+                let signal = if since.elapsed() < Duration::from_secs(5) { libc::SIGTERM } else { libc::SIGKILL };
+                // SAFETY: kill(2) on the pid of a child we started and have not reaped.
+                unsafe {
+                    libc::kill(p.child.id() as libc::pid_t, signal);
+                }
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+    Ok(failed)
+}

@@ -1,0 +1,133 @@
+//! `clock`: the TDMA master (DESIGN.md section 3).
+//!
+//! * `lockstep`: waits until every node reports ready, then lets the suite run ahead of
+//!   its slowest node by a window of two periods: each acknowledgement that moves the
+//!   slowest node on republishes the tick with the new horizon. Nodes wait for their
+//!   exact inputs, so the window changes speed, never results.
+//! * `realtime`: one tick per slot paced by the wall clock (a dedicated thread sleeping
+//!   to each slot's start); the nodes' acknowledgements are only watched.
+//!
+//! Both publish `/clock` (rosgraph_msgs/Clock, sim time `slot * T_slot`) with every
+//! tick, for `use_sim_time` tools. The clock's own figures (ticks, wall time, realtime
+//! slot jitter) come back in [`ClockReport`].
+
+use crate::runtime::{request_stop, stop_requested, In, NodeCtx, Out, Stopped};
+use crate::Mode;
+use crate::suite::topic;
+use anyhow::Result;
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+use wncs_msgs::msg::{SlotAck, SlotTick};
+use wncs_msgs::rosgraph_msgs::msg::Clock;
+
+/// What the clock measured.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ClockReport {
+    /// Slots run.
+    pub slots: u64,
+    /// Wall time from the start tick to the last acknowledgement (s).
+    pub wall_s: f64,
+    /// Slots per second of wall time.
+    pub slots_per_s: f64,
+    /// Realtime: lateness of each tick against its slot's start, p50/p99/max (us).
+    pub jitter_us: Option<[f64; 3]>,
+    /// Realtime: ticks sent more than one slot late.
+    pub deadline_misses: u64,
+}
+
+/// Runs the clock.
+pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
+    let suite = ctx.suite;
+    let mut acks: In<SlotAck> = ctx.subscribe(topic::ACK)?;
+    let ticks: Out<SlotTick> = ctx.publish(topic::SLOT)?;
+    let clock: Out<Clock> = ctx.publish(topic::CLOCK)?;
+    ctx.ready(&[&acks, &ticks]).await?;
+    let nodes: Vec<String> = suite.roles().iter().skip(1).map(|r| r.name()).collect();
+    let mut progress: BTreeMap<String, u64> = BTreeMap::new();
+    // Everyone ready?
+    let started = Instant::now();
+    while progress.len() < nodes.len() {
+        if stop_requested() {
+            return Err(Stopped.into());
+        }
+        if let Some(a) = acks.next(Duration::from_millis(100)).await? {
+            if nodes.contains(&a.node) {
+                progress.entry(a.node).or_insert(a.completed);
+            }
+        }
+        if started.elapsed() > Duration::from_secs(60) {
+            let missing: Vec<&String> = nodes.iter().filter(|n| !progress.contains_key(*n)).collect();
+            anyhow::bail!("nodes not ready after 60 s: {missing:?}");
+        }
+    }
+    let end = suite.end_slot;
+    let t_slot = suite.t_slot();
+    let send = |slot: u64, horizon: u64| -> Result<()> {
+        let header = wncs_msgs::slot_header(slot, t_slot, "clock");
+        clock.send(Clock { clock: header.stamp.clone() })?;
+        ticks.send(SlotTick { header, slot, horizon, end_slot: end })
+    };
+    let t0 = Instant::now();
+    let mut report = ClockReport { slots: end, ..Default::default() };
+    match suite.mode {
+        Mode::Lockstep => {
+            let window = 2 * suite.slots_per_period();
+            let mut sent = None;
+            let mut last_move = Instant::now();
+            loop {
+                let slowest = progress.values().copied().min().unwrap_or(0);
+                if sent != Some(slowest) {
+                    send(slowest, (slowest + window).min(end))?;
+                    sent = Some(slowest);
+                    last_move = Instant::now();
+                }
+                if slowest >= end {
+                    break;
+                }
+                if stop_requested() {
+                    return Err(Stopped.into());
+                }
+                if let Some(a) = acks.next(Duration::from_millis(100)).await? {
+                    if let Some(p) = progress.get_mut(&a.node) {
+                        *p = (*p).max(a.completed);
+                    }
+                }
+                if last_move.elapsed() > Duration::from_secs(5) {
+                    let behind: Vec<String> =
+                        progress.iter().filter(|(_, &p)| p == slowest).map(|(n, _)| n.clone()).collect();
+                    ctx.log(&format!("no progress for 5 s at slot {slowest}: waiting for {}", behind.join(", ")));
+                    last_move = Instant::now();
+                }
+            }
+        }
+        Mode::Realtime => {
+            let mut late = Vec::with_capacity(end as usize);
+            for slot in 0..end {
+                if stop_requested() {
+                    request_stop();
+                    break;
+                }
+                let due = t0 + Duration::from_secs_f64(slot as f64 * t_slot);
+                if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                    std::thread::sleep(wait);
+                }
+                send(slot, slot + 1)?;
+                let lateness = Instant::now().saturating_duration_since(due).as_secs_f64();
+                if lateness > t_slot {
+                    report.deadline_misses += 1;
+                }
+                late.push(lateness * 1e6);
+                acks.poll()?;
+            }
+            send(end, end)?;
+            late.sort_by(f64::total_cmp);
+            let q = |p: f64| late.get(((late.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(0.0);
+            report.jitter_us = Some([q(0.5), q(0.99), q(1.0)]);
+        }
+    }
+    report.wall_s = t0.elapsed().as_secs_f64();
+    report.slots_per_s = end as f64 / report.wall_s.max(1e-9);
+    // Give the last tick time to reach every reader before the participant goes.
+    smol::Timer::after(Duration::from_millis(300)).await;
+    Ok(report)
+}

@@ -1,0 +1,82 @@
+//! `coordinator1`: the network between the sensors and the MCU. At each arithmetic unit
+//! it collects the samples of `I_ς_j`, delivers `y_s(k, j)` as the scheduler model (3.23)
+//! says, with the scenario's random loss ([`wncs::sim::network::Network`]), and relays the
+//! MCU's command to the pumps.
+//!
+//! A sample that misses its deadline (realtime) goes into the network as not-a-number
+//! and so comes out as a lost row, whenever the schedule delivers it.
+
+use crate::runtime::{Endpoint, In, NodeCtx, Out};
+use crate::suite::topic;
+use crate::Mode;
+use anyhow::Result;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use wncs::sim::network::Network;
+use wncs_msgs::msg::{Command, Measurement};
+
+/// Runs the coordinator.
+pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
+    let suite = ctx.suite;
+    let s = &suite.scenario;
+    let sched = &s.model.schedule;
+    let m: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
+    let mut network = Network::new(
+        sched,
+        s.model.scheduler.clone(),
+        &m,
+        vec![s.random_loss.probability; m.len()],
+        ChaCha8Rng::seed_from_u64(s.random_loss.seed),
+    );
+    let mut levels: Vec<In<Measurement>> = Vec::new();
+    for i in 0..m.len() {
+        levels.push(ctx.subscribe(&topic::level(i))?);
+    }
+    let mut command: In<Command> = ctx.subscribe(topic::COMMAND)?;
+    let out: Out<Measurement> = ctx.publish(topic::MEASUREMENTS)?;
+    let pumps: Vec<Out<Command>> = vec![ctx.publish(&topic::pump_command(0))?, ctx.publish(&topic::pump_command(1))?];
+    let mut endpoints: Vec<&dyn Endpoint> = levels.iter().map(|e| e as &dyn Endpoint).collect();
+    endpoints.extend([&command as &dyn Endpoint, &out]);
+    endpoints.extend(pumps.iter().map(|e| e as &dyn Endpoint));
+    ctx.ready(&endpoints).await?;
+    let spp = suite.slots_per_period();
+    let mut relay = Vec::new();
+    let mut slot = 0;
+    while ctx.begin(slot).await? {
+        let within = (slot % spp) as usize;
+        let deadline = ctx.deadline();
+        if let Some(u) = sched.units.iter().find(|u| u.first_slot == within) {
+            let mut y = Vec::with_capacity(u.subsystems_updated.len());
+            for &i in &u.subsystems_updated {
+                let v = levels[i].at(slot, deadline).await?.as_ref().and_then(crate::node::tank::value);
+                y.push(v.unwrap_or(f64::NAN));
+            }
+            let ys = network.deliver(u.j, y);
+            out.send(Measurement {
+                header: wncs_msgs::slot_header(slot, suite.t_slot(), "coordinator1"),
+                slot,
+                subsystem: 0,
+                values: ys.iter().map(|v| v.filter(|v| v.is_finite()).unwrap_or(0.0)).collect(),
+                valid: ys.iter().map(|v| v.is_some_and(f64::is_finite)).collect(),
+            })?;
+            if u.j == 0 && suite.mode == Mode::Lockstep {
+                // The MCU answers unit 0 with the command for the next period.
+                relay.extend(command.at(slot - within as u64 + spp, None).await?);
+            }
+        }
+        if suite.mode == Mode::Realtime {
+            command.poll()?;
+            relay.extend(command.take_through(u64::MAX));
+        }
+        for c in relay.drain(..) {
+            for (i, pump) in pumps.iter().enumerate() {
+                if let Some(&v) = c.values.get(i) {
+                    pump.send(Command { subsystem: i as u32, values: vec![v], ..c.clone() })?;
+                }
+            }
+        }
+        ctx.done(slot)?;
+        slot += 1;
+    }
+    ctx.finish().await
+}

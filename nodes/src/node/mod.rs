@@ -1,0 +1,42 @@
+//! The nodes of the suite, one module each, and [`run`], which runs one of them.
+
+pub mod clock;
+pub mod coordinator;
+pub mod mcu;
+pub mod pump;
+pub mod supervisor;
+pub mod tank;
+
+use crate::runtime::NodeCtx;
+use crate::suite::{Role, Suite};
+use anyhow::Result;
+use std::path::Path;
+
+/// What a node leaves behind.
+#[derive(Debug, Clone, Default)]
+pub struct Outcome {
+    /// The clock's measurements (the clock only).
+    pub clock: Option<clock::ClockReport>,
+}
+
+/// Runs the node of `role` on `context` until the run ends; the supervisor writes its
+/// outputs to `out`.
+pub async fn run(
+    suite: &Suite,
+    role: Role,
+    context: &ros2_client::Context,
+    supervisor: supervisor::SupervisorSettings,
+    out: Option<&Path>,
+) -> Result<Outcome> {
+    let mut ctx = NodeCtx::new(suite, role, context)?;
+    let mut outcome = Outcome::default();
+    match role {
+        Role::Clock => outcome.clock = Some(clock::run(&mut ctx).await?),
+        Role::Tank(i) => tank::run(&mut ctx, i).await?,
+        Role::Pump(i) => pump::run(&mut ctx, i).await?,
+        Role::Coordinator => coordinator::run(&mut ctx).await?,
+        Role::Mcu => mcu::run(&mut ctx).await?,
+        Role::Supervisor => supervisor::run(&mut ctx, supervisor, out).await?,
+    }
+    Ok(outcome)
+}

@@ -1,0 +1,39 @@
+//! `pump{i}`: the actuator ([`wncs::sim::pump::Pump`]). At the start of every period it
+//! takes the command in force from then on (holding the last one if none came) and
+//! publishes the flow it delivers over the period.
+
+use crate::node::tank::measurement;
+use crate::runtime::{In, NodeCtx, Out};
+use crate::suite::topic;
+use anyhow::Result;
+use wncs::sim::pump::Pump;
+use wncs_msgs::msg::{Command, Measurement};
+
+/// Runs pump `i`.
+pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
+    let suite = ctx.suite;
+    let s = &suite.scenario;
+    let mut pump = Pump::new(i, s.params.holding_flows(s.params.equilibrium())[i], &s.faults);
+    let mut command: In<Command> = ctx.subscribe(&topic::pump_command(i))?;
+    let flow: Out<Measurement> = ctx.publish(&topic::flow(i))?;
+    ctx.ready(&[&command, &flow]).await?;
+    let spp = suite.slots_per_period();
+    let mut slot = 0;
+    while ctx.begin(slot).await? {
+        if slot % spp == 0 {
+            let k = slot / spp;
+            if k > 0 {
+                if let Some(c) = command.at(slot, ctx.deadline()).await? {
+                    match c.values.first() {
+                        Some(v) if v.is_finite() => pump.command = *v,
+                        _ => ctx.log(&format!("ignoring a command without a finite value on {}", topic::pump_command(i))),
+                    }
+                }
+            }
+            flow.send(measurement(ctx, slot, i, pump.flow(k)))?;
+        }
+        ctx.done(slot)?;
+        slot += 1;
+    }
+    ctx.finish().await
+}

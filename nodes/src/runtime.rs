@@ -1,0 +1,353 @@
+//! What every node shares: typed endpoints on the suite's topics, the slot discipline of
+//! the clock (DESIGN.md section 3) and the slot watchdog.
+//!
+//! A node runs slot by slot. [`NodeCtx::begin`] waits until the clock allows slot `s`:
+//! in `lockstep` until the tick's horizon passes `s`, in `realtime` until the tick of `s`
+//! arrives. Inputs are read by slot with [`In::at`]: in `lockstep` it waits for exactly
+//! the message of that slot, so a node's output is a pure function of its inputs ordered
+//! by slot and a run over DDS equals the in-process co-simulation; in `realtime` it waits
+//! until the slot's deadline (the end of the slot) and returns `None` for a sample that
+//! did not come: that is the watchdog, and the estimator treats the sample as lost.
+
+use crate::suite::{topic, Role, Suite};
+use crate::{qos, Mode};
+use anyhow::{anyhow, Context as _, Result};
+use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Subscription};
+use serde::Serialize;
+use smol::Timer;
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+use wncs_msgs::msg::{Command, FaultEstimate, Measurement, SlotAck, SlotTick, StateEstimate};
+use wncs_msgs::RosMessage;
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Asks every node of the process to stop at its next wait (SIGINT/SIGTERM).
+pub fn request_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Whether a stop was requested.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// The error a wait returns when the process was asked to stop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stopped;
+
+impl std::fmt::Display for Stopped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("stopped by a signal")
+    }
+}
+
+impl std::error::Error for Stopped {}
+
+/// How often a blocked wait looks at the stop flag.
+const POLL: Duration = Duration::from_millis(100);
+
+/// Messages that carry their TDMA slot.
+pub trait Slotted {
+    /// The slot the message belongs to.
+    fn slot(&self) -> u64;
+}
+
+macro_rules! slotted {
+    ($($t:ty),*) => {$(impl Slotted for $t { fn slot(&self) -> u64 { self.slot } })*};
+}
+slotted!(Measurement, FaultEstimate, StateEstimate, SlotTick);
+
+/// A command belongs to the slot from which it is in force.
+impl Slotted for Command {
+    fn slot(&self) -> u64 {
+        self.apply_from_slot
+    }
+}
+
+impl Slotted for SlotAck {
+    fn slot(&self) -> u64 {
+        self.completed
+    }
+}
+
+/// A publisher on a suite topic that knows how many readers the suite has for it.
+pub struct Out<M: Serialize> {
+    publisher: Publisher<M>,
+    topic: String,
+    readers: usize,
+}
+
+impl<M: RosMessage> Out<M> {
+    /// Publishes `m`.
+    pub fn send(&self, m: M) -> Result<()> {
+        self.publisher.publish(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
+    }
+}
+
+/// A subscription on a suite topic with a per-slot buffer.
+pub struct In<M> {
+    subscription: Subscription<M>,
+    topic: String,
+    writers: usize,
+    pending: BTreeMap<u64, M>,
+}
+
+impl<M: RosMessage + Slotted> In<M> {
+    /// The next message as it arrives, or `None` after `timeout`.
+    pub async fn next(&mut self, timeout: Duration) -> Result<Option<M>> {
+        if let Some((_, m)) = self.pending.pop_first() {
+            return Ok(Some(m));
+        }
+        self.receive(timeout).await
+    }
+
+    async fn receive(&mut self, timeout: Duration) -> Result<Option<M>> {
+        let take = async { Some(self.subscription.async_take().await) };
+        let timer = async {
+            Timer::after(timeout).await;
+            None
+        };
+        match smol::future::or(take, timer).await {
+            Some(Ok((m, _))) => Ok(Some(m)),
+            Some(Err(e)) => Err(anyhow!("reading {}: {e:?}", self.topic)),
+            None => Ok(None),
+        }
+    }
+
+    /// Moves every message that has already arrived into the buffer, without waiting.
+    pub fn poll(&mut self) -> Result<()> {
+        while let Some((m, _)) = self.subscription.take().map_err(|e| anyhow!("reading {}: {e:?}", self.topic))? {
+            self.pending.insert(m.slot(), m);
+        }
+        Ok(())
+    }
+
+    /// Takes the buffered messages of slots up to `slot`, oldest first.
+    pub fn take_through(&mut self, slot: u64) -> Vec<M> {
+        let later = self.pending.split_off(&(slot + 1));
+        std::mem::replace(&mut self.pending, later).into_values().collect()
+    }
+
+    /// The message of `slot`. Without a deadline it waits until it comes (lockstep);
+    /// with one it returns `None` if it has not come by then (the slot watchdog).
+    /// Messages of earlier slots are dropped; later ones are kept for later calls.
+    pub async fn at(&mut self, slot: u64, deadline: Option<Instant>) -> Result<Option<M>> {
+        loop {
+            while let Some(entry) = self.pending.first_entry() {
+                if *entry.key() >= slot {
+                    break;
+                }
+                entry.remove();
+            }
+            if let Some(m) = self.pending.remove(&slot) {
+                return Ok(Some(m));
+            }
+            if stop_requested() {
+                return Err(Stopped.into());
+            }
+            let wait = match deadline {
+                Some(d) => match d.checked_duration_since(Instant::now()) {
+                    Some(left) if !left.is_zero() => left.min(POLL),
+                    _ => return Ok(None),
+                },
+                None => POLL,
+            };
+            if let Some(m) = self.receive(wait).await? {
+                let s = m.slot();
+                if s >= slot {
+                    self.pending.insert(s, m);
+                }
+            }
+        }
+    }
+}
+
+/// Something whose DDS matches the suite can check before a run starts.
+pub trait Endpoint: Sync {
+    /// Topic, matched peers and peers the suite expects.
+    fn matching(&self, node: &Node) -> (&str, usize, usize);
+}
+
+impl<M: Serialize + Sync> Endpoint for Out<M> {
+    fn matching(&self, node: &Node) -> (&str, usize, usize) {
+        let matched = self.publisher.get_subscription_count(node).max(node.subscription_count(&self.topic));
+        (&self.topic, matched, self.readers)
+    }
+}
+
+impl<M: Sync + 'static> Endpoint for In<M> {
+    fn matching(&self, node: &Node) -> (&str, usize, usize) {
+        let matched = self.subscription.get_publisher_count(node).max(node.publisher_count(&self.topic));
+        (&self.topic, matched, self.writers)
+    }
+}
+
+/// A node of the suite: its ROS 2 node, the clock's ticks and its acks.
+pub struct NodeCtx<'a> {
+    /// The suite.
+    pub suite: &'a Suite,
+    /// The role.
+    pub role: Role,
+    /// The ROS 2 node.
+    pub node: Node,
+    ticks: Option<In<SlotTick>>,
+    acks: Option<Out<SlotAck>>,
+    horizon: u64,
+    clock_progress: u64,
+    /// When the tick of the current slot arrived (realtime).
+    tick_at: Instant,
+}
+
+impl<'a> NodeCtx<'a> {
+    /// The node of `role` on `context`, with its spinner running on smol's global
+    /// executor (it answers graph queries and parameter services).
+    pub fn new(suite: &'a Suite, role: Role, context: &ros2_client::Context) -> Result<Self> {
+        let name = role.name();
+        let mut node = context
+            .new_node(
+                NodeName::new("/", &name).map_err(|e| anyhow!("node name {name}: {e:?}"))?,
+                NodeOptions::new().enable_rosout(true),
+            )
+            .with_context(|| format!("creating node {name}"))?;
+        let spinner = node.spinner().with_context(|| format!("{name}: spinner"))?;
+        smol::spawn(async move {
+            let _ = spinner.spin().await;
+        })
+        .detach();
+        let mut ctx =
+            NodeCtx { suite, role, node, ticks: None, acks: None, horizon: 0, clock_progress: 0, tick_at: Instant::now() };
+        if role != Role::Clock {
+            ctx.ticks = Some(ctx.subscribe(topic::SLOT)?);
+            ctx.acks = Some(ctx.publish(topic::ACK)?);
+        }
+        Ok(ctx)
+    }
+
+    fn topic<M: RosMessage>(&self, name: &str) -> Result<ros2_client::dds::rustdds::Topic> {
+        let qos = qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period());
+        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
+        self.node
+            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)
+            .with_context(|| format!("{}: topic {name}", self.role.name()))
+    }
+
+    /// A publisher on `name` with the suite's QoS for it.
+    pub fn publish<M: RosMessage>(&mut self, name: &str) -> Result<Out<M>> {
+        let t = self.topic::<M>(name)?;
+        let publisher =
+            self.node.create_publisher(&t, None).with_context(|| format!("{}: publisher {name}", self.role.name()))?;
+        Ok(Out { publisher, topic: name.to_string(), readers: self.suite.readers(name) })
+    }
+
+    /// A subscription on `name` with the suite's QoS for it.
+    pub fn subscribe<M: RosMessage>(&mut self, name: &str) -> Result<In<M>> {
+        let t = self.topic::<M>(name)?;
+        let subscription =
+            self.node.create_subscription(&t, None).with_context(|| format!("{}: subscription {name}", self.role.name()))?;
+        Ok(In { subscription, topic: name.to_string(), writers: self.suite.writers(name), pending: BTreeMap::new() })
+    }
+
+    /// Waits until every endpoint has matched the peers the suite expects (so that no
+    /// lockstep sample is sent before its readers exist), then tells the clock.
+    pub async fn ready(&mut self, endpoints: &[&dyn Endpoint]) -> Result<()> {
+        let started = Instant::now();
+        let mut warned = false;
+        loop {
+            let mut own: Vec<&dyn Endpoint> = endpoints.to_vec();
+            if let (Some(t), Some(a)) = (&self.ticks, &self.acks) {
+                own.push(t);
+                own.push(a);
+            }
+            let missing: Vec<String> = own
+                .iter()
+                .map(|e| e.matching(&self.node))
+                .filter(|(_, have, want)| have < want)
+                .map(|(t, have, want)| format!("{t} ({have}/{want})"))
+                .collect();
+            if missing.is_empty() {
+                break;
+            }
+            if stop_requested() {
+                return Err(Stopped.into());
+            }
+            if !warned && started.elapsed() > Duration::from_secs(10) {
+                self.log(&format!("still waiting for peers: {}", missing.join(", ")));
+                warned = true;
+            }
+            Timer::after(Duration::from_millis(10)).await;
+        }
+        self.ack(0)
+    }
+
+    /// Reports progress: every slot below `completed` is done.
+    pub fn ack(&self, completed: u64) -> Result<()> {
+        match &self.acks {
+            Some(a) => a.send(SlotAck {
+                header: wncs_msgs::slot_header(completed, self.suite.t_slot(), &self.role.name()),
+                node: self.role.name(),
+                completed,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Waits until the clock allows slot `s`. Returns `false` when the run is over.
+    pub async fn begin(&mut self, s: u64) -> Result<bool> {
+        if s >= self.suite.end_slot {
+            return Ok(false);
+        }
+        let realtime = self.suite.mode == Mode::Realtime;
+        loop {
+            let allowed = if realtime { self.clock_progress >= s && self.horizon > s } else { self.horizon > s };
+            if allowed {
+                return Ok(true);
+            }
+            if stop_requested() {
+                return Err(Stopped.into());
+            }
+            let ticks = self.ticks.as_mut().ok_or_else(|| anyhow!("the clock does not wait for ticks"))?;
+            if let Some(t) = ticks.next(POLL).await? {
+                self.horizon = self.horizon.max(t.horizon);
+                self.clock_progress = self.clock_progress.max(t.slot);
+                self.tick_at = Instant::now();
+            }
+        }
+    }
+
+    /// The deadline of an input of the current slot: none in lockstep, the end of the
+    /// slot (one `T_slot` after its tick arrived) in realtime.
+    pub fn deadline(&self) -> Option<Instant> {
+        (self.suite.mode == Mode::Realtime).then(|| self.tick_at + Duration::from_secs_f64(self.suite.t_slot()))
+    }
+
+    /// Marks slot `s` done; acknowledges at the end of every period and of the run.
+    pub fn done(&self, s: u64) -> Result<()> {
+        let completed = s + 1;
+        if completed % self.suite.slots_per_period() == 0 || completed == self.suite.end_slot {
+            self.ack(completed)?;
+        }
+        Ok(())
+    }
+
+    /// After the last slot: waits (up to 10 s) until the clock reports that every node
+    /// has finished, so that this node's last messages are delivered before it leaves.
+    pub async fn finish(&mut self) -> Result<()> {
+        let end = self.suite.end_slot;
+        let started = Instant::now();
+        while self.clock_progress < end && started.elapsed() < Duration::from_secs(10) && !stop_requested() {
+            let Some(ticks) = self.ticks.as_mut() else { break };
+            if let Some(t) = ticks.next(POLL).await? {
+                self.clock_progress = self.clock_progress.max(t.slot);
+            }
+        }
+        Ok(())
+    }
+
+    /// Logs to stderr and `/rosout`.
+    pub fn log(&self, message: &str) {
+        eprintln!("[{}] {message}", self.role.name());
+        ros2_client::rosout!(self.node, ros2_client::ros2::LogLevel::Info, "{}", message);
+    }
+}

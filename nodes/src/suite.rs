@@ -1,0 +1,197 @@
+//! The suite of a scenario: which nodes run, what each publishes and subscribes (the
+//! topic names of DESIGN.md section 4 are the contract), and so how many readers every
+//! publisher must have matched before a lockstep run may start.
+
+use crate::qos::TopicClass;
+use crate::Mode;
+use wncs::sim::scenario::Scenario;
+use wncs::sim::tank::NEIGHBOURS;
+
+/// One node of the centralized three-tank suite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// The TDMA master.
+    Clock,
+    /// Tank `i` (0-based) with its level sensor.
+    Tank(usize),
+    /// Pump `i` (0-based).
+    Pump(usize),
+    /// The network gateway that applies the scheduler model (3.23) to the sensors'
+    /// samples and relays the MCU's commands to the pumps.
+    Coordinator,
+    /// The main control unit: PI and centralized estimator.
+    Mcu,
+    /// The supervisor: alarms, diagnostics, summary.
+    Supervisor,
+}
+
+impl Role {
+    /// The node name (`tank1`, `pump2`, `coordinator1`, ...).
+    pub fn name(&self) -> String {
+        match self {
+            Role::Clock => "clock".into(),
+            Role::Tank(i) => format!("tank{}", i + 1),
+            Role::Pump(i) => format!("pump{}", i + 1),
+            Role::Coordinator => "coordinator1".into(),
+            Role::Mcu => "mcu".into(),
+            Role::Supervisor => "supervisor".into(),
+        }
+    }
+
+    /// The role of a node name.
+    pub fn parse(name: &str) -> Option<Role> {
+        let index = |prefix: &str, n: usize| -> Option<usize> {
+            let i: usize = name.strip_prefix(prefix)?.parse().ok()?;
+            (1..=n).contains(&i).then(|| i - 1)
+        };
+        match name {
+            "clock" => Some(Role::Clock),
+            "coordinator1" => Some(Role::Coordinator),
+            "mcu" => Some(Role::Mcu),
+            "supervisor" => Some(Role::Supervisor),
+            _ => index("tank", 3).map(Role::Tank).or_else(|| index("pump", 2).map(Role::Pump)),
+        }
+    }
+}
+
+/// Topic names.
+pub mod topic {
+    /// A tank's sampled level (Measurement).
+    pub fn level(i: usize) -> String {
+        format!("/tank{}/level", i + 1)
+    }
+    /// A tank's true level, sent to its neighbours every slot (Measurement).
+    pub fn coupling(i: usize) -> String {
+        format!("/tank{}/coupling", i + 1)
+    }
+    /// A pump's delivered flow, once per period (Measurement).
+    pub fn flow(i: usize) -> String {
+        format!("/pump{}/flow", i + 1)
+    }
+    /// A pump's command (Command).
+    pub fn pump_command(i: usize) -> String {
+        format!("/pump{}/command", i + 1)
+    }
+    /// The coordinator's delivered samples `y_s(k, j)` (Measurement).
+    pub const MEASUREMENTS: &str = "/coordinator1/measurements";
+    /// The MCU's command (Command).
+    pub const COMMAND: &str = "/mcu/command";
+    /// The centralized estimate (FaultEstimate).
+    pub const ESTIMATE: &str = "/fe/mcu/estimate";
+    /// Alarms (FaultAlarm).
+    pub const ALARM: &str = "/supervisor/alarm";
+    /// Diagnostics (diagnostic_msgs/DiagnosticArray).
+    pub const DIAGNOSTICS: &str = "/diagnostics";
+    /// Slot ticks (SlotTick).
+    pub const SLOT: &str = "/tdma/slot";
+    /// Acknowledgements (SlotAck).
+    pub const ACK: &str = "/tdma/ack";
+    /// Sim time (rosgraph_msgs/Clock).
+    pub const CLOCK: &str = "/clock";
+}
+
+/// A scenario's suite in a mode.
+#[derive(Debug, Clone)]
+pub struct Suite {
+    /// The scenario every node loads.
+    pub scenario: Scenario,
+    /// Clock mode.
+    pub mode: Mode,
+    /// The run ends after this many slots.
+    pub end_slot: u64,
+    roles: Vec<Role>,
+}
+
+impl Suite {
+    /// The centralized suite of `scenario` for `periods` periods.
+    pub fn new(mut scenario: Scenario, mode: Mode, periods: u64) -> Self {
+        scenario.periods = periods;
+        let mut roles = vec![Role::Clock];
+        roles.extend((0..3).map(Role::Tank));
+        roles.extend((0..2).map(Role::Pump));
+        roles.extend([Role::Coordinator, Role::Mcu, Role::Supervisor]);
+        let end_slot = periods * scenario.model.schedule.slots_per_period() as u64;
+        Suite { scenario, mode, end_slot, roles }
+    }
+
+    /// Every node, the clock first.
+    pub fn roles(&self) -> &[Role] {
+        &self.roles
+    }
+
+    /// Slots per period.
+    pub fn slots_per_period(&self) -> u64 {
+        self.scenario.model.schedule.slots_per_period() as u64
+    }
+
+    /// Period length (s).
+    pub fn t_period(&self) -> f64 {
+        self.scenario.model.schedule.t_period
+    }
+
+    /// Slot length (s).
+    pub fn t_slot(&self) -> f64 {
+        self.scenario.model.schedule.t_slot
+    }
+
+    /// The topics `role` subscribes to (the clock's ticks not included).
+    pub fn subscriptions(&self, role: Role) -> Vec<String> {
+        match role {
+            Role::Clock => vec![topic::ACK.into()],
+            Role::Tank(i) => {
+                let mut t: Vec<String> = NEIGHBOURS[i].iter().map(|&n| topic::coupling(n)).collect();
+                if i < 2 {
+                    t.push(topic::flow(i));
+                }
+                t
+            }
+            Role::Pump(i) => vec![topic::pump_command(i)],
+            Role::Coordinator => {
+                let mut t: Vec<String> = (0..3).map(topic::level).collect();
+                t.push(topic::COMMAND.into());
+                t
+            }
+            Role::Mcu => vec![topic::MEASUREMENTS.into()],
+            Role::Supervisor => vec![topic::ESTIMATE.into(), topic::COMMAND.into()],
+        }
+    }
+
+    /// How many nodes of the suite read `topic`: a publisher waits for that many matched
+    /// readers before it reports ready, so no lockstep sample goes to a reader that is
+    /// not there yet.
+    pub fn readers(&self, topic: &str) -> usize {
+        let mut n = self.roles.iter().filter(|&&r| self.subscriptions(r).iter().any(|t| t == topic)).count();
+        if topic == topic::SLOT {
+            n = self.roles.len() - 1;
+        }
+        n
+    }
+
+    /// How many nodes of the suite publish `topic` (every node acknowledges to the clock;
+    /// every other topic has one publisher).
+    pub fn writers(&self, topic: &str) -> usize {
+        if topic == topic::ACK {
+            self.roles.len() - 1
+        } else {
+            1
+        }
+    }
+
+    /// The QoS class of a topic of this suite.
+    pub fn class(&self, topic: &str) -> TopicClass {
+        let schedule = &self.scenario.model.schedule;
+        let t_cyc_of = |i: usize| schedule.subsystems.get(i).map_or(schedule.t_period, |s| s.t_cyc);
+        let tank = |name: &str| -> Option<usize> { name.strip_prefix("/tank")?.get(..1)?.parse::<usize>().ok() };
+        match topic {
+            topic::ALARM => TopicClass::Alarm,
+            topic::SLOT | topic::ACK => TopicClass::Tdma,
+            topic::ESTIMATE | topic::DIAGNOSTICS => TopicClass::Estimate,
+            topic::MEASUREMENTS => TopicClass::Periodic { t_cyc: schedule.t_cyc_min },
+            t if t.ends_with("/coupling") => TopicClass::Periodic { t_cyc: self.t_slot() },
+            t => match tank(t) {
+                Some(i) => TopicClass::Periodic { t_cyc: t_cyc_of(i - 1) },
+                None => TopicClass::Periodic { t_cyc: schedule.t_period },
+            },
+        }
+    }
+}
