@@ -2,7 +2,7 @@
 # (PI + fault-augmented Krein estimator), supervisor and the TDMA clock.
 # Run: wncs launch launch_scripts/centralized.yaml [--mode realtime] [--periods N] [--out DIR] [--composed]
 launch:
-  scenario: ../params/scenarios/centralized_sampling.yaml   # relative to this file
+  scenario: ../params/scenarios/centralized_sampling.yaml   # relative to this file (480 s of plant time)
   mode: lockstep            # lockstep (deterministic, faster than real time) | realtime (1 ms wall-clock slots)
   composed: false           # true: every node in one process on one DDS participant
   supervisor:

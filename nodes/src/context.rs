@@ -8,8 +8,8 @@
 //! discovery to find the suite's own participants).
 
 use anyhow::{bail, Context as _, Result};
-use ros2_client::Context;
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::Context;
 use std::net::{IpAddr, Ipv4Addr};
 
 /// Discovery scope of `ROS_AUTOMATIC_DISCOVERY_RANGE`.

@@ -109,14 +109,19 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
     smol::block_on(crate::node::run(&launch.suite, role, &context, launch.supervisor, out))
 }
 
-/// Runs every node of `launch` in this process on one participant (composition): the
-/// clock on a thread of its own (its realtime pacing sleeps), the others on a second.
+/// Runs every node of `launch` in this process (composition): the clock on a thread of
+/// its own (its realtime pacing sleeps), the others on a second.
+///
+/// Each node keeps a participant of its own: RustDDS 0.15 does not deliver between a
+/// writer and a reader of the same participant (measured here: a composed suite on one
+/// participant never matched), so one participant for many nodes, as DESIGN.md section
+/// 4 has it, waits for that.
 pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>> {
-    let context = context::context()?;
     let roles = launch.suite.roles();
+    let contexts = roles.iter().map(|_| context::context()).collect::<Result<Vec<_>>>()?;
     std::thread::scope(|scope| {
         let clock = scope.spawn(|| {
-            let r = smol::block_on(crate::node::run(&launch.suite, Role::Clock, &context, launch.supervisor, out));
+            let r = smol::block_on(crate::node::run(&launch.suite, Role::Clock, &contexts[0], launch.supervisor, out));
             if r.is_err() {
                 runtime::request_stop();
             }
@@ -125,9 +130,10 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
         let executor = smol::Executor::new();
         let tasks: Vec<_> = roles
             .iter()
-            .filter(|&&r| r != Role::Clock)
-            .map(|&role| {
-                let fut = crate::node::run(&launch.suite, role, &context, launch.supervisor, out);
+            .zip(&contexts)
+            .filter(|(&r, _)| r != Role::Clock)
+            .map(|(&role, context)| {
+                let fut = crate::node::run(&launch.suite, role, context, launch.supervisor, out);
                 (role, fut)
             })
             .collect();

@@ -50,24 +50,24 @@ const POLL: Duration = Duration::from_millis(100);
 
 /// Messages that carry their TDMA slot.
 pub trait Slotted {
-    /// The slot the message belongs to.
-    fn slot(&self) -> u64;
+    /// The slot the message belongs to (the key of [`In::at`]).
+    fn belongs_to(&self) -> u64;
 }
 
 macro_rules! slotted {
-    ($($t:ty),*) => {$(impl Slotted for $t { fn slot(&self) -> u64 { self.slot } })*};
+    ($($t:ty),*) => {$(impl Slotted for $t { fn belongs_to(&self) -> u64 { self.slot } })*};
 }
 slotted!(Measurement, FaultEstimate, StateEstimate, SlotTick);
 
 /// A command belongs to the slot from which it is in force.
 impl Slotted for Command {
-    fn slot(&self) -> u64 {
+    fn belongs_to(&self) -> u64 {
         self.apply_from_slot
     }
 }
 
 impl Slotted for SlotAck {
-    fn slot(&self) -> u64 {
+    fn belongs_to(&self) -> u64 {
         self.completed
     }
 }
@@ -116,10 +116,20 @@ impl<M: RosMessage + Slotted> In<M> {
         }
     }
 
-    /// Moves every message that has already arrived into the buffer, without waiting.
-    pub fn poll(&mut self) -> Result<()> {
+    /// Every message that has already arrived, in arrival order, without waiting.
+    pub fn drain(&mut self) -> Result<Vec<M>> {
+        let mut all = Vec::new();
         while let Some((m, _)) = self.subscription.take().map_err(|e| anyhow!("reading {}: {e:?}", self.topic))? {
-            self.pending.insert(m.slot(), m);
+            all.push(m);
+        }
+        Ok(all)
+    }
+
+    /// Moves every message that has already arrived into the per-slot buffer (one per
+    /// slot: a topic with a single writer), without waiting.
+    pub fn poll(&mut self) -> Result<()> {
+        for m in self.drain()? {
+            self.pending.insert(m.belongs_to(), m);
         }
         Ok(())
     }
@@ -155,7 +165,7 @@ impl<M: RosMessage + Slotted> In<M> {
                 None => POLL,
             };
             if let Some(m) = self.receive(wait).await? {
-                let s = m.slot();
+                let s = m.belongs_to();
                 if s >= slot {
                     self.pending.insert(s, m);
                 }
@@ -216,8 +226,16 @@ impl<'a> NodeCtx<'a> {
             let _ = spinner.spin().await;
         })
         .detach();
-        let mut ctx =
-            NodeCtx { suite, role, node, ticks: None, acks: None, horizon: 0, clock_progress: 0, tick_at: Instant::now() };
+        let mut ctx = NodeCtx {
+            suite,
+            role,
+            node,
+            ticks: None,
+            acks: None,
+            horizon: 0,
+            clock_progress: 0,
+            tick_at: Instant::now(),
+        };
         if role != Role::Clock {
             ctx.ticks = Some(ctx.subscribe(topic::SLOT)?);
             ctx.acks = Some(ctx.publish(topic::ACK)?);
@@ -244,8 +262,10 @@ impl<'a> NodeCtx<'a> {
     /// A subscription on `name` with the suite's QoS for it.
     pub fn subscribe<M: RosMessage>(&mut self, name: &str) -> Result<In<M>> {
         let t = self.topic::<M>(name)?;
-        let subscription =
-            self.node.create_subscription(&t, None).with_context(|| format!("{}: subscription {name}", self.role.name()))?;
+        let subscription = self
+            .node
+            .create_subscription(&t, None)
+            .with_context(|| format!("{}: subscription {name}", self.role.name()))?;
         Ok(In { subscription, topic: name.to_string(), writers: self.suite.writers(name), pending: BTreeMap::new() })
     }
 
@@ -325,7 +345,7 @@ impl<'a> NodeCtx<'a> {
     /// Marks slot `s` done; acknowledges at the end of every period and of the run.
     pub fn done(&self, s: u64) -> Result<()> {
         let completed = s + 1;
-        if completed % self.suite.slots_per_period() == 0 || completed == self.suite.end_slot {
+        if completed.is_multiple_of(self.suite.slots_per_period()) || completed == self.suite.end_slot {
             self.ack(completed)?;
         }
         Ok(())

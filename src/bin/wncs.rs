@@ -101,6 +101,35 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The node suite over DDS: `wncs launch FILE [--mode lockstep|realtime] [--periods N]
+    /// [--out DIR] [--composed] [--keep-going]` (runs `wncs-node launch`).
+    #[command(disable_help_flag = true)]
+    Launch {
+        /// Arguments of `wncs-node launch`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+    /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
+    /// in lockstep, into out/demo (runs `wncs-node demo`).
+    #[command(disable_help_flag = true)]
+    Demo {
+        /// Arguments of `wncs-node demo`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+}
+
+/// Runs `wncs-node SUBCOMMAND ARGS`, the node suite's executable, installed next to this
+/// one (the library cannot depend on the node crate, which depends on it), and returns
+/// its exit code.
+fn node_suite(subcommand: &str, args: &[std::ffi::OsString]) -> anyhow::Result<ExitCode> {
+    let exe = std::env::current_exe()?.with_file_name(format!("wncs-node{}", std::env::consts::EXE_SUFFIX));
+    let status = std::process::Command::new(&exe)
+        .arg(subcommand)
+        .args(args)
+        .status()
+        .with_context(|| format!("running {} (build it with `cargo build --workspace`)", exe.display()))?;
+    Ok(status.code().map_or(ExitCode::from(1), |c| ExitCode::from(c as u8)))
 }
 
 /// The estimators of a scenario.
@@ -124,7 +153,7 @@ impl From<EstimatorArg> for EstimatorKind {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) if e.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe) => {
             ExitCode::SUCCESS
         }
@@ -139,8 +168,10 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
+        Command::Launch { args } => return node_suite("launch", &args),
+        Command::Demo { args } => return node_suite("demo", &args),
         Command::Model { params, schedule, json } => model(&params, schedule.as_deref(), json),
         Command::Simulate { scenario: file, out, periods, estimator } => {
             simulate_cmd(&scenario(&file, periods, estimator)?, &out)
@@ -149,7 +180,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             gamma_min_cmd(&scenario(&file, periods, estimator)?, stationary, json)
         }
         Command::Design { scenario: file, json } => design_cmd(&load_design_scenario(&file)?, json),
-    }
+    }?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn design_cmd(s: &DesignScenario, json: bool) -> anyhow::Result<()> {

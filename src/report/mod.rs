@@ -28,7 +28,10 @@ pub enum WriteError {
 
 /// Writes `path` through a temporary file in the same directory and a rename, so a
 /// reader never sees half a file and a failed run leaves the previous one intact.
-fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>) -> Result<(), WriteError> {
+fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> Result<(), WriteError> {
     let io = |source| WriteError::Io { path: path.to_path_buf(), source };
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let tmp = path.with_file_name(format!(".{name}.tmp"));
@@ -48,7 +51,8 @@ fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn std::io::Write) -> 
 pub fn write_run(dir: &Path, s: &Scenario, trace: &Trace) -> Result<(summary::Summary, Vec<PathBuf>), WriteError> {
     std::fs::create_dir_all(dir).map_err(|source| WriteError::Io { path: dir.to_path_buf(), source })?;
     let summary = summary::summarise(s, trace);
-    let json = serde_json::to_string_pretty(&summary).map_err(|e| WriteError::Io { path: dir.join("summary.json"), source: e.into() })?;
+    let json = serde_json::to_string_pretty(&summary)
+        .map_err(|e| WriteError::Io { path: dir.join("summary.json"), source: e.into() })?;
     let summary_path = dir.join("summary.json");
     write_atomically(&summary_path, |w| writeln!(w, "{json}"))?;
     let trace_path = dir.join("trace.csv");

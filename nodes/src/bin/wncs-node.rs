@@ -66,7 +66,7 @@ enum Cmd {
         run: RunArgs,
     },
     /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
-    /// in lockstep; writes out/demo.
+    /// in lockstep (launch_scripts/demo.yaml); writes out/demo.
     Demo {
         #[command(flatten)]
         run: RunArgs,
@@ -79,11 +79,11 @@ enum Cmd {
 /// The demo's launch file: next to the sources this binary was built from, else in the
 /// working directory.
 fn demo_launch_file() -> PathBuf {
-    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch_scripts/centralized.yaml");
+    let built = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch_scripts/demo.yaml");
     if built.exists() {
         built
     } else {
-        PathBuf::from("launch_scripts/centralized.yaml")
+        PathBuf::from("launch_scripts/demo.yaml")
     }
 }
 
@@ -130,13 +130,23 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
 }
 
 fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
-    let role = Role::parse(name).ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
+    let role = Role::parse(name)
+        .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
     let l = Launch::load(file, &Overrides { mode: run.mode, periods: run.periods, composed: false })?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {
-        eprintln!("[clock] {} slots in {:.1} s: {:.0} slots/s, {:.1}x real time", c.slots, c.wall_s, c.slots_per_s, c.slots_per_s * l.suite.t_slot());
+        eprintln!(
+            "[clock] {} slots in {:.1} s: {:.0} slots/s, {:.1}x real time",
+            c.slots,
+            c.wall_s,
+            c.slots_per_s,
+            c.slots_per_s * l.suite.t_slot()
+        );
         if let Some([p50, p99, max]) = c.jitter_us {
-            eprintln!("[clock] tick lateness p50 {p50:.0} us, p99 {p99:.0} us, max {max:.0} us; {} deadline misses", c.deadline_misses);
+            eprintln!(
+                "[clock] tick lateness p50 {p50:.0} us, p99 {p99:.0} us, max {max:.0} us; {} deadline misses",
+                c.deadline_misses
+            );
         }
     }
     Ok(())

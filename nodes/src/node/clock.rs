@@ -12,8 +12,8 @@
 //! slot jitter) come back in [`ClockReport`].
 
 use crate::runtime::{request_stop, stop_requested, In, NodeCtx, Out, Stopped};
-use crate::Mode;
 use crate::suite::topic;
+use crate::Mode;
 use anyhow::Result;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
@@ -74,12 +74,24 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             let window = 2 * suite.slots_per_period();
             let mut sent = None;
             let mut last_move = Instant::now();
+            let mut last_report = Instant::now();
             loop {
                 let slowest = progress.values().copied().min().unwrap_or(0);
                 if sent != Some(slowest) {
                     send(slowest, (slowest + window).min(end))?;
                     sent = Some(slowest);
                     last_move = Instant::now();
+                }
+                if last_report.elapsed() >= Duration::from_secs(2) {
+                    let spp = suite.slots_per_period();
+                    let rate = slowest as f64 * t_slot / t0.elapsed().as_secs_f64();
+                    ctx.log(&format!(
+                        "period {}/{} ({:.0} %), {rate:.1}x real time",
+                        slowest / spp,
+                        end / spp,
+                        100.0 * slowest as f64 / end as f64
+                    ));
+                    last_report = Instant::now();
                 }
                 if slowest >= end {
                     break;
@@ -117,7 +129,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
                     report.deadline_misses += 1;
                 }
                 late.push(lateness * 1e6);
-                acks.poll()?;
+                acks.drain()?;
             }
             send(end, end)?;
             late.sort_by(f64::total_cmp);

@@ -29,11 +29,20 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         if let Some(u) = sched.units.iter().find(|u| u.first_slot == within) {
             let rows = s.model.scheduler.delivered[u.j].len();
             let ys: Vec<Option<f64>> = match input.at(slot, ctx.deadline()).await? {
-                Some(m) if m.values.len() == rows => {
-                    m.values.iter().zip(&m.valid).map(|(v, ok)| ok.then_some(*v)).chain(std::iter::repeat(None)).take(rows).collect()
-                }
+                Some(m) if m.values.len() == rows => m
+                    .values
+                    .iter()
+                    .zip(&m.valid)
+                    .map(|(v, ok)| ok.then_some(*v))
+                    .chain(std::iter::repeat(None))
+                    .take(rows)
+                    .collect(),
                 Some(m) => {
-                    ctx.log(&format!("{}: {} values at slot {slot}, expected {rows}: dropped", topic::MEASUREMENTS, m.values.len()));
+                    ctx.log(&format!(
+                        "{}: {} values at slot {slot}, expected {rows}: dropped",
+                        topic::MEASUREMENTS,
+                        m.values.len()
+                    ));
                     vec![None; rows]
                 }
                 None => vec![None; rows],

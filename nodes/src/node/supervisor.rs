@@ -132,7 +132,13 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                         if !stale && last_seen.elapsed() >= lease {
                             stale = true;
                             ctx.log("no estimate from mcu within its lease: STALE");
-                            diagnostics.send(status(ctx, slot, last.as_ref(), DiagnosticStatus::STALE, "no estimate within the lease"))?;
+                            diagnostics.send(status(
+                                ctx,
+                                slot,
+                                last.as_ref(),
+                                DiagnosticStatus::STALE,
+                                "no estimate within the lease",
+                            ))?;
                         }
                         if suite.mode == Mode::Realtime {
                             break None;
@@ -152,7 +158,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                     violated_recently = true;
                 }
                 trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
-                let f_hat: Vec<f64> = (0..channels.len()).map(|c| e.estimate.get(c).copied().unwrap_or(f64::NAN)).collect();
+                let f_hat: Vec<f64> =
+                    (0..channels.len()).map(|c| e.estimate.get(c).copied().unwrap_or(f64::NAN)).collect();
                 let fresh: Vec<bool> = (0..channels.len()).map(|c| e.fresh.get(c).copied().unwrap_or(false)).collect();
                 for (c, a) in state.iter_mut().enumerate() {
                     if !fresh[c] || !f_hat[c].is_finite() {
@@ -169,7 +176,12 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                             threshold: threshold[c],
                             persistence_s: settings.persistence_s,
                         })?;
-                        ctx.log(&format!("{} {} at t = {t:.2} s ({:.4})", channels[c], if raised { "RAISED" } else { "cleared" }, f_hat[c]));
+                        ctx.log(&format!(
+                            "{} {} at t = {t:.2} s ({:.4})",
+                            channels[c],
+                            if raised { "RAISED" } else { "cleared" },
+                            f_hat[c]
+                        ));
                     }
                 }
                 trace.t.push(t);
@@ -189,7 +201,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 next_flow = flows(&c);
             }
         }
-        if within == 0 && k % diag_every == 0 && !stale {
+        if within == 0 && k.is_multiple_of(diag_every) && !stale {
             let raised = state.iter().any(|a| a.raised);
             let (level, message) = match (violated_recently, raised) {
                 (true, _) => (DiagnosticStatus::ERROR, "existence conditions violated in the last second"),
@@ -203,7 +215,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         slot += 1;
     }
     if let Some(dir) = out {
-        let (_, files) = write_run(dir, s, &trace)?;
+        let (summary, files) = write_run(dir, s, &trace)?;
+        println!("{}", summary.table().trim_end());
         ctx.log(&format!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")));
     }
     ctx.finish().await

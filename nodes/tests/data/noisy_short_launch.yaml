@@ -1,0 +1,3 @@
+launch:
+  scenario: noisy_short.yaml
+  mode: lockstep

@@ -1,0 +1,80 @@
+//! A lockstep run over DDS reproduces `wncs simulate` at every estimator step: the nodes
+//! run the library's components and wait for their exact inputs, so the estimates, the
+//! commands and the summary are bit for bit those of the in-process co-simulation.
+
+mod common;
+
+use common::Netns;
+use std::path::{Path, PathBuf};
+use wncs::sim::run::simulate;
+use wncs::sim::scenario::load_scenario;
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+/// The rows of a trace.csv as numbers (shortest round-trip decimals parse back exactly).
+fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
+    (header, rows)
+}
+
+fn lockstep_equals_simulate(extra: &[&str]) {
+    let ns = Netns::new();
+    let out = tempdir(&format!("lockstep{}", extra.join("")));
+    let launch = data("noisy_short_launch.yaml");
+    let mut args = vec!["launch", launch.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend(extra);
+    let run = ns.run(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args);
+    let log = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "launch failed: {log}");
+
+    let s = load_scenario(&data("noisy_short.yaml"), None).unwrap();
+    let trace = simulate(&s, |_| {});
+    let (header, rows) = read_trace(&out.join("trace.csv"));
+    assert_eq!(rows.len(), trace.t.len(), "one row per estimator step");
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
+    let mut worst = 0.0f64;
+    for (step, row) in rows.iter().enumerate() {
+        assert_eq!(row[col("k")] as u64, trace.k[step]);
+        assert_eq!(row[col("j")] as usize, trace.j[step]);
+        for (c, name) in trace.channels.iter().enumerate() {
+            worst = worst.max((row[col(&format!("fhat_{name}"))] - trace.f_hat[step][c]).abs());
+            assert_eq!(row[col(&format!("f_{name}"))], trace.f_true[step][c]);
+        }
+        assert_eq!([row[col("u1")], row[col("u2")]], trace.flows[step], "step {step}");
+    }
+    assert_eq!(worst, 0.0, "largest estimate difference DDS vs in process");
+    // The faults really moved the estimate: the comparison is not between two zeros.
+    let peak = trace.f_hat.iter().map(|f| f[0].abs()).fold(0.0, f64::max);
+    assert!(peak > 0.03, "peak tank1 estimate {peak}");
+    assert!(trace.network.random_losses > 0);
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let expected = wncs::report::summary::summarise(&s, &trace);
+    let expected = serde_json::to_value(&expected).unwrap();
+    assert_eq!(summary["faults"], expected["faults"]);
+    assert_eq!(summary["conditions_ok"], expected["conditions_ok"]);
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wncs-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// One process per node.
+#[test]
+fn processes_reproduce_simulate() {
+    lockstep_equals_simulate(&[]);
+}
+
+/// Every node in one process.
+#[test]
+fn composed_reproduces_simulate() {
+    lockstep_equals_simulate(&["--composed"]);
+}
