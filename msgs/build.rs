@@ -100,7 +100,8 @@ fn parse(package: &str, path: &Path) -> Result<Msg, String> {
             }
             continue;
         }
-        let (ty, rest) = body.split_once(char::is_whitespace).ok_or_else(|| at(format!("expected `type name`: `{body}`")))?;
+        let (ty, rest) =
+            body.split_once(char::is_whitespace).ok_or_else(|| at(format!("expected `type name`: `{body}`")))?;
         let rest = rest.trim();
         if let Some((cname, value)) = rest.split_once('=') {
             let rust_type = primitive(ty).ok_or_else(|| at(format!("constant of non-primitive type `{ty}`")))?;
@@ -216,9 +217,11 @@ fn main() -> Result<(), String> {
             emit(&mut body, &m, &rel);
             registry.push(format!("({:?}, {:?})", format!("{package}/msg/{}", m.name), m.text));
         }
-        let body = body.lines().map(|l| if l.is_empty() { String::new() } else { format!("    {l}") }).collect::<Vec<_>>();
+        let body =
+            body.lines().map(|l| if l.is_empty() { String::new() } else { format!("    {l}") }).collect::<Vec<_>>();
         if package == "wncs_msgs" {
-            let _ = writeln!(out, "/// Messages of `wncs_msgs` (`msg/*.msg`).\npub mod msg {{\n{}\n}}\n", body.join("\n"));
+            let _ =
+                writeln!(out, "/// Messages of `wncs_msgs` (`msg/*.msg`).\npub mod msg {{\n{}\n}}\n", body.join("\n"));
         } else {
             let _ = writeln!(
                 out,

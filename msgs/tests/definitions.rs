@@ -35,12 +35,12 @@ fn fields_follow_the_msg_file() {
 fn cmake_lists_every_msg_file() {
     let root = env!("CARGO_MANIFEST_DIR");
     let cmake = std::fs::read_to_string(format!("{root}/CMakeLists.txt")).unwrap();
-    let mut listed: Vec<String> =
-        cmake.lines().filter_map(|l| l.trim().strip_prefix("\"msg/")?.strip_suffix(".msg\"").map(String::from)).collect();
-    let mut generated: Vec<String> = DEFINITIONS
-        .iter()
-        .filter_map(|(n, _)| n.strip_prefix("wncs_msgs/msg/").map(String::from))
+    let mut listed: Vec<String> = cmake
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("\"msg/")?.strip_suffix(".msg\"").map(String::from))
         .collect();
+    let mut generated: Vec<String> =
+        DEFINITIONS.iter().filter_map(|(n, _)| n.strip_prefix("wncs_msgs/msg/").map(String::from)).collect();
     listed.sort();
     generated.sort();
     assert_eq!(listed, generated);

@@ -5,7 +5,8 @@
 //!   scenario: ../params/scenarios/centralized_sampling.yaml   # relative to this file
 //!   mode: lockstep            # lockstep | realtime
 //!   periods: 20000            # optional: the scenario's by default
-//!   composed: false           # true: every node in one process on one participant
+//!   composed: false           # true: every node in one process
+//!   start_delay_s: 0          # wait before the first slot (for outside tools to attach)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
 //! ```
 //!
@@ -44,6 +45,8 @@ struct LaunchSpec {
     #[serde(default)]
     composed: bool,
     #[serde(default)]
+    start_delay_s: f64,
+    #[serde(default)]
     supervisor: SupervisorSettings,
 }
 
@@ -69,6 +72,8 @@ pub struct Overrides {
     pub periods: Option<u64>,
     /// Compose every node into one process.
     pub composed: bool,
+    /// Seconds the clock waits before the first slot.
+    pub start_delay_s: Option<f64>,
 }
 
 impl Launch {
@@ -89,12 +94,13 @@ impl Launch {
         if !(sup.persistence_s >= 0.0 && sup.sensor_threshold > 0.0 && sup.actuator_threshold > 0.0) {
             return Err(InputError::new(file, "launch.supervisor", "thresholds must be > 0 and persistence_s >= 0"));
         }
-        Ok(Launch {
-            file: file.to_path_buf(),
-            suite: Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods),
-            composed: o.composed || spec.composed,
-            supervisor: sup,
-        })
+        let delay = o.start_delay_s.unwrap_or(spec.start_delay_s);
+        if !(0.0..=3600.0).contains(&delay) {
+            return Err(InputError::new(file, "launch.start_delay_s", "must be within 0..=3600 s"));
+        }
+        let mut suite = Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods);
+        suite.start_delay = std::time::Duration::from_secs_f64(delay);
+        Ok(Launch { file: file.to_path_buf(), suite, composed: o.composed || spec.composed, supervisor: sup })
     }
 }
 
@@ -192,6 +198,7 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
             Mode::Realtime => "realtime",
         });
         cmd.arg("--periods").arg(launch.suite.end_slot.div_ceil(launch.suite.slots_per_period()).to_string());
+        cmd.arg("--start-delay").arg(launch.suite.start_delay.as_secs_f64().to_string());
         if let (Some(o), Role::Supervisor) = (out, role) {
             cmd.arg("--out").arg(o);
         }

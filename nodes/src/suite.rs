@@ -99,6 +99,9 @@ pub struct Suite {
     pub mode: Mode,
     /// The run ends after this many slots.
     pub end_slot: u64,
+    /// How long the clock waits, once every node is ready, before the first slot (time
+    /// for outside tools such as rclpy probes or a recorder to attach).
+    pub start_delay: std::time::Duration,
     roles: Vec<Role>,
 }
 
@@ -111,7 +114,7 @@ impl Suite {
         roles.extend((0..2).map(Role::Pump));
         roles.extend([Role::Coordinator, Role::Mcu, Role::Supervisor]);
         let end_slot = periods * scenario.model.schedule.slots_per_period() as u64;
-        Suite { scenario, mode, end_slot, roles }
+        Suite { scenario, mode, end_slot, start_delay: std::time::Duration::ZERO, roles }
     }
 
     /// Every node, the clock first.

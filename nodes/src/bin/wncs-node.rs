@@ -37,6 +37,9 @@ struct RunArgs {
     /// Where the supervisor writes summary.json, trace.csv and plots.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Seconds the clock waits, once every node is ready, before the first slot.
+    #[arg(long, value_name = "SECONDS")]
+    start_delay: Option<f64>,
 }
 
 #[derive(Subcommand)]
@@ -88,7 +91,7 @@ fn demo_launch_file() -> PathBuf {
 }
 
 fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Result<()> {
-    let o = Overrides { mode: run.mode, periods: run.periods, composed };
+    let o = Overrides { mode: run.mode, periods: run.periods, composed, start_delay_s: run.start_delay };
     let l = Launch::load(file, &o)?;
     let out = run.out.as_deref();
     let started = Instant::now();
@@ -132,7 +135,10 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
 fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
     let role = Role::parse(name)
         .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
-    let l = Launch::load(file, &Overrides { mode: run.mode, periods: run.periods, composed: false })?;
+    let l = Launch::load(
+        file,
+        &Overrides { mode: run.mode, periods: run.periods, composed: false, start_delay_s: run.start_delay },
+    )?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {
         eprintln!(

@@ -60,6 +60,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             anyhow::bail!("nodes not ready after 60 s: {missing:?}");
         }
     }
+    smol::Timer::after(suite.start_delay).await;
     let end = suite.end_slot;
     let t_slot = suite.t_slot();
     let send = |slot: u64, horizon: u64| -> Result<()> {

@@ -1,0 +1,165 @@
+"""A real rclpy process (Fast DDS, pip wheels, the rosidl-built wncs_msgs) against the Rust suite.
+
+scripts/pytest runs this inside a private network namespace with only loopback, so the DDS
+traffic of the test never leaves it. The suite (target/debug/wncs-node, built by the cargo tests
+before) runs the short busy scenario of nodes/tests/data in lockstep with a start delay; the
+probe below attaches during the delay and then checks what DESIGN.md sections 4-5 promise:
+every node and topic with its type, the QoS from the schedule, and estimates, diagnostics and
+alarms whose values are the run's own records (the supervisor's trace.csv).
+"""
+
+import csv
+import os
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+import rclpy  # noqa: E402
+from rclpy.qos import (  # noqa: E402
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+)
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from wncs_msgs.msg import FaultAlarm, FaultEstimate, Measurement  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+NODE_EXE = ROOT / "target" / "debug" / "wncs-node"
+LAUNCH = ROOT / "nodes" / "tests" / "data" / "noisy_short_launch.yaml"
+NODES = ["clock", "tank1", "tank2", "tank3", "pump1", "pump2", "coordinator1", "mcu", "supervisor"]
+TOPICS = {
+    "/tank1/level": "wncs_msgs/msg/Measurement",
+    "/tank3/coupling": "wncs_msgs/msg/Measurement",
+    "/pump1/flow": "wncs_msgs/msg/Measurement",
+    "/pump2/command": "wncs_msgs/msg/Command",
+    "/coordinator1/measurements": "wncs_msgs/msg/Measurement",
+    "/mcu/command": "wncs_msgs/msg/Command",
+    "/fe/mcu/estimate": "wncs_msgs/msg/FaultEstimate",
+    "/supervisor/alarm": "wncs_msgs/msg/FaultAlarm",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    "/tdma/slot": "wncs_msgs/msg/SlotTick",
+    "/tdma/ack": "wncs_msgs/msg/SlotAck",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
+DEEP = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def in_private_netns():
+    """True inside a namespace whose only interface is lo (what scripts/pytest sets up)."""
+    return sorted(os.listdir("/sys/class/net")) == ["lo"]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """Starts the suite, probes it with rclpy while it runs; returns what the probe saw."""
+    if not in_private_netns():
+        pytest.fail("run through scripts/pytest: DDS tests need a private network namespace")
+    assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
+    out = tmp_path_factory.mktemp("suite")
+    rclpy.init()
+    node = rclpy.create_node("wncs_probe")
+    seen = {"estimates": [], "diagnostics": [], "alarms": [], "levels": 0}
+    node.create_subscription(FaultEstimate, "/fe/mcu/estimate", seen["estimates"].append, DEEP)
+    node.create_subscription(DiagnosticArray, "/diagnostics", seen["diagnostics"].append, DEEP)
+    node.create_subscription(FaultAlarm, "/supervisor/alarm", seen["alarms"].append, LATCHED)
+    node.create_subscription(Measurement, "/tank1/level",
+                             lambda m: seen.__setitem__("levels", seen["levels"] + 1), DEEP)
+    suite = subprocess.Popen(
+        [str(NODE_EXE), "launch", str(LAUNCH), "--out", str(out), "--start-delay", "6"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "ROS_DISTRO": "kilted"})
+    graph = {}
+    deadline = time.monotonic() + 120
+    while suite.poll() is None and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if not graph and set(NODES) <= {n for n, _ in node.get_node_names_and_namespaces()}:
+            # Everything is up and waiting for the first slot: take the graph now.
+            time.sleep(1.0)
+            graph["nodes"] = {n for n, _ in node.get_node_names_and_namespaces()}
+            graph["topics"] = dict(node.get_topic_names_and_types())
+            graph["qos"] = {t: [i.qos_profile for i in node.get_publishers_info_by_topic(t)]
+                            for t in TOPICS}
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    log = suite.communicate(timeout=30)[0] if suite.poll() is not None else ""
+    if suite.returncode is None:
+        suite.kill()
+    node.destroy_node()
+    rclpy.shutdown()
+    assert suite.returncode == 0, f"suite failed:\n{log}"
+    with open(out / "trace.csv") as f:
+        trace = list(csv.DictReader(f))
+    return {**seen, "graph": graph, "trace": trace, "out": out, "log": log}
+
+
+def test_every_node_and_topic_with_its_type(run):
+    g = run["graph"]
+    assert g, "the probe never saw every node:\n" + run["log"]
+    assert set(NODES) <= g["nodes"]
+    for topic, ty in TOPICS.items():
+        assert topic in g["topics"], topic
+        assert ty in g["topics"][topic], (topic, g["topics"][topic])
+
+
+def test_qos_follows_the_schedule(run):
+    q = run["graph"]["qos"]
+    # lockstep: data topics reliable and volatile; alarms latched; ticks latched.
+    for topic in ("/tank1/level", "/coordinator1/measurements", "/fe/mcu/estimate"):
+        assert q[topic], topic
+        assert all(p.reliability == ReliabilityPolicy.RELIABLE for p in q[topic]), topic
+        assert all(p.durability == DurabilityPolicy.VOLATILE for p in q[topic]), topic
+    for topic in ("/supervisor/alarm", "/tdma/slot"):
+        assert all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in q[topic]), topic
+    # The liveliness lease: 3 periods, at least 1 s.
+    lease = q["/fe/mcu/estimate"][0].liveliness_lease_duration
+    assert abs(lease.nanoseconds - 1_000_000_000) < 1_000, lease
+
+
+def test_estimates_equal_the_runs_records(run):
+    est = {m.slot: m for m in run["estimates"]}
+    trace = run["trace"]
+    assert len(est) == len(trace) == len(run["estimates"]), (len(est), len(trace))
+    t_period, slots_per_period = 0.024, 24
+    offsets = {0: 0, 1: 8, 2: 12, 3: 16}  # first slots of units 0..3 (Fig. 3.8)
+    worst = 0.0
+    for row in trace:
+        slot = int(row["k"]) * slots_per_period + offsets[int(row["j"])]
+        m = est[slot]
+        assert list(m.channels) == ["tank1.sensor", "tank2.sensor", "tank3.sensor"]
+        for c, name in enumerate(m.channels):
+            worst = max(worst, abs(m.estimate[c] - float(row[f"fhat_{name}"])))
+        assert m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 == pytest.approx(slot * 1e-3, abs=1e-9)
+    assert worst == 0.0
+    assert max(abs(m.estimate[0]) for m in run["estimates"]) > 0.03  # the faults show
+    assert t_period * len({r["k"] for r in trace}) == pytest.approx(300 * t_period)
+
+
+def test_diagnostics_and_alarms(run):
+    trace = {(int(r["k"]), int(r["j"])): r for r in run["trace"]}
+    diags = [s for a in run["diagnostics"] for s in a.status]
+    assert len(diags) >= 6, len(diags)  # once per second of a 7.2 s run
+    levels = {s.level for s in diags}
+    assert levels <= {DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR}
+    assert DiagnosticStatus.WARN in levels  # while the tank1 alarm is raised
+    for s in diags:
+        values = {kv.key: kv.value for kv in s.values}
+        if "slot" not in values:
+            continue
+        slot = int(values["slot"])
+        row = trace[(slot // 24, {0: 0, 8: 1, 12: 2, 16: 3}[slot % 24])]
+        for name in ("tank1.sensor", "tank2.sensor", "tank3.sensor"):
+            assert values[name] == f"{float(row['fhat_' + name]):.6f}", (slot, name)
+    raised = [a for a in run["alarms"] if a.state == FaultAlarm.RAISED]
+    assert any(a.channel == "tank1.sensor" for a in raised), run["alarms"]
+    first = next(a for a in raised if a.channel == "tank1.sensor")
+    # Raised after the persistence (2 s) beyond the threshold, not before the fault (period 40).
+    assert first.slot >= 40 * 24 + 2000 and first.threshold == 0.02 and first.persistence_s == 2.0
