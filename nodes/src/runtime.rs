@@ -86,12 +86,29 @@ impl<M: RosMessage> Out<M> {
     }
 }
 
+/// When a message was sent and when it arrived: wall-clock nanoseconds since the epoch
+/// (the writer's DDS source timestamp and this reader's clock, the same clock on one
+/// host).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stamp {
+    /// Arrival at this reader.
+    pub arrived_ns: i64,
+    /// The writer's source timestamp.
+    pub sent_ns: Option<i64>,
+}
+
+/// How many slots of [`Stamp`]s a reader keeps.
+const STAMPS_KEPT: u64 = 4096;
+
 /// A subscription on a suite topic with a per-slot buffer.
 pub struct In<M> {
     subscription: Subscription<M>,
     topic: String,
     writers: usize,
     pending: BTreeMap<u64, M>,
+    stamps: BTreeMap<u64, Stamp>,
+    /// Messages [`In::at`] gave up on at their deadline (the slot watchdog's count).
+    pub misses: u64,
 }
 
 impl<M: RosMessage + Slotted> In<M> {
@@ -110,16 +127,35 @@ impl<M: RosMessage + Slotted> In<M> {
             None
         };
         match smol::future::or(take, timer).await {
-            Some(Ok((m, _))) => Ok(Some(m)),
+            Some(Ok((m, info))) => {
+                self.record(&m, &info);
+                Ok(Some(m))
+            }
             Some(Err(e)) => Err(anyhow!("reading {}: {e:?}", self.topic)),
             None => Ok(None),
         }
     }
 
+    fn record(&mut self, m: &M, info: &ros2_client::MessageInfo) {
+        let slot = m.belongs_to();
+        let arrived_ns =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
+        self.stamps.insert(slot, Stamp { arrived_ns, sent_ns: info.source_timestamp().map(|t| t.to_nanos()) });
+        if let Some((&newest, _)) = self.stamps.last_key_value() {
+            self.stamps = self.stamps.split_off(&newest.saturating_sub(STAMPS_KEPT));
+        }
+    }
+
+    /// When the message of `slot` was sent and arrived (kept for the last 4096 slots).
+    pub fn stamp(&self, slot: u64) -> Option<Stamp> {
+        self.stamps.get(&slot).copied()
+    }
+
     /// Every message that has already arrived, in arrival order, without waiting.
     pub fn drain(&mut self) -> Result<Vec<M>> {
         let mut all = Vec::new();
-        while let Some((m, _)) = self.subscription.take().map_err(|e| anyhow!("reading {}: {e:?}", self.topic))? {
+        while let Some((m, info)) = self.subscription.take().map_err(|e| anyhow!("reading {}: {e:?}", self.topic))? {
+            self.record(&m, &info);
             all.push(m);
         }
         Ok(all)
@@ -160,7 +196,10 @@ impl<M: RosMessage + Slotted> In<M> {
             let wait = match deadline {
                 Some(d) => match d.checked_duration_since(Instant::now()) {
                     Some(left) if !left.is_zero() => left.min(POLL),
-                    _ => return Ok(None),
+                    _ => {
+                        self.misses += 1;
+                        return Ok(None);
+                    }
                 },
                 None => POLL,
             };
@@ -266,7 +305,14 @@ impl<'a> NodeCtx<'a> {
             .node
             .create_subscription(&t, None)
             .with_context(|| format!("{}: subscription {name}", self.role.name()))?;
-        Ok(In { subscription, topic: name.to_string(), writers: self.suite.writers(name), pending: BTreeMap::new() })
+        Ok(In {
+            subscription,
+            topic: name.to_string(),
+            writers: self.suite.writers(name),
+            pending: BTreeMap::new(),
+            stamps: BTreeMap::new(),
+            misses: 0,
+        })
     }
 
     /// Waits until every endpoint has matched the peers the suite expects (so that no
@@ -339,7 +385,14 @@ impl<'a> NodeCtx<'a> {
     /// The deadline of an input of the current slot: none in lockstep, the end of the
     /// slot (one `T_slot` after its tick arrived) in realtime.
     pub fn deadline(&self) -> Option<Instant> {
-        (self.suite.mode == Mode::Realtime).then(|| self.tick_at + Duration::from_secs_f64(self.suite.t_slot()))
+        self.deadline_slots(1)
+    }
+
+    /// The deadline `n` slots after the current slot's tick (realtime; none in lockstep),
+    /// for inputs that come down a chain of nodes within the unit.
+    pub fn deadline_slots(&self, n: u32) -> Option<Instant> {
+        (self.suite.mode == Mode::Realtime)
+            .then(|| self.tick_at + Duration::from_secs_f64(n as f64 * self.suite.t_slot()))
     }
 
     /// Marks slot `s` done; acknowledges at the end of every period and of the run.

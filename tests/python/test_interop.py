@@ -163,3 +163,51 @@ def test_diagnostics_and_alarms(run):
     first = next(a for a in raised if a.channel == "tank1.sensor")
     # Raised after the persistence (2 s) beyond the threshold, not before the fault (period 40).
     assert first.slot >= 40 * 24 + 2000 and first.threshold == 0.02 and first.persistence_s == 2.0
+
+
+def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
+    """SIGKILL the mcu mid-run: the supervisor publishes STALE within the lease (1 s) plus
+    a slot of slack, the launcher names the dead node, the other nodes keep running until
+    the launcher is stopped, and then every process is gone."""
+    rclpy.init()
+    node = rclpy.create_node("wncs_probe_kill")
+    diags = []
+    node.create_subscription(DiagnosticArray, "/diagnostics",
+                             lambda a: diags.extend((time.monotonic(), s) for s in a.status), DEEP)
+    log = open(tmp_path / "launch.log", "w+")
+    suite = subprocess.Popen(
+        [str(NODE_EXE), "launch", str(LAUNCH), "--periods", "100000", "--keep-going", "--start-delay", "2"],
+        stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "ROS_DISTRO": "kilted"})
+    try:
+        def spin_until(cond, seconds):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end and not cond():
+                rclpy.spin_once(node, timeout_sec=0.05)
+            return cond()
+
+        assert spin_until(lambda: any(s.level == DiagnosticStatus.OK for _, s in diags), 60), "never OK"
+        children = lambda: subprocess.run(["pgrep", "-P", str(suite.pid)], capture_output=True,
+                                          text=True).stdout.split()
+        mcu = subprocess.run(["pgrep", "-P", str(suite.pid), "-f", "node mcu "],
+                             capture_output=True, text=True).stdout.split()
+        assert len(mcu) == 1 and len(children()) == 9, (mcu, children())
+        killed = time.monotonic()
+        os.kill(int(mcu[0]), 9)
+        assert spin_until(lambda: any(s.level == DiagnosticStatus.STALE for _, s in diags), 10), "no STALE"
+        stale_at = next(t for t, s in diags if s.level == DiagnosticStatus.STALE)
+        assert stale_at - killed < 2.0, stale_at - killed
+        time.sleep(1.0)
+        assert len(children()) == 8, children()  # the rest is still running
+        assert suite.poll() is None
+        suite.send_signal(2)  # SIGINT: stop everything
+        assert suite.wait(timeout=20) == 1  # a node failed: exit code 1
+        assert children() == []
+        log.seek(0)
+        text = log.read()
+        assert "node mcu died" in text, text
+        assert "stopping every node" in text, text
+    finally:
+        if suite.poll() is None:
+            suite.kill()
+        node.destroy_node()
+        rclpy.shutdown()

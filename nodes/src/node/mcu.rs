@@ -28,7 +28,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         let within = (slot % spp) as usize;
         if let Some(u) = sched.units.iter().find(|u| u.first_slot == within) {
             let rows = s.model.scheduler.delivered[u.j].len();
-            let ys: Vec<Option<f64>> = match input.at(slot, ctx.deadline()).await? {
+            // Sensor -> coordinator -> here: two hops within the unit.
+            let ys: Vec<Option<f64>> = match input.at(slot, ctx.deadline_slots(2)).await? {
                 Some(m) if m.values.len() == rows => m
                     .values
                     .iter()

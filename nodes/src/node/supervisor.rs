@@ -104,6 +104,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let mut stale = false;
     let mut violated_recently = false;
     let mut last: Option<FaultEstimate> = None;
+    let mut latency_us: Vec<f64> = Vec::new();
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let k = slot / spp;
@@ -124,7 +125,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
             let estimate = loop {
                 let deadline = match suite.mode {
                     Mode::Lockstep => Instant::now() + lease,
-                    Mode::Realtime => ctx.deadline().unwrap_or_else(Instant::now),
+                    // The end of the chain sensor -> coordinator -> mcu -> here: within the
+                    // unit (T_cyc,min).
+                    Mode::Realtime => ctx.deadline_slots(sched.slots_per_base as u32).unwrap_or_else(Instant::now),
                 };
                 match estimates.at(slot, Some(deadline)).await? {
                     Some(e) => break Some(e),
@@ -150,6 +153,12 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 next_flow = commands.at(slot - within as u64 + spp, None).await?.and_then(|c| flows(&c));
             }
             if let Some(e) = estimate {
+                // Sensor to estimate: the level's source timestamp at its tank to the
+                // estimate's arrival here (one host, one clock).
+                let sensor = u.subsystems_updated.first().and_then(|&i| levels[i].stamp(slot)).and_then(|s| s.sent_ns);
+                if let (Some(sent), Some(got)) = (sensor, estimates.stamp(slot)) {
+                    latency_us.push((got.arrived_ns - sent) as f64 / 1e3);
+                }
                 last_seen = Instant::now();
                 stale = false;
                 let t = k as f64 * sched.t_period + u.offset;
@@ -214,12 +223,57 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         ctx.done(slot)?;
         slot += 1;
     }
+    let dds = DdsFigures::new(suite.mode, &trace, estimates.misses, levels.iter().map(|l| l.misses).sum(), latency_us);
+    ctx.log(&dds.line());
     if let Some(dir) = out {
+        std::fs::create_dir_all(dir)?;
+        std::fs::write(dir.join("dds.json"), serde_json::to_string_pretty(&dds)? + "\n")?;
         let (summary, files) = write_run(dir, s, &trace)?;
         println!("{}", summary.table().trim_end());
         ctx.log(&format!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")));
     }
     ctx.finish().await
+}
+
+/// What the supervisor saw of the transport: `dds.json` beside `summary.json`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DdsFigures {
+    /// Clock mode.
+    pub mode: Mode,
+    /// Estimates received.
+    pub estimates: usize,
+    /// Estimates that missed their deadline (realtime) at the supervisor.
+    pub estimates_missed: u64,
+    /// Level samples that missed their deadline at the supervisor.
+    pub levels_missed: u64,
+    /// Sensor-to-estimate latency (us): p50, p99, max over the estimates with both stamps.
+    pub latency_us: Option<[f64; 3]>,
+    /// Samples behind `latency_us`.
+    pub latency_samples: usize,
+}
+
+impl DdsFigures {
+    fn new(mode: Mode, trace: &Trace, estimates_missed: u64, levels_missed: u64, mut latency: Vec<f64>) -> Self {
+        latency.sort_by(f64::total_cmp);
+        let q = |p: f64| latency[((latency.len() - 1) as f64 * p).round() as usize];
+        DdsFigures {
+            mode,
+            estimates: trace.t.len(),
+            estimates_missed,
+            levels_missed,
+            latency_us: (!latency.is_empty()).then(|| [q(0.5), q(0.99), q(1.0)]),
+            latency_samples: latency.len(),
+        }
+    }
+
+    fn line(&self) -> String {
+        let lat =
+            self.latency_us.map_or("-".into(), |[a, b, c]| format!("p50 {a:.0} us, p99 {b:.0} us, max {c:.0} us"));
+        format!(
+            "{} estimates, {} missed their deadline ({} level samples); sensor to estimate {lat}",
+            self.estimates, self.estimates_missed, self.levels_missed
+        )
+    }
 }
 
 /// The two pump flows of an MCU command.
