@@ -8,6 +8,9 @@
 //!   composed: false           # true: every node in one process
 //!   start_delay_s: 0          # wait before the first slot (for outside tools to attach)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
+//!   fault_injector:           # optional: proxy these topics (their producers write <topic>_raw)
+//!     topics: [/tank2/level, /pump1/command]
+//!     faults: ../params/faults/thesis_sensor.yaml   # optional: injections from the start
 //! ```
 //!
 //! The launcher starts one process per node (`wncs-node node --launch FILE --node NAME`)
@@ -27,6 +30,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use wncs::params::{read_yaml, InputError};
+use wncs::sim::injection::load_faults;
 use wncs::sim::scenario::load_scenario;
 
 #[derive(Debug, Deserialize)]
@@ -46,8 +50,19 @@ struct LaunchSpec {
     composed: bool,
     #[serde(default)]
     start_delay_s: f64,
+    fault_injector: Option<InjectorSpec>,
     #[serde(default)]
     supervisor: SupervisorSettings,
+}
+
+/// The launch file's `fault_injector:` block.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InjectorSpec {
+    /// Topics to proxy.
+    topics: Vec<String>,
+    /// A fault file (`params/faults/*.yaml`), relative to the launch file.
+    faults: Option<PathBuf>,
 }
 
 /// A loaded launch file, with the command line's overrides applied.
@@ -100,6 +115,29 @@ impl Launch {
         }
         let mut suite = Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods);
         suite.start_delay = std::time::Duration::from_secs_f64(delay);
+        if let Some(inj) = spec.fault_injector {
+            let injections = match &inj.faults {
+                Some(f) => load_faults(&base.join(f))?,
+                None => Vec::new(),
+            };
+            for (n, t) in inj.topics.iter().enumerate() {
+                if !suite.proxiable(t) {
+                    return Err(InputError::new(
+                        file,
+                        format!("launch.fault_injector.topics[{n}]"),
+                        format!("`{t}` is not a data topic of the suite"),
+                    ));
+                }
+            }
+            if let Some(i) = injections.iter().find(|i| !inj.topics.contains(&i.topic)) {
+                return Err(InputError::new(
+                    file,
+                    "launch.fault_injector.faults",
+                    format!("injection {} acts on {}, which is not in `topics`", i.name, i.topic),
+                ));
+            }
+            suite = suite.with_injector(inj.topics, injections);
+        }
         Ok(Launch { file: file.to_path_buf(), suite, composed: o.composed || spec.composed, supervisor: sup })
     }
 }

@@ -46,6 +46,13 @@ pub fn lease(t_period: f64) -> Duration {
     Duration::from_secs_f64((3.0 * t_period).max(1.0))
 }
 
+/// What a subscription of the suite requests: the writer's profile without deadline and
+/// liveliness lease. A reader requesting them would refuse writers that offer none (rclpy's
+/// defaults) as incompatible; the slot watchdog and the supervisor's lease do that job.
+pub fn reader(q: QosProfile) -> QosProfile {
+    q.deadline(None).lifespan(None).liveliness_lease(None)
+}
+
 /// The QoS of a topic of `class` in `mode` for a schedule with period `t_period` (s).
 pub fn qos(class: TopicClass, mode: Mode, t_period: f64) -> QosProfile {
     let reliable = Reliability::Reliable { when_full: WhenFull::DEFAULT };
@@ -84,6 +91,13 @@ mod tests {
         let lockstep = qos(TopicClass::Periodic { t_cyc: 0.008 }, Mode::Lockstep, 0.024);
         assert!(matches!(lockstep.reliability, Reliability::Reliable { .. }));
         assert_eq!(lockstep.deadline, None);
+    }
+
+    #[test]
+    fn readers_request_no_deadline_or_lease() {
+        let r = reader(qos(TopicClass::Periodic { t_cyc: 0.008 }, Mode::Realtime, 0.024));
+        assert_eq!((r.deadline, r.lifespan, r.liveliness_lease), (None, None, None));
+        assert_eq!(r.reliability, Reliability::BestEffort);
     }
 
     #[test]

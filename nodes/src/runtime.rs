@@ -66,6 +66,13 @@ impl Slotted for Command {
     }
 }
 
+/// An injection command or event belongs to its window's first slot.
+impl Slotted for wncs_msgs::msg::FaultInjection {
+    fn belongs_to(&self) -> u64 {
+        self.start_slot
+    }
+}
+
 impl Slotted for SlotAck {
     fn belongs_to(&self) -> u64 {
         self.completed
@@ -290,8 +297,10 @@ impl<'a> NodeCtx<'a> {
             .with_context(|| format!("{}: topic {name}", self.role.name()))
     }
 
-    /// A publisher on `name` with the suite's QoS for it.
+    /// A publisher on `name` with the suite's QoS for it (on `<name>_raw` when the fault
+    /// injector proxies `name`).
     pub fn publish<M: RosMessage>(&mut self, name: &str) -> Result<Out<M>> {
+        let name = &self.suite.published_as(self.role, name);
         let t = self.topic::<M>(name)?;
         let publisher =
             self.node.create_publisher(&t, None).with_context(|| format!("{}: publisher {name}", self.role.name()))?;
@@ -301,9 +310,10 @@ impl<'a> NodeCtx<'a> {
     /// A subscription on `name` with the suite's QoS for it.
     pub fn subscribe<M: RosMessage>(&mut self, name: &str) -> Result<In<M>> {
         let t = self.topic::<M>(name)?;
+        let q = qos::reader(qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period()));
         let subscription = self
             .node
-            .create_subscription(&t, None)
+            .create_subscription(&t, Some(q))
             .with_context(|| format!("{}: subscription {name}", self.role.name()))?;
         Ok(In {
             subscription,
@@ -402,6 +412,20 @@ impl<'a> NodeCtx<'a> {
             self.ack(completed)?;
         }
         Ok(())
+    }
+
+    /// Without waiting: whether the clock has reported the end of the run (for nodes that
+    /// forward as messages arrive instead of following the slots).
+    pub fn run_over(&mut self) -> Result<bool> {
+        if stop_requested() {
+            return Err(Stopped.into());
+        }
+        if let Some(ticks) = self.ticks.as_mut() {
+            for t in ticks.drain()? {
+                self.clock_progress = self.clock_progress.max(t.slot);
+            }
+        }
+        Ok(self.clock_progress >= self.suite.end_slot)
     }
 
     /// After the last slot: waits (up to 10 s) until the clock reports that every node

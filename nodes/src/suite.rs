@@ -23,6 +23,8 @@ pub enum Role {
     Mcu,
     /// The supervisor: alarms, diagnostics, summary.
     Supervisor,
+    /// The topic-level fault injector: proxies `<topic>_raw` to `<topic>`.
+    Injector,
 }
 
 impl Role {
@@ -35,6 +37,7 @@ impl Role {
             Role::Coordinator => "coordinator1".into(),
             Role::Mcu => "mcu".into(),
             Role::Supervisor => "supervisor".into(),
+            Role::Injector => "fault_injector".into(),
         }
     }
 
@@ -49,6 +52,7 @@ impl Role {
             "coordinator1" => Some(Role::Coordinator),
             "mcu" => Some(Role::Mcu),
             "supervisor" => Some(Role::Supervisor),
+            "fault_injector" => Some(Role::Injector),
             _ => index("tank", 3).map(Role::Tank).or_else(|| index("pump", 2).map(Role::Pump)),
         }
     }
@@ -88,6 +92,14 @@ pub mod topic {
     pub const ACK: &str = "/tdma/ack";
     /// Sim time (rosgraph_msgs/Clock).
     pub const CLOCK: &str = "/clock";
+    /// Live fault injections (FaultInjection SET/CLEAR).
+    pub const INJECTION_COMMAND: &str = "/fault_injection/command";
+    /// Activations and deactivations with the ground truth (FaultInjection).
+    pub const INJECTION_EVENTS: &str = "/fault_injection/events";
+    /// The topic a producer writes when `topic` is proxied by the fault injector.
+    pub fn raw(topic: &str) -> String {
+        format!("{topic}_raw")
+    }
 }
 
 /// A scenario's suite in a mode.
@@ -102,6 +114,10 @@ pub struct Suite {
     /// How long the clock waits, once every node is ready, before the first slot (time
     /// for outside tools such as rclpy probes or a recorder to attach).
     pub start_delay: std::time::Duration,
+    /// Topics the fault injector proxies (their producers write `<topic>_raw`).
+    pub proxied: Vec<String>,
+    /// The injections the fault injector starts with.
+    pub injections: Vec<wncs::sim::injection::Injection>,
     roles: Vec<Role>,
 }
 
@@ -114,7 +130,46 @@ impl Suite {
         roles.extend((0..2).map(Role::Pump));
         roles.extend([Role::Coordinator, Role::Mcu, Role::Supervisor]);
         let end_slot = periods * scenario.model.schedule.slots_per_period() as u64;
-        Suite { scenario, mode, end_slot, start_delay: std::time::Duration::ZERO, roles }
+        Suite {
+            scenario,
+            mode,
+            end_slot,
+            start_delay: std::time::Duration::ZERO,
+            proxied: Vec::new(),
+            injections: Vec::new(),
+            roles,
+        }
+    }
+
+    /// Adds the fault injector, proxying `topics`, starting with `injections`.
+    pub fn with_injector(mut self, topics: Vec<String>, injections: Vec<wncs::sim::injection::Injection>) -> Self {
+        if !self.roles.contains(&Role::Injector) {
+            self.roles.push(Role::Injector);
+        }
+        self.proxied = topics;
+        self.injections = injections;
+        self
+    }
+
+    /// The topic `role` writes for the suite topic `name`: `<name>_raw` when the fault
+    /// injector proxies it (the launcher's remapping), else `name`.
+    pub fn published_as(&self, role: Role, name: &str) -> String {
+        if role != Role::Injector && self.proxied.iter().any(|t| t == name) {
+            topic::raw(name)
+        } else {
+            name.to_string()
+        }
+    }
+
+    /// Whether the fault injector can proxy `name`: a Measurement or Command topic that
+    /// some node of the suite reads.
+    pub fn proxiable(&self, name: &str) -> bool {
+        let data = name.ends_with("/level")
+            || name.ends_with("/coupling")
+            || name.ends_with("/flow")
+            || name.ends_with("/command")
+            || name == topic::MEASUREMENTS;
+        data && self.readers(name) > 0
     }
 
     /// Every node, the clock first.
@@ -155,7 +210,19 @@ impl Suite {
                 t
             }
             Role::Mcu => vec![topic::MEASUREMENTS.into()],
-            Role::Supervisor => vec![topic::ESTIMATE.into(), topic::COMMAND.into()],
+            Role::Supervisor => {
+                let mut t = vec![topic::ESTIMATE.into(), topic::COMMAND.into()];
+                t.extend((0..3).map(topic::level));
+                if self.roles.contains(&Role::Injector) {
+                    t.push(topic::INJECTION_EVENTS.into());
+                }
+                t
+            }
+            Role::Injector => {
+                let mut t: Vec<String> = self.proxied.iter().map(|p| topic::raw(p)).collect();
+                t.push(topic::INJECTION_COMMAND.into());
+                t
+            }
         }
     }
 
@@ -164,6 +231,9 @@ impl Suite {
     /// not there yet.
     pub fn readers(&self, topic: &str) -> usize {
         let mut n = self.roles.iter().filter(|&&r| self.subscriptions(r).iter().any(|t| t == topic)).count();
+        if topic == topic::INJECTION_COMMAND {
+            n = 0; // written by outside tools, read by the injector
+        }
         if topic == topic::SLOT {
             n = self.roles.len() - 1;
         }
@@ -173,10 +243,10 @@ impl Suite {
     /// How many nodes of the suite publish `topic` (every node acknowledges to the clock;
     /// every other topic has one publisher).
     pub fn writers(&self, topic: &str) -> usize {
-        if topic == topic::ACK {
-            self.roles.len() - 1
-        } else {
-            1
+        match topic {
+            topic::ACK => self.roles.len() - 1,
+            topic::INJECTION_COMMAND => 0, // outside tools, if any
+            _ => 1,
         }
     }
 
@@ -185,8 +255,10 @@ impl Suite {
         let schedule = &self.scenario.model.schedule;
         let t_cyc_of = |i: usize| schedule.subsystems.get(i).map_or(schedule.t_period, |s| s.t_cyc);
         let tank = |name: &str| -> Option<usize> { name.strip_prefix("/tank")?.get(..1)?.parse::<usize>().ok() };
+        let topic = topic.strip_suffix("_raw").unwrap_or(topic);
         match topic {
-            topic::ALARM => TopicClass::Alarm,
+            topic::ALARM | topic::INJECTION_EVENTS => TopicClass::Alarm,
+            topic::INJECTION_COMMAND => TopicClass::Estimate,
             topic::SLOT | topic::ACK => TopicClass::Tdma,
             topic::ESTIMATE | topic::DIAGNOSTICS => TopicClass::Estimate,
             topic::MEASUREMENTS => TopicClass::Periodic { t_cyc: schedule.t_cyc_min },

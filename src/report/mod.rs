@@ -49,8 +49,17 @@ fn write_atomically(
 /// # Errors
 /// [`WriteError`] naming the file that could not be written.
 pub fn write_run(dir: &Path, s: &Scenario, trace: &Trace) -> Result<(summary::Summary, Vec<PathBuf>), WriteError> {
-    std::fs::create_dir_all(dir).map_err(|source| WriteError::Io { path: dir.to_path_buf(), source })?;
     let summary = summary::summarise(s, trace);
+    let files = write_outputs(dir, &summary, trace)?;
+    Ok((summary, files))
+}
+
+/// [`write_run`] with a summary the caller completed (the supervisor adds its scores).
+///
+/// # Errors
+/// [`WriteError`] naming the file that could not be written.
+pub fn write_outputs(dir: &Path, summary: &summary::Summary, trace: &Trace) -> Result<Vec<PathBuf>, WriteError> {
+    std::fs::create_dir_all(dir).map_err(|source| WriteError::Io { path: dir.to_path_buf(), source })?;
     let json = serde_json::to_string_pretty(&summary)
         .map_err(|e| WriteError::Io { path: dir.join("summary.json"), source: e.into() })?;
     let summary_path = dir.join("summary.json");
@@ -59,7 +68,7 @@ pub fn write_run(dir: &Path, s: &Scenario, trace: &Trace) -> Result<(summary::Su
     write_atomically(&trace_path, |w| summary::write_trace(trace, w))?;
     let mut files = vec![summary_path, trace_path];
     files.extend(plot::write_plots(trace, dir)?);
-    Ok((summary, files))
+    Ok(files)
 }
 
 /// A matrix as row-major rows.

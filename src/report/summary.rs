@@ -2,6 +2,7 @@
 
 use crate::estimate::krein::{Horizon, Violation};
 use crate::plant::three_tank::LinearisationPoint;
+use crate::sim::injection::Injection;
 use crate::sim::metrics::{fault_figures, FaultFigures, Series, Window};
 use crate::sim::network::NetworkStats;
 use crate::sim::run::Trace;
@@ -31,6 +32,125 @@ pub struct Summary {
     pub fault_leak: Option<f64>,
     pub process_weight: f64,
     pub measurement_weight: f64,
+    /// Topic-level injections (node suite with a fault injector), scored.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub injections: Vec<InjectionScore>,
+    /// Alarms raised on a channel while no fault or injection was active on it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub false_alarms: Option<u64>,
+}
+
+/// An alarm transition as the supervisor published it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlarmRecord {
+    /// Time (s of plant time).
+    pub t: f64,
+    /// Channel.
+    pub channel: String,
+    /// Raised (true) or cleared.
+    pub raised: bool,
+}
+
+/// An injection as it acted: from its activation event, until its deactivation event.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Acted {
+    /// The injection (its window as configured).
+    pub injection: Injection,
+    /// Onset: the first slot it acted on (s of plant time).
+    pub on: f64,
+    /// End: the first slot it no longer acted on (s), if it ended.
+    pub off: Option<f64>,
+}
+
+/// How the estimators did on one injection.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[allow(missing_docs)]
+pub struct InjectionScore {
+    pub name: String,
+    pub topic: String,
+    pub kind: &'static str,
+    pub magnitude: f64,
+    pub activated_s: f64,
+    pub deactivated_s: Option<f64>,
+    /// The DESIGN.md section 6 figures, for additive injections (bias, drift) on an
+    /// estimated channel.
+    #[serde(flatten)]
+    pub figures: Option<FaultFigures>,
+    /// First alarm on the channel after onset, minus onset (s).
+    pub alarm_delay_s: Option<f64>,
+    /// Mean and largest |estimate - injected| over the estimates while it acted.
+    pub mean_abs_error: Option<f64>,
+    pub max_abs_error: Option<f64>,
+}
+
+/// Scores `acted` against the estimates of `trace` and the supervisor's `alarms`; also
+/// counts the false alarms (raised on a channel while nothing acted on it). `t_end` is
+/// the end of the run (s), for injections that did not end.
+pub fn score_injections(
+    s: &Scenario,
+    trace: &Trace,
+    acted: &[Acted],
+    alarms: &[AlarmRecord],
+    t_end: f64,
+) -> (Vec<InjectionScore>, u64) {
+    let tp = trace.t_period;
+    let mut windows: Vec<(String, Window)> = s
+        .faults
+        .iter()
+        .map(|f| (f.channel.clone(), Window { on: f.start as f64 * tp, off: (f.end + 1) as f64 * tp, value: f.value }))
+        .collect();
+    windows.extend(acted.iter().map(|a| {
+        (a.injection.channel.clone(), Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude })
+    }));
+    let all: Vec<Window> = windows.iter().map(|(_, w)| *w).collect();
+    let scores = acted
+        .iter()
+        .map(|a| {
+            let w = Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude };
+            let c = trace.channels.iter().position(|n| *n == a.injection.channel);
+            let data = c.map(|c| series(trace, c));
+            let figures = (a.injection.kind.is_additive())
+                .then(|| {
+                    c.map(|_| {
+                        fault_figures(
+                            &a.injection.channel,
+                            data.as_ref().map(|(t, v)| Series { t, value: v }),
+                            w,
+                            &all,
+                            s.warmup,
+                        )
+                    })
+                })
+                .flatten();
+            let errors: Vec<f64> = match c {
+                Some(c) if a.injection.kind.is_additive() => (0..trace.t.len())
+                    .filter(|&k| trace.fresh[k][c] && trace.t[k] >= w.on && trace.t[k] < w.off)
+                    .map(|k| (trace.f_hat[k][c] - trace.f_true[k][c]).abs())
+                    .collect(),
+                _ => Vec::new(),
+            };
+            InjectionScore {
+                name: a.injection.name.clone(),
+                topic: a.injection.topic.clone(),
+                kind: a.injection.kind.name(),
+                magnitude: a.injection.magnitude,
+                activated_s: a.on,
+                deactivated_s: a.off,
+                figures,
+                alarm_delay_s: alarms
+                    .iter()
+                    .find(|al| al.raised && al.channel == a.injection.channel && al.t >= w.on)
+                    .map(|al| al.t - w.on),
+                mean_abs_error: (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64),
+                max_abs_error: errors.iter().copied().reduce(f64::max),
+            }
+        })
+        .collect();
+    let false_alarms = alarms
+        .iter()
+        .filter(|al| al.raised && !windows.iter().any(|(c, w)| *c == al.channel && al.t >= w.on && al.t < w.off))
+        .count() as u64;
+    (scores, false_alarms)
 }
 
 /// The estimate series of channel `c`: the steps at which it was estimated.
@@ -115,6 +235,8 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         fault_leak: augmented.then_some(s.estimator.fault.leak),
         process_weight: s.estimator.process_weight,
         measurement_weight: s.estimator.measurement_weight,
+        injections: Vec::new(),
+        false_alarms: None,
     }
 }
 

@@ -9,12 +9,14 @@
 //! * [`network`]: sampling, delivery per the scheduler model (delays, losses) and
 //!   random Bernoulli loss;
 //! * [`faults`]: sensor and actuator faults of the scenario, in physical units;
+//! * [`injection`]: topic-level fault injection (the `fault_injector` node's proxy);
 //! * [`scenario`]: the scenario files under `params/scenarios/`;
 //! * [`run`]: the loop, producing a [`run::Trace`] and the [`metrics`] of DESIGN.md
 //!   section 6.
 
 pub mod controller;
 pub mod faults;
+pub mod injection;
 pub mod mcu;
 pub mod metrics;
 pub mod network;

@@ -52,7 +52,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
         }
         if let Some(a) = acks.next(Duration::from_millis(100)).await? {
             if nodes.contains(&a.node) {
-                progress.entry(a.node).or_insert(a.completed);
+                let p = progress.entry(a.node).or_insert(0);
+                *p = (*p).max(a.completed);
             }
         }
         if started.elapsed() > Duration::from_secs(60) {

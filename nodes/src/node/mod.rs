@@ -2,6 +2,7 @@
 
 pub mod clock;
 pub mod coordinator;
+pub mod injector;
 pub mod mcu;
 pub mod pump;
 pub mod supervisor;
@@ -37,6 +38,7 @@ pub async fn run(
         Role::Coordinator => coordinator::run(&mut ctx).await?,
         Role::Mcu => mcu::run(&mut ctx).await?,
         Role::Supervisor => supervisor::run(&mut ctx, supervisor, out).await?,
+        Role::Injector => injector::run(&mut ctx).await?,
     }
     Ok(outcome)
 }

@@ -11,15 +11,17 @@
 //!   (no estimate for longer than the liveliness lease of wall time).
 
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
-use crate::suite::topic;
+use crate::suite::{topic, Role};
 use crate::Mode;
 use anyhow::Result;
 use std::path::Path;
-use std::time::Instant;
-use wncs::report::write_run;
+use std::time::{Duration, Instant};
+use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord};
+use wncs::report::write_outputs;
+use wncs::sim::injection::InjectionSpec;
 use wncs::sim::run::Trace;
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
-use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, Measurement};
+use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, FaultInjection, Measurement};
 
 /// Alarm thresholds and persistence.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -78,8 +80,13 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     }
     let alarms: Out<FaultAlarm> = ctx.publish(topic::ALARM)?;
     let diagnostics: Out<DiagnosticArray> = ctx.publish(topic::DIAGNOSTICS)?;
+    let mut events: Option<In<FaultInjection>> =
+        if suite.roles().contains(&Role::Injector) { Some(ctx.subscribe(topic::INJECTION_EVENTS)?) } else { None };
     let mut endpoints: Vec<&dyn Endpoint> = vec![&estimates, &commands, &alarms, &diagnostics];
     endpoints.extend(levels.iter().map(|e| e as &dyn Endpoint));
+    if let Some(e) = &events {
+        endpoints.push(e);
+    }
     ctx.ready(&endpoints).await?;
 
     let threshold: Vec<f64> = channels
@@ -105,6 +112,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let mut violated_recently = false;
     let mut last: Option<FaultEstimate> = None;
     let mut latency_us: Vec<f64> = Vec::new();
+    let mut alarm_log: Vec<AlarmRecord> = Vec::new();
+    let mut event_log: Vec<FaultInjection> = Vec::new();
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let k = slot / spp;
@@ -191,6 +200,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                             if raised { "RAISED" } else { "cleared" },
                             f_hat[c]
                         ));
+                        alarm_log.push(AlarmRecord { t, channel: channels[c].clone(), raised });
                     }
                 }
                 trace.t.push(t);
@@ -210,6 +220,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 next_flow = flows(&c);
             }
         }
+        if let Some(e) = events.as_mut() {
+            event_log.extend(e.drain()?);
+        }
         if within == 0 && k.is_multiple_of(diag_every) && !stale {
             let raised = state.iter().any(|a| a.raised);
             let (level, message) = match (violated_recently, raised) {
@@ -225,10 +238,39 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     }
     let dds = DdsFigures::new(suite.mode, &trace, estimates.misses, levels.iter().map(|l| l.misses).sum(), latency_us);
     ctx.log(&dds.line());
+    if let Some(e) = events.as_mut() {
+        // The last events may still be on their way.
+        let until = Instant::now() + Duration::from_millis(300);
+        while Instant::now() < until {
+            if let Some(ev) = e.next(Duration::from_millis(50)).await? {
+                event_log.push(ev);
+            }
+        }
+    }
+    let acted = acted(&event_log, suite.t_slot());
+    add_injected_truth(&mut trace, &acted, sched);
+    let mut summary = summarise(s, &trace);
+    if events.is_some() {
+        let t_end = suite.end_slot as f64 * suite.t_slot();
+        let (scores, false_alarms) = score_injections(s, &trace, &acted, &alarm_log, t_end);
+        for sc in &scores {
+            ctx.log(&format!(
+                "injection {}: {} {} on {}, estimated {}, alarm after {}",
+                sc.name,
+                sc.kind,
+                sc.magnitude,
+                sc.topic,
+                sc.figures.as_ref().and_then(|f| f.estimated_amplitude).map_or("-".into(), |v| format!("{v:.5}")),
+                sc.alarm_delay_s.map_or("-".into(), |v| format!("{v:.2} s"))
+            ));
+        }
+        summary.injections = scores;
+        summary.false_alarms = Some(false_alarms);
+    }
     if let Some(dir) = out {
         std::fs::create_dir_all(dir)?;
         std::fs::write(dir.join("dds.json"), serde_json::to_string_pretty(&dds)? + "\n")?;
-        let (summary, files) = write_run(dir, s, &trace)?;
+        let files = write_outputs(dir, &summary, &trace)?;
         println!("{}", summary.table().trim_end());
         ctx.log(&format!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")));
     }
@@ -273,6 +315,49 @@ impl DdsFigures {
             "{} estimates, {} missed their deadline ({} level samples); sensor to estimate {lat}",
             self.estimates, self.estimates_missed, self.levels_missed
         )
+    }
+}
+
+/// The injections that acted, from their activation and deactivation events.
+fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
+    let mut out: Vec<Acted> = Vec::new();
+    for e in events {
+        let spec = InjectionSpec {
+            name: e.name.clone(),
+            topic: e.topic.clone(),
+            channel: e.channel.clone(),
+            kind: e.kind.clone(),
+            magnitude: e.magnitude,
+            pattern: e.pattern.clone(),
+            start_slot: e.start_slot,
+            end_slot: e.end_slot,
+        };
+        let Ok(injection) = spec.build() else { continue };
+        let t = e.slot as f64 * t_slot;
+        match e.action {
+            FaultInjection::ACTIVATED => out.push(Acted { injection, on: t, off: None }),
+            FaultInjection::DEACTIVATED => {
+                if let Some(a) = out.iter_mut().rev().find(|a| a.injection.name == e.name && a.off.is_none()) {
+                    a.off = Some(t);
+                    a.injection.end_slot = injection.end_slot;
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// Adds the additive injections' values to the trace's ground truth (`f_true`).
+fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule::Schedule) {
+    let spp = sched.slots_per_period() as u64;
+    for (step, (k, j)) in trace.k.iter().zip(&trace.j).enumerate() {
+        let slot = k * spp + sched.units[*j].first_slot as u64;
+        for a in acted {
+            if let Some(c) = trace.channels.iter().position(|n| *n == a.injection.channel) {
+                trace.f_true[step][c] += a.injection.truth(slot);
+            }
+        }
     }
 }
 
