@@ -179,7 +179,10 @@ impl<M: RosMessage + Slotted> In<M> {
 
     /// Takes the buffered messages of slots up to `slot`, oldest first.
     pub fn take_through(&mut self, slot: u64) -> Vec<M> {
-        let later = self.pending.split_off(&(slot + 1));
+        let later = match slot.checked_add(1) {
+            Some(next) => self.pending.split_off(&next),
+            None => BTreeMap::new(),
+        };
         std::mem::replace(&mut self.pending, later).into_values().collect()
     }
 

@@ -78,3 +78,26 @@ fn processes_reproduce_simulate() {
 fn composed_reproduces_simulate() {
     lockstep_equals_simulate(&["--composed"]);
 }
+
+/// Realtime mode runs the same suite on 1 ms wall-clock slots: no determinism to compare,
+/// but the run must finish, estimate, and report what the watchdog and the latency
+/// measurement saw (dds.json). Timing on a loaded machine varies, so the bounds are loose.
+#[test]
+fn realtime_runs_and_reports_its_transport() {
+    let ns = Netns::new();
+    let out = tempdir("realtime");
+    let launch = data("noisy_short_launch.yaml");
+    let args =
+        ["launch", launch.to_str().unwrap(), "--mode", "realtime", "--periods", "100", "--out", out.to_str().unwrap()];
+    let run = ns.run(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let dds: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("dds.json")).unwrap()).unwrap();
+    assert_eq!(dds["mode"], "realtime");
+    let estimates = dds["estimates"].as_u64().unwrap();
+    assert!(estimates > 100 && estimates <= 400, "{dds}");
+    assert_eq!(estimates + dds["estimates_missed"].as_u64().unwrap(), 400, "every unit accounted for: {dds}");
+    let [p50, p99, max] = [0, 1, 2].map(|i| dds["latency_us"][i].as_f64().unwrap());
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{dds}");
+    let log = String::from_utf8_lossy(&run.stderr);
+    assert!(log.contains("tick lateness"), "{log}");
+}

@@ -1,5 +1,5 @@
 # Beyond the thesis: the sampling-based scheduler (6.3) with 5 % random Bernoulli loss on every
-# sensor packet; a missing sample is treated by reading 6 for that step only,,
+# sensor packet; a missing sample is treated by reading 6 for that step only;
 # the sensor faults of (6.1), Pi_0 = I and the initial estimate (6.2). Paths are relative to this
 # file. Run: wncs simulate --scenario params/scenarios/centralized_random_loss.yaml --out out/random_loss
 scenario:
