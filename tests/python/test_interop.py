@@ -224,3 +224,45 @@ def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
             suite.kill()
         node.destroy_node()
         rclpy.shutdown()
+
+
+def test_realtime_qos_offered_to_rclpy():
+    """In realtime the sensor topics are offered BestEffort, KeepLast(1), with deadline and
+    lifespan = the sensor's T_cyc (DESIGN.md section 4), so an rclpy subscriber with
+    qos_profile_sensor_data receives them, and rclpy sees the deadline the schedule gives."""
+    from rclpy.qos import qos_profile_sensor_data
+    rclpy.init()
+    node = rclpy.create_node("wncs_probe_rt")
+    got = []
+    node.create_subscription(Measurement, "/tank1/level", got.append, qos_profile_sensor_data)
+    suite = subprocess.Popen(
+        [str(NODE_EXE), "launch", str(LAUNCH), "--mode", "realtime", "--periods", "400", "--start-delay", "8"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, "ROS_DISTRO": "kilted"})
+    profiles = {}
+    try:
+        end = time.monotonic() + 60
+        while suite.poll() is None and time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+            if not profiles:
+                for t in ("/tank1/level", "/tank3/level", "/fe/mcu/estimate"):
+                    info = node.get_publishers_info_by_topic(t)
+                    if info:
+                        profiles[t] = info[0].qos_profile
+                if len(profiles) < 3:
+                    profiles = {}
+        log = suite.communicate(timeout=30)[0]
+    finally:
+        if suite.poll() is None:
+            suite.kill()
+        node.destroy_node()
+        rclpy.shutdown()
+    assert suite.returncode == 0, log
+    level = profiles["/tank1/level"]
+    assert level.reliability == ReliabilityPolicy.BEST_EFFORT
+    # RTPS durations have 2^-32 s resolution: 8 ms arrives as 7,999,999 ns.
+    assert abs(level.deadline.nanoseconds - 8_000_000) < 1_000, level.deadline
+    assert abs(level.lifespan.nanoseconds - 8_000_000) < 1_000, level.lifespan
+    assert abs(profiles["/tank3/level"].deadline.nanoseconds - 24_000_000) < 1_000
+    assert profiles["/fe/mcu/estimate"].reliability == ReliabilityPolicy.RELIABLE
+    # 400 periods, tank 1 sampled three times a period: BestEffort on loopback loses little.
+    assert len(got) > 0.9 * 1200, len(got)
