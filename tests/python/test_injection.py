@@ -24,6 +24,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 import rclpy  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from wncs_msgs.msg import Command, FaultInjection, Measurement  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -87,6 +88,8 @@ def kinds(tmp_path_factory):
             subs.append(node.create_subscription(ty, name, seen[name].append, DEEP))
     seen["events"] = []
     node.create_subscription(FaultInjection, "/fault_injection/events", seen["events"].append, LATCHED)
+    seen["diagnostics"] = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", seen["diagnostics"].append, DEEP)
     # Discovery between Fast DDS and the eleventh participant on a loopback without
     # multicast can take seconds: the start delay covers it, and the probe checks it did.
     suite = launch(DATA / "kinds_launch.yaml", out, 12)
@@ -173,6 +176,12 @@ def test_events_are_the_ground_truth(kinds):
     scores = {s["name"]: s for s in summary["injections"]}
     assert scores["b"]["activated_s"] == pytest.approx(act["b"] * 1e-3)
     assert scores["b"]["deactivated_s"] == pytest.approx(deact["b"] * 1e-3)
+    # The same scores on /diagnostics, once, at the end of the run.
+    (final,) = [s for a in seen["diagnostics"] for s in a.status if s.name == "wncs: fault injection scores"]
+    values = {kv.key: kv.value for kv in final.values}
+    assert values["false_alarms"] == str(summary["false_alarms"])
+    assert values["b.estimated_amplitude"] == f"{scores['b']['estimated_amplitude']:.6f}"
+    assert values["b.max_abs_error"] == f"{scores['b']['max_abs_error']:.6f}"
 
 
 def test_rclpy_bias_example(tmp_path):

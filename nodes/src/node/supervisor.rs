@@ -16,7 +16,7 @@ use crate::Mode;
 use anyhow::Result;
 use std::path::Path;
 use std::time::{Duration, Instant};
-use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord};
+use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord, InjectionScore};
 use wncs::report::write_outputs;
 use wncs::sim::injection::InjectionSpec;
 use wncs::sim::run::Trace;
@@ -264,6 +264,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 sc.alarm_delay_s.map_or("-".into(), |v| format!("{v:.2} s"))
             ));
         }
+        diagnostics.send(scores_status(ctx, suite.end_slot, &scores, false_alarms))?;
         summary.injections = scores;
         summary.false_alarms = Some(false_alarms);
     }
@@ -315,6 +316,31 @@ impl DdsFigures {
             "{} estimates, {} missed their deadline ({} level samples); sensor to estimate {lat}",
             self.estimates, self.estimates_missed, self.levels_missed
         )
+    }
+}
+
+/// The injection scores of the run as one diagnostic status (published once, at the end).
+fn scores_status(ctx: &NodeCtx<'_>, slot: u64, scores: &[InjectionScore], false_alarms: u64) -> DiagnosticArray {
+    let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.6}"));
+    let mut values = vec![KeyValue { key: "false_alarms".into(), value: false_alarms.to_string() }];
+    for s in scores {
+        let est = s.figures.as_ref().and_then(|f| f.estimated_amplitude);
+        values.extend([
+            KeyValue { key: format!("{}.estimated_amplitude", s.name), value: opt(est) },
+            KeyValue { key: format!("{}.alarm_delay_s", s.name), value: opt(s.alarm_delay_s) },
+            KeyValue { key: format!("{}.max_abs_error", s.name), value: opt(s.max_abs_error) },
+        ]);
+    }
+    let level = if false_alarms > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK };
+    DiagnosticArray {
+        header: wncs_msgs::slot_header(slot, ctx.suite.t_slot(), "supervisor"),
+        status: vec![DiagnosticStatus {
+            level,
+            name: "wncs: fault injection scores".into(),
+            message: format!("{} injections scored, {false_alarms} false alarms", scores.len()),
+            hardware_id: "fault_injector".into(),
+            values,
+        }],
     }
 }
 
