@@ -30,7 +30,7 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use wncs::params::{read_yaml, InputError};
-use wncs::sim::injection::load_faults;
+use wncs::sim::injection::{load_faults, Kind};
 use wncs::sim::scenario::load_scenario;
 
 #[derive(Debug, Deserialize)]
@@ -102,8 +102,10 @@ impl Launch {
         let base = file.parent().unwrap_or(Path::new("."));
         let scenario = load_scenario(&base.join(&spec.scenario), None)?;
         let periods = o.periods.or(spec.periods).unwrap_or(scenario.periods);
-        if periods == 0 {
-            return Err(InputError::new(file, "launch.periods", "must be at least 1"));
+        // A run of up to a year of slots; beyond, slot arithmetic could overflow.
+        let max = (365 * 86_400_000) / scenario.model.schedule.slots_per_period() as u64;
+        if periods == 0 || periods > max {
+            return Err(InputError::new(file, "launch.periods", format!("must be within 1..={max}")));
         }
         let sup = spec.supervisor;
         if !(sup.persistence_s >= 0.0 && sup.sensor_threshold > 0.0 && sup.actuator_threshold > 0.0) {
@@ -121,6 +123,13 @@ impl Launch {
                 None => Vec::new(),
             };
             for (n, t) in inj.topics.iter().enumerate() {
+                if inj.topics[..n].contains(t) {
+                    return Err(InputError::new(
+                        file,
+                        format!("launch.fault_injector.topics[{n}]"),
+                        format!("`{t}` is listed twice"),
+                    ));
+                }
                 if !suite.proxiable(t) {
                     return Err(InputError::new(
                         file,
@@ -128,6 +137,14 @@ impl Launch {
                         format!("`{t}` is not a data topic of the suite"),
                     ));
                 }
+            }
+            let theta = suite.scenario.model.schedule.theta();
+            if let Some(i) = injections.iter().find(|i| matches!(&i.kind, Kind::DropPattern(p) if p.len() != theta)) {
+                return Err(InputError::new(
+                    file,
+                    "launch.fault_injector.faults",
+                    format!("injection {}: the pattern needs {theta} entries, one per TDMA unit", i.name),
+                ));
             }
             if let Some(i) = injections.iter().find(|i| !inj.topics.contains(&i.topic)) {
                 return Err(InputError::new(

@@ -255,8 +255,10 @@ pub struct NodeCtx<'a> {
     acks: Option<Out<SlotAck>>,
     horizon: u64,
     clock_progress: u64,
-    /// When the tick of the current slot arrived (realtime).
-    tick_at: Instant,
+    /// Realtime: the wall-clock start of slot 0, from the first tick.
+    slot0_at: Option<Instant>,
+    /// The slot [`NodeCtx::begin`] last allowed.
+    current: u64,
 }
 
 impl<'a> NodeCtx<'a> {
@@ -283,7 +285,8 @@ impl<'a> NodeCtx<'a> {
             acks: None,
             horizon: 0,
             clock_progress: 0,
-            tick_at: Instant::now(),
+            slot0_at: None,
+            current: 0,
         };
         if role != Role::Clock {
             ctx.ticks = Some(ctx.subscribe(topic::SLOT)?);
@@ -381,31 +384,49 @@ impl<'a> NodeCtx<'a> {
         loop {
             let allowed = if realtime { self.clock_progress >= s && self.horizon > s } else { self.horizon > s };
             if allowed {
+                self.current = s;
                 return Ok(true);
             }
             if stop_requested() {
                 return Err(Stopped.into());
             }
             let ticks = self.ticks.as_mut().ok_or_else(|| anyhow!("the clock does not wait for ticks"))?;
-            if let Some(t) = ticks.next(POLL).await? {
-                self.horizon = self.horizon.max(t.horizon);
-                self.clock_progress = self.clock_progress.max(t.slot);
-                self.tick_at = Instant::now();
+            let first = ticks.next(POLL).await?;
+            let mut queued = first.into_iter().collect::<Vec<_>>();
+            queued.extend(ticks.drain()?);
+            for t in queued {
+                self.tick(&t);
             }
         }
     }
 
+    /// Takes in a tick of this run's clock (a tick of another run, with another end, is
+    /// ignored). Realtime: the wall-clock time of slot 0 follows from the first tick, so
+    /// a node that falls behind has deadlines of the slots it works on, not of the tick
+    /// it happened to read last.
+    fn tick(&mut self, t: &SlotTick) {
+        if t.end_slot != self.suite.end_slot || t.slot > self.suite.end_slot {
+            return;
+        }
+        self.horizon = self.horizon.max(t.horizon.min(self.suite.end_slot));
+        self.clock_progress = self.clock_progress.max(t.slot);
+        if self.slot0_at.is_none() {
+            let since = Duration::from_secs_f64(t.slot as f64 * self.suite.t_slot());
+            self.slot0_at = Instant::now().checked_sub(since);
+        }
+    }
+
     /// The deadline of an input of the current slot: none in lockstep, the end of the
-    /// slot (one `T_slot` after its tick arrived) in realtime.
+    /// slot in realtime.
     pub fn deadline(&self) -> Option<Instant> {
         self.deadline_slots(1)
     }
 
-    /// The deadline `n` slots after the current slot's tick (realtime; none in lockstep),
-    /// for inputs that come down a chain of nodes within the unit.
+    /// The deadline `n` slots after the start of the current slot (realtime; none in
+    /// lockstep), for inputs that come down a chain of nodes within the unit.
     pub fn deadline_slots(&self, n: u32) -> Option<Instant> {
-        (self.suite.mode == Mode::Realtime)
-            .then(|| self.tick_at + Duration::from_secs_f64(n as f64 * self.suite.t_slot()))
+        let start = self.slot0_at? + Duration::from_secs_f64(self.current as f64 * self.suite.t_slot());
+        (self.suite.mode == Mode::Realtime).then(|| start + Duration::from_secs_f64(n as f64 * self.suite.t_slot()))
     }
 
     /// Marks slot `s` done; acknowledges at the end of every period and of the run.
@@ -425,7 +446,7 @@ impl<'a> NodeCtx<'a> {
         }
         if let Some(ticks) = self.ticks.as_mut() {
             for t in ticks.drain()? {
-                self.clock_progress = self.clock_progress.max(t.slot);
+                self.tick(&t);
             }
         }
         Ok(self.clock_progress >= self.suite.end_slot)
@@ -439,7 +460,7 @@ impl<'a> NodeCtx<'a> {
         while self.clock_progress < end && started.elapsed() < Duration::from_secs(10) && !stop_requested() {
             let Some(ticks) = self.ticks.as_mut() else { break };
             if let Some(t) = ticks.next(POLL).await? {
-                self.clock_progress = self.clock_progress.max(t.slot);
+                self.tick(&t);
             }
         }
         Ok(())

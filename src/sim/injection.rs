@@ -199,10 +199,12 @@ impl Proxy {
                     }
                 }
                 Kind::Stuck => {
-                    let frozen = match self.stuck.iter().find(|(n, _)| *n == inj.name) {
+                    // Keyed by name and window: a new injection of the same name freezes anew.
+                    let id = format!("{}@{}", inj.name, inj.start_slot);
+                    let frozen = match self.stuck.iter().find(|(n, _)| *n == id) {
                         Some((_, v)) => v.clone(),
                         None => {
-                            self.stuck.push((inj.name.clone(), p.values.clone()));
+                            self.stuck.push((id, p.values.clone()));
                             p.values.clone()
                         }
                     };
@@ -231,6 +233,13 @@ impl Proxy {
                 }
                 Kind::Duplicate => copies = 2,
                 Kind::Reorder => reorder = true,
+            }
+        }
+        // A value pushed out of range (a huge scale or noise) is a lost sample, never a
+        // non-finite one handed on to an estimator.
+        for (v, ok) in p.values.iter().zip(p.valid.iter_mut()) {
+            if !v.is_finite() {
+                *ok = false;
             }
         }
         self.history.push_front(raw);
@@ -312,6 +321,9 @@ impl InjectionSpec {
         }
         if matches!(kind, Kind::DropPattern(ref p) if p.is_empty() || p.iter().any(|&b| b > 1)) {
             return Err(("pattern", "a non-empty list of 0 and 1".into()));
+        }
+        if self.end_slot == 0 && matches!(kind, Kind::Drift) {
+            return Err(("end_slot", "a drift needs an end: it reaches its magnitude there".into()));
         }
         let end_slot = if self.end_slot == 0 { u64::MAX } else { self.end_slot };
         if end_slot <= self.start_slot {

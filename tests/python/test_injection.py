@@ -91,10 +91,11 @@ def kinds(tmp_path_factory):
     seen["diagnostics"] = []
     node.create_subscription(DiagnosticArray, "/diagnostics", seen["diagnostics"].append, DEEP)
     # Discovery between Fast DDS and the eleventh participant on a loopback without
-    # multicast can take seconds: the start delay covers it, and the probe checks it did.
-    suite = launch(DATA / "kinds_launch.yaml", out, 12)
+    # multicast can miss the first announcement; RustDDS repeats it every 10 s. The start
+    # delay covers two rounds, and the probe checks that it did.
+    suite = launch(DATA / "kinds_launch.yaml", out, 22)
     try:
-        end = time.monotonic() + 12
+        end = time.monotonic() + 22
         while time.monotonic() < end and not all(s.get_publisher_count() for s in subs):
             rclpy.spin_once(node, timeout_sec=0.05)
         unmatched = [s.topic_name for s in subs if not s.get_publisher_count()]

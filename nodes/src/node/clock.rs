@@ -80,7 +80,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             loop {
                 let slowest = progress.values().copied().min().unwrap_or(0);
                 if sent != Some(slowest) {
-                    send(slowest, (slowest + window).min(end))?;
+                    send(slowest, slowest.saturating_add(window).min(end))?;
                     sent = Some(slowest);
                     last_move = Instant::now();
                 }
@@ -115,7 +115,10 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             }
         }
         Mode::Realtime => {
-            let mut late = Vec::with_capacity(end as usize);
+            // Lateness histogram in 1 us bins up to 1 s (the last bin holds the rest):
+            // bounded memory for realtime runs of any length.
+            let mut late = vec![0u64; 1_000_001];
+            let mut worst = 0.0f64;
             for slot in 0..end {
                 if stop_requested() {
                     request_stop();
@@ -130,13 +133,23 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
                 if lateness > t_slot {
                     report.deadline_misses += 1;
                 }
-                late.push(lateness * 1e6);
+                late[((lateness * 1e6) as usize).min(1_000_000)] += 1;
+                worst = worst.max(lateness * 1e6);
                 acks.drain()?;
             }
             send(end, end)?;
-            late.sort_by(f64::total_cmp);
-            let q = |p: f64| late.get(((late.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(0.0);
-            report.jitter_us = Some([q(0.5), q(0.99), q(1.0)]);
+            let total: u64 = late.iter().sum();
+            let q = |p: f64| {
+                let want = (total as f64 * p).ceil().max(1.0) as u64;
+                let mut seen = 0;
+                late.iter()
+                    .position(|&n| {
+                        seen += n;
+                        seen >= want
+                    })
+                    .unwrap_or(0) as f64
+            };
+            report.jitter_us = Some([q(0.5), q(0.99), worst]);
         }
     }
     report.wall_s = t0.elapsed().as_secs_f64();

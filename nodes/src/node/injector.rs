@@ -109,9 +109,8 @@ impl<M: Proxied> Link<M> {
                     l.activated = true;
                     events.send(event(ctx, FaultInjection::ACTIVATED, &l.injection, slot))?;
                 } else if l.activated && !l.deactivated && (l.cleared || slot >= l.injection.end_slot) {
+                    // The event's slot is when it stopped acting (a clear ends it early).
                     l.deactivated = true;
-                    // A cleared injection ended here: that is its ground truth.
-                    l.injection.end_slot = l.injection.end_slot.min(slot);
                     events.send(event(ctx, FaultInjection::DEACTIVATED, &l.injection, slot))?;
                 }
             }
@@ -218,7 +217,13 @@ fn apply_command(ctx: &NodeCtx<'_>, live: &mut Vec<Live>, c: &FaultInjection) {
                 start_slot: c.start_slot,
                 end_slot: c.end_slot,
             };
+            let theta = ctx.suite.scenario.model.schedule.theta();
             match spec.build() {
+                Ok(i) if !c.pattern.is_empty() && c.pattern.len() != theta => ctx.log(&format!(
+                    "{}: {}: the pattern needs {theta} entries, one per TDMA unit: ignored",
+                    topic::INJECTION_COMMAND,
+                    i.name
+                )),
                 Ok(i) if ctx.suite.proxied.contains(&i.topic) => {
                     ctx.log(&format!(
                         "SET {} on {} ({} {}) slots {}..{}",
@@ -229,7 +234,11 @@ fn apply_command(ctx: &NodeCtx<'_>, live: &mut Vec<Live>, c: &FaultInjection) {
                         i.start_slot,
                         c.end_slot
                     ));
-                    live.retain(|l| l.injection.name != i.name);
+                    // A replaced injection stops acting now: cleared, its deactivation
+                    // event goes out with the next message of its topic.
+                    for l in live.iter_mut().filter(|l| l.injection.name == i.name) {
+                        l.cleared = true;
+                    }
                     live.push(Live::new(i));
                 }
                 Ok(i) => ctx.log(&format!(

@@ -34,7 +34,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
                     .values
                     .iter()
                     .zip(&m.valid)
-                    .map(|(v, ok)| ok.then_some(*v))
+                    .map(|(v, ok)| (*ok && v.is_finite()).then_some(*v))
                     .chain(std::iter::repeat(None))
                     .take(rows)
                     .collect(),

@@ -236,7 +236,12 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         ctx.done(slot)?;
         slot += 1;
     }
-    let dds = DdsFigures::new(suite.mode, &trace, estimates.misses, levels.iter().map(|l| l.misses).sum(), latency_us);
+    // In lockstep the supervisor's waits are leases for STALE, not deadlines: no misses.
+    let (est_missed, lev_missed) = match suite.mode {
+        Mode::Realtime => (estimates.misses, levels.iter().map(|l| l.misses).sum()),
+        Mode::Lockstep => (0, 0),
+    };
+    let dds = DdsFigures::new(suite.mode, &trace, est_missed, lev_missed, latency_us);
     ctx.log(&dds.line());
     if let Some(e) = events.as_mut() {
         // The last events may still be on their way.
@@ -358,14 +363,17 @@ fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
             start_slot: e.start_slot,
             end_slot: e.end_slot,
         };
-        let Ok(injection) = spec.build() else { continue };
         let t = e.slot as f64 * t_slot;
         match e.action {
-            FaultInjection::ACTIVATED => out.push(Acted { injection, on: t, off: None }),
+            FaultInjection::ACTIVATED => {
+                if let Ok(injection) = spec.build() {
+                    out.push(Acted { injection, on: t, off: None });
+                }
+            }
+            // The end is the event's slot, whatever the injection's window said.
             FaultInjection::DEACTIVATED => {
                 if let Some(a) = out.iter_mut().rev().find(|a| a.injection.name == e.name && a.off.is_none()) {
-                    a.off = Some(t);
-                    a.injection.end_slot = injection.end_slot;
+                    a.off = Some(t.max(a.on));
                 }
             }
             _ => {}
@@ -374,14 +382,19 @@ fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
     out
 }
 
-/// Adds the additive injections' values to the trace's ground truth (`f_true`).
+/// Adds the additive injections' values to the trace's ground truth (`f_true`), over the
+/// time each acted (activation to deactivation event). An injection on a command topic
+/// acts on the command in force from the period start, so it is evaluated there.
 fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule::Schedule) {
     let spp = sched.slots_per_period() as u64;
     for (step, (k, j)) in trace.k.iter().zip(&trace.j).enumerate() {
         let slot = k * spp + sched.units[*j].first_slot as u64;
         for a in acted {
-            if let Some(c) = trace.channels.iter().position(|n| *n == a.injection.channel) {
-                trace.f_true[step][c] += a.injection.truth(slot);
+            let at = if a.injection.topic.ends_with("/command") { k * spp } else { slot };
+            let t = at as f64 * sched.t_slot;
+            let acting = t >= a.on && a.off.is_none_or(|off| t < off);
+            if let (true, Some(c)) = (acting, trace.channels.iter().position(|n| *n == a.injection.channel)) {
+                trace.f_true[step][c] += a.injection.truth(at);
             }
         }
     }
