@@ -73,10 +73,8 @@ def spin_while(node, proc, seconds):
         rclpy.spin_once(node, timeout_sec=0.05)
 
 
-@pytest.fixture(scope="module")
-def kinds(tmp_path_factory):
-    assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
-    out = tmp_path_factory.mktemp("kinds")
+def kinds_run(out):
+    """One run of kinds_launch.yaml seen by a fresh probe: (seen, unmatched topics, code, log)."""
     rclpy.init()
     node = rclpy.create_node("wncs_probe_kinds")
     seen, subs = {}, []
@@ -90,9 +88,6 @@ def kinds(tmp_path_factory):
     node.create_subscription(FaultInjection, "/fault_injection/events", seen["events"].append, LATCHED)
     seen["diagnostics"] = []
     node.create_subscription(DiagnosticArray, "/diagnostics", seen["diagnostics"].append, DEEP)
-    # Discovery between Fast DDS and the eleventh participant on a loopback without
-    # multicast can miss the first announcement; RustDDS repeats it every 10 s. The start
-    # delay covers two rounds, and the probe checks that it did.
     suite = launch(DATA / "kinds_launch.yaml", out, 22)
     try:
         end = time.monotonic() + 22
@@ -104,9 +99,25 @@ def kinds(tmp_path_factory):
     finally:
         node.destroy_node()
         rclpy.shutdown()
-    assert code == 0, log
-    assert not unmatched, f"not matched before the first slot: {unmatched}"
-    return seen, out
+    return seen, unmatched, code, log
+
+
+@pytest.fixture(scope="module")
+def kinds(tmp_path_factory):
+    """The probe must have matched every topic before the first slot. Fast DDS sometimes
+    never matches one of the eleventh participant's writers (seen in CI on /tank1/level,
+    22 s after start; RustDDS's discovery repair towards Fast DDS is the suspect), so a run
+    the probe did not fully see is repeated, up to three times, and reported if it stays."""
+    assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
+    misses = []
+    for attempt in range(3):
+        out = tmp_path_factory.mktemp(f"kinds{attempt}")
+        seen, unmatched, code, log = kinds_run(out)
+        assert code == 0, log
+        if not unmatched:
+            return seen, out
+        misses.append(unmatched)
+    pytest.fail(f"not matched before the first slot, three runs: {misses}")
 
 
 def pairs(seen, topic):
