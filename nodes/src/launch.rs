@@ -239,6 +239,19 @@ enum Line {
     Err(Role, String),
 }
 
+/// A thread that sends every line of `from` to `to`, wrapped by `line`.
+fn forward(
+    from: impl std::io::Read + Send + 'static,
+    to: mpsc::Sender<Line>,
+    line: impl Fn(String) -> Line + Send + 'static,
+) {
+    std::thread::spawn(move || {
+        for l in BufReader::new(from).lines().map_while(Result::ok) {
+            let _ = to.send(line(l));
+        }
+    });
+}
+
 /// Runs every node of `launch` as its own process (`exe node ...`); returns the names of
 /// the nodes that failed (empty: all exited 0). `keep_going`: a node's death is reported
 /// but does not stop the others.
@@ -260,20 +273,10 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
         let mut child = cmd.spawn().with_context(|| format!("starting {} ({})", role.name(), exe.display()))?;
         if let Some(stdout) = child.stdout.take() {
-            let tx = tx.clone();
-            std::thread::spawn(move || {
-                for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                    let _ = tx.send(Line::Out(line));
-                }
-            });
+            forward(stdout, tx.clone(), Line::Out);
         }
         if let Some(stderr) = child.stderr.take() {
-            let tx = tx.clone();
-            std::thread::spawn(move || {
-                for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                    let _ = tx.send(Line::Err(role, line));
-                }
-            });
+            forward(stderr, tx.clone(), move |l| Line::Err(role, l));
         }
         procs.push(Proc { role, child, status: None });
     }

@@ -295,8 +295,13 @@ impl<'a> NodeCtx<'a> {
         Ok(ctx)
     }
 
+    /// The suite's QoS for topic `name`.
+    fn qos_of(&self, name: &str) -> ros2_client::QosProfile {
+        qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period())
+    }
+
     fn topic<M: RosMessage>(&self, name: &str) -> Result<ros2_client::dds::rustdds::Topic> {
-        let qos = qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period());
+        let qos = self.qos_of(name);
         let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
         self.node
             .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)
@@ -316,7 +321,7 @@ impl<'a> NodeCtx<'a> {
     /// A subscription on `name` with the suite's QoS for it.
     pub fn subscribe<M: RosMessage>(&mut self, name: &str) -> Result<In<M>> {
         let t = self.topic::<M>(name)?;
-        let q = qos::reader(qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period()));
+        let q = qos::reader(self.qos_of(name));
         let subscription = self
             .node
             .create_subscription(&t, Some(q))

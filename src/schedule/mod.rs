@@ -559,6 +559,11 @@ impl Schedule {
         self.units.len()
     }
 
+    /// The arithmetic unit that starts at slot `within` of the period, if one does.
+    pub fn unit_starting_at(&self, within: usize) -> Option<&ArithmeticUnit> {
+        self.units.iter().find(|u| u.first_slot == within)
+    }
+
     /// Slots in one period.
     pub fn slots_per_period(&self) -> usize {
         self.h * self.slots_per_base

@@ -73,7 +73,7 @@ impl Mcu {
         let (filter, scales) = estimator(s);
         let lin = s.params.linearise();
         let setpoint = [s.params.operating_point[0], s.params.operating_point[1]];
-        let u_hold = s.params.holding_flows(s.params.equilibrium());
+        let u_hold = s.initial_command();
         Mcu {
             filter,
             scales,

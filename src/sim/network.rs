@@ -5,9 +5,10 @@
 //! A packet missing at its unit is delivered as `None`: the estimator then treats that
 //! row by reading 6 for that step only.
 
+use super::scenario::Scenario;
 use crate::schedule::scheduler::{output_rows, SchedulerModel};
 use crate::schedule::Schedule;
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
 
@@ -46,6 +47,19 @@ impl Network {
     ) -> Self {
         let rows = (0..schedule.theta()).map(|j| output_rows(schedule, m, j)).collect();
         Network { scheduler, rows, history: VecDeque::new(), loss_probability, rng, stats: NetworkStats::default() }
+    }
+
+    /// The network of a scenario: its schedule and scheduler model, the random loss on
+    /// every sub-system and its seed.
+    pub fn for_scenario(s: &Scenario) -> Self {
+        let m: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
+        Network::new(
+            &s.model.schedule,
+            s.model.scheduler.clone(),
+            &m,
+            vec![s.random_loss.probability; m.len()],
+            ChaCha8Rng::seed_from_u64(s.random_loss.seed),
+        )
     }
 
     /// Unit `j` of the current period: `y` holds the rows of `y(k, j)` just sampled;

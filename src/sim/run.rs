@@ -15,8 +15,6 @@ use super::pump::Pump;
 use super::scenario::Scenario;
 use super::tank::{levels, Tank};
 use crate::estimate::krein::Violation;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 /// What a run records, one entry per estimator step.
 #[derive(Debug, Clone, Default)]
@@ -56,17 +54,10 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
     let sched = &s.model.schedule;
     let theta = sched.theta();
     let channels = s.model.plant.fault_channels();
-    let m: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
-    let mut network = Network::new(
-        sched,
-        s.model.scheduler.clone(),
-        &m,
-        vec![s.random_loss.probability; m.len()],
-        ChaCha8Rng::seed_from_u64(s.random_loss.seed),
-    );
+    let mut network = Network::for_scenario(s);
     let mut tanks = Tank::all(s);
     let mut mcu = Mcu::new(s);
-    let u0 = mcu.command_in_force();
+    let u0 = s.initial_command();
     let mut pumps = [Pump::new(0, u0[0], &s.faults), Pump::new(1, u0[1], &s.faults)];
     let true_channel = |c: &str, k: u64| -> f64 { s.faults.iter().filter(|f| f.channel == c).map(|f| f.at(k)).sum() };
     let steps = s.periods as usize * theta;

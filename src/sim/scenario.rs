@@ -23,6 +23,14 @@ pub enum EstimatorKind {
     KreinAugmented,
 }
 
+impl Scenario {
+    /// The pump flows in force at the start: those that hold the tanks at the equilibrium
+    /// of the set points (the PI's integrators start there too).
+    pub fn initial_command(&self) -> [f64; 2] {
+        self.params.holding_flows(self.params.equilibrium())
+    }
+}
+
 impl EstimatorKind {
     /// The name used in scenario files, summaries and messages.
     pub fn name(&self) -> &'static str {

@@ -79,19 +79,14 @@ impl Tank {
         }
     }
 
-    /// The three tanks of a scenario at its initial levels.
+    /// Tank `i` of a scenario at its initial level.
+    pub fn of_scenario(i: usize, s: &Scenario) -> Self {
+        Tank::new(i, s.params.clone(), s.plant_kind, s.initial_levels[i], &s.noise, &s.faults, s.model.schedule.t_slot)
+    }
+
+    /// The three tanks of a scenario at their initial levels.
     pub fn all(s: &Scenario) -> [Tank; 3] {
-        std::array::from_fn(|i| {
-            Tank::new(
-                i,
-                s.params.clone(),
-                s.plant_kind,
-                s.initial_levels[i],
-                &s.noise,
-                &s.faults,
-                s.model.schedule.t_slot,
-            )
-        })
+        std::array::from_fn(|i| Tank::of_scenario(i, s))
     }
 
     /// The sensor's reading in period `k`: level + measurement noise + sensor fault (m).

@@ -107,16 +107,8 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
     );
     if l.composed {
         let outcomes = run_composed(&l, out)?;
-        for (_, o) in outcomes {
-            if let Some(c) = o.clock {
-                eprintln!(
-                    "[launch] {} slots in {:.1} s: {:.0} slots/s, {:.1}x real time",
-                    c.slots,
-                    c.wall_s,
-                    c.slots_per_s,
-                    c.slots_per_s * l.suite.t_slot()
-                );
-            }
+        for c in outcomes.into_iter().filter_map(|(_, o)| o.clock) {
+            eprintln!("{}", c.describe(l.suite.t_slot()));
         }
     } else {
         let exe = std::env::current_exe()?;
@@ -141,19 +133,7 @@ fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
     )?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {
-        eprintln!(
-            "[clock] {} slots in {:.1} s: {:.0} slots/s, {:.1}x real time",
-            c.slots,
-            c.wall_s,
-            c.slots_per_s,
-            c.slots_per_s * l.suite.t_slot()
-        );
-        if let Some([p50, p99, max]) = c.jitter_us {
-            eprintln!(
-                "[clock] tick lateness p50 {p50:.0} us, p99 {p99:.0} us, max {max:.0} us; {} deadline misses",
-                c.deadline_misses
-            );
-        }
+        eprintln!("{}", c.describe(l.suite.t_slot()));
     }
     Ok(())
 }

@@ -35,6 +35,26 @@ pub struct ClockReport {
     pub deadline_misses: u64,
 }
 
+impl ClockReport {
+    /// The report as log lines, for slots of `t_slot` seconds.
+    pub fn describe(&self, t_slot: f64) -> String {
+        let mut s = format!(
+            "[clock] {} slots in {:.1} s: {:.0} slots/s, {:.1}x real time",
+            self.slots,
+            self.wall_s,
+            self.slots_per_s,
+            self.slots_per_s * t_slot
+        );
+        if let Some([p50, p99, max]) = self.jitter_us {
+            s += &format!(
+                "\n[clock] tick lateness p50 {p50:.0} us, p99 {p99:.0} us, max {max:.0} us; {} deadline misses",
+                self.deadline_misses
+            );
+        }
+        s
+    }
+}
+
 /// Runs the clock.
 pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
     let suite = ctx.suite;

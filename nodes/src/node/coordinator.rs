@@ -10,8 +10,6 @@ use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use crate::Mode;
 use anyhow::Result;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use wncs::sim::network::Network;
 use wncs_msgs::msg::{Command, Measurement};
 
@@ -20,16 +18,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
     let sched = &s.model.schedule;
-    let m: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
-    let mut network = Network::new(
-        sched,
-        s.model.scheduler.clone(),
-        &m,
-        vec![s.random_loss.probability; m.len()],
-        ChaCha8Rng::seed_from_u64(s.random_loss.seed),
-    );
+    let mut network = Network::for_scenario(s);
     let mut levels: Vec<In<Measurement>> = Vec::new();
-    for i in 0..m.len() {
+    for i in 0..s.model.plant.len() {
         levels.push(ctx.subscribe(&topic::level(i))?);
     }
     let mut command: In<Command> = ctx.subscribe(topic::COMMAND)?;
@@ -45,7 +36,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     while ctx.begin(slot).await? {
         let within = (slot % spp) as usize;
         let deadline = ctx.deadline();
-        if let Some(u) = sched.units.iter().find(|u| u.first_slot == within) {
+        if let Some(u) = sched.unit_starting_at(within) {
             let mut y = Vec::with_capacity(u.subsystems_updated.len());
             for &i in &u.subsystems_updated {
                 let v = levels[i].at(slot, deadline).await?.as_ref().and_then(crate::node::tank::value);

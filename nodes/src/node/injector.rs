@@ -95,6 +95,23 @@ fn event(ctx: &NodeCtx<'_>, action: u8, i: &Injection, slot: u64) -> FaultInject
 }
 
 impl<M: Proxied> Link<M> {
+    /// The link of proxied topic `t`, the `n`-th of the suite.
+    fn new(ctx: &mut NodeCtx<'_>, n: usize, t: &str) -> Result<Self> {
+        let suite = ctx.suite;
+        let hold_limit = match suite.class(t) {
+            crate::qos::TopicClass::Periodic { t_cyc } => Duration::from_secs_f64(t_cyc),
+            _ => Duration::from_secs_f64(suite.t_period()),
+        };
+        Ok(Link {
+            topic: t.to_string(),
+            input: ctx.subscribe(&topic::raw(t))?,
+            output: ctx.publish(t)?,
+            proxy: Proxy::new(suite.scenario.noise.seed.wrapping_add(1000 + n as u64)),
+            held: None,
+            hold_limit,
+        })
+    }
+
     /// Forwards what has arrived; returns whether anything did.
     fn pump(&mut self, ctx: &NodeCtx<'_>, live: &mut [Live], events: &Out<FaultInjection>) -> Result<bool> {
         let sched = &ctx.suite.scenario.model.schedule;
@@ -145,28 +162,13 @@ impl<M: Proxied> Link<M> {
 /// Runs the fault injector.
 pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let suite = ctx.suite;
-    let is_command = |t: &str| t.ends_with("/command");
     let mut measurements: Vec<Link<Measurement>> = Vec::new();
     let mut commands: Vec<Link<Command>> = Vec::new();
     for (n, t) in suite.proxied.iter().enumerate() {
-        let seed = suite.scenario.noise.seed.wrapping_add(1000 + n as u64);
-        let hold_limit = match suite.class(t) {
-            crate::qos::TopicClass::Periodic { t_cyc } => Duration::from_secs_f64(t_cyc),
-            _ => Duration::from_secs_f64(suite.t_period()),
-        };
-        if is_command(t) {
-            let (input, output) = (ctx.subscribe(&topic::raw(t))?, ctx.publish(t)?);
-            commands.push(Link { topic: t.clone(), input, output, proxy: Proxy::new(seed), held: None, hold_limit });
+        if t.ends_with("/command") {
+            commands.push(Link::new(ctx, n, t)?);
         } else {
-            let (input, output) = (ctx.subscribe(&topic::raw(t))?, ctx.publish(t)?);
-            measurements.push(Link {
-                topic: t.clone(),
-                input,
-                output,
-                proxy: Proxy::new(seed),
-                held: None,
-                hold_limit,
-            });
+            measurements.push(Link::new(ctx, n, t)?);
         }
     }
     let mut control: In<FaultInjection> = ctx.subscribe(topic::INJECTION_COMMAND)?;
@@ -203,20 +205,25 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     Ok(())
 }
 
+/// The injection a FaultInjection message describes (a SET command or an event).
+pub(crate) fn spec_of(c: &FaultInjection) -> InjectionSpec {
+    InjectionSpec {
+        name: c.name.clone(),
+        topic: c.topic.clone(),
+        channel: c.channel.clone(),
+        kind: c.kind.clone(),
+        magnitude: c.magnitude,
+        pattern: c.pattern.clone(),
+        start_slot: c.start_slot,
+        end_slot: c.end_slot,
+    }
+}
+
 /// SET or CLEAR from `/fault_injection/command`.
 fn apply_command(ctx: &NodeCtx<'_>, live: &mut Vec<Live>, c: &FaultInjection) {
     match c.action {
         FaultInjection::SET => {
-            let spec = InjectionSpec {
-                name: c.name.clone(),
-                topic: c.topic.clone(),
-                channel: c.channel.clone(),
-                kind: c.kind.clone(),
-                magnitude: c.magnitude,
-                pattern: c.pattern.clone(),
-                start_slot: c.start_slot,
-                end_slot: c.end_slot,
-            };
+            let spec = spec_of(c);
             let theta = ctx.suite.scenario.model.schedule.theta();
             match spec.build() {
                 Ok(i) if !c.pattern.is_empty() && c.pattern.len() != theta => ctx.log(&format!(

@@ -26,7 +26,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let within = (slot % spp) as usize;
-        if let Some(u) = sched.units.iter().find(|u| u.first_slot == within) {
+        if let Some(u) = sched.unit_starting_at(within) {
             let rows = s.model.scheduler.delivered[u.j].len();
             // Sensor -> coordinator -> here: two hops within the unit.
             let ys: Vec<Option<f64>> = match input.at(slot, ctx.deadline_slots(2)).await? {

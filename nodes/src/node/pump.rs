@@ -13,7 +13,7 @@ use wncs_msgs::msg::{Command, Measurement};
 pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
-    let mut pump = Pump::new(i, s.params.holding_flows(s.params.equilibrium())[i], &s.faults);
+    let mut pump = Pump::new(i, s.initial_command()[i], &s.faults);
     let mut command: In<Command> = ctx.subscribe(&topic::pump_command(i))?;
     let flow: Out<Measurement> = ctx.publish(&topic::flow(i))?;
     ctx.ready(&[&command, &flow]).await?;

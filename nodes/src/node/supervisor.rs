@@ -18,7 +18,6 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord, InjectionScore};
 use wncs::report::write_outputs;
-use wncs::sim::injection::InjectionSpec;
 use wncs::sim::run::Trace;
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, FaultInjection, Measurement};
@@ -105,7 +104,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let spp = suite.slots_per_period();
     let diag_every = (1.0 / sched.t_period).round().max(1.0) as u64;
     let mut level = s.initial_levels;
-    let mut flow = s.params.holding_flows(s.params.equilibrium());
+    let mut flow = s.initial_command();
     let mut next_flow: Option<[f64; 2]> = None;
     let mut last_seen = Instant::now();
     let mut stale = false;
@@ -123,7 +122,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 flow = f;
             }
         }
-        if let Some(u) = sched.units.iter().find(|u| u.first_slot == within) {
+        if let Some(u) = sched.unit_starting_at(within) {
             for &i in &u.subsystems_updated {
                 if let Some(v) = levels[i].at(slot, ctx.deadline()).await?.as_ref().and_then(crate::node::tank::value) {
                     level[i] = v;
@@ -353,16 +352,7 @@ fn scores_status(ctx: &NodeCtx<'_>, slot: u64, scores: &[InjectionScore], false_
 fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
     let mut out: Vec<Acted> = Vec::new();
     for e in events {
-        let spec = InjectionSpec {
-            name: e.name.clone(),
-            topic: e.topic.clone(),
-            channel: e.channel.clone(),
-            kind: e.kind.clone(),
-            magnitude: e.magnitude,
-            pattern: e.pattern.clone(),
-            start_slot: e.start_slot,
-            end_slot: e.end_slot,
-        };
+        let spec = crate::node::injector::spec_of(e);
         let t = e.slot as f64 * t_slot;
         match e.action {
             FaultInjection::ACTIVATED => {

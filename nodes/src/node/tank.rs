@@ -30,7 +30,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
     let sched = &s.model.schedule;
-    let mut tank = Tank::all(s).into_iter().nth(i).expect("three tanks");
+    let mut tank = Tank::of_scenario(i, s);
     let level: Out<Measurement> = ctx.publish(&topic::level(i))?;
     let coupling: Out<Measurement> = ctx.publish(&topic::coupling(i))?;
     let mut neighbours: Vec<(usize, In<Measurement>)> = Vec::new();
@@ -46,12 +46,12 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     ctx.ready(&endpoints).await?;
     let spp = suite.slots_per_period();
     let sampling: Vec<bool> = (0..spp as usize)
-        .map(|slot| sched.units.iter().any(|u| u.first_slot == slot && u.subsystems_updated.contains(&i)))
+        .map(|slot| sched.unit_starting_at(slot).is_some_and(|u| u.subsystems_updated.contains(&i)))
         .collect();
     // What the tank holds until the first messages arrive (realtime only): the initial
     // levels and the holding flow.
     let mut held = s.initial_levels;
-    let mut inflow = if i < 2 { s.params.holding_flows(s.params.equilibrium())[i] } else { 0.0 };
+    let mut inflow = s.initial_command().get(i).copied().unwrap_or(0.0);
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let k = slot / spp;
