@@ -45,7 +45,7 @@ fn steps(c: &mut Criterion) {
 /// The full 20,000-period closed loop of `centralized_sampling.yaml` (80,000 estimator
 /// steps, 480,000 slots of tank physics).
 fn closed_loop(c: &mut Criterion) {
-    let s = load_scenario(Path::new("params/scenarios/centralized_sampling.yaml"), None).unwrap();
+    let s = load_scenario(Path::new("params/scenarios/centralized_sampling.yaml"), Default::default()).unwrap();
     let mut g = c.benchmark_group("simulation");
     g.sample_size(10);
     g.bench_function("three_tank_20000_periods", |b| b.iter(|| simulate(black_box(&s), |_| {})));

@@ -4,11 +4,15 @@
 use std::path::Path;
 use wncs::report::summary::summarise;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{load_scenario, EstimatorKind};
+use wncs::sim::scenario::{load_scenario, EstimatorKind, Overrides};
 use wncs::sim::tank::PlantKind;
 
 fn amplitudes(file: &str, plant: PlantKind) -> Vec<(f64, f64, f64)> {
-    let mut s = load_scenario(Path::new(file), Some(EstimatorKind::KreinAugmented)).unwrap();
+    let mut s = load_scenario(
+        Path::new(file),
+        Overrides { estimator: Some(EstimatorKind::KreinAugmented), ..Default::default() },
+    )
+    .unwrap();
     s.plant_kind = plant;
     let trace = simulate(&s, |_| {});
     let summary = summarise(&s, &trace);

@@ -28,6 +28,13 @@ pub trait RosMessage:
     const DEPENDENCIES: &'static [&'static str];
     /// `(field name, Rust type)` in declaration order.
     const FIELDS: &'static [(&'static str, &'static str)];
+    /// The ROS 2 type description hash of the type (REP 2011, "ROS 2 Interface Hashing
+    /// Standard" version 1): `RIHS01_` and 64 lowercase hex digits, the SHA-256 of the JSON
+    /// of the type's `type_description_interfaces/msg/TypeDescription` (the type and every
+    /// type it references, without default values), computed by `build.rs` exactly as
+    /// rosidl_generator_type_description does, so it equals the hash rosidl-built peers
+    /// announce in their discovery data (`USER_DATA` `typehash=`) and rosbag2 records.
+    const TYPE_HASH: &'static str;
 
     /// `pkg/msg/Type`, the name ROS 2 tools print.
     fn ros_type_name() -> String {
@@ -43,6 +50,19 @@ pub trait RosMessage:
 /// The `.msg` text of `pkg/msg/Type`, if the crate has it.
 pub fn definition(full_name: &str) -> Option<&'static str> {
     DEFINITIONS.iter().find(|(n, _)| *n == full_name).map(|(_, t)| *t)
+}
+
+/// The REP 2011 type hash ([`RosMessage::TYPE_HASH`], `RIHS01_...`) of `pkg/msg/Type`, if
+/// the crate has the type.
+///
+/// ```
+/// use wncs_msgs::{std_msgs::msg::Header, type_hash, RosMessage};
+/// assert_eq!(type_hash("std_msgs/msg/Header"), Some(Header::TYPE_HASH));
+/// assert!(Header::TYPE_HASH.starts_with("RIHS01_") && Header::TYPE_HASH.len() == 7 + 64);
+/// assert_eq!(type_hash("std_msgs/msg/String"), None);
+/// ```
+pub fn type_hash(full_name: &str) -> Option<&'static str> {
+    TYPE_HASHES.iter().find(|(n, _)| *n == full_name).map(|(_, h)| *h)
 }
 
 /// Slot time as a ROS 2 stamp: `slot * t_slot` seconds of sim time (DESIGN.md section 3).

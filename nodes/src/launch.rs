@@ -31,7 +31,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use wncs::params::{read_yaml, InputError};
 use wncs::sim::injection::{load_faults, Kind};
-use wncs::sim::scenario::load_scenario;
+use wncs::sim::scenario::{load_scenario, EstimatorKind};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -100,7 +100,16 @@ impl Launch {
         let doc: LaunchDoc = read_yaml(file)?;
         let spec = doc.launch;
         let base = file.parent().unwrap_or(Path::new("."));
-        let scenario = load_scenario(&base.join(&spec.scenario), None)?;
+        let scenario_file = base.join(&spec.scenario);
+        let scenario = load_scenario(&scenario_file, Default::default())?;
+        if scenario.estimator_kind() == EstimatorKind::Observer {
+            return Err(InputError::new(
+                &scenario_file,
+                "scenario.estimator",
+                "the node suite runs the centralized estimators (krein, krein_augmented); the decentralized \
+                 observer runs in `wncs simulate`",
+            ));
+        }
         let periods = o.periods.or(spec.periods).unwrap_or(scenario.periods);
         // A run of up to a year of slots; beyond, slot arithmetic could overflow.
         let max = (365 * 86_400_000) / scenario.model.schedule.slots_per_period() as u64;

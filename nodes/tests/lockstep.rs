@@ -32,7 +32,7 @@ fn lockstep_equals_simulate(extra: &[&str]) {
     let log = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "launch failed: {log}");
 
-    let s = load_scenario(&data("noisy_short.yaml"), None).unwrap();
+    let s = load_scenario(&data("noisy_short.yaml"), Default::default()).unwrap();
     let trace = simulate(&s, |_| {});
     let (header, rows) = read_trace(&out.join("trace.csv"));
     assert_eq!(rows.len(), trace.t.len(), "one row per estimator step");

@@ -28,7 +28,7 @@ use wncs::report::model::ModelReport;
 use wncs::report::write_run;
 use wncs::sim::mcu::estimator;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{load_scenario, EstimatorKind, Scenario};
+use wncs::sim::scenario::{load_scenario, Estimator, EstimatorConfig, EstimatorKind, Overrides, Scenario};
 
 #[derive(Parser)]
 #[command(name = "wncs", version, about = "Fault estimation for wireless networked control systems")]
@@ -68,6 +68,10 @@ enum Command {
         /// Run this estimator instead of the scenario's choice.
         #[arg(long, value_enum)]
         estimator: Option<EstimatorArg>,
+        /// Observer: run the thesis's printed gains (Section 6.3) instead of the method of
+        /// the file's `design:` section.
+        #[arg(long)]
+        printed_gains: bool,
     },
     /// Smallest gamma for which the scenario's estimator meets the existence conditions
     /// (4.26) over the run (bisection to 1e-7).
@@ -139,6 +143,8 @@ enum EstimatorArg {
     Krein,
     /// The fault-augmented estimator (reading 8).
     KreinAugmented,
+    /// The decentralized observer (Chapter 5) with the gains of the file's `design:`.
+    Observer,
 }
 
 impl From<EstimatorArg> for EstimatorKind {
@@ -146,6 +152,7 @@ impl From<EstimatorArg> for EstimatorKind {
         match e {
             EstimatorArg::Krein => EstimatorKind::Krein,
             EstimatorArg::KreinAugmented => EstimatorKind::KreinAugmented,
+            EstimatorArg::Observer => EstimatorKind::Observer,
         }
     }
 }
@@ -173,11 +180,20 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Launch { args } => return node_suite("launch", &args),
         Command::Demo { args } => return node_suite("demo", &args),
         Command::Model { params, schedule, json } => model(&params, schedule.as_deref(), json),
-        Command::Simulate { scenario: file, out, periods, estimator } => {
-            simulate_cmd(&scenario(&file, periods, estimator)?, &out)
+        Command::Simulate { scenario: file, out, periods, estimator, printed_gains } => {
+            simulate_cmd(&scenario(&file, periods, overrides(estimator, printed_gains))?, &out)
         }
         Command::GammaMin { scenario: file, periods, estimator, stationary, json } => {
-            gamma_min_cmd(&scenario(&file, periods, estimator)?, stationary, json)
+            let s = scenario(&file, periods, overrides(estimator, false))?;
+            let Estimator::Krein(e) = &s.estimator else {
+                return Err(InputError::new(
+                    &file,
+                    "scenario.estimator",
+                    "gamma-min is for the centralized estimators; `wncs design` finds the observer's gamma",
+                )
+                .into());
+            };
+            gamma_min_cmd(&s, e, stationary, json)
         }
         Command::Design { scenario: file, json } => design_cmd(&load_design_scenario(&file)?, json),
     }?;
@@ -206,8 +222,12 @@ fn design_cmd(s: &DesignScenario, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn scenario(path: &Path, periods: Option<u64>, estimator: Option<EstimatorArg>) -> Result<Scenario, InputError> {
-    let mut s = load_scenario(path, estimator.map(EstimatorKind::from))?;
+fn overrides(estimator: Option<EstimatorArg>, printed_gains: bool) -> Overrides {
+    Overrides { estimator: estimator.map(EstimatorKind::from), printed_gains }
+}
+
+fn scenario(path: &Path, periods: Option<u64>, overrides: Overrides) -> Result<Scenario, InputError> {
+    let mut s = load_scenario(path, overrides)?;
     if let Some(p) = periods {
         if p == 0 {
             return Err(InputError::new(path, "--periods", "must be at least 1"));
@@ -253,8 +273,8 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn gamma_min_cmd(s: &Scenario, stationary: bool, json: bool) -> anyhow::Result<()> {
-    let (filter, _) = estimator(s);
+fn gamma_min_cmd(s: &Scenario, e: &EstimatorConfig, stationary: bool, json: bool) -> anyhow::Result<()> {
+    let (filter, _) = estimator(s, e);
     let model = filter.model().clone();
     let base: KreinSettings = filter.settings().clone();
     let mut hi = 1.0;
@@ -280,8 +300,8 @@ fn gamma_min_cmd(s: &Scenario, stationary: bool, json: bool) -> anyhow::Result<(
     };
     let report = serde_json::json!({
         "scenario": s.name,
-        "estimator": s.estimator.kind,
-        "horizon": format!("{:?}", s.estimator.horizon),
+        "estimator": e.kind,
+        "horizon": format!("{:?}", e.horizon),
         "periods": s.periods,
         "gamma_min": g,
         "fails_below": below,

@@ -3,6 +3,9 @@
 //! printed ([`super::design::literal`]), the reformulation ([`super::design::design`]) or the
 //! thesis's printed gains of Section 6.3 as fixed input. Paths are relative to the file.
 //!
+//! The same file can also hold a `scenario:` section (a closed-loop run of the observer
+//! with these gains, [`crate::sim::scenario`]); this loader ignores it.
+//!
 //! ```yaml
 //! design:
 //!   plant: ../plants/three_tank.yaml
@@ -15,7 +18,11 @@
 //!   region: {alpha: 0.0, tau: 1.0}         # literal: D(alpha, tau) of (5.24); null leaves it out
 //! ```
 
-use super::design::{DesignSettings, FaultBufferModel, LiteralSettings, Residuals, ThesisCase};
+use super::design::{
+    design, literal, DesignError, DesignSettings, FaultBufferModel, Gains, LiteralSettings, Residuals, ThesisCase,
+    Verification,
+};
+use super::periodic_norm::SweepSettings;
 use crate::params::{load_model, read_yaml, InputError, PlantDescription};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -24,6 +31,8 @@ use std::path::{Path, PathBuf};
 #[serde(deny_unknown_fields)]
 struct File {
     design: Spec,
+    #[serde(default, rename = "scenario")]
+    _scenario: Option<serde::de::IgnoredAny>,
 }
 
 #[derive(Deserialize)]
@@ -106,6 +115,60 @@ pub struct DesignScenario {
     pub case: Option<ThesisCase>,
     /// What runs.
     pub method: DesignMethod,
+    /// The plant file (resolved against the scenario's directory).
+    pub plant_file: PathBuf,
+    /// The schedule file, if any.
+    pub schedule_file: Option<PathBuf>,
+}
+
+/// Gains ready to run in the observer, with their exact check.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObserverGains {
+    /// `L(j)`, `V(j)` of (5.19).
+    pub gains: Gains,
+    /// Spectral radius and exact l2 gain of the error system (5.22) with these gains.
+    pub verification: Verification,
+    /// The `γ` the method stands for: certified (reformulated), as set (literal) or as the
+    /// thesis claims (printed).
+    pub gamma: Option<f64>,
+}
+
+impl DesignScenario {
+    /// The thesis's printed gains of this scenario's case, checked exactly.
+    ///
+    /// # Errors
+    /// [`DesignError::Gain`] if the plant is not the three-tank of a thesis case or the
+    /// gains do not fit; [`DesignError::Norm`] from the check.
+    pub fn printed_gains(&self) -> Result<ObserverGains, DesignError> {
+        let case = self.case.ok_or_else(|| DesignError::Gain {
+            unit: 0,
+            detail: "the thesis printed gains only for the three-tank".to_string(),
+        })?;
+        let (l, v) = case.printed();
+        let gains = self.model.gains_from_entries(&l, &v)?;
+        let verification = self.model.verify(&gains, &SweepSettings::default())?;
+        Ok(ObserverGains { gains, verification, gamma: Some(case.claimed_gamma()) })
+    }
+
+    /// The gains of this scenario's method, for running the observer: the reformulated
+    /// design, literal Theorems 1-2 (feasp's gains, whatever the solver said) or the
+    /// printed gains.
+    ///
+    /// # Errors
+    /// The design's [`DesignError`]s, e.g. an infeasible reformulation at a fixed `γ`.
+    pub fn gains(&self) -> Result<ObserverGains, DesignError> {
+        match &self.method {
+            DesignMethod::Reformulated(settings) => {
+                let d = design(&self.model, settings)?;
+                Ok(ObserverGains { gains: d.gains, verification: d.verification, gamma: Some(d.gamma) })
+            }
+            DesignMethod::Literal(settings) => {
+                let out = literal(&self.model, settings)?;
+                Ok(ObserverGains { gains: out.gains, verification: out.verification, gamma: settings.gamma })
+            }
+            DesignMethod::Printed(_) => self.printed_gains(),
+        }
+    }
 }
 
 fn check(path: &Path, field: &str, ok: bool, message: &str) -> Result<(), InputError> {
@@ -176,5 +239,5 @@ pub fn load_design_scenario(path: &Path) -> Result<DesignScenario, InputError> {
     };
     let name =
         s.name.unwrap_or_else(|| path.file_stem().map_or_else(String::new, |n| n.to_string_lossy().into_owned()));
-    Ok(DesignScenario { name, model: fault_model, case, method })
+    Ok(DesignScenario { name, model: fault_model, case, method, plant_file, schedule_file })
 }

@@ -296,16 +296,24 @@ impl StationObserver {
     /// (5.3) Takes the measurement `y_i` of the sample at the current unit and forms its
     /// residual `r_i = y_i - C_i x̂_i - F_d,fi f̂_i`; returns it.
     ///
+    /// A lost sample (`None`, or a measurement with a non-finite entry) gets the residual
+    /// `r_i = 0`: no update reads an innovation from it, so the observer predicts through
+    /// the loss (the decentralized counterpart of Remark 3's zero row) and nothing
+    /// non-finite enters the estimates.
+    ///
     /// # Panics
-    /// If the CS does not sample at the current unit.
-    pub fn measure(&mut self, y: &DVector<f64>) -> DVector<f64> {
+    /// If the CS does not sample at the current unit, or `y` has the wrong length.
+    pub fn measure(&mut self, y: Option<&DVector<f64>>) -> DVector<f64> {
         let j = self.j;
         let s = self
             .buffer
             .iter_mut()
             .find(|s| s.entry.unit == j && !s.entry.previous_period)
             .expect("the CS samples at this unit");
-        let r = y - &self.c * &s.x - &self.ff * &s.f;
+        let r = match y {
+            Some(y) if y.iter().all(|v| v.is_finite()) => y - &self.c * &s.x - &self.ff * &s.f,
+            _ => DVector::zeros(self.c.nrows()),
+        };
         s.r = Some(r.clone());
         r
     }
@@ -320,13 +328,25 @@ impl StationObserver {
         self.buffer.iter().find(|s| s.entry == *entry).map(|s| (&s.x, &s.f))
     }
 
+    /// `x̂_i` and `f̂_i` of the newest own sample of the current buffer: the CS's current
+    /// estimate.
+    pub fn latest(&self) -> (&DVector<f64>, &DVector<f64>) {
+        let s = self
+            .buffer
+            .iter()
+            .max_by_key(|s| (!s.entry.previous_period, s.entry.unit))
+            .expect("the buffer keeps at least one sample of every sub-system");
+        (&s.x, &s.f)
+    }
+
     /// One step `j -> j+1` (5.2)/(5.11) with the lifted input `u(k, j)` (the CS reads
-    /// only `u_i`) and the neighbours' broadcasts `received`.
+    /// only `u_i`) and the neighbours' broadcasts `received`; returns whether the step
+    /// made a new own sample (an updated estimate) rather than only copying samples.
     ///
     /// # Panics
     /// If a sample the update reads was neither kept nor received, or a residual it reads
     /// was not measured.
-    pub fn step(&mut self, u: &DVector<f64>, received: &[Broadcast]) {
+    pub fn step(&mut self, u: &DVector<f64>, received: &[Broadcast]) -> bool {
         let ui = u.rows(self.u.0, self.u.1);
         let own = |e: &BufferEntry| self.buffer.iter().find(|s| s.entry == *e);
         let other = |e: &BufferEntry| received.iter().find(|b| b.entry == *e);
@@ -366,8 +386,10 @@ impl StationObserver {
                 }
             })
             .collect();
+        let fresh = self.next[self.j].iter().any(|(_, how)| how.is_err());
         self.buffer = buffer;
         self.j = (self.j + 1) % self.next.len();
+        fresh
     }
 }
 
@@ -405,15 +427,13 @@ impl Stations {
         &self.stations
     }
 
-    /// One unit: every CS that samples now measures (`y[i]`) and forms its residual, all
-    /// broadcast, then every CS updates from what the others sent.
-    ///
-    /// # Panics
-    /// If a sampling CS has no measurement.
+    /// One unit: every CS that samples now measures (`y[i]`; `None`: lost, see
+    /// [`StationObserver::measure`]) and forms its residual, all broadcast, then every CS
+    /// updates from what the others sent.
     pub fn step(&mut self, u: &DVector<f64>, y: &[Option<DVector<f64>>]) {
         for (cs, y) in self.stations.iter_mut().zip(y) {
             if cs.samples_now() {
-                cs.measure(y.as_ref().expect("a measurement of the sampling CS"));
+                cs.measure(y.as_ref());
             }
         }
         let sent: Vec<Vec<Broadcast>> = self.stations.iter().map(StationObserver::broadcast).collect();

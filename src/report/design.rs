@@ -19,7 +19,6 @@ use super::periodic;
 use crate::estimate::design::{design, literal, DesignError, Gains, ThesisCase, Verification};
 use crate::estimate::design_scenario::{DesignMethod, DesignScenario};
 use crate::estimate::lmi::LmiError;
-use crate::estimate::periodic_norm::SweepSettings;
 use serde::Serialize;
 
 type Periodic = Vec<Vec<Vec<f64>>>;
@@ -130,12 +129,10 @@ impl DesignReport {
                 r.feasp_t = Some(out.feasp_t);
                 r
             }
-            DesignMethod::Printed(case) => {
-                let (l, v) = case.printed();
-                let gains = s.model.gains_from_entries(&l, &v)?;
-                let ver = s.model.verify(&gains, &SweepSettings::default())?;
-                let mut r = Self::empty(s, "printed").with_gains(&gains, &ver);
-                r.gamma = Some(case.claimed_gamma());
+            DesignMethod::Printed(_) => {
+                let printed = s.printed_gains()?;
+                let mut r = Self::empty(s, "printed").with_gains(&printed.gains, &printed.verification);
+                r.gamma = printed.gamma;
                 r
             }
         };

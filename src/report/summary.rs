@@ -6,7 +6,7 @@ use crate::sim::injection::Injection;
 use crate::sim::metrics::{fault_figures, FaultFigures, Series, Window};
 use crate::sim::network::NetworkStats;
 use crate::sim::run::Trace;
-use crate::sim::scenario::{EstimatorKind, Scenario};
+use crate::sim::scenario::{Estimator, EstimatorKind, Scenario};
 use crate::sim::tank::PlantKind;
 use serde::Serialize;
 use std::io::Write;
@@ -20,7 +20,7 @@ pub struct Summary {
     pub gamma: f64,
     pub conditions_ok: bool,
     pub faults: Vec<FaultFigures>,
-    pub horizon: &'static str,
+    pub horizon: Option<&'static str>,
     pub linearised_at: &'static str,
     pub plant_model: &'static str,
     pub periods: u64,
@@ -30,14 +30,31 @@ pub struct Summary {
     pub network: NetworkStats,
     pub fault_weight: Option<f64>,
     pub fault_leak: Option<f64>,
-    pub process_weight: f64,
-    pub measurement_weight: f64,
+    pub process_weight: Option<f64>,
+    pub measurement_weight: Option<f64>,
+    /// Observer: the design method of its gains, the residual structure, and the exact
+    /// check of the error system (5.22) with those gains.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub observer: Option<ObserverFigures>,
     /// Topic-level injections (node suite with a fault injector), scored.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub injections: Vec<InjectionScore>,
     /// Alarms raised on a channel while no fault or injection was active on it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub false_alarms: Option<u64>,
+}
+
+/// What `summary.json` says of a decentralized observer's gains.
+#[derive(Debug, Clone, Serialize)]
+pub struct ObserverFigures {
+    /// `reformulated`, `literal` or `printed`.
+    pub method: &'static str,
+    /// `NonShared` or `Shared`.
+    pub residuals: String,
+    /// Spectral radius of the error monodromy matrix.
+    pub spectral_radius: f64,
+    /// Exact l2 gain of the period-lifted error system (null: unstable).
+    pub l2_gain: Option<f64>,
 }
 
 /// An alarm transition as the supervisor published it.
@@ -207,17 +224,25 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
             fault_figures(&f.channel, s_ref, window(f), &all, s.warmup)
         })
         .collect();
-    let augmented = s.estimator.kind == EstimatorKind::KreinAugmented;
+    let (krein, observer) = match &s.estimator {
+        Estimator::Krein(e) => (Some(e), None),
+        Estimator::Observer(o) => (None, Some(o)),
+    };
+    let augmented = krein.filter(|e| e.kind == EstimatorKind::KreinAugmented);
+    let verification = observer.map(|o| o.gains.verification);
     Summary {
         scenario: s.name.clone(),
-        estimator: s.estimator.kind,
-        gamma: s.estimator.gamma,
-        conditions_ok: trace.violations == 0,
+        estimator: s.estimator_kind(),
+        gamma: s.gamma(),
+        conditions_ok: match verification {
+            None => trace.violations == 0,
+            Some(v) => v.spectral_radius < 1.0 && (s.gamma().is_nan() || v.l2_gain <= s.gamma()),
+        },
         faults,
-        horizon: match s.estimator.horizon {
+        horizon: krein.map(|e| match e.horizon {
             Horizon::Continuous => "continuous",
             Horizon::ResetPerPeriod => "reset_per_period",
-        },
+        }),
         linearised_at: match s.params.linearise_at {
             LinearisationPoint::OperatingPoint => "operating_point",
             LinearisationPoint::Equilibrium => "equilibrium",
@@ -231,10 +256,16 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         first_violation: trace.first_violation,
         max_gamma_used: trace.max_gamma_used,
         network: trace.network,
-        fault_weight: augmented.then_some(s.estimator.fault.weight),
-        fault_leak: augmented.then_some(s.estimator.fault.leak),
-        process_weight: s.estimator.process_weight,
-        measurement_weight: s.estimator.measurement_weight,
+        fault_weight: augmented.map(|e| e.fault.weight),
+        fault_leak: augmented.map(|e| e.fault.leak),
+        process_weight: krein.map(|e| e.process_weight),
+        measurement_weight: krein.map(|e| e.measurement_weight),
+        observer: observer.map(|o| ObserverFigures {
+            method: o.method,
+            residuals: format!("{:?}", o.design.model.residuals),
+            spectral_radius: o.gains.verification.spectral_radius,
+            l2_gain: o.gains.verification.l2_gain.is_finite().then_some(o.gains.verification.l2_gain),
+        }),
         injections: Vec::new(),
         false_alarms: None,
     }

@@ -1,5 +1,6 @@
-//! The thesis's discrete PI for tanks 1 and 2 (Section 6.1: `Kp = 5e-4`,
-//! `Ki = 0.5e-4`), one update per period from the unit-0 measurements.
+//! The thesis's discrete PI of one tank level (Section 6.1: `Kp = 5e-4`, `Ki = 0.5e-4`;
+//! tanks 1 and 2 each have one loop), one update per period from the unit-0 measurement.
+//! The centralized MCU runs both loops, a decentralized control station its own.
 //!
 //! ```text
 //!   e = r - y ,   u = sat(u_I + Kp e) ,   u_I += Ki T_period e   unless saturated
@@ -38,38 +39,50 @@ impl Default for PiSettings {
     }
 }
 
-/// The two PI loops.
+/// One PI loop.
 #[derive(Debug, Clone)]
 pub struct Pi {
     settings: PiSettings,
-    setpoint: [f64; 2],
-    u_max: [f64; 2],
-    integrator: [f64; 2],
+    setpoint: f64,
+    u_max: f64,
+    integrator: f64,
     dt: f64,
 }
 
 impl Pi {
-    /// Loops with set points `r`, limits `u_max`, integrators starting at `u0`, updated
+    /// A loop with set point `r`, limit `u_max`, integrator starting at `u0`, updated
     /// every `dt` seconds.
-    pub fn new(settings: PiSettings, setpoint: [f64; 2], u_max: [f64; 2], u0: [f64; 2], dt: f64) -> Self {
+    pub fn new(settings: PiSettings, setpoint: f64, u_max: f64, u0: f64, dt: f64) -> Self {
         Pi { settings, setpoint, u_max, integrator: u0, dt }
     }
 
-    /// One update from the measured levels of tanks 1 and 2; returns the saturated
-    /// command (m^3/s).
-    pub fn update(&mut self, y: [f64; 2]) -> [f64; 2] {
-        let mut u = [0.0; 2];
-        for i in 0..2 {
-            let e = self.setpoint[i] - y[i];
-            let raw = self.integrator[i] + self.settings.kp * e;
-            u[i] = raw.clamp(0.0, self.u_max[i]);
-            if raw == u[i] {
-                let gain = match self.settings.integral {
-                    IntegralForm::PerSecond => self.settings.ki * self.dt,
-                    IntegralForm::PerUpdate => self.settings.ki,
-                };
-                self.integrator[i] += gain * e;
-            }
+    /// The loops of tanks 1 and 2 of a scenario: set points from the operating point, the
+    /// pump limits, integrators at the flows that hold the set points, one update per period.
+    pub fn of_scenario(s: &super::scenario::Scenario) -> [Pi; 2] {
+        let u_hold = s.initial_command();
+        let loop_of = |i: usize| {
+            Pi::new(
+                s.controller,
+                s.params.operating_point[i],
+                s.params.pump_max[i],
+                u_hold[i],
+                s.model.schedule.t_period,
+            )
+        };
+        [loop_of(0), loop_of(1)]
+    }
+
+    /// One update from the measured level; returns the saturated command (m^3/s).
+    pub fn update(&mut self, y: f64) -> f64 {
+        let e = self.setpoint - y;
+        let raw = self.integrator + self.settings.kp * e;
+        let u = raw.clamp(0.0, self.u_max);
+        if raw == u {
+            let gain = match self.settings.integral {
+                IntegralForm::PerSecond => self.settings.ki * self.dt,
+                IntegralForm::PerUpdate => self.settings.ki,
+            };
+            self.integrator += gain * e;
         }
         u
     }
@@ -81,13 +94,13 @@ mod tests {
 
     #[test]
     fn holds_at_set_point_and_freezes_when_saturated() {
-        let mut pi = Pi::new(PiSettings::default(), [0.3, 0.2], [1e-4, 1e-4], [2e-5, 5e-5], 0.024);
-        assert_eq!(pi.update([0.3, 0.2]), [2e-5, 5e-5]);
+        let mut pi = Pi::new(PiSettings::default(), 0.3, 1e-4, 2e-5, 0.024);
+        assert_eq!(pi.update(0.3), 2e-5);
         // Far below the set point: saturated at u_max, integrator frozen.
-        assert_eq!(pi.update([0.0, 0.0]), [1e-4, 1e-4]);
-        assert_eq!(pi.integrator, [2e-5, 5e-5]);
+        assert_eq!(pi.update(0.0), 1e-4);
+        assert_eq!(pi.integrator, 2e-5);
         // Small error: integrates by Ki T e.
-        pi.update([0.29, 0.2]);
-        assert!((pi.integrator[0] - (2e-5 + 0.5e-4 * 0.024 * 0.01)).abs() < 1e-18);
+        pi.update(0.29);
+        assert!((pi.integrator - (2e-5 + 0.5e-4 * 0.024 * 0.01)).abs() < 1e-18);
     }
 }

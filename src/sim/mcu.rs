@@ -6,20 +6,20 @@
 //! issues the command for the next period.
 
 use super::controller::Pi;
-use super::scenario::{EstimatorKind, Scenario};
+use super::scenario::{EstimatorConfig, EstimatorKind, Scenario};
 use crate::estimate::krein::{algorithm1_model, KreinFilter, KreinSettings, Violation};
 use crate::estimate::krein_augmented::augmented_model;
 use crate::schedule::scheduler::Delivered;
 use nalgebra::{DMatrix, DVector};
 
-/// The estimator of a scenario, ready to run: the filter and the physical scale of each
-/// fault channel (the estimate in m or m^3/s is `scale * f̂`).
-pub fn estimator(s: &Scenario) -> (KreinFilter, Vec<f64>) {
-    let e = &s.estimator;
+/// The centralized estimator `e` of a scenario, ready to run: the filter and the physical
+/// scale of each fault channel (the estimate in m or m^3/s is `scale * f̂`).
+pub fn estimator(s: &Scenario, e: &EstimatorConfig) -> (KreinFilter, Vec<f64>) {
     let m = &s.model.integrated.with_noise_weights(e.process_weight, e.measurement_weight);
     let model = match e.kind {
         EstimatorKind::Krein => algorithm1_model(m),
-        EstimatorKind::KreinAugmented => augmented_model(m, e.fault),
+        // (A centralized config never holds `Observer`: the loader builds it for the Krein kinds.)
+        EstimatorKind::KreinAugmented | EstimatorKind::Observer => augmented_model(m, e.fault),
     };
     let n_bar = m.a[0].nrows();
     let n = model.steps[0].a.nrows();
@@ -60,17 +60,17 @@ pub struct Mcu {
     delivered: Vec<Vec<Delivered>>,
     x_lin: [f64; 3],
     u_lin: [f64; 2],
-    pi: Pi,
+    pi: [Pi; 2],
     in_force: [f64; 2],
     pending: Option<[f64; 2]>,
     last_measured: [f64; 2],
 }
 
 impl Mcu {
-    /// The MCU of a scenario; the pumps start at the flows that hold the set points, and
-    /// so does the PI's integrator.
-    pub fn new(s: &Scenario) -> Self {
-        let (filter, scales) = estimator(s);
+    /// The MCU running estimator `e` of a scenario; the pumps start at the flows that hold
+    /// the set points, and so does the PI's integrator.
+    pub fn new(s: &Scenario, e: &EstimatorConfig) -> Self {
+        let (filter, scales) = estimator(s, e);
         let lin = s.params.linearise();
         let setpoint = [s.params.operating_point[0], s.params.operating_point[1]];
         let u_hold = s.initial_command();
@@ -80,7 +80,7 @@ impl Mcu {
             delivered: s.model.scheduler.delivered.clone(),
             x_lin: lin.x,
             u_lin: lin.u,
-            pi: Pi::new(s.controller, setpoint, s.params.pump_max, u_hold, s.model.schedule.t_period),
+            pi: Pi::of_scenario(s),
             in_force: u_hold,
             pending: None,
             last_measured: setpoint,
@@ -115,7 +115,7 @@ impl Mcu {
                     }
                 }
             }
-            let next = self.pi.update(self.last_measured);
+            let next = [self.pi[0].update(self.last_measured[0]), self.pi[1].update(self.last_measured[1])];
             self.pending = Some(next);
             next
         });

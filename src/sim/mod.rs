@@ -5,6 +5,7 @@
 //!   with its neighbours' levels of the last slot held, as a tank node does;
 //! * [`pump`]: a pump's flow from its last command and its actuator faults;
 //! * [`mcu`]: the main control unit: the estimator step per unit and the PI per period;
+//! * [`station`]: a decentralized control station: its observer and its PI loop;
 //! * [`controller`]: the thesis's discrete PI with saturation and anti-windup;
 //! * [`network`]: sampling, delivery per the scheduler model (delays, losses) and
 //!   random Bernoulli loss;
@@ -23,4 +24,5 @@ pub mod network;
 pub mod pump;
 pub mod run;
 pub mod scenario;
+pub mod station;
 pub mod tank;

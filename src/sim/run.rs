@@ -1,20 +1,24 @@
 //! The closed loop, slot by slot: the co-simulation of the components the node suite
-//! runs ([`Tank`], [`Pump`], the coordinator's [`Network`], the [`Mcu`]), wired as the
-//! nodes are over DDS.
+//! runs ([`Tank`], [`Pump`], the coordinator's [`Network`], the [`Mcu`] or the
+//! decentralized [`Station`]s), wired as the nodes are over DDS.
 //!
 //! In every period `k`, at the first slot of each arithmetic unit `j` the sensors of
 //! `I_ς_j` sample their tanks (with noise and sensor faults), the network delivers
-//! `y_s(k, j)`, the MCU's estimator runs one step, and at unit 0 the PI computes the
-//! command the pumps apply from the next period. Every slot the pumps deliver their
+//! `y_s(k, j)`, the MCU's estimator runs one step (or each CS measures, the CSs exchange
+//! their broadcasts and step their observers), and at unit 0 the PI computes the command
+//! the pumps apply from the next period. Every slot the pumps deliver their
 //! (possibly faulty) flow and each tank steps with its neighbours' levels of the start of
 //! the slot.
 
 use super::mcu::Mcu;
 use super::network::{Network, NetworkStats};
 use super::pump::Pump;
-use super::scenario::Scenario;
+use super::scenario::{Estimator, Scenario};
+use super::station::Station;
 use super::tank::{levels, Tank};
 use crate::estimate::krein::Violation;
+use crate::estimate::observer::Broadcast;
+use crate::schedule::scheduler::Delivered;
 
 /// What a run records, one entry per estimator step.
 #[derive(Debug, Clone, Default)]
@@ -49,24 +53,117 @@ pub struct Trace {
     pub network: NetworkStats,
 }
 
+/// The estimation and control side of the loop: the centralized MCU behind its
+/// coordinator's network, or the decentralized CSs, each on its own sensor.
+enum Control {
+    Centralized { network: Network, mcu: Box<Mcu> },
+    Decentralized { network: Network, stations: Vec<Station>, delivered: Vec<Vec<Delivered>> },
+}
+
+/// What the control side did at one unit.
+struct UnitStep {
+    f_hat: Vec<f64>,
+    fresh: Vec<bool>,
+    violations: Vec<Violation>,
+    gamma_used: f64,
+    command: Option<[f64; 2]>,
+}
+
+impl Control {
+    fn of_scenario(s: &Scenario) -> Self {
+        let network = Network::for_scenario(s);
+        match &s.estimator {
+            Estimator::Krein(e) => Control::Centralized { network, mcu: Box::new(Mcu::new(s, e)) },
+            Estimator::Observer(o) => Control::Decentralized {
+                network,
+                stations: Station::all(s, o),
+                delivered: s.model.scheduler.delivered.clone(),
+            },
+        }
+    }
+
+    /// Unit `j`: the samples `y` of the sub-systems `I_ς_j` (in that order) go through
+    /// the network to the MCU, or each to its CS (a sample not delivered at its own unit
+    /// is lost for the CS).
+    fn unit(&mut self, j: usize, updated: &[usize], y: Vec<f64>) -> UnitStep {
+        match self {
+            Control::Centralized { network, mcu } => {
+                let step = mcu.unit(j, &network.deliver(j, y));
+                UnitStep {
+                    f_hat: step.f_hat,
+                    fresh: step.fresh,
+                    violations: step.violations,
+                    gamma_used: step.gamma_used,
+                    command: step.command,
+                }
+            }
+            Control::Decentralized { network, stations, delivered } => {
+                let ys = network.deliver(j, y);
+                let own = |i: usize| {
+                    delivered[j]
+                        .iter()
+                        .zip(&ys)
+                        .find(|(d, _)| d.subsystem == i && d.delay == 0 && !d.lost && updated.contains(&i))
+                        .and_then(|(_, v)| *v)
+                };
+                let mut command = [None; 2];
+                let sent: Vec<Vec<Broadcast>> = stations
+                    .iter_mut()
+                    .enumerate()
+                    .map(|(i, cs)| {
+                        let (c, b) = cs.measure(j, own(i));
+                        if let Some(slot) = command.get_mut(i) {
+                            *slot = c;
+                        }
+                        b
+                    })
+                    .collect();
+                let (mut f_hat, mut fresh) = (Vec::new(), Vec::new());
+                for (i, cs) in stations.iter_mut().enumerate() {
+                    let received: Vec<Broadcast> =
+                        sent.iter().enumerate().filter(|&(l, _)| l != i).flat_map(|(_, b)| b.iter().cloned()).collect();
+                    let step = cs.update(&received);
+                    fresh.extend(std::iter::repeat_n(step.fresh, step.f_hat.len()));
+                    f_hat.extend(step.f_hat);
+                }
+                let command = match command {
+                    [Some(a), Some(b)] => Some([a, b]),
+                    _ => None,
+                };
+                UnitStep { f_hat, fresh, violations: Vec::new(), gamma_used: f64::NAN, command }
+            }
+        }
+    }
+
+    fn command_in_force(&self) -> [f64; 2] {
+        match self {
+            Control::Centralized { mcu, .. } => mcu.command_in_force(),
+            Control::Decentralized { stations, .. } => {
+                std::array::from_fn(|i| stations[i].command_in_force().unwrap_or(0.0))
+            }
+        }
+    }
+
+    fn network(&self) -> NetworkStats {
+        match self {
+            Control::Centralized { network, .. } | Control::Decentralized { network, .. } => network.stats,
+        }
+    }
+}
+
 /// Runs the scenario; `progress(k)` is called every 500 periods.
 pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
     let sched = &s.model.schedule;
     let theta = sched.theta();
     let channels = s.model.plant.fault_channels();
-    let mut network = Network::for_scenario(s);
+    let mut control = Control::of_scenario(s);
     let mut tanks = Tank::all(s);
-    let mut mcu = Mcu::new(s);
     let u0 = s.initial_command();
     let mut pumps = [Pump::new(0, u0[0], &s.faults), Pump::new(1, u0[1], &s.faults)];
     let true_channel = |c: &str, k: u64| -> f64 { s.faults.iter().filter(|f| f.channel == c).map(|f| f.at(k)).sum() };
     let steps = s.periods as usize * theta;
-    let mut trace = Trace {
-        channels: channels.clone(),
-        t_period: sched.t_period,
-        max_gamma_used: s.estimator.gamma,
-        ..Default::default()
-    };
+    let mut trace =
+        Trace { channels: channels.clone(), t_period: sched.t_period, max_gamma_used: s.gamma(), ..Default::default() };
     trace.t.reserve(steps);
     let dt = sched.t_slot;
     for k in 0..s.periods {
@@ -77,8 +174,7 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
                 let j = unit;
                 let u = &sched.units[j];
                 let y: Vec<f64> = u.subsystems_updated.iter().map(|&i| tanks[i].sample(k)).collect();
-                let ys = network.deliver(j, y);
-                let step = mcu.unit(j, &ys);
+                let step = control.unit(j, &u.subsystems_updated, y);
                 if !step.violations.is_empty() {
                     trace.violations += 1;
                     trace.first_violation = trace.first_violation.or(step.violations.first().copied());
@@ -89,7 +185,7 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
                 trace.k.push(k);
                 trace.j.push(j);
                 trace.levels.push(levels(&tanks));
-                trace.flows.push(mcu.command_in_force());
+                trace.flows.push(control.command_in_force());
                 trace.f_true.push(channels.iter().map(|c| true_channel(c, k)).collect());
                 trace.f_hat.push(step.f_hat);
                 trace.fresh.push(step.fresh);
@@ -109,6 +205,6 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
             progress(k + 1);
         }
     }
-    trace.network = network.stats;
+    trace.network = control.network();
     trace
 }

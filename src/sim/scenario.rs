@@ -1,10 +1,17 @@
 //! Scenario files (`params/scenarios/*.yaml`): plant, schedule, estimator, controller,
 //! noise, random loss and faults of one closed-loop run. Paths inside a scenario are
 //! relative to the scenario file.
+//!
+//! The estimator is centralized (`krein`, `krein_augmented`: Chapter 4, one MCU) or
+//! decentralized (`observer`: Chapter 5, one control station per tank). An `observer`
+//! scenario takes its gains from the `design:` section of the same file
+//! ([`crate::estimate::design_scenario`]), so `wncs design` and `wncs simulate` read one
+//! description of the observer.
 
 use super::controller::{IntegralForm, PiSettings};
 use super::faults::{Fault, FaultTarget, Shape};
 use super::tank::PlantKind;
+use crate::estimate::design_scenario::{load_design_scenario, DesignScenario, ObserverGains};
 use crate::estimate::krein::Horizon;
 use crate::estimate::krein_augmented::FaultModel;
 use crate::model::Model;
@@ -21,6 +28,8 @@ pub enum EstimatorKind {
     Krein,
     /// The fault-augmented Krein-space estimator (reading 8).
     KreinAugmented,
+    /// The decentralized observer (5.2)/(5.11), one per control station.
+    Observer,
 }
 
 impl Scenario {
@@ -37,14 +46,66 @@ impl EstimatorKind {
         match self {
             EstimatorKind::Krein => "krein",
             EstimatorKind::KreinAugmented => "krein_augmented",
+            EstimatorKind::Observer => "observer",
         }
     }
 }
 
-/// Estimator settings of a scenario.
+/// The estimator a scenario runs.
+#[derive(Debug, Clone)]
+pub enum Estimator {
+    /// Centralized: the MCU's Krein-space estimator.
+    Krein(EstimatorConfig),
+    /// Decentralized: the control stations' observers.
+    Observer(Box<ObserverConfig>),
+}
+
+/// Settings of the decentralized observer.
+#[derive(Debug, Clone)]
+pub struct ObserverConfig {
+    /// The design section of the scenario file (error model, residual structure, method).
+    pub design: DesignScenario,
+    /// The gains the method gave, with their exact check.
+    pub gains: ObserverGains,
+    /// Where the gains come from: the design's method (`reformulated`, `literal`,
+    /// `printed`), or `printed` when the command line asked for the thesis's gains.
+    pub method: &'static str,
+    /// Levels of the initial estimate (m); `None`: the run's initial levels.
+    pub initial_levels: Option<[f64; 3]>,
+}
+
+/// Choices the command line can make over a scenario file.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Overrides {
+    /// Run this estimator instead of the file's `estimator`.
+    pub estimator: Option<EstimatorKind>,
+    /// Observer: run the thesis's printed gains (Section 6.3) instead of the design
+    /// section's method.
+    pub printed_gains: bool,
+}
+
+impl Scenario {
+    /// Which estimator runs.
+    pub fn estimator_kind(&self) -> EstimatorKind {
+        match &self.estimator {
+            Estimator::Krein(e) => e.kind,
+            Estimator::Observer(_) => EstimatorKind::Observer,
+        }
+    }
+
+    /// The `γ` of the estimator (the observer's: its method's, NaN if it has none).
+    pub fn gamma(&self) -> f64 {
+        match &self.estimator {
+            Estimator::Krein(e) => e.gamma,
+            Estimator::Observer(o) => o.gains.gamma.unwrap_or(f64::NAN),
+        }
+    }
+}
+
+/// Settings of a centralized estimator.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EstimatorConfig {
-    /// Which estimator.
+    /// Which estimator (`krein` or `krein_augmented`).
     pub kind: EstimatorKind,
     /// `γ`.
     pub gamma: f64,
@@ -105,7 +166,7 @@ pub struct Scenario {
     /// PI settings.
     pub controller: PiSettings,
     /// Estimator.
-    pub estimator: EstimatorConfig,
+    pub estimator: Estimator,
     /// Noise.
     pub noise: Noise,
     /// Random loss.
@@ -120,6 +181,9 @@ pub struct Scenario {
 #[serde(deny_unknown_fields)]
 struct File {
     scenario: Spec,
+    /// The observer's design (read by [`load_design_scenario`]).
+    #[serde(default, rename = "design")]
+    _design: Option<serde::de::IgnoredAny>,
 }
 
 #[derive(Deserialize)]
@@ -266,33 +330,15 @@ fn check(path: &Path, field: &str, ok: bool, message: &str) -> Result<(), InputE
     }
 }
 
-/// Loads a scenario and builds its models; `estimator` overrides the scenario's choice
-/// between its `krein` and `krein_augmented` blocks.
-///
-/// # Errors
-/// An [`InputError`] naming the scenario file (or the plant/schedule file it refers to)
-/// and the field, for every invalid entry, or a chosen estimator without its block.
-pub fn load_scenario(path: &Path, estimator: Option<EstimatorKind>) -> Result<Scenario, InputError> {
-    let spec: File = read_yaml(path)?;
-    let s = spec.scenario;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let plant_file = dir.join(&s.plant);
-    let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
-    let (description, model) = load_model(&plant_file, schedule_file.as_deref())?;
-    let PlantDescription::ThreeTank(params) = description else {
-        return Err(InputError::new(path, "scenario.plant", "the simulator runs the three-tank (`kind: three_tank`)"));
-    };
-    check(path, "scenario.periods", s.periods > 0, "must be at least 1")?;
-    let kind = estimator.unwrap_or(s.estimator);
-    let block = match kind {
-        EstimatorKind::Krein => "krein",
-        EstimatorKind::KreinAugmented => "krein_augmented",
-    };
-    let e = match kind {
-        EstimatorKind::Krein => s.krein.clone(),
-        EstimatorKind::KreinAugmented => s.krein_augmented.clone(),
-    }
-    .ok_or_else(|| {
+/// The centralized estimator of block `scenario.<kind>`.
+fn centralized(
+    path: &Path,
+    kind: EstimatorKind,
+    e: Option<&EstimatorSpec>,
+    initial_levels: Option<[f64; 3]>,
+) -> Result<EstimatorConfig, InputError> {
+    let block = kind.name();
+    let e = e.ok_or_else(|| {
         InputError::new(path, format!("scenario.{block}"), "missing: the settings of the chosen estimator")
     })?;
     let field = |name: &str| format!("scenario.{block}.{name}");
@@ -305,6 +351,82 @@ pub fn load_scenario(path: &Path, estimator: Option<EstimatorKind>) -> Result<Sc
     for (name, v) in [("process_weight", e.process_weight), ("measurement_weight", e.measurement_weight)] {
         check(path, &field(name), v.is_finite() && v > 0.0, "must be > 0")?;
     }
+    Ok(EstimatorConfig {
+        kind,
+        gamma: e.gamma,
+        horizon: match e.horizon {
+            HorizonSpec::Continuous => Horizon::Continuous,
+            HorizonSpec::ResetPerPeriod => Horizon::ResetPerPeriod,
+        },
+        pi0: e.pi0,
+        pi0_fault: e.pi0_fault,
+        fault: FaultModel { weight, leak: e.fault_leak },
+        initial_levels,
+        process_weight: e.process_weight,
+        measurement_weight: e.measurement_weight,
+    })
+}
+
+/// The observer of the file's `design:` section, on the scenario's plant and schedule.
+fn observer(
+    path: &Path,
+    (plant_file, schedule_file): (&Path, Option<&Path>),
+    printed_gains: bool,
+    initial_levels: Option<[f64; 3]>,
+) -> Result<ObserverConfig, InputError> {
+    let design = load_design_scenario(path)?;
+    let same = |a: &Path, b: &Path| a == b || a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
+    let same_schedule = match (schedule_file, design.schedule_file.as_deref()) {
+        (Some(a), Some(b)) => same(a, b),
+        (a, b) => a.is_none() && b.is_none(),
+    };
+    if !same(plant_file, &design.plant_file) || !same_schedule {
+        return Err(InputError::new(
+            path,
+            "scenario.plant",
+            "the observer runs the design's model: `scenario.plant` and `scenario.schedule` must name the files of \
+             `design.plant` and `design.schedule`",
+        ));
+    }
+    let gains = if printed_gains { design.printed_gains() } else { design.gains() }
+        .map_err(|e| InputError::new(path, "design", format!("no observer gains: {e}")))?;
+    let method = if printed_gains { "printed" } else { design.method.name() };
+    Ok(ObserverConfig { design, gains, method, initial_levels })
+}
+
+/// Loads a scenario and builds its models; `overrides` are the command line's choices.
+/// An `observer` scenario solves its design here (seconds for the reformulated LMIs).
+///
+/// # Errors
+/// An [`InputError`] naming the scenario file (or the plant/schedule file it refers to)
+/// and the field, for every invalid entry, a chosen estimator without its block, or an
+/// observer design without gains.
+pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, InputError> {
+    let spec: File = read_yaml(path)?;
+    let s = spec.scenario;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let plant_file = dir.join(&s.plant);
+    let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
+    let (description, model) = load_model(&plant_file, schedule_file.as_deref())?;
+    let PlantDescription::ThreeTank(params) = description else {
+        return Err(InputError::new(path, "scenario.plant", "the simulator runs the three-tank (`kind: three_tank`)"));
+    };
+    check(path, "scenario.periods", s.periods > 0, "must be at least 1")?;
+    let kind = overrides.estimator.unwrap_or(s.estimator);
+    let estimator = match kind {
+        EstimatorKind::Krein => {
+            Estimator::Krein(centralized(path, kind, s.krein.as_ref(), s.estimator_initial_levels)?)
+        }
+        EstimatorKind::KreinAugmented => {
+            Estimator::Krein(centralized(path, kind, s.krein_augmented.as_ref(), s.estimator_initial_levels)?)
+        }
+        EstimatorKind::Observer => Estimator::Observer(Box::new(observer(
+            path,
+            (&plant_file, schedule_file.as_deref()),
+            overrides.printed_gains,
+            s.estimator_initial_levels,
+        )?)),
+    };
     let initial_levels = s.initial_levels.unwrap_or_else(|| params.equilibrium());
     for (field, levels) in [
         ("scenario.initial_levels", Some(initial_levels)),
@@ -382,20 +504,7 @@ pub fn load_scenario(path: &Path, estimator: Option<EstimatorKind>) -> Result<Sc
         },
         initial_levels,
         controller,
-        estimator: EstimatorConfig {
-            kind,
-            gamma: e.gamma,
-            horizon: match e.horizon {
-                HorizonSpec::Continuous => Horizon::Continuous,
-                HorizonSpec::ResetPerPeriod => Horizon::ResetPerPeriod,
-            },
-            pi0: e.pi0,
-            pi0_fault: e.pi0_fault,
-            fault: FaultModel { weight, leak: e.fault_leak },
-            initial_levels: s.estimator_initial_levels,
-            process_weight: e.process_weight,
-            measurement_weight: e.measurement_weight,
-        },
+        estimator,
         noise,
         random_loss,
         faults,

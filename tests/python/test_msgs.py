@@ -192,3 +192,38 @@ def test_fault_estimate_cdr_matches_rosbags():
     msg = t["wncs_msgs/msg/FaultEstimate"](**values)
     ref, _ = encode_cdr(parse_msg(MSG_DIR / "FaultEstimate.msg")[0], SAMPLE)
     assert bytes(store.serialize_cdr(msg, "wncs_msgs/msg/FaultEstimate")) == ref
+
+
+def _load_script(name):
+    """A fixture script of msgs/tests/data as a module."""
+    import importlib.util
+    path = ROOT / "msgs" / "tests" / "data" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_type_hash_fixture_matches_rosidl_build():
+    """msgs/tests/data/type_hashes.json, against which the Rust RosMessage::TYPE_HASH (REP 2011)
+    is tested, holds exactly the hashes rosidl_generator_type_description wrote for this build:
+    wncs_msgs from target/ros/wncs_msgs, the standard types from the wheels, both found through
+    the ament index (AMENT_PREFIX_PATH of scripts/ros-env). Regenerate it with
+    python3 msgs/tests/data/make_type_hashes.py."""
+    from ament_index_python.packages import get_package_share_directory
+
+    make = _load_script("make_type_hashes")
+    fixture = json.loads(make.FIXTURE.read_text())
+    types = make.generated_types()
+    assert sorted(fixture) == types and len(types) >= 14
+    assert Path(get_package_share_directory("wncs_msgs")).resolve() == \
+        (ROOT / "target" / "ros" / "wncs_msgs" / "share" / "wncs_msgs").resolve()
+    shares = {Path(get_package_share_directory(name.split("/")[0])).parent for name in types}
+    assert make.rosidl_hashes(types, sorted(shares)) == fixture
+
+
+def test_type_hash_samples_match_rosidl():
+    """msgs/tests/data/sample_type_hashes.json (tests/type_hash_algorithm.rs: build.rs on every
+    field type) is what the installed rosidl computes for rihs_samples/msg/*.msg now."""
+    make = _load_script("make_sample_hashes")
+    assert make.rosidl_hashes() == json.loads(make.FIXTURE.read_text())

@@ -8,6 +8,7 @@ use crate::runtime::{In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::Result;
 use wncs::sim::mcu::Mcu;
+use wncs::sim::scenario::Estimator;
 use wncs_msgs::msg::{Command, FaultEstimate, Measurement};
 
 /// Runs the MCU.
@@ -16,8 +17,11 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let s = &suite.scenario;
     let sched = &s.model.schedule;
     let channels = s.model.plant.fault_channels();
-    let estimator = s.estimator.kind.name().to_string();
-    let mut mcu = Mcu::new(s);
+    let Estimator::Krein(e) = &s.estimator else {
+        anyhow::bail!("the mcu runs a centralized estimator; scenario `{}` runs the decentralized observer", s.name);
+    };
+    let estimator = e.kind.name().to_string();
+    let mut mcu = Mcu::new(s, e);
     let mut input: In<Measurement> = ctx.subscribe(topic::MEASUREMENTS)?;
     let estimate: Out<FaultEstimate> = ctx.publish(topic::ESTIMATE)?;
     let command: Out<Command> = ctx.publish(topic::COMMAND)?;

@@ -93,12 +93,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         .map(|c| if c.ends_with(".sensor") { settings.sensor_threshold } else { settings.actuator_threshold })
         .collect();
     let mut state = vec![Alarm::default(); channels.len()];
-    let mut trace = Trace {
-        channels: channels.clone(),
-        t_period: sched.t_period,
-        max_gamma_used: s.estimator.gamma,
-        ..Default::default()
-    };
+    let mut trace =
+        Trace { channels: channels.clone(), t_period: sched.t_period, max_gamma_used: s.gamma(), ..Default::default() };
     let true_channel = |c: &str, k: u64| -> f64 { s.faults.iter().filter(|f| f.channel == c).map(|f| f.at(k)).sum() };
     let lease = crate::qos::lease(sched.t_period);
     let spp = suite.slots_per_period();

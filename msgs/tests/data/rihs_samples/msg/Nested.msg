@@ -1,0 +1,3 @@
+# A nested type that itself nests one (transitive references, sorted by name).
+Empty empty
+uint64[] values

@@ -1,0 +1,138 @@
+//! A control station (CS) of the decentralized architecture (Chapter 5, Fig. 5.1): the
+//! component a `cs{i}` node runs. CS `i` receives only its own sensor, runs its own
+//! observer (5.2)/(5.11) ([`StationObserver`]) and, for a tank with a pump, its own PI loop.
+//!
+//! Each arithmetic unit has two phases, as over DDS:
+//! 1. [`Station::measure`]: at a unit where `i` samples, the CS takes its sample (a lost
+//!    one gets a zero residual) and forms its residual (5.3); at unit 0 it also brings the
+//!    command of the last period into force and computes the next one from the level it
+//!    measured (the last good one if the sample is lost). Then it broadcasts its samples
+//!    and residuals ([`Broadcast`]) to the other CSs.
+//! 2. [`Station::update`]: from the others' broadcasts, the step `j -> j+1` of its observer.
+//!
+//! The observer runs on deviations from the linearisation point of the plant model with
+//! its Taylor constant (reading 2), like the centralized estimators.
+
+use super::controller::Pi;
+use super::scenario::{ObserverConfig, Scenario};
+use crate::estimate::observer::{Broadcast, StationObserver};
+use nalgebra::DVector;
+
+/// What one [`Station::update`] produces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationStep {
+    /// The CS's fault estimate per own channel, physical units: `f̂_i` of its newest
+    /// sample.
+    pub f_hat: Vec<f64>,
+    /// Whether the step made a new own sample (the estimate was updated).
+    pub fresh: bool,
+}
+
+/// One CS.
+#[derive(Debug, Clone)]
+pub struct Station {
+    observer: StationObserver,
+    /// Physical size of one unit of each own fault channel.
+    scales: Vec<f64>,
+    x_lin: f64,
+    /// `u(k, j)` as this CS knows it: its own input rows (deviation), zeros elsewhere.
+    u: DVector<f64>,
+    /// Own input row in `u(k, j)` and the linearisation flow, for a tank with a pump.
+    pump: Option<(usize, f64)>,
+    pi: Option<Pi>,
+    in_force: Option<f64>,
+    pending: Option<f64>,
+    last_measured: f64,
+}
+
+impl Station {
+    /// CS `i` of a scenario whose estimator is `o`. The initial estimate is the lifted
+    /// state of the initial levels (or the observer's `initial_levels`); the samples of the
+    /// previous period read the same levels, so their residuals start at zero.
+    ///
+    /// # Panics
+    /// If `i` is not a sub-system of the plant.
+    pub fn new(s: &Scenario, o: &ObserverConfig, i: usize) -> Self {
+        let lin = s.params.linearise();
+        let levels = o.initial_levels.unwrap_or(s.initial_levels);
+        let layout = &s.model.lifted.layout[0];
+        let x0 = DVector::from_iterator(layout.len(), layout.iter().map(|e| levels[e.subsystem] - lin.x[e.subsystem]));
+        let fault = &o.design.model;
+        let f0 = DVector::zeros(fault.af[0].ncols());
+        let y_prev: Vec<DVector<f64>> = layout
+            .iter()
+            .filter(|e| e.subsystem == i && e.previous_period)
+            .map(|_| DVector::from_element(1, levels[i] - lin.x[i]))
+            .collect();
+        let observer = StationObserver::new(&s.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)
+            .expect("the design's gains fit its own pattern");
+        let plant = &s.model.plant;
+        let channels = plant.offsets(|x| x.s());
+        let scales = s.params.fault_scales()[channels[i]..channels[i + 1]].to_vec();
+        let q = plant.offsets(|x| x.q());
+        let u0 = s.initial_command();
+        let has_pump = q[i + 1] > q[i];
+        Station {
+            observer,
+            scales,
+            x_lin: lin.x[i],
+            u: DVector::zeros(q[plant.len()]),
+            pump: has_pump.then(|| (q[i], lin.u[i])),
+            pi: has_pump.then(|| Pi::of_scenario(s)[i].clone()),
+            in_force: has_pump.then(|| u0[i]),
+            pending: None,
+            last_measured: s.params.operating_point[i],
+        }
+    }
+
+    /// The CSs of a scenario, one per tank.
+    pub fn all(s: &Scenario, o: &ObserverConfig) -> Vec<Station> {
+        (0..s.model.plant.len()).map(|i| Station::new(s, o, i)).collect()
+    }
+
+    /// Whether the CS samples at the current unit.
+    pub fn samples_now(&self) -> bool {
+        self.observer.samples_now()
+    }
+
+    /// The pump command in force (m^3/s), for a tank with a pump.
+    pub fn command_in_force(&self) -> Option<f64> {
+        self.in_force
+    }
+
+    /// Phase 1 of unit `j`: the own sample `y` (m; `None`: lost), read only if the CS
+    /// samples now; returns the command for the next period at unit 0 (tanks with a pump)
+    /// and what the CS broadcasts.
+    pub fn measure(&mut self, j: usize, y: Option<f64>) -> (Option<f64>, Vec<Broadcast>) {
+        let y = y.filter(|v| v.is_finite());
+        if self.samples_now() {
+            let dev = y.map(|v| DVector::from_element(1, v - self.x_lin));
+            self.observer.measure(dev.as_ref());
+        }
+        let mut command = None;
+        if j == 0 {
+            if let Some(next) = self.pending.take() {
+                self.in_force = Some(next);
+            }
+            if let Some(v) = y {
+                self.last_measured = v;
+            }
+            if let Some(pi) = &mut self.pi {
+                let next = pi.update(self.last_measured);
+                self.pending = Some(next);
+                command = Some(next);
+            }
+        }
+        (command, self.observer.broadcast())
+    }
+
+    /// Phase 2: the observer's step `j -> j+1` with the other CSs' broadcasts of this unit.
+    pub fn update(&mut self, received: &[Broadcast]) -> StationStep {
+        if let (Some((row, u_lin)), Some(u)) = (self.pump, self.in_force) {
+            self.u[row] = u - u_lin;
+        }
+        let fresh = self.observer.step(&self.u, received);
+        let (_, f) = self.observer.latest();
+        StationStep { f_hat: f.iter().zip(&self.scales).map(|(f, s)| f * s).collect(), fresh }
+    }
+}

@@ -1,0 +1,56 @@
+//! Closed-loop runs of the decentralized scenarios (Section 6.3): one control station per
+//! tank with its own observer (5.2)/(5.11), on the sensor fault of (6.9).
+
+use std::path::Path;
+use wncs::report::summary::{summarise, Summary};
+use wncs::sim::run::{simulate, Trace};
+use wncs::sim::scenario::{load_scenario, Overrides};
+use wncs::sim::tank::PlantKind;
+
+fn run(file: &str, plant: PlantKind, printed_gains: bool) -> (Trace, Summary) {
+    let overrides = Overrides { printed_gains, ..Default::default() };
+    let mut s = load_scenario(Path::new(file), overrides).unwrap();
+    s.plant_kind = plant;
+    let trace = simulate(&s, |_| {});
+    let summary = summarise(&s, &trace);
+    (trace, summary)
+}
+
+/// The thesis's printed gains (Section 6.3.2), linear plant: at the onset of the 7 cm
+/// fault of sensor 1 (period 8969) the first update of CS 1's estimate jumps by 85 % of it
+/// (the thesis's Fig. 6.15: 5.93 of 7 cm, 84.7 %; seen 5.950 cm), and the rest closes only
+/// with the slow mode (the printed gains leave the error monodromy at rho = 0.99994:
+/// 92 % by the end of the window, seen 6.46 cm). The summary reports the printed gains'
+/// exact l2 gain far above the claimed 3.18 and `conditions_ok` false.
+#[test]
+fn printed_gains_jump_like_the_thesis() {
+    let (trace, summary) = run("params/scenarios/decentralized_sensor_shared.yaml", PlantKind::Linear, true);
+    let c = trace.channels.iter().position(|c| c == "tank1.sensor").unwrap();
+    let onset = trace.k.iter().position(|&k| k == 8969).unwrap();
+    let jump = trace.f_hat[onset][c] - trace.f_hat[onset - 1][c];
+    assert!((jump / 0.07 - 0.85).abs() < 0.01, "first-update jump {jump}");
+    let f = &summary.faults[0];
+    let estimated = f.estimated_amplitude.unwrap();
+    assert!(estimated > 0.85 * 0.07 && estimated < 0.95 * 0.07, "estimated {estimated}");
+    let o = summary.observer.as_ref().unwrap();
+    assert_eq!(o.method, "printed");
+    assert!(o.spectral_radius < 1.0 && o.spectral_radius > 0.9999, "rho {}", o.spectral_radius);
+    assert!(o.l2_gain.unwrap() > 100.0 * summary.gamma, "l2 gain {:?} vs claimed {}", o.l2_gain, summary.gamma);
+    assert!(!summary.conditions_ok);
+}
+
+/// Our design (reading 9), non-shared residuals, linear plant: the estimate is within
+/// 1 % of the fault (seen 0.06999 m) and the fault-free mean below 0.1 mm; the design's
+/// exact l2 gain is within its certified gamma.
+#[test]
+fn design_tracks_the_sensor_fault() {
+    let (_, summary) = run("params/scenarios/decentralized_sensor_nonshared.yaml", PlantKind::Linear, false);
+    let f = &summary.faults[0];
+    let estimated = f.estimated_amplitude.unwrap();
+    assert!((estimated - 0.07).abs() < 0.01 * 0.07, "estimated {estimated}");
+    assert!(f.fault_free_mean.unwrap().abs() < 1e-4, "fault-free mean {:?}", f.fault_free_mean);
+    let o = summary.observer.as_ref().unwrap();
+    assert_eq!(o.method, "reformulated");
+    assert!(o.l2_gain.unwrap() <= summary.gamma, "l2 gain {:?} vs gamma {}", o.l2_gain, summary.gamma);
+    assert!(summary.conditions_ok);
+}
