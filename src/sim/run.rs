@@ -18,7 +18,6 @@ use super::station::Station;
 use super::tank::{levels, Tank};
 use crate::estimate::krein::Violation;
 use crate::estimate::observer::Broadcast;
-use crate::schedule::scheduler::Delivered;
 
 /// What a run records, one entry per estimator step.
 #[derive(Debug, Clone, Default)]
@@ -56,8 +55,8 @@ pub struct Trace {
 /// The estimation and control side of the loop: the centralized MCU behind its
 /// coordinator's network, or the decentralized CSs, each on its own sensor.
 enum Control {
-    Centralized { network: Network, mcu: Box<Mcu> },
-    Decentralized { network: Network, stations: Vec<Station>, delivered: Vec<Vec<Delivered>> },
+    Centralized { network: Box<Network>, mcu: Box<Mcu> },
+    Decentralized { stations: Vec<Station> },
 }
 
 /// What the control side did at one unit.
@@ -71,20 +70,16 @@ struct UnitStep {
 
 impl Control {
     fn of_scenario(s: &Scenario) -> Self {
-        let network = Network::for_scenario(s);
         match &s.estimator {
-            Estimator::Krein(e) => Control::Centralized { network, mcu: Box::new(Mcu::new(s, e)) },
-            Estimator::Observer(o) => Control::Decentralized {
-                network,
-                stations: Station::all(s, o),
-                delivered: s.model.scheduler.delivered.clone(),
-            },
+            Estimator::Krein(e) => {
+                Control::Centralized { network: Box::new(Network::for_scenario(s)), mcu: Box::new(Mcu::new(s, e)) }
+            }
+            Estimator::Observer(o) => Control::Decentralized { stations: Station::all(s, o) },
         }
     }
 
     /// Unit `j`: the samples `y` of the sub-systems `I_ς_j` (in that order) go through
-    /// the network to the MCU, or each to its CS (a sample not delivered at its own unit
-    /// is lost for the CS).
+    /// the network to the MCU, or each through its link to its CS.
     fn unit(&mut self, j: usize, updated: &[usize], y: Vec<f64>) -> UnitStep {
         match self {
             Control::Centralized { network, mcu } => {
@@ -97,15 +92,8 @@ impl Control {
                     command: step.command,
                 }
             }
-            Control::Decentralized { network, stations, delivered } => {
-                let ys = network.deliver(j, y);
-                let own = |i: usize| {
-                    delivered[j]
-                        .iter()
-                        .zip(&ys)
-                        .find(|(d, _)| d.subsystem == i && d.delay == 0 && !d.lost && updated.contains(&i))
-                        .and_then(|(_, v)| *v)
-                };
+            Control::Decentralized { stations } => {
+                let own = |i: usize| updated.iter().position(|&l| l == i).map(|p| y[p]);
                 let mut command = [None; 2];
                 let sent: Vec<Vec<Broadcast>> = stations
                     .iter_mut()
@@ -146,7 +134,14 @@ impl Control {
 
     fn network(&self) -> NetworkStats {
         match self {
-            Control::Centralized { network, .. } | Control::Decentralized { network, .. } => network.stats,
+            Control::Centralized { network, .. } => network.stats,
+            Control::Decentralized { stations } => {
+                stations.iter().map(Station::network).fold(NetworkStats::default(), |a, b| NetworkStats {
+                    delivered: a.delivered + b.delivered,
+                    random_losses: a.random_losses + b.random_losses,
+                    scheduled_losses: a.scheduled_losses + b.scheduled_losses,
+                })
+            }
         }
     }
 }

@@ -2,6 +2,12 @@
 //! component a `cs{i}` node runs. CS `i` receives only its own sensor, runs its own
 //! observer (5.2)/(5.11) ([`StationObserver`]) and, for a tank with a pump, its own PI loop.
 //!
+//! The link from the sensor to its CS is the CS's own [`Network`]: delivery at the sample's
+//! unit as the scheduler model says (a sample delayed or lost by schedule is lost for the
+//! CS, whose observer reads a sample only at its own unit) and random loss with the CS's
+//! own generator (stream `i + 1` of the scenario's loss seed), so that a `cs{i}` node draws
+//! the same losses as the in-process run.
+//!
 //! Each arithmetic unit has two phases, as over DDS:
 //! 1. [`Station::measure`]: at a unit where `i` samples, the CS takes its sample (a lost
 //!    one gets a zero residual) and forms its residual (5.3); at unit 0 it also brings the
@@ -14,9 +20,13 @@
 //! its Taylor constant (reading 2), like the centralized estimators.
 
 use super::controller::Pi;
+use super::network::{Network, NetworkStats};
 use super::scenario::{ObserverConfig, Scenario};
 use crate::estimate::observer::{Broadcast, StationObserver};
+use crate::schedule::scheduler::Delivered;
 use nalgebra::DVector;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 /// What one [`Station::update`] produces.
 #[derive(Debug, Clone, PartialEq)]
@@ -31,7 +41,11 @@ pub struct StationStep {
 /// One CS.
 #[derive(Debug, Clone)]
 pub struct Station {
+    i: usize,
     observer: StationObserver,
+    network: Network,
+    /// Per unit: the sub-systems `I_ς_j` sampled and the rows `y_s(k, j)` delivered.
+    units: Vec<(Vec<usize>, Vec<Delivered>)>,
     /// Physical size of one unit of each own fault channel.
     scales: Vec<f64>,
     x_lin: f64,
@@ -72,7 +86,18 @@ impl Station {
         let q = plant.offsets(|x| x.q());
         let u0 = s.initial_command();
         let has_pump = q[i + 1] > q[i];
+        let m: Vec<usize> = plant.subsystems().iter().map(|x| x.m()).collect();
+        let mut p = vec![0.0; m.len()];
+        p[i] = s.random_loss.probability;
+        let mut rng = ChaCha8Rng::seed_from_u64(s.random_loss.seed);
+        rng.set_stream(i as u64 + 1);
+        let sched = &s.model.schedule;
         Station {
+            i,
+            network: Network::new(sched, s.model.scheduler.clone(), &m, p, rng),
+            units: (0..sched.theta())
+                .map(|j| (sched.units[j].subsystems_updated.clone(), s.model.scheduler.delivered[j].clone()))
+                .collect(),
             observer,
             scales,
             x_lin: lin.x[i],
@@ -100,11 +125,29 @@ impl Station {
         self.in_force
     }
 
-    /// Phase 1 of unit `j`: the own sample `y` (m; `None`: lost), read only if the CS
-    /// samples now; returns the command for the next period at unit 0 (tanks with a pump)
-    /// and what the CS broadcasts.
+    /// What the link to this CS did so far.
+    pub fn network(&self) -> NetworkStats {
+        self.network.stats
+    }
+
+    /// Phase 1 of unit `j`: the own sample `y` (m; `None` if it did not arrive), read
+    /// only if the sensor samples at `j`; it then goes through the CS's link. Returns the
+    /// command for the next period at unit 0 (tanks with a pump) and what the CS
+    /// broadcasts.
     pub fn measure(&mut self, j: usize, y: Option<f64>) -> (Option<f64>, Vec<Broadcast>) {
-        let y = y.filter(|v| v.is_finite());
+        let (updated, delivered) = &self.units[j];
+        let y = if updated.contains(&self.i) {
+            let rows = updated.iter().map(|&l| if l == self.i { y.unwrap_or(f64::NAN) } else { f64::NAN }).collect();
+            let ys = self.network.deliver(j, rows);
+            delivered
+                .iter()
+                .zip(ys)
+                .find(|(d, _)| d.subsystem == self.i && d.sampled_unit == j && d.delay == 0 && !d.lost)
+                .and_then(|(_, v)| v)
+                .filter(|v| v.is_finite())
+        } else {
+            None
+        };
         if self.samples_now() {
             let dev = y.map(|v| DVector::from_element(1, v - self.x_lin));
             self.observer.measure(dev.as_ref());
