@@ -75,3 +75,45 @@ pub fn slot_stamp(slot: u64, t_slot: f64) -> builtin_interfaces::msg::Time {
 pub fn slot_header(slot: u64, t_slot: f64, frame_id: &str) -> std_msgs::msg::Header {
     std_msgs::msg::Header { stamp: slot_stamp(slot, t_slot), frame_id: frame_id.to_string() }
 }
+
+/// The schema text rosbag2 stores for `pkg/msg/Type` (`ros2msg` encoding): the type's
+/// `.msg` text, then every message type it uses, directly or through others (depth first,
+/// each once), after a line of 80 `=` and `MSG: pkg/Type`. `None` if the crate lacks one of
+/// the types.
+///
+/// ```
+/// let s = wncs_msgs::ros2msg_schema("std_msgs/msg/Header").unwrap();
+/// assert!(s.starts_with("builtin_interfaces/Time stamp\n"));
+/// assert!(s.contains(&format!("{}\nMSG: builtin_interfaces/Time\nint32 sec\n", "=".repeat(80))));
+/// ```
+pub fn ros2msg_schema(full_name: &str) -> Option<String> {
+    /// `pkg/msg/Type` of the nested message types of the fields of `text` (package `pkg`).
+    fn nested(pkg: &str, text: &str) -> Vec<String> {
+        text.lines()
+            .filter_map(|line| line.split('#').next()?.split_whitespace().next())
+            .map(|t| t.split('[').next().unwrap_or(t))
+            .filter_map(|t| match t.split_once('/') {
+                Some((p, name)) => Some(format!("{p}/msg/{name}")),
+                None => t.chars().next().is_some_and(|c| c.is_ascii_uppercase()).then(|| format!("{pkg}/msg/{t}")),
+            })
+            .collect()
+    }
+    fn visit(name: &str, seen: &mut Vec<String>) -> Option<()> {
+        let pkg = name.split('/').next()?;
+        for dep in nested(pkg, definition(name)?) {
+            if !seen.contains(&dep) {
+                seen.push(dep.clone());
+                visit(&dep, seen)?;
+            }
+        }
+        Some(())
+    }
+    let mut deps = Vec::new();
+    visit(full_name, &mut deps)?;
+    let mut out = definition(full_name)?.to_string();
+    for dep in &deps {
+        let short = dep.replace("/msg/", "/");
+        out.push_str(&format!("{}\nMSG: {short}\n{}", "=".repeat(80), definition(dep)?));
+    }
+    Some(out)
+}

@@ -13,6 +13,10 @@
 //!     faults: ../params/faults/thesis_sensor.yaml   # optional: injections from the start
 //! ```
 //!
+//! An `observer` scenario gives the decentralized suite (control stations `cs1..3`, no
+//! coordinator, no MCU); every process loads the scenario, so a scenario whose `design:`
+//! solves LMIs (`method: reformulated`) solves them in each process at start-up.
+//!
 //! The launcher starts one process per node (`wncs-node node --launch FILE --node NAME`)
 //! or all nodes composed in its own process, forwards their logs (stderr lines prefixed
 //! with the node's name, stdout as is), and stops everything cleanly on SIGINT/SIGTERM or
@@ -31,7 +35,7 @@ use std::sync::mpsc;
 use std::time::{Duration, Instant};
 use wncs::params::{read_yaml, InputError};
 use wncs::sim::injection::{load_faults, Kind};
-use wncs::sim::scenario::{load_scenario, EstimatorKind};
+use wncs::sim::scenario::load_scenario;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -102,14 +106,6 @@ impl Launch {
         let base = file.parent().unwrap_or(Path::new("."));
         let scenario_file = base.join(&spec.scenario);
         let scenario = load_scenario(&scenario_file, Default::default())?;
-        if scenario.estimator_kind() == EstimatorKind::Observer {
-            return Err(InputError::new(
-                &scenario_file,
-                "scenario.estimator",
-                "the node suite runs the centralized estimators (krein, krein_augmented); the decentralized \
-                 observer runs in `wncs simulate`",
-            ));
-        }
         let periods = o.periods.or(spec.periods).unwrap_or(scenario.periods);
         // A run of up to a year of slots; beyond, slot arithmetic could overflow.
         let max = (365 * 86_400_000) / scenario.model.schedule.slots_per_period() as u64;

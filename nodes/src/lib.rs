@@ -6,17 +6,25 @@
 //! [`wncs::sim::mcu::Mcu`]), the very ones `wncs simulate` co-simulates in process, so a
 //! `lockstep` run over DDS reproduces `wncs simulate` bit for bit (tested).
 //!
+//! * [`cdr`]: CDR payloads as bags store them;
 //! * [`context`]: the participant, scoped to localhost unless asked otherwise;
 //! * [`qos`]: QoS of every topic from the TDMA schedule;
 //! * [`suite`]: who runs, who publishes and reads what;
 //! * [`runtime`]: endpoints, the slot discipline, the slot watchdog;
+//! * [`recorder`]: rosbag2 recording of a suite's topics;
+//! * [`player`]: a bag published on DDS;
+//! * [`replay`]: a recorded run replayed into fresh estimators, compared with the bag;
 //! * [`launch`]: launch files and the built-in launcher (one process per node, or all
 //!   composed in one process on one participant).
 
+pub mod cdr;
 pub mod context;
 pub mod launch;
 pub mod node;
+pub mod player;
 pub mod qos;
+pub mod recorder;
+pub mod replay;
 pub mod runtime;
 pub mod suite;
 

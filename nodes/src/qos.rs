@@ -39,7 +39,7 @@ pub enum TopicClass {
 }
 
 /// History that covers the lockstep clock's window of two periods with room to spare.
-const LOCKSTEP_DEPTH: usize = 4096;
+pub(crate) const LOCKSTEP_DEPTH: usize = 4096;
 
 /// The liveliness lease for a schedule with period `t_period` (s).
 pub fn lease(t_period: f64) -> Duration {

@@ -1,13 +1,17 @@
 //! The suite of a scenario: which nodes run, what each publishes and subscribes (the
 //! topic names of DESIGN.md section 4 are the contract), and so how many readers every
 //! publisher must have matched before a lockstep run may start.
+//!
+//! Two architectures, chosen by the scenario's estimator: the centralized suite (a
+//! coordinator and the MCU with a Krein-space estimator) and the decentralized one
+//! (`Estimator::Observer`: one control station `cs{i}` per tank, no coordinator, no MCU).
 
 use crate::qos::TopicClass;
 use crate::Mode;
-use wncs::sim::scenario::Scenario;
+use wncs::sim::scenario::{Estimator, Scenario};
 use wncs::sim::tank::NEIGHBOURS;
 
-/// One node of the centralized three-tank suite.
+/// One node of the three-tank suite.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Role {
     /// The TDMA master.
@@ -21,6 +25,9 @@ pub enum Role {
     Coordinator,
     /// The main control unit: PI and centralized estimator.
     Mcu,
+    /// Control station `i` (0-based) of the decentralized architecture: its own sensor,
+    /// its observer (5.2)/(5.11) and, for a tank with a pump, its PI loop.
+    Cs(usize),
     /// The supervisor: alarms, diagnostics, summary.
     Supervisor,
     /// The topic-level fault injector: proxies `<topic>_raw` to `<topic>`.
@@ -36,6 +43,7 @@ impl Role {
             Role::Pump(i) => format!("pump{}", i + 1),
             Role::Coordinator => "coordinator1".into(),
             Role::Mcu => "mcu".into(),
+            Role::Cs(i) => format!("cs{}", i + 1),
             Role::Supervisor => "supervisor".into(),
             Role::Injector => "fault_injector".into(),
         }
@@ -53,7 +61,10 @@ impl Role {
             "mcu" => Some(Role::Mcu),
             "supervisor" => Some(Role::Supervisor),
             "fault_injector" => Some(Role::Injector),
-            _ => index("tank", 3).map(Role::Tank).or_else(|| index("pump", 2).map(Role::Pump)),
+            _ => index("tank", 3)
+                .map(Role::Tank)
+                .or_else(|| index("pump", 2).map(Role::Pump))
+                .or_else(|| index("cs", 3).map(Role::Cs)),
         }
     }
 }
@@ -82,6 +93,14 @@ pub mod topic {
     pub const COMMAND: &str = "/mcu/command";
     /// The centralized estimate (FaultEstimate).
     pub const ESTIMATE: &str = "/fe/mcu/estimate";
+    /// Control station `i`'s broadcast of its samples (StateEstimate).
+    pub fn cs_state(i: usize) -> String {
+        format!("/cs{}/state", i + 1)
+    }
+    /// Control station `i`'s estimate of its own fault channels (FaultEstimate).
+    pub fn cs_estimate(i: usize) -> String {
+        format!("/fe/cs{}/estimate", i + 1)
+    }
     /// Alarms (FaultAlarm).
     pub const ALARM: &str = "/supervisor/alarm";
     /// Diagnostics (diagnostic_msgs/DiagnosticArray).
@@ -122,13 +141,19 @@ pub struct Suite {
 }
 
 impl Suite {
-    /// The centralized suite of `scenario` for `periods` periods.
+    /// The suite of `scenario` for `periods` periods: centralized (coordinator, MCU) or,
+    /// for the decentralized observer, one control station per tank.
     pub fn new(mut scenario: Scenario, mode: Mode, periods: u64) -> Self {
         scenario.periods = periods;
         let mut roles = vec![Role::Clock];
         roles.extend((0..3).map(Role::Tank));
         roles.extend((0..2).map(Role::Pump));
-        roles.extend([Role::Coordinator, Role::Mcu, Role::Supervisor]);
+        if matches!(scenario.estimator, Estimator::Observer(_)) {
+            roles.extend((0..3).map(Role::Cs));
+        } else {
+            roles.extend([Role::Coordinator, Role::Mcu]);
+        }
+        roles.push(Role::Supervisor);
         let end_slot = periods * scenario.model.schedule.slots_per_period() as u64;
         Suite {
             scenario,
@@ -172,6 +197,31 @@ impl Suite {
         data && self.readers(name) > 0
     }
 
+    /// Whether this is the decentralized suite (control stations, no MCU).
+    pub fn decentralized(&self) -> bool {
+        self.roles.iter().any(|r| matches!(r, Role::Cs(_)))
+    }
+
+    /// The estimators of the suite: (source node, estimate topic), in the order of the
+    /// fault channels they estimate (`/fe/mcu/estimate`, or `/fe/cs{i}/estimate`).
+    pub fn estimators(&self) -> Vec<(String, String)> {
+        if self.decentralized() {
+            (0..3).map(|i| (Role::Cs(i).name(), topic::cs_estimate(i))).collect()
+        } else {
+            vec![(Role::Mcu.name(), topic::ESTIMATE.into())]
+        }
+    }
+
+    /// The command topics the supervisor reads the pump flows from: the MCU's (both
+    /// inputs) or each pump's own.
+    pub fn command_topics(&self) -> Vec<String> {
+        if self.decentralized() {
+            (0..2).map(topic::pump_command).collect()
+        } else {
+            vec![topic::COMMAND.into()]
+        }
+    }
+
     /// Every node, the clock first.
     pub fn roles(&self) -> &[Role] {
         &self.roles
@@ -210,8 +260,14 @@ impl Suite {
                 t
             }
             Role::Mcu => vec![topic::MEASUREMENTS.into()],
+            Role::Cs(i) => {
+                let mut t = vec![topic::level(i)];
+                t.extend((0..3).filter(|&l| l != i).map(topic::cs_state));
+                t
+            }
             Role::Supervisor => {
-                let mut t = vec![topic::ESTIMATE.into(), topic::COMMAND.into()];
+                let mut t: Vec<String> = self.estimators().into_iter().map(|(_, t)| t).collect();
+                t.extend(self.command_topics());
                 t.extend((0..3).map(topic::level));
                 if self.roles.contains(&Role::Injector) {
                     t.push(topic::INJECTION_EVENTS.into());
@@ -261,6 +317,8 @@ impl Suite {
             topic::INJECTION_COMMAND => TopicClass::Estimate,
             topic::SLOT | topic::ACK => TopicClass::Tdma,
             topic::ESTIMATE | topic::DIAGNOSTICS => TopicClass::Estimate,
+            // Estimates and the stations' state broadcasts: Reliable (qos.rs).
+            t if t.starts_with("/fe/") || (t.starts_with("/cs") && t.ends_with("/state")) => TopicClass::Estimate,
             topic::MEASUREMENTS => TopicClass::Periodic { t_cyc: schedule.t_cyc_min },
             t if t.ends_with("/coupling") => TopicClass::Periodic { t_cyc: self.t_slot() },
             t => match tank(t) {
@@ -268,5 +326,36 @@ impl Suite {
                 None => TopicClass::Periodic { t_cyc: schedule.t_period },
             },
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+    use wncs::sim::scenario::load_scenario;
+
+    fn suite(file: &str) -> Suite {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(file);
+        Suite::new(load_scenario(&file, Default::default()).unwrap(), Mode::Lockstep, 10)
+    }
+
+    #[test]
+    fn the_observer_runs_the_decentralized_suite() {
+        let d = suite("decentralized_short.yaml");
+        let names: Vec<String> = d.roles().iter().map(Role::name).collect();
+        assert_eq!(names, ["clock", "tank1", "tank2", "tank3", "pump1", "pump2", "cs1", "cs2", "cs3", "supervisor"]);
+        assert!(d.roles().iter().all(|r| Role::parse(&r.name()) == Some(*r)));
+        assert_eq!(d.subscriptions(Role::Cs(1)), ["/tank2/level", "/cs1/state", "/cs3/state"]);
+        assert_eq!(d.readers("/cs1/state"), 2);
+        assert_eq!(d.readers("/fe/cs3/estimate"), 1);
+        assert_eq!(d.readers("/pump1/command"), 2); // the pump and the supervisor
+        assert_eq!(d.readers("/tank3/level"), 2); // cs3 and the supervisor
+        assert_eq!(d.class("/cs2/state"), TopicClass::Estimate);
+        assert_eq!(d.class("/fe/cs2/estimate"), TopicClass::Estimate);
+        let c = suite("noisy_short.yaml");
+        assert!(!c.decentralized() && c.roles().contains(&Role::Mcu));
+        assert_eq!(c.estimators(), [("mcu".to_string(), "/fe/mcu/estimate".to_string())]);
+        assert_eq!(c.readers("/pump1/command"), 1);
     }
 }

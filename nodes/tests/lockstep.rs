@@ -22,17 +22,19 @@ fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     (header, rows)
 }
 
-fn lockstep_equals_simulate(extra: &[&str]) {
+/// Runs `launch` (with `extra` arguments) and checks it against the in-process run of
+/// `scenario`: every estimate, injected fault and flow, and the summary's figures.
+fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) {
     let ns = Netns::new();
-    let out = tempdir(&format!("lockstep{}", extra.join("")));
-    let launch = data("noisy_short_launch.yaml");
+    let out = tempdir(&format!("lockstep-{scenario}{}", extra.join("")));
+    let launch = data(launch);
     let mut args = vec!["launch", launch.to_str().unwrap(), "--out", out.to_str().unwrap()];
     args.extend(extra);
     let run = ns.run(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args);
     let log = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "launch failed: {log}");
 
-    let s = load_scenario(&data("noisy_short.yaml"), Default::default()).unwrap();
+    let s = load_scenario(&data(scenario), Default::default()).unwrap();
     let trace = simulate(&s, |_| {});
     let (header, rows) = read_trace(&out.join("trace.csv"));
     assert_eq!(rows.len(), trace.t.len(), "one row per estimator step");
@@ -47,6 +49,7 @@ fn lockstep_equals_simulate(extra: &[&str]) {
         }
         assert_eq!([row[col("u1")], row[col("u2")]], trace.flows[step], "step {step}");
     }
+    eprintln!("{scenario} {extra:?}: {} steps, largest estimate difference {worst:e}", rows.len());
     assert_eq!(worst, 0.0, "largest estimate difference DDS vs in process");
     // The faults really moved the estimate: the comparison is not between two zeros.
     let peak = trace.f_hat.iter().map(|f| f[0].abs()).fold(0.0, f64::max);
@@ -70,13 +73,28 @@ fn tempdir(name: &str) -> PathBuf {
 /// One process per node.
 #[test]
 fn processes_reproduce_simulate() {
-    lockstep_equals_simulate(&[]);
+    lockstep_equals_simulate("noisy_short_launch.yaml", "noisy_short.yaml", &[]);
 }
 
 /// Every node in one process.
 #[test]
 fn composed_reproduces_simulate() {
-    lockstep_equals_simulate(&["--composed"]);
+    lockstep_equals_simulate("noisy_short_launch.yaml", "noisy_short.yaml", &["--composed"]);
+}
+
+/// The decentralized suite (control stations cs1..3 exchanging their states, no MCU), one
+/// process per node: every station's estimate at every unit equals the in-process
+/// stations' (same components, same per-station loss streams), with noise, 5 % random
+/// loss and the tank-1 sensor fault.
+#[test]
+fn decentralized_processes_reproduce_simulate() {
+    lockstep_equals_simulate("decentralized_short_launch.yaml", "decentralized_short.yaml", &[]);
+}
+
+/// The decentralized suite with every node in one process.
+#[test]
+fn decentralized_composed_reproduces_simulate() {
+    lockstep_equals_simulate("decentralized_short_launch.yaml", "decentralized_short.yaml", &["--composed"]);
 }
 
 /// Realtime mode runs the same suite on 1 ms wall-clock slots: no determinism to compare,

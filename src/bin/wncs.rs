@@ -113,6 +113,9 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<std::ffi::OsString>,
     },
+    /// rosbag2 bags (MCAP or sqlite3 storage): record, inspect, recover.
+    #[command(subcommand)]
+    Bag(BagCommand),
     /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
     /// in lockstep, into out/demo (runs `wncs-node demo`).
     #[command(disable_help_flag = true)]
@@ -123,17 +126,79 @@ enum Command {
     },
 }
 
+#[derive(Subcommand)]
+enum BagCommand {
+    /// What a bag holds, like `ros2 bag info`: files, size, duration, topics with types and
+    /// counts.
+    Info {
+        /// A bag directory (with metadata.yaml) or one .mcap/.db3 file.
+        bag: PathBuf,
+    },
+    /// Salvages a bag whose recorder was killed: every complete message is kept, files
+    /// are rewritten with footers and metadata.yaml; a healthy bag is left untouched.
+    Recover {
+        /// The bag directory.
+        bag: PathBuf,
+    },
+    /// Records a suite's topics: `wncs bag record --launch FILE --out BAG [--topic REGEX]..
+    /// [--duration S] [--max-bag-size BYTES] [--mode M]` (runs `wncs-node record`).
+    #[command(disable_help_flag = true)]
+    Record {
+        /// Arguments of `wncs-node record`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+    /// Publishes a bag on DDS: `wncs bag play BAG [--topic REGEX].. [--remap /from:=/to]..
+    /// [--rate R] [--clock HZ] [--delay S]` (runs `wncs-node play`).
+    #[command(disable_help_flag = true)]
+    Play {
+        /// Arguments of `wncs-node play`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+    /// Replays a bag's estimator inputs into fresh estimators without DDS and compares
+    /// with the recorded estimates: `wncs bag replay-estimate --launch FILE BAG
+    /// [--tolerance T]` (runs `wncs-node replay-estimate`; exit 1 on a difference).
+    #[command(disable_help_flag = true)]
+    ReplayEstimate {
+        /// Arguments of `wncs-node replay-estimate`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+}
+
+/// `wncs bag info|recover`; a bag that cannot be read is bad input (exit 2).
+fn bag_cmd(c: BagCommand) -> anyhow::Result<ExitCode> {
+    let bad = |path: &Path, e: wncs_bag::BagError| anyhow::Error::from(InputError::new(path, "(bag)", e));
+    match c {
+        BagCommand::Info { bag } => say!("{}", wncs_bag::info(&bag).map_err(|e| bad(&bag, e))?),
+        BagCommand::Recover { bag } => say!("{}", wncs_bag::recover(&bag).map_err(|e| bad(&bag, e))?),
+        BagCommand::Record { args } => return node_suite("record", &args),
+        BagCommand::ReplayEstimate { args } => return node_suite("replay-estimate", &args),
+        BagCommand::Play { args } => return node_suite("play", &args),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Runs `wncs-node SUBCOMMAND ARGS`, the node suite's executable, installed next to this
-/// one (the library cannot depend on the node crate, which depends on it), and returns
-/// its exit code.
+/// one (the library cannot depend on the node crate, which depends on it). On Unix this
+/// process becomes `wncs-node` (exec), so signals (SIGINT, SIGTERM) and the exit code are
+/// the node suite's own; elsewhere it waits and passes the exit code on.
 fn node_suite(subcommand: &str, args: &[std::ffi::OsString]) -> anyhow::Result<ExitCode> {
     let exe = std::env::current_exe()?.with_file_name(format!("wncs-node{}", std::env::consts::EXE_SUFFIX));
-    let status = std::process::Command::new(&exe)
-        .arg(subcommand)
-        .args(args)
-        .status()
-        .with_context(|| format!("running {} (build it with `cargo build --workspace`)", exe.display()))?;
-    Ok(status.code().map_or(ExitCode::from(1), |c| ExitCode::from(c as u8)))
+    let mut command = std::process::Command::new(&exe);
+    command.arg(subcommand).args(args);
+    let hint = || format!("running {} (build it with `cargo build --workspace`)", exe.display());
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        Err(anyhow::Error::from(command.exec()).context(hint()))
+    }
+    #[cfg(not(unix))]
+    {
+        let status = command.status().with_context(hint)?;
+        Ok(status.code().map_or(ExitCode::from(1), |c| ExitCode::from(c as u8)))
+    }
 }
 
 /// The estimators of a scenario.
@@ -179,6 +244,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Launch { args } => return node_suite("launch", &args),
         Command::Demo { args } => return node_suite("demo", &args),
+        Command::Bag(c) => return bag_cmd(c),
         Command::Model { params, schedule, json } => model(&params, schedule.as_deref(), json),
         Command::Simulate { scenario: file, out, periods, estimator, printed_gains } => {
             simulate_cmd(&scenario(&file, periods, overrides(estimator, printed_gains))?, &out)

@@ -4,6 +4,9 @@
 //! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--keep-going]
 //! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--out DIR]
 //! wncs-node demo [--out DIR] [--periods N] [--composed]
+//! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES]
+//! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
+//! wncs-node play BAG [--topic REGEX].. [--remap /from:=/to].. [--rate R] [--clock HZ] [--delay S]
 //! ```
 //! Exit codes (DESIGN.md section 6): 0 ok, 2 bad input (the message names file and
 //! field), 1 a node failed or another internal error.
@@ -15,6 +18,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 use wncs::params::InputError;
 use wncs_nodes::launch::{handle_signals, run_composed, run_node, run_processes, Launch, Overrides};
+use wncs_nodes::recorder::RecordOptions;
 use wncs_nodes::runtime::Stopped;
 use wncs_nodes::suite::Role;
 use wncs_nodes::Mode;
@@ -67,6 +71,60 @@ enum Cmd {
         node: String,
         #[command(flatten)]
         run: RunArgs,
+    },
+    /// Record the topics of a launch file's suite into a rosbag2 bag (MCAP), until
+    /// SIGINT/SIGTERM or `--duration`.
+    Record {
+        /// The launch file whose suite is recorded.
+        #[arg(long)]
+        launch: PathBuf,
+        /// The bag directory to create.
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Record the topics matching this regular expression (repeatable; default: all).
+        #[arg(long = "topic", value_name = "REGEX")]
+        topics: Vec<String>,
+        /// Stop after this many seconds.
+        #[arg(long, value_name = "SECONDS")]
+        duration: Option<f64>,
+        /// Split the bag into files of at most this many bytes.
+        #[arg(long, value_name = "BYTES")]
+        max_bag_size: Option<u64>,
+        /// Clock mode of the suite (its QoS depends on it).
+        #[arg(long, value_enum)]
+        mode: Option<Mode>,
+    },
+    /// Publish a bag's messages on DDS, paced by their log times (like `ros2 bag play`).
+    Play {
+        /// The bag (a directory or one .mcap/.db3 file).
+        bag: PathBuf,
+        /// Play the topics matching this regular expression (repeatable; default: all).
+        #[arg(long = "topic", value_name = "REGEX")]
+        topics: Vec<String>,
+        /// Publish topic FROM as TO (repeatable).
+        #[arg(long, value_name = "FROM:=TO")]
+        remap: Vec<String>,
+        /// Speed factor.
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
+        /// Publish /clock with the bag's time at this rate (Hz).
+        #[arg(long, value_name = "HZ")]
+        clock: Option<f64>,
+        /// Seconds to wait after creating the publishers (discovery), before the first message.
+        #[arg(long, default_value_t = 1.0)]
+        delay: f64,
+    },
+    /// Replay a bag's estimator inputs into fresh estimators (no DDS) and compare their
+    /// outputs with the recorded ones; exit 1 if any differs by more than the tolerance.
+    ReplayEstimate {
+        /// The launch file of the recorded run (its scenario and estimator parameters).
+        #[arg(long)]
+        launch: PathBuf,
+        /// The bag.
+        bag: PathBuf,
+        /// Largest accepted absolute difference.
+        #[arg(long, default_value_t = 0.0)]
+        tolerance: f64,
     },
     /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
     /// in lockstep (launch_scripts/demo.yaml); writes out/demo.
@@ -138,6 +196,78 @@ fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+fn record(
+    file: &Path,
+    out: &Path,
+    topics: &[String],
+    duration: Option<f64>,
+    max_bag_size: Option<u64>,
+    mode: Option<Mode>,
+) -> Result<()> {
+    let cli = |field: &str, e: &dyn std::fmt::Display| InputError::new(Path::new("(command line)"), field, e);
+    let topics =
+        topics.iter().map(|t| regex::Regex::new(t).map_err(|e| cli("--topic", &e))).collect::<Result<Vec<_>, _>>()?;
+    let duration = match duration {
+        Some(d) if !(d.is_finite() && d > 0.0) => return Err(cli("--duration", &"must be > 0 seconds").into()),
+        d => d.map(std::time::Duration::from_secs_f64),
+    };
+    let l = Launch::load(file, &Overrides { mode, periods: None, composed: false, start_delay_s: None })?;
+    let options = RecordOptions { topics, max_bag_size, duration };
+    let info = wncs_nodes::recorder::record(&l.suite, out, &options)?;
+    eprintln!("{info}");
+    Ok(())
+}
+
+fn play(bag: &Path, topics: &[String], remap: &[String], rate: f64, clock: Option<f64>, delay: f64) -> Result<()> {
+    let cli = |field: &str, e: &dyn std::fmt::Display| InputError::new(Path::new("(command line)"), field, e);
+    let topics =
+        topics.iter().map(|t| regex::Regex::new(t).map_err(|e| cli("--topic", &e))).collect::<Result<Vec<_>, _>>()?;
+    let remap = remap
+        .iter()
+        .map(|r| {
+            r.split_once(":=")
+                .filter(|(a, b)| a.starts_with('/') && b.starts_with('/'))
+                .map(|(a, b)| (a.to_string(), b.to_string()))
+                .ok_or_else(|| cli("--remap", &format!("`{r}` is not /from:=/to")))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    if !(rate.is_finite() && rate > 0.0) {
+        return Err(cli("--rate", &"must be > 0").into());
+    }
+    if !(delay.is_finite() && delay >= 0.0) {
+        return Err(cli("--delay", &"must be >= 0 seconds").into());
+    }
+    if clock.is_some_and(|hz| !(hz.is_finite() && hz > 0.0)) {
+        return Err(cli("--clock", &"must be > 0 Hz").into());
+    }
+    let options = wncs_nodes::player::PlayOptions {
+        topics,
+        remap,
+        rate,
+        clock,
+        delay: std::time::Duration::from_secs_f64(delay),
+    };
+    let report = wncs_nodes::player::play(bag, &options)?;
+    for (topic, n) in &report.published {
+        eprintln!("[player] {topic}: {n} messages");
+    }
+    if wncs_nodes::runtime::stop_requested() {
+        return Err(Stopped.into());
+    }
+    Ok(())
+}
+
+fn replay(file: &Path, bag: &Path, tolerance: f64) -> Result<()> {
+    let l = Launch::load(file, &Overrides::default())?;
+    let report = wncs_nodes::replay::replay_estimate(&l.suite, bag)?;
+    print!("{report}");
+    if !report.within(tolerance) {
+        return Err(anyhow!("replay of {} differs from the recording (tolerance {tolerance:e})", bag.display()));
+    }
+    println!("replay of {} reproduces every recorded output (tolerance {tolerance:e})", bag.display());
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Err(e) = handle_signals() {
@@ -147,6 +277,11 @@ fn main() -> ExitCode {
     let r = match &cli.command {
         Cmd::Launch { file, run, composed, keep_going } => launch(file, run, *composed, *keep_going),
         Cmd::Node { launch, node: name, run } => node(launch, name, run),
+        Cmd::Record { launch, out, topics, duration, max_bag_size, mode } => {
+            record(launch, out, topics, *duration, *max_bag_size, *mode)
+        }
+        Cmd::ReplayEstimate { launch, bag, tolerance } => replay(launch, bag, *tolerance),
+        Cmd::Play { bag, topics, remap, rate, clock, delay } => play(bag, topics, remap, *rate, *clock, *delay),
         Cmd::Demo { run, composed } => {
             let mut run = run.clone();
             run.out.get_or_insert_with(|| PathBuf::from("out/demo"));

@@ -3,25 +3,109 @@
 //! `y_s(k, j)`, published on `/fe/mcu/estimate`, and at unit 0 the PI's command for the
 //! next period on `/mcu/command`. A packet that misses its deadline is an empty output
 //! for that step (every row lost, reading 6).
+//!
+//! [`McuUnit`] is the node's message-level step without DDS: the node runs it on what
+//! arrives, `wncs bag replay-estimate` on what a bag recorded.
 
 use crate::runtime::{In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::Result;
 use wncs::sim::mcu::Mcu;
-use wncs::sim::scenario::Estimator;
+use wncs::sim::scenario::{Estimator, Scenario};
 use wncs_msgs::msg::{Command, FaultEstimate, Measurement};
+
+/// The MCU at the level of messages: coordinator message in, estimate and command out.
+#[derive(Debug, Clone)]
+pub struct McuUnit {
+    mcu: Mcu,
+    estimator: String,
+    channels: Vec<String>,
+    rows: Vec<usize>,
+    spp: u64,
+    t_slot: f64,
+}
+
+impl McuUnit {
+    /// The MCU of scenario `s`.
+    ///
+    /// # Errors
+    /// If the scenario runs the decentralized observer.
+    pub fn new(s: &Scenario) -> Result<Self> {
+        let Estimator::Krein(e) = &s.estimator else {
+            anyhow::bail!(
+                "the mcu runs a centralized estimator; scenario `{}` runs the decentralized observer",
+                s.name
+            );
+        };
+        Ok(McuUnit {
+            mcu: Mcu::new(s, e),
+            estimator: e.kind.name().to_string(),
+            channels: s.model.plant.fault_channels(),
+            rows: s.model.scheduler.delivered.iter().map(Vec::len).collect(),
+            spp: s.model.schedule.slots_per_period() as u64,
+            t_slot: s.model.schedule.t_slot,
+        })
+    }
+
+    /// Unit `j`, starting at `slot`, on the coordinator's message `m` (`None`: missed;
+    /// a message of the wrong length is dropped and said so in `log`): the estimate and,
+    /// at unit 0, the command for the next period.
+    pub fn unit(
+        &mut self,
+        slot: u64,
+        j: usize,
+        m: Option<&Measurement>,
+        log: impl FnOnce(&str),
+    ) -> (FaultEstimate, Option<Command>) {
+        let rows = self.rows[j];
+        let ys: Vec<Option<f64>> = match m {
+            Some(m) if m.values.len() == rows => m
+                .values
+                .iter()
+                .zip(&m.valid)
+                .map(|(v, ok)| (*ok && v.is_finite()).then_some(*v))
+                .chain(std::iter::repeat(None))
+                .take(rows)
+                .collect(),
+            Some(m) => {
+                log(&format!(
+                    "{}: {} values at slot {slot}, expected {rows}: dropped",
+                    topic::MEASUREMENTS,
+                    m.values.len()
+                ));
+                vec![None; rows]
+            }
+            None => vec![None; rows],
+        };
+        let step = self.mcu.unit(j, &ys);
+        let header = wncs_msgs::slot_header(slot, self.t_slot, "mcu");
+        let command = step.command.map(|c| Command {
+            header: header.clone(),
+            slot,
+            apply_from_slot: slot - slot % self.spp + self.spp,
+            subsystem: 0,
+            values: c.to_vec(),
+        });
+        let estimate = FaultEstimate {
+            header,
+            slot,
+            source: "mcu".into(),
+            estimator: self.estimator.clone(),
+            channels: self.channels.clone(),
+            estimate: step.f_hat,
+            fresh: step.fresh,
+            gamma: step.gamma_used,
+            conditions_ok: step.violations.is_empty(),
+        };
+        (estimate, command)
+    }
+}
 
 /// Runs the MCU.
 pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let suite = ctx.suite;
-    let s = &suite.scenario;
-    let sched = &s.model.schedule;
-    let channels = s.model.plant.fault_channels();
-    let Estimator::Krein(e) = &s.estimator else {
-        anyhow::bail!("the mcu runs a centralized estimator; scenario `{}` runs the decentralized observer", s.name);
-    };
-    let estimator = e.kind.name().to_string();
-    let mut mcu = Mcu::new(s, e);
+    let sched = &suite.scenario.model.schedule;
+    let mut mcu = McuUnit::new(&suite.scenario)?;
     let mut input: In<Measurement> = ctx.subscribe(topic::MEASUREMENTS)?;
     let estimate: Out<FaultEstimate> = ctx.publish(topic::ESTIMATE)?;
     let command: Out<Command> = ctx.publish(topic::COMMAND)?;
@@ -29,50 +113,13 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let spp = suite.slots_per_period();
     let mut slot = 0;
     while ctx.begin(slot).await? {
-        let within = (slot % spp) as usize;
-        if let Some(u) = sched.unit_starting_at(within) {
-            let rows = s.model.scheduler.delivered[u.j].len();
+        if let Some(u) = sched.unit_starting_at((slot % spp) as usize) {
             // Sensor -> coordinator -> here: two hops within the unit.
-            let ys: Vec<Option<f64>> = match input.at(slot, ctx.deadline_slots(2)).await? {
-                Some(m) if m.values.len() == rows => m
-                    .values
-                    .iter()
-                    .zip(&m.valid)
-                    .map(|(v, ok)| (*ok && v.is_finite()).then_some(*v))
-                    .chain(std::iter::repeat(None))
-                    .take(rows)
-                    .collect(),
-                Some(m) => {
-                    ctx.log(&format!(
-                        "{}: {} values at slot {slot}, expected {rows}: dropped",
-                        topic::MEASUREMENTS,
-                        m.values.len()
-                    ));
-                    vec![None; rows]
-                }
-                None => vec![None; rows],
-            };
-            let step = mcu.unit(u.j, &ys);
-            let header = wncs_msgs::slot_header(slot, suite.t_slot(), "mcu");
-            estimate.send(FaultEstimate {
-                header: header.clone(),
-                slot,
-                source: "mcu".into(),
-                estimator: estimator.clone(),
-                channels: channels.clone(),
-                estimate: step.f_hat,
-                fresh: step.fresh,
-                gamma: step.gamma_used,
-                conditions_ok: step.violations.is_empty(),
-            })?;
-            if let Some(c) = step.command {
-                command.send(Command {
-                    header,
-                    slot,
-                    apply_from_slot: slot - within as u64 + spp,
-                    subsystem: 0,
-                    values: c.to_vec(),
-                })?;
+            let m = input.at(slot, ctx.deadline_slots(2)).await?;
+            let (e, c) = mcu.unit(slot, u.j, m.as_ref(), |msg| ctx.log(msg));
+            estimate.send(e)?;
+            if let Some(c) = c {
+                command.send(c)?;
             }
         }
         ctx.done(slot)?;

@@ -2,6 +2,7 @@
 
 pub mod clock;
 pub mod coordinator;
+pub mod cs;
 pub mod injector;
 pub mod mcu;
 pub mod pump;
@@ -37,6 +38,7 @@ pub async fn run(
         Role::Pump(i) => pump::run(&mut ctx, i).await?,
         Role::Coordinator => coordinator::run(&mut ctx).await?,
         Role::Mcu => mcu::run(&mut ctx).await?,
+        Role::Cs(i) => cs::run(&mut ctx, i).await?,
         Role::Supervisor => supervisor::run(&mut ctx, supervisor, out).await?,
         Role::Injector => injector::run(&mut ctx).await?,
     }

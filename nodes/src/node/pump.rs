@@ -1,6 +1,9 @@
 //! `pump{i}`: the actuator ([`wncs::sim::pump::Pump`]). At the start of every period it
 //! takes the command in force from then on (holding the last one if none came) and
 //! publishes the flow it delivers over the period.
+//!
+//! The command comes on `/pump{i}/command` in both suites: relayed by the coordinator
+//! from the MCU's (centralized) or sent by control station `cs{i}` (decentralized).
 
 use crate::node::tank::measurement;
 use crate::runtime::{In, NodeCtx, Out};

@@ -6,9 +6,16 @@
 //! * Alarm: a channel's estimate beyond its threshold for `persistence_s` of sim time
 //!   raises it; back within for as long clears it. Each transition is a FaultAlarm on
 //!   `/supervisor/alarm` (TransientLocal).
-//! * Diagnostics, once per second of sim time: one status per estimator, OK, WARN (an
-//!   alarm is raised), ERROR (the existence conditions failed in the last second), STALE
-//!   (no estimate for longer than the liveliness lease of wall time).
+//! * Estimators: `/fe/mcu/estimate` (centralized) or `/fe/cs{1..3}/estimate`
+//!   (decentralized). Each unit gives one trace row: every estimator's channels from its
+//!   estimate of that unit, in the plant's channel order (sub-system order), as
+//!   `wncs simulate` builds its row; the pump flows come from `/mcu/command` or
+//!   `/pump{i}/command`.
+//! * Diagnostics, once per second of sim time: one status per estimator (named after its
+//!   node), OK, WARN (an alarm on one of its channels is raised), ERROR (the existence
+//!   conditions failed in the last second; for the observer: its design is not
+//!   verified), STALE (no estimate from it for longer than the liveliness lease of wall
+//!   time; each estimator has its own).
 
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::{topic, Role};
@@ -65,14 +72,40 @@ impl Alarm {
     }
 }
 
+/// One estimator of the suite as the supervisor follows it: `mcu`, or a control station
+/// `cs{i}`, each with its own lease.
+struct Source {
+    /// The node that estimates.
+    name: String,
+    input: In<FaultEstimate>,
+    last_seen: Instant,
+    stale: bool,
+    violated_recently: bool,
+    last: Option<FaultEstimate>,
+}
+
 /// Runs the supervisor; `out` receives the summary and plots at the end.
 pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Option<&Path>) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
     let sched = &s.model.schedule;
     let channels = s.model.plant.fault_channels();
-    let mut estimates: In<FaultEstimate> = ctx.subscribe(topic::ESTIMATE)?;
-    let mut commands: In<Command> = ctx.subscribe(topic::COMMAND)?;
+    let mut sources: Vec<Source> = Vec::new();
+    for (name, t) in suite.estimators() {
+        let input = ctx.subscribe(&t)?;
+        sources.push(Source {
+            name,
+            input,
+            last_seen: Instant::now(),
+            stale: false,
+            violated_recently: false,
+            last: None,
+        });
+    }
+    let mut commands: Vec<In<Command>> = Vec::new();
+    for t in suite.command_topics() {
+        commands.push(ctx.subscribe(&t)?);
+    }
     let mut levels: Vec<In<Measurement>> = Vec::new();
     for i in 0..3 {
         levels.push(ctx.subscribe(&topic::level(i))?);
@@ -81,7 +114,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let diagnostics: Out<DiagnosticArray> = ctx.publish(topic::DIAGNOSTICS)?;
     let mut events: Option<In<FaultInjection>> =
         if suite.roles().contains(&Role::Injector) { Some(ctx.subscribe(topic::INJECTION_EVENTS)?) } else { None };
-    let mut endpoints: Vec<&dyn Endpoint> = vec![&estimates, &commands, &alarms, &diagnostics];
+    let mut endpoints: Vec<&dyn Endpoint> = vec![&alarms, &diagnostics];
+    endpoints.extend(sources.iter().map(|e| &e.input as &dyn Endpoint));
+    endpoints.extend(commands.iter().map(|e| e as &dyn Endpoint));
     endpoints.extend(levels.iter().map(|e| e as &dyn Endpoint));
     if let Some(e) = &events {
         endpoints.push(e);
@@ -101,21 +136,20 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let diag_every = (1.0 / sched.t_period).round().max(1.0) as u64;
     let mut level = s.initial_levels;
     let mut flow = s.initial_command();
-    let mut next_flow: Option<[f64; 2]> = None;
-    let mut last_seen = Instant::now();
-    let mut stale = false;
-    let mut violated_recently = false;
-    let mut last: Option<FaultEstimate> = None;
+    let mut next_flow: [Option<f64>; 2] = [None; 2];
     let mut latency_us: Vec<f64> = Vec::new();
     let mut alarm_log: Vec<AlarmRecord> = Vec::new();
     let mut event_log: Vec<FaultInjection> = Vec::new();
+    let mut units_missed = 0u64;
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let k = slot / spp;
         let within = (slot % spp) as usize;
         if within == 0 {
-            if let Some(f) = next_flow.take() {
-                flow = f;
+            for (f, next) in flow.iter_mut().zip(next_flow.iter_mut()) {
+                if let Some(v) = next.take() {
+                    *f = v;
+                }
             }
         }
         if let Some(u) = sched.unit_starting_at(within) {
@@ -124,56 +158,92 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                     level[i] = v;
                 }
             }
-            // The estimate of this unit; in lockstep a silent estimator is reported STALE
-            // after one lease of wall time, and the wait goes on.
-            let estimate = loop {
-                let deadline = match suite.mode {
-                    Mode::Lockstep => Instant::now() + lease,
-                    // The end of the chain sensor -> coordinator -> mcu -> here: within the
-                    // unit (T_cyc,min).
-                    Mode::Realtime => ctx.deadline_slots(sched.slots_per_base as u32).unwrap_or_else(Instant::now),
-                };
-                match estimates.at(slot, Some(deadline)).await? {
-                    Some(e) => break Some(e),
-                    None => {
-                        if !stale && last_seen.elapsed() >= lease {
-                            stale = true;
-                            ctx.log("no estimate from mcu within its lease: STALE");
-                            diagnostics.send(status(
-                                ctx,
-                                slot,
-                                last.as_ref(),
-                                DiagnosticStatus::STALE,
-                                "no estimate within the lease",
-                            ))?;
-                        }
-                        if suite.mode == Mode::Realtime {
-                            break None;
+            // The estimates of this unit, one per estimator; in lockstep a silent
+            // estimator is reported STALE after one lease of wall time, and the wait goes on.
+            let mut got: Vec<Option<FaultEstimate>> = Vec::with_capacity(sources.len());
+            for src in sources.iter_mut() {
+                let estimate = loop {
+                    let deadline = match suite.mode {
+                        Mode::Lockstep => Instant::now() + lease,
+                        // The end of the chain sensor -> coordinator -> mcu (or sensor -> cs
+                        // -> the other stations -> cs) -> here: within the unit (T_cyc,min).
+                        Mode::Realtime => ctx.deadline_slots(sched.slots_per_base as u32).unwrap_or_else(Instant::now),
+                    };
+                    match src.input.at(slot, Some(deadline)).await? {
+                        Some(e) => break Some(e),
+                        None => {
+                            if !src.stale && src.last_seen.elapsed() >= lease {
+                                src.stale = true;
+                                ctx.log(&format!("no estimate from {} within its lease: STALE", src.name));
+                                diagnostics.send(DiagnosticArray {
+                                    header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
+                                    status: vec![status(
+                                        &src.name,
+                                        src.last.as_ref(),
+                                        DiagnosticStatus::STALE,
+                                        "no estimate within the lease",
+                                    )],
+                                })?;
+                            }
+                            if suite.mode == Mode::Realtime {
+                                break None;
+                            }
                         }
                     }
-                }
-            };
-            if suite.mode == Mode::Lockstep && u.j == 0 {
-                next_flow = commands.at(slot - within as u64 + spp, None).await?.and_then(|c| flows(&c));
+                };
+                got.push(estimate);
             }
-            if let Some(e) = estimate {
+            if suite.mode == Mode::Lockstep && u.j == 0 {
+                for c in commands.iter_mut() {
+                    if let Some(c) = c.at(slot - within as u64 + spp, None).await? {
+                        set_flows(&mut next_flow, &c);
+                    }
+                }
+            }
+            if got.iter().all(Option::is_none) {
+                units_missed += 1;
+            } else {
                 // Sensor to estimate: the level's source timestamp at its tank to the
-                // estimate's arrival here (one host, one clock).
+                // arrival here of the unit's last estimate (one host, one clock).
                 let sensor = u.subsystems_updated.first().and_then(|&i| levels[i].stamp(slot)).and_then(|s| s.sent_ns);
-                if let (Some(sent), Some(got)) = (sensor, estimates.stamp(slot)) {
-                    latency_us.push((got.arrived_ns - sent) as f64 / 1e3);
+                let arrived = sources
+                    .iter()
+                    .zip(&got)
+                    .filter(|(_, e)| e.is_some())
+                    .filter_map(|(src, _)| src.input.stamp(slot))
+                    .map(|s| s.arrived_ns)
+                    .max();
+                if let (Some(sent), Some(got)) = (sensor, arrived) {
+                    latency_us.push((got - sent) as f64 / 1e3);
                 }
-                last_seen = Instant::now();
-                stale = false;
                 let t = k as f64 * sched.t_period + u.offset;
-                if !e.conditions_ok {
-                    trace.violations += 1;
-                    violated_recently = true;
+                // One row: each estimator's channels from its estimate, a channel of an
+                // estimator that did not report held at its last value (not fresh).
+                let mut f_hat: Vec<f64> = trace.f_hat.last().cloned().unwrap_or_else(|| vec![f64::NAN; channels.len()]);
+                let mut fresh = vec![false; channels.len()];
+                let mut from: Vec<Option<String>> = vec![None; channels.len()];
+                let mut violated = false;
+                for (src, e) in sources.iter_mut().zip(got) {
+                    let Some(e) = e else { continue };
+                    src.last_seen = Instant::now();
+                    src.stale = false;
+                    if !e.conditions_ok {
+                        src.violated_recently = true;
+                        // The observer's flag is its design's verification, not a step's
+                        // condition: the in-process run counts no violating steps for it.
+                        violated |= e.estimator != "observer";
+                    }
+                    trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
+                    for (n, c) in channel_indices(&e, &channels) {
+                        f_hat[c] = e.estimate.get(n).copied().unwrap_or(f64::NAN);
+                        fresh[c] = e.fresh.get(n).copied().unwrap_or(false);
+                        from[c] = Some(e.source.clone());
+                    }
+                    src.last = Some(e);
                 }
-                trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
-                let f_hat: Vec<f64> =
-                    (0..channels.len()).map(|c| e.estimate.get(c).copied().unwrap_or(f64::NAN)).collect();
-                let fresh: Vec<bool> = (0..channels.len()).map(|c| e.fresh.get(c).copied().unwrap_or(false)).collect();
+                if violated {
+                    trace.violations += 1;
+                }
                 for (c, a) in state.iter_mut().enumerate() {
                     if !fresh[c] || !f_hat[c].is_finite() {
                         continue;
@@ -182,7 +252,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                         alarms.send(FaultAlarm {
                             header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
                             slot,
-                            source: e.source.clone(),
+                            source: from[c].clone().unwrap_or_default(),
                             channel: channels[c].clone(),
                             state: if raised { FaultAlarm::RAISED } else { FaultAlarm::CLEARED },
                             estimate: f_hat[c],
@@ -206,36 +276,58 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 trace.f_true.push(channels.iter().map(|c| true_channel(c, k)).collect());
                 trace.f_hat.push(f_hat);
                 trace.fresh.push(fresh);
-                last = Some(e);
             }
         }
         if suite.mode == Mode::Realtime {
-            commands.poll()?;
-            if let Some(c) = commands.take_through(slot + spp).pop() {
-                next_flow = flows(&c);
+            for c in commands.iter_mut() {
+                c.poll()?;
+                if let Some(c) = c.take_through(slot + spp).pop() {
+                    set_flows(&mut next_flow, &c);
+                }
             }
         }
         if let Some(e) = events.as_mut() {
             event_log.extend(e.drain()?);
         }
-        if within == 0 && k.is_multiple_of(diag_every) && !stale {
-            let raised = state.iter().any(|a| a.raised);
-            let (level, message) = match (violated_recently, raised) {
-                (true, _) => (DiagnosticStatus::ERROR, "existence conditions violated in the last second"),
-                (false, true) => (DiagnosticStatus::WARN, "fault alarm raised"),
-                (false, false) => (DiagnosticStatus::OK, "estimating"),
-            };
-            diagnostics.send(status(ctx, slot, last.as_ref(), level, message))?;
-            violated_recently = false;
+        if within == 0 && k.is_multiple_of(diag_every) {
+            let status: Vec<DiagnosticStatus> = sources
+                .iter_mut()
+                .filter(|src| !src.stale)
+                .map(|src| {
+                    let own = |c: &usize| src.last.as_ref().is_none_or(|e| e.channels.contains(&channels[*c]));
+                    let raised = state.iter().enumerate().any(|(c, a)| a.raised && own(&c));
+                    let (level, message) = match (src.violated_recently, raised) {
+                        (true, _) if suite.decentralized() => (
+                            DiagnosticStatus::ERROR,
+                            "the observer design is not verified (rho >= 1 or l2 gain > gamma)",
+                        ),
+                        (true, _) => (DiagnosticStatus::ERROR, "existence conditions violated in the last second"),
+                        (false, true) => (DiagnosticStatus::WARN, "fault alarm raised"),
+                        (false, false) => (DiagnosticStatus::OK, "estimating"),
+                    };
+                    src.violated_recently = false;
+                    status(&src.name, src.last.as_ref(), level, message)
+                })
+                .collect();
+            if !status.is_empty() {
+                diagnostics.send(DiagnosticArray {
+                    header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
+                    status,
+                })?;
+            }
         }
         ctx.done(slot)?;
         slot += 1;
     }
     // In lockstep the supervisor's waits are leases for STALE, not deadlines: no misses.
     let (est_missed, lev_missed) = match suite.mode {
-        Mode::Realtime => (estimates.misses, levels.iter().map(|l| l.misses).sum()),
+        Mode::Realtime => (units_missed, levels.iter().map(|l| l.misses).sum()),
         Mode::Lockstep => (0, 0),
     };
+    if suite.mode == Mode::Realtime && sources.len() > 1 {
+        let per: Vec<String> = sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
+        ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
+    }
     let dds = DdsFigures::new(suite.mode, &trace, est_missed, lev_missed, latency_us);
     ctx.log(&dds.line());
     if let Some(e) = events.as_mut() {
@@ -386,16 +478,35 @@ fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule
     }
 }
 
-/// The two pump flows of an MCU command.
-fn flows(c: &Command) -> Option<[f64; 2]> {
-    match c.values.as_slice() {
-        [a, b, ..] if a.is_finite() && b.is_finite() => Some([*a, *b]),
-        _ => None,
+/// Takes the pump flows of a command (`/mcu/command`: both, `/pump{i}/command`: its own,
+/// from input `subsystem` on) as the flows in force from the next period, if every value
+/// is finite.
+fn set_flows(next: &mut [Option<f64>; 2], c: &Command) {
+    if c.values.iter().all(|v| v.is_finite()) {
+        for (n, v) in c.values.iter().enumerate() {
+            if let Some(slot) = next.get_mut(c.subsystem as usize + n) {
+                *slot = Some(*v);
+            }
+        }
     }
 }
 
-/// The diagnostic status of the MCU's estimator.
-fn status(ctx: &NodeCtx<'_>, slot: u64, last: Option<&FaultEstimate>, level: u8, message: &str) -> DiagnosticArray {
+/// Where the channels of estimate `e` go in the supervisor's `channels`: (index in `e`,
+/// index in `channels`), by name; by position for an estimate that names no channels.
+fn channel_indices(e: &FaultEstimate, channels: &[String]) -> Vec<(usize, usize)> {
+    if e.channels.is_empty() {
+        return (0..channels.len()).map(|c| (c, c)).collect();
+    }
+    e.channels
+        .iter()
+        .enumerate()
+        .filter_map(|(n, name)| channels.iter().position(|c| c == name).map(|c| (n, c)))
+        .collect()
+}
+
+/// The diagnostic status of the estimator of node `source` (`mcu`, `cs1`, ...): named
+/// after it, so a user sees which one fell silent.
+fn status(source: &str, last: Option<&FaultEstimate>, level: u8, message: &str) -> DiagnosticStatus {
     let mut values = Vec::new();
     if let Some(e) = last {
         for (c, v) in e.channels.iter().zip(&e.estimate) {
@@ -404,15 +515,12 @@ fn status(ctx: &NodeCtx<'_>, slot: u64, last: Option<&FaultEstimate>, level: u8,
         values.push(KeyValue { key: "gamma".into(), value: format!("{}", e.gamma) });
         values.push(KeyValue { key: "slot".into(), value: e.slot.to_string() });
     }
-    DiagnosticArray {
-        header: wncs_msgs::slot_header(slot, ctx.suite.t_slot(), "supervisor"),
-        status: vec![DiagnosticStatus {
-            level,
-            name: "wncs: fault estimator (mcu)".into(),
-            message: message.into(),
-            hardware_id: "mcu".into(),
-            values,
-        }],
+    DiagnosticStatus {
+        level,
+        name: format!("wncs: fault estimator ({source})"),
+        message: message.into(),
+        hardware_id: source.into(),
+        values,
     }
 }
 

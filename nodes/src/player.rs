@@ -1,0 +1,163 @@
+//! `player`: publishes the messages of a bag on DDS (`wncs bag play`), like `ros2 bag play`.
+//!
+//! Messages go out in log-time order, paced by their log times divided by the rate factor;
+//! with `clock` the player also publishes `/clock` (rosgraph_msgs/Clock) with the bag's
+//! time, for `use_sim_time` tools. Topics are selected by regular expressions and renamed
+//! by `from:=to` remappings. Every type of `wncs_msgs` and the standard types the suite uses
+//! can be played (the payload is decoded and published typed); a topic of another type is
+//! skipped with a warning. Publishers are Reliable, volatile, with a deep history.
+
+use crate::context;
+use crate::qos::{self, TopicClass};
+use crate::Mode;
+use anyhow::{anyhow, Context as _, Result};
+use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Publisher};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+use wncs_bag::Reader;
+use wncs_msgs::{diagnostic_msgs, msg, rosgraph_msgs, RosMessage};
+
+/// How to play.
+#[derive(Debug, Clone)]
+pub struct PlayOptions {
+    /// Topics whose name matches any of these (all if empty).
+    pub topics: Vec<regex::Regex>,
+    /// `(from, to)`: publish the bag's topic `from` as `to`.
+    pub remap: Vec<(String, String)>,
+    /// Speed factor (2: twice as fast as recorded).
+    pub rate: f64,
+    /// Publish `/clock` at this rate (Hz) with the bag's time.
+    pub clock: Option<f64>,
+    /// Wait this long after creating the publishers (discovery) before the first message.
+    pub delay: Duration,
+}
+
+/// What a play did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct PlayReport {
+    /// Messages published per (published) topic.
+    pub published: BTreeMap<String, u64>,
+    /// Topics skipped: `(topic, type)` of a type the player does not know.
+    pub skipped: Vec<(String, String)>,
+}
+
+/// A typed publisher fed with CDR payloads.
+trait Playing {
+    fn publish(&self, data: &[u8]) -> Result<()>;
+}
+
+struct Typed<M: RosMessage> {
+    topic: String,
+    publisher: Publisher<M>,
+}
+
+impl<M: RosMessage> Playing for Typed<M> {
+    fn publish(&self, data: &[u8]) -> Result<()> {
+        let m: M = crate::cdr::decode(&self.topic, data)?;
+        self.publisher.publish(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
+    }
+}
+
+fn publisher<M: RosMessage>(node: &mut ros2_client::Node, topic: &str) -> Result<Box<dyn Playing>> {
+    let q = qos::qos(TopicClass::Estimate, Mode::Lockstep, 1.0);
+    let name = Name::parse(topic).map_err(|e| anyhow!("topic name {topic}: {e:?}"))?;
+    let t = node
+        .create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), &q)
+        .with_context(|| format!("player: topic {topic}"))?;
+    let publisher = node.create_publisher::<M>(&t, None).with_context(|| format!("player: publisher {topic}"))?;
+    Ok(Box::new(Typed { topic: topic.to_string(), publisher }))
+}
+
+/// A publisher on `topic` for messages of `type_name`, if the player knows the type.
+fn publisher_for(node: &mut ros2_client::Node, topic: &str, type_name: &str) -> Result<Option<Box<dyn Playing>>> {
+    Ok(Some(match type_name {
+        "wncs_msgs/msg/Measurement" => publisher::<msg::Measurement>(node, topic)?,
+        "wncs_msgs/msg/Command" => publisher::<msg::Command>(node, topic)?,
+        "wncs_msgs/msg/StateEstimate" => publisher::<msg::StateEstimate>(node, topic)?,
+        "wncs_msgs/msg/FaultEstimate" => publisher::<msg::FaultEstimate>(node, topic)?,
+        "wncs_msgs/msg/FaultAlarm" => publisher::<msg::FaultAlarm>(node, topic)?,
+        "wncs_msgs/msg/FaultInjection" => publisher::<msg::FaultInjection>(node, topic)?,
+        "wncs_msgs/msg/SlotTick" => publisher::<msg::SlotTick>(node, topic)?,
+        "wncs_msgs/msg/SlotAck" => publisher::<msg::SlotAck>(node, topic)?,
+        "rosgraph_msgs/msg/Clock" => publisher::<rosgraph_msgs::msg::Clock>(node, topic)?,
+        "diagnostic_msgs/msg/DiagnosticArray" => publisher::<diagnostic_msgs::msg::DiagnosticArray>(node, topic)?,
+        _ => return Ok(None),
+    }))
+}
+
+fn stamp(ns: u64) -> wncs_msgs::builtin_interfaces::msg::Time {
+    wncs_msgs::builtin_interfaces::msg::Time { sec: (ns / 1_000_000_000) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+}
+
+/// Plays the bag at `path` (a directory or one file; mcap or sqlite3) with `options`,
+/// until its end or SIGINT/SIGTERM ([`crate::runtime::stop_requested`]).
+///
+/// # Errors
+/// The bag cannot be read; a payload is not of its topic's type; DDS set-up errors.
+pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport> {
+    anyhow::ensure!(options.rate.is_finite() && options.rate > 0.0, "--rate must be > 0");
+    let bag = Reader::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let context = context::context()?;
+    let mut node = context
+        .new_node(NodeName::new("/", "player").map_err(|e| anyhow!("node name: {e:?}"))?, NodeOptions::new())
+        .context("creating the player node")?;
+    let mut report = PlayReport::default();
+    let mut publishers: BTreeMap<usize, (String, Box<dyn Playing>)> = BTreeMap::new();
+    for (index, t) in bag.topics().iter().enumerate() {
+        if !(options.topics.is_empty() || options.topics.iter().any(|r| r.is_match(&t.name))) {
+            continue;
+        }
+        let name = options.remap.iter().find(|(from, _)| *from == t.name).map_or(t.name.clone(), |(_, to)| to.clone());
+        match publisher_for(&mut node, &name, &t.type_name)? {
+            Some(p) => {
+                publishers.insert(index, (name, p));
+            }
+            None => {
+                eprintln!("[player] skipping {} of type {}: not a type the player knows", t.name, t.type_name);
+                report.skipped.push((t.name.clone(), t.type_name.clone()));
+            }
+        }
+    }
+    anyhow::ensure!(!publishers.is_empty(), "{}: no topic to play", path.display());
+    let clock = match options.clock {
+        Some(hz) if hz.is_finite() && hz > 0.0 => {
+            Some((Duration::from_secs_f64(1.0 / hz), publisher::<rosgraph_msgs::msg::Clock>(&mut node, "/clock")?))
+        }
+        Some(_) => anyhow::bail!("--clock must be > 0 Hz"),
+        None => None,
+    };
+    std::thread::sleep(options.delay);
+    let t0 = bag.info().starting_time_ns;
+    let started = Instant::now();
+    let mut next_clock = started;
+    let bag_time = |elapsed: Duration| t0 + (elapsed.as_secs_f64() * options.rate * 1e9) as u64;
+    for m in bag.messages() {
+        let Some((name, p)) = publishers.get(&m.topic) else { continue };
+        let due = started + Duration::from_secs_f64(m.log_time_ns.saturating_sub(t0) as f64 / 1e9 / options.rate);
+        loop {
+            let now = Instant::now();
+            if let Some((every, c)) = &clock {
+                if now >= next_clock {
+                    let t = bag_time(now - started);
+                    let payload = crate::cdr::encode("/clock", &rosgraph_msgs::msg::Clock { clock: stamp(t) })?;
+                    c.publish(&payload)?;
+                    next_clock += *every;
+                }
+            }
+            if now >= due || crate::runtime::stop_requested() {
+                break;
+            }
+            let wake = clock.as_ref().map_or(due, |_| due.min(next_clock));
+            std::thread::sleep(wake.saturating_duration_since(now).min(Duration::from_millis(10)));
+        }
+        if crate::runtime::stop_requested() {
+            break;
+        }
+        p.publish(m.data)?;
+        *report.published.entry(name.clone()).or_default() += 1;
+    }
+    // Reliable writers: give the last messages time to reach their readers.
+    std::thread::sleep(Duration::from_millis(500));
+    Ok(report)
+}

@@ -1,0 +1,3 @@
+launch:
+  scenario: decentralized_short.yaml
+  mode: lockstep

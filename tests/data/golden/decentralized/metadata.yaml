@@ -1,0 +1,265 @@
+
+rosbag2_bagfile_information:
+  version: 9
+  storage_identifier: mcap
+  duration:
+    nanoseconds: 2606998244
+  starting_time:
+    nanoseconds_since_epoch: 1797305265939433370
+  message_count: 9600
+  topics_with_message_count:
+    - topic_metadata:
+        name: /cs1/state
+        type: wncs_msgs/msg/StateEstimate
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_7ed1c64f1d379f8b81944216ad230e392067f40fe81752e166bd58ac87e37848
+      message_count: 1200
+    - topic_metadata:
+        name: /cs2/state
+        type: wncs_msgs/msg/StateEstimate
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_7ed1c64f1d379f8b81944216ad230e392067f40fe81752e166bd58ac87e37848
+      message_count: 1200
+    - topic_metadata:
+        name: /cs3/state
+        type: wncs_msgs/msg/StateEstimate
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_7ed1c64f1d379f8b81944216ad230e392067f40fe81752e166bd58ac87e37848
+      message_count: 1200
+    - topic_metadata:
+        name: /fe/cs1/estimate
+        type: wncs_msgs/msg/FaultEstimate
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_fcc6360fc067e7c0b8dbbf3ecdc78ac1dcc2a668790b5d1d73c91715c34cb5de
+      message_count: 1200
+    - topic_metadata:
+        name: /fe/cs2/estimate
+        type: wncs_msgs/msg/FaultEstimate
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_fcc6360fc067e7c0b8dbbf3ecdc78ac1dcc2a668790b5d1d73c91715c34cb5de
+      message_count: 1200
+    - topic_metadata:
+        name: /fe/cs3/estimate
+        type: wncs_msgs/msg/FaultEstimate
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_fcc6360fc067e7c0b8dbbf3ecdc78ac1dcc2a668790b5d1d73c91715c34cb5de
+      message_count: 1200
+    - topic_metadata:
+        name: /pump1/command
+        type: wncs_msgs/msg/Command
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_7eecbbbdabfd20a99627de4bcaf66ea2cd22da51ade6684ab91f40ee7788464c
+      message_count: 300
+    - topic_metadata:
+        name: /pump2/command
+        type: wncs_msgs/msg/Command
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_7eecbbbdabfd20a99627de4bcaf66ea2cd22da51ade6684ab91f40ee7788464c
+      message_count: 300
+    - topic_metadata:
+        name: /tank1/level
+        type: wncs_msgs/msg/Measurement
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_43839e3ee256310778f42a7a7f0b31f7663f8fc298f8879da1175199067844f2
+      message_count: 900
+    - topic_metadata:
+        name: /tank2/level
+        type: wncs_msgs/msg/Measurement
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_43839e3ee256310778f42a7a7f0b31f7663f8fc298f8879da1175199067844f2
+      message_count: 600
+    - topic_metadata:
+        name: /tank3/level
+        type: wncs_msgs/msg/Measurement
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: keep_last
+            depth: 4096
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_43839e3ee256310778f42a7a7f0b31f7663f8fc298f8879da1175199067844f2
+      message_count: 300
+  compression_format: ""
+  compression_mode: ""
+  relative_file_paths:
+    - decentralized_0.mcap
+  files:
+    - path: decentralized_0.mcap
+      starting_time:
+        nanoseconds_since_epoch: 1797305265939433370
+      duration:
+        nanoseconds: 2606998244
+      message_count: 9600
+  custom_data: ~
+  ros_distro: kilted
