@@ -41,3 +41,35 @@ fn nonlinear_plant_every_schedule_within_5_percent() {
         }
     }
 }
+
+/// Unbounded runs (reading 8): the estimator the nodes run (augmented, continuous horizon,
+/// the scenario's gamma = 300) keeps the existence conditions (4.26) at every step of a
+/// 200,000-period run (80 min of plant time, 10x the thesis's), and tracks the faults of
+/// (6.1) moved to the end of the run as well as in the 20,000-period run: within 5 % on
+/// the Torricelli plant and within 1 % of the short run's amplitudes (seen 7.262 / 5.188 /
+/// -5.011 cm after 200,000 periods, 7.205 / 5.162 / -5.050 cm after 20,000: at period 9,000
+/// the slow level mode has not settled yet).
+#[test]
+fn a_200000_period_run_keeps_the_conditions_and_the_tracking() {
+    let file = Path::new("params/scenarios/centralized_sampling.yaml");
+    let mut s = load_scenario(file, Default::default()).unwrap();
+    let short = summarise(&s, &simulate(&s, |_| {}));
+    s.periods = 200_000;
+    for f in &mut s.faults {
+        f.start += 180_000;
+        f.end += 180_000;
+    }
+    let trace = simulate(&s, |_| {});
+    let long = summarise(&s, &trace);
+    assert_eq!(trace.violations, 0, "first violation {:?}", trace.first_violation);
+    assert!(long.conditions_ok);
+    for (l, sh) in long.faults.iter().zip(&short.faults) {
+        let (a, b) = (l.estimated_amplitude.unwrap(), sh.estimated_amplitude.unwrap());
+        assert!((a - l.injected).abs() < 0.05 * l.injected.abs(), "{}: {a}", l.channel);
+        assert!(
+            (a - b).abs() < 0.01 * l.injected.abs(),
+            "{}: {a} after 200,000 periods vs {b} after 20,000",
+            l.channel
+        );
+    }
+}

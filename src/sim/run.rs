@@ -74,7 +74,10 @@ impl Control {
             Estimator::Krein(e) => {
                 Control::Centralized { network: Box::new(Network::for_scenario(s)), mcu: Box::new(Mcu::new(s, e)) }
             }
-            Estimator::Observer(o) => Control::Decentralized { stations: Station::all(s, o) },
+            // The loader took the gains from the scenario's own design, so they fit it.
+            Estimator::Observer(o) => Control::Decentralized {
+                stations: Station::all(s, o).expect("a loaded scenario's gains fit its design"),
+            },
         }
     }
 

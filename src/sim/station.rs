@@ -22,6 +22,7 @@
 use super::controller::Pi;
 use super::network::{Network, NetworkStats};
 use super::scenario::{ObserverConfig, Scenario};
+use crate::estimate::design::DesignError;
 use crate::estimate::observer::{Broadcast, StationObserver};
 use crate::schedule::scheduler::Delivered;
 use nalgebra::DVector;
@@ -64,9 +65,13 @@ impl Station {
     /// state of the initial levels (or the observer's `initial_levels`); the samples of the
     /// previous period read the same levels, so their residuals start at zero.
     ///
+    /// # Errors
+    /// [`DesignError::Gain`] if the gains do not fit the design's pattern (a loaded
+    /// scenario's always do: they come from its own design).
+    ///
     /// # Panics
     /// If `i` is not a sub-system of the plant.
-    pub fn new(s: &Scenario, o: &ObserverConfig, i: usize) -> Self {
+    pub fn new(s: &Scenario, o: &ObserverConfig, i: usize) -> Result<Self, DesignError> {
         let lin = s.params.linearise();
         let levels = o.initial_levels.unwrap_or(s.initial_levels);
         let layout = &s.model.lifted.layout[0];
@@ -78,8 +83,7 @@ impl Station {
             .filter(|e| e.subsystem == i && e.previous_period)
             .map(|_| DVector::from_element(1, levels[i] - lin.x[i]))
             .collect();
-        let observer = StationObserver::new(&s.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)
-            .expect("the design's gains fit its own pattern");
+        let observer = StationObserver::new(&s.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)?;
         let plant = &s.model.plant;
         let channels = plant.offsets(|x| x.s());
         let scales = s.params.fault_scales()[channels[i]..channels[i + 1]].to_vec();
@@ -92,7 +96,7 @@ impl Station {
         let mut rng = ChaCha8Rng::seed_from_u64(s.random_loss.seed);
         rng.set_stream(i as u64 + 1);
         let sched = &s.model.schedule;
-        Station {
+        Ok(Station {
             i,
             network: Network::new(sched, s.model.scheduler.clone(), &m, p, rng),
             units: (0..sched.theta())
@@ -107,11 +111,14 @@ impl Station {
             in_force: has_pump.then(|| u0[i]),
             pending: None,
             last_measured: s.params.operating_point[i],
-        }
+        })
     }
 
     /// The CSs of a scenario, one per tank.
-    pub fn all(s: &Scenario, o: &ObserverConfig) -> Vec<Station> {
+    ///
+    /// # Errors
+    /// As [`Station::new`].
+    pub fn all(s: &Scenario, o: &ObserverConfig) -> Result<Vec<Station>, DesignError> {
         (0..s.model.plant.len()).map(|i| Station::new(s, o, i)).collect()
     }
 

@@ -28,7 +28,6 @@ use crate::node::tank::value;
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::{anyhow, bail, Result};
-use std::panic::{catch_unwind, AssertUnwindSafe};
 use wncs::estimate::observer::Broadcast;
 use wncs::periodic::lifting::BufferEntry;
 use wncs::sim::scenario::{Estimator, Scenario};
@@ -72,10 +71,8 @@ impl CsUnit {
         }
         let offsets = plant.offsets(|x| x.s());
         // The stations of every sub-system: this one runs, the others give the initial
-        // estimates a missing broadcast is held at. `Station::new` panics only on a design
-        // that does not fit its own model, which `wncs simulate` would reject the same way.
-        let mut stations = catch_unwind(AssertUnwindSafe(|| Station::all(s, o)))
-            .map_err(|_| anyhow!("{name}: the observer design does not fit the scenario's model"))?;
+        // estimates a missing broadcast is held at.
+        let mut stations = Station::all(s, o).map_err(|e| anyhow!("{name}: {e}"))?;
         let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, None).1).collect();
         let held = Held::new(s, initial)?;
         let station = stations.swap_remove(i);
@@ -377,7 +374,7 @@ mod tests {
         lost: impl Fn(usize, usize, usize) -> bool,
     ) -> Vec<Vec<f64>> {
         let Estimator::Observer(o) = &s.estimator else { panic!("an observer scenario") };
-        let mut stations = Station::all(s, o);
+        let mut stations = Station::all(s, o).unwrap();
         let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, None).1).collect();
         let mut held: Vec<Held> = (0..3).map(|_| Held::new(s, initial.clone()).unwrap()).collect();
         let theta = s.model.schedule.theta();
@@ -443,7 +440,8 @@ mod tests {
     fn malformed_states_are_rejected() {
         let s = scenario();
         let Estimator::Observer(o) = &s.estimator else { panic!("an observer scenario") };
-        let initial: Vec<Vec<Broadcast>> = Station::all(&s, o).iter_mut().map(|cs| cs.measure(0, None).1).collect();
+        let initial: Vec<Vec<Broadcast>> =
+            Station::all(&s, o).unwrap().iter_mut().map(|cs| cs.measure(0, None).1).collect();
         let held = Held::new(&s, initial.clone()).unwrap();
         let good = state_message(Default::default(), 0, 1, 1, &initial[1]);
         assert_eq!(held.parse(&good, 1).unwrap(), initial[1]);
