@@ -5,7 +5,7 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
 
-# Keep in step with msg/: the Rust crate is generated from the same files (build.rs).
+# Keep in step with msg/ and srv/: the Rust crate is generated from the same files (build.rs).
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Measurement.msg"
   "msg/Command.msg"
@@ -15,6 +15,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FaultInjection.msg"
   "msg/SlotTick.msg"
   "msg/SlotAck.msg"
+  "srv/ListFaults.srv"
+  "srv/SetFault.srv"
+  "srv/ClearFault.srv"
   DEPENDENCIES std_msgs
 )
 

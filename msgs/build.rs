@@ -1,16 +1,17 @@
-//! Generates the Rust types of `msg/*.msg` (package `wncs_msgs`) and of the standard
-//! interfaces they and the nodes use (`ros_interfaces/<package>/msg/*.msg`).
+//! Generates the Rust types of `msg/*.msg` and `srv/*.srv` (package `wncs_msgs`) and of the
+//! standard interfaces they and the nodes use (`ros_interfaces/<package>/msg/*.msg`).
 //!
-//! The `.msg` files are the single source of truth (DESIGN.md section 5): a field added
-//! there appears here at the next build, in the same order, so the CDR bytes the nodes
+//! The `.msg` and `.srv` files are the single source of truth (DESIGN.md section 5): a field
+//! added there appears here at the next build, in the same order, so the CDR bytes the nodes
 //! write are the ones rosidl-generated readers expect. Supported: the ROS 2 primitive
 //! types, `string`, bounded strings (`string<=N`, unbounded here), nested messages
 //! (`pkg/Type` or a type of the same package), unbounded, bounded and fixed arrays, and
-//! constants. Default values are rejected with the file and line, not ignored.
+//! constants. Default values are rejected with the file and line, not ignored. A `.srv`
+//! file is two such texts split by a `---` line: its request and its response.
 //!
 //! Each type also gets its ROS 2 type description hash (`RosMessage::TYPE_HASH`,
-//! `RIHS01_<sha256>`, REP 2011), computed as rosidl_generator_type_description computes it:
-//! see [`type_hash`].
+//! `RosService::TYPE_HASH`, `RIHS01_<sha256>`, REP 2011), computed as
+//! rosidl_generator_type_description computes it: see [`type_hash`] and [`service_types`].
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -161,20 +162,31 @@ fn base_type(package: &str, t: &str) -> Result<(String, Option<String>), String>
     Ok((path, Some(format!("{pkg}/msg/{name}"))))
 }
 
+/// The stem of an interface file's name: the type's name.
+fn type_name_of(path: &Path) -> Result<&str, String> {
+    path.file_stem().and_then(|s| s.to_str()).ok_or_else(|| format!("{}: bad file name", path.display()))
+}
+
+/// Parses the `.msg` file `path` of `package`.
 pub(crate) fn parse(package: &str, path: &Path) -> Result<Msg, String> {
     let text = fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let name = path.file_stem().and_then(|s| s.to_str()).ok_or_else(|| format!("{}: bad file name", path.display()))?;
+    parse_text(package, type_name_of(path)?, &text, path, 0)
+}
+
+/// Parses a `.msg` text: a `.msg` file, one half of a `.srv` file (its first line is line
+/// `first_line + 1` of `path`, for the errors) or a built-in definition.
+fn parse_text(package: &str, name: &str, text: &str, path: &Path, first_line: usize) -> Result<Msg, String> {
     let mut msg = Msg {
         package: package.to_string(),
         name: name.to_string(),
         doc: Vec::new(),
         fields: Vec::new(),
         constants: Vec::new(),
-        text: text.clone(),
+        text: text.to_string(),
         dependencies: Vec::new(),
     };
     for (n, line) in text.lines().enumerate() {
-        let at = |e: String| format!("{}:{}: {e}", path.display(), n + 1);
+        let at = |e: String| format!("{}:{}: {e}", path.display(), first_line + n + 1);
         let (body, comment) = match line.split_once('#') {
             Some((b, c)) => (b.trim(), c.trim().to_string()),
             None => (line.trim(), String::new()),
@@ -223,6 +235,100 @@ pub(crate) fn parse(package: &str, path: &Path) -> Result<Msg, String> {
         msg.fields.push(Field { name: rest.to_string(), rust_type, doc: comment, ros_type });
     }
     Ok(msg)
+}
+
+/// One parsed `.srv` file (`pub(crate)` for `tests/type_hash_algorithm.rs`).
+pub(crate) struct Srv {
+    pub(crate) name: String,
+    /// Leading comment lines of the file.
+    doc: Vec<String>,
+    /// The file's text, verbatim.
+    text: String,
+    /// The request, as rosidl names it `<Name>_Request`; its Rust type is `<Name>Request`.
+    pub(crate) request: Msg,
+    /// The response (`<Name>_Response`, in Rust `<Name>Response`).
+    pub(crate) response: Msg,
+}
+
+/// Parses the `.srv` file `path` of `package`: the request's fields, a `---` line, the
+/// response's fields.
+pub(crate) fn parse_srv(package: &str, path: &Path) -> Result<Srv, String> {
+    let text = fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let name = type_name_of(path)?;
+    let lines: Vec<&str> = text.lines().collect();
+    let separators: Vec<usize> = lines.iter().enumerate().filter(|(_, l)| l.trim() == "---").map(|(n, _)| n).collect();
+    let &[sep] = separators.as_slice() else {
+        return Err(format!(
+            "{}: a service needs exactly one `---` line between request and response, found {}",
+            path.display(),
+            separators.len()
+        ));
+    };
+    let half = |part: &[&str]| part.iter().map(|l| format!("{l}\n")).collect::<String>();
+    let mut request = parse_text(package, &format!("{name}Request"), &half(&lines[..sep]), path, 0)?;
+    let mut response = parse_text(package, &format!("{name}Response"), &half(&lines[sep + 1..]), path, sep + 1)?;
+    let doc = std::mem::take(&mut request.doc);
+    request.doc = vec![format!("The request of [`{name}`] (ROS 2: `{package}/srv/{name}_Request`).")];
+    response.doc.insert(0, format!("The response of [`{name}`] (ROS 2: `{package}/srv/{name}_Response`)."));
+    Ok(Srv { name: name.to_string(), doc, text, request, response })
+}
+
+/// `service_msgs/msg/ServiceEventInfo` (ROS 2 Kilted), which the event message of every
+/// service uses: only its fields enter the type hash.
+const SERVICE_EVENT_INFO: &str = "uint8 REQUEST_SENT = 0\nuint8 REQUEST_RECEIVED = 1\nuint8 RESPONSE_SENT = 2\n\
+    uint8 RESPONSE_RECEIVED = 3\nuint8 event_type\nbuiltin_interfaces/Time stamp\nchar[16] client_gid\n\
+    int64 sequence_number\n";
+
+/// A field of a nested type (`bounded`: a sequence of at most that many), for the
+/// descriptions [`service_types`] derives.
+fn nested_field(name: &str, type_name: &str, bounded: Option<u64>) -> Field {
+    Field {
+        name: name.to_string(),
+        rust_type: String::new(),
+        doc: String::new(),
+        ros_type: FieldType {
+            type_id: FIELD_TYPE_NESTED_TYPE + if bounded.is_some() { BOUNDED_SEQUENCE_OFFSET } else { 0 },
+            capacity: bounded.unwrap_or(0),
+            string_capacity: 0,
+            nested_type_name: type_name.to_string(),
+        },
+    }
+}
+
+/// The two descriptions rosidl derives from the service `s` of `package` for its type hash,
+/// by `pkg/srv/Type` (rosidl_parser's `Service` and rosidl_generator_type_description's
+/// `add_srv`; the request and the response are `s.request` and `s.response`): the service
+/// itself, a type of the fields `request_message`, `response_message` and `event_message`,
+/// and the event message `<Name>_Event` (`service_msgs/msg/ServiceEventInfo info`, then the
+/// request and the response as sequences of at most one).
+pub(crate) fn service_types(package: &str, s: &Srv) -> [(String, Msg); 2] {
+    let full = |suffix: &str| format!("{package}/srv/{}{suffix}", s.name);
+    let derived = |name: String, fields: Vec<Field>| Msg {
+        package: package.to_string(),
+        dependencies: fields.iter().map(|f| f.ros_type.nested_type_name.clone()).collect(),
+        name,
+        doc: Vec::new(),
+        fields,
+        constants: Vec::new(),
+        text: String::new(),
+    };
+    let service = derived(
+        s.name.clone(),
+        vec![
+            nested_field("request_message", &full("_Request"), None),
+            nested_field("response_message", &full("_Response"), None),
+            nested_field("event_message", &full("_Event"), None),
+        ],
+    );
+    let event = derived(
+        format!("{}_Event", s.name),
+        vec![
+            nested_field("info", "service_msgs/msg/ServiceEventInfo", None),
+            nested_field("request", &full("_Request"), Some(1)),
+            nested_field("response", &full("_Response"), Some(1)),
+        ],
+    );
+    [(full(""), service), (full("_Event"), event)]
 }
 
 fn rust_ident(name: &str) -> String {
@@ -337,7 +443,9 @@ pub(crate) fn type_hash(full_name: &str, types: &BTreeMap<String, (&Path, &Msg)>
     Ok(hash)
 }
 
-fn emit(out: &mut String, m: &Msg, file: &Path, type_hash: &str) {
+/// The Rust struct of `m` (generated from `file`) and its constants. A message without
+/// fields gets rosidl's member for it, so that its CDR bytes are rosidl's too.
+fn emit_struct(out: &mut String, m: &Msg, file: &Path) {
     for d in &m.doc {
         let _ = writeln!(out, "/// {d}");
     }
@@ -353,6 +461,10 @@ fn emit(out: &mut String, m: &Msg, file: &Path, type_hash: &str) {
         }
         let _ = writeln!(out, "    pub {}: {},", rust_ident(&f.name), f.rust_type);
     }
+    if m.fields.is_empty() {
+        let _ = writeln!(out, "    /// The member rosidl gives a message without fields (always 0).");
+        let _ = writeln!(out, "    pub {EMPTY_STRUCTURE_MEMBER}: u8,");
+    }
     let _ = writeln!(out, "}}\n");
     if !m.constants.is_empty() {
         let _ = writeln!(out, "impl {} {{", m.name);
@@ -365,6 +477,11 @@ fn emit(out: &mut String, m: &Msg, file: &Path, type_hash: &str) {
         }
         let _ = writeln!(out, "}}\n");
     }
+}
+
+/// The struct of the message `m` (from `file`) and its `RosMessage` impl.
+fn emit(out: &mut String, m: &Msg, file: &Path, type_hash: &str) {
+    emit_struct(out, m, file);
     let deps: Vec<String> = m.dependencies.iter().map(|d| format!("{d:?}")).collect();
     let _ = writeln!(
         out,
@@ -377,11 +494,44 @@ fn emit(out: &mut String, m: &Msg, file: &Path, type_hash: &str) {
     );
 }
 
+/// The request and response structs of the service `s` (from `file`), its marker type and
+/// its `RosService` impl; `hashes`: of the service, the request, the response and the event.
+fn emit_service(out: &mut String, s: &Srv, file: &Path, hashes: [&str; 4]) {
+    emit_struct(out, &s.request, file);
+    emit_struct(out, &s.response, file);
+    for d in &s.doc {
+        let _ = writeln!(out, "/// {d}");
+    }
+    if !s.doc.is_empty() {
+        let _ = writeln!(out, "///");
+    }
+    let _ =
+        writeln!(out, "/// Generated from `{}`: [`{}`] and [`{}`].", file.display(), s.request.name, s.response.name);
+    let _ = writeln!(out, "#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]");
+    let _ = writeln!(out, "pub struct {};\n", s.name);
+    let [service, request, response, event] = hashes;
+    let _ = writeln!(
+        out,
+        "impl crate::RosService for {name} {{\n    type Request = {req};\n    type Response = {resp};\n    const PACKAGE: &'static str = {package:?};\n    const NAME: &'static str = {name:?};\n    const DEFINITION: &'static str = {text:?};\n    const TYPE_HASH: &'static str = {service:?};\n    const REQUEST_TYPE_HASH: &'static str = {request:?};\n    const RESPONSE_TYPE_HASH: &'static str = {response:?};\n    const EVENT_TYPE_HASH: &'static str = {event:?};\n}}\n",
+        name = s.name,
+        req = s.request.name,
+        resp = s.response.name,
+        package = s.request.package,
+        text = s.text,
+    );
+}
+
+/// The `.msg` files of `dir`, sorted.
 pub(crate) fn msg_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
+    interface_files(dir, "msg")
+}
+
+/// The files of `dir` named `*.<ext>`, sorted.
+fn interface_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, String> {
     let mut files: Vec<PathBuf> = fs::read_dir(dir)
         .map_err(|e| format!("{}: {e}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "msg"))
+        .filter(|p| p.extension().is_some_and(|x| x == ext))
         .collect();
     files.sort();
     Ok(files)
@@ -405,13 +555,37 @@ fn main() -> Result<(), String> {
         }
         parsed.push((package, msgs));
     }
-    let types: BTreeMap<String, (&Path, &Msg)> = parsed
+    let srv_dir = root.join("srv");
+    println!("cargo:rerun-if-changed={}", srv_dir.display());
+    let mut services: Vec<(PathBuf, Srv)> = Vec::new();
+    for file in interface_files(&srv_dir, "srv")? {
+        println!("cargo:rerun-if-changed={}", file.display());
+        let s = parse_srv("wncs_msgs", &file)?;
+        services.push((file.strip_prefix(&root).unwrap_or(&file).to_path_buf(), s));
+    }
+    // What only the services' type hashes need: the service types rosidl derives, and the
+    // event info their event messages use.
+    let build_rs = Path::new("build.rs");
+    let event_info = parse_text("service_msgs", "ServiceEventInfo", SERVICE_EVENT_INFO, build_rs, 0)?;
+    let derived: Vec<(&Path, [(String, Msg); 2])> =
+        services.iter().map(|(f, s)| (f.as_path(), service_types("wncs_msgs", s))).collect();
+    let mut types: BTreeMap<String, (&Path, &Msg)> = parsed
         .iter()
         .flat_map(|(package, msgs)| {
             msgs.iter().map(move |(f, m)| (format!("{package}/msg/{}", m.name), (f.as_path(), m)))
         })
         .collect();
-    let mut out = String::from("// Generated by msgs/build.rs from the .msg files. Do not edit.\n\n");
+    types.insert("service_msgs/msg/ServiceEventInfo".into(), (build_rs, &event_info));
+    for (f, s) in &services {
+        types.insert(format!("wncs_msgs/srv/{}_Request", s.name), (f.as_path(), &s.request));
+        types.insert(format!("wncs_msgs/srv/{}_Response", s.name), (f.as_path(), &s.response));
+    }
+    for (f, both) in &derived {
+        for (name, m) in both {
+            types.insert(name.clone(), (f, m));
+        }
+    }
+    let mut out = String::from("// Generated by msgs/build.rs from the .msg and .srv files. Do not edit.\n\n");
     let mut registry = Vec::new();
     let mut hashes = Vec::new();
     for (package, msgs) in &parsed {
@@ -441,14 +615,37 @@ fn main() -> Result<(), String> {
             );
         }
     }
+    let mut body = String::new();
+    let mut service_registry = Vec::new();
+    for (rel, s) in &services {
+        let full_name = format!("wncs_msgs/srv/{}", s.name);
+        let hash = |suffix: &str| type_hash(&format!("{full_name}{suffix}"), &types);
+        emit_service(&mut body, s, rel, [&hash("")?, &hash("_Request")?, &hash("_Response")?, &hash("_Event")?]);
+        service_registry.push(format!("({full_name:?}, {:?})", s.text));
+        for (suffix, konst) in [
+            ("", "TYPE_HASH"),
+            ("_Request", "REQUEST_TYPE_HASH"),
+            ("_Response", "RESPONSE_TYPE_HASH"),
+            ("_Event", "EVENT_TYPE_HASH"),
+        ] {
+            hashes.push(format!("(\"{full_name}{suffix}\", <srv::{} as RosService>::{konst})", s.name));
+        }
+    }
+    let body = body.lines().map(|l| if l.is_empty() { String::new() } else { format!("    {l}") }).collect::<Vec<_>>();
+    let _ = writeln!(out, "/// Services of `wncs_msgs` (`srv/*.srv`).\npub mod srv {{\n{}\n}}\n", body.join("\n"));
     let _ = writeln!(
         out,
-        "/// Every interface of the crate: `(pkg/msg/Type, .msg text)`.\npub const DEFINITIONS: &[(&str, &str)] = &[{}];",
+        "/// Every service of the crate: `(pkg/srv/Type, .srv text)`.\npub const SERVICES: &[(&str, &str)] = &[{}];",
+        service_registry.join(", ")
+    );
+    let _ = writeln!(
+        out,
+        "/// Every message of the crate: `(pkg/msg/Type, .msg text)`.\npub const DEFINITIONS: &[(&str, &str)] = &[{}];",
         registry.join(", ")
     );
     let _ = writeln!(
         out,
-        "/// Every interface of the crate: `(pkg/msg/Type, RosMessage::TYPE_HASH)` (REP 2011).\npub const TYPE_HASHES: &[(&str, &str)] = &[{}];",
+        "/// Every interface of the crate and its REP 2011 type hash: `(pkg/msg/Type, RosMessage::TYPE_HASH)`, and per service `(pkg/srv/Type, RosService::TYPE_HASH)` and its `_Request`, `_Response` and `_Event` with their `RosService` hashes.\npub const TYPE_HASHES: &[(&str, &str)] = &[{}];",
         hashes.join(", ")
     );
     let dest = PathBuf::from(std::env::var("OUT_DIR").map_err(|e| e.to_string())?).join("generated.rs");

@@ -3,13 +3,14 @@
 <package format="3">
   <name>wncs_msgs</name>
   <version>0.1.0</version>
-  <description>Messages of the wncs node suite: TDMA-stamped measurements, commands, state and fault estimates, alarms, fault injections, slot ticks.</description>
+  <description>Messages of the wncs node suite: TDMA-stamped measurements, commands, state and fault estimates, alarms, fault injections, slot ticks; services to list, set and clear the fault injector's faults.</description>
   <maintainer email="wncs@example.com">wncs developers</maintainer>
   <license>MIT OR Apache-2.0</license>
 
   <buildtool_depend>ament_cmake</buildtool_depend>
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
   <depend>std_msgs</depend>
+  <depend>service_msgs</depend>
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
 

@@ -1,10 +1,13 @@
 //! `wncs_msgs`: the Rust side of the ROS 2 interface package of the same name
 //! (DESIGN.md section 5).
 //!
-//! The types are generated at build time from `msg/*.msg` (and, for the standard
-//! interfaces the nodes use, from `ros_interfaces/<package>/msg/*.msg`) by `build.rs`, so
-//! the `.msg` files are the single source of truth: field names, types and order here
-//! are those of the files, which is what makes the CDR bytes match rosidl's.
+//! The types are generated at build time from `msg/*.msg` and `srv/*.srv` (and, for the
+//! standard interfaces the nodes use, from `ros_interfaces/<package>/msg/*.msg`) by
+//! `build.rs`, so the interface files are the single source of truth: field names, types
+//! and order here are those of the files, which is what makes the CDR bytes match rosidl's.
+//! A service `srv/SetFault.srv` becomes [`srv::SetFault`] ([`RosService`]) with the structs
+//! `srv::SetFaultRequest` and `srv::SetFaultResponse` (rosidl's `SetFault_Request` and
+//! `SetFault_Response`).
 //!
 //! ```
 //! use wncs_msgs::{msg::FaultEstimate, RosMessage};
@@ -47,13 +50,76 @@ pub trait RosMessage:
     }
 }
 
+/// What every generated service knows about itself (`srv/<Name>.srv`).
+///
+/// ```
+/// use wncs_msgs::{srv::SetFault, type_hash, RosService};
+/// assert_eq!(SetFault::ros_type_name(), "wncs_msgs/srv/SetFault");
+/// assert_eq!(SetFault::dds_request_type_name(), "wncs_msgs::srv::dds_::SetFault_Request_");
+/// assert_eq!(type_hash("wncs_msgs/srv/SetFault_Response"), Some(SetFault::RESPONSE_TYPE_HASH));
+/// ```
+pub trait RosService {
+    /// The request (`<Name>_Request` in ROS 2).
+    type Request: serde::Serialize
+        + serde::de::DeserializeOwned
+        + Clone
+        + std::fmt::Debug
+        + PartialEq
+        + Default
+        + Send
+        + Sync
+        + 'static;
+    /// The response (`<Name>_Response` in ROS 2).
+    type Response: serde::Serialize
+        + serde::de::DeserializeOwned
+        + Clone
+        + std::fmt::Debug
+        + PartialEq
+        + Default
+        + Send
+        + Sync
+        + 'static;
+    /// The interface package, e.g. `wncs_msgs`.
+    const PACKAGE: &'static str;
+    /// The service name, e.g. `SetFault`.
+    const NAME: &'static str;
+    /// The `.srv` text, verbatim.
+    const DEFINITION: &'static str;
+    /// The REP 2011 type hash of the service (as [`RosMessage::TYPE_HASH`]: rosidl hashes
+    /// a service as a type with the fields `request_message`, `response_message` and
+    /// `event_message`).
+    const TYPE_HASH: &'static str;
+    /// The type hash of `<Name>_Request`.
+    const REQUEST_TYPE_HASH: &'static str;
+    /// The type hash of `<Name>_Response`.
+    const RESPONSE_TYPE_HASH: &'static str;
+    /// The type hash of `<Name>_Event` (what service introspection publishes).
+    const EVENT_TYPE_HASH: &'static str;
+
+    /// `pkg/srv/Type`, the name ROS 2 tools print.
+    fn ros_type_name() -> String {
+        format!("{}/srv/{}", Self::PACKAGE, Self::NAME)
+    }
+
+    /// The DDS type name of the request: `pkg::srv::dds_::Type_Request_`.
+    fn dds_request_type_name() -> String {
+        format!("{}::srv::dds_::{}_Request_", Self::PACKAGE, Self::NAME)
+    }
+
+    /// The DDS type name of the response: `pkg::srv::dds_::Type_Response_`.
+    fn dds_response_type_name() -> String {
+        format!("{}::srv::dds_::{}_Response_", Self::PACKAGE, Self::NAME)
+    }
+}
+
 /// The `.msg` text of `pkg/msg/Type`, if the crate has it.
 pub fn definition(full_name: &str) -> Option<&'static str> {
     DEFINITIONS.iter().find(|(n, _)| *n == full_name).map(|(_, t)| *t)
 }
 
-/// The REP 2011 type hash ([`RosMessage::TYPE_HASH`], `RIHS01_...`) of `pkg/msg/Type`, if
-/// the crate has the type.
+/// The REP 2011 type hash ([`RosMessage::TYPE_HASH`], `RIHS01_...`) of `pkg/msg/Type`, or
+/// of a service `pkg/srv/Type` and its `_Request`, `_Response` and `_Event`
+/// ([`RosService`]), if the crate has the type.
 ///
 /// ```
 /// use wncs_msgs::{std_msgs::msg::Header, type_hash, RosMessage};

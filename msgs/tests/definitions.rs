@@ -1,7 +1,7 @@
 //! The generated types against their `.msg` files and the rosidl package description.
 
 use wncs_msgs::msg::{FaultAlarm, FaultEstimate, Measurement};
-use wncs_msgs::{definition, RosMessage, DEFINITIONS};
+use wncs_msgs::{definition, RosMessage, DEFINITIONS, SERVICES};
 
 /// Every nested type a message names is itself generated, so a schema with its full
 /// dependency text (rosbag2, issue 7) can always be assembled.
@@ -32,18 +32,38 @@ fn fields_follow_the_msg_file() {
 
 /// `CMakeLists.txt` hands rosidl exactly the files the crate is generated from.
 #[test]
-fn cmake_lists_every_msg_file() {
+fn cmake_lists_every_msg_and_srv_file() {
     let root = env!("CARGO_MANIFEST_DIR");
     let cmake = std::fs::read_to_string(format!("{root}/CMakeLists.txt")).unwrap();
-    let mut listed: Vec<String> = cmake
-        .lines()
-        .filter_map(|l| l.trim().strip_prefix("\"msg/")?.strip_suffix(".msg\"").map(String::from))
-        .collect();
-    let mut generated: Vec<String> =
-        DEFINITIONS.iter().filter_map(|(n, _)| n.strip_prefix("wncs_msgs/msg/").map(String::from)).collect();
-    listed.sort();
-    generated.sort();
-    assert_eq!(listed, generated);
+    for (kind, registry) in [("msg", DEFINITIONS), ("srv", SERVICES)] {
+        let mut listed: Vec<String> = cmake
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix(&format!("\"{kind}/"))?.strip_suffix(&format!(".{kind}\"")))
+            .map(String::from)
+            .collect();
+        let prefix = format!("wncs_msgs/{kind}/");
+        let mut generated: Vec<String> =
+            registry.iter().filter_map(|(n, _)| n.strip_prefix(&prefix).map(String::from)).collect();
+        listed.sort();
+        generated.sort();
+        assert_eq!(listed, generated, "{kind}");
+    }
+}
+
+/// A service's request and response follow the two halves of its `.srv` file; a request
+/// without fields has rosidl's member for it (one byte in CDR, as rclpy sends it).
+#[test]
+fn services_follow_the_srv_file() {
+    use wncs_msgs::srv::{
+        ClearFaultResponse, ListFaultsRequest, ListFaultsResponse, SetFaultRequest, SetFaultResponse,
+    };
+    let _ = ListFaultsRequest { structure_needs_at_least_one_member: 0 };
+    let _ = ListFaultsResponse { faults: Vec::new(), active: Vec::new() };
+    let _ = SetFaultRequest { fault: wncs_msgs::msg::FaultInjection::default() };
+    let _ = SetFaultResponse { accepted: false, message: String::new() };
+    let _ = ClearFaultResponse { cleared: 0, message: String::new() };
+    let (_, text) = SERVICES.iter().find(|(n, _)| *n == "wncs_msgs/srv/SetFault").unwrap();
+    assert!(text.contains("FaultInjection fault") && text.contains("\n---\n"), "{text}");
 }
 
 /// Slot stamps are exact in integer nanoseconds for 1 ms slots.

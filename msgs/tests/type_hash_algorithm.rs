@@ -42,3 +42,22 @@ fn a_missing_nested_type_names_the_file() {
     std::fs::remove_dir_all(&dir).unwrap();
     assert!(err.contains("Uses.msg") && err.contains("other_pkg/msg/Missing"), "{err}");
 }
+
+/// A `.srv` file without exactly one `---` line is a build error naming the file; the
+/// response's lines are numbered as in the file.
+#[test]
+fn a_service_needs_one_separator() {
+    let dir = std::env::temp_dir().join(format!("wncs-msgs-srv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("Bad.srv");
+    std::fs::write(&file, "string name\n").unwrap();
+    let none = build::parse_srv("wncs_msgs", &file).err().unwrap();
+    std::fs::write(&file, "string name\n---\nbool ok extra\n").unwrap();
+    let default = build::parse_srv("wncs_msgs", &file).err().unwrap();
+    std::fs::write(&file, "string name\n---\nbool ok\n").unwrap();
+    let good = build::parse_srv("wncs_msgs", &file).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(none.contains("Bad.srv") && none.contains("found 0"), "{none}");
+    assert!(default.contains("Bad.srv:3:"), "{default}");
+    assert_eq!((good.request.name.as_str(), good.response.name.as_str()), ("BadRequest", "BadResponse"));
+}

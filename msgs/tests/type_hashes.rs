@@ -2,11 +2,12 @@
 //! (rosidl_generator_type_description) computed for the same types: the fixture
 //! `tests/data/type_hashes.json`, made from the rosidl build of `msgs/` and the ROS 2
 //! wheels' type descriptions by `tests/data/make_type_hashes.py` (and checked against a
-//! fresh rosidl build by `tests/python/test_msgs.py`).
+//! fresh rosidl build by `tests/python/test_msgs.py`). Services included: their hashes are of
+//! rosidl's service description, with the request, response and event messages it derives.
 
 use std::collections::BTreeMap;
 
-use wncs_msgs::{type_hash, RosMessage, DEFINITIONS, TYPE_HASHES};
+use wncs_msgs::{type_hash, RosMessage, RosService, DEFINITIONS, SERVICES, TYPE_HASHES};
 
 /// The fixture: `pkg/msg/Type` -> `RIHS01_...`.
 fn rosidl_hashes() -> BTreeMap<String, String> {
@@ -31,17 +32,41 @@ fn every_type_hash_is_rosidls() {
 }
 
 /// The fixture lists exactly the generated types: none is missing (and so unchecked), none
-/// is stale.
+/// is stale. A service counts as itself, its request, its response and its event.
 #[test]
 fn the_fixture_covers_every_generated_type() {
     let fixture: Vec<String> = rosidl_hashes().into_keys().collect();
     let mut generated: Vec<String> = DEFINITIONS.iter().map(|(n, _)| n.to_string()).collect();
+    for (service, _) in SERVICES {
+        generated.extend(["", "_Request", "_Response", "_Event"].map(|part| format!("{service}{part}")));
+    }
     generated.sort();
     let mut hashed: Vec<String> = TYPE_HASHES.iter().map(|(n, _)| n.to_string()).collect();
     hashed.sort();
     assert_eq!(hashed, generated, "TYPE_HASHES and DEFINITIONS list different types");
     assert_eq!(fixture, generated, "tests/data/type_hashes.json (rerun make_type_hashes.py)");
-    assert!(generated.len() >= 14, "{}", generated.len());
+    assert!(generated.len() >= 26, "{}", generated.len());
+}
+
+/// Each service's consts are the ones the registry and `type_hash()` give.
+#[test]
+fn service_consts_and_lookup() {
+    fn check<S: RosService>() {
+        let name = S::ros_type_name();
+        let parts = [
+            ("", S::TYPE_HASH),
+            ("_Request", S::REQUEST_TYPE_HASH),
+            ("_Response", S::RESPONSE_TYPE_HASH),
+            ("_Event", S::EVENT_TYPE_HASH),
+        ];
+        for (part, hash) in parts {
+            assert_eq!(type_hash(&format!("{name}{part}")), Some(hash), "{name}{part}");
+        }
+        assert!(SERVICES.contains(&(name.as_str(), S::DEFINITION)), "{name}");
+    }
+    check::<wncs_msgs::srv::ListFaults>();
+    check::<wncs_msgs::srv::SetFault>();
+    check::<wncs_msgs::srv::ClearFault>();
 }
 
 /// The trait const, the registry and `type_hash()` agree, and the format is REP 2011's.

@@ -231,3 +231,108 @@ def test_rclpy_bias_example(tmp_path):
     assert 2.0 <= t_alarm - crossing <= 2.0 + 0.025, (crossing, t_alarm)
     assert score["alarm_delay_s"] == pytest.approx(t_alarm - slot * 1e-3, abs=1e-6)
     assert summary["false_alarms"] == 0
+
+
+def call(node, client, request, timeout=10.0):
+    """The response of one service call (failing the test if none comes in `timeout` s)."""
+    future = client.call_async(request)
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    assert future.done(), f"{client.srv_name}: no response in {timeout} s"
+    return future.result()
+
+
+def test_services_list_set_clear(tmp_path):
+    """The fault injector's services from real rclpy, before the first slot of a lockstep run:
+    list shows the fault file's fault, set adds one that then acts on the proxied topic (its
+    events and score), clear removes one, a bad set is rejected with the field named."""
+    from wncs_msgs.srv import ClearFault, ListFaults, SetFault
+
+    faults = tmp_path / "faults.yaml"
+    faults.write_text("faults:\n  - {name: file_b, topic: /tank2/level, channel: tank2.sensor, kind: bias,"
+                      " magnitude: 0.03, start_slot: 2400, end_slot: 4800}\n")
+    launch_file = tmp_path / "launch.yaml"
+    launch_file.write_text(
+        "launch:\n"
+        f"  scenario: {ROOT / 'params' / 'scenarios' / 'fault_free.yaml'}\n"
+        "  mode: lockstep\n"
+        "  periods: 500\n"
+        "  supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}\n"
+        f"  fault_injector: {{topics: [/tank2/level], faults: {faults}}}\n")
+    out = tmp_path / "out"
+    rclpy.init()
+    node = rclpy.create_node("wncs_probe_services")
+    seen = {"events": [], "fwd": [], "raw": []}
+    node.create_subscription(FaultInjection, "/fault_injection/events", seen["events"].append, LATCHED)
+    subs = [node.create_subscription(Measurement, "/tank2/level", seen["fwd"].append, DEEP),
+            node.create_subscription(Measurement, "/tank2/level_raw", seen["raw"].append, DEEP)]
+    clients = {name: node.create_client(ty, f"/fault_injector/{name}")
+               for name, ty in (("list_faults", ListFaults), ("set_fault", SetFault),
+                                ("clear_fault", ClearFault))}
+    suite = launch(launch_file, out, 20)
+    try:
+        for name, client in clients.items():
+            assert client.wait_for_service(timeout_sec=20), f"/fault_injector/{name} not served"
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not all(s.get_publisher_count() for s in subs):
+            rclpy.spin_once(node, timeout_sec=0.05)
+
+        def listed():
+            r = call(node, clients["list_faults"], ListFaults.Request())
+            assert len(r.faults) == len(r.active)
+            return {f.name: (f, a) for f, a in zip(r.faults, r.active)}
+
+        def set_fault(**fields):
+            fault = FaultInjection(topic="/tank2/level", channel="tank2.sensor", kind="bias",
+                                   magnitude=0.05, start_slot=6000, end_slot=10800)
+            for k, v in fields.items():
+                setattr(fault, k, v)
+            return call(node, clients["set_fault"], SetFault.Request(fault=fault))
+
+        before = listed()
+        assert set(before) == {"file_b"}, before
+        fault, active = before["file_b"]
+        assert (fault.kind, fault.magnitude, fault.start_slot, fault.end_slot, active) == \
+            ("bias", 0.03, 2400, 4800, False)
+        # Rejected, with the field named; nothing changes.
+        for bad, field in (({"name": "bad", "kind": "wobble"}, "kind"),
+                           ({"name": "bad", "start_slot": 9000, "end_slot": 8000}, "end_slot"),
+                           ({"name": "bad", "topic": "/tank1/level"}, "topic"), ({}, "name")):
+            r = set_fault(**bad)
+            assert not r.accepted and r.message.startswith(field + ":"), (bad, r.message)
+        assert set(listed()) == {"file_b"}
+        # Accepted: listed until cleared.
+        r = set_fault(name="svc_b")
+        assert r.accepted and "svc_b" in r.message, r.message
+        assert set_fault(name="svc_tmp", start_slot=100, end_slot=200).accepted
+        assert set(listed()) == {"file_b", "svc_b", "svc_tmp"}
+        assert listed()["svc_b"][0].end_slot == 10800
+        r = call(node, clients["clear_fault"], ClearFault.Request(name="svc_tmp"))
+        assert r.cleared == 1, r.message
+        r = call(node, clients["clear_fault"], ClearFault.Request(name="no_such_fault"))
+        assert r.cleared == 0 and "no fault" in r.message, r.message
+        assert set(listed()) == {"file_b", "svc_b"}
+        spin_while(node, suite, 240)
+        code, log = finish(suite, 10)
+    finally:
+        if suite.poll() is None:
+            suite.kill()
+        node.destroy_node()
+        rclpy.shutdown()
+    assert code == 0, log
+    act = {e.name: e.slot for e in seen["events"] if e.action == FaultInjection.ACTIVATED}
+    deact = {e.name: e.slot for e in seen["events"] if e.action == FaultInjection.DEACTIVATED}
+    assert set(act) == {"file_b", "svc_b"}, act  # the cleared one never acted
+    assert 6000 <= act["svc_b"] < 6000 + 24 and 10800 <= deact["svc_b"] < 10800 + 24, (act, deact)
+    assert 2400 <= act["file_b"] < 2400 + 24
+    # The set fault acted on the proxied topic, exactly in its window.
+    raw = {m.slot: m for m in seen["raw"]}
+    fwd = {m.slot: m for m in seen["fwd"]}
+    assert raw and set(raw) == set(fwd), "the probe missed messages of /tank2/level"
+    for s in sorted(raw):
+        add = 0.05 if 6000 <= s < 10800 else 0.03 if 2400 <= s < 4800 else 0.0
+        assert fwd[s].values[0] == raw[s].values[0] + add, s
+    summary = json.loads((out / "summary.json").read_text())
+    scores = {s["name"]: s for s in summary["injections"]}
+    assert set(scores) == {"file_b", "svc_b"}, scores
+    assert scores["svc_b"]["activated_s"] == pytest.approx(act["svc_b"] * 1e-3)
+    assert scores["svc_b"]["deactivated_s"] == pytest.approx(deact["svc_b"] * 1e-3)

@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Regenerate type_hashes.json: the REP 2011 type hashes (RIHS01) rosidl computed for every type
-wncs_msgs generates ("pkg/msg/Type" -> "RIHS01_..."), the fixture of msgs/tests/type_hashes.rs.
+wncs_msgs generates ("pkg/msg/Type" -> "RIHS01_...", and for each service "pkg/srv/Type" and its
+_Request, _Response and _Event), the fixture of msgs/tests/type_hashes.rs.
 
 The hashes are read from the JSON rosidl_generator_type_description writes (its "type_hashes"):
 wncs_msgs' own from the rosidl build of msgs/ (scripts/setup-python: target/ros/wncs_msgs), the
@@ -19,11 +20,17 @@ ROOT = MSGS.parent
 FIXTURE = HERE / "type_hashes.json"
 
 
+SERVICE_PARTS = ("", "_Request", "_Response", "_Event")
+
+
 def generated_types():
-    """pkg/msg/Type of every .msg file the crate generates a type from (as build.rs finds them)."""
+    """pkg/msg/Type of every .msg file the crate generates a type from (as build.rs finds them),
+    and per .srv file pkg/srv/Type with its _Request, _Response and _Event."""
     dirs = {"wncs_msgs": MSGS / "msg"}
     dirs.update({p.name: p / "msg" for p in (MSGS / "ros_interfaces").iterdir() if p.is_dir()})
-    return sorted(f"{pkg}/msg/{f.stem}" for pkg, d in dirs.items() for f in d.glob("*.msg"))
+    msgs = [f"{pkg}/msg/{f.stem}" for pkg, d in dirs.items() for f in d.glob("*.msg")]
+    srvs = [f"wncs_msgs/srv/{f.stem}{part}" for f in (MSGS / "srv").glob("*.srv") for part in SERVICE_PARTS]
+    return sorted(msgs + srvs)
 
 
 def share_dirs():
@@ -32,16 +39,19 @@ def share_dirs():
 
 
 def rosidl_hashes(types, shares=None):
-    """{pkg/msg/Type: hash} from rosidl's <share>/<pkg>/msg/<Type>.json, for each of types."""
+    """{pkg/msg/Type: hash} from rosidl's <share>/<pkg>/msg/<Type>.json, for each of types (a
+    service's types from <share>/<pkg>/srv/<Service>.json)."""
     out, shares = {}, shares or share_dirs()
     for name in types:
-        pkg, _, typ = name.split("/")
+        pkg, kind, typ = name.split("/")
+        if kind == "srv":
+            typ = next((typ[: -len(p)] for p in SERVICE_PARTS[1:] if typ.endswith(p)), typ)
         for share in shares:
-            path = share / pkg / "msg" / f"{typ}.json"
+            path = share / pkg / kind / f"{typ}.json"
             if path.exists():
                 break
         else:
-            raise SystemExit(f"no rosidl type description {pkg}/msg/{typ}.json in"
+            raise SystemExit(f"no rosidl type description {pkg}/{kind}/{typ}.json in"
                              f" {[str(s) for s in shares]} (run scripts/setup-python)")
         described = json.loads(path.read_text())["type_hashes"]
         out[name] = {h["type_name"]: h["hash_string"] for h in described}[name]

@@ -3,22 +3,31 @@
 //!
 //! Injections come from the launch file's fault file and live from
 //! `/fault_injection/command` (FaultInjection SET replaces by name, CLEAR removes by name
-//! or, with an empty name, all). Every activation and deactivation, at the first message
-//! of the proxied topic inside (past) the window, is published on
-//! `/fault_injection/events` with the injection's fields and the slot: the ground truth
-//! the supervisor scores against.
+//! or, with an empty name, all) or from the node's services (`wncs_msgs/srv`):
+//! `/fault_injector/list_faults` (ListFaults), `/fault_injector/set_fault` (SetFault: the
+//! same as a SET, but a rejected fault is answered with the bad field) and
+//! `/fault_injector/clear_fault` (ClearFault: the same as a CLEAR, answered with how many
+//! were cleared). The command topic and the services go through one code path,
+//! [`Faults`]. Every activation and deactivation, at the first message of the proxied
+//! topic inside (past) the window, is published on `/fault_injection/events` with the
+//! injection's fields and the slot: the ground truth the supervisor scores against.
 //!
 //! The injector forwards as messages arrive and so never holds the clock back: it reports
 //! the whole run done once it is ready. In lockstep a live command acts from the first
 //! message of its window not yet forwarded; send it with `start_slot` ahead of the run
-//! and the run stays deterministic (the event says from which slot it acted).
+//! and the run stays deterministic (the event says from which slot it acted). The services
+//! are answered from the same loop without waiting, in both clock modes.
 
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
-use anyhow::Result;
+use anyhow::{anyhow, Context as _, Result};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{Name, QosProfile, Server, ServiceMapping, ServiceTypeName};
 use std::time::{Duration, Instant};
 use wncs::sim::injection::{Injection, InjectionSpec, Packet, Proxy};
 use wncs_msgs::msg::{Command, FaultInjection, Measurement};
+use wncs_msgs::srv::{ClearFault, ClearFaultResponse, ListFaults, ListFaultsResponse, SetFault, SetFaultResponse};
+use wncs_msgs::RosService;
 
 /// A proxied message type.
 trait Proxied: wncs_msgs::RosMessage + crate::runtime::Slotted {
@@ -75,9 +84,192 @@ impl Live {
     }
 }
 
-fn event(ctx: &NodeCtx<'_>, action: u8, i: &Injection, slot: u64) -> FaultInjection {
+/// The injector's faults and what a SET, a CLEAR and a listing do to them: the one code
+/// path of `/fault_injection/command` and the services.
+struct Faults {
+    /// Every injection set so far, cleared ones too until their deactivation is published.
+    live: Vec<Live>,
+    /// The proxied topics (a fault on another one is rejected).
+    proxied: Vec<String>,
+    /// TDMA units a period: the length of a drop pattern.
+    theta: usize,
+}
+
+impl Faults {
+    /// The faults of the fault file, for the `proxied` topics of a schedule of `theta` units.
+    fn new(injections: &[Injection], proxied: &[String], theta: usize) -> Self {
+        Faults { live: injections.iter().cloned().map(Live::new).collect(), proxied: proxied.to_vec(), theta }
+    }
+
+    /// SET `c` (its `action` is not looked at): replaces the fault of the same name, which
+    /// stops acting now (its deactivation event goes out with the next message of its
+    /// topic). Returns what was set, or the bad field and why (`"kind: unknown kind `x`"`);
+    /// a rejected fault changes nothing.
+    fn set(&mut self, c: &FaultInjection) -> Result<String, String> {
+        if c.name.is_empty() {
+            return Err("name: must not be empty (a CLEAR of the empty name clears every fault)".into());
+        }
+        let i = spec_of(c).build().map_err(|(field, m)| format!("{field}: {m}"))?;
+        if !c.pattern.is_empty() && c.pattern.len() != self.theta {
+            return Err(format!("pattern: needs {} entries, one per TDMA unit, not {}", self.theta, c.pattern.len()));
+        }
+        if !self.proxied.contains(&i.topic) {
+            return Err(format!("topic: {} is not a proxied topic (proxied: {:?})", i.topic, self.proxied));
+        }
+        let done = format!(
+            "SET {} on {} ({} {}) slots {}..{}",
+            i.name,
+            i.topic,
+            i.kind.name(),
+            i.magnitude,
+            i.start_slot,
+            c.end_slot
+        );
+        self.clear(&i.name);
+        self.live.push(Live::new(i));
+        Ok(done)
+    }
+
+    /// CLEAR the fault `name` or, with an empty name, every fault: each ends at the next
+    /// message of its topic (the deactivation event names that slot). Returns how many
+    /// faults were cleared.
+    fn clear(&mut self, name: &str) -> usize {
+        let mut cleared = 0;
+        for l in self.live.iter_mut().filter(|l| !l.cleared && (name.is_empty() || l.injection.name == name)) {
+            l.cleared = true;
+            cleared += 1;
+        }
+        cleared
+    }
+
+    /// The faults not cleared, as SET commands stamped at slot 0 (`t_slot` seconds a slot),
+    /// and per fault whether it acts now (activated, not yet deactivated).
+    fn list(&self, t_slot: f64) -> ListFaultsResponse {
+        let listed = self.live.iter().filter(|l| !l.cleared);
+        ListFaultsResponse {
+            faults: listed.clone().map(|l| event(t_slot, FaultInjection::SET, &l.injection, 0)).collect(),
+            active: listed.map(|l| l.activated && !l.deactivated).collect(),
+        }
+    }
+}
+
+/// What a CLEAR of `name` that cleared `n` faults reports.
+fn cleared_message(name: &str, n: usize) -> String {
+    match (name.is_empty(), n) {
+        (true, _) => format!("CLEAR all: {n} cleared"),
+        (false, 0) => format!("CLEAR {name}: no fault of that name"),
+        (false, _) => format!("CLEAR {name}: {n} cleared"),
+    }
+}
+
+/// A `wncs_msgs` service request or response as ros2-client sends and receives it (its
+/// `Message`, which a type of another crate cannot implement here); the CDR bytes are the
+/// inner type's.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+struct Wire<T>(T);
+
+impl<T: serde::Serialize + serde::de::DeserializeOwned> ros2_client::Message for Wire<T> {}
+
+/// The QoS of the services: rmw's services default (reliable, volatile, keep last 10).
+const SERVICE_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .durability(Durability::Volatile)
+    .history(History::KeepLast { depth: 10 });
+
+/// A service of the injector, answered from its loop without waiting.
+struct Service<S: RosService> {
+    server: Server<Wire<S::Request>, Wire<S::Response>>,
+    /// The service's name, for the log.
+    name: String,
+}
+
+impl<S: RosService> Service<S> {
+    /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`), with the service
+    /// mapping of rmw_fastrtps (DDS-RPC "enhanced").
+    fn new(ctx: &mut NodeCtx<'_>, base: &str) -> Result<Self> {
+        let namespace = format!("/{}", ctx.role.name());
+        let name = format!("{namespace}/{base}");
+        let ros_name = Name::new(&namespace, base).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
+        let server = ctx
+            .node
+            .create_server(
+                ServiceMapping::Enhanced,
+                &ros_name,
+                &ServiceTypeName::new(S::PACKAGE, S::NAME),
+                SERVICE_QOS,
+                SERVICE_QOS,
+            )
+            .with_context(|| format!("{}: service {name}", ctx.role.name()))?;
+        Ok(Service { server, name })
+    }
+
+    /// Answers every request that has arrived with `answer`; returns whether there was
+    /// one. A request that cannot be read or answered is logged, never fatal.
+    fn serve(&self, ctx: &NodeCtx<'_>, mut answer: impl FnMut(S::Request) -> S::Response) -> bool {
+        let mut any = false;
+        loop {
+            match self.server.receive_request() {
+                Ok(Some((id, Wire(request)))) => {
+                    any = true;
+                    if let Err(e) = self.server.send_response(id, Wire(answer(request))) {
+                        ctx.log(&format!("{}: answering a request: {e:?}", self.name));
+                    }
+                }
+                Ok(None) => return any,
+                Err(e) => {
+                    ctx.log(&format!("{}: reading a request: {e:?}", self.name));
+                    return any;
+                }
+            }
+        }
+    }
+}
+
+/// The injector's three services.
+struct Services {
+    list: Service<ListFaults>,
+    set: Service<SetFault>,
+    clear: Service<ClearFault>,
+}
+
+impl Services {
+    fn new(ctx: &mut NodeCtx<'_>) -> Result<Self> {
+        Ok(Services {
+            list: Service::new(ctx, "list_faults")?,
+            set: Service::new(ctx, "set_fault")?,
+            clear: Service::new(ctx, "clear_fault")?,
+        })
+    }
+
+    /// Answers what has arrived; returns whether anything had.
+    fn serve(&self, ctx: &NodeCtx<'_>, faults: &mut Faults) -> bool {
+        let t_slot = ctx.suite.t_slot();
+        let listed = self.list.serve(ctx, |_| faults.list(t_slot));
+        let set = self.set.serve(ctx, |r| {
+            let outcome = faults.set(&r.fault);
+            match &outcome {
+                Ok(done) => ctx.log(&format!("{}: {done}", self.set.name)),
+                Err(e) => ctx.log(&format!("{}: {e}: rejected", self.set.name)),
+            }
+            let accepted = outcome.is_ok();
+            SetFaultResponse { accepted, message: outcome.unwrap_or_else(|e| e) }
+        });
+        let cleared = self.clear.serve(ctx, |r| {
+            let n = faults.clear(&r.name);
+            let message = cleared_message(&r.name, n);
+            ctx.log(&format!("{}: {message}", self.clear.name));
+            ClearFaultResponse { cleared: u32::try_from(n).unwrap_or(u32::MAX), message }
+        });
+        listed || set || cleared
+    }
+}
+
+/// The FaultInjection of `i` with `action` and `slot`, stamped with the slot's time
+/// (`t_slot` seconds a slot).
+fn event(t_slot: f64, action: u8, i: &Injection, slot: u64) -> FaultInjection {
     FaultInjection {
-        header: wncs_msgs::slot_header(slot, ctx.suite.t_slot(), "fault_injector"),
+        header: wncs_msgs::slot_header(slot, t_slot, "fault_injector"),
         action,
         name: i.name.clone(),
         topic: i.topic.clone(),
@@ -124,11 +316,11 @@ impl<M: Proxied> Link<M> {
             for l in live.iter_mut().filter(|l| l.injection.topic == self.topic) {
                 if !l.activated && !l.cleared && l.injection.active(slot) {
                     l.activated = true;
-                    events.send(event(ctx, FaultInjection::ACTIVATED, &l.injection, slot))?;
+                    events.send(event(ctx.suite.t_slot(), FaultInjection::ACTIVATED, &l.injection, slot))?;
                 } else if l.activated && !l.deactivated && (l.cleared || slot >= l.injection.end_slot) {
                     // The event's slot is when it stopped acting (a clear ends it early).
                     l.deactivated = true;
-                    events.send(event(ctx, FaultInjection::DEACTIVATED, &l.injection, slot))?;
+                    events.send(event(ctx.suite.t_slot(), FaultInjection::DEACTIVATED, &l.injection, slot))?;
                 }
             }
             let active: Vec<&Injection> =
@@ -173,6 +365,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     }
     let mut control: In<FaultInjection> = ctx.subscribe(topic::INJECTION_COMMAND)?;
     let events: Out<FaultInjection> = ctx.publish(topic::INJECTION_EVENTS)?;
+    let services = Services::new(ctx)?;
     let mut endpoints: Vec<&dyn Endpoint> = vec![&control, &events];
     for l in &measurements {
         endpoints.extend([&l.input as &dyn Endpoint, &l.output]);
@@ -182,17 +375,17 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     }
     ctx.ready(&endpoints).await?;
     ctx.ack(suite.end_slot)?;
-    let mut live: Vec<Live> = suite.injections.iter().cloned().map(Live::new).collect();
+    let mut faults = Faults::new(&suite.injections, &suite.proxied, suite.scenario.model.schedule.theta());
     loop {
         for c in control.drain()? {
-            apply_command(ctx, &mut live, &c);
+            apply_command(ctx, &mut faults, &c);
         }
-        let mut busy = false;
+        let mut busy = services.serve(ctx, &mut faults);
         for l in &mut measurements {
-            busy |= l.pump(ctx, &mut live, &events)?;
+            busy |= l.pump(ctx, &mut faults.live, &events)?;
         }
         for l in &mut commands {
-            busy |= l.pump(ctx, &mut live, &events)?;
+            busy |= l.pump(ctx, &mut faults.live, &events)?;
         }
         let holding = measurements.iter().any(|l| l.held.is_some()) || commands.iter().any(|l| l.held.is_some());
         if !busy && !holding && ctx.run_over()? {
@@ -219,51 +412,126 @@ pub(crate) fn spec_of(c: &FaultInjection) -> InjectionSpec {
     }
 }
 
-/// SET or CLEAR from `/fault_injection/command`.
-fn apply_command(ctx: &NodeCtx<'_>, live: &mut Vec<Live>, c: &FaultInjection) {
+/// SET or CLEAR from `/fault_injection/command` (a rejected SET is logged with its field).
+fn apply_command(ctx: &NodeCtx<'_>, faults: &mut Faults, c: &FaultInjection) {
     match c.action {
-        FaultInjection::SET => {
-            let spec = spec_of(c);
-            let theta = ctx.suite.scenario.model.schedule.theta();
-            match spec.build() {
-                Ok(i) if !c.pattern.is_empty() && c.pattern.len() != theta => ctx.log(&format!(
-                    "{}: {}: the pattern needs {theta} entries, one per TDMA unit: ignored",
-                    topic::INJECTION_COMMAND,
-                    i.name
-                )),
-                Ok(i) if ctx.suite.proxied.contains(&i.topic) => {
-                    ctx.log(&format!(
-                        "SET {} on {} ({} {}) slots {}..{}",
-                        i.name,
-                        i.topic,
-                        i.kind.name(),
-                        i.magnitude,
-                        i.start_slot,
-                        c.end_slot
-                    ));
-                    // A replaced injection stops acting now: cleared, its deactivation
-                    // event goes out with the next message of its topic.
-                    for l in live.iter_mut().filter(|l| l.injection.name == i.name) {
-                        l.cleared = true;
-                    }
-                    live.push(Live::new(i));
-                }
-                Ok(i) => ctx.log(&format!(
-                    "{}: {} is not a proxied topic (proxied: {:?})",
-                    topic::INJECTION_COMMAND,
-                    i.topic,
-                    ctx.suite.proxied
-                )),
-                Err((field, m)) => ctx.log(&format!("{}: {field}: {m}: ignored", topic::INJECTION_COMMAND)),
-            }
-        }
-        FaultInjection::CLEAR => {
-            for l in live.iter_mut().filter(|l| c.name.is_empty() || l.injection.name == c.name) {
-                // Ends at the next message; the deactivation event names its slot.
-                l.cleared = true;
-            }
-            ctx.log(&format!("CLEAR {}", if c.name.is_empty() { "all" } else { &c.name }));
-        }
+        FaultInjection::SET => match faults.set(c) {
+            Ok(done) => ctx.log(&done),
+            Err(e) => ctx.log(&format!("{}: {e}: ignored", topic::INJECTION_COMMAND)),
+        },
+        FaultInjection::CLEAR => ctx.log(&cleared_message(&c.name, faults.clear(&c.name))),
         a => ctx.log(&format!("{}: action {a} is not SET or CLEAR: ignored", topic::INJECTION_COMMAND)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A SET of a bias of `name` on `topic` over `start..end`.
+    fn bias(name: &str, topic: &str, start: u64, end: u64) -> FaultInjection {
+        FaultInjection {
+            action: FaultInjection::SET,
+            name: name.into(),
+            topic: topic.into(),
+            channel: "tank2.sensor".into(),
+            kind: "bias".into(),
+            magnitude: 0.05,
+            start_slot: start,
+            end_slot: end,
+            ..FaultInjection::default()
+        }
+    }
+
+    /// Faults on a proxied `/tank2/level` of a 4-unit schedule, with `b` from the fault file.
+    fn faults() -> Faults {
+        let file = spec_of(&bias("b", "/tank2/level", 100, 200)).build().unwrap();
+        Faults::new(&[file], &["/tank2/level".to_string()], 4)
+    }
+
+    fn names(f: &Faults) -> Vec<String> {
+        f.list(0.001).faults.into_iter().map(|c| c.name).collect()
+    }
+
+    #[test]
+    fn set_adds_and_replaces_by_name() {
+        let mut f = faults();
+        let done = f.set(&bias("live", "/tank2/level", 300, 400)).unwrap();
+        assert_eq!(done, "SET live on /tank2/level (bias 0.05) slots 300..400");
+        assert_eq!(names(&f), ["b", "live"]);
+        // A SET of the same name clears the old one (its deactivation is still due).
+        f.set(&bias("b", "/tank2/level", 500, 0)).unwrap();
+        assert_eq!(names(&f), ["live", "b"]);
+        assert_eq!(f.live.len(), 3);
+        assert!(f.live[0].cleared && f.live[0].injection.start_slot == 100);
+        // Listed as SET commands that give the same fault back; "until cleared" is end 0.
+        let listed = f.list(0.001);
+        assert!(listed.faults.iter().all(|c| c.action == FaultInjection::SET));
+        assert_eq!((listed.faults[1].start_slot, listed.faults[1].end_slot), (500, 0));
+        assert_eq!(spec_of(&listed.faults[0]).build().unwrap(), f.live[1].injection);
+    }
+
+    #[test]
+    fn a_bad_set_names_the_field_and_changes_nothing() {
+        let mut f = faults();
+        let cases = [
+            (
+                FaultInjection { kind: "wobble".into(), ..bias("x", "/tank2/level", 1, 2) },
+                "kind: unknown kind `wobble`",
+            ),
+            (bias("x", "/tank2/level", 300, 200), "end_slot: must be after start_slot"),
+            (bias("x", "/tank1/level", 1, 2), "topic: /tank1/level is not a proxied topic"),
+            (bias("", "/tank2/level", 1, 2), "name: must not be empty"),
+            (FaultInjection { magnitude: f64::NAN, ..bias("x", "/tank2/level", 1, 2) }, "magnitude: must be finite"),
+            (
+                FaultInjection { kind: "drop_pattern".into(), pattern: vec![1, 0], ..bias("x", "/tank2/level", 1, 2) },
+                "pattern: needs 4 entries",
+            ),
+        ];
+        for (c, expected) in cases {
+            let e = f.set(&c).unwrap_err();
+            assert!(e.starts_with(expected), "{e}");
+        }
+        assert_eq!(names(&f), ["b"]);
+        assert_eq!(f.live.len(), 1);
+    }
+
+    #[test]
+    fn clear_by_name_or_all_counts() {
+        let mut f = faults();
+        f.set(&bias("one", "/tank2/level", 300, 400)).unwrap();
+        f.set(&bias("two", "/tank2/level", 500, 600)).unwrap();
+        assert_eq!(f.clear("one"), 1);
+        assert_eq!(f.clear("one"), 0, "already cleared");
+        assert_eq!(f.clear("nothing"), 0);
+        assert_eq!(names(&f), ["b", "two"]);
+        assert_eq!(f.clear(""), 2);
+        assert!(names(&f).is_empty());
+        assert_eq!(cleared_message("", 2), "CLEAR all: 2 cleared");
+        assert_eq!(cleared_message("one", 1), "CLEAR one: 1 cleared");
+        assert_eq!(cleared_message("nothing", 0), "CLEAR nothing: no fault of that name");
+    }
+
+    #[test]
+    fn list_says_which_faults_act_now() {
+        let mut f = faults();
+        f.set(&bias("later", "/tank2/level", 300, 400)).unwrap();
+        assert_eq!(f.list(0.001).active, [false, false]);
+        f.live[0].activated = true;
+        assert_eq!(f.list(0.001).active, [true, false]);
+        f.live[0].deactivated = true;
+        assert_eq!(f.list(0.001).active, [false, false]);
+    }
+
+    /// The services' messages go over the wire as the inner types' CDR bytes.
+    #[test]
+    fn wire_is_transparent() {
+        let r = SetFaultResponse { accepted: true, message: "ok".into() };
+        let a = cdr_bytes(&Wire(r.clone()));
+        assert_eq!(a, cdr_bytes(&r));
+    }
+
+    fn cdr_bytes<T: serde::Serialize>(t: &T) -> Vec<u8> {
+        cdr_encoding::to_vec::<T, byteorder::LittleEndian>(t).unwrap()
     }
 }
