@@ -17,10 +17,28 @@
 
 include!(concat!(env!("OUT_DIR"), "/generated.rs"));
 
-/// What every generated message knows about itself.
-pub trait RosMessage:
+/// What every interface type is: a value the CDR codec writes and reads, shared between
+/// threads.
+pub trait Payload:
     serde::Serialize + serde::de::DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
 {
+}
+
+impl<T> Payload for T where
+    T: serde::Serialize
+        + serde::de::DeserializeOwned
+        + Clone
+        + std::fmt::Debug
+        + PartialEq
+        + Default
+        + Send
+        + Sync
+        + 'static
+{
+}
+
+/// What every generated message knows about itself.
+pub trait RosMessage: Payload {
     /// The interface package, e.g. `wncs_msgs`.
     const PACKAGE: &'static str;
     /// The message name, e.g. `FaultEstimate`.
@@ -60,25 +78,9 @@ pub trait RosMessage:
 /// ```
 pub trait RosService {
     /// The request (`<Name>_Request` in ROS 2).
-    type Request: serde::Serialize
-        + serde::de::DeserializeOwned
-        + Clone
-        + std::fmt::Debug
-        + PartialEq
-        + Default
-        + Send
-        + Sync
-        + 'static;
+    type Request: Payload;
     /// The response (`<Name>_Response` in ROS 2).
-    type Response: serde::Serialize
-        + serde::de::DeserializeOwned
-        + Clone
-        + std::fmt::Debug
-        + PartialEq
-        + Default
-        + Send
-        + Sync
-        + 'static;
+    type Response: Payload;
     /// The interface package, e.g. `wncs_msgs`.
     const PACKAGE: &'static str;
     /// The service name, e.g. `SetFault`.
