@@ -276,6 +276,22 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
             cmd.arg("--out").arg(o);
         }
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+        // No node outlives its launcher: if the launcher dies, even by SIGKILL, the kernel
+        // sends each node SIGTERM, which stops it cleanly (a lockstep node would otherwise
+        // wait for its clock for ever).
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: prctl is async-signal-safe; the closure allocates nothing.
+            unsafe {
+                cmd.pre_exec(|| {
+                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) == -1 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    Ok(())
+                });
+            }
+        }
         let mut child = cmd.spawn().with_context(|| format!("starting {} ({})", role.name(), exe.display()))?;
         if let Some(stdout) = child.stdout.take() {
             forward(stdout, tx.clone(), Line::Out);

@@ -81,7 +81,14 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             anyhow::bail!("nodes not ready after 60 s: {missing:?}");
         }
     }
-    smol::Timer::after(suite.start_delay).await;
+    // The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.
+    let delay_end = Instant::now() + suite.start_delay;
+    while Instant::now() < delay_end {
+        if stop_requested() {
+            return Err(Stopped.into());
+        }
+        smol::Timer::after(delay_end.saturating_duration_since(Instant::now()).min(Duration::from_millis(100))).await;
+    }
     let end = suite.end_slot;
     let t_slot = suite.t_slot();
     let send = |slot: u64, horizon: u64| -> Result<()> {
