@@ -113,7 +113,8 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<std::ffi::OsString>,
     },
-    /// rosbag2 bags (MCAP or sqlite3 storage): record, inspect, recover.
+    /// rosbag2 bags (MCAP or sqlite3 storage): record, inspect, recover, play, replay into fresh
+    /// estimators.
     #[command(subcommand)]
     Bag(BagCommand),
     /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
