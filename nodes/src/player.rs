@@ -59,14 +59,18 @@ impl<M: RosMessage> Playing for Typed<M> {
     }
 }
 
-fn publisher<M: RosMessage>(node: &mut ros2_client::Node, topic: &str) -> Result<Box<dyn Playing>> {
+/// A Reliable, volatile, deep publisher of `M` on `topic`.
+fn typed_publisher<M: RosMessage>(node: &mut ros2_client::Node, topic: &str) -> Result<Publisher<M>> {
     let q = qos::qos(TopicClass::Estimate, Mode::Lockstep, 1.0);
     let name = Name::parse(topic).map_err(|e| anyhow!("topic name {topic}: {e:?}"))?;
     let t = node
         .create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), &q)
         .with_context(|| format!("player: topic {topic}"))?;
-    let publisher = node.create_publisher::<M>(&t, None).with_context(|| format!("player: publisher {topic}"))?;
-    Ok(Box::new(Typed { topic: topic.to_string(), publisher }))
+    node.create_publisher::<M>(&t, None).with_context(|| format!("player: publisher {topic}"))
+}
+
+fn publisher<M: RosMessage>(node: &mut ros2_client::Node, topic: &str) -> Result<Box<dyn Playing>> {
+    Ok(Box::new(Typed { topic: topic.to_string(), publisher: typed_publisher::<M>(node, topic)? }))
 }
 
 /// A publisher on `topic` for messages of `type_name`, if the player knows the type.
@@ -121,9 +125,10 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport> {
     }
     anyhow::ensure!(!publishers.is_empty(), "{}: no topic to play", path.display());
     let clock = match options.clock {
-        Some(hz) if hz.is_finite() && hz > 0.0 => {
-            Some((Duration::from_secs_f64(1.0 / hz), publisher::<rosgraph_msgs::msg::Clock>(&mut node, "/clock")?))
-        }
+        Some(hz) if hz.is_finite() && hz > 0.0 => Some((
+            Duration::from_secs_f64(1.0 / hz),
+            typed_publisher::<rosgraph_msgs::msg::Clock>(&mut node, "/clock")?,
+        )),
         Some(_) => anyhow::bail!("--clock must be > 0 Hz"),
         None => None,
     };
@@ -140,8 +145,8 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport> {
             if let Some((every, c)) = &clock {
                 if now >= next_clock {
                     let t = bag_time(now - started);
-                    let payload = crate::cdr::encode("/clock", &rosgraph_msgs::msg::Clock { clock: stamp(t) })?;
-                    c.publish(&payload)?;
+                    c.publish(rosgraph_msgs::msg::Clock { clock: stamp(t) })
+                        .map_err(|e| anyhow!("publishing on /clock: {e:?}"))?;
                     next_clock += *every;
                 }
             }

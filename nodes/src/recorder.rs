@@ -69,7 +69,8 @@ impl<M: RosMessage> Recording for Typed<M> {
     }
 }
 
-/// The topics of `suite` with the message type of each, in name order.
+/// The topics of `suite` (every topic a node reads, and those only outside tools read), in
+/// name order.
 pub fn catalogue(suite: &Suite) -> Vec<String> {
     let mut topics: Vec<String> = suite.roles().iter().flat_map(|&r| suite.subscriptions(r)).collect();
     topics.extend(

@@ -196,6 +196,14 @@ fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// The `--topic` regular expressions; a bad one is bad input naming the option.
+fn topic_patterns(topics: &[String]) -> Result<Vec<regex::Regex>, InputError> {
+    topics
+        .iter()
+        .map(|t| regex::Regex::new(t).map_err(|e| InputError::new(Path::new("(command line)"), "--topic", e)))
+        .collect()
+}
+
 fn record(
     file: &Path,
     out: &Path,
@@ -205,8 +213,7 @@ fn record(
     mode: Option<Mode>,
 ) -> Result<()> {
     let cli = |field: &str, e: &dyn std::fmt::Display| InputError::new(Path::new("(command line)"), field, e);
-    let topics =
-        topics.iter().map(|t| regex::Regex::new(t).map_err(|e| cli("--topic", &e))).collect::<Result<Vec<_>, _>>()?;
+    let topics = topic_patterns(topics)?;
     let duration = match duration {
         Some(d) if !(d.is_finite() && d > 0.0) => return Err(cli("--duration", &"must be > 0 seconds").into()),
         d => d.map(std::time::Duration::from_secs_f64),
@@ -220,8 +227,7 @@ fn record(
 
 fn play(bag: &Path, topics: &[String], remap: &[String], rate: f64, clock: Option<f64>, delay: f64) -> Result<()> {
     let cli = |field: &str, e: &dyn std::fmt::Display| InputError::new(Path::new("(command line)"), field, e);
-    let topics =
-        topics.iter().map(|t| regex::Regex::new(t).map_err(|e| cli("--topic", &e))).collect::<Result<Vec<_>, _>>()?;
+    let topics = topic_patterns(topics)?;
     let remap = remap
         .iter()
         .map(|r| {
