@@ -34,9 +34,9 @@ fn steps(c: &mut Criterion) {
         let mut j = 0;
         c.bench_function(name, |b| {
             b.iter(|| {
-                let out = f.step(black_box(&ys[j]), &u);
+                let y = &ys[j];
                 j = (j + 1) % ys.len();
-                out
+                f.step(black_box(y), &u).f_hat[0]
             })
         });
     }

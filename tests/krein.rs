@@ -251,7 +251,7 @@ fn run(filter: &mut KreinFilter, data: &[(DVector<f64>, DVector<f64>, DVector<f6
             let y: Vec<Option<f64>> = y.iter().map(|v| Some(*v)).collect();
             let out = filter.step(&y, u);
             assert!(out.violations.is_empty(), "{:?}", out.violations);
-            out.f_hat
+            out.f_hat.clone()
         })
         .collect()
 }

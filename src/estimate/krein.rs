@@ -152,25 +152,153 @@ pub struct Violation {
     pub amount: f64,
 }
 
-/// What one step produces.
-#[derive(Debug, Clone, PartialEq)]
-pub struct StepOutput {
+/// What one step produces, borrowed from the filter's own storage (valid until the next
+/// step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutput<'a> {
     /// Fault estimate of every channel (channels not estimated at this unit keep their
     /// last value).
-    pub f_hat: DVector<f64>,
+    pub f_hat: &'a DVector<f64>,
     /// Which channels were estimated at this step.
-    pub fresh: Vec<bool>,
+    pub fresh: &'a [bool],
     /// State estimate `x̂(k, j|j-1)` used in this step (known-input part included).
-    pub z_hat: DVector<f64>,
-    /// Innovation `ỹ` of the rows used.
-    pub innovation: DVector<f64>,
+    pub z_hat: &'a DVector<f64>,
+    /// Innovation `ỹ`, one entry per row of `y_s(k, j)`; `0` in the rows not used (lost,
+    /// or dropped for a `Θ` that is not positive definite).
+    pub innovation: &'a DVector<f64>,
     /// The `γ` this step used (> settings' γ only after a violated `Ξ < 0`).
     pub gamma_used: f64,
     /// Violations found in this step.
-    pub violations: Vec<Violation>,
+    pub violations: &'a [Violation],
 }
 
-/// Running Krein-space estimator.
+/// A Cholesky factorisation refactored in place in storage allocated once.
+#[derive(Debug, Clone)]
+struct Factor {
+    chol: Option<Cholesky<f64, Dyn>>,
+    ok: bool,
+}
+
+impl Factor {
+    fn new(n: usize) -> Self {
+        Factor { chol: Some(Cholesky::new_unchecked(DMatrix::identity(n, n))), ok: false }
+    }
+
+    /// Factors `m` (symmetric); `true` if it is numerically positive definite.
+    fn factor(&mut self, m: &DMatrix<f64>) -> bool {
+        let mut storage = self.chol.take().map_or_else(|| DMatrix::zeros(m.nrows(), m.ncols()), Cholesky::unpack_dirty);
+        storage.copy_from(m);
+        let chol = Cholesky::new_unchecked(storage);
+        let l = chol.l_dirty();
+        self.ok = (0..l.nrows()).all(|i| l[(i, i)].is_finite() && l[(i, i)] > 0.0);
+        self.chol = Some(chol);
+        self.ok
+    }
+
+    /// `b <- M⁻¹ b` for the `M` of the last successful [`Self::factor`].
+    fn solve_mut<C: nalgebra::Dim, S: nalgebra::StorageMut<f64, Dyn, C>>(
+        &self,
+        b: &mut nalgebra::Matrix<f64, Dyn, C, S>,
+    ) {
+        debug_assert!(self.ok, "solve with a failed factorisation");
+        if let Some(c) = &self.chol {
+            c.solve_mut(b);
+        }
+    }
+}
+
+/// The storage of one unit's step, allocated once: the model's fixed products and
+/// transposes, and every intermediate of (4.16)-(4.25). A lost row is *masked*: its rows
+/// of `H`, `J` are zero and its diagonal entry of `Θ` is 1, which decouples it exactly, so
+/// the sizes never change (reading 6 without reallocation).
+#[derive(Debug, Clone)]
+struct UnitWork {
+    at: DMatrix<f64>,
+    lt: DMatrix<f64>,
+    tt: DMatrix<f64>,
+    ggt: DMatrix<f64>,
+    ttt: DMatrix<f64>,
+    /// Rows of `y_s(k, j)` used in this step, and the rows `h`, `jm` are masked for.
+    used: Vec<bool>,
+    masked_for: Vec<bool>,
+    h: DMatrix<f64>,
+    ht: DMatrix<f64>,
+    jm: DMatrix<f64>,
+    jt: DMatrix<f64>,
+    hp: DMatrix<f64>,
+    theta: DMatrix<f64>,
+    chol_theta: Factor,
+    s: DMatrix<f64>,
+    th_inv_s: DMatrix<f64>,
+    lp: DMatrix<f64>,
+    neg_xi: DMatrix<f64>,
+    chol_xi: Factor,
+    innovation: DVector<f64>,
+    th_inv_innov: DVector<f64>,
+    s_hat: DVector<f64>,
+    n_mat: DMatrix<f64>,
+    kt: DMatrix<f64>,
+    q: DMatrix<f64>,
+    w: DMatrix<f64>,
+    wt: DMatrix<f64>,
+}
+
+impl UnitWork {
+    fn new(st: &KreinStep) -> Self {
+        let (n, m, r) = (st.a.nrows(), st.h.nrows(), st.l.nrows());
+        UnitWork {
+            at: st.a.transpose(),
+            lt: st.l.transpose(),
+            tt: st.t.transpose(),
+            ggt: &st.gw * st.gw.transpose(),
+            ttt: &st.t * st.t.transpose(),
+            used: vec![true; m],
+            masked_for: vec![true; m],
+            h: st.h.clone(),
+            ht: st.h.transpose(),
+            jm: st.j.clone(),
+            jt: st.j.transpose(),
+            hp: DMatrix::zeros(m, n),
+            theta: DMatrix::zeros(m, m),
+            chol_theta: Factor::new(m),
+            s: DMatrix::zeros(m, r),
+            th_inv_s: DMatrix::zeros(m, r),
+            lp: DMatrix::zeros(r, n),
+            neg_xi: DMatrix::zeros(r, r),
+            chol_xi: Factor::new(r),
+            innovation: DVector::zeros(m),
+            th_inv_innov: DVector::zeros(m),
+            s_hat: DVector::zeros(r),
+            n_mat: DMatrix::zeros(n, m),
+            kt: DMatrix::zeros(m, n),
+            q: DMatrix::zeros(n, r),
+            w: DMatrix::zeros(n, r),
+            wt: DMatrix::zeros(r, n),
+        }
+    }
+
+    /// Copies the rows of `H`, `J` in use (zero rows for the others), unless already so.
+    fn mask(&mut self, st: &KreinStep) {
+        if self.masked_for == self.used {
+            return;
+        }
+        for (r, &u) in self.used.iter().enumerate() {
+            self.h.row_mut(r).copy_from(&st.h.row(r));
+            self.jm.row_mut(r).copy_from(&st.j.row(r));
+            if !u {
+                self.h.row_mut(r).fill(0.0);
+                self.jm.row_mut(r).fill(0.0);
+            }
+        }
+        self.ht.tr_copy_from(&self.h);
+        self.jt.tr_copy_from(&self.jm);
+        self.masked_for.copy_from_slice(&self.used);
+    }
+}
+
+/// Running Krein-space estimator. Every step works in storage allocated by
+/// [`KreinFilter::new`]: a step allocates nothing unless it records a violated
+/// condition (the report's eigenvalue).
 #[derive(Debug, Clone)]
 pub struct KreinFilter {
     model: KreinModel,
@@ -181,17 +309,32 @@ pub struct KreinFilter {
     f_hat: DVector<f64>,
     k: u64,
     j: usize,
+    work: Vec<UnitWork>,
+    ap: DMatrix<f64>,
+    p_next: DMatrix<f64>,
+    z_hat: DVector<f64>,
+    x_next: DVector<f64>,
+    fresh: Vec<bool>,
+    violations: Vec<Violation>,
 }
 
 /// Relative tolerance for a pivot of `Θ` to count as positive.
 const PIVOT_TOL: f64 = 1e-12;
 
-/// Cholesky of a symmetric matrix, or `None` if it is not positive definite.
-fn cholesky(m: &DMatrix<f64>) -> Option<Cholesky<f64, Dyn>> {
-    if m.nrows() == 0 {
-        return Cholesky::new(DMatrix::zeros(0, 0));
+/// `out <- alpha a b + beta out`, column by column through `gemv`. (nalgebra hands a
+/// product whose four dimensions all exceed 5 to `matrixmultiply`, which allocates its
+/// packing buffers on every call; a step must not allocate.)
+fn gemm(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, b: &DMatrix<f64>, beta: f64) {
+    for (mut o, bc) in out.column_iter_mut().zip(b.column_iter()) {
+        o.gemv(alpha, a, &bc, beta);
     }
-    Cholesky::new(m.clone()).filter(|c| c.l_dirty().diagonal().iter().all(|d| d.is_finite() && *d > 0.0))
+}
+
+/// `m <- m + v I`.
+fn add_to_diagonal(m: &mut DMatrix<f64>, v: f64) {
+    for i in 0..m.nrows().min(m.ncols()) {
+        m[(i, i)] += v;
+    }
 }
 
 fn min_eig(m: &DMatrix<f64>) -> f64 {
@@ -216,6 +359,13 @@ impl KreinFilter {
             x_d: settings.z0.clone(),
             x_u: DVector::zeros(n),
             f_hat: DVector::zeros(model.channels),
+            work: model.steps.iter().map(UnitWork::new).collect(),
+            ap: DMatrix::zeros(n, n),
+            p_next: DMatrix::zeros(n, n),
+            z_hat: DVector::zeros(n),
+            x_next: DVector::zeros(n),
+            fresh: vec![false; model.channels],
+            violations: Vec::with_capacity(4),
             model,
             settings,
             k: 0,
@@ -250,87 +400,141 @@ impl KreinFilter {
     ///
     /// # Panics
     /// If `y` or `u` have the wrong length for this unit (a caller bug, not data).
-    pub fn step(&mut self, y: &[Option<f64>], u: &DVector<f64>) -> StepOutput {
+    pub fn step(&mut self, y: &[Option<f64>], u: &DVector<f64>) -> StepOutput<'_> {
         let j = self.j;
         if j == 0 && self.k > 0 && self.settings.horizon == Horizon::ResetPerPeriod {
-            self.p = self.settings.pi0.clone();
+            self.p.copy_from(&self.settings.pi0);
         }
         let st = &self.model.steps[j];
+        let w = &mut self.work[j];
         assert_eq!(y.len(), st.h.nrows(), "measurement rows at unit {j}");
-        let mut violations = Vec::new();
-        // Rows delivered at this step (reading 6 for the others).
-        let mut rows: Vec<usize> = (0..y.len()).filter(|&r| y[r].is_some_and(f64::is_finite)).collect();
+        self.violations.clear();
         let p = &self.p;
-        let (theta_full, h_full) = loop {
-            let h = st.h.select_rows(rows.iter());
-            let jm = st.j.select_rows(rows.iter());
-            let theta = &h * p * h.transpose() + &jm * jm.transpose();
-            if cholesky(&theta).is_some() {
-                break (theta, h);
+        // Rows delivered at this step (reading 6 for the others).
+        for (used, v) in w.used.iter_mut().zip(y) {
+            *used = v.is_some_and(f64::is_finite);
+        }
+        // Θ (4.16) on the rows in use; a Θ that is not positive definite is recorded and
+        // the rows with a non-positive pivot are dropped.
+        loop {
+            w.mask(st);
+            gemm(&mut w.hp, 1.0, &w.h, p, 0.0);
+            gemm(&mut w.theta, 1.0, &w.hp, &w.ht, 0.0);
+            gemm(&mut w.theta, 1.0, &w.jm, &w.jt, 1.0);
+            for (r, _) in w.used.iter().enumerate().filter(|(_, u)| !**u) {
+                w.theta[(r, r)] = 1.0;
             }
-            // Θ not positive definite: record, drop rows with a non-positive pivot.
-            violations.push(Violation { k: self.k, j, condition: Condition::ThetaPositive, amount: min_eig(&theta) });
-            let scale = theta.diagonal().amax().max(1.0);
-            let keep: Vec<usize> =
-                rows.iter().enumerate().filter(|(i, _)| theta[(*i, *i)] > PIVOT_TOL * scale).map(|(_, &r)| r).collect();
-            rows = if keep.len() < rows.len() { keep } else { Vec::new() };
-        };
-        let jm = st.j.select_rows(rows.iter());
-        let chol_theta = cholesky(&theta_full).expect("checked above");
-        let y_d = DVector::from_iterator(rows.len(), rows.iter().map(|&r| y[r].unwrap_or(0.0))) - &h_full * &self.x_u;
-        let innovation = &y_d - &h_full * &self.x_d;
+            if w.chol_theta.factor(&w.theta) {
+                break;
+            }
+            self.violations.push(Violation {
+                k: self.k,
+                j,
+                condition: Condition::ThetaPositive,
+                amount: min_eig(&w.theta),
+            });
+            let scale = w.theta.diagonal().amax().max(1.0);
+            let in_use = w.used.iter().filter(|u| **u).count();
+            let mut kept = 0;
+            for (r, used) in w.used.iter_mut().enumerate() {
+                *used = *used && w.theta[(r, r)] > PIVOT_TOL * scale;
+                kept += usize::from(*used);
+            }
+            if kept == in_use {
+                w.used.fill(false);
+            }
+        }
+        // Innovation of the unknown-input part (4.10)-(4.11).
+        self.z_hat.copy_from(&self.x_u);
+        self.z_hat += &self.x_d;
+        for (r, v) in w.innovation.iter_mut().enumerate() {
+            *v = if w.used[r] { y[r].unwrap_or(0.0) } else { 0.0 };
+        }
+        w.innovation.gemv(-1.0, &w.h, &self.z_hat, 1.0);
 
-        // Fault rows (4.16)-(4.18).
-        let s = &h_full * p * st.l.transpose() + &jm * st.t.transpose();
-        let th_inv_s = chol_theta.solve(&s);
-        let v0 = &st.l * p * st.l.transpose() + &st.t * st.t.transpose();
-        let st_th_s = s.transpose() * &th_inv_s;
+        // Fault rows (4.16)-(4.18): S, Ξ = V - Sᵀ Θ⁻¹ S, checked through a Cholesky of -Ξ.
+        gemm(&mut w.s, 1.0, &w.hp, &w.lt, 0.0);
+        gemm(&mut w.s, 1.0, &w.jm, &w.tt, 1.0);
+        w.th_inv_s.copy_from(&w.s);
+        w.chol_theta.solve_mut(&mut w.th_inv_s);
+        gemm(&mut w.lp, 1.0, &st.l, p, 0.0);
+        w.neg_xi.copy_from(&w.ttt);
+        gemm(&mut w.neg_xi, 1.0, &w.lp, &w.lt, 1.0);
+        w.neg_xi.gemm_tr(-1.0, &w.s, &w.th_inv_s, 1.0);
+        w.neg_xi.neg_mut();
         let mut gamma = self.settings.gamma;
-        let xi_at = |g: f64| &v0 - DMatrix::identity(v0.nrows(), v0.ncols()) * (g * g) - &st_th_s;
-        let mut xi = xi_at(gamma);
-        let xi_max = -min_eig(&(-&xi));
-        if xi.nrows() > 0 && (xi_max >= 0.0 || xi_max.is_nan()) {
-            violations.push(Violation { k: self.k, j, condition: Condition::XiNegative, amount: xi_max });
+        add_to_diagonal(&mut w.neg_xi, gamma * gamma);
+        if !w.chol_xi.factor(&w.neg_xi) {
+            let xi_max = -min_eig(&w.neg_xi);
+            self.violations.push(Violation { k: self.k, j, condition: Condition::XiNegative, amount: xi_max });
             // Smallest γ' with Ξ(γ') <= -δ I: γ'² = γ² + λmax(Ξ(γ)) + δ.
             let delta = 1e-9 * (gamma * gamma).max(1.0);
-            gamma = (gamma * gamma + xi_max + delta).sqrt();
-            xi = xi_at(gamma);
+            let g2 = gamma * gamma + xi_max + delta;
+            add_to_diagonal(&mut w.neg_xi, g2 - gamma * gamma);
+            gamma = g2.sqrt();
+            w.chol_xi.factor(&w.neg_xi);
         }
-        let neg_xi = -&xi;
-        let chol_xi = cholesky(&neg_xi);
 
-        // Estimate (4.19) and state update (4.23).
-        let th_inv_innov = chol_theta.solve(&innovation);
-        let s_hat = &st.l * (&self.x_u + &self.x_d) + s.transpose() * &th_inv_innov;
-        let mut fresh = vec![false; self.model.channels];
+        // Estimate (4.19): ŝ = L x̂ + Sᵀ Θ⁻¹ ỹ.
+        w.th_inv_innov.copy_from(&w.innovation);
+        w.chol_theta.solve_mut(&mut w.th_inv_innov);
+        w.s_hat.gemv(1.0, &st.l, &self.z_hat, 0.0);
+        w.s_hat.gemv_tr(1.0, &w.s, &w.th_inv_innov, 1.0);
+        self.fresh.fill(false);
         for (row, &c) in st.targets.iter().enumerate() {
-            self.f_hat[c] = s_hat[row];
-            fresh[c] = true;
+            self.f_hat[c] = w.s_hat[row];
+            self.fresh[c] = true;
         }
-        let z_hat = &self.x_u + &self.x_d;
-        let n_mat = &st.a * p * h_full.transpose() + &st.gw * jm.transpose();
-        let q_mat = &st.a * p * st.l.transpose() + &st.gw * st.t.transpose();
-        let k_gain = chol_theta.solve(&n_mat.transpose()).transpose();
-        let x_d_next = &st.a * &self.x_d + &k_gain * &innovation;
-        let x_u_next = &st.a * &self.x_u + &st.b * u + &st.g;
 
-        // Riccati (4.24) through the factors of Θ and -Ξ.
-        let mut p_next = &st.a * p * st.a.transpose() + &st.gw * st.gw.transpose() - &k_gain * n_mat.transpose();
-        if let Some(cx) = chol_xi.filter(|_| q_mat.ncols() > 0) {
-            let w = &q_mat - &k_gain * &s;
-            p_next += &w * cx.solve(&w.transpose());
+        // Gain (4.25) K = N Θ⁻¹ (kept as Kᵀ = Θ⁻¹ Nᵀ) and state update (4.23).
+        gemm(&mut self.ap, 1.0, &st.a, p, 0.0);
+        gemm(&mut w.n_mat, 1.0, &self.ap, &w.ht, 0.0);
+        gemm(&mut w.n_mat, 1.0, &st.gw, &w.jt, 1.0);
+        gemm(&mut w.q, 1.0, &self.ap, &w.lt, 0.0);
+        gemm(&mut w.q, 1.0, &st.gw, &w.tt, 1.0);
+        w.kt.tr_copy_from(&w.n_mat);
+        w.chol_theta.solve_mut(&mut w.kt);
+        self.x_next.gemv(1.0, &st.a, &self.x_d, 0.0);
+        self.x_next.gemv_tr(1.0, &w.kt, &w.innovation, 1.0);
+        std::mem::swap(&mut self.x_d, &mut self.x_next);
+        self.x_next.gemv(1.0, &st.a, &self.x_u, 0.0);
+        self.x_next.gemv(1.0, &st.b, u, 1.0);
+        self.x_next += &st.g;
+        std::mem::swap(&mut self.x_u, &mut self.x_next);
+
+        // Riccati (4.24) through the factors of Θ and -Ξ:
+        // P+ = A P Aᵀ + G Gᵀ - K Nᵀ + W (-Ξ)⁻¹ Wᵀ,  W = Q - K S.
+        self.p_next.copy_from(&w.ggt);
+        gemm(&mut self.p_next, 1.0, &self.ap, &w.at, 1.0);
+        gemm(&mut self.p_next, -1.0, &w.n_mat, &w.kt, 1.0);
+        if w.chol_xi.ok && w.q.ncols() > 0 {
+            w.w.copy_from(&w.q);
+            w.w.gemm_tr(-1.0, &w.kt, &w.s, 1.0);
+            w.wt.tr_copy_from(&w.w);
+            w.chol_xi.solve_mut(&mut w.wt);
+            gemm(&mut self.p_next, 1.0, &w.w, &w.wt, 1.0);
         }
-        let p_next = (&p_next + p_next.transpose()) * 0.5;
+        let n = self.p.nrows();
+        for c in 0..n {
+            for r in 0..n {
+                self.p[(r, c)] = 0.5 * (self.p_next[(r, c)] + self.p_next[(c, r)]);
+            }
+        }
 
-        self.p = p_next;
-        self.x_d = x_d_next;
-        self.x_u = x_u_next;
         self.j += 1;
         if self.j == self.model.steps.len() {
             self.j = 0;
             self.k += 1;
         }
-        StepOutput { f_hat: self.f_hat.clone(), fresh, z_hat, innovation, gamma_used: gamma, violations }
+        let w = &self.work[j];
+        StepOutput {
+            f_hat: &self.f_hat,
+            fresh: &self.fresh,
+            z_hat: &self.z_hat,
+            innovation: &w.innovation,
+            gamma_used: gamma,
+            violations: &self.violations,
+        }
     }
 
     /// Runs only the Riccati recursion (no data) for up to `periods` periods. The

@@ -119,13 +119,14 @@ pub struct Broadcast {
     pub r: Option<DVector<f64>>,
 }
 
-/// One own sample kept by a CS.
+/// One own sample kept by a CS; `r` is its residual once `measured`.
 #[derive(Debug, Clone, PartialEq)]
 struct Sample {
     entry: BufferEntry,
     x: DVector<f64>,
     f: DVector<f64>,
-    r: Option<DVector<f64>>,
+    r: DVector<f64>,
+    measured: bool,
 }
 
 /// A residual a CS update reads: row `row` of the residual of sample `entry`, with the
@@ -167,7 +168,22 @@ pub struct StationObserver {
     /// position it is copied from) or a new one.
     next: Vec<Vec<(BufferEntry, Result<BufferEntry, Update>)>>,
     j: usize,
-    buffer: Vec<Sample>,
+    /// The own samples, allocated once: `buffers[cur]` is the buffer of the current unit
+    /// and a step writes the next one in place (one buffer per unit, two if `θ = 1`).
+    buffers: Vec<Vec<Sample>>,
+    cur: usize,
+}
+
+/// `(&v[a], &mut v[b])` for `a != b`.
+fn pair_mut<T>(v: &mut [T], a: usize, b: usize) -> (&T, &mut T) {
+    assert_ne!(a, b, "two distinct buffers");
+    if a < b {
+        let (lo, hi) = v.split_at_mut(b);
+        (&lo[a], &mut hi[0])
+    } else {
+        let (lo, hi) = v.split_at_mut(a);
+        (&hi[0], &mut lo[b])
+    }
 }
 
 /// Nonzero blocks `rows x (cols of each entry of cur)` of `m`.
@@ -258,19 +274,37 @@ impl StationObserver {
             next.push(own);
         }
         let mut prev = y_prev.iter();
-        let buffer = fault.layout[0]
+        let ri = subs[i].c.nrows();
+        let initial = fault.layout[0]
             .iter()
             .enumerate()
             .filter(|(_, e)| e.subsystem == i)
             .map(|(k, e)| {
                 let x = x0.rows(xo[0][k], ni).into_owned();
                 let f = f0.rows(fo[0][k], si).into_owned();
-                let r = e.previous_period.then(|| {
+                let r = if e.previous_period {
                     let y = prev.next().expect("a measurement per own previous-period sample");
                     y - &subs[i].c * &x - &subs[i].ff * &f
-                });
-                Sample { entry: *e, x, f, r }
+                } else {
+                    DVector::zeros(ri)
+                };
+                Sample { entry: *e, x, f, r, measured: e.previous_period }
             })
+            .collect();
+        // Buffer `b >= 1` is written by step `(b - 1) mod θ` (the order of `next`).
+        let buffers = std::iter::once(initial)
+            .chain((1..theta.max(2)).map(|b| {
+                next[(b - 1) % theta]
+                    .iter()
+                    .map(|(entry, _)| Sample {
+                        entry: *entry,
+                        x: DVector::zeros(ni),
+                        f: DVector::zeros(si),
+                        r: DVector::zeros(ri),
+                        measured: false,
+                    })
+                    .collect()
+            }))
             .collect();
         Ok(StationObserver {
             subsystem: i,
@@ -279,8 +313,13 @@ impl StationObserver {
             u: (u_off[i], subs[i].q()),
             next,
             j: 0,
-            buffer,
+            buffers,
+            cur: 0,
         })
+    }
+
+    fn buffer(&self) -> &[Sample] {
+        &self.buffers[self.cur]
     }
 
     /// The sub-system of this CS.
@@ -290,7 +329,7 @@ impl StationObserver {
 
     /// Whether the CS samples at the current unit.
     pub fn samples_now(&self) -> bool {
-        self.buffer.iter().any(|s| s.entry.unit == self.j && !s.entry.previous_period)
+        self.buffer().iter().any(|s| s.entry.unit == self.j && !s.entry.previous_period)
     }
 
     /// (5.3) Takes the measurement `y_i` of the sample at the current unit and forms its
@@ -303,36 +342,42 @@ impl StationObserver {
     ///
     /// # Panics
     /// If the CS does not sample at the current unit, or `y` has the wrong length.
-    pub fn measure(&mut self, y: Option<&DVector<f64>>) -> DVector<f64> {
+    pub fn measure(&mut self, y: Option<&DVector<f64>>) -> &DVector<f64> {
         let j = self.j;
-        let s = self
-            .buffer
+        let s = self.buffers[self.cur]
             .iter_mut()
             .find(|s| s.entry.unit == j && !s.entry.previous_period)
             .expect("the CS samples at this unit");
-        let r = match y {
-            Some(y) if y.iter().all(|v| v.is_finite()) => y - &self.c * &s.x - &self.ff * &s.f,
-            _ => DVector::zeros(self.c.nrows()),
-        };
-        s.r = Some(r.clone());
-        r
+        match y {
+            Some(y) if y.iter().all(|v| v.is_finite()) => {
+                s.r.copy_from(y);
+                s.r.gemv(-1.0, &self.c, &s.x, 1.0);
+                s.r.gemv(-1.0, &self.ff, &s.f, 1.0);
+            }
+            _ => s.r.fill(0.0),
+        }
+        s.measured = true;
+        &s.r
     }
 
     /// What this CS broadcasts at the current unit: its samples in the buffer.
     pub fn broadcast(&self) -> Vec<Broadcast> {
-        self.buffer.iter().map(|s| Broadcast { entry: s.entry, x: s.x.clone(), r: s.r.clone() }).collect()
+        self.buffer()
+            .iter()
+            .map(|s| Broadcast { entry: s.entry, x: s.x.clone(), r: s.measured.then(|| s.r.clone()) })
+            .collect()
     }
 
     /// `x̂_i` and `f̂_i` of the own sample `entry` of the current buffer.
     pub fn sample(&self, entry: &BufferEntry) -> Option<(&DVector<f64>, &DVector<f64>)> {
-        self.buffer.iter().find(|s| s.entry == *entry).map(|s| (&s.x, &s.f))
+        self.buffer().iter().find(|s| s.entry == *entry).map(|s| (&s.x, &s.f))
     }
 
     /// `x̂_i` and `f̂_i` of the newest own sample of the current buffer: the CS's current
     /// estimate.
     pub fn latest(&self) -> (&DVector<f64>, &DVector<f64>) {
         let s = self
-            .buffer
+            .buffer()
             .iter()
             .max_by_key(|s| (!s.entry.previous_period, s.entry.unit))
             .expect("the buffer keeps at least one sample of every sub-system");
@@ -348,46 +393,55 @@ impl StationObserver {
     /// was not measured.
     pub fn step(&mut self, u: &DVector<f64>, received: &[Broadcast]) -> bool {
         let ui = u.rows(self.u.0, self.u.1);
-        let own = |e: &BufferEntry| self.buffer.iter().find(|s| s.entry == *e);
+        let to = (self.cur + 1) % self.buffers.len();
+        let (cur, next) = pair_mut(&mut self.buffers, self.cur, to);
+        let own = |e: &BufferEntry| cur.iter().find(|s| s.entry == *e);
         let other = |e: &BufferEntry| received.iter().find(|b| b.entry == *e);
         let x_of = |e: &BufferEntry| {
             own(e).map(|s| &s.x).or_else(|| other(e).map(|b| &b.x)).expect("a sample the update reads")
         };
         let r_of = |e: &BufferEntry| {
             own(e)
-                .map(|s| &s.r)
-                .or_else(|| other(e).map(|b| &b.r))
-                .and_then(Option::as_ref)
+                .map(|s| s.measured.then_some(&s.r))
+                .or_else(|| other(e).map(|b| b.r.as_ref()))
+                .flatten()
                 .expect("a measured residual")
         };
         let f_of = |e: &BufferEntry| &own(e).expect("an own fault sample").f;
-        let buffer = self.next[self.j]
-            .iter()
-            .map(|(entry, how)| match how {
-                Ok(src) => Sample { entry: *entry, ..own(src).expect("a kept sample").clone() },
+        for ((entry, how), s) in self.next[self.j].iter().zip(next.iter_mut()) {
+            s.entry = *entry;
+            match how {
+                Ok(src) => {
+                    let kept = own(src).expect("a kept sample");
+                    s.x.copy_from(&kept.x);
+                    s.f.copy_from(&kept.f);
+                    s.r.copy_from(&kept.r);
+                    s.measured = kept.measured;
+                }
                 Err(up) => {
-                    let mut x = &up.b * ui + &up.g;
+                    s.x.gemv(1.0, &up.b, &ui, 0.0);
+                    s.x += &up.g;
                     for (p, a) in &up.a {
-                        x += a * x_of(p);
+                        s.x.gemv(1.0, a, x_of(p), 1.0);
                     }
                     for (p, e) in &up.ef {
-                        x += e * f_of(p);
+                        s.x.gemv(1.0, e, f_of(p), 1.0);
                     }
-                    let mut f = DVector::zeros(self.ff.ncols());
+                    s.f.fill(0.0);
                     for (p, a) in &up.af {
-                        f += a * f_of(p);
+                        s.f.gemv(1.0, a, f_of(p), 1.0);
                     }
                     for rg in &up.residuals {
                         let r = r_of(&rg.entry)[rg.row];
-                        x += &rg.l * r;
-                        f += &rg.v * r;
+                        s.x.axpy(r, &rg.l, 1.0);
+                        s.f.axpy(r, &rg.v, 1.0);
                     }
-                    Sample { entry: *entry, x, f, r: None }
+                    s.measured = false;
                 }
-            })
-            .collect();
+            }
+        }
         let fresh = self.next[self.j].iter().any(|(_, how)| how.is_err());
-        self.buffer = buffer;
+        self.cur = to;
         self.j = (self.j + 1) % self.next.len();
         fresh
     }

@@ -121,9 +121,9 @@ impl Mcu {
         });
         McuStep {
             f_hat: out.f_hat.iter().zip(&self.scales).map(|(f, sc)| f * sc).collect(),
-            fresh: out.fresh,
+            fresh: out.fresh.to_vec(),
             gamma_used: out.gamma_used,
-            violations: out.violations,
+            violations: out.violations.to_vec(),
             command,
         }
     }

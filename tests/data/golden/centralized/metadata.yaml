@@ -3,9 +3,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 1980951305
+    nanoseconds: 1678412794
   starting_time:
-    nanoseconds_since_epoch: 1797305257217228193
+    nanoseconds_since_epoch: 1797316927965614623
   message_count: 5100
   topics_with_message_count:
     - topic_metadata:
@@ -191,9 +191,9 @@ rosbag2_bagfile_information:
   files:
     - path: centralized_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797305257217228193
+        nanoseconds_since_epoch: 1797316927965614623
       duration:
-        nanoseconds: 1980951305
+        nanoseconds: 1678412794
       message_count: 5100
   custom_data: ~
   ros_distro: kilted

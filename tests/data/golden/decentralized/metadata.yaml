@@ -3,9 +3,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2606998244
+    nanoseconds: 1999154974
   starting_time:
-    nanoseconds_since_epoch: 1797305265939433370
+    nanoseconds_since_epoch: 1797316936259101629
   message_count: 9600
   topics_with_message_count:
     - topic_metadata:
@@ -257,9 +257,9 @@ rosbag2_bagfile_information:
   files:
     - path: decentralized_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797305265939433370
+        nanoseconds_since_epoch: 1797316936259101629
       duration:
-        nanoseconds: 2606998244
+        nanoseconds: 1999154974
       message_count: 9600
   custom_data: ~
   ros_distro: kilted
