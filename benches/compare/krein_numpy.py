@@ -307,13 +307,13 @@ def print_table(results):
         f"({steps // len(first.units)} periods) of {first.scenario}, same model and record"
     )
     print(
-        f"{'estimator':<16} {'states':>6} {'ours us/step':>12} {'numpy us/step':>13} {'ratio':>7} "
-        f"{'max |f_hat diff|':>16} {'at step':>7}  agree (<= {TOLERANCE:g})"
+        f"{'estimator':<16}  {'states':>6}  {'ours us/step':>12}  {'numpy us/step':>13}  {'ratio':>6}  "
+        f"{'max |f_hat diff|':>16}  {'at step':>7}  agree (<= {TOLERANCE:g})"
     )
     for r in results:
         print(
-            f"{r.case.estimator:<16} {r.case.z0.size:>6} {r.case.ours_us:>12.2f} {r.numpy_us:>13.2f} "
-            f"{r.numpy_us / r.case.ours_us:>6.1f}x {r.max_diff:>16.2e} {r.worst_step:>7}  "
+            f"{r.case.estimator:<16}  {r.case.z0.size:>6}  {r.case.ours_us:>12.2f}  {r.numpy_us:>13.2f}  "
+            f"{r.numpy_us / r.case.ours_us:>5.1f}x  {r.max_diff:>16.2e}  {r.worst_step:>7}  "
             f"{'yes' if r.agrees else 'NO'}"
         )
     print(

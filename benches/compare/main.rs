@@ -187,12 +187,13 @@ struct Record {
 }
 
 impl Record {
+    /// `periods` periods of the integrated model of `s`, from `filter`'s initial estimate.
     fn generate(s: &Scenario, filter: &KreinFilter, periods: u64, seed: u64) -> Record {
         let m = &s.model.integrated;
         let x0 = filter.settings().z0.rows(0, m.a[0].nrows());
         let theta = m.theta();
         let scales = s.params.fault_scales();
-        let channel = |name: &str| s.model.plant.fault_channels().iter().position(|c| c == name);
+        let names = s.model.plant.fault_channels();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let unit = Normal::new(0.0, 1.0).expect("unit normal");
         let mut x = x0.into_owned();
@@ -204,7 +205,7 @@ impl Record {
             }
             let mut f = DVector::zeros(scales.len());
             for fault in &s.faults {
-                if let Some(c) = channel(&fault.channel) {
+                if let Some(c) = names.iter().position(|c| *c == fault.channel) {
                     f[c] += fault.at(k * s.periods / periods) / scales[c];
                 }
             }
