@@ -1,4 +1,5 @@
-//! Plants: coupled LTI sub-systems (3.6) and the three-tank benchmark (3.17)-(3.18).
+//! Plants: coupled LTI sub-systems (3.6), the three-tank benchmark (3.17)-(3.18) and its
+//! generalisation to a chain of N tanks ([`chain`]).
 //!
 //! A [`CoupledPlant`] is the continuous-time description every later step starts from:
 //!
@@ -12,6 +13,7 @@
 //! (DESIGN.md section 8, reading 2); it is zero for plants given directly as LTI.
 //! Units are SI, time in seconds.
 
+pub mod chain;
 pub mod three_tank;
 
 use nalgebra::{DMatrix, DVector};
@@ -204,6 +206,15 @@ pub struct Coupling {
 pub struct CoupledPlant {
     subsystems: Vec<Subsystem>,
     couplings: Vec<Coupling>,
+}
+
+/// `Ok` if `v` is finite and positive, else [`PlantError::NotPositive`] naming `field`.
+pub(crate) fn positive(field: &str, v: f64) -> Result<(), PlantError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(PlantError::NotPositive { field: field.into(), value: v })
+    }
 }
 
 fn check_shape(field: String, m: &DMatrix<f64>, rows: usize, cols: usize, what: &str) -> Result<(), PlantError> {

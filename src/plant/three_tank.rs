@@ -20,7 +20,7 @@
 //! as a known constant input; [`LinearisationPoint::Equilibrium`] linearises at the true
 //! equilibrium, where that constant vanishes.
 
-use super::{CoupledPlant, Coupling, PlantError, Subsystem};
+use super::{positive, CoupledPlant, Coupling, PlantError, Subsystem};
 use nalgebra::{DMatrix, DVector};
 
 /// Where the Torricelli model is linearised.
@@ -138,8 +138,18 @@ struct FaultChannel {
     scale: f64,
 }
 
-fn signed_sqrt_flow(coef: f64, s_n: f64, g: f64, dh: f64) -> f64 {
+/// Torricelli's law: the flow (m^3/s) through an opening of outflow coefficient `coef`
+/// and cross-section `s_n` (m^2) under the head `dh` (m),
+/// `coef s_n sgn(dh) sqrt(2 g |dh|)`: the `q13`, `q32`, `q20` of the module docs.
+pub fn torricelli_flow(coef: f64, s_n: f64, g: f64, dh: f64) -> f64 {
     coef * s_n * dh.signum() * (2.0 * g * dh.abs()).sqrt()
+}
+
+/// (3.18) The slope of [`torricelli_flow`] per tank cross-section `s` (m^2) at the head
+/// `dh > 0` (m): `d(q / S)/d(dh) = coef s_n / S sqrt(g / (2 dh))` (1/s), the coefficients
+/// `A_13`, `A_2`, `A_32`.
+pub fn torricelli_gain(coef: f64, s_n: f64, s: f64, g: f64, dh: f64) -> f64 {
+    coef * s_n / s * (g / (2.0 * dh)).sqrt()
 }
 
 impl ThreeTankParams {
@@ -150,13 +160,6 @@ impl ThreeTankParams {
     /// or period; [`PlantError::Physical`] when the operating point does not have
     /// `x1 > x3 > x2 > 0` (the flow directions (3.18) assumes).
     pub fn validate(&self) -> Result<(), PlantError> {
-        let positive = |field: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(PlantError::NotPositive { field: field.into(), value: v })
-            }
-        };
         positive("cross_section", self.cross_section)?;
         positive("pipe_cross_section", self.pipe_cross_section)?;
         positive("g", self.g)?;
@@ -189,9 +192,9 @@ impl ThreeTankParams {
         let [a1, a2, a3] = self.outflow_coefficients;
         let (sn, g) = (self.pipe_cross_section, self.g);
         [
-            signed_sqrt_flow(a1, sn, g, x[0] - x[2]),
-            signed_sqrt_flow(a3, sn, g, x[2] - x[1]),
-            signed_sqrt_flow(a2, sn, g, x[1].max(0.0)),
+            torricelli_flow(a1, sn, g, x[0] - x[2]),
+            torricelli_flow(a3, sn, g, x[2] - x[1]),
+            torricelli_flow(a2, sn, g, x[1].max(0.0)),
         ]
     }
 
@@ -255,9 +258,9 @@ impl ThreeTankParams {
         Linearisation {
             x,
             u,
-            a13: a1 * sn / s * (g / (2.0 * (x[0] - x[2]))).sqrt(),
-            a2: a2 * sn / s * (g / (2.0 * x[1])).sqrt(),
-            a32: a3 * sn / s * (g / (2.0 * (x[2] - x[1]))).sqrt(),
+            a13: torricelli_gain(a1, sn, s, g, x[0] - x[2]),
+            a2: torricelli_gain(a2, sn, s, g, x[1]),
+            a32: torricelli_gain(a3, sn, s, g, x[2] - x[1]),
             b: 1.0 / s,
             affine: f,
         }
