@@ -15,7 +15,9 @@
 //! * peak RSS: `VmHWM` of the child process that measured the N (the design's own child
 //!   separately).
 //!
-//! Then the log-log slopes of each figure against N and against the integrated state size.
+//! Then the log-log slopes of each figure against N (the lifted state size is `11 N / 3`
+//! for N a multiple of 3, so its slopes are the same) and against the integrated state
+//! size (lifted + scheduler states).
 //!
 //! `cargo bench --bench scale -- [--max-n N] [--design-max-n N] [--design-timeout S]`;
 //! results in benches/SCALE_RESULTS.md.
@@ -193,12 +195,21 @@ fn median(samples: &mut [f64]) -> f64 {
     }
 }
 
+/// Most timed calls per loop (the samples' memory would show in the peak RSS of small N).
+const MAX_CALLS: usize = 20_000;
+
+/// Whether a timed loop goes on after `calls` calls: fewer than `min`, or time left of
+/// `budget` seconds since `start` and fewer than [`MAX_CALLS`].
+fn more(calls: usize, min: usize, start: Instant, budget: f64) -> bool {
+    calls < min || (calls < MAX_CALLS && start.elapsed().as_secs_f64() < budget)
+}
+
 /// Times `f` repeatedly (each call separately) until `budget` seconds have passed and at
 /// least `min` calls were made; returns the per-call times in seconds.
 fn time_calls(budget: f64, min: usize, mut f: impl FnMut()) -> Vec<f64> {
     let start = Instant::now();
     let mut out = Vec::new();
-    while out.len() < min || start.elapsed().as_secs_f64() < budget {
+    while more(out.len(), min, start, budget) {
         let t = Instant::now();
         f();
         out.push(t.elapsed().as_secs_f64());
@@ -265,7 +276,7 @@ fn measure(n: usize, budget: f64) -> anyhow::Result<Measured> {
     let y = DVector::zeros(1);
     let mut cs_times = Vec::new();
     let start = Instant::now();
-    while cs_times.len() < 3 * theta || start.elapsed().as_secs_f64() < budget {
+    while more(cs_times.len(), 3 * theta, start, budget) {
         let mut timed = Duration::ZERO;
         let mut sent = Vec::with_capacity(n);
         for (i, st) in stations.iter_mut().enumerate() {
@@ -380,13 +391,11 @@ fn child<T: serde::de::DeserializeOwned>(
     let out = proc.wait_with_output()?;
     let stderr = String::from_utf8_lossy(&out.stderr);
     if !status.success() {
-        let last = stderr.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").trim();
-        let limit = if last.starts_with("memory allocation") {
-            format!(" (address-space limit {} GiB)", args.design_mem_gib)
-        } else {
-            String::new()
+        let why = match stderr.lines().find(|l| l.starts_with("memory allocation")) {
+            Some(oom) => format!("{oom} (address-space limit {} GiB)", args.design_mem_gib),
+            None => stderr.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").trim().to_string(),
         };
-        return Ok(Err(format!("child failed ({status}) after {:.0} s: {last}{limit}", start.elapsed().as_secs_f64())));
+        return Ok(Err(format!("child failed ({status}) after {:.0} s: {why}", start.elapsed().as_secs_f64())));
     }
     let text = String::from_utf8_lossy(&out.stdout);
     let line = text.lines().last().context("the child printed nothing")?;
@@ -498,23 +507,21 @@ fn print_table(rows: &[(Measured, DesignRow)]) {
             DesignRow::Skipped(_) => {}
         }
     }
-    let designs: Vec<(f64, f64, f64)> = rows
-        .iter()
-        .filter_map(|(m, d)| match d {
-            DesignRow::Done(d) => Some((m.n_tanks as f64, m.n_integrated as f64, d.seconds)),
-            DesignRow::Stopped(_) | DesignRow::Skipped(_) => None,
-        })
-        .collect();
-    println!("\nlog-log slopes, all points (last two points): vs N | vs n integrated");
-    let metrics: [(&str, Vec<(f64, f64, f64)>); 5] = [
-        ("build", rows.iter().map(|(m, _)| (m.n_tanks as f64, m.n_integrated as f64, m.build_ms)).collect()),
-        (
-            "central step",
-            rows.iter().map(|(m, _)| (m.n_tanks as f64, m.n_integrated as f64, m.central_step_us)).collect(),
-        ),
-        ("CS step", rows.iter().map(|(m, _)| (m.n_tanks as f64, m.n_integrated as f64, m.cs_step_us)).collect()),
-        ("design", designs),
-        ("peak RSS", rows.iter().map(|(m, _)| (m.n_tanks as f64, m.n_integrated as f64, m.peak_rss_mb)).collect()),
+    // Per figure, the points (N, n integrated, value) of the rows that have it.
+    let series = |value: &dyn Fn(&Measured, &DesignRow) -> Option<f64>| -> Vec<(f64, f64, f64)> {
+        rows.iter().filter_map(|(m, d)| Some((m.n_tanks as f64, m.n_integrated as f64, value(m, d)?))).collect()
+    };
+    let design_s = |_: &Measured, d: &DesignRow| match d {
+        DesignRow::Done(d) => Some(d.seconds),
+        DesignRow::Stopped(_) | DesignRow::Skipped(_) => None,
+    };
+    println!("\nlog-log slopes, all points (last two points): vs N (= vs n lifted, n = 11 N / 3) | vs n integrated");
+    let metrics = [
+        ("build", series(&|m, _| Some(m.build_ms))),
+        ("central step", series(&|m, _| Some(m.central_step_us))),
+        ("CS step", series(&|m, _| Some(m.cs_step_us))),
+        ("design", series(&design_s)),
+        ("peak RSS", series(&|m, _| Some(m.peak_rss_mb))),
     ];
     for (name, pts) in metrics {
         let vs_n: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();

@@ -2,7 +2,8 @@
 //!
 //! The method of the dissertation in `seed/` (Chapters 3-6) as a library:
 //!
-//! * [`plant`]: coupled LTI sub-systems (3.6) and the three-tank benchmark (3.17)-(3.18);
+//! * [`plant`]: coupled LTI sub-systems (3.6), the three-tank benchmark (3.17)-(3.18) and
+//!   its N-tank chain;
 //! * [`discretize`]: ZOH and the coupling integrals (3.7)-(3.9) in closed form;
 //! * [`schedule`]: TDMA schedules (3.1)-(3.5), Definition 1, the scheduler model (3.23);
 //! * [`periodic`]: the lifted linear-periodic model (3.10)-(3.16) and the integrated
