@@ -28,6 +28,7 @@ use crate::suite::{Role, Suite};
 use crate::{context, runtime, Mode};
 use anyhow::{anyhow, Context as _, Result};
 use serde::Deserialize;
+use std::ffi::OsString;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -257,6 +258,28 @@ fn forward(
     });
 }
 
+/// The arguments (after the executable `wncs-node`) of the process that runs `role`, as
+/// [`run_processes`] starts it and `wncs-node launch FILE --list-nodes` prints it for other
+/// launchers (`launch_scripts/*.launch.py`): the launch file, the node, the clock mode, the
+/// periods and start delay resolved from the file and the overrides, and `--out` for the
+/// supervisor.
+pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsString> {
+    let mut args: Vec<OsString> = vec!["node".into(), "--launch".into(), launch.file.clone().into()];
+    args.extend(["--node".into(), role.name().into()]);
+    let mode = match launch.suite.mode {
+        Mode::Lockstep => "lockstep",
+        Mode::Realtime => "realtime",
+    };
+    args.extend(["--mode", mode].map(Into::into));
+    let periods = launch.suite.end_slot.div_ceil(launch.suite.slots_per_period());
+    args.extend(["--periods".into(), periods.to_string().into()]);
+    args.extend(["--start-delay".into(), launch.suite.start_delay.as_secs_f64().to_string().into()]);
+    if let (Some(o), Role::Supervisor) = (out, role) {
+        args.extend(["--out".into(), o.as_os_str().to_owned()]);
+    }
+    args
+}
+
 /// Runs every node of `launch` as its own process (`exe node ...`); returns the names of
 /// the nodes that failed (empty: all exited 0). `keep_going`: a node's death is reported
 /// but does not stop the others.
@@ -265,16 +288,7 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
     let mut procs = Vec::new();
     for &role in launch.suite.roles() {
         let mut cmd = Command::new(exe);
-        cmd.arg("node").arg("--launch").arg(&launch.file).arg("--node").arg(role.name());
-        cmd.arg("--mode").arg(match launch.suite.mode {
-            Mode::Lockstep => "lockstep",
-            Mode::Realtime => "realtime",
-        });
-        cmd.arg("--periods").arg(launch.suite.end_slot.div_ceil(launch.suite.slots_per_period()).to_string());
-        cmd.arg("--start-delay").arg(launch.suite.start_delay.as_secs_f64().to_string());
-        if let (Some(o), Role::Supervisor) = (out, role) {
-            cmd.arg("--out").arg(o);
-        }
+        cmd.args(node_args(launch, role, out));
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
         // No node outlives its launcher: if the launcher dies, even by SIGKILL, the kernel
         // sends each node SIGTERM, which stops it cleanly (a lockstep node would otherwise

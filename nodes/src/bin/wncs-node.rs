@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 use wncs::params::InputError;
-use wncs_nodes::launch::{handle_signals, run_composed, run_node, run_processes, Launch, Overrides};
+use wncs_nodes::launch::{handle_signals, node_args, run_composed, run_node, run_processes, Launch, Overrides};
 use wncs_nodes::recorder::RecordOptions;
 use wncs_nodes::runtime::Stopped;
 use wncs_nodes::suite::Role;
@@ -60,6 +60,10 @@ enum Cmd {
         /// A node's death is reported but does not stop the others.
         #[arg(long)]
         keep_going: bool,
+        /// Print the nodes and each one's `wncs-node` arguments as JSON and exit (for
+        /// other launchers: launch_scripts/*.launch.py).
+        #[arg(long)]
+        list_nodes: bool,
     },
     /// Run one node of a launch file.
     Node {
@@ -182,6 +186,27 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
     Ok(())
 }
 
+/// `launch FILE --list-nodes`: `{"launch": FILE, "nodes": [{"name", "args"}]}` on stdout,
+/// one entry per node of the suite in start order, `args` as [`node_args`] gives them.
+fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
+    let o = Overrides { mode: run.mode, periods: run.periods, composed: false, start_delay_s: run.start_delay };
+    let l = Launch::load(file, &o)?;
+    let nodes = l
+        .suite
+        .roles()
+        .iter()
+        .map(|&role| {
+            let args = node_args(&l, role, run.out.as_deref())
+                .into_iter()
+                .map(|a| a.into_string().map_err(|a| anyhow!("{}: not UTF-8, cannot be listed as JSON", a.display())))
+                .collect::<Result<Vec<String>>>()?;
+            Ok(serde_json::json!({ "name": role.name(), "args": args }))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    println!("{}", serde_json::json!({ "launch": file, "nodes": nodes }));
+    Ok(())
+}
+
 fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
     let role = Role::parse(name)
         .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
@@ -281,7 +306,8 @@ fn main() -> ExitCode {
         return ExitCode::from(1);
     }
     let r = match &cli.command {
-        Cmd::Launch { file, run, composed, keep_going } => launch(file, run, *composed, *keep_going),
+        Cmd::Launch { file, run, list_nodes: true, .. } => list_nodes(file, run),
+        Cmd::Launch { file, run, composed, keep_going, .. } => launch(file, run, *composed, *keep_going),
         Cmd::Node { launch, node: name, run } => node(launch, name, run),
         Cmd::Record { launch, out, topics, duration, max_bag_size, mode } => {
             record(launch, out, topics, *duration, *max_bag_size, *mode)
