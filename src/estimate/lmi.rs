@@ -474,12 +474,16 @@ pub struct LmiCheck {
     pub name: String,
     /// Its sense.
     pub sense: Sense,
+    /// Its size `m` (`F(x)` is `m x m`).
+    pub size: usize,
     /// `lambda_max(G(x))`, `G = F` for `<<`/`<=` and `G = -F` for `>>`/`>=`: below 0 by
     /// about `eps` for a strict LMI, about 0 for an active non-strict one.
     pub max_eigenvalue: f64,
-    /// The limit it met: 0 (strictly) for a strict LMI, `check_tol max(1, ||G(x)||_2)` for
-    /// a non-strict one; in feasp `t + check_tol max(1, ||G(x)||_2)` for a strict one.
+    /// The limit it is held to: 0 (strictly) for a strict LMI, `check_tol max(1, ||G(x)||_2)`
+    /// for a non-strict one; in feasp `t + check_tol max(1, ||G(x)||_2)` for a strict one.
     pub limit: f64,
+    /// Whether `max_eigenvalue` meets `limit` (always, in a [`Problem::solve`] answer).
+    pub holds: bool,
 }
 
 /// What a solve did: clarabel's status, effort and the checks of every LMI.
@@ -498,6 +502,8 @@ pub struct Report {
     /// The worst margin `max_k lambda_max(G_k(x))`, the most positive largest eigenvalue
     /// over all LMIs (negative form).
     pub worst_margin: f64,
+    /// Number of scalar decisions of the problem ([`Problem::decisions`]; without feasp's `t`).
+    pub decisions: usize,
     /// One check per LMI, in the order of [`Problem::constrain`].
     pub checks: Vec<LmiCheck>,
 }
@@ -1068,9 +1074,23 @@ impl Problem {
     /// [`LmiError::Verification`] if clarabel reports a solution that fails the eigenvalue
     /// check ([`LmiSettings::check_tol`]).
     pub fn solve(&self, settings: &LmiSettings) -> Result<Solution, LmiError> {
+        let solution = self.solve_unchecked(settings)?;
+        verdict(&solution.report.checks, &solution.report.status)?;
+        Ok(solution)
+    }
+
+    /// [`Problem::solve`] without the verdict of the eigenvalue check: clarabel's point
+    /// (`Solved` or `AlmostSolved`) with the check of every LMI in its report, passed or
+    /// not ([`LmiCheck::holds`]), for a caller that certifies the point by other means (the
+    /// design's exact l2 gain). An LMI whose entries span many orders of magnitude can
+    /// miss its margin `eps` by clarabel's absolute error, which grows with `||x||`.
+    ///
+    /// # Errors
+    /// As [`Problem::solve`], except [`LmiError::Verification`].
+    pub fn solve_unchecked(&self, settings: &LmiSettings) -> Result<Solution, LmiError> {
         let start = Instant::now();
         let raw = self.run(settings, false)?;
-        let checks = self.checks(&raw, None, settings.check_tol)?;
+        let checks = self.checks(&raw, None, settings.check_tol);
         Ok(raw.into_solution(self.id, checks, start))
     }
 
@@ -1089,29 +1109,21 @@ impl Problem {
         }
         let start = Instant::now();
         let raw = self.run(settings, true)?;
-        let checks = self.checks(&raw, Some(raw.t), settings.check_tol)?;
+        let checks = self.checks(&raw, Some(raw.t), settings.check_tol);
+        verdict(&checks, &raw.status)?;
         let strict = checks.iter().filter(|c| c.sense.strict());
         let t_min = strict.map(|c| c.max_eigenvalue).fold(f64::NEG_INFINITY, f64::max);
         Ok(Feasp { t_min, solution: raw.into_solution(self.id, checks, start) })
     }
 
     /// The check of every LMI at the point (see [`judge`]).
-    fn checks(&self, raw: &Raw, feasp_t: Option<f64>, check_tol: f64) -> Result<Vec<LmiCheck>, LmiError> {
+    fn checks(&self, raw: &Raw, feasp_t: Option<f64>, check_tol: f64) -> Vec<LmiCheck> {
         self.lmis
             .iter()
             .zip(&raw.spectra)
             .map(|(lmi, &(max_eigenvalue, norm))| {
                 let (limit, holds) = judge(lmi.sense.strict(), feasp_t, max_eigenvalue, norm, check_tol);
-                if holds {
-                    Ok(LmiCheck { name: lmi.name.clone(), sense: lmi.sense, max_eigenvalue, limit })
-                } else {
-                    Err(LmiError::Verification {
-                        lmi: lmi.name.clone(),
-                        max_eigenvalue,
-                        limit,
-                        status: raw.status.clone(),
-                    })
-                }
+                LmiCheck { name: lmi.name.clone(), sense: lmi.sense, size: lmi.size(), max_eigenvalue, limit, holds }
             })
             .collect()
     }
@@ -1207,6 +1219,7 @@ struct Raw {
 impl Raw {
     fn into_solution(self, problem: u64, checks: Vec<LmiCheck>, start: Instant) -> Solution {
         let worst_margin = checks.iter().map(|c| c.max_eigenvalue).fold(f64::NEG_INFINITY, f64::max);
+        let decisions = self.x.len();
         Solution {
             problem,
             values: self.values,
@@ -1219,9 +1232,23 @@ impl Raw {
                 total_time: start.elapsed().as_secs_f64(),
                 objective: self.objective,
                 worst_margin,
+                decisions,
                 checks,
             },
         }
+    }
+}
+
+/// [`LmiError::Verification`] for the first check that fails.
+fn verdict(checks: &[LmiCheck], status: &str) -> Result<(), LmiError> {
+    match checks.iter().find(|c| !c.holds) {
+        Some(c) => Err(LmiError::Verification {
+            lmi: c.name.clone(),
+            max_eigenvalue: c.max_eigenvalue,
+            limit: c.limit,
+            status: status.to_string(),
+        }),
+        None => Ok(()),
     }
 }
 
