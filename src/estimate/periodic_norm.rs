@@ -340,15 +340,33 @@ impl LiftedSystem {
     /// If `e^{iω}` is an eigenvalue of `A` (never for `ρ(A) < 1`).
     pub fn gain_at(&self, omega: f64) -> f64 {
         let n = self.a.nrows();
-        let to_c = |m: &DMatrix<f64>| m.map(|v| Complex::new(v, 0.0));
         let z = Complex::new(omega.cos(), omega.sin());
-        let resolvent = DMatrix::<Complex<f64>>::identity(n, n) * z - to_c(&self.a);
-        let x = resolvent.lu().solve(&to_c(&self.b)).expect("e^{i omega} is an eigenvalue of the monodromy matrix");
-        let g = to_c(&self.c) * x + to_c(&self.d);
-        if g.is_empty() {
-            return 0.0;
+        let resolvent = DMatrix::<Complex<f64>>::identity(n, n) * z - self.a.map(Complex::from);
+        let x = resolvent
+            .lu()
+            .solve(&self.b.map(Complex::from))
+            .expect("e^{i omega} is an eigenvalue of the monodromy matrix");
+        // G = C X + D with real C, D: Re G = C Re X + D, Im G = C Im X.
+        let (re, im) = (&self.c * x.map(|v| v.re) + &self.d, &self.c * x.map(|v| v.im));
+        sigma_max(&re, &im)
+    }
+
+    /// The same system without the inputs that reach nothing (zero columns of both `B` and
+    /// `D`) and the outputs that read nothing (zero rows of both `C` and `D`): the response
+    /// loses zero columns and rows, its singular values are the same at every `ω`.
+    fn trimmed(&self) -> LiftedSystem {
+        let inputs: Vec<usize> = (0..self.b.ncols())
+            .filter(|&k| self.b.column(k).iter().chain(self.d.column(k).iter()).any(|&v| v != 0.0))
+            .collect();
+        let outputs: Vec<usize> = (0..self.c.nrows())
+            .filter(|&k| self.c.row(k).iter().chain(self.d.row(k).iter()).any(|&v| v != 0.0))
+            .collect();
+        LiftedSystem {
+            a: self.a.clone(),
+            b: self.b.select_columns(&inputs),
+            c: self.c.select_rows(&outputs),
+            d: self.d.select_rows(&outputs).select_columns(&inputs),
         }
-        g.singular_values().max()
     }
 
     /// The H-infinity norm `max_{ω in [0, π]} σ_max(G(e^{iω}))` by the sweep and
@@ -376,7 +394,8 @@ impl LiftedSystem {
         }
         grid.sort_by(f64::total_cmp);
         grid.dedup();
-        let values: Vec<f64> = grid.iter().map(|&w| self.gain_at(w)).collect();
+        let sys = self.trimmed();
+        let values = evaluate(&grid, &|w| sys.gain_at(w));
         let mut evaluations = values.len();
         let mut best = (values[0], grid[0]);
         for k in 0..grid.len() {
@@ -387,7 +406,7 @@ impl LiftedSystem {
             }
             let lo = grid[k.saturating_sub(1)];
             let hi = grid[(k + 1).min(grid.len() - 1)];
-            let (value, omega, evals) = golden_max(|w| self.gain_at(w), lo, hi, settings.frequency_tol);
+            let (value, omega, evals) = golden_max(|w| sys.gain_at(w), lo, hi, settings.frequency_tol);
             evaluations += evals;
             for candidate in [(values[k], grid[k]), (value, omega)] {
                 if candidate.0 > best.0 {
@@ -397,6 +416,36 @@ impl LiftedSystem {
         }
         Ok(L2Gain { gain: best.0, frequency: best.1, spectral_radius: rho, evaluations })
     }
+}
+
+/// `σ_max(G) = sqrt(λ_max(G^H G))` of `G = re + i im`, from the Hermitian Gram matrix of
+/// `G`'s smaller side, formed in real arithmetic (`G^H G = re^T re + im^T im + i (re^T im -
+/// im^T re)`; 0 for an empty matrix). Its largest eigenvalue has a relative error of order
+/// the machine epsilon (Weyl: the error is at most `ε ||G||²`), so `σ_max` has too; the
+/// symmetric eigenvalues of a `k x k` matrix cost a fraction of the SVD of `G`.
+fn sigma_max(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
+    if re.is_empty() {
+        return 0.0;
+    }
+    let (h_re, h_im) = if re.nrows() >= re.ncols() {
+        (re.tr_mul(re) + im.tr_mul(im), re.tr_mul(im) - im.tr_mul(re))
+    } else {
+        (re * re.transpose() + im * im.transpose(), im * re.transpose() - re * im.transpose())
+    };
+    let gram = h_re.zip_map(&h_im, Complex::new);
+    gram.symmetric_eigenvalues().max().max(0.0).sqrt()
+}
+
+/// `f` at every point of `grid`, in order, on up to `available_parallelism` threads (the
+/// values do not depend on the split).
+fn evaluate(grid: &[f64], f: &(dyn Fn(f64) -> f64 + Sync)) -> Vec<f64> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(grid.len().max(1));
+    let chunk = grid.len().div_ceil(threads).max(1);
+    std::thread::scope(|scope| {
+        let parts: Vec<_> =
+            grid.chunks(chunk).map(|part| scope.spawn(move || part.iter().map(|&w| f(w)).collect::<Vec<_>>())).collect();
+        parts.into_iter().flat_map(|p| p.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    })
 }
 
 /// `ρ(M)`, the largest eigenvalue modulus (0 for an empty matrix).
@@ -457,6 +506,51 @@ mod tests {
         let (v, x, _) = golden_max(|w| 3.0 - (w - 0.3).powi(2), 0.0, 1.0, 1e-12);
         assert!((x - 0.3).abs() < 1e-7, "x = {x}");
         assert!((v - 3.0).abs() < 1e-15);
+    }
+
+    /// `σ_max` from the Gram matrix equals the largest singular value of the SVD, for tall,
+    /// wide and rank-one complex matrices.
+    #[test]
+    fn sigma_max_equals_the_largest_singular_value() {
+        let mut state = 0x5eed_u64;
+        let mut next = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let parts = |g: &DMatrix<Complex<f64>>| sigma_max(&g.map(|v| v.re), &g.map(|v| v.im));
+        for (r, c) in [(7, 3), (3, 7), (5, 5), (1, 4)] {
+            let g = DMatrix::from_fn(r, c, |_, _| Complex::new(next(), next()));
+            let svd = g.singular_values().max();
+            assert!((parts(&g) - svd).abs() <= 1e-14 * svd, "{r}x{c}: {} vs {svd}", parts(&g));
+        }
+        let u = DMatrix::from_fn(6, 1, |_, _| Complex::new(next(), next()));
+        let rank_one = &u * u.adjoint();
+        let svd = rank_one.singular_values().max();
+        assert!((parts(&rank_one) - svd).abs() <= 1e-14 * svd);
+    }
+
+    /// The threaded evaluation returns the values in grid order.
+    #[test]
+    fn evaluation_keeps_the_grid_order() {
+        let grid: Vec<f64> = (0..101).map(f64::from).collect();
+        assert_eq!(evaluate(&grid, &|w| 2.0 * w), grid.iter().map(|w| 2.0 * w).collect::<Vec<_>>());
+        assert!(evaluate(&[], &|w| w).is_empty());
+    }
+
+    /// Trimming drops exactly the zero input columns and zero output rows and keeps the gain.
+    #[test]
+    fn trimming_keeps_the_response() {
+        let sys = LiftedSystem {
+            a: DMatrix::from_row_slice(2, 2, &[0.5, 0.1, 0.0, -0.3]),
+            b: DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.5, 0.0, 0.0]),
+            c: DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 0.0, 0.2, 1.0]),
+            d: DMatrix::from_row_slice(3, 3, &[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0]),
+        };
+        let t = sys.trimmed();
+        assert_eq!((t.b.ncols(), t.c.nrows()), (2, 2), "input 1 and output 1 are zero");
+        for w in [0.0, 0.7, 3.0] {
+            assert!((t.gain_at(w) - sys.gain_at(w)).abs() <= 1e-15 * sys.gain_at(w), "omega {w}");
+        }
     }
 
     #[test]
