@@ -63,6 +63,56 @@
 //! imposed by the same dilation of the periodic Lyapunov inequality
 //! `A_e^T(j) P_r(j+1) A_e(j) <= β² P_r(j)` with `β = r^{1/θ}`, which gives
 //! `Φ_e^T P_r(0) Φ_e <= r² P_r(0)`.
+//!
+//! # The problem solved: an equivalent, smaller form
+//! [`design`] solves an LMI with the same feasible `(Q, γ)` as the one above, built smaller
+//! and better scaled:
+//!
+//! * the output block `-γ I` (its (2, 4) entry is the constant `I`, `C'^T` in the
+//!   coordinates of `Step`) is removed by a Schur complement, and the LMI multiplied
+//!   by `γ` with `P, G, Z` renamed `γ P, γ G, γ Z` (so `Q = G^{-1} Z` is unchanged):
+//!
+//! ```text
+//!   [P(j+1) - G - G^T   G A_e0 + Z A_e1   G B_e0 + Z B_e1]
+//!   [*                  C'^T C' - P(j)    0              ]
+//!   [*                  *                 -γ² I          ] << 0 ;
+//! ```
+//!
+//!   with `γ` a decision `μ = γ²` is minimised; with `γ` fixed, the congruence
+//!   `diag(I, I, I/γ)` makes the last block `-I` (data of order 1 for any `γ`). `P(j)` is
+//!   of order 1 (`P(j) > C'^T C`) where the printed form has `P ~ I/γ`, which made the
+//!   absolute margin `eps` of the LMI layer a relative `γ eps` on `P`;
+//! * `P(j) >> 0` is left out: the (2, 2) block gives `P(j) > C'^T C' > 0`; likewise
+//!   `P_r(j) >> 0` is implied by the bound's LMI (its (2, 2) block is `-β² P_r(j)`);
+//! * the inputs of `w̄` that no row reaches, zero columns of both `B_e0(j)` and
+//!   `B_e1(j)` (disturbances of lifted samples that `B_d(j)` does not use: 5 of the 6 at
+//!   `j = 0..2`, 3 at `j = 3` for the three-tank), are left out: their rows and columns of
+//!   the LMI hold only `-γ² I` on the diagonal;
+//! * a state `p` of `e(k, j)` that step `j` does not read (column `p` of `A_e0(j)` and of
+//!   `A_e1(j)` zero: the oldest sample, which the shift drops) is dead: its row of the
+//!   (2, 2) block holds only `[C'^T C' - P(j)]_p`. Any solution gives one with `P(j)` fixed
+//!   to `c_p = [C'^T C']_pp` on `p` and zero off it: with `P(j) = [a b^T; b C]` (`p` first),
+//!   `P'(j) = [c_p + δ, 0; 0, C - b b^T / (a - c_p - δ)]` satisfies `P' <= P` (so the LMI of
+//!   step `j-1`, increasing in `P(j)`, still holds) and, for small `δ > 0`, the LMI of step
+//!   `j` (its Schur complement in `p` is unchanged up to `δ`), then `δ -> 0` in the LMI of
+//!   `j-1`; conversely the fixed form gives back the full one with a small `δ`. So `P(j)`
+//!   is a variable only on the live states, row and column `p` leave the LMI of step `j`,
+//!   and `c_p` is a constant in the (1, 1) block of step `j-1` (`P_r(j)` likewise with
+//!   `c_p = 0`);
+//! * in the LMI of step `j`, a row `p` of the (1, 1) block where `P(j+1)` is that constant,
+//!   `G(j)` has a `1 x 1` block `g_p` and `Q(j)` no entry (a copied sample that step `j+1`
+//!   drops) is `[c_p - 2 g_p, g_p a_p^T, g_p b_p^T]` (`a_p`, `b_p` row `p` of `A_e0`,
+//!   `B_e0`), and `g_p` appears nowhere else: the Schur complement in `p` adds
+//!   `g_p² / (2 g_p - c_p) v v^T >= c_p v v^T` (`v = [a_p; b_p]`, equality at `g_p = c_p`) to
+//!   the (2, 3) blocks, so the row and `g_p` are eliminated exactly with `g_p = c_p`. (With a
+//!   bound on `ρ(Φ_e)` the region LMI shares `g_p`: no elimination there.)
+//!
+//! For the three-tank with sensor faults and non-shared residuals the LMIs shrink from 49
+//! rows (51 at `j = 3`) and four `P(j) >> 0` cones to 28, 28, 30 and 34 rows, and the
+//! decisions from 637 to 297. The region LMI uses the renamed `P_r` (`γ P_r`) and the same
+//! `G`, `Z`. The margin `eps` of the strict LMIs acts on the smaller form, so `γ` differs
+//! from that of the printed scaling with the same `eps` (there it bounds `P ~ I/γ`: about
+//! `γ eps` relative, 9e-4 for the three-tank).
 
 use super::lmi::{BlockMatrix, Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
 use super::periodic_norm::{NormError, PeriodicSystem, SweepSettings};
@@ -352,6 +402,23 @@ impl FaultBufferModel {
         q
     }
 
+    /// The pattern of the slack `G(j)` of the reformulation (module docs): block diagonal
+    /// over the entries of `[x(k, j+1); f(k, j+1)]`, one block per sample.
+    pub fn slack_mask(&self, j: usize) -> DMatrix<bool> {
+        let jn = (j + 1) % self.theta();
+        let (n, nf) = self.dims(jn);
+        let mut mask = DMatrix::from_element(n + nf, n + nf, false);
+        for k in 0..self.layout[jn].len() {
+            for (off, base, len) in [
+                (self.x_off[jn][k], 0, block_len(&self.x_off[jn], k, n)),
+                (self.f_off[jn][k], n, block_len(&self.f_off[jn], k, nf)),
+            ] {
+                mask.view_mut((base + off, base + off), (len, len)).fill(true);
+            }
+        }
+        mask
+    }
+
     /// Checks that `gains` fit the model: sizes and the pattern.
     ///
     /// # Errors
@@ -483,29 +550,42 @@ struct Vars {
     v: Vec<MatrixVar>,
 }
 
-fn variables(problem: &mut Problem, model: &FaultBufferModel, prefix: &str) -> Vars {
+/// `P(j)` with the free entries `p_mask[j]` (full symmetric where `p_mask` is `None`) and
+/// the gain (or `Z`) blocks with their patterns.
+fn variables(
+    problem: &mut Problem,
+    model: &FaultBufferModel,
+    prefix: &str,
+    p_mask: Option<&[DMatrix<bool>]>,
+) -> Result<Vars, LmiError> {
     let theta = model.theta();
     let p = (0..theta)
-        .map(|j| {
-            let (n, nf) = model.dims(j);
-            problem.symmetric(&format!("P({j})"), n + nf)
+        .map(|j| match p_mask {
+            Some(masks) => problem.symmetric_structured(&format!("P({j})"), &masks[j]),
+            None => {
+                let (n, nf) = model.dims(j);
+                Ok(problem.symmetric(&format!("P({j})"), n + nf))
+            }
         })
-        .collect();
+        .collect::<Result<_, _>>()?;
     let l = (0..theta).map(|j| problem.full_structured(&format!("{prefix}L({j})"), &model.l_mask[j])).collect();
     let v = (0..theta).map(|j| problem.full_structured(&format!("{prefix}V({j})"), &model.v_mask[j])).collect();
-    Vars { p, l, v }
+    Ok(Vars { p, l, v })
 }
 
 impl Vars {
-    /// `Q(j) M = [L; V] M` (or `Z M`) as an expression with `n_e` rows.
-    fn q_times(&self, model: &FaultBufferModel, j: usize, m: &DMatrix<f64>) -> Expr {
+    /// `S Q(j) M = S [L; V] M` (or `S Z M`) as an expression, `S` a row selection (`S = I`:
+    /// every row of `e(k, j+1)`).
+    fn q_times(&self, model: &FaultBufferModel, j: usize, s: &DMatrix<f64>, m: &DMatrix<f64>) -> Expr {
         let (n1, nf1) = model.dims((j + 1) % model.theta());
-        let mut top = DMatrix::zeros(n1 + nf1, n1);
-        top.rows_mut(0, n1).fill_with_identity();
-        let mut bottom = DMatrix::zeros(n1 + nf1, nf1);
-        bottom.rows_mut(n1, nf1).fill_with_identity();
-        Expr::term(&top, self.l[j], m) + Expr::term(&bottom, self.v[j], m)
+        Expr::term(&s.columns(0, n1).into_owned(), self.l[j], m)
+            + Expr::term(&s.columns(n1, nf1).into_owned(), self.v[j], m)
     }
+}
+
+/// `I_n`.
+fn eye(n: usize) -> DMatrix<f64> {
+    DMatrix::identity(n, n)
 }
 
 /// The error model (5.22) of step `j` in the coordinates `e' = T e`, `T(j) = diag(I_n, s I_nf)`
@@ -526,6 +606,45 @@ struct Step {
     b1: DMatrix<f64>,
     /// `C'`, square: the output `e` of the performance index (5.23).
     c_out: DMatrix<f64>,
+}
+
+/// Step `j` of the smaller form (module docs): [`Step`] on the live inputs (columns of
+/// `B'_e0` or `B'_e1` that are not zero) and the live states (columns of `A'_e0` or `A'_e1`
+/// that are not zero: a dead state of `e(k, j)` is read by nothing at step `j`).
+struct Reduced {
+    /// `A'_e0`, `A'_e1` on the live states, `B'_e0`, `B'_e1` on the live inputs, `C'` on the
+    /// live states.
+    step: Step,
+    /// `S(j)`: the rows of `I` of the live states (`S P S^T` is `P` on them).
+    select: DMatrix<f64>,
+    /// Free entries of `P(j)`: the live rows and columns.
+    p_mask: DMatrix<bool>,
+    /// `P(j)` on the dead states: fixed to `C'^T C'` there (module docs), 0 elsewhere.
+    p_dead: DMatrix<f64>,
+}
+
+fn reduced(model: &FaultBufferModel, j: usize, s: f64) -> Reduced {
+    let st = step(model, j, s);
+    let zero = |m: &DMatrix<f64>, c: usize| m.column(c).iter().all(|&v| v == 0.0);
+    let inputs: Vec<usize> = (0..st.b0.ncols()).filter(|&c| !(zero(&st.b0, c) && zero(&st.b1, c))).collect();
+    let ne = st.a0.ncols();
+    let live: Vec<bool> = (0..ne).map(|c| !(zero(&st.a0, c) && zero(&st.a1, c))).collect();
+    let states: Vec<usize> = (0..ne).filter(|&c| live[c]).collect();
+    let select = DMatrix::identity(ne, ne).select_rows(&states);
+    let p_dead =
+        DMatrix::from_fn(ne, ne, |r, c| if r == c && !live[r] { st.c_out[(r, r)].powi(2) } else { 0.0 });
+    Reduced {
+        step: Step {
+            a0: st.a0.select_columns(&states),
+            a1: st.a1.select_columns(&states),
+            b0: st.b0.select_columns(&inputs),
+            b1: st.b1.select_columns(&inputs),
+            c_out: &select * &st.c_out * select.transpose(),
+        },
+        select,
+        p_mask: DMatrix::from_fn(ne, ne, |r, c| live[r] && live[c]),
+        p_dead,
+    }
 }
 
 /// `diag(T(j))` of [`Step`].
@@ -552,7 +671,8 @@ fn step(model: &FaultBufferModel, j: usize, s: f64) -> Step {
 enum Gamma {
     /// `-γ I` blocks as printed in (5.25).
     Fixed(f64),
-    /// `γ` a decision variable (`-γ I` blocks).
+    /// A decision variable: `γ` in the `-γ I` blocks of (5.25), `μ = γ²` in the smaller
+    /// form (module docs).
     Variable(super::lmi::ScalarVar),
 }
 
@@ -562,6 +682,58 @@ fn minus_gamma(gamma: Gamma, k: usize) -> Expr {
         Gamma::Fixed(g) => Expr::constant(&(DMatrix::identity(k, k) * -g)),
         Gamma::Variable(s) => Expr::scalar(s, &-DMatrix::identity(k, k)),
     }
+}
+
+/// The states `p` of `e(k, j+1)` whose row of the bounded-real LMI of step `j` is
+/// eliminated (module docs): dead at step `j+1` (`P(j+1)` fixed to `c_p` there), a `1 x 1`
+/// block of `G(j)` and no gain in row `p`.
+fn stored_rows(model: &FaultBufferModel, j: usize, next: &Reduced) -> Vec<usize> {
+    let mask = model.slack_mask(j);
+    let n1 = model.l_mask[j].nrows();
+    let no_gain = |p: usize| {
+        let row = if p < n1 { model.l_mask[j].row(p).into_owned() } else { model.v_mask[j].row(p - n1).into_owned() };
+        row.iter().all(|&free| !free)
+    };
+    (0..mask.nrows())
+        .filter(|&p| next.p_dead[(p, p)] > 0.0 && mask.row(p).iter().filter(|&&free| free).count() == 1 && no_gain(p))
+        .collect()
+}
+
+/// The bounded-real LMI of step `j` in the smaller form (module docs): rows `stored` of the
+/// (1, 1) block eliminated with `G_pp = c_p`, which adds `c_p [a_p; b_p] [a_p; b_p]^T` to the
+/// (2, 3) blocks (`a_p`, `b_p` row `p` of `A'_e0`, `B'_e0`); `P(j+1)` is `p_next` plus its
+/// fixed dead part, `P(j)` is `p` on the live states; `last` is the (3, 3) block's `-μ I` (or
+/// `-I` with the inputs scaled by `input_scale = 1/γ`).
+fn brl_reduced(
+    model: &FaultBufferModel,
+    vars: &Vars,
+    j: usize,
+    (red, next): (&Reduced, &Reduced),
+    (p_next, p, g): (MatrixVar, MatrixVar, MatrixVar),
+    stored: &[usize],
+    (last, input_scale): (Gamma, f64),
+) -> BlockMatrix {
+    let st = &red.step;
+    let (ne1, ne) = st.a0.shape();
+    let (b0, b1) = (&st.b0 * input_scale, &st.b1 * input_scale);
+    let nw = b0.ncols();
+    let keep: Vec<usize> = (0..ne1).filter(|r| !stored.contains(r)).collect();
+    let (s1, s1t) = (eye(ne1).select_rows(&keep), eye(ne1).select_columns(&keep));
+    let mut elim = DMatrix::zeros(ne + nw, ne + nw);
+    for &r in stored {
+        let v = nalgebra::DVector::from_iterator(ne + nw, st.a0.row(r).iter().chain(b0.row(r).iter()).copied());
+        elim += &v * v.transpose() * next.p_dead[(r, r)];
+    }
+    let top = Expr::term(&s1, p_next, &s1t) + Expr::constant(&(&s1 * &next.p_dead * &s1t))
+        - Expr::term(&s1, g, &s1t).he();
+    let ctc = st.c_out.transpose() * &st.c_out + elim.view((0, 0), (ne, ne));
+    BlockMatrix::new(&[keep.len(), ne, nw])
+        .block(0, 0, top)
+        .block(0, 1, Expr::term(&s1, g, &st.a0) + vars.q_times(model, j, &s1, &st.a1))
+        .block(0, 2, Expr::term(&s1, g, &b0) + vars.q_times(model, j, &s1, &b1))
+        .block(1, 1, Expr::constant(&ctc) - Expr::term(&red.select, p, &red.select.transpose()))
+        .block(1, 2, Expr::constant(&elim.view((0, ne), (ne, nw)).into_owned()))
+        .block(2, 2, minus_gamma(last, nw) + Expr::constant(&elim.view((ne, ne), (nw, nw)).into_owned()))
 }
 
 /// The bounded-real LMI (5.25) of step `j` with the (1, 1) block `top` (`P(j+1) - 2I`
@@ -582,32 +754,32 @@ fn brl(
     let out = st.c_out.transpose();
     BlockMatrix::new(&[ne1, ne, nw, st.c_out.nrows()])
         .block(0, 0, top)
-        .block(0, 1, left(&st.a0) + vars.q_times(model, j, &st.a1))
-        .block(0, 2, left(&st.b0) + vars.q_times(model, j, &st.b1))
+        .block(0, 1, left(&st.a0) + vars.q_times(model, j, &eye(ne1), &st.a1))
+        .block(0, 2, left(&st.b0) + vars.q_times(model, j, &eye(ne1), &st.b1))
         .block(1, 1, -Expr::var(vars.p[j]))
         .block(1, 3, Expr::constant(&out))
         .block(2, 2, minus_gamma(gamma, nw))
         .block(3, 3, minus_gamma(gamma, st.c_out.nrows()))
 }
 
-/// The pole LMI (5.24) (or its dilation) of step `j`: `[top, M A_e0 + Q A_e1 - α M; *, -τ² P(j)]`.
+/// The pole LMI (5.24) (or its dilation) of step `j`: `[top, M A + Q A_e1; *, -τ² P(j)]`
+/// with `A = A_e0 - α I` (`(a, a1)`, the columns of the states kept) and `P(j)` the
+/// expression `p`.
 #[allow(clippy::too_many_arguments)]
 fn region(
     model: &FaultBufferModel,
-    st: &Step,
     vars: &Vars,
-    p: MatrixVar,
     j: usize,
     top: Expr,
+    (a, a1): (&DMatrix<f64>, &DMatrix<f64>),
+    p: Expr,
     left: &dyn Fn(&DMatrix<f64>) -> Expr,
-    (alpha, tau): (f64, f64),
+    tau: f64,
 ) -> BlockMatrix {
-    let a = &st.a0;
-    let shift = DMatrix::identity(a.nrows(), a.ncols()) * alpha;
     BlockMatrix::new(&[a.nrows(), a.ncols()])
         .block(0, 0, top)
-        .block(0, 1, left(&(a - shift)) + vars.q_times(model, j, &st.a1))
-        .block(1, 1, Expr::var(p) * -(tau * tau))
+        .block(0, 1, left(a) + vars.q_times(model, j, &eye(a.nrows()), a1))
+        .block(1, 1, p * -(tau * tau))
 }
 
 /// Theorems 1 and 2 exactly as printed ((5.24), (5.25), `P(j) >> 0`): the solve, LMI Lab's
@@ -623,7 +795,7 @@ pub fn literal(model: &FaultBufferModel, settings: &LiteralSettings) -> Result<L
     let start = Instant::now();
     let theta = model.theta();
     let mut problem = Problem::new();
-    let vars = variables(&mut problem, model, "");
+    let vars = variables(&mut problem, model, "", None)?;
     let gamma = match settings.gamma {
         Some(g) => Gamma::Fixed(g),
         None => Gamma::Variable(problem.scalar("gamma")),
@@ -639,10 +811,19 @@ pub fn literal(model: &FaultBufferModel, settings: &LiteralSettings) -> Result<L
             BlockMatrix::single(pn.rows(), Expr::var(vars.p[j])),
             Sense::PositiveDefinite,
         )?;
-        if let Some(r) = settings.region {
+        if let Some((alpha, tau)) = settings.region {
             problem.constrain(
                 &format!("(5.24) j={j}"),
-                region(model, &st, &vars, vars.p[j], j, top(), &identity, r),
+                region(
+                    model,
+                    &vars,
+                    j,
+                    top(),
+                    (&(&st.a0 - DMatrix::identity(st.a0.nrows(), st.a0.ncols()) * alpha), &st.a1),
+                    Expr::var(vars.p[j]),
+                    &identity,
+                    tau,
+                ),
                 Sense::NegativeDefinite,
             )?;
         }
@@ -689,8 +870,8 @@ pub struct DesignSettings {
 }
 
 impl Default for DesignSettings {
-    /// `γ` minimised, no bound on `ρ(Φ_e)`, automatic fault scale, bisection to 2 %,
-    /// default LMI settings.
+    /// `γ` minimised, no bound on `ρ(Φ_e)`, fault scale 1, bisection to 2 %, default LMI
+    /// settings.
     fn default() -> Self {
         DesignSettings {
             gamma: None,
@@ -707,7 +888,8 @@ impl Default for DesignSettings {
 pub enum GammaSearch {
     /// Given by the caller.
     Fixed,
-    /// The LMI minimum of `γ` (one solve that passed its eigenvalue check).
+    /// The LMI minimum of `γ` (one solve; its gains passed the exact check, the LMIs hold at
+    /// clarabel's point to its accuracy: [`Report::worst_margin`] may be slightly positive).
     Minimised,
     /// Bisection over fixed-`γ` solves (the minimisation had no verified answer).
     Bisection,
@@ -767,9 +949,10 @@ impl FaultBufferModel {
     }
 }
 
-/// One solve of the reformulated LMIs in the coordinates of [`Step`] with scale `s`: `γ`
-/// fixed (normalised LMI) or minimised; returns `γ`, the gains in the original coordinates
-/// and the report.
+/// One solve of the reformulated LMIs (module docs, the smaller form) in the coordinates of
+/// [`Step`] with scale `s`: `γ` fixed (checked by the LMI layer) or minimised (clarabel's
+/// point unchecked, for [`design`]'s exact check); returns `γ`, the gains in the original
+/// coordinates and the report.
 fn solve_reformulated(
     model: &FaultBufferModel,
     s: f64,
@@ -778,54 +961,59 @@ fn solve_reformulated(
     lmi: &LmiSettings,
 ) -> Result<(f64, Gains, Report), DesignError> {
     let theta = model.theta();
+    let steps: Vec<Reduced> = (0..theta).map(|j| reduced(model, j, s)).collect();
+    let p_masks: Vec<DMatrix<bool>> = steps.iter().map(|r| r.p_mask.clone()).collect();
     let mut problem = Problem::new();
-    let vars = variables(&mut problem, model, "Z");
-    let g_var = match gamma {
+    let vars = variables(&mut problem, model, "Z", Some(&p_masks))?;
+    // `γ` given (inputs scaled by 1/γ, last block -I) or `μ = γ²` a decision.
+    let level = match gamma {
         Some(g) => Gamma::Fixed(g),
-        None => Gamma::Variable(problem.scalar("gamma")),
+        None => Gamma::Variable(problem.scalar("gamma^2")),
     };
-    let slack: Vec<MatrixVar> =
-        (0..theta).map(|j| problem.full_structured(&format!("G({j})"), &slack_mask(model, (j + 1) % theta))).collect();
+    let (last, input_scale) = match level {
+        Gamma::Fixed(g) => (Gamma::Fixed(1.0), 1.0 / g),
+        mu => (mu, 1.0),
+    };
+    // Rows of each BRL eliminated with their entry of G (none with a bound: G is shared).
+    let stored: Vec<Vec<usize>> = (0..theta)
+        .map(|j| if rho.is_some() { Vec::new() } else { stored_rows(model, j, &steps[(j + 1) % theta]) })
+        .collect();
+    let slack: Vec<MatrixVar> = (0..theta)
+        .map(|j| {
+            let mask = model.slack_mask(j);
+            let free = DMatrix::from_fn(mask.nrows(), mask.ncols(), |r, c| mask[(r, c)] && !stored[j].contains(&r));
+            problem.full_structured(&format!("G({j})"), &free)
+        })
+        .collect();
     let p_r: Vec<MatrixVar> = match rho {
-        Some(_) => (0..theta).map(|j| problem.symmetric(&format!("P_r({j})"), model.a_e0(j).ncols())).collect(),
+        Some(_) => {
+            (0..theta).map(|j| problem.symmetric_structured(&format!("P_r({j})"), &p_masks[j])).collect::<Result<_, _>>()?
+        }
         None => Vec::new(),
     };
     for (j, &g) in slack.iter().enumerate() {
-        let st = step(model, j, s);
-        let top = |p: MatrixVar| Expr::var(p) - Expr::var(g).he();
-        let pn = vars.p[(j + 1) % theta];
-        problem.constrain(
-            &format!("P({j}) > 0"),
-            BlockMatrix::single(pn.rows(), Expr::var(vars.p[j])),
-            Sense::PositiveDefinite,
-        )?;
-        problem.constrain(
-            &format!("BRL j={j}"),
-            brl(model, &st, &vars, j, top(pn), &|m| gm(g, m), g_var),
-            Sense::NegativeDefinite,
-        )?;
+        let (red, next) = (&steps[j], &steps[(j + 1) % theta]);
+        let p_next = vars.p[(j + 1) % theta];
+        let f = brl_reduced(model, &vars, j, (red, next), (p_next, vars.p[j], g), &stored[j], (last, input_scale));
+        problem.constrain(&format!("BRL j={j}"), f, Sense::NegativeDefinite)?;
         if let Some(r) = rho {
+            // P_r(j+1) - G - G^T (P_r is 0 on dead states) and S P_r(j) S^T.
+            let top = Expr::var(p_r[(j + 1) % theta]) - Expr::var(g).he();
+            let p = Expr::term(&red.select, p_r[j], &red.select.transpose());
+            let a = (&red.step.a0, &red.step.a1);
             let beta = r.powf(1.0 / theta as f64);
-            let pr = p_r[j];
-            problem.constrain(
-                &format!("P_r({j}) > 0"),
-                BlockMatrix::single(pr.rows(), Expr::var(pr)),
-                Sense::PositiveDefinite,
-            )?;
-            problem.constrain(
-                &format!("rho j={j}"),
-                region(model, &st, &vars, pr, j, top(p_r[(j + 1) % theta]), &|m| gm(g, m), (0.0, beta)),
-                Sense::NegativeDefinite,
-            )?;
+            let f = region(model, &vars, j, top, a, p, &|m| gm(g, m), beta);
+            problem.constrain(&format!("rho j={j}"), f, Sense::NegativeDefinite)?;
         }
     }
-    if let Gamma::Variable(v) = g_var {
-        problem.minimize(&Objective::new().scalar(v, 1.0))?;
-    }
-    let solution = problem.solve(lmi)?;
-    let gamma = match g_var {
-        Gamma::Variable(v) => solution.scalar(v),
-        Gamma::Fixed(g) => g,
+    let (solution, gamma) = match level {
+        Gamma::Fixed(g) => (problem.solve(lmi)?, g),
+        Gamma::Variable(mu) => {
+            problem.minimize(&Objective::new().scalar(mu, 1.0))?;
+            let solution = problem.solve_unchecked(lmi)?;
+            let gamma = solution.scalar(mu).max(0.0).sqrt();
+            (solution, gamma)
+        }
     };
     let mut gains = Gains { l: Vec::with_capacity(theta), v: Vec::with_capacity(theta) };
     for (j, &g) in slack.iter().enumerate() {
@@ -833,8 +1021,14 @@ fn solve_reformulated(
         let mut z = DMatrix::zeros(n1 + nf1, model.c[j].nrows());
         z.rows_mut(0, n1).copy_from(solution.value(vars.l[j]));
         z.rows_mut(n1, nf1).copy_from(solution.value(vars.v[j]));
-        // The verified BRL gives G + G^T > P(j+1) > 0, so G is non-singular.
-        let q = solution.value(g).clone().lu().solve(&z).expect("G + G^T > 0 makes G non-singular");
+        // G(j) with its eliminated entries, `c_p` (`brl_reduced`).
+        let mut g_value = solution.value(g).clone();
+        let next = &steps[(j + 1) % theta];
+        stored[j].iter().for_each(|&p| g_value[(p, p)] = next.p_dead[(p, p)]);
+        let q = g_value.lu().solve(&z).ok_or_else(|| {
+            // The BRL gives G + G^T > P(j+1) > 0, so G is non-singular where it holds.
+            LmiError::Unknown { status: format!("{}: G({j}) is singular", solution.report.status), iterations: 0 }
+        })?;
         // Q = T(j+1)^-1 Q': L = L', V = V' / s.
         gains.l.push(q.rows(0, n1).zip_map(&model.l_mask[j], |v, free| if free { v } else { 0.0 }));
         gains.v.push(q.rows(n1, nf1).zip_map(&model.v_mask[j], |v, free| if free { v / s } else { 0.0 }));
@@ -854,14 +1048,17 @@ fn no_answer(e: &DesignError) -> bool {
 /// The reformulated design (module docs): block-diagonal slack `G(j)`, gain pattern kept,
 /// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
 ///
-/// `γ` minimised: one solve with `γ` a decision; if it has no verified answer (clarabel stops
-/// at `AlmostSolved` just outside the margin, or with numerical trouble, as it does on these
-/// buffered models), bisection on `log γ` over fixed-`γ` solves: the upper end
-/// starts at 10 and grows tenfold to `1e8` until a solve is verified, then the bracket is
-/// halved until `γ_hi / γ_lo <= 1 + bisection_tol`. (Dividing the LMI by `γ` made every
-/// sensor solve fail, because the absolute margin `eps` then grows with `γ`.) A fixed-`γ` solve that fails for any
-/// reason counts as "not feasible" there, so the reported `γ` is an upper bound of the LMI's
-/// optimum to that tolerance where the solver is reliable ([`Design::trials`] lists them).
+/// `γ` minimised: one solve with `μ = γ²` a decision (the smaller form of the module docs).
+/// Its point is certified by the exact check, not by the LMI layer's eigenvalue check: at
+/// the optimum the LMIs are active, and with `P(j)` spanning about `1e5` (the slow
+/// bias/level mode) clarabel's absolute error exceeds the margin `eps` (measured: the BRL
+/// misses `-eps` by up to `3e-5` while the gains pass the exact check). If the exact check
+/// fails, or clarabel has no answer, bisection on `log γ` over fixed-`γ` solves (checked by
+/// the LMI layer): the upper end starts at 10 and grows tenfold to `1e8` until a solve is
+/// verified, then the bracket is halved until `γ_hi / γ_lo <= 1 + bisection_tol`. A
+/// fixed-`γ` solve that fails for any reason counts as "not feasible" there, so the
+/// bisection's `γ` is an upper bound of the LMI's optimum to that tolerance where the
+/// solver is reliable ([`Design::trials`] lists them).
 ///
 /// # Errors
 /// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0`, a
@@ -886,26 +1083,27 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
     let s = settings.fault_scale.unwrap_or(1.0);
     let rho = settings.spectral_radius;
     let mut trials = Vec::new();
-    let (search, (gamma, gains, report)) = match settings.gamma {
-        Some(g) => (GammaSearch::Fixed, solve_reformulated(model, s, Some(g), rho, &settings.lmi)?),
-        None => match solve_reformulated(model, s, None, rho, &settings.lmi) {
-            Ok(found) => (GammaSearch::Minimised, found),
-            Err(e) if no_answer(&e) => {
-                trials.push(GammaTrial { gamma: f64::NAN, outcome: Err(e.to_string()) });
-                (GammaSearch::Bisection, bisect(model, s, rho, settings, &mut trials)?)
+    let (search, (gamma, gains, report), verification) = match settings.gamma {
+        Some(g) => {
+            let found = solve_reformulated(model, s, Some(g), rho, &settings.lmi)?;
+            let verification = certify(model, &found, rho)?;
+            (GammaSearch::Fixed, found, verification)
+        }
+        None => {
+            let minimised = solve_reformulated(model, s, None, rho, &settings.lmi)
+                .and_then(|found| certify(model, &found, rho).map(|v| (found, v)));
+            match minimised {
+                Ok((found, verification)) => (GammaSearch::Minimised, found, verification),
+                Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
+                    trials.push(GammaTrial { gamma: f64::NAN, outcome: Err(e.to_string()) });
+                    let found = bisect(model, s, rho, settings, &mut trials)?;
+                    let verification = certify(model, &found, rho)?;
+                    (GammaSearch::Bisection, found, verification)
+                }
+                Err(e) => return Err(e),
             }
-            Err(e) => return Err(e),
-        },
+        }
     };
-    let verification = model.verify(&gains, &SweepSettings::default())?;
-    let r_e = verification.spectral_radius;
-    if !(verification.l2_gain <= gamma && r_e < 1.0 && rho.is_none_or(|r| r_e <= r)) {
-        return Err(DesignError::NotVerified {
-            gamma,
-            l2_gain: verification.l2_gain,
-            spectral_radius: verification.spectral_radius,
-        });
-    }
     Ok(Design {
         gamma,
         search,
@@ -916,6 +1114,30 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
         report,
         solve_seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The exact check of [`design`]: the error system of the gains has `l2 gain <= γ`,
+/// `ρ(Φ_e) < 1` and `ρ(Φ_e) <= r` for a bound `r`.
+///
+/// # Errors
+/// [`DesignError::NotVerified`] if not; [`DesignError::Norm`], [`DesignError::Gain`] from
+/// [`FaultBufferModel::verify`].
+fn certify(
+    model: &FaultBufferModel,
+    (gamma, gains, _): &(f64, Gains, Report),
+    rho: Option<f64>,
+) -> Result<Verification, DesignError> {
+    let verification = model.verify(gains, &SweepSettings::default())?;
+    let r_e = verification.spectral_radius;
+    if verification.l2_gain <= *gamma && r_e < 1.0 && rho.is_none_or(|r| r_e <= r) {
+        Ok(verification)
+    } else {
+        Err(DesignError::NotVerified {
+            gamma: *gamma,
+            l2_gain: verification.l2_gain,
+            spectral_radius: verification.spectral_radius,
+        })
+    }
 }
 
 /// The bisection of [`design`] on `log γ`.
@@ -970,22 +1192,6 @@ fn bisect(
 /// `G M`: the slack times a constant of the error model.
 fn gm(g: MatrixVar, m: &DMatrix<f64>) -> Expr {
     Expr::right_mul(g, m)
-}
-
-/// The block-diagonal pattern of `G(j)` over the entries of `[x(k, j+1); f(k, j+1)]`.
-fn slack_mask(model: &FaultBufferModel, jn: usize) -> DMatrix<bool> {
-    let (n, nf) = model.dims(jn);
-    let mut mask = DMatrix::from_element(n + nf, n + nf, false);
-    let layout = &model.layout[jn];
-    for (k, _) in layout.iter().enumerate() {
-        for (off, base, len) in [
-            (model.x_off[jn][k], 0, block_len(&model.x_off[jn], k, n)),
-            (model.f_off[jn][k], n, block_len(&model.f_off[jn], k, nf)),
-        ] {
-            mask.view_mut((base + off, base + off), (len, len)).fill(true);
-        }
-    }
-    mask
 }
 
 /// Length of block `k` of a stacked vector with offsets `off` and total `total`.
