@@ -107,12 +107,15 @@
 //!   the (2, 3) blocks, so the row and `g_p` are eliminated exactly with `g_p = c_p`. (With a
 //!   bound on `ρ(Φ_e)` the region LMI shares `g_p`: no elimination there.)
 //!
-//! For the three-tank with sensor faults and non-shared residuals the LMIs shrink from 49
-//! rows (51 at `j = 3`) and four `P(j) >> 0` cones to 28, 28, 30 and 34 rows, and the
-//! decisions from 637 to 297. The region LMI uses the renamed `P_r` (`γ P_r`) and the same
-//! `G`, `Z`. The margin `eps` of the strict LMIs acts on the smaller form, so `γ` differs
-//! from that of the printed scaling with the same `eps` (there it bounds `P ~ I/γ`: about
-//! `γ eps` relative, 9e-4 for the three-tank).
+//! For the three-tank with sensor faults and non-shared residuals the LMIs shrink from four
+//! BRLs of 49 rows (51 at `j = 3`) and four `P(j) >> 0` cones of 12 to four LMIs of 28, 28,
+//! 28 and 32 rows, and the decisions from 373 to 273 (shared residuals: 393 to 318; measured
+//! by `cargo bench --bench compare -- lmi`, benches/compare/LMI_RESULTS.md). The region LMI
+//! uses the renamed `P_r` (`γ P_r`) and the same `G`, `Z`. The margin `eps` of the strict
+//! LMIs acts on the smaller form, so `γ` differs from that of the printed scaling with the
+//! same `eps` (there it bounds `P ~ I/γ`: about `γ eps` relative, 9e-4 for the three-tank);
+//! without margins both forms have the same optimum (the unit test
+//! `smaller_form_has_the_full_forms_gamma`).
 
 use super::lmi::{BlockMatrix, Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
 use super::periodic_norm::{NormError, PeriodicSystem, SweepSettings};
@@ -631,8 +634,7 @@ fn reduced(model: &FaultBufferModel, j: usize, s: f64) -> Reduced {
     let live: Vec<bool> = (0..ne).map(|c| !(zero(&st.a0, c) && zero(&st.a1, c))).collect();
     let states: Vec<usize> = (0..ne).filter(|&c| live[c]).collect();
     let select = DMatrix::identity(ne, ne).select_rows(&states);
-    let p_dead =
-        DMatrix::from_fn(ne, ne, |r, c| if r == c && !live[r] { st.c_out[(r, r)].powi(2) } else { 0.0 });
+    let p_dead = DMatrix::from_fn(ne, ne, |r, c| if r == c && !live[r] { st.c_out[(r, r)].powi(2) } else { 0.0 });
     Reduced {
         step: Step {
             a0: st.a0.select_columns(&states),
@@ -724,8 +726,8 @@ fn brl_reduced(
         let v = nalgebra::DVector::from_iterator(ne + nw, st.a0.row(r).iter().chain(b0.row(r).iter()).copied());
         elim += &v * v.transpose() * next.p_dead[(r, r)];
     }
-    let top = Expr::term(&s1, p_next, &s1t) + Expr::constant(&(&s1 * &next.p_dead * &s1t))
-        - Expr::term(&s1, g, &s1t).he();
+    let top =
+        Expr::term(&s1, p_next, &s1t) + Expr::constant(&(&s1 * &next.p_dead * &s1t)) - Expr::term(&s1, g, &s1t).he();
     let ctc = st.c_out.transpose() * &st.c_out + elim.view((0, 0), (ne, ne));
     BlockMatrix::new(&[keep.len(), ne, nw])
         .block(0, 0, top)
@@ -986,9 +988,9 @@ fn solve_reformulated(
         })
         .collect();
     let p_r: Vec<MatrixVar> = match rho {
-        Some(_) => {
-            (0..theta).map(|j| problem.symmetric_structured(&format!("P_r({j})"), &p_masks[j])).collect::<Result<_, _>>()?
-        }
+        Some(_) => (0..theta)
+            .map(|j| problem.symmetric_structured(&format!("P_r({j})"), &p_masks[j]))
+            .collect::<Result<_, _>>()?,
         None => Vec::new(),
     };
     for (j, &g) in slack.iter().enumerate() {
@@ -1274,5 +1276,55 @@ impl ThesisCase {
                 (l, own(&[0.3250, 0.2232, 0.1267, 0.3354, 0.2232]))
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Model, ModelSettings};
+    use crate::plant::three_tank::ThreeTankParams;
+
+    /// `γ` minimised over the full reformulated LMIs, before the reductions of the module
+    /// docs: (5.25) with the slack `G(j)` (`P(j+1) - G - G^T`, `G A_e0 + Z A_e1`, ...), the
+    /// `-γ I` blocks and `P(j) >> 0`.
+    fn full_gamma(model: &FaultBufferModel, lmi: &LmiSettings) -> (f64, usize) {
+        let theta = model.theta();
+        let mut problem = Problem::new();
+        let vars = variables(&mut problem, model, "Z", None).unwrap();
+        let gamma = problem.scalar("gamma");
+        for j in 0..theta {
+            let g = problem.full_structured(&format!("G({j})"), &model.slack_mask(j));
+            let p = BlockMatrix::single(vars.p[j].rows(), Expr::var(vars.p[j]));
+            problem.constrain(&format!("P({j}) > 0"), p, Sense::PositiveDefinite).unwrap();
+            let top = Expr::var(vars.p[(j + 1) % theta]) - Expr::var(g).he();
+            let f = brl(model, &step(model, j, 1.0), &vars, j, top, &|m| gm(g, m), Gamma::Variable(gamma));
+            problem.constrain(&format!("BRL j={j}"), f, Sense::NegativeDefinite).unwrap();
+        }
+        problem.minimize(&Objective::new().scalar(gamma, 1.0)).unwrap();
+        let solution = problem.solve_unchecked(lmi).unwrap();
+        (solution.scalar(gamma), solution.report.decisions)
+    }
+
+    /// The smaller form is equivalent: on the three-tank with sensor faults (non-shared
+    /// residuals) its minimal `γ` equals that of the full form to 1e-5 relative, both
+    /// non-strict (`eps = 0`, so that the margin, which acts on different forms, drops out),
+    /// with fewer decisions. Measured: 862.47155 against 862.46962, 2.2e-6 apart, the same
+    /// with clarabel's tolerances at 1e-10 instead of 1e-8: the accuracy clarabel reaches on
+    /// these LMIs (`P(j)` spans about 1e5); cvxpy's scaled full form gives 862.47026
+    /// (benches/compare/LMI_RESULTS.md). A reduction that cut the feasible set (a live state
+    /// fixed, a row eliminated that is not a copied sample) would raise `γ`, one that widened
+    /// it would lower `γ`.
+    #[test]
+    fn smaller_form_has_the_full_forms_gamma() {
+        let plant = ThreeTankParams::default().plant().unwrap();
+        let model =
+            FaultBufferModel::build(&Model::build(plant, &ModelSettings::default()).unwrap(), Residuals::NonShared)
+                .unwrap();
+        let lmi = LmiSettings { eps: 0.0, ..LmiSettings::default() };
+        let (full, full_decisions) = full_gamma(&model, &lmi);
+        let (small, _, report) = solve_reformulated(&model, 1.0, None, None, &lmi).unwrap();
+        assert!((small - full).abs() <= 1e-5 * full, "gamma: smaller form {small}, full form {full}");
+        assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);
     }
 }

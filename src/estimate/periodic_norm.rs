@@ -442,8 +442,10 @@ fn evaluate(grid: &[f64], f: &(dyn Fn(f64) -> f64 + Sync)) -> Vec<f64> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(grid.len().max(1));
     let chunk = grid.len().div_ceil(threads).max(1);
     std::thread::scope(|scope| {
-        let parts: Vec<_> =
-            grid.chunks(chunk).map(|part| scope.spawn(move || part.iter().map(|&w| f(w)).collect::<Vec<_>>())).collect();
+        let parts: Vec<_> = grid
+            .chunks(chunk)
+            .map(|part| scope.spawn(move || part.iter().map(|&w| f(w)).collect::<Vec<_>>()))
+            .collect();
         parts.into_iter().flat_map(|p| p.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
     })
 }
