@@ -8,6 +8,13 @@
 //!   (3.26) ([`Record`]), times our step, and writes `DIR/<estimator>.json` ([`Case`]):
 //!   the estimation model, the settings, the record and our estimates, for
 //!   `benches/compare/krein_numpy.py` to recompute and time.
+//! * `compare lmi --out DIR` runs the decentralized design of Theorem 2 (the smaller
+//!   equivalent form of `wncs::estimate::design`) on the sensor-fault scenarios, times it
+//!   end to end and writes `DIR/lmi.json`: the error model (5.22) per step, the patterns of
+//!   the decisions, the LMI settings and our `γ`, for `benches/compare/lmi_cvxpy.py` to
+//!   write the full LMI in cvxpy, solve with Clarabel and time.
+//! * `compare rho` prints `ρ(Φ_e)` of the error monodromy and the exact l2 gain of the
+//!   design at `γ_min` and fixed multiples of it (a markdown table).
 //! * `compare simulation` times the in-process closed loop ([`simulate`]) and prints it
 //!   against issue 8's target.
 //!
@@ -31,6 +38,8 @@ use wncs::estimate::krein::{Condition, Horizon, KreinFilter, KreinSettings, Krei
 use wncs::sim::mcu::estimator;
 use wncs::sim::run::simulate;
 use wncs::sim::scenario::{load_scenario, Estimator, EstimatorKind, Overrides, Scenario};
+
+mod lmi;
 
 /// Issue 8's target for the full in-process simulation (s).
 const SIMULATION_TARGET_S: f64 = 1.0;
@@ -64,6 +73,33 @@ enum Command {
         /// Output directory.
         #[arg(long, default_value = "target/compare")]
         out: PathBuf,
+    },
+    /// The Theorem 2 design of each scenario, timed: writes DIR/lmi.json.
+    Lmi {
+        /// Design scenarios (`method: reformulated`).
+        #[arg(
+            long = "scenario",
+            default_values = ["params/scenarios/decentralized_sensor_nonshared.yaml", "params/scenarios/decentralized_sensor_shared.yaml"]
+        )]
+        scenarios: Vec<PathBuf>,
+        /// Timed runs of `design()`; the median is reported.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Margin of the strict LMIs instead of the scenario's (0: non-strict).
+        #[arg(long)]
+        eps: Option<f64>,
+        /// Output directory.
+        #[arg(long, default_value = "target/compare")]
+        out: PathBuf,
+    },
+    /// rho(Phi_e) and the exact l2 gain of the design at gamma_min and fixed multiples of it.
+    Rho {
+        /// Design scenario (`method: reformulated`).
+        #[arg(long, default_value = "params/scenarios/decentralized_sensor_nonshared.yaml")]
+        scenario: PathBuf,
+        /// Multiples of gamma_min (at least 1), comma separated.
+        #[arg(long, value_delimiter = ',', default_value = "2,5,10,100,1000")]
+        factors: Vec<f64>,
     },
     /// The in-process closed loop of a scenario, timed against the target (under 1 s).
     Simulation {
@@ -107,6 +143,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 eprintln!("compare: {} {:.2} us/step, wrote {}", kind.name(), case.ours.us_per_step, path.display());
             }
         }
+        Command::Lmi { scenarios, repeats, eps, out } => {
+            anyhow::ensure!(repeats >= 1, "--repeats must be at least 1");
+            anyhow::ensure!(eps.is_none_or(|e| e >= 0.0), "--eps must be at least 0");
+            std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+            lmi::run(&scenarios, repeats, eps, &out)?;
+        }
+        Command::Rho { scenario, factors } => lmi::rho_table(&scenario, &factors)?,
         Command::Simulation { scenario, periods, repeats } => {
             anyhow::ensure!(periods >= 1 && repeats >= 1, "--periods and --repeats must be at least 1");
             let mut s = load_scenario(&scenario, Overrides::default())?;
