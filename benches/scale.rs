@@ -20,7 +20,7 @@
 //! size (lifted + scheduler states).
 //!
 //! `cargo bench --bench scale -- [--max-n N] [--design-max-n N] [--design-timeout S]`;
-//! results in benches/SCALE_RESULTS.md.
+//! results in BENCHMARKS.md.
 
 use anyhow::{bail, Context};
 use clap::Parser;

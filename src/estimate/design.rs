@@ -110,7 +110,7 @@
 //! For the three-tank with sensor faults and non-shared residuals the LMIs shrink from four
 //! BRLs of 49 rows (51 at `j = 3`) and four `P(j) >> 0` cones of 12 to four LMIs of 28, 28,
 //! 28 and 32 rows, and the decisions from 373 to 273 (shared residuals: 393 to 318; measured
-//! by `cargo bench --bench compare -- lmi`, benches/compare/LMI_RESULTS.md). The region LMI
+//! by `cargo bench --bench compare -- lmi`, BENCHMARKS.md). The region LMI
 //! uses the renamed `P_r` (`γ P_r`) and the same `G`, `Z`. The margin `eps` of the strict
 //! LMIs acts on the smaller form, so `γ` differs from that of the printed scaling with the
 //! same `eps` (there it bounds `P ~ I/γ`: about `γ eps` relative, 9e-4 for the three-tank);
@@ -1312,7 +1312,7 @@ mod tests {
     /// with fewer decisions. Measured: 862.47155 against 862.46962, 2.2e-6 apart, the same
     /// with clarabel's tolerances at 1e-10 instead of 1e-8: the accuracy clarabel reaches on
     /// these LMIs (`P(j)` spans about 1e5); cvxpy's scaled full form gives 862.47026
-    /// (benches/compare/LMI_RESULTS.md). A reduction that cut the feasible set (a live state
+    /// (BENCHMARKS.md). A reduction that cut the feasible set (a live state
     /// fixed, a row eliminated that is not a copied sample) would raise `γ`, one that widened
     /// it would lower `γ`.
     #[test]
