@@ -19,8 +19,11 @@
 //! for N a multiple of 3, so its slopes are the same) and against the integrated state
 //! size (lifted + scheduler states).
 //!
-//! `cargo bench --bench scale -- [--max-n N] [--design-max-n N] [--design-timeout S]`;
-//! results in BENCHMARKS.md.
+//! Last, a log-log plot of the four times against N (`--plot FILE`, default
+//! `scale.png` in cargo's bench scratch directory).
+//!
+//! `cargo bench --bench scale -- [--max-n N] [--design-max-n N] [--design-timeout S]
+//! [--plot FILE]`; results in BENCHMARKS.md.
 
 use anyhow::{bail, Context};
 use clap::Parser;
@@ -68,6 +71,9 @@ struct Args {
     /// has no verified answer).
     #[arg(long)]
     design_minimise: bool,
+    /// The log-log plot of the times against N.
+    #[arg(long, default_value = concat!(env!("CARGO_TARGET_TMPDIR"), "/scale.png"))]
+    plot: std::path::PathBuf,
     /// Wall-clock budget of each timed loop, seconds.
     #[arg(long, default_value_t = 2.0)]
     budget: f64,
@@ -459,7 +465,29 @@ fn parent(args: &Args) -> anyhow::Result<()> {
         rows.push((m, d));
     }
     print_table(&rows);
+    plot(&rows, &args.plot)?;
     println!("\ntotal run time {:.0} s", start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The log-log plot of build, central step, CS step and design times (seconds) against N.
+fn plot(rows: &[(Measured, DesignRow)], file: &std::path::Path) -> anyhow::Result<()> {
+    let series = |name: &str, value: &dyn Fn(&Measured, &DesignRow) -> Option<f64>| {
+        (name.to_string(), rows.iter().filter_map(|(m, d)| Some((m.n_tanks as f64, value(m, d)?))).collect())
+    };
+    let all = [
+        series("build (schedule + lifted + integrated model)", &|m, _| Some(m.build_ms * 1e-3)),
+        series("central step (Algorithm 1)", &|m, _| Some(m.central_step_us * 1e-6)),
+        series("CS step (one station observer)", &|m, _| Some(m.cs_step_us * 1e-6)),
+        series("LMI design (one fixed-gamma solve)", &|_, d| match d {
+            DesignRow::Done(d) => Some(d.seconds),
+            DesignRow::Stopped(_) | DesignRow::Skipped(_) => None,
+        }),
+    ];
+    let title = "N-tank chains: time against chain length (log-log)";
+    wncs::report::plot::write_loglog(file, title, ("N (tanks)", "time (s)"), &all)
+        .with_context(|| format!("--plot {}", file.display()))?;
+    println!("\nwrote {}", file.display());
     Ok(())
 }
 

@@ -111,7 +111,75 @@ fn draw(file: &Path, panels: &[Panel], height_each: u32) -> Result<(), PlotError
     root.present().map_err(|e| err(&e))
 }
 
-const COLORS: [RGBColor; 3] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44)];
+const COLORS: [RGBColor; 4] =
+    [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+
+/// Writes a log-log chart of labelled series of `(x, y)` points to `file` (PNG), one
+/// colour and marker line per series: how a cost grows with problem size (the scale
+/// study of BENCHMARKS.md). Points with `x <= 0` or `y <= 0` cannot be drawn and are left
+/// out; a series left empty is left out of the legend too.
+///
+/// # Errors
+/// [`PlotError`] if the font is missing, no series has a point to draw, or the PNG
+/// cannot be written.
+pub fn write_loglog(
+    file: &Path,
+    title: &str,
+    axes: (&str, &str),
+    series: &[(String, Vec<(f64, f64)>)],
+) -> Result<(), PlotError> {
+    font()?;
+    let err = |e: &dyn std::fmt::Display| PlotError::Draw { file: file.to_path_buf(), message: e.to_string() };
+    let drawable: Vec<(&str, Vec<(f64, f64)>)> = series
+        .iter()
+        .map(|(name, pts)| (name.as_str(), pts.iter().copied().filter(|&(x, y)| x > 0.0 && y > 0.0).collect()))
+        .filter(|(_, pts): &(&str, Vec<(f64, f64)>)| !pts.is_empty())
+        .collect();
+    if drawable.is_empty() {
+        return Err(err(&"no series has a positive point to draw"));
+    }
+    let all = || drawable.iter().flat_map(|(_, pts)| pts.iter());
+    let bounds =
+        |f: fn(&(f64, f64)) -> f64| all().map(f).fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let ((x0, x1), (y0, y1)) = (bounds(|p| p.0), bounds(|p| p.1));
+    let root = BitMapBackend::new(file, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        // Headroom above the data for the legend (upper right).
+        .build_cartesian_2d((x0 / 1.2..x1 * 1.2).log_scale(), (y0 / 2.0..y1 * 100.0).log_scale())
+        .map_err(|e| err(&e))?;
+    chart
+        .configure_mesh()
+        .x_desc(axes.0)
+        .y_desc(axes.1)
+        .x_labels(8)
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .label_style(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for ((name, pts), &color) in drawable.iter().zip(COLORS.iter().cycle()) {
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+            .map_err(|e| err(&e))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(|e| err(&e))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
 
 /// Writes `levels.png` (Fig. 6.2), `faults.png` (Figs. 6.3-6.5: one panel per fault
 /// channel, injected against estimated) and `flows.png` (Fig. 6.6) into `dir`; returns
@@ -190,5 +258,22 @@ mod tests {
             assert_eq!(h, height, "{}", f.display());
         }
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A log-log chart is written; with nothing positive to draw it is an error naming the
+    /// file, not an empty picture.
+    #[test]
+    fn loglog_writes_a_png_and_refuses_an_empty_chart() {
+        let file = std::env::temp_dir().join(format!("wncs-loglog-{}.png", std::process::id()));
+        let cubic: Vec<(f64, f64)> = [3.0, 6.0, 12.0].iter().map(|&n: &f64| (n, 1e-6 * n.powi(3))).collect();
+        let series = vec![("cubic".to_string(), cubic), ("none".to_string(), vec![(0.0, 1.0)])];
+        write_loglog(&file, "growth", ("N", "s"), &series).unwrap();
+        let bytes = std::fs::read(&file).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 900);
+        std::fs::remove_file(&file).unwrap();
+        let e = write_loglog(&file, "growth", ("N", "s"), &series[1..]).unwrap_err();
+        assert!(e.to_string().contains(&*file.to_string_lossy()), "{e}");
+        assert!(!file.exists());
     }
 }
