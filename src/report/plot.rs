@@ -5,6 +5,7 @@
 //! `scripts/setup`), loaded once at run time.
 
 use crate::sim::run::Trace;
+use plotters::coord::ranged1d::Ranged;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 use std::path::{Path, PathBuf};
@@ -92,23 +93,38 @@ fn draw(file: &Path, panels: &[Panel], height_each: u32) -> Result<(), PlotError
             .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| err(&e))?;
-        for (name, color, data) in &panel.series {
-            let color = *color;
-            chart
-                .draw_series(LineSeries::new(data.iter().copied(), color.stroke_width(2)))
-                .map_err(|e| err(&e))?
-                .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 14))
-            .draw()
-            .map_err(|e| err(&e))?;
+        let lines = panel.series.iter().map(|(name, color, data)| (name.as_str(), *color, data.as_slice()));
+        draw_lines(&mut chart, lines, false, None).map_err(|e| err(&e))?;
     }
     root.present().map_err(|e| err(&e))
+}
+
+/// Draws labelled lines (with a dot at every point if `markers`) on `chart` and their
+/// legend box, at `legend` or plotters' default place: the part both kinds of chart share.
+fn draw_lines<'a, 'b, X, Y>(
+    chart: &mut ChartContext<'b, BitMapBackend<'b>, Cartesian2d<X, Y>>,
+    lines: impl Iterator<Item = (&'a str, RGBColor, &'a [(f64, f64)])>,
+    markers: bool,
+    legend: Option<SeriesLabelPosition>,
+) -> Result<(), DrawingAreaErrorKind<<BitMapBackend<'b> as DrawingBackend>::ErrorType>>
+where
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    for (name, color, data) in lines {
+        chart
+            .draw_series(LineSeries::new(data.iter().copied(), color.stroke_width(2)))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+        if markers {
+            chart.draw_series(data.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
+        }
+    }
+    let mut labels = chart.configure_series_labels();
+    if let Some(position) = legend {
+        labels.position(position);
+    }
+    labels.background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw()
 }
 
 const COLORS: [RGBColor; 4] =
@@ -162,22 +178,8 @@ pub fn write_loglog(
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(|e| err(&e))?;
-    for ((name, pts), &color) in drawable.iter().zip(COLORS.iter().cycle()) {
-        chart
-            .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-            .map_err(|e| err(&e))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
-        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(|e| err(&e))?;
-    }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(|e| err(&e))?;
+    let lines = drawable.iter().zip(COLORS.iter().cycle()).map(|((name, pts), &color)| (*name, color, pts.as_slice()));
+    draw_lines(&mut chart, lines, true, Some(SeriesLabelPosition::UpperRight)).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))
 }
 

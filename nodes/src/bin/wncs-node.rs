@@ -46,6 +46,13 @@ struct RunArgs {
     start_delay: Option<f64>,
 }
 
+impl RunArgs {
+    /// What these options override in a launch file; `composed` from the launch command.
+    fn overrides(&self, composed: bool) -> Overrides {
+        Overrides { mode: self.mode, periods: self.periods, composed, start_delay_s: self.start_delay }
+    }
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Start the suite of a launch file (launch_scripts/*.yaml).
@@ -153,8 +160,7 @@ fn demo_launch_file() -> PathBuf {
 }
 
 fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Result<()> {
-    let o = Overrides { mode: run.mode, periods: run.periods, composed, start_delay_s: run.start_delay };
-    let l = Launch::load(file, &o)?;
+    let l = Launch::load(file, &run.overrides(composed))?;
     let out = run.out.as_deref();
     let started = Instant::now();
     let periods = l.suite.end_slot / l.suite.slots_per_period();
@@ -189,8 +195,7 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
 /// `launch FILE --list-nodes`: `{"launch": FILE, "nodes": [{"name", "args"}]}` on stdout,
 /// one entry per node of the suite in start order, `args` as [`node_args`] gives them.
 fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
-    let o = Overrides { mode: run.mode, periods: run.periods, composed: false, start_delay_s: run.start_delay };
-    let l = Launch::load(file, &o)?;
+    let l = Launch::load(file, &run.overrides(false))?;
     let nodes = l
         .suite
         .roles()
@@ -210,10 +215,7 @@ fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
 fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
     let role = Role::parse(name)
         .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
-    let l = Launch::load(
-        file,
-        &Overrides { mode: run.mode, periods: run.periods, composed: false, start_delay_s: run.start_delay },
-    )?;
+    let l = Launch::load(file, &run.overrides(false))?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {
         eprintln!("{}", c.describe(l.suite.t_slot()));
