@@ -234,9 +234,14 @@ def test_sigkill_during_recording_loses_under_100_ms(tmp_path):
     got, ref = ticks(killed), ticks(reference)
     assert set(got) <= set(ref)
     lost = [t for slot, t in ref.items() if slot not in got and t <= t_kill]
-    # The reference saw ticks at 1 kHz up to the kill, and the killed bag kept most of them.
+    # The reference saw seconds of ticks up to the kill and ticks were still flowing when it came
+    # (at least 200 Hz over its last 500 ms, so a 100 ms loss window holds 20 ticks or more and
+    # cannot hide); the killed bag kept most of them. A loaded machine runs the 1 kHz realtime
+    # suite slower than 1 kHz, so the counts are bounds on the rate, not the nominal 3500.
     before_kill = [t for t in ref.values() if t <= t_kill]
-    assert len(before_kill) > 3000 and len(got) > 0.95 * len(before_kill)
+    last_500_ms = [t for t in before_kill if t > t_kill - 500_000_000]
+    assert len(before_kill) > 1500 and len(last_500_ms) > 100, (len(before_kill), len(last_500_ms))
+    assert len(got) > 0.95 * len(before_kill)
     window_ms = (t_kill - min(lost)) / 1e6 if lost else 0.0
     print(f"SIGKILL at 1 kHz: {len(lost)} of {len(before_kill)} ticks lost, "
           f"the oldest {window_ms:.1f} ms before the kill")
