@@ -10,8 +10,12 @@
 //!   wall-clock deadlines mean nothing when slots run faster than real time.
 //! * Estimates, state broadcasts and diagnostics are Reliable; alarms are Reliable and
 //!   TransientLocal, so a supervisor dashboard that joins late sees the current alarms.
-//! * The clock's ticks and the nodes' acks are Reliable and TransientLocal: a node that
-//!   starts after the clock still gets the latest tick.
+//! * The nodes' acks are Reliable and TransientLocal, and so are the clock's ticks in
+//!   `lockstep`: a node that starts after the clock still gets the latest tick.
+//! * In `realtime` the ticks are BestEffort, KeepLast(1): each tick carries the clock's
+//!   progress, so the next tick makes good a lost one. A Reliable reader would hold every
+//!   later tick until the lost one is repaired (RustDDS repairs on its heartbeat, 100 ms),
+//!   and the nodes behind a lossy link would stall by a hundred slots at every loss.
 //!
 //! Liveliness is Automatic with a lease of [`lease`] (three periods, at least 1 s), the
 //! time after which the supervisor calls a silent estimator STALE.
@@ -34,8 +38,10 @@ pub enum TopicClass {
     Estimate,
     /// Alarms: the latest state matters to late joiners.
     Alarm,
-    /// The clock's beacon and the nodes' acknowledgements.
-    Tdma,
+    /// The clock's slot ticks (its beacon).
+    Tick,
+    /// The nodes' acknowledgements to the clock.
+    Ack,
 }
 
 /// History that covers the lockstep clock's window of two periods with room to spare.
@@ -73,7 +79,12 @@ pub fn qos(class: TopicClass, mode: Mode, t_period: f64) -> QosProfile {
         (TopicClass::Alarm, _) => {
             base.reliability(reliable).durability(Durability::TransientLocal).history(History::KeepLast { depth: 100 })
         }
-        (TopicClass::Tdma, _) => base.reliability(reliable).durability(Durability::TransientLocal).history(deep),
+        (TopicClass::Tick, Mode::Realtime) => {
+            base.reliability(Reliability::BestEffort).history(History::KeepLast { depth: 1 })
+        }
+        (TopicClass::Tick, Mode::Lockstep) | (TopicClass::Ack, _) => {
+            base.reliability(reliable).durability(Durability::TransientLocal).history(deep)
+        }
     }
 }
 
@@ -98,6 +109,21 @@ mod tests {
         let r = reader(qos(TopicClass::Periodic { t_cyc: 0.008 }, Mode::Realtime, 0.024));
         assert_eq!((r.deadline, r.lifespan, r.liveliness_lease), (None, None, None));
         assert_eq!(r.reliability, Reliability::BestEffort);
+    }
+
+    #[test]
+    fn realtime_ticks_are_best_effort_and_acks_reliable() {
+        let tick = qos(TopicClass::Tick, Mode::Realtime, 0.024);
+        assert_eq!(tick.reliability, Reliability::BestEffort);
+        assert_eq!(tick.history, History::KeepLast { depth: 1 });
+        let latched = qos(TopicClass::Tick, Mode::Lockstep, 0.024);
+        assert!(matches!(latched.reliability, Reliability::Reliable { .. }));
+        assert_eq!(latched.durability, Durability::TransientLocal);
+        for mode in [Mode::Realtime, Mode::Lockstep] {
+            let ack = qos(TopicClass::Ack, mode, 0.024);
+            assert!(matches!(ack.reliability, Reliability::Reliable { .. }));
+            assert_eq!(ack.durability, Durability::TransientLocal);
+        }
     }
 
     #[test]

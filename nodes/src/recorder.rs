@@ -15,10 +15,10 @@
 //! tests/python/test_bag.py); SIGINT/SIGTERM close it cleanly.
 
 use crate::context;
-use crate::qos::{self, TopicClass};
+use crate::qos;
 use crate::suite::{topic, Suite};
-use crate::Mode;
 use anyhow::{anyhow, Context as _, Result};
+use ros2_client::qos::History;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Subscription};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use wncs_bag::{ChannelId, QosProfile as BagQos, Reliability, TopicSpec, Writer, WriterOptions};
@@ -102,12 +102,14 @@ impl Recorder<'_> {
             .node
             .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &q)
             .with_context(|| format!("recorder: topic {name}"))?;
+        // The reader keeps what it receives until the recorder takes it, whatever history
+        // the writers keep (realtime samples and ticks are KeepLast(1)).
+        let deep = qos::reader(q.clone()).history(History::KeepLast { depth: qos::LOCKSTEP_DEPTH });
         let subscription = self
             .node
-            .create_subscription::<M>(&t, Some(qos::reader(q.clone())))
+            .create_subscription::<M>(&t, Some(deep))
             .with_context(|| format!("recorder: subscription {name}"))?;
-        let reliable =
-            !matches!(self.suite.class(name), TopicClass::Periodic { .. }) || self.suite.mode == Mode::Lockstep;
+        let reliable = matches!(q.reliability, ros2_client::qos::Reliability::Reliable { .. });
         let type_name = M::ros_type_name();
         let spec = TopicSpec {
             name: name.to_string(),

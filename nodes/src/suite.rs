@@ -315,7 +315,8 @@ impl Suite {
         match topic {
             topic::ALARM | topic::INJECTION_EVENTS => TopicClass::Alarm,
             topic::INJECTION_COMMAND => TopicClass::Estimate,
-            topic::SLOT | topic::ACK => TopicClass::Tdma,
+            topic::SLOT => TopicClass::Tick,
+            topic::ACK => TopicClass::Ack,
             topic::ESTIMATE | topic::DIAGNOSTICS => TopicClass::Estimate,
             // Estimates and the stations' state broadcasts: Reliable (qos.rs).
             t if t.starts_with("/fe/") || (t.starts_with("/cs") && t.ends_with("/state")) => TopicClass::Estimate,

@@ -5,7 +5,8 @@
 //!   slowest node on republishes the tick with the new horizon. Nodes wait for their
 //!   exact inputs, so the window changes speed, never results.
 //! * `realtime`: one tick per slot paced by the wall clock (a dedicated thread sleeping
-//!   to each slot's start); the nodes' acknowledgements are only watched.
+//!   to each slot's start); the nodes' acknowledgements are only watched. The ticks are
+//!   BestEffort there (a lost tick is made good by the next), so the end is repeated.
 //!
 //! Both publish `/clock` (rosgraph_msgs/Clock, sim time `slot * T_slot`) with every
 //! tick, for `use_sim_time` tools. The clock's own figures (ticks, wall time, realtime
@@ -181,7 +182,20 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
     }
     report.wall_s = t0.elapsed().as_secs_f64();
     report.slots_per_s = end as f64 / report.wall_s.max(1e-9);
-    // Give the last tick time to reach every reader before the participant goes.
-    smol::Timer::after(Duration::from_millis(300)).await;
+    // Give the last tick time to reach every reader before the participant goes. Realtime
+    // ticks are BestEffort (qos.rs): the end is said 30 times over those 300 ms, so that a
+    // node behind a lossy link does not wait for ever for the slot a lost tick would have
+    // allowed.
+    match suite.mode {
+        Mode::Lockstep => {
+            smol::Timer::after(Duration::from_millis(300)).await;
+        }
+        Mode::Realtime => {
+            for _ in 0..30 {
+                smol::Timer::after(Duration::from_millis(10)).await;
+                send(end, end)?;
+            }
+        }
+    }
     Ok(report)
 }
