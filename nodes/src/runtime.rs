@@ -153,6 +153,11 @@ impl<M: RosMessage + Slotted> In<M> {
         }
     }
 
+    /// The topic read.
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
     /// When the message of `slot` was sent and arrived (kept for the last 4096 slots).
     pub fn stamp(&self, slot: u64) -> Option<Stamp> {
         self.stamps.get(&slot).copied()
@@ -432,6 +437,17 @@ impl<'a> NodeCtx<'a> {
     pub fn deadline_slots(&self, n: u32) -> Option<Instant> {
         let start = self.slot0_at? + Duration::from_secs_f64(self.current as f64 * self.suite.t_slot());
         (self.suite.mode == Mode::Realtime).then(|| start + Duration::from_secs_f64(n as f64 * self.suite.t_slot()))
+    }
+
+    /// The deadline of a transmission the schedule puts in slot `within` of the current
+    /// slot's period: the end of that slot in realtime, none in lockstep. With
+    /// [`wncs::schedule::ArithmeticUnit::delivery_slot`] a sample is due at the end of its
+    /// own TDMA slot (tank 3's level in unit 0 of Fig. 3.8 at 3 ms, not at 1 ms).
+    pub fn deadline_end_of(&self, within: usize) -> Option<Instant> {
+        let period_start = self.current - self.current % self.suite.slots_per_period();
+        let end = period_start + within as u64 + 1;
+        let t = Duration::from_secs_f64(end as f64 * self.suite.t_slot());
+        (self.suite.mode == Mode::Realtime).then_some(self.slot0_at? + t)
     }
 
     /// Marks slot `s` done; acknowledges at the end of every period and of the run.

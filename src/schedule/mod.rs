@@ -270,6 +270,30 @@ pub struct ArithmeticUnit {
     pub transmissions: Vec<SlotUse>,
 }
 
+impl ArithmeticUnit {
+    /// The slot (within the period) by whose end sub-system `i`'s samples of this unit
+    /// have reached the MCU's channel: its last sensor's slot (flat) or its coordinator's
+    /// uplink (hierarchical). `None` if `i` is not sampled at this unit. A realtime
+    /// node's watchdog takes the end of this slot as the samples' deadline.
+    pub fn delivery_slot(&self, i: usize) -> Option<usize> {
+        self.transmissions
+            .iter()
+            .filter(|t| match t.what {
+                Transmission::Measurement { subsystem, .. } => subsystem == i && t.channel == Channel::Mcu,
+                Transmission::Uplink { subsystem } => subsystem == i,
+                _ => false,
+            })
+            .map(|t| t.slot)
+            .max()
+    }
+
+    /// The slot of the unit's command broadcast: the MCU's step on the unit's samples is
+    /// due by its end.
+    pub fn command_slot(&self) -> Option<usize> {
+        self.transmissions.iter().find(|t| t.what == Transmission::Command).map(|t| t.slot)
+    }
+}
+
 /// Use of one slot of a sub-system's local cycle (Fig. 3.2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -650,6 +674,12 @@ mod tests {
         );
         let u2: Vec<usize> = s.units[2].transmissions.iter().map(|t| t.slot).collect();
         assert_eq!(u2, [12, 13]);
+        // The realtime deadlines: each level at the end of its own slot, the MCU's step at
+        // the end of the command slot.
+        let delivered: Vec<Option<usize>> = (0..3).map(|i| s.units[0].delivery_slot(i)).collect();
+        assert_eq!(delivered, [Some(0), Some(1), Some(2)]);
+        assert_eq!((s.units[0].command_slot(), s.units[2].command_slot()), (Some(3), Some(13)));
+        assert_eq!((s.units[2].delivery_slot(1), s.units[2].delivery_slot(0)), (Some(12), None));
         // (3.3) for tank 1: 8 slots = 1 sensor + 1 command + 6 reserved.
         assert_eq!((s.subsystems[0].slots, s.subsystems[0].sensors, s.subsystems[0].reserved), (8, 1, 6));
         let table = s.local_table(1, 0).unwrap();
@@ -684,6 +714,10 @@ mod tests {
         assert_eq!(s.local_table(0, 1).unwrap(), t);
         let uplinks = s.units[0].transmissions.iter().filter(|t| matches!(t.what, Transmission::Uplink { .. })).count();
         assert_eq!(uplinks, 3);
+        // A sub-system's samples reach the MCU's channel with its coordinator's uplink.
+        let delivered: Vec<Option<usize>> = (0..3).map(|i| s.units[0].delivery_slot(i)).collect();
+        assert_eq!(delivered, [Some(2), Some(3), Some(4)]);
+        assert_eq!(s.units[0].command_slot(), Some(5));
     }
 
     #[test]

@@ -35,10 +35,11 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let within = (slot % spp) as usize;
-        let deadline = ctx.deadline();
         if let Some(u) = sched.unit_starting_at(within) {
             let mut y = Vec::with_capacity(u.subsystems_updated.len());
             for &i in &u.subsystems_updated {
+                // Realtime: due at the end of the sample's own TDMA slot.
+                let deadline = u.delivery_slot(i).map_or(ctx.deadline(), |t| ctx.deadline_end_of(t));
                 let v = levels[i].at(slot, deadline).await?.as_ref().and_then(crate::node::tank::value);
                 y.push(v.unwrap_or(f64::NAN));
             }
@@ -68,6 +69,11 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         }
         ctx.done(slot)?;
         slot += 1;
+    }
+    let missed: Vec<String> =
+        levels.iter().filter(|l| l.misses > 0).map(|l| format!("{} {}", l.topic(), l.misses)).collect();
+    if !missed.is_empty() {
+        ctx.log(&format!("samples that missed their slot's deadline: {}", missed.join(", ")));
     }
     ctx.finish().await
 }

@@ -154,7 +154,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         }
         if let Some(u) = sched.unit_starting_at(within) {
             for &i in &u.subsystems_updated {
-                if let Some(v) = levels[i].at(slot, ctx.deadline()).await?.as_ref().and_then(crate::node::tank::value) {
+                let deadline = u.delivery_slot(i).map_or(ctx.deadline(), |t| ctx.deadline_end_of(t));
+                if let Some(v) = levels[i].at(slot, deadline).await?.as_ref().and_then(crate::node::tank::value) {
                     level[i] = v;
                 }
             }
