@@ -42,6 +42,59 @@ pub struct Summary {
     /// Alarms raised on a channel while no fault or injection was active on it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub false_alarms: Option<u64>,
+    /// Node suite: what the supervisor saw of the transport (also in `dds.json`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dds: Option<DdsFigures>,
+}
+
+/// What the node suite's supervisor saw of the transport: the estimates it received, the
+/// samples its slot watchdog gave up on, and the sensor-to-estimate latency.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DdsFigures {
+    /// Clock mode: `lockstep` or `realtime`.
+    pub mode: &'static str,
+    /// Estimates received.
+    pub estimates: usize,
+    /// Estimates that missed their deadline (realtime) at the supervisor.
+    pub estimates_missed: u64,
+    /// Level samples that missed their deadline at the supervisor.
+    pub levels_missed: u64,
+    /// Sensor-to-estimate latency (us): p50, p99, max over the estimates with both stamps.
+    pub latency_us: Option<[f64; 3]>,
+    /// Samples behind `latency_us`.
+    pub latency_samples: usize,
+}
+
+impl DdsFigures {
+    /// The figures of a run in `mode` from its counts and its latency samples (us).
+    pub fn new(
+        mode: &'static str,
+        estimates: usize,
+        estimates_missed: u64,
+        levels_missed: u64,
+        mut latency: Vec<f64>,
+    ) -> Self {
+        latency.sort_by(f64::total_cmp);
+        let q = |p: f64| latency[((latency.len() - 1) as f64 * p).round() as usize];
+        DdsFigures {
+            mode,
+            estimates,
+            estimates_missed,
+            levels_missed,
+            latency_us: (!latency.is_empty()).then(|| [q(0.5), q(0.99), q(1.0)]),
+            latency_samples: latency.len(),
+        }
+    }
+
+    /// The figures as one log line.
+    pub fn line(&self) -> String {
+        let lat =
+            self.latency_us.map_or("-".into(), |[a, b, c]| format!("p50 {a:.0} us, p99 {b:.0} us, max {c:.0} us"));
+        format!(
+            "{} estimates, {} missed their deadline ({} level samples); sensor to estimate {lat}",
+            self.estimates, self.estimates_missed, self.levels_missed
+        )
+    }
 }
 
 /// What `summary.json` says of a decentralized observer's gains.
@@ -95,9 +148,6 @@ pub struct InjectionScore {
     pub figures: Option<FaultFigures>,
     /// First alarm on the channel after onset, minus onset (s).
     pub alarm_delay_s: Option<f64>,
-    /// Mean and largest |estimate - injected| over the estimates while it acted.
-    pub mean_abs_error: Option<f64>,
-    pub max_abs_error: Option<f64>,
 }
 
 /// Scores `acted` against the estimates of `trace` and the supervisor's `alarms`; also
@@ -125,27 +175,17 @@ pub fn score_injections(
         .map(|a| {
             let w = Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude };
             let c = trace.channels.iter().position(|n| *n == a.injection.channel);
-            let data = c.map(|c| series(trace, c));
-            let figures = (a.injection.kind.is_additive())
-                .then(|| {
-                    c.map(|_| {
-                        fault_figures(
-                            &a.injection.channel,
-                            data.as_ref().map(|(t, v)| Series { t, value: v }),
-                            w,
-                            &all,
-                            s.warmup,
-                        )
-                    })
-                })
-                .flatten();
-            let errors: Vec<f64> = match c {
-                Some(c) if a.injection.kind.is_additive() => (0..trace.t.len())
-                    .filter(|&k| trace.fresh[k][c] && trace.t[k] >= w.on && trace.t[k] < w.off)
-                    .map(|k| (trace.f_hat[k][c] - trace.f_true[k][c]).abs())
-                    .collect(),
-                _ => Vec::new(),
-            };
+            // The figures (errors included) of additive injections on an estimated channel.
+            let figures = c.filter(|_| a.injection.kind.is_additive()).map(|c| {
+                let (t, value, truth) = series(trace, c);
+                fault_figures(
+                    &a.injection.channel,
+                    Some(Series { t: &t, value: &value, truth: &truth }),
+                    w,
+                    &all,
+                    s.warmup,
+                )
+            });
             InjectionScore {
                 name: a.injection.name.clone(),
                 topic: a.injection.topic.clone(),
@@ -158,8 +198,6 @@ pub fn score_injections(
                     .iter()
                     .find(|al| al.raised && al.channel == a.injection.channel && al.t >= w.on)
                     .map(|al| al.t - w.on),
-                mean_abs_error: (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64),
-                max_abs_error: errors.iter().copied().reduce(f64::max),
             }
         })
         .collect();
@@ -170,15 +208,16 @@ pub fn score_injections(
     (scores, false_alarms)
 }
 
-/// The estimate series of channel `c`: the steps at which it was estimated.
-fn series(trace: &Trace, c: usize) -> (Vec<f64>, Vec<f64>) {
-    trace
-        .t
-        .iter()
-        .zip(trace.f_hat.iter().zip(&trace.fresh))
-        .filter(|(_, (_, fresh))| fresh[c])
-        .map(|(t, (f, _))| (*t, f[c]))
-        .unzip()
+/// The estimate series of channel `c` (times, estimates, true values): the steps at
+/// which it was estimated.
+fn series(trace: &Trace, c: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let (mut t, mut value, mut truth) = (Vec::new(), Vec::new(), Vec::new());
+    for k in (0..trace.t.len()).filter(|&k| trace.fresh[k][c]) {
+        t.push(trace.t[k]);
+        value.push(trace.f_hat[k][c]);
+        truth.push(trace.f_true[k][c]);
+    }
+    (t, value, truth)
 }
 
 impl Summary {
@@ -220,7 +259,7 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         .map(|f| {
             let c = trace.channels.iter().position(|name| *name == f.channel);
             let data = c.map(|c| series(trace, c));
-            let s_ref = data.as_ref().map(|(t, v)| Series { t, value: v });
+            let s_ref = data.as_ref().map(|(t, value, truth)| Series { t, value, truth });
             fault_figures(&f.channel, s_ref, window(f), &all, s.warmup)
         })
         .collect();
@@ -268,6 +307,7 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         }),
         injections: Vec::new(),
         false_alarms: None,
+        dds: None,
     }
 }
 

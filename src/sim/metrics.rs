@@ -13,7 +13,10 @@
 //!   fault window (and after the warm-up);
 //! * `detection_delay_s`: first time after onset the estimate crosses `v / 2`;
 //! * `settling_time_s`: time after onset from which the estimate stays within 5 % of `v`
-//!   until the window ends (`None` if it never does).
+//!   until the window ends (`None` if it never does);
+//! * `mean_abs_error`, `max_abs_error`: mean and largest |estimate - truth| over the
+//!   samples inside the window, against the fault's true value at each sample (a drift's
+//!   ramp, an intermittent fault's gaps).
 
 use serde::Serialize;
 
@@ -24,6 +27,8 @@ pub struct Series<'a> {
     pub t: &'a [f64],
     /// Estimates (physical units).
     pub value: &'a [f64],
+    /// The fault's true value at each sample.
+    pub truth: &'a [f64],
 }
 
 /// A fault window in seconds.
@@ -51,6 +56,8 @@ pub struct FaultFigures {
     pub fault_free_std: Option<f64>,
     pub detection_delay_s: Option<f64>,
     pub settling_time_s: Option<f64>,
+    pub mean_abs_error: Option<f64>,
+    pub max_abs_error: Option<f64>,
 }
 
 /// Distance from a fault window beyond which a sample counts as fault-free (s).
@@ -81,6 +88,8 @@ pub fn fault_figures(channel: &str, s: Option<Series>, w: Window, all: &[Window]
         fault_free_std: None,
         detection_delay_s: None,
         settling_time_s: None,
+        mean_abs_error: None,
+        max_abs_error: None,
     };
     let Some(s) = s else { return out };
     let quarter = (w.off - w.on) / 4.0;
@@ -105,8 +114,11 @@ pub fn fault_figures(channel: &str, s: Option<Series>, w: Window, all: &[Window]
         out.fault_free_mean = Some(m);
         out.fault_free_std = Some(var.sqrt());
     }
-    let inside: Vec<(f64, f64)> =
-        s.t.iter().zip(s.value).filter(|(t, _)| **t >= w.on && **t < w.off).map(|(t, v)| (*t, *v)).collect();
+    let in_window = |k: &usize| s.t[*k] >= w.on && s.t[*k] < w.off;
+    let inside: Vec<(f64, f64)> = (0..s.t.len()).filter(in_window).map(|k| (s.t[k], s.value[k])).collect();
+    let errors: Vec<f64> = (0..s.t.len()).filter(in_window).map(|k| (s.value[k] - s.truth[k]).abs()).collect();
+    out.mean_abs_error = (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64);
+    out.max_abs_error = errors.iter().copied().reduce(f64::max);
     if w.value != 0.0 {
         out.detection_delay_s = inside.iter().find(|(_, v)| v / w.value >= 0.5).map(|(t, _)| t - w.on);
         let within = |v: f64| (v - w.value).abs() <= 0.05 * w.value.abs();
@@ -139,7 +151,8 @@ mod tests {
                 }
             })
             .collect();
-        let f = fault_figures("tank1.sensor", Some(Series { t: &t, value: &value }), w, &[w], 0.0);
+        let truth: Vec<f64> = t.iter().map(|&t| if t >= w.on && t < w.off { w.value } else { 0.0 }).collect();
+        let f = fault_figures("tank1.sensor", Some(Series { t: &t, value: &value, truth: &truth }), w, &[w], 0.0);
         assert!((f.estimated_amplitude.unwrap() - 0.07).abs() < 1e-9);
         assert!((f.rise_amplitude.unwrap() - 0.069).abs() < 1e-9);
         assert!((f.fall_amplitude.unwrap() - 0.069).abs() < 1e-9);
@@ -150,6 +163,11 @@ mod tests {
         // Within 5 %: |v - 0.07| = 0.069 e^{-t/2} <= 0.0035 from t = 2 ln(0.069/0.0035) = 5.96 s.
         let settle = f.settling_time_s.unwrap();
         assert!((settle - 6.0).abs() < 1e-9, "{settle}");
+        // The error inside the window is 0.069 e^{-t/2}: largest at onset, its mean over
+        // the 1000 samples (0.1 s apart) is 0.069 (1 - e^{-50}) / (1000 (1 - e^{-0.05})).
+        assert!((f.max_abs_error.unwrap() - 0.069).abs() < 1e-12);
+        let mean = 0.069 / (1000.0 * (1.0 - (-0.05f64).exp()));
+        assert!((f.mean_abs_error.unwrap() - mean).abs() < 1e-12, "{:?}", f.mean_abs_error);
     }
 
     #[test]

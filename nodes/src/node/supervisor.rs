@@ -23,7 +23,7 @@ use crate::Mode;
 use anyhow::Result;
 use std::path::Path;
 use std::time::{Duration, Instant};
-use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord, InjectionScore};
+use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord, DdsFigures, InjectionScore};
 use wncs::report::write_outputs;
 use wncs::sim::run::Trace;
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
@@ -329,7 +329,11 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         let per: Vec<String> = sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
         ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
     }
-    let dds = DdsFigures::new(suite.mode, &trace, est_missed, lev_missed, latency_us);
+    let mode = match suite.mode {
+        Mode::Lockstep => "lockstep",
+        Mode::Realtime => "realtime",
+    };
+    let dds = DdsFigures::new(mode, trace.t.len(), est_missed, lev_missed, latency_us);
     ctx.log(&dds.line());
     if let Some(e) = events.as_mut() {
         // The last events may still be on their way.
@@ -343,6 +347,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let acted = acted(&event_log, suite.t_slot());
     add_injected_truth(&mut trace, &acted, sched);
     let mut summary = summarise(s, &trace);
+    summary.dds = Some(dds.clone());
     if events.is_some() {
         let t_end = suite.end_slot as f64 * suite.t_slot();
         let (scores, false_alarms) = score_injections(s, &trace, &acted, &alarm_log, t_end);
@@ -371,47 +376,6 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     ctx.finish().await
 }
 
-/// What the supervisor saw of the transport: `dds.json` beside `summary.json`.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct DdsFigures {
-    /// Clock mode.
-    pub mode: Mode,
-    /// Estimates received.
-    pub estimates: usize,
-    /// Estimates that missed their deadline (realtime) at the supervisor.
-    pub estimates_missed: u64,
-    /// Level samples that missed their deadline at the supervisor.
-    pub levels_missed: u64,
-    /// Sensor-to-estimate latency (us): p50, p99, max over the estimates with both stamps.
-    pub latency_us: Option<[f64; 3]>,
-    /// Samples behind `latency_us`.
-    pub latency_samples: usize,
-}
-
-impl DdsFigures {
-    fn new(mode: Mode, trace: &Trace, estimates_missed: u64, levels_missed: u64, mut latency: Vec<f64>) -> Self {
-        latency.sort_by(f64::total_cmp);
-        let q = |p: f64| latency[((latency.len() - 1) as f64 * p).round() as usize];
-        DdsFigures {
-            mode,
-            estimates: trace.t.len(),
-            estimates_missed,
-            levels_missed,
-            latency_us: (!latency.is_empty()).then(|| [q(0.5), q(0.99), q(1.0)]),
-            latency_samples: latency.len(),
-        }
-    }
-
-    fn line(&self) -> String {
-        let lat =
-            self.latency_us.map_or("-".into(), |[a, b, c]| format!("p50 {a:.0} us, p99 {b:.0} us, max {c:.0} us"));
-        format!(
-            "{} estimates, {} missed their deadline ({} level samples); sensor to estimate {lat}",
-            self.estimates, self.estimates_missed, self.levels_missed
-        )
-    }
-}
-
 /// The injection scores of the run as one diagnostic status (published once, at the end).
 fn scores_status(ctx: &NodeCtx<'_>, slot: u64, scores: &[InjectionScore], false_alarms: u64) -> DiagnosticArray {
     let opt = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.6}"));
@@ -421,7 +385,10 @@ fn scores_status(ctx: &NodeCtx<'_>, slot: u64, scores: &[InjectionScore], false_
         values.extend([
             KeyValue { key: format!("{}.estimated_amplitude", s.name), value: opt(est) },
             KeyValue { key: format!("{}.alarm_delay_s", s.name), value: opt(s.alarm_delay_s) },
-            KeyValue { key: format!("{}.max_abs_error", s.name), value: opt(s.max_abs_error) },
+            KeyValue {
+                key: format!("{}.max_abs_error", s.name),
+                value: opt(s.figures.as_ref().and_then(|f| f.max_abs_error)),
+            },
         ]);
     }
     let level = if false_alarms > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK };

@@ -1,5 +1,7 @@
 //! A private network namespace per test (lo only), so DDS runs never see each other or
-//! leave the machine, and the runs of the node suite inside it.
+//! leave the machine, and the runs of the node suite inside it. Each test binary uses the
+//! part it needs.
+#![allow(dead_code)]
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -24,15 +26,16 @@ impl Netns {
         Netns { name }
     }
 
+    /// `program` to run inside the namespace, as the kilted distribution.
+    pub fn command(&self, program: &Path) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.name]).arg(program).env("ROS_DISTRO", "kilted");
+        c
+    }
+
     /// Runs `program args` inside the namespace.
     pub fn run(&self, program: &Path, args: &[&str]) -> Output {
-        Command::new("ip")
-            .args(["netns", "exec", &self.name])
-            .arg(program)
-            .args(args)
-            .env("ROS_DISTRO", "kilted")
-            .output()
-            .expect("ip netns exec runs")
+        self.command(program).args(args).output().expect("ip netns exec runs")
     }
 }
 

@@ -1,0 +1,568 @@
+//! Network-level impairment across hosts (issue 6, deliverable 5): the plant side (clock,
+//! tanks, pumps, coordinator1) in one network namespace, the estimator side (mcu,
+//! supervisor) in another, joined by a veth pair, one process per node in realtime with
+//! `ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET` so the participants discover each other across
+//! the link. The link then loses 10 % of the UDP packets and delays the rest by 5 ms, in
+//! both directions: iptables `statistic` DROP for the loss, NFQUEUE with a userspace
+//! delayer (below, raw netfilter netlink) for the delay, because the kernel here has no
+//! `sch_netem` (research/interop.md). The suite must keep estimating: every node exits 0,
+//! the supervisor's watchdog counts the losses, the sensor-to-estimate latency shows the
+//! delay, and the fault estimates stay finite and near the injected faults.
+//!
+//! Every address lives inside the two namespaces the test creates; dropping [`Link`]
+//! removes the rules, the namespaces and with them the veth pair, also when the test fails.
+
+mod common;
+
+use common::Netns;
+use std::collections::VecDeque;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Loss probability of each direction of the link.
+const LOSS: f64 = 0.10;
+/// Delay of each direction of the link.
+const DELAY: Duration = Duration::from_millis(5);
+/// The NFQUEUE number (per network namespace, so parallel runs do not meet).
+const QUEUE: u16 = 7;
+/// Periods of the run: 24 s of plant time on 1 ms slots (24 slots per period).
+const PERIODS: u64 = 1000;
+/// Estimator units per period of the sampling schedule.
+const UNITS_PER_PERIOD: u64 = 4;
+
+const PLANT_SIDE: [&str; 7] = ["clock", "tank1", "tank2", "tank3", "pump1", "pump2", "coordinator1"];
+const ESTIMATOR_SIDE: [&str; 2] = ["mcu", "supervisor"];
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+fn run(program: &str, args: &[&str]) -> String {
+    let out = Command::new(program).args(args).output().unwrap_or_else(|e| panic!("{program} runs: {e}"));
+    assert!(out.status.success(), "{program} {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Two private network namespaces joined by a veth pair with private addresses; dropping
+/// it deletes the namespaces, and with them the pair and the rules.
+struct Link {
+    a: Netns,
+    b: Netns,
+    veth_a: String,
+}
+
+impl Link {
+    fn new() -> Link {
+        let (a, b) = (Netns::new(), Netns::new());
+        let id = std::process::id() % 1_000_000;
+        let (veth_a, veth_b) = (format!("wi{id}a"), format!("wi{id}b"));
+        let (na, nb) = (a.name.as_str(), b.name.as_str());
+        run("ip", &["link", "add", &veth_a, "netns", na, "type", "veth", "peer", "name", &veth_b, "netns", nb]);
+        run("ip", &["-n", na, "addr", "add", "10.123.0.1/24", "dev", &veth_a]);
+        run("ip", &["-n", nb, "addr", "add", "10.123.0.2/24", "dev", &veth_b]);
+        run("ip", &["-n", na, "link", "set", &veth_a, "up"]);
+        run("ip", &["-n", nb, "link", "set", &veth_b, "up"]);
+        Link { a, b, veth_a }
+    }
+
+    fn iptables(&self, args: &[&str]) -> String {
+        let mut all = vec!["netns", "exec", &self.a.name, "iptables"];
+        all.extend(args);
+        run("ip", &all)
+    }
+
+    /// Both directions, on the plant side's end of the link (UDP only: every DDS packet):
+    /// first the random drop, then the queue to the delayer.
+    fn impair(&self) {
+        let p = format!("{LOSS}");
+        let q = QUEUE.to_string();
+        for (chain, dir) in [("OUTPUT", "-o"), ("INPUT", "-i")] {
+            let base = ["-A", chain, dir, &self.veth_a, "-p", "udp"];
+            let mut drop = base.to_vec();
+            drop.extend(["-m", "statistic", "--mode", "random", "--probability", &p, "-j", "DROP"]);
+            self.iptables(&drop);
+            let mut queue = base.to_vec();
+            queue.extend(["-j", "NFQUEUE", "--queue-num", &q]);
+            self.iptables(&queue);
+        }
+    }
+
+    /// Packets (dropped, queued) of `chain` by the rules' counters.
+    fn counters(&self, chain: &str) -> (u64, u64) {
+        let text = self.iptables(&["-L", chain, "-v", "-n", "-x"]);
+        let mut c = (0, 0);
+        for line in text.lines().skip(2) {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            match f.get(2) {
+                Some(&"DROP") => c.0 += f[0].parse::<u64>().unwrap(),
+                Some(&"NFQUEUE") => c.1 += f[0].parse::<u64>().unwrap(),
+                _ => {}
+            }
+        }
+        c
+    }
+}
+
+/// `program args` inside namespace `ns`, discovery scoped to the subnet, stderr to `log`.
+fn spawn(ns: &Netns, program: &Path, args: &[&str], log: &Path) -> Child {
+    ns.command(program)
+        .args(args)
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+        .env_remove("ROS_DOMAIN_ID")
+        .stdin(Stdio::null())
+        .stdout(File::create(log.with_extension("out")).unwrap())
+        .stderr(File::create(log).unwrap())
+        .spawn()
+        .expect("ip netns exec runs")
+}
+
+/// Kills the node processes still running when dropped (a failed assertion).
+struct Nodes(Vec<(String, Child)>);
+
+impl Drop for Nodes {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.0 {
+            if c.try_wait().ok().flatten().is_none() {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
+}
+
+/// A userspace NFQUEUE delayer over raw netfilter netlink (`nfnetlink_queue`): holds every
+/// queued packet for `DELAY`, then accepts it. Runs on a thread that has entered the
+/// namespace, so its netlink socket binds that namespace's queue.
+mod delayer {
+    use super::*;
+    use std::io::Error;
+
+    const NETLINK_NETFILTER: i32 = 12;
+    const NFNL_SUBSYS_QUEUE: u16 = 3;
+    const NFQNL_MSG_PACKET: u16 = 0;
+    const NFQNL_MSG_VERDICT: u16 = 1;
+    const NFQNL_MSG_CONFIG: u16 = 2;
+    const NFQA_CFG_CMD: u16 = 1;
+    const NFQA_CFG_PARAMS: u16 = 2;
+    const NFQNL_CFG_CMD_BIND: u8 = 1;
+    const NFQNL_COPY_META: u8 = 1;
+    const NFQA_PACKET_HDR: u16 = 1;
+    const NFQA_VERDICT_HDR: u16 = 2;
+    const NF_ACCEPT: u32 = 1;
+    const NLM_F_REQUEST: u16 = 1;
+    const NLM_F_ACK: u16 = 4;
+    const NLMSG_ERROR: u16 = 2;
+
+    /// What the delayer did.
+    #[derive(Debug, Default)]
+    pub struct Report {
+        /// Packets held and accepted.
+        pub packets: usize,
+        /// Hold time of each packet (us), sorted.
+        pub held_us: Vec<f64>,
+        /// Receive-buffer overruns (packets the kernel could not queue to us).
+        pub overruns: usize,
+    }
+
+    pub struct Delayer {
+        stop: Arc<AtomicBool>,
+        thread: Option<JoinHandle<Report>>,
+    }
+
+    impl Delayer {
+        /// Starts the delayer in namespace `ns`; returns once the queue is bound.
+        pub fn start(ns: &str) -> Delayer {
+            let stop = Arc::new(AtomicBool::new(false));
+            let (tx, rx) = std::sync::mpsc::channel::<Result<(), String>>();
+            let path = PathBuf::from("/var/run/netns").join(ns);
+            let flag = stop.clone();
+            let thread = std::thread::spawn(move || {
+                let fd = match open_in(&path) {
+                    Ok(fd) => fd,
+                    Err(e) => {
+                        let _ = tx.send(Err(e));
+                        return Report::default();
+                    }
+                };
+                let _ = tx.send(Ok(()));
+                let r = serve(fd, &flag);
+                // SAFETY: our own descriptor, closed once (unbinds the queue).
+                unsafe { libc::close(fd) };
+                r
+            });
+            rx.recv().expect("delayer thread starts").unwrap_or_else(|e| panic!("NFQUEUE delayer: {e}"));
+            Delayer { stop, thread: Some(thread) }
+        }
+
+        /// Accepts every held packet, unbinds and reports.
+        pub fn finish(mut self) -> Report {
+            self.stop.store(true, Ordering::SeqCst);
+            self.thread.take().unwrap().join().expect("delayer thread")
+        }
+    }
+
+    impl Drop for Delayer {
+        fn drop(&mut self) {
+            self.stop.store(true, Ordering::SeqCst);
+            if let Some(t) = self.thread.take() {
+                let _ = t.join();
+            }
+        }
+    }
+
+    fn os(what: &str) -> String {
+        format!("{what}: {}", Error::last_os_error())
+    }
+
+    /// Enters the namespace at `path` (this thread only), opens the netlink socket and
+    /// binds queue `QUEUE` with metadata-only copies.
+    fn open_in(path: &Path) -> Result<i32, String> {
+        let ns = File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        use std::os::fd::AsRawFd;
+        // SAFETY: plain syscalls on descriptors we own; setns moves only this thread.
+        unsafe {
+            if libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) != 0 {
+                return Err(os("setns"));
+            }
+            let fd = libc::socket(libc::AF_NETLINK, libc::SOCK_RAW | libc::SOCK_CLOEXEC, NETLINK_NETFILTER);
+            if fd < 0 {
+                return Err(os("socket(AF_NETLINK, NETLINK_NETFILTER)"));
+            }
+            let size: libc::c_int = 8 << 20;
+            libc::setsockopt(
+                fd,
+                libc::SOL_SOCKET,
+                libc::SO_RCVBUFFORCE,
+                &size as *const _ as *const libc::c_void,
+                std::mem::size_of::<libc::c_int>() as u32,
+            );
+            let mut addr: libc::sockaddr_nl = std::mem::zeroed();
+            addr.nl_family = libc::AF_NETLINK as u16;
+            if libc::bind(
+                fd,
+                &addr as *const _ as *const libc::sockaddr,
+                std::mem::size_of::<libc::sockaddr_nl>() as u32,
+            ) != 0
+            {
+                return Err(os("bind(netlink)"));
+            }
+            // Bind the queue (the command's protocol family is ignored by kernels >= 3.8).
+            let cmd = [NFQNL_CFG_CMD_BIND, 0, 0, libc::AF_INET as u8];
+            request(fd, 1, &message(NFQNL_MSG_CONFIG, NLM_F_REQUEST | NLM_F_ACK, 1, &[(NFQA_CFG_CMD, &cmd)]))?;
+            // struct nfqnl_msg_config_params (packed): copy_range (be32), copy_mode.
+            let params = [0, 0, 0, 0, NFQNL_COPY_META];
+            request(fd, 2, &message(NFQNL_MSG_CONFIG, NLM_F_REQUEST | NLM_F_ACK, 2, &[(NFQA_CFG_PARAMS, &params)]))?;
+            Ok(fd)
+        }
+    }
+
+    /// A netfilter-queue message of `kind` for `QUEUE` with attributes `attrs`.
+    fn message(kind: u16, flags: u16, seq: u32, attrs: &[(u16, &[u8])]) -> Vec<u8> {
+        let mut m = vec![0u8; 16];
+        m.extend([libc::AF_UNSPEC as u8, 0]); // nfgenmsg: family, version
+        m.extend(QUEUE.to_be_bytes()); // res_id
+        for (ty, payload) in attrs {
+            m.extend(((4 + payload.len()) as u16).to_ne_bytes());
+            m.extend(ty.to_ne_bytes());
+            m.extend(*payload);
+            m.resize(m.len().next_multiple_of(4), 0);
+        }
+        let len = m.len() as u32;
+        m[0..4].copy_from_slice(&len.to_ne_bytes());
+        m[4..6].copy_from_slice(&((NFNL_SUBSYS_QUEUE << 8) | kind).to_ne_bytes());
+        m[6..8].copy_from_slice(&flags.to_ne_bytes());
+        m[8..12].copy_from_slice(&seq.to_ne_bytes());
+        m
+    }
+
+    fn send(fd: i32, m: &[u8]) -> Result<(), String> {
+        // SAFETY: sendto(2) of a buffer we own to the kernel's netlink address.
+        unsafe {
+            let mut addr: libc::sockaddr_nl = std::mem::zeroed();
+            addr.nl_family = libc::AF_NETLINK as u16;
+            let n = libc::sendto(
+                fd,
+                m.as_ptr() as *const libc::c_void,
+                m.len(),
+                0,
+                &addr as *const _ as *const libc::sockaddr,
+                std::mem::size_of::<libc::sockaddr_nl>() as u32,
+            );
+            if n < 0 {
+                return Err(os("sendto(netlink)"));
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends `m` and waits for the kernel's acknowledgement of `seq`.
+    fn request(fd: i32, seq: u32, m: &[u8]) -> Result<(), String> {
+        send(fd, m)?;
+        let mut buf = vec![0u8; 8192];
+        loop {
+            // SAFETY: recv(2) into a buffer we own.
+            let n = unsafe { libc::recv(fd, buf.as_mut_ptr() as *mut libc::c_void, buf.len(), 0) };
+            if n < 0 {
+                return Err(os("recv(netlink ack)"));
+            }
+            for (ty, msg_seq, body) in messages(&buf[..n as usize]) {
+                if ty == NLMSG_ERROR && msg_seq == seq {
+                    let err = i32::from_ne_bytes(body[0..4].try_into().unwrap());
+                    return if err == 0 {
+                        Ok(())
+                    } else {
+                        Err(format!("nfnetlink_queue config: {}", Error::from_raw_os_error(-err)))
+                    };
+                }
+            }
+        }
+    }
+
+    /// The netlink messages of one datagram: (type, seq, payload after the header).
+    fn messages(mut buf: &[u8]) -> Vec<(u16, u32, &[u8])> {
+        let mut out = Vec::new();
+        while buf.len() >= 16 {
+            let len = u32::from_ne_bytes(buf[0..4].try_into().unwrap()) as usize;
+            if len < 16 || len > buf.len() {
+                break;
+            }
+            let ty = u16::from_ne_bytes(buf[4..6].try_into().unwrap());
+            let seq = u32::from_ne_bytes(buf[8..12].try_into().unwrap());
+            out.push((ty, seq, &buf[16..len]));
+            buf = &buf[len.next_multiple_of(4).min(buf.len())..];
+        }
+        out
+    }
+
+    /// The packet id of a queued-packet message (its NFQA_PACKET_HDR attribute).
+    fn packet_id(body: &[u8]) -> Option<u32> {
+        let mut attrs = body.get(4..)?; // after nfgenmsg
+        while attrs.len() >= 4 {
+            let len = u16::from_ne_bytes(attrs[0..2].try_into().unwrap()) as usize;
+            let ty = u16::from_ne_bytes(attrs[2..4].try_into().unwrap()) & 0x3fff;
+            if len < 4 || len > attrs.len() {
+                return None;
+            }
+            if ty == NFQA_PACKET_HDR && len >= 8 {
+                return Some(u32::from_be_bytes(attrs[4..8].try_into().unwrap()));
+            }
+            attrs = &attrs[len.next_multiple_of(4).min(attrs.len())..];
+        }
+        None
+    }
+
+    fn accept(fd: i32, id: u32) -> Result<(), String> {
+        let mut v = NF_ACCEPT.to_be_bytes().to_vec();
+        v.extend(id.to_be_bytes());
+        send(fd, &message(NFQNL_MSG_VERDICT, NLM_F_REQUEST, 0, &[(NFQA_VERDICT_HDR, &v)]))
+    }
+
+    fn serve(fd: i32, stop: &AtomicBool) -> Report {
+        let mut report = Report::default();
+        let mut held: VecDeque<(u32, Instant)> = VecDeque::new();
+        let mut buf = vec![0u8; 1 << 16];
+        let packet = (NFNL_SUBSYS_QUEUE << 8) | NFQNL_MSG_PACKET;
+        loop {
+            let stopping = stop.load(Ordering::SeqCst);
+            let now = Instant::now();
+            while let Some(&(id, at)) = held.front() {
+                if !stopping && now < at + DELAY {
+                    break;
+                }
+                accept(fd, id).expect("NFQUEUE verdict");
+                report.held_us.push(now.duration_since(at).as_secs_f64() * 1e6);
+                held.pop_front();
+            }
+            if stopping {
+                break;
+            }
+            let wait =
+                held.front().map_or(Duration::from_millis(20), |&(_, at)| (at + DELAY).saturating_duration_since(now));
+            let ts =
+                libc::timespec { tv_sec: wait.as_secs() as libc::time_t, tv_nsec: wait.subsec_nanos() as libc::c_long };
+            let mut pfd = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+            // SAFETY: ppoll(2) on one descriptor we own.
+            if unsafe { libc::ppoll(&mut pfd, 1, &ts, std::ptr::null()) } <= 0 {
+                continue;
+            }
+            loop {
+                // SAFETY: non-blocking recv(2) into a buffer we own.
+                let n = unsafe { libc::recv(fd, buf.as_mut_ptr() as *mut libc::c_void, buf.len(), libc::MSG_DONTWAIT) };
+                if n < 0 {
+                    if Error::last_os_error().raw_os_error() == Some(libc::ENOBUFS) {
+                        report.overruns += 1;
+                        continue;
+                    }
+                    break;
+                }
+                let at = Instant::now();
+                for (ty, _, body) in messages(&buf[..n as usize]) {
+                    if ty == packet {
+                        if let Some(id) = packet_id(body) {
+                            held.push_back((id, at));
+                        }
+                    }
+                }
+            }
+        }
+        report.packets = report.held_us.len();
+        report.held_us.sort_by(f64::total_cmp);
+        report
+    }
+}
+
+/// The rows of a trace.csv by column name.
+fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
+    (header, rows)
+}
+
+fn logs(dir: &Path) -> String {
+    let mut s = String::new();
+    for n in PLANT_SIDE.iter().chain(&ESTIMATOR_SIDE) {
+        let text = std::fs::read_to_string(dir.join(format!("{n}.log"))).unwrap_or_default();
+        let tail: Vec<&str> = text.lines().rev().take(15).collect();
+        s += &format!("--- {n}\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n"));
+    }
+    s
+}
+
+/// Two namespaces, 10 % loss and 5 ms delay each way between them, realtime: the suite
+/// keeps estimating and reports what the network did to it.
+#[test]
+fn two_namespaces_with_loss_and_delay_keep_estimating() {
+    let started = Instant::now();
+    let dir = std::env::temp_dir().join(format!("wncs-impairment-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("out");
+    let launch = data("impairment_launch.yaml");
+    let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
+
+    let link = Link::new();
+    // The delayer binds its queue before any packet is queued to it (NFQUEUE without a
+    // listener drops), then the rules go in, then the nodes start: discovery runs over
+    // the impaired link too.
+    let delayer = delayer::Delayer::start(&link.a.name);
+    link.impair();
+
+    let periods = PERIODS.to_string();
+    let mut nodes = Nodes(Vec::new());
+    for (ns, names) in [(&link.a, &PLANT_SIDE[..]), (&link.b, &ESTIMATOR_SIDE[..])] {
+        for &name in names {
+            let l = launch.to_str().unwrap();
+            let mut args = vec!["node", "--launch", l, "--node", name, "--mode", "realtime", "--periods", &periods];
+            if name == "supervisor" {
+                args.extend(["--out", out.to_str().unwrap()]);
+            }
+            let child = spawn(ns, exe, &args, &dir.join(format!("{name}.log")));
+            nodes.0.push((name.to_string(), child));
+        }
+    }
+    // 24 s of plant time plus start-up (discovery across the impaired link included).
+    let limit = Duration::from_secs(80);
+    let mut failed = Vec::new();
+    for (name, child) in &mut nodes.0 {
+        let status = loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                break Some(s);
+            }
+            if started.elapsed() > limit {
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        match status {
+            Some(s) if s.success() => {}
+            Some(s) => failed.push(format!("{name} ({s})")),
+            None => failed.push(format!("{name} (still running after {limit:?})")),
+        }
+    }
+    let wall = started.elapsed();
+    let (out_drop, out_queue) = link.counters("OUTPUT");
+    let (in_drop, in_queue) = link.counters("INPUT");
+    let report = delayer.finish();
+    assert!(failed.is_empty(), "node(s) failed: {}\n{}", failed.join(", "), logs(&dir));
+
+    // The link was impaired as asked, both ways.
+    for (what, dropped, queued) in
+        [("plant -> estimator", out_drop, out_queue), ("estimator -> plant", in_drop, in_queue)]
+    {
+        let p = dropped as f64 / (dropped + queued) as f64;
+        eprintln!("{what}: {dropped} UDP packets dropped, {queued} delayed ({:.1} % loss)", 100.0 * p);
+        assert!(queued > 1000 && (0.07..0.13).contains(&p), "{what}: {dropped} dropped, {queued} queued");
+    }
+    assert!(!report.held_us.is_empty(), "the delayer held no packet");
+    let q = |p: f64| report.held_us[((report.held_us.len() - 1) as f64 * p).round() as usize];
+    eprintln!(
+        "delayer: {} packets held, p50 {:.0} us, p99 {:.0} us, max {:.0} us; {} receive overruns",
+        report.packets,
+        q(0.5),
+        q(0.99),
+        q(1.0),
+        report.overruns
+    );
+    assert_eq!(report.packets as u64, out_queue + in_queue, "every queued packet went through the delayer");
+    assert!(q(0.0) >= DELAY.as_secs_f64() * 1e6 && q(0.5) < 8000.0, "hold times");
+
+    // The supervisor's watchdog saw the losses and summary.json says so; the estimates kept
+    // coming.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let dds = &summary["dds"];
+    let dds_json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dds.json")).unwrap()).unwrap();
+    assert_eq!(dds, &dds_json, "summary.json's dds is dds.json");
+    eprintln!("summary.json dds: {dds}");
+    assert_eq!(dds["mode"], "realtime");
+    let units = PERIODS * UNITS_PER_PERIOD;
+    let estimates = dds["estimates"].as_u64().unwrap();
+    let missed = dds["estimates_missed"].as_u64().unwrap();
+    let levels_missed = dds["levels_missed"].as_u64().unwrap();
+    assert_eq!(estimates + missed, units, "every unit accounted for: {dds}");
+    // Measured (2026-12-15, 2 cores): 3013 of 4000 units' estimates reached the supervisor
+    // in time on a quiet machine, 1665 while a build ran beside it. (With Reliable ticks,
+    // before they became BestEffort in realtime, 716: the estimator side stalled at every
+    // lost tick until RustDDS repaired it.)
+    assert!(estimates >= units / 4, "the suite kept estimating: {dds}");
+    assert!(levels_missed > 0, "10 % loss on the levels' way to the supervisor: {dds}");
+    // Sensor (plant side) -> coordinator -> mcu (across the link) -> supervisor.
+    let p50 = dds["latency_us"][0].as_f64().unwrap();
+    assert!(p50 >= DELAY.as_secs_f64() * 1e6, "sensor-to-estimate latency p50 {p50} us includes the link's delay");
+    let coordinator = std::fs::read_to_string(dir.join("coordinator1.log")).unwrap_or_default();
+    for line in coordinator.lines().filter(|l| l.contains("missed")) {
+        eprintln!("{line}");
+    }
+
+    // The fault estimates: every one finite, near the injected faults at the end of their
+    // windows, with their errors while active in summary.json.
+    let (header, rows) = read_trace(&out.join("trace.csv"));
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
+    for f in summary["faults"].as_array().unwrap() {
+        let channel = f["channel"].as_str().unwrap();
+        let injected = f["injected"].as_f64().unwrap();
+        let hc = col(&format!("fhat_{channel}"));
+        assert!(rows.iter().all(|r| r[hc].is_finite()), "{channel}: every estimate finite");
+        let get = |key: &str| f[key].as_f64().unwrap_or_else(|| panic!("{channel}: no {key}: {f}"));
+        let (amplitude, mean_error, max_error) =
+            (get("estimated_amplitude"), get("mean_abs_error"), get("max_abs_error"));
+        eprintln!(
+            "{channel}: injected {injected}, estimated {amplitude:.5}, settling {:?} s; |error| while active mean {mean_error:.5}, max {max_error:.5}",
+            f["settling_time_s"].as_f64()
+        );
+        assert!((amplitude - injected).abs() < 0.1 * injected.abs(), "{channel}: estimated {amplitude}: {f}");
+        assert!(mean_error < 0.2 * injected.abs() && max_error >= mean_error, "{channel}: {f}");
+    }
+    eprintln!("run time {:.1} s (nodes {:.1} s)", started.elapsed().as_secs_f64(), wall.as_secs_f64());
+    drop(nodes);
+    drop(link);
+    let _ = std::fs::remove_dir_all(&dir);
+}
