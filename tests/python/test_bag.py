@@ -237,10 +237,11 @@ def test_sigkill_during_recording_loses_under_100_ms(tmp_path):
     # The reference saw seconds of ticks up to the kill and ticks were still flowing when it came
     # (at least 200 Hz over its last 500 ms, so a 100 ms loss window holds 20 ticks or more and
     # cannot hide); the killed bag kept most of them. A loaded machine runs the 1 kHz realtime
-    # suite slower than 1 kHz, so the counts are bounds on the rate, not the nominal 3500.
+    # suite slower than 1 kHz (3026 ticks on a quiet machine, 2971 and 1357 on loaded ones),
+    # so the counts are bounds on the rate, not the nominal 3500.
     before_kill = [t for t in ref.values() if t <= t_kill]
     last_500_ms = [t for t in before_kill if t > t_kill - 500_000_000]
-    assert len(before_kill) > 1500 and len(last_500_ms) > 100, (len(before_kill), len(last_500_ms))
+    assert len(before_kill) > 1000 and len(last_500_ms) > 100, (len(before_kill), len(last_500_ms))
     assert len(got) > 0.95 * len(before_kill)
     window_ms = (t_kill - min(lost)) / 1e6 if lost else 0.0
     print(f"SIGKILL at 1 kHz: {len(lost)} of {len(before_kill)} ticks lost, "
