@@ -31,6 +31,8 @@ pub struct Model {
     pub scheduler: SchedulerModel,
     /// The integrated model (3.26).
     pub integrated: IntegratedModel,
+    /// The settings it was built with.
+    pub settings: ModelSettings,
 }
 
 impl Model {
@@ -48,6 +50,22 @@ impl Model {
         let q = plant.offsets(|s| s.q())[plant.len()];
         let scheduler = SchedulerModel::build(&schedule, &m, q, &settings.scheduler)?;
         let integrated = IntegratedModel::build(&plant, &lifted, &scheduler, settings.delayed_fault);
-        Ok(Model { plant, schedule, lifted, scheduler, integrated })
+        Ok(Model { plant, schedule, lifted, scheduler, integrated, settings: settings.clone() })
+    }
+
+    /// The models of another linearisation of the same plant (same sub-systems, rates,
+    /// channels): the schedule and the scheduler model are kept, the lifted and the
+    /// integrated model are rebuilt.
+    pub fn with_plant(&self, plant: CoupledPlant) -> Model {
+        let lifted = LiftedModel::build(&plant, &self.schedule);
+        let integrated = IntegratedModel::build(&plant, &lifted, &self.scheduler, self.settings.delayed_fault);
+        Model {
+            plant,
+            lifted,
+            integrated,
+            schedule: self.schedule.clone(),
+            scheduler: self.scheduler.clone(),
+            settings: self.settings.clone(),
+        }
     }
 }

@@ -255,4 +255,14 @@ fn bad_scenario_exits_2() {
         .replace("channel: tank2.sensor", "channel: tank4.sensor");
     let f = temp_file("scenario.yaml", &text);
     rejects(&["gamma-min", "--scenario", f.to_str().unwrap()], &f, "scenario.faults[1].channel", "unknown channel");
+    let text = text
+        .replace("channel: tank4.sensor", "channel: tank2.sensor")
+        .replace("relinearise: null", "relinearise: -0.1");
+    let f = temp_file("scenario.yaml", &text);
+    rejects(
+        &["gamma-min", "--scenario", f.to_str().unwrap()],
+        &f,
+        "scenario.krein_augmented.relinearise",
+        "must be > 0",
+    );
 }

@@ -4,7 +4,7 @@
 use std::path::Path;
 use wncs::report::summary::summarise;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{load_scenario, EstimatorKind, Overrides};
+use wncs::sim::scenario::{load_scenario, Estimator, EstimatorKind, Noise, Overrides};
 use wncs::sim::tank::PlantKind;
 
 fn amplitudes(file: &str, plant: PlantKind) -> Vec<(f64, f64, f64)> {
@@ -71,5 +71,45 @@ fn a_200000_period_run_keeps_the_conditions_and_the_tracking() {
             "{}: {a} after 200,000 periods vs {b} after 20,000",
             l.channel
         );
+    }
+}
+
+/// Re-linearising the MCU's model at its estimated levels (issue 3): on the Torricelli plant
+/// with thesis-like noise (process 1e-4 m/sqrt(s), measurement 0.5 mm) the fault-free mean
+/// of every channel is below 2 mm over seeds 1-3 (seen at most 1.31 mm; without it tank 1
+/// has 2.4-3.8 mm, from the offset the old model leaves after each fault), the amplitudes
+/// within 2 % (seen 0.9-1.9 %); noise-free, within 0.1 % and 0.1 mm (seen 0.04 %, 0.02 mm).
+#[test]
+fn relinearising_at_the_estimated_levels_removes_the_offset() {
+    let run = |seed: Option<u64>, relinearise: Option<f64>| {
+        let mut s = load_scenario(Path::new("params/scenarios/centralized_sampling.yaml"), Default::default()).unwrap();
+        if let Some(seed) = seed {
+            s.noise = Noise { seed, process_std: 1e-4, measurement_std: 5e-4 };
+        }
+        let Estimator::Krein(e) = &mut s.estimator else { panic!("a centralized scenario") };
+        e.relinearise = relinearise;
+        let trace = simulate(&s, |_| {});
+        assert_eq!(trace.relinearisations.is_some(), relinearise.is_some());
+        assert!(relinearise.is_none() || trace.relinearisations > Some(0));
+        let summary = summarise(&s, &trace);
+        assert!(summary.conditions_ok, "{:?}", summary.first_violation);
+        summary.faults
+    };
+    for f in run(None, Some(0.005)) {
+        let (amp, free) = (f.estimated_amplitude.unwrap(), f.fault_free_mean.unwrap());
+        assert!(
+            (amp - f.injected).abs() < 1e-3 * f.injected.abs() && free.abs() < 1e-4,
+            "{}: {amp}, {free}",
+            f.channel
+        );
+    }
+    for seed in 1..=3 {
+        for f in run(Some(seed), Some(0.005)) {
+            let (amp, free) = (f.estimated_amplitude.unwrap(), f.fault_free_mean.unwrap());
+            assert!((amp - f.injected).abs() < 0.02 * f.injected.abs(), "seed {seed} {}: {amp}", f.channel);
+            assert!(free.abs() < 2e-3, "seed {seed} {}: fault-free mean {free}", f.channel);
+        }
+        let tank1 = &run(Some(seed), None)[0];
+        assert!(tank1.fault_free_mean.unwrap() > 2e-3, "seed {seed}: without it {:?}", tank1.fault_free_mean);
     }
 }

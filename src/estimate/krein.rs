@@ -378,6 +378,27 @@ impl KreinFilter {
         &self.model
     }
 
+    /// Swaps the model for another of the same shapes (a re-linearisation of the plant),
+    /// keeping `P`, the state estimate and the position: the recursion goes on with the
+    /// new matrices from the next step. Allocates the new model's work space.
+    ///
+    /// # Panics
+    /// If a step of `model` differs in shape from the current one (a caller bug).
+    pub fn swap_model(&mut self, model: KreinModel) {
+        assert_eq!(model.steps.len(), self.model.steps.len(), "units per period");
+        for (new, old) in model.steps.iter().zip(&self.model.steps) {
+            assert_eq!((new.a.shape(), new.h.shape(), new.l.shape()), (old.a.shape(), old.h.shape(), old.l.shape()));
+        }
+        self.work = model.steps.iter().map(UnitWork::new).collect();
+        self.model = model;
+    }
+
+    /// Entry `i` of the state estimate `x̂ = x̂_d + x̂_u` of the current step (before its
+    /// update).
+    pub fn state_entry(&self, i: usize) -> f64 {
+        self.x_d[i] + self.x_u[i]
+    }
+
     /// The current `(k, j)`.
     pub fn position(&self) -> (u64, usize) {
         (self.k, self.j)

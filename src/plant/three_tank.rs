@@ -92,10 +92,14 @@ impl Default for ThreeTankParams {
 /// The coefficients of (3.18) at a linearisation point, with the point itself.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Linearisation {
-    /// The point `x*` (m).
+    /// The point `x*` (m): the model's states are deviations from it.
     pub x: [f64; 3],
-    /// The pump flows `u*` that hold tanks 1 and 2 still at `x*` (m^3/s).
+    /// The pump flows `u*` that hold tanks 1 and 2 still at `x*` (m^3/s): the model's
+    /// inputs are deviations from them.
     pub u: [f64; 2],
+    /// The levels where the gains were taken (m): `x*`, except for a re-linearisation
+    /// ([`ThreeTankParams::linearise_at`]).
+    pub at: [f64; 3],
     /// `A_13` (1/s).
     pub a13: f64,
     /// `A_2` (1/s).
@@ -258,12 +262,44 @@ impl ThreeTankParams {
         Linearisation {
             x,
             u,
+            at: x,
             a13: torricelli_gain(a1, sn, s, g, x[0] - x[2]),
             a2: torricelli_gain(a2, sn, s, g, x[1]),
             a32: torricelli_gain(a3, sn, s, g, x[2] - x[1]),
             b: 1.0 / s,
             affine: f,
         }
+    }
+
+    /// Re-linearisation: (3.18) at levels `at` (m), kept in the coordinates of
+    /// [`Self::linearise`] (states deviations `δ` from its `x*`, inputs from its `u*`), so
+    /// that an estimator can swap its model without moving its state. With `Δ = at - x*`
+    /// and `J` the Jacobian at `at`,
+    ///
+    /// ```text
+    ///   dδ/dt ≈ f(at, u*) + J (δ - Δ) + B (u - u*) ,
+    /// ```
+    ///
+    /// so the gains are those at `at` and the Taylor constant is `f(at, u*) - J Δ` (zero
+    /// for `at = x*` at an equilibrium). `None` unless `at` has the flow directions
+    /// (3.18) assumes, `x1 > x3 > x2 > 0`.
+    pub fn linearise_at(&self, at: [f64; 3]) -> Option<Linearisation> {
+        if !(at[0] > at[2] && at[2] > at[1] && at[1] > 0.0 && at[0].is_finite()) {
+            return None;
+        }
+        let reference = self.linearise();
+        let [a1, a2, a3] = self.outflow_coefficients;
+        let (s, sn, g) = (self.cross_section, self.pipe_cross_section, self.g);
+        let (a13, a2, a32) = (
+            torricelli_gain(a1, sn, s, g, at[0] - at[2]),
+            torricelli_gain(a2, sn, s, g, at[1]),
+            torricelli_gain(a3, sn, s, g, at[2] - at[1]),
+        );
+        let d: Vec<f64> = (0..3).map(|i| at[i] - reference.x[i]).collect();
+        let j_delta =
+            [a13 * (d[2] - d[0]), a32 * d[2] - (a2 + a32) * d[1], a13 * d[0] + a32 * d[1] - (a32 + a13) * d[2]];
+        let f = self.rhs(at, reference.u);
+        Some(Linearisation { at, a13, a2, a32, affine: [0, 1, 2].map(|i| f[i] - j_delta[i]), ..reference })
     }
 
     /// (3.17) The linearised three-tank as a coupled plant of three one-state sub-systems
@@ -274,8 +310,16 @@ impl ThreeTankParams {
     /// # Errors
     /// As [`Self::validate`].
     pub fn plant(&self) -> Result<CoupledPlant, PlantError> {
+        self.plant_of(&self.linearise())
+    }
+
+    /// (3.17) with the coefficients of `lin` (from [`Self::linearise`] or
+    /// [`Self::linearise_at`]).
+    ///
+    /// # Errors
+    /// As [`Self::validate`].
+    pub fn plant_of(&self, lin: &Linearisation) -> Result<CoupledPlant, PlantError> {
         self.validate()?;
-        let lin = self.linearise();
         let scalar = |v: f64| DMatrix::from_element(1, 1, v);
         let diag = [-lin.a13, -(lin.a2 + lin.a32), -(lin.a32 + lin.a13)];
         let subsystems = (0..3)
@@ -441,6 +485,37 @@ mod tests {
         assert!((lin.affine[2] + 3.9e-4).abs() < 0.05e-4, "{}", lin.affine[2]);
         let eq = ThreeTankParams { linearise_at: LinearisationPoint::Equilibrium, ..Default::default() }.linearise();
         assert!(eq.affine.iter().all(|v| v.abs() < 1e-15));
+    }
+
+    /// The re-linearised model at `at` is the tangent of the Torricelli model there, in the
+    /// coordinates of the first linearisation: at `δ = at - x*` its right-hand side is the
+    /// nonlinear one for any input, and its gains are the Torricelli gains at `at`.
+    #[test]
+    fn relinearisation_is_the_tangent_at_the_new_point() {
+        let p = ThreeTankParams::default();
+        let reference = p.linearise();
+        assert_eq!(p.linearise_at(reference.x), Some(reference.clone()));
+        let at = [0.23, 0.2, 0.211];
+        let lin = p.linearise_at(at).unwrap();
+        assert_eq!((lin.x, lin.u, lin.at), (reference.x, reference.u, at));
+        let d: Vec<f64> = (0..3).map(|i| at[i] - reference.x[i]).collect();
+        for u in [reference.u, [1.0e-4, 2.0e-5]] {
+            let du = [u[0] - reference.u[0], u[1] - reference.u[1]];
+            let linear = [
+                lin.affine[0] - lin.a13 * d[0] + lin.a13 * d[2] + lin.b * du[0],
+                lin.affine[1] - (lin.a2 + lin.a32) * d[1] + lin.a32 * d[2] + lin.b * du[1],
+                lin.affine[2] + lin.a13 * d[0] + lin.a32 * d[1] - (lin.a32 + lin.a13) * d[2],
+            ];
+            let exact = p.rhs(at, u);
+            for i in 0..3 {
+                assert!((linear[i] - exact[i]).abs() < 1e-15, "tank {}: {} vs {}", i + 1, linear[i], exact[i]);
+            }
+        }
+        let at_gains = ThreeTankParams { operating_point: at, ..p.clone() }.linearise();
+        assert_eq!((lin.a13, lin.a2, lin.a32), (at_gains.a13, at_gains.a2, at_gains.a32));
+        // Without the flow directions of (3.18), or not finite: no model.
+        assert_eq!(p.linearise_at([0.2, 0.2, 0.25]), None);
+        assert_eq!(p.linearise_at([f64::NAN, 0.2, 0.25]), None);
     }
 
     #[test]

@@ -32,6 +32,11 @@ pub struct Summary {
     pub fault_leak: Option<f64>,
     pub process_weight: Option<f64>,
     pub measurement_weight: Option<f64>,
+    /// The MCU's re-linearisation threshold (m) and how often it re-linearised.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub relinearise: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub relinearisations: Option<u64>,
     /// Observer: the design method of its gains, the residual structure, and the exact
     /// check of the error system (5.22) with those gains.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -299,6 +304,8 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         fault_leak: augmented.map(|e| e.fault.leak),
         process_weight: krein.map(|e| e.process_weight),
         measurement_weight: krein.map(|e| e.measurement_weight),
+        relinearise: krein.and_then(|e| e.relinearise),
+        relinearisations: trace.relinearisations,
         observer: observer.map(|o| ObserverFigures {
             method: o.method,
             residuals: format!("{:?}", o.design.model.residuals),

@@ -4,24 +4,41 @@
 //! with the command in force as known input; at unit 0 it also updates the PI from the
 //! tank 1-2 levels delivered on time (a lost or non-finite one keeps the last value) and
 //! issues the command for the next period.
+//!
+//! With `relinearise: δ` in the estimator's settings the MCU re-linearises its model at
+//! the start of every period in which the estimated levels `x* + x̂(k, 0)` have moved more
+//! than `δ` from where it was last linearised ([`ThreeTankParams::linearise_at`]: gains and
+//! Taylor constant of the new point in the old coordinates), and the filter goes on with
+//! the new matrices, its `P` and state kept. A sensor fault moves the true levels by the
+//! bias while the PI holds the measured ones, and the model of the old point then misreads
+//! part of that move as fault (the 1-5 % overestimate and the offset after the fault).
 
 use super::controller::Pi;
 use super::scenario::{EstimatorConfig, EstimatorKind, Scenario};
-use crate::estimate::krein::{algorithm1_model, KreinFilter, KreinSettings, Violation};
+use crate::estimate::krein::{algorithm1_model, KreinFilter, KreinModel, KreinSettings, Violation};
 use crate::estimate::krein_augmented::augmented_model;
+use crate::model::Model;
+use crate::periodic::lifting::entry_offsets;
+use crate::plant::three_tank::ThreeTankParams;
 use crate::schedule::scheduler::Delivered;
 use nalgebra::{DMatrix, DVector};
+
+/// The Krein-space model estimator `e` runs on `model` (the scenario's, or a
+/// re-linearisation of it).
+fn krein_model(model: &Model, e: &EstimatorConfig) -> KreinModel {
+    let m = &model.integrated.with_noise_weights(e.process_weight, e.measurement_weight);
+    match e.kind {
+        EstimatorKind::Krein => algorithm1_model(m),
+        // (A centralized config never holds `Observer`: the loader builds it for the Krein kinds.)
+        EstimatorKind::KreinAugmented | EstimatorKind::Observer => augmented_model(m, e.fault),
+    }
+}
 
 /// The centralized estimator `e` of a scenario, ready to run: the filter and the physical
 /// scale of each fault channel (the estimate in m or m^3/s is `scale * f̂`).
 pub fn estimator(s: &Scenario, e: &EstimatorConfig) -> (KreinFilter, Vec<f64>) {
-    let m = &s.model.integrated.with_noise_weights(e.process_weight, e.measurement_weight);
-    let model = match e.kind {
-        EstimatorKind::Krein => algorithm1_model(m),
-        // (A centralized config never holds `Observer`: the loader builds it for the Krein kinds.)
-        EstimatorKind::KreinAugmented | EstimatorKind::Observer => augmented_model(m, e.fault),
-    };
-    let n_bar = m.a[0].nrows();
+    let model = krein_model(&s.model, e);
+    let n_bar = s.model.integrated.a[0].nrows();
     let n = model.steps[0].a.nrows();
     let mut pi0 = DMatrix::identity(n, n) * e.pi0;
     for i in n_bar..n {
@@ -52,6 +69,56 @@ pub struct McuStep {
     pub command: Option<[f64; 2]>,
 }
 
+/// The MCU's re-linearisation (module docs).
+#[derive(Debug, Clone)]
+struct Relinearisation {
+    /// `δ` (m).
+    threshold: f64,
+    /// Levels of the current model's linearisation (m).
+    at: [f64; 3],
+    /// Positions of `x_i(k, 0)` in the filter's state (unit 0's own samples).
+    current: [usize; 3],
+    params: ThreeTankParams,
+    model: Model,
+    config: EstimatorConfig,
+    count: u64,
+}
+
+impl Relinearisation {
+    fn new(s: &Scenario, e: &EstimatorConfig, threshold: f64) -> Self {
+        let layout = &s.model.lifted.layout[0];
+        let (offsets, _) = entry_offsets(layout, |i| s.model.plant.subsystems()[i].n());
+        let current = std::array::from_fn(|i| {
+            let p = layout.iter().position(|b| b.subsystem == i && b.unit == 0 && !b.previous_period);
+            offsets[p.expect("every sub-system is sampled at unit 0 (Definition 1)")]
+        });
+        Relinearisation {
+            threshold,
+            at: s.params.linearise().at,
+            current,
+            params: s.params.clone(),
+            model: s.model.clone(),
+            config: e.clone(),
+            count: 0,
+        }
+    }
+
+    /// At the start of a period: re-linearises `filter`'s model if the estimated levels
+    /// (deviations from `x_lin`) have moved beyond the threshold. A point without the flow
+    /// directions of (3.18) keeps the current model.
+    fn update(&mut self, filter: &mut KreinFilter, x_lin: [f64; 3]) {
+        let est: [f64; 3] = std::array::from_fn(|i| x_lin[i] + filter.state_entry(self.current[i]));
+        if est.iter().zip(&self.at).all(|(e, a)| (e - a).abs() <= self.threshold) {
+            return;
+        }
+        let Some(lin) = self.params.linearise_at(est) else { return };
+        let Ok(plant) = self.params.plant_of(&lin) else { return };
+        filter.swap_model(krein_model(&self.model.with_plant(plant), &self.config));
+        self.at = est;
+        self.count += 1;
+    }
+}
+
 /// The MCU's state.
 #[derive(Debug, Clone)]
 pub struct Mcu {
@@ -64,6 +131,7 @@ pub struct Mcu {
     in_force: [f64; 2],
     pending: Option<[f64; 2]>,
     last_measured: [f64; 2],
+    relinearisation: Option<Box<Relinearisation>>,
 }
 
 impl Mcu {
@@ -84,7 +152,13 @@ impl Mcu {
             in_force: u_hold,
             pending: None,
             last_measured: setpoint,
+            relinearisation: e.relinearise.map(|t| Box::new(Relinearisation::new(s, e, t))),
         }
+    }
+
+    /// How often the model was re-linearised (`None`: it is not).
+    pub fn relinearisations(&self) -> Option<u64> {
+        self.relinearisation.as_ref().map(|r| r.count)
     }
 
     /// The command in force (the one applied at the start of the current period).
@@ -97,6 +171,9 @@ impl Mcu {
         if j == 0 {
             if let Some(next) = self.pending.take() {
                 self.in_force = next;
+            }
+            if let Some(r) = self.relinearisation.as_mut() {
+                r.update(&mut self.filter, self.x_lin);
             }
         }
         let delivered = &self.delivered[j];

@@ -50,6 +50,8 @@ pub struct Trace {
     pub max_gamma_used: f64,
     /// What the network did.
     pub network: NetworkStats,
+    /// How often the MCU re-linearised its model (`None`: it does not).
+    pub relinearisations: Option<u64>,
 }
 
 /// The estimation and control side of the loop: the centralized MCU behind its
@@ -135,6 +137,13 @@ impl Control {
         }
     }
 
+    fn relinearisations(&self) -> Option<u64> {
+        match self {
+            Control::Centralized { mcu, .. } => mcu.relinearisations(),
+            Control::Decentralized { .. } => None,
+        }
+    }
+
     fn network(&self) -> NetworkStats {
         match self {
             Control::Centralized { network, .. } => network.stats,
@@ -204,5 +213,6 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
         }
     }
     trace.network = control.network();
+    trace.relinearisations = control.relinearisations();
     trace
 }

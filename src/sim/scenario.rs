@@ -123,6 +123,9 @@ pub struct EstimatorConfig {
     pub process_weight: f64,
     /// Weight `σ_v` of the measurement noise in the estimator's model (1: the thesis).
     pub measurement_weight: f64,
+    /// Re-linearise the estimator's model at its estimated levels whenever they have moved
+    /// this far (m) from where it was last linearised; `None`: one model for the run.
+    pub relinearise: Option<f64>,
 }
 
 /// Noise levels and seed.
@@ -274,6 +277,8 @@ struct EstimatorSpec {
     process_weight: f64,
     #[serde(default = "one")]
     measurement_weight: f64,
+    #[serde(default)]
+    relinearise: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -351,6 +356,9 @@ fn centralized(
     for (name, v) in [("process_weight", e.process_weight), ("measurement_weight", e.measurement_weight)] {
         check(path, &field(name), v.is_finite() && v > 0.0, "must be > 0")?;
     }
+    if let Some(t) = e.relinearise {
+        check(path, &field("relinearise"), t.is_finite() && t > 0.0, "must be > 0 (m)")?;
+    }
     Ok(EstimatorConfig {
         kind,
         gamma: e.gamma,
@@ -364,6 +372,7 @@ fn centralized(
         initial_levels,
         process_weight: e.process_weight,
         measurement_weight: e.measurement_weight,
+        relinearise: e.relinearise,
     })
 }
 
