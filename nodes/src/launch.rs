@@ -266,11 +266,7 @@ fn forward(
 pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsString> {
     let mut args: Vec<OsString> = vec!["node".into(), "--launch".into(), launch.file.clone().into()];
     args.extend(["--node".into(), role.name().into()]);
-    let mode = match launch.suite.mode {
-        Mode::Lockstep => "lockstep",
-        Mode::Realtime => "realtime",
-    };
-    args.extend(["--mode", mode].map(Into::into));
+    args.extend(["--mode", launch.suite.mode.name()].map(Into::into));
     let periods = launch.suite.end_slot.div_ceil(launch.suite.slots_per_period());
     args.extend(["--periods".into(), periods.to_string().into()]);
     args.extend(["--start-delay".into(), launch.suite.start_delay.as_secs_f64().to_string().into()]);

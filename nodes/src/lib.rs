@@ -39,3 +39,13 @@ pub enum Mode {
     /// Wall-clock slots of `T_slot`.
     Realtime,
 }
+
+impl Mode {
+    /// The mode's name as the CLI and `summary.json` spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Lockstep => "lockstep",
+            Mode::Realtime => "realtime",
+        }
+    }
+}

@@ -6,8 +6,9 @@
 //! arrives. Inputs are read by slot with [`In::at`]: in `lockstep` it waits for exactly
 //! the message of that slot, so a node's output is a pure function of its inputs ordered
 //! by slot and a run over DDS equals the in-process co-simulation; in `realtime` it waits
-//! until the slot's deadline (the end of the slot) and returns `None` for a sample that
-//! did not come: that is the watchdog, and the estimator treats the sample as lost.
+//! until the deadline the TDMA schedule gives the sample ([`NodeCtx::deadline_end_of`]) and
+//! returns `None` for a sample that did not come: that is the watchdog, and the estimator
+//! treats the sample as lost.
 
 use crate::suite::{topic, Role, Suite};
 use crate::{qos, Mode};

@@ -14,7 +14,7 @@
 
 mod common;
 
-use common::Netns;
+use common::{data, read_trace, Netns};
 use std::collections::VecDeque;
 use std::fs::File;
 use std::path::{Path, PathBuf};
@@ -37,10 +37,6 @@ const UNITS_PER_PERIOD: u64 = 4;
 
 const PLANT_SIDE: [&str; 7] = ["clock", "tank1", "tank2", "tank3", "pump1", "pump2", "coordinator1"];
 const ESTIMATOR_SIDE: [&str; 2] = ["mcu", "supervisor"];
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
-}
 
 fn run(program: &str, args: &[&str]) -> String {
     let out = Command::new(program).args(args).output().unwrap_or_else(|e| panic!("{program} runs: {e}"));
@@ -161,10 +157,12 @@ mod delayer {
     /// What the delayer did.
     #[derive(Debug, Default)]
     pub struct Report {
-        /// Packets held and accepted.
+        /// Packets held for the delay and accepted.
         pub packets: usize,
-        /// Hold time of each packet (us), sorted.
+        /// Hold time of each of them (us), sorted.
         pub held_us: Vec<f64>,
+        /// Packets accepted early because the delayer was stopping.
+        pub released_at_stop: usize,
         /// Receive-buffer overruns (packets the kernel could not queue to us).
         pub overruns: usize,
     }
@@ -375,7 +373,11 @@ mod delayer {
                     break;
                 }
                 accept(fd, id).expect("NFQUEUE verdict");
-                report.held_us.push(now.duration_since(at).as_secs_f64() * 1e6);
+                if now < at + DELAY {
+                    report.released_at_stop += 1;
+                } else {
+                    report.held_us.push(now.duration_since(at).as_secs_f64() * 1e6);
+                }
                 held.pop_front();
             }
             if stopping {
@@ -414,15 +416,6 @@ mod delayer {
         report.held_us.sort_by(f64::total_cmp);
         report
     }
-}
-
-/// The rows of a trace.csv by column name.
-fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
-    (header, rows)
 }
 
 fn logs(dir: &Path) -> String {
@@ -503,14 +496,22 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     assert!(!report.held_us.is_empty(), "the delayer held no packet");
     let q = |p: f64| report.held_us[((report.held_us.len() - 1) as f64 * p).round() as usize];
     eprintln!(
-        "delayer: {} packets held, p50 {:.0} us, p99 {:.0} us, max {:.0} us; {} receive overruns",
+        "delayer: {} packets held, p50 {:.0} us, p99 {:.0} us, max {:.0} us; {} released at the stop, {} receive overruns",
         report.packets,
         q(0.5),
         q(0.99),
         q(1.0),
+        report.released_at_stop,
         report.overruns
     );
-    assert_eq!(report.packets as u64, out_queue + in_queue, "every queued packet went through the delayer");
+    // Every queued packet went through the delayer, unless the kernel could not hand it over
+    // (receive-buffer overruns drop packets).
+    let through = (report.packets + report.released_at_stop) as u64;
+    if report.overruns == 0 {
+        assert_eq!(through, out_queue + in_queue, "every queued packet went through the delayer");
+    } else {
+        assert!(through <= out_queue + in_queue && through > 0, "{through} of {} queued", out_queue + in_queue);
+    }
     assert!(q(0.0) >= DELAY.as_secs_f64() * 1e6 && q(0.5) < 8000.0, "hold times");
 
     // The supervisor's watchdog saw the losses and summary.json says so; the estimates kept
@@ -528,8 +529,9 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     let missed = dds["estimates_missed"].as_u64().unwrap();
     let levels_missed = dds["levels_missed"].as_u64().unwrap();
     assert_eq!(estimates + missed, units, "every unit accounted for: {dds}");
-    // Measured (2026-12-15, 2 cores): 3013 of 4000 units' estimates reached the supervisor
-    // in time on a quiet machine, 1665 while a build ran beside it. (With Reliable ticks,
+    // Measured (2026-12-15, 2 cores): 3907 of 4000 units' estimates reached the supervisor
+    // in time on a quiet machine (3013 while the supervisor's deadline was the MCU's own),
+    // 1665 while a build ran beside it. (With Reliable ticks,
     // before they became BestEffort in realtime, 716: the estimator side stalled at every
     // lost tick until RustDDS repaired it.)
     assert!(estimates >= units / 4, "the suite kept estimating: {dds}");

@@ -4,23 +4,10 @@
 
 mod common;
 
-use common::Netns;
+use common::{data, read_trace, Netns};
 use std::path::{Path, PathBuf};
 use wncs::sim::run::simulate;
 use wncs::sim::scenario::load_scenario;
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
-}
-
-/// The rows of a trace.csv as numbers (shortest round-trip decimals parse back exactly).
-fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
-    let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
-    (header, rows)
-}
 
 /// Runs `launch` (with `extra` arguments) and checks it against the in-process run of
 /// `scenario`: every estimate, injected fault and flow, and the summary's figures.

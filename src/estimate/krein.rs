@@ -297,8 +297,8 @@ impl UnitWork {
 }
 
 /// Running Krein-space estimator. Every step works in storage allocated by
-/// [`KreinFilter::new`]: a step allocates nothing unless it records a violated
-/// condition (the report's eigenvalue).
+/// [`KreinFilter::new`] (or [`KreinFilter::swap_model`]): a step allocates nothing unless
+/// it records a violated condition (the report's eigenvalue).
 #[derive(Debug, Clone)]
 pub struct KreinFilter {
     model: KreinModel,

@@ -98,7 +98,7 @@ pub struct Linearisation {
     /// inputs are deviations from them.
     pub u: [f64; 2],
     /// The levels where the gains were taken (m): `x*`, except for a re-linearisation
-    /// ([`ThreeTankParams::linearise_at`]).
+    /// ([`ThreeTankParams::relinearised`]).
     pub at: [f64; 3],
     /// `A_13` (1/s).
     pub a13: f64,
@@ -108,8 +108,8 @@ pub struct Linearisation {
     pub a32: f64,
     /// `B_1 = B_2 = 1/S` (1/m^2).
     pub b: f64,
-    /// Taylor constant `f(x*, u*)` (m/s): non-zero only on tank 3, and only away from the
-    /// equilibrium.
+    /// Taylor constant (m/s): `f(x*, u*)`, non-zero only on tank 3 and only away from the
+    /// equilibrium; after a re-linearisation `f(at, u*) - J(at) (at - x*)`, on every tank.
     pub affine: [f64; 3],
 }
 
@@ -156,6 +156,11 @@ pub fn torricelli_gain(coef: f64, s_n: f64, s: f64, g: f64, dh: f64) -> f64 {
     coef * s_n / s * (g / (2.0 * dh)).sqrt()
 }
 
+/// Whether levels `x` have the flow directions (3.18) assumes, `x1 > x3 > x2 > 0`.
+fn flows_as_assumed(x: [f64; 3]) -> bool {
+    x[0] > x[2] && x[2] > x[1] && x[1] > 0.0 && x[0].is_finite()
+}
+
 impl ThreeTankParams {
     /// Validates the parameters.
     ///
@@ -177,7 +182,7 @@ impl ThreeTankParams {
             positive(&format!("t_cyc[{k}]"), *v)?;
         }
         let [x1, x2, x3] = self.operating_point;
-        if !(x1 > x3 && x3 > x2 && x2 > 0.0 && x1.is_finite()) {
+        if !flows_as_assumed(self.operating_point) {
             return Err(PlantError::Physical {
                 field: "operating_point".into(),
                 message: format!("the linear model (3.18) needs x1 > x3 > x2 > 0, got [{x1}, {x2}, {x3}]"),
@@ -249,26 +254,26 @@ impl ThreeTankParams {
         (0..3).flat_map(|i| self.fault_channels(i, 1.0 / self.cross_section)).map(|c| c.scale).collect()
     }
 
+    /// The gains `(A_13, A_2, A_32)` of (3.18) at levels `x` (1/s).
+    fn gains(&self, x: [f64; 3]) -> (f64, f64, f64) {
+        let [a1, a2, a3] = self.outflow_coefficients;
+        let (s, sn, g) = (self.cross_section, self.pipe_cross_section, self.g);
+        (
+            torricelli_gain(a1, sn, s, g, x[0] - x[2]),
+            torricelli_gain(a2, sn, s, g, x[1]),
+            torricelli_gain(a3, sn, s, g, x[2] - x[1]),
+        )
+    }
+
     /// (3.18) The linearisation at the chosen point.
     pub fn linearise(&self) -> Linearisation {
         let x = match self.linearise_at {
             LinearisationPoint::OperatingPoint => self.operating_point,
             LinearisationPoint::Equilibrium => self.equilibrium(),
         };
-        let [a1, a2, a3] = self.outflow_coefficients;
-        let (s, sn, g) = (self.cross_section, self.pipe_cross_section, self.g);
         let u = self.holding_flows(x);
-        let f = self.rhs(x, u);
-        Linearisation {
-            x,
-            u,
-            at: x,
-            a13: torricelli_gain(a1, sn, s, g, x[0] - x[2]),
-            a2: torricelli_gain(a2, sn, s, g, x[1]),
-            a32: torricelli_gain(a3, sn, s, g, x[2] - x[1]),
-            b: 1.0 / s,
-            affine: f,
-        }
+        let (a13, a2, a32) = self.gains(x);
+        Linearisation { x, u, at: x, a13, a2, a32, b: 1.0 / self.cross_section, affine: self.rhs(x, u) }
     }
 
     /// Re-linearisation: (3.18) at levels `at` (m), kept in the coordinates of
@@ -283,23 +288,17 @@ impl ThreeTankParams {
     /// so the gains are those at `at` and the Taylor constant is `f(at, u*) - J Δ` (zero
     /// for `at = x*` at an equilibrium). `None` unless `at` has the flow directions
     /// (3.18) assumes, `x1 > x3 > x2 > 0`.
-    pub fn linearise_at(&self, at: [f64; 3]) -> Option<Linearisation> {
-        if !(at[0] > at[2] && at[2] > at[1] && at[1] > 0.0 && at[0].is_finite()) {
+    pub fn relinearised(&self, at: [f64; 3]) -> Option<Linearisation> {
+        if !flows_as_assumed(at) {
             return None;
         }
         let reference = self.linearise();
-        let [a1, a2, a3] = self.outflow_coefficients;
-        let (s, sn, g) = (self.cross_section, self.pipe_cross_section, self.g);
-        let (a13, a2, a32) = (
-            torricelli_gain(a1, sn, s, g, at[0] - at[2]),
-            torricelli_gain(a2, sn, s, g, at[1]),
-            torricelli_gain(a3, sn, s, g, at[2] - at[1]),
-        );
-        let d: Vec<f64> = (0..3).map(|i| at[i] - reference.x[i]).collect();
+        let (a13, a2, a32) = self.gains(at);
+        let d: [f64; 3] = std::array::from_fn(|i| at[i] - reference.x[i]);
         let j_delta =
             [a13 * (d[2] - d[0]), a32 * d[2] - (a2 + a32) * d[1], a13 * d[0] + a32 * d[1] - (a32 + a13) * d[2]];
         let f = self.rhs(at, reference.u);
-        Some(Linearisation { at, a13, a2, a32, affine: [0, 1, 2].map(|i| f[i] - j_delta[i]), ..reference })
+        Some(Linearisation { at, a13, a2, a32, affine: std::array::from_fn(|i| f[i] - j_delta[i]), ..reference })
     }
 
     /// (3.17) The linearised three-tank as a coupled plant of three one-state sub-systems
@@ -314,7 +313,7 @@ impl ThreeTankParams {
     }
 
     /// (3.17) with the coefficients of `lin` (from [`Self::linearise`] or
-    /// [`Self::linearise_at`]).
+    /// [`Self::relinearised`]).
     ///
     /// # Errors
     /// As [`Self::validate`].
@@ -494,9 +493,9 @@ mod tests {
     fn relinearisation_is_the_tangent_at_the_new_point() {
         let p = ThreeTankParams::default();
         let reference = p.linearise();
-        assert_eq!(p.linearise_at(reference.x), Some(reference.clone()));
+        assert_eq!(p.relinearised(reference.x), Some(reference.clone()));
         let at = [0.23, 0.2, 0.211];
-        let lin = p.linearise_at(at).unwrap();
+        let lin = p.relinearised(at).unwrap();
         assert_eq!((lin.x, lin.u, lin.at), (reference.x, reference.u, at));
         let d: Vec<f64> = (0..3).map(|i| at[i] - reference.x[i]).collect();
         for u in [reference.u, [1.0e-4, 2.0e-5]] {
@@ -514,8 +513,8 @@ mod tests {
         let at_gains = ThreeTankParams { operating_point: at, ..p.clone() }.linearise();
         assert_eq!((lin.a13, lin.a2, lin.a32), (at_gains.a13, at_gains.a2, at_gains.a32));
         // Without the flow directions of (3.18), or not finite: no model.
-        assert_eq!(p.linearise_at([0.2, 0.2, 0.25]), None);
-        assert_eq!(p.linearise_at([f64::NAN, 0.2, 0.25]), None);
+        assert_eq!(p.relinearised([0.2, 0.2, 0.25]), None);
+        assert_eq!(p.relinearised([f64::NAN, 0.2, 0.25]), None);
     }
 
     #[test]

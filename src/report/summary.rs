@@ -32,9 +32,10 @@ pub struct Summary {
     pub fault_leak: Option<f64>,
     pub process_weight: Option<f64>,
     pub measurement_weight: Option<f64>,
-    /// The MCU's re-linearisation threshold (m) and how often it re-linearised.
+    /// The MCU's re-linearisation threshold (m).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub relinearise: Option<f64>,
+    /// How often the MCU re-linearised (`wncs simulate`; the node suite's `mcu` logs it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub relinearisations: Option<u64>,
     /// Observer: the design method of its gains, the residual structure, and the exact

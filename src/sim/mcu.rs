@@ -7,7 +7,7 @@
 //!
 //! With `relinearise: δ` in the estimator's settings the MCU re-linearises its model at
 //! the start of every period in which the estimated levels `x* + x̂(k, 0)` have moved more
-//! than `δ` from where it was last linearised ([`ThreeTankParams::linearise_at`]: gains and
+//! than `δ` from where it was last linearised ([`ThreeTankParams::relinearised`]: gains and
 //! Taylor constant of the new point in the old coordinates), and the filter goes on with
 //! the new matrices, its `P` and state kept. A sensor fault moves the true levels by the
 //! bias while the PI holds the measured ones, and the model of the old point then misreads
@@ -85,7 +85,8 @@ struct Relinearisation {
 }
 
 impl Relinearisation {
-    fn new(s: &Scenario, e: &EstimatorConfig, threshold: f64) -> Self {
+    /// Starting from the model linearised at levels `at`.
+    fn new(s: &Scenario, e: &EstimatorConfig, threshold: f64, at: [f64; 3]) -> Self {
         let layout = &s.model.lifted.layout[0];
         let (offsets, _) = entry_offsets(layout, |i| s.model.plant.subsystems()[i].n());
         let current = std::array::from_fn(|i| {
@@ -94,7 +95,7 @@ impl Relinearisation {
         });
         Relinearisation {
             threshold,
-            at: s.params.linearise().at,
+            at,
             current,
             params: s.params.clone(),
             model: s.model.clone(),
@@ -111,7 +112,7 @@ impl Relinearisation {
         if est.iter().zip(&self.at).all(|(e, a)| (e - a).abs() <= self.threshold) {
             return;
         }
-        let Some(lin) = self.params.linearise_at(est) else { return };
+        let Some(lin) = self.params.relinearised(est) else { return };
         let Ok(plant) = self.params.plant_of(&lin) else { return };
         filter.swap_model(krein_model(&self.model.with_plant(plant), &self.config));
         self.at = est;
@@ -152,7 +153,7 @@ impl Mcu {
             in_force: u_hold,
             pending: None,
             last_measured: setpoint,
-            relinearisation: e.relinearise.map(|t| Box::new(Relinearisation::new(s, e, t))),
+            relinearisation: e.relinearise.map(|t| Box::new(Relinearisation::new(s, e, t, lin.at))),
         }
     }
 

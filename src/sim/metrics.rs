@@ -114,9 +114,13 @@ pub fn fault_figures(channel: &str, s: Option<Series>, w: Window, all: &[Window]
         out.fault_free_mean = Some(m);
         out.fault_free_std = Some(var.sqrt());
     }
-    let in_window = |k: &usize| s.t[*k] >= w.on && s.t[*k] < w.off;
-    let inside: Vec<(f64, f64)> = (0..s.t.len()).filter(in_window).map(|k| (s.t[k], s.value[k])).collect();
-    let errors: Vec<f64> = (0..s.t.len()).filter(in_window).map(|k| (s.value[k] - s.truth[k]).abs()).collect();
+    let in_window = |t: &&f64| **t >= w.on && **t < w.off;
+    let inside: Vec<(f64, f64)> =
+        s.t.iter().zip(s.value).filter(|(t, _)| in_window(t)).map(|(t, v)| (*t, *v)).collect();
+    let errors: Vec<f64> = (s.t.iter().zip(s.value).zip(s.truth))
+        .filter(|((t, _), _)| in_window(t))
+        .map(|((_, v), truth)| (v - truth).abs())
+        .collect();
     out.mean_abs_error = (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64);
     out.max_abs_error = errors.iter().copied().reduce(f64::max);
     if w.value != 0.0 {

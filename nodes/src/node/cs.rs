@@ -3,15 +3,14 @@
 //! for a tank with a pump, its PI loop), wired as `wncs simulate` wires the stations.
 //!
 //! At every arithmetic unit `j`:
-//! 1. if sensor `i` samples at `j`, the station reads `/tank{i}/level` (one hop: by the end
-//!    of the slot in realtime, a sample missing then is lost), [`Station::measure`]s it,
+//! 1. if sensor `i` samples at `j`, the station reads `/tank{i}/level` (in realtime by the
+//!    end of the sample's TDMA slot, a sample missing then is lost), [`Station::measure`]s it,
 //!    and publishes its samples and residuals ([`Broadcast`]) on `/cs{i}/state`; at unit 0
 //!    a station with a pump publishes the command for the next period on
 //!    `/pump{i}/command` (`apply_from_slot` = the next period's first slot, as the
 //!    coordinator relays the MCU's command in the centralized suite);
 //! 2. it collects the other stations' `/cs{l}/state` of the same slot (lockstep: waits;
-//!    realtime: up to two slots after the unit's start, the same two hops as the MCU's
-//!    chain), [`Station::update`]s and publishes `/fe/cs{i}/estimate`.
+//!    realtime: until the end of the unit's command slot, as the MCU waits for its packet), [`Station::update`]s and publishes `/fe/cs{i}/estimate`.
 //!
 //! A state that did not come (realtime) or does not fit the plant (wrong sub-system or
 //! lengths, non-finite values) is not received: each of that station's samples is then

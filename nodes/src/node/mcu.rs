@@ -127,5 +127,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         ctx.done(slot)?;
         slot += 1;
     }
+    if let Some(n) = mcu.mcu.relinearisations() {
+        ctx.log(&format!("re-linearised the estimator's model {n} times"));
+    }
     ctx.finish().await
 }

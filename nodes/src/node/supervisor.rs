@@ -167,8 +167,13 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                     let deadline = match suite.mode {
                         Mode::Lockstep => Instant::now() + lease,
                         // The end of the chain sensor -> coordinator -> mcu (or sensor -> cs
-                        // -> the other stations -> cs) -> here: within the unit (T_cyc,min).
-                        Mode::Realtime => ctx.deadline_slots(sched.slots_per_base as u32).unwrap_or_else(Instant::now),
+                        // -> the other stations -> cs) -> here: one slot after the
+                        // estimator's step is due (the end of the command slot), and not
+                        // before the unit's T_cyc,min.
+                        Mode::Realtime => {
+                            let due = u.command_slot().map_or(0, |t| t + 2 - u.first_slot);
+                            ctx.deadline_slots(due.max(sched.slots_per_base) as u32).unwrap_or_else(Instant::now)
+                        }
                     };
                     match src.input.at(slot, Some(deadline)).await? {
                         Some(e) => break Some(e),
@@ -329,11 +334,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         let per: Vec<String> = sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
         ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
     }
-    let mode = match suite.mode {
-        Mode::Lockstep => "lockstep",
-        Mode::Realtime => "realtime",
-    };
-    let dds = DdsFigures::new(mode, trace.t.len(), est_missed, lev_missed, latency_us);
+    let dds = DdsFigures::new(suite.mode.name(), trace.t.len(), est_missed, lev_missed, latency_us);
     ctx.log(&dds.line());
     if let Some(e) = events.as_mut() {
         // The last events may still be on their way.

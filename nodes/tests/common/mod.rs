@@ -1,9 +1,7 @@
 //! A private network namespace per test (lo only), so DDS runs never see each other or
-//! leave the machine, and the runs of the node suite inside it. Each test binary uses the
-//! part it needs.
-#![allow(dead_code)]
+//! leave the machine, and the runs of the node suite inside it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -34,6 +32,7 @@ impl Netns {
     }
 
     /// Runs `program args` inside the namespace.
+    #[allow(dead_code)] // the impairment test spawns its nodes through `command`
     pub fn run(&self, program: &Path, args: &[&str]) -> Output {
         self.command(program).args(args).output().expect("ip netns exec runs")
     }
@@ -43,4 +42,18 @@ impl Drop for Netns {
     fn drop(&mut self) {
         let _ = Command::new("ip").args(["netns", "del", &self.name]).status();
     }
+}
+
+/// A file of `nodes/tests/data`.
+pub fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+/// The rows of a trace.csv as numbers (shortest round-trip decimals parse back exactly).
+pub fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
+    (header, rows)
 }
