@@ -236,20 +236,21 @@ def test_realtime_qos_offered_to_rclpy():
     got = []
     node.create_subscription(Measurement, "/tank1/level", got.append, qos_profile_sensor_data)
     suite = subprocess.Popen(
-        [str(NODE_EXE), "launch", str(LAUNCH), "--mode", "realtime", "--periods", "400", "--start-delay", "8"],
+        # Discovery between Fast DDS and the RustDDS participants on a loopback without
+        # multicast can take seconds (a CI run once ended, after an 8 s delay and the 9.6 s
+        # run, without the probe having seen the three writers at once): the start delay
+        # covers it, and each writer's profile is kept from whenever the probe first sees it.
+        [str(NODE_EXE), "launch", str(LAUNCH), "--mode", "realtime", "--periods", "400", "--start-delay", "15"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env={**os.environ, "ROS_DISTRO": "kilted"})
     profiles = {}
     try:
-        end = time.monotonic() + 60
+        end = time.monotonic() + 90
         while suite.poll() is None and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
-            if not profiles:
-                for t in ("/tank1/level", "/tank3/level", "/fe/mcu/estimate"):
-                    info = node.get_publishers_info_by_topic(t)
-                    if info:
-                        profiles[t] = info[0].qos_profile
-                if len(profiles) < 3:
-                    profiles = {}
+            for t in ("/tank1/level", "/tank3/level", "/fe/mcu/estimate"):
+                info = [] if t in profiles else node.get_publishers_info_by_topic(t)
+                if info:
+                    profiles[t] = info[0].qos_profile
         log = suite.communicate(timeout=30)[0]
     finally:
         if suite.poll() is None:
@@ -257,6 +258,7 @@ def test_realtime_qos_offered_to_rclpy():
         node.destroy_node()
         rclpy.shutdown()
     assert suite.returncode == 0, log
+    assert len(profiles) == 3, f"the probe saw the writers of {sorted(profiles)} only"
     level = profiles["/tank1/level"]
     assert level.reliability == ReliabilityPolicy.BEST_EFFORT
     # RTPS durations have 2^-32 s resolution: 8 ms arrives as 7,999,999 ns.
