@@ -45,27 +45,23 @@ impl Model {
         let names: Vec<String> = plant.subsystems().iter().map(|s| s.name.clone()).collect();
         let t_cyc: Vec<f64> = plant.subsystems().iter().map(|s| s.t_cyc).collect();
         let schedule = Schedule::build(&names, &t_cyc, &settings.tdma)?;
-        let lifted = LiftedModel::build(&plant, &schedule);
         let m: Vec<usize> = plant.subsystems().iter().map(|s| s.m()).collect();
         let q = plant.offsets(|s| s.q())[plant.len()];
         let scheduler = SchedulerModel::build(&schedule, &m, q, &settings.scheduler)?;
+        Ok(Model::assemble(plant, schedule, scheduler, settings.clone()))
+    }
+
+    /// The lifted and integrated models of `plant` under `schedule` and `scheduler`.
+    fn assemble(plant: CoupledPlant, schedule: Schedule, scheduler: SchedulerModel, settings: ModelSettings) -> Model {
+        let lifted = LiftedModel::build(&plant, &schedule);
         let integrated = IntegratedModel::build(&plant, &lifted, &scheduler, settings.delayed_fault);
-        Ok(Model { plant, schedule, lifted, scheduler, integrated, settings: settings.clone() })
+        Model { plant, schedule, lifted, scheduler, integrated, settings }
     }
 
     /// The models of another linearisation of the same plant (same sub-systems, rates,
     /// channels): the schedule and the scheduler model are kept, the lifted and the
     /// integrated model are rebuilt.
     pub fn with_plant(&self, plant: CoupledPlant) -> Model {
-        let lifted = LiftedModel::build(&plant, &self.schedule);
-        let integrated = IntegratedModel::build(&plant, &lifted, &self.scheduler, self.settings.delayed_fault);
-        Model {
-            plant,
-            lifted,
-            integrated,
-            schedule: self.schedule.clone(),
-            scheduler: self.scheduler.clone(),
-            settings: self.settings.clone(),
-        }
+        Model::assemble(plant, self.schedule.clone(), self.scheduler.clone(), self.settings.clone())
     }
 }

@@ -19,6 +19,7 @@ use smol::Timer;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+use wncs::schedule::ArithmeticUnit;
 use wncs_msgs::msg::{Command, FaultEstimate, Measurement, SlotAck, SlotTick, StateEstimate};
 use wncs_msgs::RosMessage;
 
@@ -449,6 +450,20 @@ impl<'a> NodeCtx<'a> {
         let end = period_start + within as u64 + 1;
         let t = Duration::from_secs_f64(end as f64 * self.suite.t_slot());
         (self.suite.mode == Mode::Realtime).then_some(self.slot0_at? + t)
+    }
+
+    /// The deadline of sub-system `i`'s sample of unit `u` (realtime; none in lockstep): the
+    /// end of its TDMA slot ([`wncs::schedule::ArithmeticUnit::delivery_slot`]), or of the
+    /// current slot if the schedule gives it none.
+    pub fn sample_deadline(&self, u: &ArithmeticUnit, i: usize) -> Option<Instant> {
+        u.delivery_slot(i).map_or(self.deadline(), |t| self.deadline_end_of(t))
+    }
+
+    /// The deadline of what an estimator's step on unit `u` reads (realtime; none in
+    /// lockstep): the end of the unit's command slot, by which the step is due, or two slots
+    /// after the unit's start if it has none.
+    pub fn step_deadline(&self, u: &ArithmeticUnit) -> Option<Instant> {
+        u.command_slot().map_or(self.deadline_slots(2), |t| self.deadline_end_of(t))
     }
 
     /// Marks slot `s` done; acknowledges at the end of every period and of the run.

@@ -38,9 +38,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         if let Some(u) = sched.unit_starting_at(within) {
             let mut y = Vec::with_capacity(u.subsystems_updated.len());
             for &i in &u.subsystems_updated {
-                // Realtime: due at the end of the sample's own TDMA slot.
-                let deadline = u.delivery_slot(i).map_or(ctx.deadline(), |t| ctx.deadline_end_of(t));
-                let v = levels[i].at(slot, deadline).await?.as_ref().and_then(crate::node::tank::value);
+                let v =
+                    levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value);
                 y.push(v.unwrap_or(f64::NAN));
             }
             let ys = network.deliver(u.j, y);

@@ -179,10 +179,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let mut slot = 0;
     while ctx.begin(slot).await? {
         if let Some(u) = sched.unit_starting_at((slot % spp) as usize) {
-            let y = match u.delivery_slot(i) {
-                Some(t) => level.at(slot, ctx.deadline_end_of(t)).await?,
-                None => None,
-            };
+            let y =
+                if u.subsystems_updated.contains(&i) { level.at(slot, ctx.sample_deadline(u, i)).await? } else { None };
             let (st, command) = cs.measure(slot, u.j, y.as_ref());
             state.send(st)?;
             if let (Some(c), Some(p)) = (command, &pump) {
@@ -190,7 +188,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
             }
             // Other station -> its state -> here: two hops within the unit, due by the end
             // of its command slot, as the MCU's chain sensor -> coordinator -> MCU.
-            let deadline = u.command_slot().map_or(ctx.deadline_slots(2), |t| ctx.deadline_end_of(t));
+            let deadline = ctx.step_deadline(u);
             let mut got = Vec::with_capacity(others.len());
             for (l, input) in &mut others {
                 got.push((*l, input.at(slot, deadline).await?));

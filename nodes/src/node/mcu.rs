@@ -114,10 +114,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let mut slot = 0;
     while ctx.begin(slot).await? {
         if let Some(u) = sched.unit_starting_at((slot % spp) as usize) {
-            // Sensor -> coordinator -> here: due by the end of the unit's command slot
-            // (two slots after the unit's start if it had none).
-            let deadline = u.command_slot().map_or(ctx.deadline_slots(2), |t| ctx.deadline_end_of(t));
-            let m = input.at(slot, deadline).await?;
+            // Sensor -> coordinator -> here, by the end of the unit's command slot.
+            let m = input.at(slot, ctx.step_deadline(u)).await?;
             let (e, c) = mcu.unit(slot, u.j, m.as_ref(), |msg| ctx.log(msg));
             estimate.send(e)?;
             if let Some(c) = c {

@@ -154,8 +154,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         }
         if let Some(u) = sched.unit_starting_at(within) {
             for &i in &u.subsystems_updated {
-                let deadline = u.delivery_slot(i).map_or(ctx.deadline(), |t| ctx.deadline_end_of(t));
-                if let Some(v) = levels[i].at(slot, deadline).await?.as_ref().and_then(crate::node::tank::value) {
+                if let Some(v) =
+                    levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value)
+                {
                     level[i] = v;
                 }
             }
