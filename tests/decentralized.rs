@@ -54,3 +54,31 @@ fn design_tracks_the_sensor_fault() {
     assert!(o.l2_gain.unwrap() <= summary.gamma, "l2 gain {:?} vs gamma {}", o.l2_gain, summary.gamma);
     assert!(summary.conditions_ok);
 }
+
+/// Pump fault (6.12), `f_a1 = -0.2 u1max` in periods 8969-13470, Torricelli plant, both
+/// residual structures: the bar is the fault's sign and half its size by the end of
+/// the window. Our design (gamma 25.9, rho 0.754) reaches 99.0 % (seen -2.4586e-5 of
+/// -2.4834e-5 m^3/s) and settles within 5 % in 2.1 s; the printed gains (rho 0.995) reach
+/// 98.9 % and settle in 12-13 s.
+#[test]
+fn both_gains_follow_the_pump_fault() {
+    for file in [
+        "params/scenarios/decentralized_actuator_nonshared.yaml",
+        "params/scenarios/decentralized_actuator_shared.yaml",
+    ] {
+        for printed in [false, true] {
+            let (_, summary) = run(file, PlantKind::Nonlinear, printed);
+            let f = &summary.faults[0];
+            let (ratio, settling) = (f.estimated_amplitude.unwrap() / f.injected, f.settling_time_s);
+            eprintln!("{file}, printed {printed}: {ratio:.4} of the fault, settling {settling:?} s");
+            assert!(ratio > 0.95 && ratio < 1.05, "{file}, printed {printed}: {ratio}");
+            let o = summary.observer.as_ref().unwrap();
+            if printed {
+                assert!(settling.unwrap() > 5.0 && o.spectral_radius > 0.99, "{file}: {settling:?}, {o:?}");
+            } else {
+                assert!(settling.unwrap() < 5.0 && o.spectral_radius < 0.8, "{file}: {settling:?}, {o:?}");
+                assert!(summary.conditions_ok, "{file}: {o:?}");
+            }
+        }
+    }
+}

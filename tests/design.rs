@@ -177,38 +177,41 @@ fn printed_gains_exact_l2_gain() {
     }
 }
 
-/// The reformulation (structured slack G(j)) at gamma = 1e3 for sensor faults: feasible with
-/// both residual structures; the exact l2 gain of the returned gains is below gamma (measured
-/// 884 non-shared, 882 shared: 40 times better than the printed gains) and rho < 1.
+/// Acceptance: the reformulation (structured slack G(j)) is feasible in all four cases,
+/// with gamma minimised; the exact l2 gain of the returned gains is below gamma and rho < 1.
+/// Measured: sensor faults gamma 862.47 (l2 gain 862.47, rho 0.99993, 44 times below the
+/// printed gains' l2 gain); pump faults gamma 25.90 (rho 0.754, 48 times below the printed
+/// gains' 1235). Pump faults were infeasible while G(j) kept a sample's level and fault in
+/// separate blocks (`FaultBufferModel::slack_mask`).
 #[test]
-fn reformulated_sensor_design_is_feasible_and_verified() {
-    for case in [ThesisCase::SensorNonShared, ThesisCase::SensorShared] {
+fn reformulated_design_is_feasible_and_verified_in_all_four_cases() {
+    let want_gamma = [1e3, 1e3, 30.0, 30.0];
+    for (case, bound) in CASES.into_iter().zip(want_gamma) {
         let m = fault_model(case);
-        let d = design(&m, &DesignSettings { gamma: Some(1e3), ..Default::default() }).unwrap();
+        let d = design(&m, &DesignSettings::default()).unwrap();
         eprintln!(
-            "{case:?}: gamma {}, {:?}, margin {:e}, {:.2} s, {} iterations",
-            d.gamma, d.verification, d.report.worst_margin, d.solve_seconds, d.report.iterations
+            "{case:?}: gamma {} ({}), {:?}, margin {:e}, {:.2} s, {} iterations",
+            d.gamma, d.search, d.verification, d.report.worst_margin, d.solve_seconds, d.report.iterations
         );
         for j in 0..4 {
             eprintln!("  L({j}) = {:?}  V({j}) = {:?}", nonzeros(&d.gains.l[j]), nonzeros(&d.gains.v[j]));
         }
         m.check_gains(&d.gains).unwrap();
-        assert!(d.verification.l2_gain <= d.gamma);
-        assert!(d.verification.spectral_radius < 1.0);
+        assert!(d.verification.l2_gain <= d.gamma, "{case:?}");
+        assert!(d.verification.spectral_radius < 1.0, "{case:?}");
+        assert!(d.gamma <= bound, "{case:?}: gamma {}", d.gamma);
     }
 }
 
-/// Item (1): gamma minimised for the sensor case, non-shared residuals (the minimisation or,
-/// when it has no verified answer, the bisection over fixed-gamma solves); the returned gains
-/// pass the exact check (`design` refuses them otherwise).
+/// A fixed gamma (1e3 for sensor faults, 100 for pump faults): the returned gains' exact l2
+/// gain is below it in every case.
 #[test]
-fn reformulated_sensor_gamma_minimised() {
-    let m = fault_model(ThesisCase::SensorNonShared);
-    let d = design(&m, &DesignSettings::default()).unwrap();
-    eprintln!("gamma {} ({}), {:?}, {:.1} s", d.gamma, d.search, d.verification, d.solve_seconds);
-    for t in &d.trials {
-        eprintln!("  {} -> {:?}", t.gamma, t.outcome);
+fn reformulated_design_at_a_fixed_gamma() {
+    for (case, gamma) in CASES.into_iter().zip([1e3, 1e3, 100.0, 100.0]) {
+        let m = fault_model(case);
+        let d = design(&m, &DesignSettings { gamma: Some(gamma), ..Default::default() }).unwrap();
+        assert_eq!(d.gamma, gamma);
+        let v = d.verification;
+        assert!(v.l2_gain <= gamma && v.spectral_radius < 1.0, "{case:?}: {v:?}");
     }
-    assert!(d.verification.l2_gain <= d.gamma);
-    assert!(d.gamma <= 1e3, "the fixed gamma 1e3 is feasible");
 }

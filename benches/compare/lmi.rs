@@ -1,6 +1,7 @@
-//! `compare lmi` and `compare rho`: the decentralized observer design of Theorem 2 (Chapter
-//! 5, the LMIs (5.24)/(5.25) in the reformulation of `wncs::estimate::design`) against
-//! cvxpy + Clarabel, and the spectral radius of the error monodromy versus `γ`.
+//! `compare lmi` and `compare tradeoff`: the decentralized observer design of Theorem 2
+//! (Chapter 5, the LMIs (5.24)/(5.25) in the reformulation of `wncs::estimate::design`)
+//! against cvxpy + Clarabel, and how a bound on the spectral radius of the error monodromy
+//! trades against `γ` and the closed loop.
 
 use crate::{median, Matrix};
 use anyhow::Context;
@@ -9,7 +10,11 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wncs::estimate::design::{design, Design, DesignSettings, FaultBufferModel};
-use wncs::estimate::design_scenario::{load_design_scenario, DesignMethod};
+use wncs::estimate::design_scenario::{load_design_scenario, DesignMethod, ObserverGains};
+use wncs::report::summary::summarise;
+use wncs::sim::run::simulate;
+use wncs::sim::scenario::{load_scenario, Estimator, Noise, Overrides, Scenario};
+use wncs::sim::tank::PlantKind;
 
 /// Step `j` of the error model (5.22) and the patterns of the decisions, unscaled.
 #[derive(Serialize)]
@@ -134,35 +139,80 @@ pub fn run(files: &[PathBuf], repeats: usize, eps: Option<f64>, out: &Path) -> a
     Ok(())
 }
 
-/// `compare rho`: `γ` minimised, then fixed at `factor γ_min` for every factor; prints the
-/// spectral radius `ρ(Φ_e)` of the error monodromy and the exact l2 gain of each design as a
-/// markdown table.
-pub fn rho_table(file: &Path, factors: &[f64]) -> anyhow::Result<()> {
-    anyhow::ensure!(factors.iter().all(|&f| f >= 1.0), "--factors must be at least 1");
-    let (name, model, settings) = scenario(file)?;
-    let min = design(&model, &DesignSettings { gamma: None, ..settings.clone() })?;
-    println!("== rho(Phi_e) versus gamma: reformulated Theorem 2 design, {name} ({})", file.display());
-    println!("| gamma / gamma_min | gamma | search | rho(Phi_e) | 1 - rho | exact l2 gain | l2 gain / gamma |");
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
-    let row = |factor: f64, d: &Design| {
-        let v = &d.verification;
+/// What `compare tradeoff` varies and keeps: the bounds on `ρ(Φ_e)` (`None` first: the
+/// design without one) and the closed loop's noise.
+pub struct Tradeoff<'a> {
+    pub scenario: &'a Path,
+    pub bounds: &'a [f64],
+    pub process_std: f64,
+    pub measurement_std: f64,
+    pub seed: u64,
+    /// The linear model (3.17) as the plant instead of Torricelli's law.
+    pub linear: bool,
+}
+
+/// `compare tradeoff` (issue 4): for every bound `r` on the spectral radius of the error
+/// monodromy (reading 10), the reformulated design with `γ` minimised, then the scenario's
+/// closed loop with its gains twice: noise-free (the first fault's estimate and settling
+/// within 5 %) and with the given noise (its fault-free mean and std); prints them with `γ`,
+/// `ρ(Φ_e)` and the exact l2 gain as a markdown table.
+pub fn tradeoff(t: &Tradeoff) -> anyhow::Result<()> {
+    anyhow::ensure!(t.bounds.iter().all(|&r| r > 0.0 && r < 1.0), "--bounds must be in (0, 1)");
+    let mut s = load_scenario(t.scenario, Overrides::default())?;
+    s.noise = Noise { seed: t.seed, process_std: t.process_std, measurement_std: t.measurement_std };
+    if t.linear {
+        s.plant_kind = PlantKind::Linear;
+    }
+    let Estimator::Observer(config) = &s.estimator else {
+        anyhow::bail!("{}: the trade-off needs `estimator: observer`", t.scenario.display());
+    };
+    let DesignMethod::Reformulated(settings) = config.design.method.clone() else {
+        anyhow::bail!("{}: the trade-off needs `method: reformulated`", t.scenario.display());
+    };
+    let model = config.design.model.clone();
+    println!(
+        "== rho(Phi_e) bound against gamma and the closed loop: {}, {} plant (noise: process {} m/sqrt(s), measurement {} m, seed {})",
+        t.scenario.display(),
+        if t.linear { "linear" } else { "Torricelli" },
+        t.process_std,
+        t.measurement_std,
+        t.seed
+    );
+    println!(
+        "| bound on ρ(Φ_e) | γ | search | ρ(Φ_e) | exact l2 gain | design s | noise-free: estimated / injected | noise-free: settling s | noise: fault-free mean | noise: fault-free std |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for bound in std::iter::once(None).chain(t.bounds.iter().copied().map(Some)) {
+        let label = bound.map_or_else(|| "none".to_string(), |r| r.to_string());
+        let d = match design(&model, &DesignSettings { spectral_radius: bound, gamma: None, ..settings.clone() }) {
+            Ok(d) => d,
+            Err(e) => {
+                println!("| {label} | - | - | - | - | - | - | - | - | {e} |");
+                continue;
+            }
+        };
+        let mut run = s.clone();
+        if let Estimator::Observer(o) = &mut run.estimator {
+            o.gains = ObserverGains { gains: d.gains.clone(), verification: d.verification, gamma: Some(d.gamma) };
+        }
+        // Settling without noise, the fault-free statistics with it.
+        let mut quiet = run.clone();
+        quiet.noise = Noise { process_std: 0.0, measurement_std: 0.0, ..run.noise };
+        let first = |s: &Scenario| summarise(s, &simulate(s, |_| {})).faults.into_iter().next();
+        let (q, n) = (first(&quiet).context("the scenario has no fault")?, first(&run).context("no fault")?);
+        let opt = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3e}"));
         println!(
-            "| {factor} | {:.6} | {} | {:.8} | {:.3e} | {:.6} | {:.4} |",
+            "| {label} | {:.2} | {} | {:.8} | {:.2} | {:.1} | {} | {} | {} | {} |",
             d.gamma,
             d.search,
-            v.spectral_radius,
-            1.0 - v.spectral_radius,
-            v.l2_gain,
-            v.l2_gain / d.gamma
+            d.verification.spectral_radius,
+            d.verification.l2_gain,
+            d.solve_seconds,
+            q.estimated_amplitude.map_or_else(|| "-".to_string(), |a| format!("{:.4}", a / q.injected)),
+            q.settling_time_s.map_or_else(|| "never".to_string(), |v| format!("{v:.1}")),
+            opt(n.fault_free_mean),
+            opt(n.fault_free_std),
         );
-    };
-    row(1.0, &min);
-    for &factor in factors.iter().filter(|&&f| f > 1.0) {
-        let gamma = factor * min.gamma;
-        match design(&model, &DesignSettings { gamma: Some(gamma), ..settings.clone() }) {
-            Ok(d) => row(factor, &d),
-            Err(e) => println!("| {factor} | {gamma:.6} | - | - | - | - | {e} |"),
-        }
     }
     Ok(())
 }

@@ -13,8 +13,9 @@
 //!   end to end and writes `DIR/lmi.json`: the error model (5.22) per step, the patterns of
 //!   the decisions, the LMI settings and our `γ`, for `benches/compare/lmi_cvxpy.py` to
 //!   write the full LMI in cvxpy, solve with Clarabel and time.
-//! * `compare rho` prints `ρ(Φ_e)` of the error monodromy and the exact l2 gain of the
-//!   design at `γ_min` and fixed multiples of it (a markdown table).
+//! * `compare tradeoff` designs with bounds on `ρ(Φ_e)` of the error monodromy and runs the
+//!   closed loop with each design: `γ`, `ρ`, the estimate and the fault-free statistics (a
+//!   markdown table, issue 4).
 //! * `compare simulation` times the in-process closed loop ([`simulate`]) and prints it
 //!   against issue 8's target.
 //!
@@ -92,14 +93,26 @@ enum Command {
         #[arg(long, default_value = "target/compare")]
         out: PathBuf,
     },
-    /// rho(Phi_e) and the exact l2 gain of the design at gamma_min and fixed multiples of it.
-    Rho {
-        /// Design scenario (`method: reformulated`).
-        #[arg(long, default_value = "params/scenarios/decentralized_sensor_nonshared.yaml")]
+    /// Bounds on rho(Phi_e) against gamma and the closed loop (issue 4): a markdown table.
+    Tradeoff {
+        /// Scenario with `estimator: observer` and `method: reformulated`.
+        #[arg(long, default_value = "params/scenarios/decentralized_sensor_shared.yaml")]
         scenario: PathBuf,
-        /// Multiples of gamma_min (at least 1), comma separated.
-        #[arg(long, value_delimiter = ',', default_value = "2,5,10,100,1000")]
-        factors: Vec<f64>,
+        /// Bounds on rho(Phi_e), each in (0, 1), comma separated (a row without a bound comes first).
+        #[arg(long, value_delimiter = ',', default_value = "0.99993,0.9999,0.9998")]
+        bounds: Vec<f64>,
+        /// Process noise of the closed loop (m/sqrt(s)).
+        #[arg(long, default_value_t = 1e-4)]
+        process_std: f64,
+        /// Measurement noise of the closed loop (m).
+        #[arg(long, default_value_t = 5e-4)]
+        measurement_std: f64,
+        /// Seed of the noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Run the linear model (3.17) as the plant (no linearisation error).
+        #[arg(long)]
+        linear: bool,
     },
     /// The in-process closed loop of a scenario, timed against the target (under 1 s).
     Simulation {
@@ -149,7 +162,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
             lmi::run(&scenarios, repeats, eps, &out)?;
         }
-        Command::Rho { scenario, factors } => lmi::rho_table(&scenario, &factors)?,
+        Command::Tradeoff { scenario, bounds, process_std, measurement_std, seed, linear } => {
+            let t = lmi::Tradeoff { scenario: &scenario, bounds: &bounds, process_std, measurement_std, seed, linear };
+            lmi::tradeoff(&t)?
+        }
         Command::Simulation { scenario, periods, repeats } => {
             anyhow::ensure!(periods >= 1 && repeats >= 1, "--periods and --repeats must be at least 1");
             let mut s = load_scenario(&scenario, Overrides::default())?;

@@ -47,7 +47,9 @@
 //!
 //! # The reformulation (reading 9)
 //! The bound `-P^{-1}(j+1) <= P(j+1) - 2I` is replaced by `-G P^{-1} G^T <= P(j+1) - G - G^T`
-//! with a slack `G(j)` that is block diagonal over the buffer entries, and `Z = G Q`:
+//! with a slack `G(j)` that is block diagonal over the samples of the buffer, one block per
+//! sample joining its state and fault rows ([`FaultBufferModel::slack_mask`]: with the two
+//! apart, pump faults are infeasible), and `Z = G Q`:
 //!
 //! ```text
 //!   [P(j+1) - G - G^T   G A_e0 + Z A_e1   G B_e0 + Z B_e1   0 ]
@@ -101,16 +103,17 @@
 //!   `c_p = 0`);
 //! * in the LMI of step `j`, a row `p` of the (1, 1) block where `P(j+1)` is that constant,
 //!   `G(j)` has a `1 x 1` block `g_p` and `Q(j)` no entry (a copied sample that step `j+1`
-//!   drops) is `[c_p - 2 g_p, g_p a_p^T, g_p b_p^T]` (`a_p`, `b_p` row `p` of `A_e0`,
+//!   drops; a sample with a fault has a `2 x 2` block, eliminated alike by
+//!   [`stored_rows`]) is `[c_p - 2 g_p, g_p a_p^T, g_p b_p^T]` (`a_p`, `b_p` row `p` of `A_e0`,
 //!   `B_e0`), and `g_p` appears nowhere else: the Schur complement in `p` adds
 //!   `g_p² / (2 g_p - c_p) v v^T >= c_p v v^T` (`v = [a_p; b_p]`, equality at `g_p = c_p`) to
 //!   the (2, 3) blocks, so the row and `g_p` are eliminated exactly with `g_p = c_p`. (With a
 //!   bound on `ρ(Φ_e)` the region LMI shares `g_p`: no elimination there.)
 //!
 //! For the three-tank with sensor faults and non-shared residuals the LMIs shrink from four
-//! BRLs of 49 rows (51 at `j = 3`) and four `P(j) >> 0` cones of 12 to four LMIs of 28, 28,
-//! 28 and 32 rows, and the decisions from 373 to 273 (shared residuals: 393 to 318; measured
-//! by `cargo bench --bench compare -- lmi`, BENCHMARKS.md). The region LMI
+//! BRLs of 49 rows (51 at `j = 3`) and four `P(j) >> 0` cones of 12 (246 rows) to four LMIs
+//! of 118 rows in all, and the decisions from 421 to 317 (shared residuals: 441 to 360;
+//! measured by `cargo bench --bench compare -- lmi`, BENCHMARKS.md). The region LMI
 //! uses the renamed `P_r` (`γ P_r`) and the same `G`, `Z`. The margin `eps` of the strict
 //! LMIs acts on the smaller form, so `γ` differs from that of the printed scaling with the
 //! same `eps` (there it bounds `P ~ I/γ`: about `γ eps` relative, 9e-4 for the three-tank);
@@ -406,17 +409,28 @@ impl FaultBufferModel {
     }
 
     /// The pattern of the slack `G(j)` of the reformulation (module docs): block diagonal
-    /// over the entries of `[x(k, j+1); f(k, j+1)]`, one block per sample.
+    /// over the samples of `[x(k, j+1); f(k, j+1)]`, one block per sample joining its state
+    /// rows and its fault rows.
+    ///
+    /// The join is what makes pump faults (`F_f = 0`) feasible: with separate state and
+    /// fault blocks, the vectors `[0; y]`, `y` the fault part of `A_e0(j) [0; x_f]`, turn the
+    /// LMI into `y^T P(j+1) y < x_f^T P(j) x_f` along the buffer's copies of a fault sample
+    /// (no gain acts on a fault column when `F_f = 0`), and around the period the copies of
+    /// a constant fault return to themselves: `P(0) < P(0)` on them. `Q = G^{-1} Z` keeps the
+    /// gain pattern with the joined blocks, since the `L` and `V` rows of a new sample read
+    /// the same residuals.
     pub fn slack_mask(&self, j: usize) -> DMatrix<bool> {
         let jn = (j + 1) % self.theta();
         let (n, nf) = self.dims(jn);
         let mut mask = DMatrix::from_element(n + nf, n + nf, false);
         for k in 0..self.layout[jn].len() {
-            for (off, base, len) in [
-                (self.x_off[jn][k], 0, block_len(&self.x_off[jn], k, n)),
-                (self.f_off[jn][k], n, block_len(&self.f_off[jn], k, nf)),
-            ] {
-                mask.view_mut((base + off, base + off), (len, len)).fill(true);
+            let rows: Vec<usize> = (self.x_off[jn][k]..self.x_off[jn][k] + block_len(&self.x_off[jn], k, n))
+                .chain((self.f_off[jn][k]..self.f_off[jn][k] + block_len(&self.f_off[jn], k, nf)).map(|r| n + r))
+                .collect();
+            for &r in &rows {
+                for &c in &rows {
+                    mask[(r, c)] = true;
+                }
             }
         }
         mask
@@ -687,8 +701,11 @@ fn minus_gamma(gamma: Gamma, k: usize) -> Expr {
 }
 
 /// The states `p` of `e(k, j+1)` whose row of the bounded-real LMI of step `j` is
-/// eliminated (module docs): dead at step `j+1` (`P(j+1)` fixed to `c_p` there), a `1 x 1`
-/// block of `G(j)` and no gain in row `p`.
+/// eliminated (module docs): dead at step `j+1` (`P(j+1)` fixed to `c_p` there) with no gain
+/// in row `p`, and so is every other row of `p`'s block of `G(j)`. The module docs' argument
+/// holds for a block `g` with `P(j+1)` the constant `C = diag(c_p) > 0` on it: the Schur
+/// complement adds `g^T (g + g^T - C)^{-1} g >= C` (since `g C^{-1} g^T >= g + g^T - C`), with
+/// equality at `g = C`.
 fn stored_rows(model: &FaultBufferModel, j: usize, next: &Reduced) -> Vec<usize> {
     let mask = model.slack_mask(j);
     let n1 = model.l_mask[j].nrows();
@@ -696,9 +713,8 @@ fn stored_rows(model: &FaultBufferModel, j: usize, next: &Reduced) -> Vec<usize>
         let row = if p < n1 { model.l_mask[j].row(p).into_owned() } else { model.v_mask[j].row(p - n1).into_owned() };
         row.iter().all(|&free| !free)
     };
-    (0..mask.nrows())
-        .filter(|&p| next.p_dead[(p, p)] > 0.0 && mask.row(p).iter().filter(|&&free| free).count() == 1 && no_gain(p))
-        .collect()
+    let candidate = |p: usize| next.p_dead[(p, p)] > 0.0 && no_gain(p);
+    (0..mask.nrows()).filter(|&p| mask.row(p).iter().enumerate().all(|(c, &free)| !free || candidate(c))).collect()
 }
 
 /// The bounded-real LMI of step `j` in the smaller form (module docs): rows `stored` of the
@@ -861,8 +877,7 @@ pub struct DesignSettings {
     pub spectral_radius: Option<f64>,
     /// The scale `s > 0` of the fault coordinates of `Step` (an exact change of
     /// coordinates); `None`: 1. [`FaultBufferModel::fault_scale`] (the largest `|E_d,f|`
-    /// or `|F_d,f|`) is the natural choice, but measured on the actuator cases it did not
-    /// turn clarabel's NumericalError into an answer.
+    /// or `|F_d,f|`) is the natural choice; the three-tank's four cases solve with 1.
     pub fault_scale: Option<f64>,
     /// Relative width at which the bisection on `γ` stops (`γ_hi / γ_lo <= 1 + tol`).
     /// Default `0.02`.
@@ -1047,7 +1062,7 @@ fn no_answer(e: &DesignError) -> bool {
     )
 }
 
-/// The reformulated design (module docs): block-diagonal slack `G(j)`, gain pattern kept,
+/// The reformulated design (module docs): slack `G(j)` block diagonal over the samples, gain pattern kept,
 /// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
 ///
 /// `γ` minimised: one solve with `μ = γ²` a decision (the smaller form of the module docs).
@@ -1309,22 +1324,35 @@ mod tests {
     /// The smaller form is equivalent: on the three-tank with sensor faults (non-shared
     /// residuals) its minimal `γ` equals that of the full form to 1e-5 relative, both
     /// non-strict (`eps = 0`, so that the margin, which acts on different forms, drops out),
-    /// with fewer decisions. Measured: 862.47155 against 862.46962, 2.2e-6 apart, the same
-    /// with clarabel's tolerances at 1e-10 instead of 1e-8: the accuracy clarabel reaches on
-    /// these LMIs (`P(j)` spans about 1e5); cvxpy's scaled full form gives 862.47026
+    /// with fewer decisions. Measured: 862.47010 against 862.46192, 9.5e-6 apart (2.2e-6
+    /// with separate level and fault blocks of `G(j)`): the accuracy clarabel reaches on
+    /// these LMIs (`P(j)` spans about 1e5); cvxpy's scaled full form gives 862.47121
     /// (BENCHMARKS.md). A reduction that cut the feasible set (a live state
     /// fixed, a row eliminated that is not a copied sample) would raise `γ`, one that widened
     /// it would lower `γ`.
+    ///
+    /// The same for pump faults (non-shared residuals), where the eliminated rows of a
+    /// copied sample form `2 x 2` blocks of `G(j)` (its level and its fault).
     #[test]
     fn smaller_form_has_the_full_forms_gamma() {
-        let plant = ThreeTankParams::default().plant().unwrap();
-        let model =
-            FaultBufferModel::build(&Model::build(plant, &ModelSettings::default()).unwrap(), Residuals::NonShared)
-                .unwrap();
-        let lmi = LmiSettings { eps: 0.0, ..LmiSettings::default() };
-        let (full, full_decisions) = full_gamma(&model, &lmi);
-        let (small, _, report) = solve_reformulated(&model, 1.0, None, None, &lmi).unwrap();
-        assert!((small - full).abs() <= 1e-5 * full, "gamma: smaller form {small}, full form {full}");
-        assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);
+        let sensor = ThreeTankParams::default();
+        let actuator = ThreeTankParams {
+            sensor_fault_gain: None,
+            actuator_faults: Some(crate::plant::three_tank::ActuatorFaultEntry::LevelRate),
+            ..ThreeTankParams::default()
+        };
+        for params in [sensor, actuator] {
+            let model = Model::build(params.plant().unwrap(), &ModelSettings::default()).unwrap();
+            let model = FaultBufferModel::build(&model, Residuals::NonShared).unwrap();
+            let lmi = LmiSettings { eps: 0.0, ..LmiSettings::default() };
+            let (full, full_decisions) = full_gamma(&model, &lmi);
+            let (small, _, report) = solve_reformulated(&model, 1.0, None, None, &lmi).unwrap();
+            eprintln!(
+                "gamma: smaller form {small} ({} decisions), full form {full} ({full_decisions})",
+                report.decisions
+            );
+            assert!((small - full).abs() <= 1e-5 * full, "gamma: smaller form {small}, full form {full}");
+            assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);
+        }
     }
 }
