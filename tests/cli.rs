@@ -265,4 +265,15 @@ fn bad_scenario_exits_2() {
         "scenario.krein_augmented.relinearise",
         "must be > 0",
     );
+    let text = std::fs::read_to_string("params/scenarios/decentralized_sensor_shared.yaml")
+        .unwrap()
+        .replace("../", &format!("{}/params/", env!("CARGO_MANIFEST_DIR")))
+        .replace("observer: {relinearise: null}", "observer: {relinearise: 0.0}");
+    let f = temp_file("scenario.yaml", &text);
+    rejects(
+        &["simulate", "--scenario", f.to_str().unwrap(), "--out", "/tmp/x"],
+        &f,
+        "scenario.observer.relinearise",
+        "must be > 0",
+    );
 }

@@ -4,13 +4,21 @@
 use std::path::Path;
 use wncs::report::summary::{summarise, Summary};
 use wncs::sim::run::{simulate, Trace};
-use wncs::sim::scenario::{load_scenario, Overrides};
+use wncs::sim::scenario::{load_scenario, Estimator, Overrides};
 use wncs::sim::tank::PlantKind;
 
 fn run(file: &str, plant: PlantKind, printed_gains: bool) -> (Trace, Summary) {
+    run_with(file, plant, printed_gains, None)
+}
+
+/// [`run`] with the stations re-linearising at `relinearise` (m).
+fn run_with(file: &str, plant: PlantKind, printed_gains: bool, relinearise: Option<f64>) -> (Trace, Summary) {
     let overrides = Overrides { printed_gains, ..Default::default() };
     let mut s = load_scenario(Path::new(file), overrides).unwrap();
     s.plant_kind = plant;
+    if let Estimator::Observer(o) = &mut s.estimator {
+        o.relinearise = relinearise;
+    }
     let trace = simulate(&s, |_| {});
     let summary = summarise(&s, &trace);
     (trace, summary)
@@ -81,4 +89,29 @@ fn both_gains_follow_the_pump_fault() {
             }
         }
     }
+}
+
+/// Our design on the Torricelli plant, noise-free: with one model the sensor-fault estimate
+/// ends 8 % high (the linearisation error of the 7 cm level change the PI makes, seen
+/// 7.575 cm); with every station re-linearising at its estimated levels (`relinearise:
+/// 5 mm`) it ends within 0.1 % (seen 7.0018 cm) with a fault-free mean under 0.1 mm (seen
+/// 0.026 mm), and the pump fault within 0.1 % (seen 99.992 %).
+#[test]
+fn relinearising_stations_remove_the_linearisation_error() {
+    let sensor = "params/scenarios/decentralized_sensor_nonshared.yaml";
+    let (_, one_model) = run_with(sensor, PlantKind::Nonlinear, false, None);
+    let f = &one_model.faults[0];
+    assert!(f.estimated_amplitude.unwrap() > 1.05 * 0.07, "one model: {:?}", f.estimated_amplitude);
+    let (_, summary) = run_with(sensor, PlantKind::Nonlinear, false, Some(0.005));
+    let f = &summary.faults[0];
+    let estimated = f.estimated_amplitude.unwrap();
+    assert!((estimated - 0.07).abs() < 1e-3 * 0.07, "re-linearised: {estimated}");
+    assert!(f.fault_free_mean.unwrap().abs() < 1e-4, "fault-free mean {:?}", f.fault_free_mean);
+    assert!(summary.relinearisations.is_some_and(|n| n > 10), "{:?}", summary.relinearisations);
+    assert_eq!(summary.relinearise, Some(0.005));
+    let pump = "params/scenarios/decentralized_actuator_nonshared.yaml";
+    let (_, summary) = run_with(pump, PlantKind::Nonlinear, false, Some(0.005));
+    let f = &summary.faults[0];
+    let ratio = f.estimated_amplitude.unwrap() / f.injected;
+    assert!((ratio - 1.0).abs() < 1e-3, "pump: {ratio}");
 }

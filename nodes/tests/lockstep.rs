@@ -10,8 +10,9 @@ use wncs::sim::run::simulate;
 use wncs::sim::scenario::load_scenario;
 
 /// Runs `launch` (with `extra` arguments) and checks it against the in-process run of
-/// `scenario`: every estimate, injected fault and flow, and the summary's figures.
-fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) {
+/// `scenario`: every estimate, injected fault and flow, and the summary's figures. Returns
+/// the in-process trace.
+fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wncs::sim::run::Trace {
     let ns = Netns::new();
     let out = tempdir(&format!("lockstep-{scenario}{}", extra.join("")));
     let launch = data(launch);
@@ -49,6 +50,7 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) {
     let expected = serde_json::to_value(&expected).unwrap();
     assert_eq!(summary["faults"], expected["faults"]);
     assert_eq!(summary["conditions_ok"], expected["conditions_ok"]);
+    trace
 }
 
 fn tempdir(name: &str) -> PathBuf {
@@ -76,6 +78,22 @@ fn composed_reproduces_simulate() {
 #[test]
 fn decentralized_processes_reproduce_simulate() {
     lockstep_equals_simulate("decentralized_short_launch.yaml", "decentralized_short.yaml", &[]);
+}
+
+/// Re-linearisation at the estimated levels, the MCU's (`relinearise` in the estimator's
+/// block) and every control station's (`scenario.observer.relinearise`), one process per
+/// node: the nodes rebuild their models at the same periods as the in-process components,
+/// so every estimate still agrees bit for bit. The runs do re-linearise (seen: 15 times for
+/// the MCU, 44 for the three stations together).
+#[test]
+fn relinearising_processes_reproduce_simulate() {
+    for (launch, scenario) in [
+        ("relinearise_short_launch.yaml", "relinearise_short.yaml"),
+        ("decentralized_relinearise_short_launch.yaml", "decentralized_relinearise_short.yaml"),
+    ] {
+        let trace = lockstep_equals_simulate(launch, scenario, &[]);
+        assert!(trace.relinearisations.is_some_and(|n| n > 5), "{scenario}: {:?}", trace.relinearisations);
+    }
 }
 
 /// The decentralized suite with every node in one process.

@@ -22,6 +22,8 @@ scenario:
   warmup_s: 20                      # excluded from the fault-free statistics
   controller: {kp: 5.0e-4, ki: 0.5e-4, integral: per_second}
   estimator: observer               # the decentralized observer (5.2)/(5.11)
+  observer: {relinearise: null}     # m, e.g. 0.005: every CS re-linearises its model at the levels it
+                                    # estimates when they move this far (null: one model, as in the thesis)
   noise: {seed: 1, process_std: 0.0, measurement_std: 0.0}
   faults:                           # (6.12), one at a time; this file runs f_a1 = -0.2 u1max (m^3/s)
     - {channel: tank1.actuator, value: -2.4834e-5, start_period: 8969, end_period: 13470}

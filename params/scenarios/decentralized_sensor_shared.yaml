@@ -22,6 +22,8 @@ scenario:
   warmup_s: 20                      # excluded from the fault-free statistics
   controller: {kp: 5.0e-4, ki: 0.5e-4, integral: per_second}
   estimator: observer               # the decentralized observer (5.2)/(5.11)
+  observer: {relinearise: null}     # m, e.g. 0.005: every CS re-linearises its model at the levels it
+                                    # estimates when they move this far (null: one model, as in the thesis)
   noise: {seed: 1, process_std: 0.0, measurement_std: 0.0}
   faults:                           # (6.9): the faults of (6.1), one at a time; this file runs f_s1
     - {channel: tank1.sensor, value: 0.07, start_period: 8969, end_period: 13470}

@@ -164,9 +164,8 @@ pub struct StationObserver {
     ff: DMatrix<f64>,
     /// `u_i` in `u(k, j)`: offset and length.
     u: (usize, usize),
-    /// Per step `j`: the own entries of `x(k, j+1)`, each a copied sample (the buffer
-    /// position it is copied from) or a new one.
-    next: Vec<Vec<(BufferEntry, Result<BufferEntry, Update>)>>,
+    /// Per step `j`: the own entries of `x(k, j+1)`.
+    next: Vec<OwnEntries>,
     j: usize,
     /// The own samples, allocated once: `buffers[cur]` is the buffer of the current unit
     /// and a step writes the next one in place (one buffer per unit, two if `θ = 1`).
@@ -201,6 +200,67 @@ fn blocks(
         .collect()
 }
 
+/// The own entries of `x(k, j+1)` of a CS at one step, each a copied sample (the buffer
+/// position of `x(k, j)` it is copied from) or a new one and its update.
+type OwnEntries = Vec<(BufferEntry, Result<BufferEntry, Update>)>;
+
+/// [`OwnEntries`] of CS `i` per step `j`, the updates (5.2)/(5.11) with the blocks of
+/// `model`, `fault` and `gains`.
+fn updates(model: &Model, fault: &FaultBufferModel, gains: &Gains, i: usize) -> Result<Vec<OwnEntries>, DesignError> {
+    fault.check_gains(gains)?;
+    let subs = model.plant.subsystems();
+    let theta = fault.theta();
+    let xo: Vec<Vec<usize>> = fault.layout.iter().map(|l| entry_offsets(l, |s| subs[s].n()).0).collect();
+    let fo: Vec<Vec<usize>> = fault.layout.iter().map(|l| entry_offsets(l, |s| subs[s].s()).0).collect();
+    let u_off = model.plant.offsets(|s| s.q());
+    let (ni, si) = (subs[i].n(), subs[i].s());
+    let mut next = Vec::with_capacity(theta);
+    for j in 0..theta {
+        let jn = (j + 1) % theta;
+        let cur = &fault.layout[j];
+        let mut own = Vec::new();
+        for (k, e) in fault.layout[jn].iter().enumerate().filter(|(_, e)| e.subsystem == i) {
+            if e.unit != jn || e.previous_period {
+                // A kept sample: the shift rows of (3.12) and (6.6).
+                own.push((*e, Ok(BufferEntry { previous_period: e.previous_period && jn != 0, ..*e })));
+                continue;
+            }
+            let (xr, fr) = ((xo[jn][k], ni), (fo[jn][k], si));
+            let ef = blocks(&fault.ef[j], xr, cur, &fo[j], |s| subs[s].s());
+            let af = blocks(&fault.af[j], fr, cur, &fo[j], |s| subs[s].s());
+            assert!(
+                ef.iter().chain(&af).all(|(p, _)| p.subsystem == i),
+                "the new sample of sub-system {i} at unit {jn} reads another sub-system's fault"
+            );
+            let residuals = fault.residual_rows[j]
+                .iter()
+                .enumerate()
+                .filter(|&(r, _)| {
+                    fault.l_mask[j].view((xr.0, r), (ni, 1)).iter().any(|&b| b)
+                        || fault.v_mask[j].view((fr.0, r), (si, 1)).iter().any(|&b| b)
+                })
+                .map(|(r, rr)| ResidualGain {
+                    entry: cur[rr.entry],
+                    row: rr.row,
+                    l: gains.l[j].view((xr.0, r), (ni, 1)).column(0).into_owned(),
+                    v: gains.v[j].view((fr.0, r), (si, 1)).column(0).into_owned(),
+                })
+                .collect();
+            let update = Update {
+                a: blocks(&fault.a[j], xr, cur, &xo[j], |s| subs[s].n()),
+                b: model.lifted.b[j].view((xr.0, u_off[i]), (ni, subs[i].q())).into_owned(),
+                g: model.lifted.affine[j].rows(xr.0, ni).into_owned(),
+                ef,
+                af,
+                residuals,
+            };
+            own.push((*e, Err(update)));
+        }
+        next.push(own);
+    }
+    Ok(next)
+}
+
 impl StationObserver {
     /// The observer of CS `i` for `fault` (built from `model`) with `gains`, from the own
     /// entries of `x̂(0, 0) = x0`, `f̂(0, 0) = f0` and the measurements `y_prev` of the own
@@ -222,57 +282,13 @@ impl StationObserver {
         f0: &DVector<f64>,
         y_prev: &[DVector<f64>],
     ) -> Result<Self, DesignError> {
-        fault.check_gains(gains)?;
+        let next = updates(model, fault, gains, i)?;
         let subs = model.plant.subsystems();
-        let theta = fault.theta();
         let xo: Vec<Vec<usize>> = fault.layout.iter().map(|l| entry_offsets(l, |s| subs[s].n()).0).collect();
         let fo: Vec<Vec<usize>> = fault.layout.iter().map(|l| entry_offsets(l, |s| subs[s].s()).0).collect();
         let u_off = model.plant.offsets(|s| s.q());
         let (ni, si) = (subs[i].n(), subs[i].s());
-        let mut next = Vec::with_capacity(theta);
-        for j in 0..theta {
-            let jn = (j + 1) % theta;
-            let cur = &fault.layout[j];
-            let mut own = Vec::new();
-            for (k, e) in fault.layout[jn].iter().enumerate().filter(|(_, e)| e.subsystem == i) {
-                if e.unit != jn || e.previous_period {
-                    // A kept sample: the shift rows of (3.12) and (6.6).
-                    own.push((*e, Ok(BufferEntry { previous_period: e.previous_period && jn != 0, ..*e })));
-                    continue;
-                }
-                let (xr, fr) = ((xo[jn][k], ni), (fo[jn][k], si));
-                let ef = blocks(&fault.ef[j], xr, cur, &fo[j], |s| subs[s].s());
-                let af = blocks(&fault.af[j], fr, cur, &fo[j], |s| subs[s].s());
-                assert!(
-                    ef.iter().chain(&af).all(|(p, _)| p.subsystem == i),
-                    "the new sample of sub-system {i} at unit {jn} reads another sub-system's fault"
-                );
-                let residuals = fault.residual_rows[j]
-                    .iter()
-                    .enumerate()
-                    .filter(|&(r, _)| {
-                        fault.l_mask[j].view((xr.0, r), (ni, 1)).iter().any(|&b| b)
-                            || fault.v_mask[j].view((fr.0, r), (si, 1)).iter().any(|&b| b)
-                    })
-                    .map(|(r, rr)| ResidualGain {
-                        entry: cur[rr.entry],
-                        row: rr.row,
-                        l: gains.l[j].view((xr.0, r), (ni, 1)).column(0).into_owned(),
-                        v: gains.v[j].view((fr.0, r), (si, 1)).column(0).into_owned(),
-                    })
-                    .collect();
-                let update = Update {
-                    a: blocks(&fault.a[j], xr, cur, &xo[j], |s| subs[s].n()),
-                    b: model.lifted.b[j].view((xr.0, u_off[i]), (ni, subs[i].q())).into_owned(),
-                    g: model.lifted.affine[j].rows(xr.0, ni).into_owned(),
-                    ef,
-                    af,
-                    residuals,
-                };
-                own.push((*e, Err(update)));
-            }
-            next.push(own);
-        }
+        let theta = fault.theta();
         let mut prev = y_prev.iter();
         let ri = subs[i].c.nrows();
         let initial = fault.layout[0]
@@ -316,6 +332,24 @@ impl StationObserver {
             buffers,
             cur: 0,
         })
+    }
+
+    /// Runs on from here with the blocks of another `model` (a re-linearisation of the same
+    /// plant: same sub-systems, schedule and buffer layout) and its `fault` model, keeping
+    /// the estimates, residuals and position in the period.
+    ///
+    /// # Errors
+    /// [`DesignError::Gain`] if `gains` do not fit `fault`'s pattern or its buffer layout
+    /// is not this observer's.
+    pub fn swap_model(&mut self, model: &Model, fault: &FaultBufferModel, gains: &Gains) -> Result<(), DesignError> {
+        let next = updates(model, fault, gains, self.subsystem)?;
+        let same = next.len() == self.next.len()
+            && next.iter().zip(&self.next).all(|(a, b)| a.iter().map(|e| e.0).eq(b.iter().map(|e| e.0)));
+        if !same {
+            return Err(DesignError::Gain { unit: 0, detail: "the new model has another buffer layout".to_string() });
+        }
+        self.next = next;
+        Ok(())
     }
 
     fn buffer(&self) -> &[Sample] {

@@ -32,10 +32,11 @@ pub struct Summary {
     pub fault_leak: Option<f64>,
     pub process_weight: Option<f64>,
     pub measurement_weight: Option<f64>,
-    /// The MCU's re-linearisation threshold (m).
+    /// The re-linearisation threshold (m) of the MCU or of the CSs.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub relinearise: Option<f64>,
-    /// How often the MCU re-linearised (`wncs simulate`; the node suite's `mcu` logs it).
+    /// How often the MCU re-linearised, or the CSs did in all (`wncs simulate`; the node
+    /// suite's `mcu` and `cs{i}` log it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub relinearisations: Option<u64>,
     /// Observer: the design method of its gains, the residual structure, and the exact
@@ -305,7 +306,7 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         fault_leak: augmented.map(|e| e.fault.leak),
         process_weight: krein.map(|e| e.process_weight),
         measurement_weight: krein.map(|e| e.measurement_weight),
-        relinearise: krein.and_then(|e| e.relinearise),
+        relinearise: krein.and_then(|e| e.relinearise).or(observer.and_then(|o| o.relinearise)),
         relinearisations: trace.relinearisations,
         observer: observer.map(|o| ObserverFigures {
             method: o.method,

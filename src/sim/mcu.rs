@@ -7,19 +7,19 @@
 //!
 //! With `relinearise: δ` in the estimator's settings the MCU re-linearises its model at
 //! the start of every period in which the estimated levels `x* + x̂(k, 0)` have moved more
-//! than `δ` from where it was last linearised ([`ThreeTankParams::relinearised`]: gains and
+//! than `δ` from where it was last linearised ([`super::relinearise`]: gains and
 //! Taylor constant of the new point in the old coordinates), and the filter goes on with
 //! the new matrices, its `P` and state kept. A sensor fault moves the true levels by the
 //! bias while the PI holds the measured ones, and the model of the old point then misreads
 //! part of that move as fault (the 1-5 % overestimate and the offset after the fault).
 
 use super::controller::Pi;
+use super::relinearise::Relineariser;
 use super::scenario::{EstimatorConfig, EstimatorKind, Scenario};
 use crate::estimate::krein::{algorithm1_model, KreinFilter, KreinModel, KreinSettings, Violation};
 use crate::estimate::krein_augmented::augmented_model;
 use crate::model::Model;
 use crate::periodic::lifting::entry_offsets;
-use crate::plant::three_tank::ThreeTankParams;
 use crate::schedule::scheduler::Delivered;
 use nalgebra::{DMatrix, DVector};
 
@@ -69,54 +69,33 @@ pub struct McuStep {
     pub command: Option<[f64; 2]>,
 }
 
-/// The MCU's re-linearisation (module docs).
+/// The MCU's re-linearisation ([`Relineariser`]) and where its filter keeps the levels.
 #[derive(Debug, Clone)]
 struct Relinearisation {
-    /// `δ` (m).
-    threshold: f64,
-    /// Levels of the current model's linearisation (m).
-    at: [f64; 3],
+    rule: Relineariser,
     /// Positions of `x_i(k, 0)` in the filter's state (unit 0's own samples).
     current: [usize; 3],
-    params: ThreeTankParams,
-    model: Model,
     config: EstimatorConfig,
-    count: u64,
 }
 
 impl Relinearisation {
-    /// Starting from the model linearised at levels `at`.
-    fn new(s: &Scenario, e: &EstimatorConfig, threshold: f64, at: [f64; 3]) -> Self {
+    fn new(s: &Scenario, e: &EstimatorConfig, threshold: f64) -> Self {
         let layout = &s.model.lifted.layout[0];
         let (offsets, _) = entry_offsets(layout, |i| s.model.plant.subsystems()[i].n());
         let current = std::array::from_fn(|i| {
             let p = layout.iter().position(|b| b.subsystem == i && b.unit == 0 && !b.previous_period);
             offsets[p.expect("every sub-system is sampled at unit 0 (Definition 1)")]
         });
-        Relinearisation {
-            threshold,
-            at,
-            current,
-            params: s.params.clone(),
-            model: s.model.clone(),
-            config: e.clone(),
-            count: 0,
-        }
+        Relinearisation { rule: Relineariser::new(s, threshold), current, config: e.clone() }
     }
 
-    /// At the start of a period: re-linearises `filter`'s model if the estimated levels
-    /// (deviations from `x_lin`) have moved beyond the threshold. A point without the flow
-    /// directions of (3.18) keeps the current model.
+    /// At the start of a period: gives `filter` the model at the estimated levels
+    /// `x_lin + x̂(k, 0)` if the rule says so.
     fn update(&mut self, filter: &mut KreinFilter, x_lin: [f64; 3]) {
         let est: [f64; 3] = std::array::from_fn(|i| x_lin[i] + filter.state_entry(self.current[i]));
-        if est.iter().zip(&self.at).all(|(e, a)| (e - a).abs() <= self.threshold) {
-            return;
+        if let Some(model) = self.rule.model_at(est) {
+            filter.swap_model(krein_model(&model, &self.config));
         }
-        let Some(lin) = self.params.relinearised(est) else { return };
-        let Ok(plant) = self.params.plant_of(&lin) else { return };
-        filter.swap_model(krein_model(&self.model.with_plant(plant), &self.config));
-        self.at = est;
-        self.count += 1;
     }
 }
 
@@ -153,13 +132,13 @@ impl Mcu {
             in_force: u_hold,
             pending: None,
             last_measured: setpoint,
-            relinearisation: e.relinearise.map(|t| Box::new(Relinearisation::new(s, e, t, lin.at))),
+            relinearisation: e.relinearise.map(|t| Box::new(Relinearisation::new(s, e, t))),
         }
     }
 
     /// How often the model was re-linearised (`None`: it is not).
     pub fn relinearisations(&self) -> Option<u64> {
-        self.relinearisation.as_ref().map(|r| r.count)
+        self.relinearisation.as_ref().map(|r| r.rule.count())
     }
 
     /// The command in force (the one applied at the start of the current period).

@@ -6,6 +6,7 @@
 //! * [`pump`]: a pump's flow from its last command and its actuator faults;
 //! * [`mcu`]: the main control unit: the estimator step per unit and the PI per period;
 //! * [`station`]: a decentralized control station: its observer and its PI loop;
+//! * [`relinearise`]: re-linearisation at the estimated levels, for the MCU and the CSs;
 //! * [`controller`]: the thesis's discrete PI with saturation and anti-windup;
 //! * [`network`]: sampling, delivery per the scheduler model (delays, losses) and
 //!   random Bernoulli loss;
@@ -22,6 +23,7 @@ pub mod mcu;
 pub mod metrics;
 pub mod network;
 pub mod pump;
+pub mod relinearise;
 pub mod run;
 pub mod scenario;
 pub mod station;

@@ -140,7 +140,9 @@ impl Control {
     fn relinearisations(&self) -> Option<u64> {
         match self {
             Control::Centralized { mcu, .. } => mcu.relinearisations(),
-            Control::Decentralized { .. } => None,
+            Control::Decentralized { stations } => {
+                stations.iter().filter_map(Station::relinearisations).reduce(|a, b| a + b)
+            }
         }
     }
 

@@ -72,6 +72,9 @@ pub struct ObserverConfig {
     pub method: &'static str,
     /// Levels of the initial estimate (m); `None`: the run's initial levels.
     pub initial_levels: Option<[f64; 3]>,
+    /// `δ` (m): each CS re-linearises its observer's model at its estimated levels when
+    /// they have moved more than `δ` ([`crate::sim::station`]); `None`: one model.
+    pub relinearise: Option<f64>,
 }
 
 /// Choices the command line can make over a scenario file.
@@ -213,6 +216,8 @@ struct Spec {
     #[serde(default)]
     krein_augmented: Option<EstimatorSpec>,
     #[serde(default)]
+    observer: Option<ObserverSpec>,
+    #[serde(default)]
     estimator_initial_levels: Option<[f64; 3]>,
     #[serde(default)]
     noise: Option<NoiseSpec>,
@@ -277,6 +282,14 @@ struct EstimatorSpec {
     process_weight: f64,
     #[serde(default = "one")]
     measurement_weight: f64,
+    #[serde(default)]
+    relinearise: Option<f64>,
+}
+
+/// `scenario.observer`: settings of the decentralized observer beyond its design.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct ObserverSpec {
     #[serde(default)]
     relinearise: Option<f64>,
 }
@@ -382,7 +395,12 @@ fn observer(
     (plant_file, schedule_file): (&Path, Option<&Path>),
     printed_gains: bool,
     initial_levels: Option<[f64; 3]>,
+    spec: Option<&ObserverSpec>,
 ) -> Result<ObserverConfig, InputError> {
+    let relinearise = spec.and_then(|o| o.relinearise);
+    if let Some(t) = relinearise {
+        check(path, "scenario.observer.relinearise", t.is_finite() && t > 0.0, "must be > 0 (m)")?;
+    }
     let design = load_design_scenario(path)?;
     let same = |a: &Path, b: &Path| a == b || a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
     let same_schedule = match (schedule_file, design.schedule_file.as_deref()) {
@@ -400,7 +418,7 @@ fn observer(
     let gains = if printed_gains { design.printed_gains() } else { design.gains() }
         .map_err(|e| InputError::new(path, "design", format!("no observer gains: {e}")))?;
     let method = if printed_gains { "printed" } else { design.method.name() };
-    Ok(ObserverConfig { design, gains, method, initial_levels })
+    Ok(ObserverConfig { design, gains, method, initial_levels, relinearise })
 }
 
 /// Loads a scenario and builds its models; `overrides` are the command line's choices.
@@ -434,6 +452,7 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
             (&plant_file, schedule_file.as_deref()),
             overrides.printed_gains,
             s.estimator_initial_levels,
+            s.observer.as_ref(),
         )?)),
     };
     let initial_levels = s.initial_levels.unwrap_or_else(|| params.equilibrium());

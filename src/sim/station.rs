@@ -17,12 +17,17 @@
 //! 2. [`Station::update`]: from the others' broadcasts, the step `j -> j+1` of its observer.
 //!
 //! The observer runs on deviations from the linearisation point of the plant model with
-//! its Taylor constant (reading 2), like the centralized estimators.
+//! its Taylor constant (reading 2), like the centralized estimators. With
+//! `scenario.observer.relinearise: δ` each CS re-linearises its observer's model
+//! ([`super::relinearise`]) at the start of a period at the levels it estimates: its own
+//! newest `x̂_i` and the newest states the other CSs broadcast. The gains stay those of the
+//! design.
 
 use super::controller::Pi;
 use super::network::{Network, NetworkStats};
+use super::relinearise::Relineariser;
 use super::scenario::{ObserverConfig, Scenario};
-use crate::estimate::design::DesignError;
+use crate::estimate::design::{DesignError, FaultBufferModel, Gains};
 use crate::estimate::observer::{Broadcast, StationObserver};
 use crate::schedule::scheduler::Delivered;
 use nalgebra::DVector;
@@ -58,6 +63,49 @@ pub struct Station {
     in_force: Option<f64>,
     pending: Option<f64>,
     last_measured: f64,
+    relinearisation: Option<Box<Relinearisation>>,
+}
+
+/// A CS's re-linearisation ([`Relineariser`]) and what it needs to rebuild its observer.
+#[derive(Debug, Clone)]
+struct Relinearisation {
+    rule: Relineariser,
+    /// The linearisation point `x*` (m) of the observer's coordinates.
+    x_lin: [f64; 3],
+    /// The newest level deviation of every tank this CS knows (its own is read from the
+    /// observer).
+    known: [f64; 3],
+    design: FaultBufferModel,
+    gains: Gains,
+}
+
+impl Relinearisation {
+    /// At the start of a period: gives CS `i`'s observer the model at the levels it
+    /// estimates if the rule says so (a model the observer cannot take keeps the old one).
+    fn update(&mut self, i: usize, observer: &mut StationObserver) {
+        let own = observer.latest().0[0];
+        let est: [f64; 3] = std::array::from_fn(|l| self.x_lin[l] + if l == i { own } else { self.known[l] });
+        if let Some(model) = self.rule.model_at(est) {
+            if let Ok(fault) = FaultBufferModel::build(&model, self.design.residuals) {
+                // The same plant, schedule and patterns: only the blocks change.
+                let swapped = observer.swap_model(&model, &fault, &self.gains);
+                debug_assert!(swapped.is_ok(), "a re-linearised model keeps the layout: {swapped:?}");
+            }
+        }
+    }
+
+    /// The other CSs' newest states among `received`.
+    fn hear(&mut self, i: usize, received: &[Broadcast]) {
+        for l in (0..3).filter(|&l| l != i) {
+            let newest = received
+                .iter()
+                .filter(|b| b.entry.subsystem == l)
+                .max_by_key(|b| (!b.entry.previous_period, b.entry.unit));
+            if let Some(b) = newest {
+                self.known[l] = b.x[0];
+            }
+        }
+    }
 }
 
 impl Station {
@@ -111,6 +159,15 @@ impl Station {
             in_force: has_pump.then(|| u0[i]),
             pending: None,
             last_measured: s.params.operating_point[i],
+            relinearisation: o.relinearise.map(|t| {
+                Box::new(Relinearisation {
+                    rule: Relineariser::new(s, t),
+                    x_lin: lin.x,
+                    known: std::array::from_fn(|l| levels[l] - lin.x[l]),
+                    design: fault.clone(),
+                    gains: o.gains.gains.clone(),
+                })
+            }),
         })
     }
 
@@ -130,6 +187,11 @@ impl Station {
     /// The pump command in force (m^3/s), for a tank with a pump.
     pub fn command_in_force(&self) -> Option<f64> {
         self.in_force
+    }
+
+    /// How often the observer's model was re-linearised (`None`: it is not).
+    pub fn relinearisations(&self) -> Option<u64> {
+        self.relinearisation.as_ref().map(|r| r.rule.count())
     }
 
     /// What the link to this CS did so far.
@@ -161,6 +223,9 @@ impl Station {
         }
         let mut command = None;
         if j == 0 {
+            if let Some(r) = &mut self.relinearisation {
+                r.update(self.i, &mut self.observer);
+            }
             if let Some(next) = self.pending.take() {
                 self.in_force = Some(next);
             }
@@ -180,6 +245,9 @@ impl Station {
     pub fn update(&mut self, received: &[Broadcast]) -> StationStep {
         if let (Some((row, u_lin)), Some(u)) = (self.pump, self.in_force) {
             self.u[row] = u - u_lin;
+        }
+        if let Some(r) = &mut self.relinearisation {
+            r.hear(self.i, received);
         }
         let fresh = self.observer.step(&self.u, received);
         let (_, f) = self.observer.latest();

@@ -207,6 +207,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     if !missed.is_empty() {
         ctx.log(&format!("held the states of other stations: {}", missed.join("; ")));
     }
+    if let Some(n) = cs.station.relinearisations() {
+        ctx.log(&format!("re-linearised the observer's model {n} times"));
+    }
     ctx.finish().await
 }
 

@@ -1,0 +1,3 @@
+launch:
+  scenario: decentralized_relinearise_short.yaml
+  mode: lockstep

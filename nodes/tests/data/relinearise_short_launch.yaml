@@ -1,0 +1,3 @@
+launch:
+  scenario: relinearise_short.yaml
+  mode: lockstep
