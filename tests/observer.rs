@@ -77,7 +77,10 @@ fn max_abs(v: &DVector<f64>) -> f64 {
 
 /// Runs both implementations on the same random data for [`PERIODS`] periods; returns
 /// `(max |difference| of x̂ and f̂ after every step, max |entry| of the lifted estimates)`.
-fn compare(residuals: Residuals, seed: u64) -> (f64, f64) {
+/// With `swap`, halfway through the CSs swap to the model re-linearised at other levels
+/// ([`Stations::swap_model`]) and the lifted observer starts afresh on that model from its
+/// current estimates.
+fn compare(residuals: Residuals, seed: u64, swap: bool) -> (f64, f64) {
     let (model, fault) = setup(residuals);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let gains = masked_gains(&fault, &mut rng);
@@ -107,6 +110,16 @@ fn compare(residuals: Residuals, seed: u64) -> (f64, f64) {
     let mut stations = Stations::new(&model, &fault, &gains, &x0, &f0, &y_prev).unwrap();
     let (mut diff, mut size) = (0.0_f64, 0.0_f64);
     for k in 0..PERIODS {
+        if swap && k == PERIODS / 2 {
+            let params = ThreeTankParams::default();
+            let lin = params.relinearised([0.33, 0.22, 0.27]).unwrap();
+            let relinearised = model.with_plant(params.plant_of(&lin).unwrap());
+            let fault = FaultBufferModel::build(&relinearised, residuals).unwrap();
+            assert_ne!(fault.a, setup(residuals).1.a, "the swap changes the blocks");
+            let (x, f) = (lifted.state().clone(), lifted.fault().clone());
+            lifted = LiftedObserver::new(&relinearised, &fault, &gains, x, f).unwrap();
+            stations.swap_model(&relinearised, &fault, &gains).unwrap();
+        }
         for j in 0..theta {
             let u = random(&mut rng, q, 1.0);
             lifted.step(&u, &residual_measurements(&fault, &meas, k, j));
@@ -124,10 +137,12 @@ fn compare(residuals: Residuals, seed: u64) -> (f64, f64) {
 #[test]
 fn stations_reproduce_the_lifted_observer() {
     for residuals in [Residuals::NonShared, Residuals::Shared] {
-        let (diff, size) = compare(residuals, 7);
-        println!("{residuals:?}: max |lifted - stations| = {diff:.3e}, max |estimate| = {size:.3e}");
-        assert!(size > 1e-3 && size.is_finite(), "{residuals:?}: degenerate run, max |estimate| = {size}");
-        assert!(diff <= 1e-12, "{residuals:?}: difference {diff:e} (estimates up to {size:e})");
+        for swap in [false, true] {
+            let (diff, size) = compare(residuals, 7, swap);
+            println!("{residuals:?}, swap {swap}: max |lifted - stations| = {diff:.3e}, max |estimate| = {size:.3e}");
+            assert!(size > 1e-3 && size.is_finite(), "{residuals:?}: degenerate run, max |estimate| = {size}");
+            assert!(diff <= 1e-12, "{residuals:?}, swap {swap}: difference {diff:e} (estimates up to {size:e})");
+        }
     }
 }
 

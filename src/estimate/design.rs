@@ -101,14 +101,14 @@
 //!   is a variable only on the live states, row and column `p` leave the LMI of step `j`,
 //!   and `c_p` is a constant in the (1, 1) block of step `j-1` (`P_r(j)` likewise with
 //!   `c_p = 0`);
-//! * in the LMI of step `j`, a row `p` of the (1, 1) block where `P(j+1)` is that constant,
-//!   `G(j)` has a `1 x 1` block `g_p` and `Q(j)` no entry (a copied sample that step `j+1`
-//!   drops; a sample with a fault has a `2 x 2` block, eliminated alike by
-//!   [`stored_rows`]) is `[c_p - 2 g_p, g_p a_p^T, g_p b_p^T]` (`a_p`, `b_p` row `p` of `A_e0`,
-//!   `B_e0`), and `g_p` appears nowhere else: the Schur complement in `p` adds
-//!   `g_p² / (2 g_p - c_p) v v^T >= c_p v v^T` (`v = [a_p; b_p]`, equality at `g_p = c_p`) to
-//!   the (2, 3) blocks, so the row and `g_p` are eliminated exactly with `g_p = c_p`. (With a
-//!   bound on `ρ(Φ_e)` the region LMI shares `g_p`: no elimination there.)
+//! * in the LMI of step `j`, the rows `p` of a block of `G(j)` (a sample's level and fault)
+//!   where `P(j+1)` is that constant `C = diag(c_p)` and `Q(j)` has no entry (a copied
+//!   sample that step `j+1` drops) are `[C - g - g^T, g a^T, g b^T]` (`a`, `b` those rows
+//!   of `A_e0`, `B_e0`), and the block `g` appears nowhere else: the Schur complement in
+//!   them adds `W^T g^T (g + g^T - C)^{-1} g W >= W^T C W` to the (2, 3) blocks (`W = [a b]`;
+//!   from `g C^{-1} g^T >= g + g^T - C`, with equality at `g = C`), so the rows and `g` are
+//!   eliminated exactly with `g = C` ([`stored_rows`]). (With a bound on `ρ(Φ_e)` the region
+//!   LMI shares `g`: no elimination there.)
 //!
 //! For the three-tank with sensor faults and non-shared residuals the LMIs shrink from four
 //! BRLs of 49 rows (51 at `j = 3`) and four `P(j) >> 0` cones of 12 (246 rows) to four LMIs
@@ -702,10 +702,8 @@ fn minus_gamma(gamma: Gamma, k: usize) -> Expr {
 
 /// The states `p` of `e(k, j+1)` whose row of the bounded-real LMI of step `j` is
 /// eliminated (module docs): dead at step `j+1` (`P(j+1)` fixed to `c_p` there) with no gain
-/// in row `p`, and so is every other row of `p`'s block of `G(j)`. The module docs' argument
-/// holds for a block `g` with `P(j+1)` the constant `C = diag(c_p) > 0` on it: the Schur
-/// complement adds `g^T (g + g^T - C)^{-1} g >= C` (since `g C^{-1} g^T >= g + g^T - C`), with
-/// equality at `g = C`.
+/// in row `p`, and so is every other row of `p`'s block of `G(j)`: whole blocks only, which
+/// [`solve_reformulated`] relies on when it leaves their entries of `G(j)` out.
 fn stored_rows(model: &FaultBufferModel, j: usize, next: &Reduced) -> Vec<usize> {
     let mask = model.slack_mask(j);
     let n1 = model.l_mask[j].nrows();
@@ -1331,8 +1329,9 @@ mod tests {
     /// fixed, a row eliminated that is not a copied sample) would raise `γ`, one that widened
     /// it would lower `γ`.
     ///
-    /// The same for pump faults (non-shared residuals), where the eliminated rows of a
-    /// copied sample form `2 x 2` blocks of `G(j)` (its level and its fault).
+    /// The same for pump faults (non-shared residuals). In both cases the eliminated rows
+    /// of a copied sample with a fault form a `2 x 2` block of `G(j)` (its level and its
+    /// fault).
     #[test]
     fn smaller_form_has_the_full_forms_gamma() {
         let sensor = ThreeTankParams::default();

@@ -339,17 +339,23 @@ impl StationObserver {
     /// the estimates, residuals and position in the period.
     ///
     /// # Errors
-    /// [`DesignError::Gain`] if `gains` do not fit `fault`'s pattern or its buffer layout
-    /// is not this observer's.
+    /// [`DesignError::Gain`] if `gains` do not fit `fault`'s pattern;
+    /// [`DesignError::Settings`] (`model`) if its buffer layout is not this observer's.
     pub fn swap_model(&mut self, model: &Model, fault: &FaultBufferModel, gains: &Gains) -> Result<(), DesignError> {
         let next = updates(model, fault, gains, self.subsystem)?;
         let same = next.len() == self.next.len()
             && next.iter().zip(&self.next).all(|(a, b)| a.iter().map(|e| e.0).eq(b.iter().map(|e| e.0)));
         if !same {
-            return Err(DesignError::Gain { unit: 0, detail: "the new model has another buffer layout".to_string() });
+            let message = "the new model has another buffer layout".to_string();
+            return Err(DesignError::Settings { field: "model", message });
         }
         self.next = next;
         Ok(())
+    }
+
+    /// The unit `j` of the next [`Self::step`].
+    pub fn unit(&self) -> usize {
+        self.j
     }
 
     fn buffer(&self) -> &[Sample] {
@@ -508,6 +514,14 @@ impl Stations {
             .map(|i| StationObserver::new(model, fault, gains, i, x0, f0, &y_prev[i]))
             .collect::<Result<_, _>>()?;
         Ok(Stations { stations, layout: fault.layout.clone() })
+    }
+
+    /// Every CS runs on with the blocks of `model` ([`StationObserver::swap_model`]).
+    ///
+    /// # Errors
+    /// As [`StationObserver::swap_model`].
+    pub fn swap_model(&mut self, model: &Model, fault: &FaultBufferModel, gains: &Gains) -> Result<(), DesignError> {
+        self.stations.iter_mut().try_for_each(|cs| cs.swap_model(model, fault, gains))
     }
 
     /// The CSs.

@@ -93,8 +93,9 @@ impl Relinearisation {
     /// `x_lin + x̂(k, 0)` if the rule says so.
     fn update(&mut self, filter: &mut KreinFilter, x_lin: [f64; 3]) {
         let est: [f64; 3] = std::array::from_fn(|i| x_lin[i] + filter.state_entry(self.current[i]));
-        if let Some(model) = self.rule.model_at(est) {
+        if let Some(model) = self.rule.propose(est) {
             filter.swap_model(krein_model(&model, &self.config));
+            self.rule.adopt(est);
         }
     }
 }

@@ -36,18 +36,23 @@ impl Relineariser {
 
     /// The model linearised at `estimated` (m) if it has moved more than `δ` from the
     /// current point in some tank and the new point is usable; `None`: keep the model.
-    pub fn model_at(&mut self, estimated: [f64; 3]) -> Option<Model> {
+    /// The caller that takes the model says so with [`Self::adopt`].
+    pub fn propose(&self, estimated: [f64; 3]) -> Option<Model> {
         if estimated.iter().zip(&self.at).all(|(e, a)| (e - a).abs() <= self.threshold) {
             return None;
         }
         let lin = self.params.relinearised(estimated)?;
         let plant = self.params.plant_of(&lin).ok()?;
-        self.at = estimated;
-        self.count += 1;
         Some(self.model.with_plant(plant))
     }
 
-    /// How many models [`Self::model_at`] gave.
+    /// The model [`Self::propose`] gave at `estimated` is now in use.
+    pub fn adopt(&mut self, estimated: [f64; 3]) {
+        self.at = estimated;
+        self.count += 1;
+    }
+
+    /// How many models were adopted.
     pub fn count(&self) -> u64 {
         self.count
     }

@@ -19,15 +19,15 @@
 //! The observer runs on deviations from the linearisation point of the plant model with
 //! its Taylor constant (reading 2), like the centralized estimators. With
 //! `scenario.observer.relinearise: δ` each CS re-linearises its observer's model
-//! ([`super::relinearise`]) at the start of a period at the levels it estimates: its own
-//! newest `x̂_i` and the newest states the other CSs broadcast. The gains stay those of the
-//! design.
+//! ([`super::relinearise`]) before the first step of a period, at the levels it estimates:
+//! its own newest `x̂_i` and the newest states the other CSs broadcast at that unit. The
+//! gains stay those of the design.
 
 use super::controller::Pi;
 use super::network::{Network, NetworkStats};
 use super::relinearise::Relineariser;
 use super::scenario::{ObserverConfig, Scenario};
-use crate::estimate::design::{DesignError, FaultBufferModel, Gains};
+use crate::estimate::design::{DesignError, FaultBufferModel, Gains, Residuals};
 use crate::estimate::observer::{Broadcast, StationObserver};
 use crate::schedule::scheduler::Delivered;
 use nalgebra::DVector;
@@ -63,39 +63,27 @@ pub struct Station {
     in_force: Option<f64>,
     pending: Option<f64>,
     last_measured: f64,
-    relinearisation: Option<Box<Relinearisation>>,
+    relinearisation: Option<Box<StationRelinearisation>>,
 }
 
 /// A CS's re-linearisation ([`Relineariser`]) and what it needs to rebuild its observer.
+/// The three-tank's sub-systems have one state each (`x̂_l` is a level).
 #[derive(Debug, Clone)]
-struct Relinearisation {
+struct StationRelinearisation {
     rule: Relineariser,
     /// The linearisation point `x*` (m) of the observer's coordinates.
     x_lin: [f64; 3],
-    /// The newest level deviation of every tank this CS knows (its own is read from the
-    /// observer).
+    /// The newest level deviation of every other tank this CS has heard.
     known: [f64; 3],
-    design: FaultBufferModel,
+    residuals: Residuals,
     gains: Gains,
 }
 
-impl Relinearisation {
-    /// At the start of a period: gives CS `i`'s observer the model at the levels it
-    /// estimates if the rule says so (a model the observer cannot take keeps the old one).
-    fn update(&mut self, i: usize, observer: &mut StationObserver) {
-        let own = observer.latest().0[0];
-        let est: [f64; 3] = std::array::from_fn(|l| self.x_lin[l] + if l == i { own } else { self.known[l] });
-        if let Some(model) = self.rule.model_at(est) {
-            if let Ok(fault) = FaultBufferModel::build(&model, self.design.residuals) {
-                // The same plant, schedule and patterns: only the blocks change.
-                let swapped = observer.swap_model(&model, &fault, &self.gains);
-                debug_assert!(swapped.is_ok(), "a re-linearised model keeps the layout: {swapped:?}");
-            }
-        }
-    }
-
-    /// The other CSs' newest states among `received`.
-    fn hear(&mut self, i: usize, received: &[Broadcast]) {
+impl StationRelinearisation {
+    /// At the first step of a period, after hearing the other CSs: gives CS `i`'s
+    /// observer the model at the levels it estimates if the rule says so. A model the
+    /// observer cannot take (its gain pattern no longer fits) is not adopted.
+    fn update(&mut self, i: usize, observer: &mut StationObserver, received: &[Broadcast]) {
         for l in (0..3).filter(|&l| l != i) {
             let newest = received
                 .iter()
@@ -104,6 +92,17 @@ impl Relinearisation {
             if let Some(b) = newest {
                 self.known[l] = b.x[0];
             }
+        }
+        if observer.unit() != 0 {
+            return;
+        }
+        let own = observer.latest().0[0];
+        let est: [f64; 3] = std::array::from_fn(|l| self.x_lin[l] + if l == i { own } else { self.known[l] });
+        let Some(model) = self.rule.propose(est) else { return };
+        let swapped = FaultBufferModel::build(&model, self.residuals)
+            .and_then(|fault| observer.swap_model(&model, &fault, &self.gains));
+        if swapped.is_ok() {
+            self.rule.adopt(est);
         }
     }
 }
@@ -160,11 +159,11 @@ impl Station {
             pending: None,
             last_measured: s.params.operating_point[i],
             relinearisation: o.relinearise.map(|t| {
-                Box::new(Relinearisation {
+                Box::new(StationRelinearisation {
                     rule: Relineariser::new(s, t),
                     x_lin: lin.x,
                     known: std::array::from_fn(|l| levels[l] - lin.x[l]),
-                    design: fault.clone(),
+                    residuals: fault.residuals,
                     gains: o.gains.gains.clone(),
                 })
             }),
@@ -223,9 +222,6 @@ impl Station {
         }
         let mut command = None;
         if j == 0 {
-            if let Some(r) = &mut self.relinearisation {
-                r.update(self.i, &mut self.observer);
-            }
             if let Some(next) = self.pending.take() {
                 self.in_force = Some(next);
             }
@@ -247,7 +243,7 @@ impl Station {
             self.u[row] = u - u_lin;
         }
         if let Some(r) = &mut self.relinearisation {
-            r.hear(self.i, received);
+            r.update(self.i, &mut self.observer, received);
         }
         let fresh = self.observer.step(&self.u, received);
         let (_, f) = self.observer.latest();
