@@ -6,6 +6,7 @@ mod common;
 
 use common::{data, read_trace, Netns};
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 use wncs::sim::run::simulate;
 use wncs::sim::scenario::load_scenario;
 
@@ -18,7 +19,8 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
     let launch = data(launch);
     let mut args = vec!["launch", launch.to_str().unwrap(), "--out", out.to_str().unwrap()];
     args.extend(extra);
-    let run = ns.run(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args);
+    // A 300-period lockstep launch takes 5-30 s here; a hung one is retried once.
+    let run = ns.run_launch(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args, Duration::from_secs(240));
     let log = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "launch failed: {log}");
 
@@ -84,7 +86,7 @@ fn decentralized_processes_reproduce_simulate() {
 /// block) and every control station's (`scenario.observer.relinearise`), one process per
 /// node: the nodes rebuild their models at the same periods as the in-process components,
 /// so every estimate still agrees bit for bit. The runs do re-linearise (seen: 15 times for
-/// the MCU, 44 for the three stations together).
+/// the MCU, 42 for the three stations together).
 #[test]
 fn relinearising_processes_reproduce_simulate() {
     for (launch, scenario) in [
@@ -112,7 +114,8 @@ fn realtime_runs_and_reports_its_transport() {
     let launch = data("noisy_short_launch.yaml");
     let args =
         ["launch", launch.to_str().unwrap(), "--mode", "realtime", "--periods", "100", "--out", out.to_str().unwrap()];
-    let run = ns.run(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args);
+    // A 300-period lockstep launch takes 5-30 s here; a hung one is retried once.
+    let run = ns.run_launch(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args, Duration::from_secs(240));
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let dds: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("dds.json")).unwrap()).unwrap();
     assert_eq!(dds["mode"], "realtime");

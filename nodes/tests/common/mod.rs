@@ -36,6 +36,52 @@ impl Netns {
     pub fn run(&self, program: &Path, args: &[&str]) -> Output {
         self.command(program).args(args).output().expect("ip netns exec runs")
     }
+
+    /// Runs a launch of the node suite like [`Self::run`], but one that has not ended after
+    /// `limit` is killed (with every process of the namespace) and run once more. rustdds 0.15.1 (the
+    /// newest release) can deadlock at start-up: its discovery thread holds the
+    /// discovery database's lock while it blocks on a full channel to the participant's
+    /// event loop, which waits for that lock (seen once in a fresh-clone CI on a loaded
+    /// machine: a lockstep run stalled with its nodes' threads in exactly those waits;
+    /// fixed upstream in Atostek/RustDDS#440, not yet released). A second hang fails.
+    #[allow(dead_code)] // not every test binary launches a lockstep suite
+    pub fn run_launch(&self, program: &Path, args: &[&str], limit: std::time::Duration) -> Output {
+        for attempt in 1..=2 {
+            match self.run_within(program, args, limit) {
+                Some(out) => return out,
+                None => eprintln!("launch {args:?} still running after {limit:?} (attempt {attempt}): killed"),
+            }
+        }
+        panic!("launch {args:?} hung twice (see Netns::run_launch)");
+    }
+
+    /// `program args` inside the namespace; `None` (and every process of the namespace
+    /// killed) if it has not ended within `limit`.
+    fn run_within(&self, program: &Path, args: &[&str], limit: std::time::Duration) -> Option<Output> {
+        let child = self
+            .command(program)
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("ip netns exec runs");
+        let pid = child.id();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || tx.send(child.wait_with_output().expect("the launch's output")));
+        match rx.recv_timeout(limit) {
+            Ok(out) => Some(out),
+            Err(_) => {
+                // Every process of the namespace: a deadlocked node ignores the SIGTERM its
+                // launcher's death sends it.
+                let pids = Command::new("ip").args(["netns", "pids", &self.name]).output().expect("ip netns pids");
+                for p in String::from_utf8_lossy(&pids.stdout).split_whitespace().chain([pid.to_string().as_str()]) {
+                    let _ = Command::new("kill").args(["-KILL", p]).status();
+                }
+                let _ = rx.recv();
+                None
+            }
+        }
+    }
 }
 
 impl Drop for Netns {
