@@ -213,18 +213,18 @@ impl Factor {
 /// the sizes never change (reading 6 without reallocation).
 #[derive(Debug, Clone)]
 struct UnitWork {
-    at: DMatrix<f64>,
-    lt: DMatrix<f64>,
-    tt: DMatrix<f64>,
+    a: Nonzeros,
+    h: Nonzeros,
+    l: Nonzeros,
+    j: Nonzeros,
+    t: Nonzeros,
     ggt: DMatrix<f64>,
     ttt: DMatrix<f64>,
-    /// Rows of `y_s(k, j)` used in this step, and the rows `h`, `jm` are masked for.
+    /// Rows of `y_s(k, j)` used in this step, and the rows `hm`, `jm` are masked for.
     used: Vec<bool>,
     masked_for: Vec<bool>,
-    h: DMatrix<f64>,
-    ht: DMatrix<f64>,
+    hm: DMatrix<f64>,
     jm: DMatrix<f64>,
-    jt: DMatrix<f64>,
     hp: DMatrix<f64>,
     theta: DMatrix<f64>,
     chol_theta: Factor,
@@ -247,17 +247,17 @@ impl UnitWork {
     fn new(st: &KreinStep) -> Self {
         let (n, m, r) = (st.a.nrows(), st.h.nrows(), st.l.nrows());
         UnitWork {
-            at: st.a.transpose(),
-            lt: st.l.transpose(),
-            tt: st.t.transpose(),
+            a: Nonzeros::of(&st.a),
+            h: Nonzeros::of(&st.h),
+            l: Nonzeros::of(&st.l),
+            j: Nonzeros::of(&st.j),
+            t: Nonzeros::of(&st.t),
             ggt: &st.gw * st.gw.transpose(),
             ttt: &st.t * st.t.transpose(),
             used: vec![true; m],
             masked_for: vec![true; m],
-            h: st.h.clone(),
-            ht: st.h.transpose(),
+            hm: st.h.clone(),
             jm: st.j.clone(),
-            jt: st.j.transpose(),
             hp: DMatrix::zeros(m, n),
             theta: DMatrix::zeros(m, m),
             chol_theta: Factor::new(m),
@@ -283,15 +283,13 @@ impl UnitWork {
             return;
         }
         for (r, &u) in self.used.iter().enumerate() {
-            self.h.row_mut(r).copy_from(&st.h.row(r));
+            self.hm.row_mut(r).copy_from(&st.h.row(r));
             self.jm.row_mut(r).copy_from(&st.j.row(r));
             if !u {
-                self.h.row_mut(r).fill(0.0);
+                self.hm.row_mut(r).fill(0.0);
                 self.jm.row_mut(r).fill(0.0);
             }
         }
-        self.ht.tr_copy_from(&self.h);
-        self.jt.tr_copy_from(&self.jm);
         self.masked_for.copy_from_slice(&self.used);
     }
 }
@@ -328,6 +326,81 @@ fn gemm(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, b: &DMatrix<f64>, 
     for (mut o, bc) in out.column_iter_mut().zip(b.column_iter()) {
         o.gemv(alpha, a, &bc, beta);
     }
+}
+
+/// The nonzero entries `(row, col, value)` of a model matrix, in column-major order: the
+/// models' `A(j)`, `H(j)`, `L(j)`, `J(j)`, `T(j)` are mostly 0-1 selections and shifts
+/// (11-17 nonzeros of 196 in the 14-state `A(j)` of the three-tank), so their products
+/// with the dense `P` cost `nnz x n` instead of `n^2 x n`.
+///
+/// Both products add the nonzero terms in the order, and with the operations, of the
+/// dense column-by-column product [`gemm`] (nalgebra's `gemv`:
+/// `y <- (alpha a_ik) x_k + y`, `k` ascending); the zero terms it skips add `±0`. So the
+/// results are bit for bit those of [`gemm`] (up to the sign of an exact zero), and the
+/// recorded runs replay exactly. nalgebra-sparse's CSR products sum each dot product
+/// before adding it to the output, which rounds differently.
+#[derive(Debug, Clone, PartialEq)]
+struct Nonzeros {
+    shape: (usize, usize),
+    entries: Vec<(usize, usize, f64)>,
+}
+
+impl Nonzeros {
+    fn of(m: &DMatrix<f64>) -> Self {
+        let (rows, cols) = m.shape();
+        let entries = (0..cols).flat_map(|c| (0..rows).map(move |r| (r, c))).filter_map(|(r, c)| {
+            let v = m[(r, c)];
+            (v != 0.0).then_some((r, c, v))
+        });
+        Nonzeros { shape: m.shape(), entries: entries.collect() }
+    }
+
+    /// `out <- alpha S d (+ out if accumulate)`, `S` this matrix without the rows `r` where
+    /// `keep(r)` is false.
+    fn mul(
+        &self,
+        out: &mut DMatrix<f64>,
+        alpha: f64,
+        d: &DMatrix<f64>,
+        accumulate: bool,
+        keep: impl Fn(usize) -> bool,
+    ) {
+        debug_assert_eq!((out.nrows(), d.nrows(), out.ncols()), (self.shape.0, self.shape.1, d.ncols()));
+        if !accumulate {
+            out.fill(0.0);
+        }
+        for c in 0..d.ncols() {
+            for &(r, k, v) in self.entries.iter().filter(|e| keep(e.0)) {
+                out[(r, c)] += (alpha * v) * d[(k, c)];
+            }
+        }
+    }
+
+    /// `out <- alpha d Sᵀ (+ out if accumulate)`, `S` this matrix without the rows `r` where
+    /// `keep(r)` is false (the columns `r` of `Sᵀ`).
+    fn mul_transposed(
+        &self,
+        out: &mut DMatrix<f64>,
+        alpha: f64,
+        d: &DMatrix<f64>,
+        accumulate: bool,
+        keep: impl Fn(usize) -> bool,
+    ) {
+        debug_assert_eq!((out.nrows(), d.ncols(), out.ncols()), (d.nrows(), self.shape.1, self.shape.0));
+        if !accumulate {
+            out.fill(0.0);
+        }
+        for &(c, k, v) in self.entries.iter().filter(|e| keep(e.0)) {
+            for i in 0..d.nrows() {
+                out[(i, c)] += (alpha * d[(i, k)]) * v;
+            }
+        }
+    }
+}
+
+/// Every row.
+fn all(_: usize) -> bool {
+    true
 }
 
 /// `m <- m + v I`.
@@ -439,9 +512,10 @@ impl KreinFilter {
         // the rows with a non-positive pivot are dropped.
         loop {
             w.mask(st);
-            gemm(&mut w.hp, 1.0, &w.h, p, 0.0);
-            gemm(&mut w.theta, 1.0, &w.hp, &w.ht, 0.0);
-            gemm(&mut w.theta, 1.0, &w.jm, &w.jt, 1.0);
+            let used = &w.used;
+            w.h.mul(&mut w.hp, 1.0, p, false, |r| used[r]);
+            w.h.mul_transposed(&mut w.theta, 1.0, &w.hp, false, |r| used[r]);
+            w.j.mul_transposed(&mut w.theta, 1.0, &w.jm, true, |r| used[r]);
             for (r, _) in w.used.iter().enumerate().filter(|(_, u)| !**u) {
                 w.theta[(r, r)] = 1.0;
             }
@@ -471,16 +545,16 @@ impl KreinFilter {
         for (r, v) in w.innovation.iter_mut().enumerate() {
             *v = if w.used[r] { y[r].unwrap_or(0.0) } else { 0.0 };
         }
-        w.innovation.gemv(-1.0, &w.h, &self.z_hat, 1.0);
+        w.innovation.gemv(-1.0, &w.hm, &self.z_hat, 1.0);
 
         // Fault rows (4.16)-(4.18): S, Ξ = V - Sᵀ Θ⁻¹ S, checked through a Cholesky of -Ξ.
-        gemm(&mut w.s, 1.0, &w.hp, &w.lt, 0.0);
-        gemm(&mut w.s, 1.0, &w.jm, &w.tt, 1.0);
+        w.l.mul_transposed(&mut w.s, 1.0, &w.hp, false, all);
+        w.t.mul_transposed(&mut w.s, 1.0, &w.jm, true, all);
         w.th_inv_s.copy_from(&w.s);
         w.chol_theta.solve_mut(&mut w.th_inv_s);
-        gemm(&mut w.lp, 1.0, &st.l, p, 0.0);
+        w.l.mul(&mut w.lp, 1.0, p, false, all);
         w.neg_xi.copy_from(&w.ttt);
-        gemm(&mut w.neg_xi, 1.0, &w.lp, &w.lt, 1.0);
+        w.l.mul_transposed(&mut w.neg_xi, 1.0, &w.lp, true, all);
         w.neg_xi.gemm_tr(-1.0, &w.s, &w.th_inv_s, 1.0);
         w.neg_xi.neg_mut();
         let mut gamma = self.settings.gamma;
@@ -508,11 +582,12 @@ impl KreinFilter {
         }
 
         // Gain (4.25) K = N Θ⁻¹ (kept as Kᵀ = Θ⁻¹ Nᵀ) and state update (4.23).
-        gemm(&mut self.ap, 1.0, &st.a, p, 0.0);
-        gemm(&mut w.n_mat, 1.0, &self.ap, &w.ht, 0.0);
-        gemm(&mut w.n_mat, 1.0, &st.gw, &w.jt, 1.0);
-        gemm(&mut w.q, 1.0, &self.ap, &w.lt, 0.0);
-        gemm(&mut w.q, 1.0, &st.gw, &w.tt, 1.0);
+        let used = &w.used;
+        w.a.mul(&mut self.ap, 1.0, p, false, all);
+        w.h.mul_transposed(&mut w.n_mat, 1.0, &self.ap, false, |r| used[r]);
+        w.j.mul_transposed(&mut w.n_mat, 1.0, &st.gw, true, |r| used[r]);
+        w.l.mul_transposed(&mut w.q, 1.0, &self.ap, false, all);
+        w.t.mul_transposed(&mut w.q, 1.0, &st.gw, true, all);
         w.kt.tr_copy_from(&w.n_mat);
         w.chol_theta.solve_mut(&mut w.kt);
         self.x_next.gemv(1.0, &st.a, &self.x_d, 0.0);
@@ -526,7 +601,7 @@ impl KreinFilter {
         // Riccati (4.24) through the factors of Θ and -Ξ:
         // P+ = A P Aᵀ + G Gᵀ - K Nᵀ + W (-Ξ)⁻¹ Wᵀ,  W = Q - K S.
         self.p_next.copy_from(&w.ggt);
-        gemm(&mut self.p_next, 1.0, &self.ap, &w.at, 1.0);
+        w.a.mul_transposed(&mut self.p_next, 1.0, &self.ap, true, all);
         gemm(&mut self.p_next, -1.0, &w.n_mat, &w.kt, 1.0);
         if w.chol_xi.ok && w.q.ncols() > 0 {
             w.w.copy_from(&w.q);
