@@ -352,6 +352,9 @@ def main():
         print(f"krein_numpy: {e}", file=sys.stderr)
         return 2
     print_table(results)
+    figures = [{"comparison": f"{'Algorithm 1' if r.case.estimator == 'krein' else 'augmented'} step", "wncs_s": r.case.ours_us * 1e-6,
+                "theirs_s": r.numpy_us * 1e-6, "theirs": "numpy"} for r in results]
+    (args.dir / "figures_krein.json").write_text(json.dumps(figures))
     return 0 if all(r.agrees for r in results) else 1
 
 

@@ -114,6 +114,15 @@ enum Command {
         #[arg(long)]
         linear: bool,
     },
+    /// The bar chart of every comparison's times (the `figures_*.json` the checkers wrote).
+    Plot {
+        /// Directory of the figures (the sections' output directory).
+        #[arg(long, default_value = "target/compare")]
+        out: PathBuf,
+        /// The PNG to write.
+        #[arg(long, default_value = "docs/benchmarks/compare.png")]
+        file: PathBuf,
+    },
     /// The in-process closed loop of a scenario, timed against the target (under 1 s).
     Simulation {
         /// Scenario to run (its own estimator).
@@ -166,6 +175,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let t = lmi::Tradeoff { scenario: &scenario, bounds: &bounds, process_std, measurement_std, seed, linear };
             lmi::tradeoff(&t)?
         }
+        Command::Plot { out, file } => plot(&out, &file)?,
         Command::Simulation { scenario, periods, repeats } => {
             anyhow::ensure!(periods >= 1 && repeats >= 1, "--periods and --repeats must be at least 1");
             let mut s = load_scenario(&scenario, Overrides::default())?;
@@ -178,6 +188,37 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             print_simulation(&s, &scenario, repeats, seconds);
         }
     }
+    Ok(())
+}
+
+/// One comparison's times as a checker wrote them (`DIR/figures_<section>.json`).
+#[derive(serde::Deserialize)]
+struct Figure {
+    comparison: String,
+    wncs_s: f64,
+    theirs_s: f64,
+    theirs: String,
+}
+
+/// `compare plot`: every `figures_*.json` of `out` (in name order) as one bar chart.
+fn plot(out: &Path, file: &Path) -> anyhow::Result<()> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(out)
+        .with_context(|| format!("reading {}", out.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("figures_")))
+        .collect();
+    files.sort();
+    let mut pairs = Vec::new();
+    for f in &files {
+        let text = std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+        let figures: Vec<Figure> = serde_json::from_str(&text).with_context(|| format!("parsing {}", f.display()))?;
+        pairs.extend(figures.into_iter().map(|g| (g.comparison, g.theirs, g.wncs_s, g.theirs_s)));
+    }
+    anyhow::ensure!(!pairs.is_empty(), "{}: no figures_*.json to plot", out.display());
+    let title = "wncs against what users would pick instead (ratio: theirs / wncs)";
+    wncs::report::plot::write_pairs(file, title, ("wncs", "theirs"), &pairs)
+        .with_context(|| format!("--file {}", file.display()))?;
+    eprintln!("compare: wrote {} ({} comparisons)", file.display(), pairs.len());
     Ok(())
 }
 

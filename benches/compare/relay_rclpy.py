@@ -191,6 +191,10 @@ def main():
           f"wncs p99 {ours[1]:.0f} us (target < {TARGET_P99_US:.0f} us: {verdict(ours[1] < TARGET_P99_US)})")
     result = {"wncs_us": ours, "rclpy_us": list(theirs), "rclpy_samples": len(xs), "p99_ratio": ratio}
     print("RESULT " + json.dumps(result))
+    figures = [{"comparison": "DDS path p99", "wncs_s": ours[1] * 1e-6, "theirs_s": theirs[1] * 1e-6,
+                "theirs": "rclpy relays"}]
+    with open(os.path.join(args.workdir, "figures_relay.json"), "w") as f:
+        json.dump(figures, f)
     return 0
 
 

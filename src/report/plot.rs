@@ -183,6 +183,81 @@ pub fn write_loglog(
     root.present().map_err(|e| err(&e))
 }
 
+/// Writes a bar chart of paired times to `file` (PNG), log scale: per comparison
+/// `(name, other, ours, theirs)`, `ours` and `theirs` (seconds) side by side under its name,
+/// with `theirs / ours` and the other side's name above the pair (the side-by-side study of
+/// BENCHMARKS.md). `names` labels the two bars in the legend.
+///
+/// # Errors
+/// [`PlotError`] if the font is missing, there is nothing to draw (no pair, or a time that
+/// is not positive and finite), or the PNG cannot be written.
+pub fn write_pairs(
+    file: &Path,
+    title: &str,
+    names: (&str, &str),
+    pairs: &[(String, String, f64, f64)],
+) -> Result<(), PlotError> {
+    font()?;
+    let err = |e: &dyn std::fmt::Display| PlotError::Draw { file: file.to_path_buf(), message: e.to_string() };
+    let ok = |v: f64| v.is_finite() && v > 0.0;
+    if pairs.is_empty() || !pairs.iter().all(|&(_, _, a, b)| ok(a) && ok(b)) {
+        return Err(err(&"every pair needs two positive, finite times"));
+    }
+    let times = || pairs.iter().flat_map(|&(_, _, a, b)| [a, b]);
+    let (lo, hi) = times().fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    let (floor, n) = (lo / 10.0, pairs.len() as f64);
+    let root = BitMapBackend::new(file, (1100, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(&e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 20))
+        .margin(16)
+        .x_label_area_size(40)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..n, (floor..hi * 100.0).log_scale())
+        .map_err(|e| err(&e))?;
+    let label = |x: &f64| {
+        let i = x.floor() as usize;
+        match pairs.get(i) {
+            Some((name, _, _, _)) if (x - i as f64 - 0.5).abs() < 1e-9 => name.clone(),
+            _ => String::new(),
+        }
+    };
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(2 * pairs.len() + 1)
+        .x_label_formatter(&label)
+        .y_desc("time (s)")
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .label_style(("sans-serif", 13))
+        .draw()
+        .map_err(|e| err(&e))?;
+    for (side, (name, color)) in [(0.0, (names.0, COLORS[0])), (1.0, (names.1, COLORS[1]))] {
+        let bars = pairs.iter().enumerate().map(move |(i, &(_, _, a, b))| {
+            let (x, t) = (i as f64 + 0.1 + 0.4 * side, if side == 0.0 { a } else { b });
+            Rectangle::new([(x, floor), (x + 0.4, t)], color.filled())
+        });
+        chart
+            .draw_series(bars)
+            .map_err(|e| err(&e))?
+            .label(name)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], color.filled()));
+    }
+    let ratios = pairs.iter().enumerate().map(|(i, (_, other, a, b))| {
+        Text::new(format!("{:.1}x vs {other}", b / a), (i as f64 + 0.12, a.max(*b) * 3.0), ("sans-serif", 14))
+    });
+    chart.draw_series(ratios).map_err(|e| err(&e))?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 14))
+        .draw()
+        .map_err(|e| err(&e))?;
+    root.present().map_err(|e| err(&e))
+}
+
 /// Writes `levels.png` (Fig. 6.2), `faults.png` (Figs. 6.3-6.5: one panel per fault
 /// channel, injected against estimated) and `flows.png` (Fig. 6.6) into `dir`; returns
 /// the files written.
