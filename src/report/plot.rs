@@ -353,4 +353,21 @@ mod tests {
         assert!(e.to_string().contains(&*file.to_string_lossy()), "{e}");
         assert!(!file.exists());
     }
+
+    /// A chart of paired times is written (1100 px wide); a time that is not positive is
+    /// an error naming the file, and nothing is written.
+    #[test]
+    fn pairs_write_a_png_and_refuse_a_non_positive_time() {
+        let file = std::env::temp_dir().join(format!("wncs-pairs-{}.png", std::process::id()));
+        let mut pairs = vec![("step".to_string(), "numpy".to_string(), 3.4e-6, 4.0e-4)];
+        write_pairs(&file, "side by side", ("wncs", "theirs"), &pairs).unwrap();
+        let bytes = std::fs::read(&file).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 1100);
+        std::fs::remove_file(&file).unwrap();
+        pairs.push(("design".to_string(), "cvxpy".to_string(), 0.0, 1.0));
+        let e = write_pairs(&file, "side by side", ("wncs", "theirs"), &pairs).unwrap_err();
+        assert!(e.to_string().contains(&*file.to_string_lossy()), "{e}");
+        assert!(!file.exists());
+    }
 }
