@@ -120,7 +120,7 @@ enum Command {
         #[arg(long, default_value = "target/compare")]
         out: PathBuf,
         /// The PNG to write.
-        #[arg(long, default_value = "docs/benchmarks/compare.png")]
+        #[arg(long, default_value = "target/compare/compare.png")]
         file: PathBuf,
     },
     /// The in-process closed loop of a scenario, timed against the target (under 1 s).
@@ -205,7 +205,10 @@ fn plot(out: &Path, file: &Path) -> anyhow::Result<()> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(out)
         .with_context(|| format!("reading {}", out.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("figures_")))
+        .filter(|p| {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            name.starts_with("figures_") && name.ends_with(".json")
+        })
         .collect();
     files.sort();
     let mut pairs = Vec::new();

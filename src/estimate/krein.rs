@@ -208,7 +208,7 @@ impl Factor {
 }
 
 /// The storage of one unit's step, allocated once: the model's fixed products and
-/// transposes, and every intermediate of (4.16)-(4.25). A lost row is *masked*: its rows
+/// nonzeros, and every intermediate of (4.16)-(4.25). A lost row is *masked*: its rows
 /// of `H`, `J` are zero and its diagonal entry of `Θ` is 1, which decouples it exactly, so
 /// the sizes never change (reading 6 without reallocation).
 #[derive(Debug, Clone)]
@@ -335,11 +335,11 @@ fn gemm(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, b: &DMatrix<f64>, 
 ///
 /// Both products add the nonzero terms in the order, and with the operations, of the
 /// dense column-by-column product [`gemm`] (nalgebra's `gemv`:
-/// `y <- (alpha a_ik) x_k + y`, `k` ascending); the zero terms it skips add `±0`. So the
-/// results are bit for bit those of [`gemm`] (up to the sign of an exact zero), and the
-/// recorded runs replay exactly. nalgebra-sparse's CSR products sum each dot product
+/// `y <- (alpha a_ik) x_k + y`, `k` ascending); the zero terms it skips add `±0` for finite
+/// operands. So the results are bit for bit those of [`gemm`] (up to the sign of an exact
+/// zero; a unit test checks it), and the recorded runs replay exactly. nalgebra-sparse's CSR products sum each dot product
 /// before adding it to the output, which rounds differently.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 struct Nonzeros {
     shape: (usize, usize),
     entries: Vec<(usize, usize, f64)>,
@@ -791,4 +791,50 @@ fn bisect(lo: f64, hi: f64, tol: f64, ok: impl Fn(f64) -> bool) -> Option<f64> {
         }
     }
     Some(hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// `a` and `b` agree bit for bit, an exact zero of either sign counting as one value.
+    fn same_bits(a: &DMatrix<f64>, b: &DMatrix<f64>) -> bool {
+        a.iter().zip(b.iter()).all(|(x, y)| (*x == 0.0 && *y == 0.0) || x.to_bits() == y.to_bits())
+    }
+
+    /// [`Nonzeros::mul`] and [`Nonzeros::mul_transposed`] give the bits of [`gemm`] on the
+    /// dense matrix with the dropped rows zeroed, writing and accumulating: a sparse `S`
+    /// (about a third nonzero), dense `D` and `out` of random entries over decades.
+    #[test]
+    fn nonzeros_products_are_bit_for_bit_the_dense_ones() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut value = |sparse: bool| {
+            if sparse && rng.gen_bool(0.65) {
+                0.0
+            } else {
+                rng.gen_range(-1.0..1.0) * 10f64.powi(rng.gen_range(-3..3))
+            }
+        };
+        let (m, n, c) = (7, 9, 6);
+        let s = DMatrix::from_fn(m, n, |_, _| value(true));
+        let d = DMatrix::from_fn(n, c, |_, _| value(false));
+        let dt = DMatrix::from_fn(c, n, |_, _| value(false));
+        let start = DMatrix::from_fn(m, c, |_, _| value(false));
+        let keep = |r: usize| r % 3 != 1;
+        let masked = DMatrix::from_fn(m, n, |r, k| if keep(r) { s[(r, k)] } else { 0.0 });
+        let nz = Nonzeros::of(&s);
+        for accumulate in [false, true] {
+            let beta = if accumulate { 1.0 } else { 0.0 };
+            let (mut dense, mut sparse) = (start.clone(), start.clone());
+            gemm(&mut dense, 1.0, &masked, &d, beta);
+            nz.mul(&mut sparse, 1.0, &d, accumulate, keep);
+            assert!(same_bits(&dense, &sparse), "S D, accumulate {accumulate}");
+            let start_t = start.transpose();
+            let (mut dense, mut sparse) = (start_t.clone(), start_t.clone());
+            gemm(&mut dense, 1.0, &dt, &masked.transpose(), beta);
+            nz.mul_transposed(&mut sparse, 1.0, &dt, accumulate, keep);
+            assert!(same_bits(&dense, &sparse), "D Sᵀ, accumulate {accumulate}");
+        }
+    }
 }
