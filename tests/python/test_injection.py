@@ -268,13 +268,18 @@ def test_services_list_set_clear(tmp_path):
     clients = {name: node.create_client(ty, f"/fault_injector/{name}")
                for name, ty in (("list_faults", ListFaults), ("set_fault", SetFault),
                                 ("clear_fault", ClearFault))}
-    suite = launch(launch_file, out, 20)
+    # The first slot comes 40 s after the start: the probe must have matched both level
+    # topics by then, or it misses the run (a CI run once saw none of /tank2/level_raw
+    # after the former 10 s wait within a 20 s delay).
+    suite = launch(launch_file, out, 40)
     try:
+        start = time.monotonic()
         for name, client in clients.items():
             assert client.wait_for_service(timeout_sec=20), f"/fault_injector/{name} not served"
-        end = time.monotonic() + 10
-        while time.monotonic() < end and not all(s.get_publisher_count() for s in subs):
+        while time.monotonic() < start + 30 and not all(s.get_publisher_count() for s in subs):
             rclpy.spin_once(node, timeout_sec=0.05)
+        unmatched = [s.topic_name for s in subs if not s.get_publisher_count()]
+        assert not unmatched, f"no publisher of {unmatched} 30 s after the start"
 
         def listed():
             r = call(node, clients["list_faults"], ListFaults.Request())
