@@ -337,8 +337,9 @@ fn gemm(out: &mut DMatrix<f64>, alpha: f64, a: &DMatrix<f64>, b: &DMatrix<f64>, 
 /// dense column-by-column product [`gemm`] (nalgebra's `gemv`:
 /// `y <- (alpha a_ik) x_k + y`, `k` ascending); the zero terms it skips add `±0` for finite
 /// operands. So the results are bit for bit those of [`gemm`] (up to the sign of an exact
-/// zero; a unit test checks it), and the recorded runs replay exactly. nalgebra-sparse's CSR products sum each dot product
-/// before adding it to the output, which rounds differently.
+/// zero; a unit test checks it), and the recorded runs replay exactly. nalgebra-sparse's
+/// CSR products sum each dot product before adding it to the output, which rounds
+/// differently.
 #[derive(Debug, Clone)]
 struct Nonzeros {
     shape: (usize, usize),

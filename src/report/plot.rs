@@ -6,6 +6,7 @@
 
 use crate::sim::run::Trace;
 use plotters::coord::ranged1d::Ranged;
+use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 use std::path::{Path, PathBuf};
@@ -120,11 +121,31 @@ where
             chart.draw_series(data.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
         }
     }
+    draw_legend(chart, legend)
+}
+
+/// Draws the legend box of `chart`'s labelled series, at `position` or plotters' default
+/// place.
+fn draw_legend<'b, CT: CoordTranslate>(
+    chart: &mut ChartContext<'b, BitMapBackend<'b>, CT>,
+    position: Option<SeriesLabelPosition>,
+) -> Result<(), DrawingAreaErrorKind<<BitMapBackend<'b> as DrawingBackend>::ErrorType>> {
     let mut labels = chart.configure_series_labels();
-    if let Some(position) = legend {
+    if let Some(position) = position {
         labels.position(position);
     }
     labels.background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw()
+}
+
+/// The frame of a chart of measured figures on all of `root`: the caption, the margin and
+/// the axis label areas that [`write_loglog`] and [`write_pairs`] share.
+fn figure_frame<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    title: &str,
+) -> ChartBuilder<'a, 'b, BitMapBackend<'b>> {
+    let mut builder = ChartBuilder::on(root);
+    builder.caption(title, ("sans-serif", 20)).margin(16).x_label_area_size(40).y_label_area_size(80);
+    builder
 }
 
 const COLORS: [RGBColor; 4] =
@@ -160,11 +181,7 @@ pub fn write_loglog(
     let ((x0, x1), (y0, y1)) = (bounds(|p| p.0), bounds(|p| p.1));
     let root = BitMapBackend::new(file, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(80)
+    let mut chart = figure_frame(&root, title)
         // Headroom above the data for the legend (upper right).
         .build_cartesian_2d((x0 / 1.2..x1 * 1.2).log_scale(), (y0 / 2.0..y1 * 100.0).log_scale())
         .map_err(|e| err(&e))?;
@@ -208,11 +225,8 @@ pub fn write_pairs(
     let (floor, n) = (lo / 10.0, pairs.len() as f64);
     let root = BitMapBackend::new(file, (1100, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(16)
-        .x_label_area_size(40)
-        .y_label_area_size(80)
+    let mut chart = figure_frame(&root, title)
+        // Headroom above the bars for the ratios and the legend.
         .build_cartesian_2d(0.0..n, (floor..hi * 100.0).log_scale())
         .map_err(|e| err(&e))?;
     let label = |x: &f64| {
@@ -247,14 +261,7 @@ pub fn write_pairs(
         Text::new(format!("{:.1}x vs {other}", b / a), (i as f64 + 0.12, a.max(*b) * 3.0), ("sans-serif", 14))
     });
     chart.draw_series(ratios).map_err(|e| err(&e))?;
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .draw()
-        .map_err(|e| err(&e))?;
+    draw_legend(&mut chart, Some(SeriesLabelPosition::UpperRight)).map_err(|e| err(&e))?;
     root.present().map_err(|e| err(&e))
 }
 
