@@ -337,7 +337,7 @@ fn design_once(n: usize, args: &Args) -> anyhow::Result<Designed> {
     let fault = FaultBufferModel::build(&model, Residuals::Shared)?;
     let settings = DesignSettings {
         gamma: (!args.design_minimise).then_some(args.design_gamma),
-        lmi: LmiSettings::builder().time_limit(args.design_timeout).build()?,
+        lmi: LmiSettings { time_limit: args.design_timeout, ..DesignSettings::default().lmi },
         ..Default::default()
     };
     let start = Instant::now();

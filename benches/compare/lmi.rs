@@ -57,6 +57,10 @@ struct Ours {
     search: String,
     l2_gain: f64,
     spectral_radius: f64,
+    /// The gains `L(j)`, `V(j)` in the model's coordinates (`lmi_cvxpy.py` recomputes
+    /// their l2 gain in numpy).
+    l: Vec<Matrix>,
+    v: Vec<Matrix>,
     /// Scalar decisions and LMI sizes of the (smaller) problem clarabel solved.
     decisions: usize,
     lmi_rows: Vec<usize>,
@@ -122,6 +126,8 @@ pub fn run(files: &[PathBuf], repeats: usize, eps: Option<f64>, out: &Path) -> a
                 search: d.search.to_string(),
                 l2_gain: d.verification.l2_gain,
                 spectral_radius: d.verification.spectral_radius,
+                l: d.gains.l.iter().map(Matrix::from).collect(),
+                v: d.gains.v.iter().map(Matrix::from).collect(),
                 decisions: d.report.decisions,
                 lmi_rows: d.report.checks.iter().map(|c| c.size).collect(),
                 iterations: d.report.iterations,

@@ -30,11 +30,15 @@ the output block removed by a Schur complement, inputs and states that reach not
 rows of copied samples dropped), so the optimal gamma is the same. Strict inequalities are
 `<< -eps I` with `--eps` (default 0, non-strict, as a cvxpy user writes `<< 0`, and as
 `compare lmi --eps 0` solves ours: the margin acts on different matrices in the two forms
-and moves gamma by about 3e-6 at eps = 1e-6). The check: gamma equal to wncs's to GAMMA_RTOL
-(relative). Times: cvxpy = problem construction + canonicalisation + solve (a fresh
+and moves gamma by about 3e-6 at eps = 1e-6). The check compares what each side certifies:
+wncs's gamma (its exact l2 gain check, which numpy recomputes from wncs's gains to L2_RTOL)
+against the exact l2 gain of cvxpy's gains Q(j) = G(j)^-1 Z(j) (numpy: period lifting and a
+frequency sweep), to GAMMA_RTOL (relative); cvxpy's own mu^(1/2) is printed beside it (at the
+optimum Clarabel meets the active LMIs only to its tolerances, and on the shared case its
+mu^(1/2) is 4e-6 below the l2 gain its gains achieve). Times: cvxpy = problem construction + canonicalisation + solve (a fresh
 cp.Problem per run), wncs = `design()` end to end (build, solve, exact l2 check), medians.
 
-Exit status: 0 gamma agrees in every scenario, 1 it does not, 2 the data cannot be used.
+Exit status: 0 gamma and the l2 gains agree in every scenario, 1 it does not, 2 the data cannot be used.
 """
 
 import argparse
@@ -48,11 +52,14 @@ import clarabel
 import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
+from scipy import optimize
 
 # Issue 8's target: at least this many times faster end to end, at an equal or better gamma.
 TARGET_RATIO = 3.0
-# Largest relative difference of the two gammas accepted.
+# Largest relative difference of the two certified gammas accepted.
 GAMMA_RTOL = 1e-6
+# Largest relative difference of wncs's exact l2 gain and numpy's of the same gains.
+L2_RTOL = 1e-9
 
 
 class InputError(Exception):
@@ -106,7 +113,7 @@ def build(case, eps):
     p = [cp.Variable((n, n), symmetric=True, name=f"P{j}") for j, n in enumerate(ne)]
     mu = cp.Variable(name="mu")
     decisions = 1 + sum(n * (n + 1) // 2 for n in ne)
-    constraints, rows = [], []
+    constraints, rows, slack = [], [], []
     for j, u in enumerate(units):
         a0, a1, b0, b1 = u["a_e0"], u["a_e1"], u["b_e0"], u["b_e1"]
         ne1, nw = a0.shape[0], b0.shape[1]
@@ -115,6 +122,7 @@ def build(case, eps):
         zv, nv = masked_variable(u["v_mask"], f"ZV{j}")
         decisions += ng + nl + nv
         z = cp.vstack([zl, zv])
+        slack.append((g, z))
         ga = g @ a0 + z @ a1
         gb = g @ b0 + z @ b1
         zero = np.zeros
@@ -127,18 +135,21 @@ def build(case, eps):
         size = ne1 + 2 * ne[j] + nw
         constraints += [p[j] >> eps * np.eye(ne[j]), lmi << -eps * np.eye(size)]
         rows += [ne[j], size]
-    return cp.Problem(cp.Minimize(mu), constraints), mu, decisions, rows
+    return cp.Problem(cp.Minimize(mu), constraints), mu, decisions, rows, slack
 
 
 def solve_once(case, eps):
     t0 = time.perf_counter()
-    prob, mu, decisions, rows = build(case, eps)
+    prob, mu, decisions, rows, slack = build(case, eps)
     prob.solve(solver=cp.CLARABEL, tol_gap_abs=case["tol_gap"], tol_gap_rel=case["tol_gap"],
                tol_feas=case["tol_feas"], max_iter=case["max_iter"])
+    seconds = time.perf_counter() - t0
+    gains = None if mu.value is None else [np.linalg.solve(g.value, z.value) for g, z in slack]
     return {
+        "gains": gains,
         "status": prob.status,
         "gamma": float(np.sqrt(max(mu.value, 0.0))) if mu.value is not None else None,
-        "seconds": time.perf_counter() - t0,
+        "seconds": seconds,
         "compilation": prob.compilation_time,
         "clarabel": prob.solver_stats.solve_time,
         "iterations": prob.solver_stats.num_iters,
@@ -147,17 +158,71 @@ def solve_once(case, eps):
     }
 
 
+def lifted(units, q):
+    """The error system (5.22) with the gains Q(j) = [L(j); V(j)], A_e = A_e0 + Q A_e1,
+    B_e = B_e0 + Q B_e1, output e (the performance index (5.23)), lifted over one period
+    from unit 0: (Phi, B_L, C_L, D_L)."""
+    a = [u["a_e0"] + qj @ u["a_e1"] for u, qj in zip(units, q)]
+    b = [u["b_e0"] + qj @ u["b_e1"] for u, qj in zip(units, q)]
+    theta, n0 = len(units), a[0].shape[1]
+    phis = [np.eye(n0)]  # Phi(j, 0)
+    for aj in a:
+        phis.append(aj @ phis[-1])
+    c_l = np.vstack(phis[:theta])
+    rows = np.cumsum([0] + [p.shape[0] for p in phis[:theta]])
+    b_cols, d_cols = [], []
+    for i in range(theta):
+        x, col = b[i], np.zeros((rows[-1], b[i].shape[1]))
+        for j in range(i + 1, theta):
+            col[rows[j]:rows[j + 1]] = x  # Phi(j, i+1) B(i); D(j) = 0 on the diagonal
+            x = a[j] @ x
+        b_cols.append(x)  # Phi(theta, i+1) B(i)
+        d_cols.append(col)
+    return phis[theta], np.hstack(b_cols), c_l, np.hstack(d_cols)
+
+
+def l2_gain(units, q, grid=2048):
+    """The exact l2 gain of the error system with gains q: the H-infinity norm of the lifted
+    system, largest singular value over a uniform grid of [0, pi] and the angles of Phi's
+    eigenvalues, refined by scipy's bounded scalar search around the best point."""
+    phi, b, c, d = lifted(units, q)
+    if max(abs(np.linalg.eigvals(phi))) >= 1:
+        return float("inf")
+    eye = np.eye(phi.shape[0])
+    gain = lambda w: np.linalg.svd(c @ np.linalg.solve(np.exp(1j * w) * eye - phi, b) + d, compute_uv=False)[0]
+    omegas = np.unique(np.concatenate([np.linspace(0, np.pi, grid + 1), np.abs(np.angle(np.linalg.eigvals(phi)))]))
+    values = [gain(w) for w in omegas]
+    k = int(np.argmax(values))
+    lo, hi = omegas[max(k - 1, 0)], omegas[min(k + 1, len(omegas) - 1)]
+    best = optimize.minimize_scalar(lambda w: -gain(w), bounds=(lo, hi), method="bounded",
+                                    options={"xatol": 1e-12})
+    return max(values[k], -best.fun)
+
+
 def compare(case, runs, eps):
+    """Both designs of one scenario: times, and gamma compared as what each certifies for
+    its gains. cvxpy's mu^(1/2) is only as good as Clarabel's point, which meets the active
+    LMIs to its tolerances, so the reference gamma is the exact l2 gain of cvxpy's gains
+    (numpy, `l2_gain`); wncs's gamma is certified by its own exact l2 gain, which numpy
+    recomputes from wncs's gains to L2_RTOL."""
     results = [solve_once(case, eps) for _ in range(runs)]
     last, ours = results[-1], case["ours"]
-    g_c, g_o = last["gamma"], ours["gamma"]
-    rel = abs(g_c - g_o) / g_o if g_c is not None else None
+    units = case["units"]
+    where = f"{case['scenario']}: ours"
+    q_ours = [np.vstack([matrix(l, f"{where} l"), matrix(v, f"{where} v")]) for l, v in zip(ours["l"], ours["v"])]
+    l2_ours = l2_gain(units, q_ours)
+    l2_cvxpy = l2_gain(units, last["gains"]) if last["gains"] is not None else None
+    g_o = ours["gamma"]
+    rel = abs(l2_cvxpy - g_o) / g_o if l2_cvxpy is not None else None
+    l2_rel = abs(l2_ours - ours["l2_gain"]) / ours["l2_gain"]
     seconds = statistics.median(r["seconds"] for r in results)
     ratio = seconds / ours["seconds"]
-    agrees = rel is not None and rel <= GAMMA_RTOL
-    target = ratio >= TARGET_RATIO and (agrees or g_o <= g_c)
-    return {"scenario": case["scenario"], "cvxpy": {**last, "seconds": seconds}, "wncs": ours,
-            "gamma_rel_diff": rel, "agrees": agrees, "ratio": ratio, "target": target}
+    agrees = rel is not None and rel <= GAMMA_RTOL and l2_rel <= L2_RTOL
+    target = ratio >= TARGET_RATIO and l2_cvxpy is not None and g_o <= l2_cvxpy * (1 + GAMMA_RTOL)
+    last = {k: v for k, v in last.items() if k != "gains"}
+    return {"scenario": case["scenario"], "cvxpy": {**last, "seconds": seconds, "l2_gain": l2_cvxpy}, "wncs": ours,
+            "l2_numpy": l2_ours, "l2_rel_diff": l2_rel, "gamma_rel_diff": rel, "agrees": agrees, "ratio": ratio,
+            "target": target}
 
 
 def verdict(ok):
@@ -168,14 +233,16 @@ def print_table(rows, runs, eps):
     print(f"== Theorem 2 design (gamma minimised): wncs::estimate::design::design vs cvxpy {cp.__version__} "
           f"+ Clarabel {clarabel.__version__} (cvxpy margin {'non-strict' if eps == 0 else eps}; "
           f"medians, wncs {len(rows[0]['wncs']['seconds_all'])} runs, cvxpy {runs})")
-    print("| scenario | gamma wncs | gamma cvxpy | rel. diff | decisions wncs / cvxpy | LMI rows wncs / cvxpy "
-          "| iterations | clarabel s wncs / cvxpy | end to end s wncs / cvxpy | ratio |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| scenario | gamma wncs (certified) | cvxpy: mu^(1/2) / l2 gain of its gains | rel. diff | "
+          "wncs l2 gain in numpy | decisions wncs / cvxpy | LMI rows wncs / cvxpy | iterations "
+          "| clarabel s wncs / cvxpy | end to end s wncs / cvxpy | ratio |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     fmt = lambda v, f: "-" if v is None else format(v, f)
     for r in rows:
         c, w = r["cvxpy"], r["wncs"]
-        print(f"| {r['scenario']} | {w['gamma']:.9f} ({w['search']}) | {fmt(c['gamma'], '.9f')} ({c['status']}) "
-              f"| {fmt(r['gamma_rel_diff'], '.1e')} | {w['decisions']} / {c['decisions']} "
+        print(f"| {r['scenario']} | {w['gamma']:.9f} ({w['search']}) | {fmt(c['gamma'], '.9f')} ({c['status']}) / "
+              f"{fmt(c['l2_gain'], '.9f')} | {fmt(r['gamma_rel_diff'], '.1e')} | {r['l2_rel_diff']:.1e} off "
+              f"| {w['decisions']} / {c['decisions']} "
               f"| {sum(w['lmi_rows'])} / {sum(c['lmi_rows'])} | {w['iterations']} / {c['iterations']} "
               f"| {w['clarabel_seconds']:.3f} / {c['clarabel']:.3f} | {w['seconds']:.3f} / {c['seconds']:.3f} "
               f"| {r['ratio']:.2f}x |")
@@ -183,10 +250,14 @@ def print_table(rows, runs, eps):
     print(f"target: Theorem 2 design at least {TARGET_RATIO:g}x faster than cvxpy + Clarabel end to end at an "
           f"equal or better gamma: {verdict(all(r['target'] for r in rows))} ({worst['ratio']:.2f}x)")
     for r in rows:
-        if not r["agrees"]:
-            print(f"lmi_cvxpy: {r['scenario']}: gamma {r['cvxpy']['gamma']} (cvxpy, {r['cvxpy']['status']}) against "
-                  f"{r['wncs']['gamma']} (wncs): relative difference {r['gamma_rel_diff']} > {GAMMA_RTOL}",
+        if r["l2_rel_diff"] > L2_RTOL:
+            print(f"lmi_cvxpy: {r['scenario']}: wncs's l2 gain {r['wncs']['l2_gain']} against numpy's "
+                  f"{r['l2_numpy']} of the same gains: relative difference {r['l2_rel_diff']} > {L2_RTOL}",
                   file=sys.stderr)
+        if r["gamma_rel_diff"] is None or r["gamma_rel_diff"] > GAMMA_RTOL:
+            print(f"lmi_cvxpy: {r['scenario']}: gamma {r['wncs']['gamma']} (wncs) against {r['cvxpy']['l2_gain']} "
+                  f"(the l2 gain of cvxpy's gains, {r['cvxpy']['status']}): relative difference "
+                  f"{r['gamma_rel_diff']} > {GAMMA_RTOL}", file=sys.stderr)
 
 
 def main():

@@ -886,14 +886,16 @@ pub struct DesignSettings {
 
 impl Default for DesignSettings {
     /// `γ` minimised, no bound on `ρ(Φ_e)`, fault scale 1, bisection to 2 %, default LMI
-    /// settings.
+    /// settings without clarabel's iterative refinement: every answer of [`design`] is
+    /// checked (the exact l2 gain, and the LMI layer's eigenvalues at a fixed `γ`), and
+    /// refinement is about 40 % of the Theorem 2 solve (BENCHMARKS.md).
     fn default() -> Self {
         DesignSettings {
             gamma: None,
             spectral_radius: None,
             fault_scale: None,
             bisection_tol: 0.02,
-            lmi: LmiSettings::default(),
+            lmi: LmiSettings { iterative_refinement: false, ..LmiSettings::default() },
         }
     }
 }
@@ -932,7 +934,9 @@ pub struct GammaTrial {
 /// A verified design of the reformulation.
 #[derive(Debug, Clone)]
 pub struct Design {
-    /// The `γ` the LMIs certify (given, minimised or the bisection's upper end).
+    /// The `γ` the LMIs certify (given, minimised or the bisection's upper end); minimised,
+    /// the exact l2 gain of the gains where clarabel's point misses the active LMIs and that
+    /// gain exceeds the LMI's `γ` (by at most [`DesignSettings::bisection_tol`]).
     pub gamma: f64,
     /// How `γ` was found.
     pub search: GammaSearch,
@@ -1067,8 +1071,10 @@ fn no_answer(e: &DesignError) -> bool {
 /// Its point is certified by the exact check, not by the LMI layer's eigenvalue check: at
 /// the optimum the LMIs are active, and with `P(j)` spanning about `1e5` (the slow
 /// bias/level mode) clarabel's absolute error exceeds the margin `eps` (measured: the BRL
-/// misses `-eps` by up to `3e-5` while the gains pass the exact check). If the exact check
-/// fails, or clarabel has no answer, bisection on `log γ` over fixed-`γ` solves (checked by
+/// misses `-eps` by up to `3e-5` while the gains pass the exact check); an exact l2 gain
+/// above clarabel's `γ` by at most `bisection_tol` becomes the design's `γ`
+/// (`certify_minimised`). If the exact check fails beyond that, or clarabel has no answer,
+/// bisection on `log γ` over fixed-`γ` solves (checked by
 /// the LMI layer): the upper end starts at 10 and grows tenfold to `1e8` until a solve is
 /// verified, then the bracket is halved until `γ_hi / γ_lo <= 1 + bisection_tol`. A
 /// fixed-`γ` solve that fails for any reason counts as "not feasible" there, so the
@@ -1101,18 +1107,18 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
     let (search, (gamma, gains, report), verification) = match settings.gamma {
         Some(g) => {
             let found = solve_reformulated(model, s, Some(g), rho, &settings.lmi)?;
-            let verification = certify(model, &found, rho)?;
+            let verification = certify(model, &found, rho, 0.0)?;
             (GammaSearch::Fixed, found, verification)
         }
         None => {
             let minimised = solve_reformulated(model, s, None, rho, &settings.lmi)
-                .and_then(|found| certify(model, &found, rho).map(|v| (found, v)));
+                .and_then(|found| certify_minimised(model, found, rho, settings.bisection_tol));
             match minimised {
                 Ok((found, verification)) => (GammaSearch::Minimised, found, verification),
                 Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
                     trials.push(GammaTrial { gamma: f64::NAN, outcome: Err(e.to_string()) });
                     let found = bisect(model, s, rho, settings, &mut trials)?;
-                    let verification = certify(model, &found, rho)?;
+                    let verification = certify(model, &found, rho, 0.0)?;
                     (GammaSearch::Bisection, found, verification)
                 }
                 Err(e) => return Err(e),
@@ -1132,7 +1138,8 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
 }
 
 /// The exact check of [`design`]: the error system of the gains has `l2 gain <= γ`,
-/// `ρ(Φ_e) < 1` and `ρ(Φ_e) <= r` for a bound `r`.
+/// `ρ(Φ_e) < 1` and `ρ(Φ_e) <= r` for a bound `r`; `slack` admits an l2 gain up to
+/// `γ (1 + slack)` (the minimised point, below), 0 elsewhere.
 ///
 /// # Errors
 /// [`DesignError::NotVerified`] if not; [`DesignError::Norm`], [`DesignError::Gain`] from
@@ -1141,10 +1148,11 @@ fn certify(
     model: &FaultBufferModel,
     (gamma, gains, _): &(f64, Gains, Report),
     rho: Option<f64>,
+    slack: f64,
 ) -> Result<Verification, DesignError> {
     let verification = model.verify(gains, &SweepSettings::default())?;
     let r_e = verification.spectral_radius;
-    if verification.l2_gain <= *gamma && r_e < 1.0 && rho.is_none_or(|r| r_e <= r) {
+    if verification.l2_gain <= *gamma * (1.0 + slack) && r_e < 1.0 && rho.is_none_or(|r| r_e <= r) {
         Ok(verification)
     } else {
         Err(DesignError::NotVerified {
@@ -1153,6 +1161,27 @@ fn certify(
             spectral_radius: verification.spectral_radius,
         })
     }
+}
+
+/// The exact check of the minimised point, which admits an l2 gain above the LMI's `γ` by
+/// at most the bisection's tolerance `tol` and then makes that gain the design's `γ`. At
+/// the optimum the LMIs are active and clarabel meets them only to its tolerances, so the
+/// exact l2 gain of its gains may exceed its `γ` slightly (measured: by 1.3e-6 relative,
+/// with one OpenBLAS thread instead of two); the bisection could not certify a `γ` closer
+/// to the optimum than `tol`, so these gains, with their exact l2 gain, are the better
+/// answer.
+///
+/// # Errors
+/// As [`certify`].
+fn certify_minimised(
+    model: &FaultBufferModel,
+    found: (f64, Gains, Report),
+    rho: Option<f64>,
+    tol: f64,
+) -> Result<((f64, Gains, Report), Verification), DesignError> {
+    let verification = certify(model, &found, rho, tol)?;
+    let (gamma, gains, report) = found;
+    Ok(((gamma.max(verification.l2_gain), gains, report), verification))
 }
 
 /// The bisection of [`design`] on `log γ`.
@@ -1353,5 +1382,25 @@ mod tests {
             assert!((small - full).abs() <= 1e-5 * full, "gamma: smaller form {small}, full form {full}");
             assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);
         }
+    }
+
+    /// The minimised point's check admits an l2 gain above the LMI's `γ` by at most the
+    /// tolerance and then reports that gain; beyond the tolerance it refuses. Gains of a
+    /// real design with their exact l2 gain `g`: claimed `γ = g (1 - 1e-6)` passes with
+    /// `γ = g`, claimed `γ = 1.01 g` keeps its `γ`, claimed `γ = 0.97 g` fails at 2 %.
+    #[test]
+    fn minimised_point_is_certified_by_its_exact_l2_gain() {
+        let model = Model::build(ThreeTankParams::default().plant().unwrap(), &ModelSettings::default()).unwrap();
+        let model = FaultBufferModel::build(&model, Residuals::NonShared).unwrap();
+        let d = design(&model, &DesignSettings::default()).unwrap();
+        let g = d.verification.l2_gain;
+        let found = |gamma: f64| (gamma, d.gains.clone(), d.report.clone());
+        let ((gamma, _, _), v) = certify_minimised(&model, found(g * (1.0 - 1e-6)), None, 0.02).unwrap();
+        assert_eq!((gamma, v.l2_gain), (g, g));
+        let ((gamma, _, _), _) = certify_minimised(&model, found(g * 1.01), None, 0.02).unwrap();
+        assert_eq!(gamma, g * 1.01);
+        let err = certify_minimised(&model, found(g * 0.97), None, 0.02).unwrap_err();
+        assert!(matches!(err, DesignError::NotVerified { gamma, .. } if gamma == g * 0.97), "{err}");
+        assert!(certify(&model, &found(g * (1.0 - 1e-6)), None, 0.0).is_err(), "no slack: refused");
     }
 }

@@ -223,6 +223,11 @@ pub struct LmiSettings {
     pub tol_infeas: f64,
     /// Iteration limit. Default 200.
     pub max_iter: u32,
+    /// clarabel's iterative refinement of every KKT solve (`iterative_refinement_enable`).
+    /// Default `true`. It costs about 40 % of a solve of the Theorem 2 LMIs; a caller that
+    /// certifies the answer by other means ([`crate::estimate::design`]: the exact l2 gain)
+    /// can turn it off.
+    pub iterative_refinement: bool,
     /// Time limit of one solve in seconds. Default `f64::INFINITY` (none).
     pub time_limit: f64,
     /// clarabel's progress table on stdout. Default `false`.
@@ -298,6 +303,7 @@ impl Default for LmiSettingsBuilder {
                 tol_feas: 1e-8,
                 tol_infeas: 1e-8,
                 max_iter: 200,
+                iterative_refinement: true,
                 time_limit: f64::INFINITY,
                 verbose: false,
                 check_tol: 1e-6,
@@ -329,6 +335,12 @@ impl LmiSettingsBuilder {
     /// Sets [`LmiSettings::tol_infeas`].
     pub fn tol_infeas(mut self, tol: f64) -> Self {
         self.settings.tol_infeas = tol;
+        self
+    }
+
+    /// Sets [`LmiSettings::iterative_refinement`].
+    pub fn iterative_refinement(mut self, on: bool) -> Self {
+        self.settings.iterative_refinement = on;
         self
     }
 
@@ -1136,6 +1148,7 @@ impl Problem {
         let n = data.c.len();
         let clarabel_settings = DefaultSettingsBuilder::default()
             .max_iter(settings.max_iter)
+            .iterative_refinement_enable(settings.iterative_refinement)
             .time_limit(settings.time_limit)
             .verbose(settings.verbose)
             .tol_gap_abs(settings.tol_gap)

@@ -351,21 +351,30 @@ impl LiftedSystem {
         sigma_max(&re, &im)
     }
 
-    /// The same system without the inputs that reach nothing (zero columns of both `B` and
-    /// `D`) and the outputs that read nothing (zero rows of both `C` and `D`): the response
-    /// loses zero columns and rows, its singular values are the same at every `ω`.
-    fn trimmed(&self) -> LiftedSystem {
-        let inputs: Vec<usize> = (0..self.b.ncols())
-            .filter(|&k| self.b.column(k).iter().chain(self.d.column(k).iter()).any(|&v| v != 0.0))
-            .collect();
-        let outputs: Vec<usize> = (0..self.c.nrows())
-            .filter(|&k| self.c.row(k).iter().chain(self.d.row(k).iter()).any(|&v| v != 0.0))
-            .collect();
+    /// The same response up to isometries on both sides: `[C D]` replaced by `Σ_r V_r^T`
+    /// of its SVD (`U_r^T [C D]`, the output space it reaches), then `[B; D']` by `U_r Σ_r`
+    /// (`[B; D'] V_r`, the input directions it reads). `G^H G` keeps its value through the
+    /// first, `G G^H` through the second, so the singular values of the response are the
+    /// same at every `ω`, up to the numerical rank's threshold. The lifted error system of
+    /// the three-tank design has 48 outputs of rank 33 (copies of buffer samples) and 60
+    /// inputs of rank 30, and every frequency point costs a `30 x 30` Gram matrix instead of
+    /// a `48 x 48` one.
+    fn compressed(&self) -> LiftedSystem {
+        let (n, nw) = (self.a.nrows(), self.b.ncols());
+        let mut out = DMatrix::zeros(self.c.nrows(), n + nw);
+        out.columns_mut(0, n).copy_from(&self.c);
+        out.columns_mut(n, nw).copy_from(&self.d);
+        let out = row_space(out);
+        let r = out.nrows();
+        let mut inp = DMatrix::zeros(n + r, nw);
+        inp.rows_mut(0, n).copy_from(&self.b);
+        inp.rows_mut(n, r).copy_from(&out.columns(n, nw));
+        let inp = row_space(inp.transpose()).transpose();
         LiftedSystem {
             a: self.a.clone(),
-            b: self.b.select_columns(&inputs),
-            c: self.c.select_rows(&outputs),
-            d: self.d.select_rows(&outputs).select_columns(&inputs),
+            b: inp.rows(0, n).into_owned(),
+            c: out.columns(0, n).into_owned(),
+            d: inp.rows(n, r).into_owned(),
         }
     }
 
@@ -394,7 +403,7 @@ impl LiftedSystem {
         }
         grid.sort_by(f64::total_cmp);
         grid.dedup();
-        let sys = self.trimmed();
+        let sys = self.compressed();
         let values = evaluate(&grid, &|w| sys.gain_at(w));
         let mut evaluations = values.len();
         let mut best = (values[0], grid[0]);
@@ -434,6 +443,22 @@ fn sigma_max(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
     };
     let gram = h_re.zip_map(&h_im, Complex::new);
     gram.symmetric_eigenvalues().max().max(0.0).sqrt()
+}
+
+/// `Σ_r V_r^T` of the SVD `m = U Σ V^T` (`r` the numerical rank: singular values above
+/// `max(rows, cols) ε σ_max`): a matrix with `m`'s row space and `(Σ_r V_r^T)^T Σ_r V_r^T =
+/// m^T m`; `0 x cols` for a zero or empty `m`.
+fn row_space(m: DMatrix<f64>) -> DMatrix<f64> {
+    let cols = m.ncols();
+    if m.is_empty() {
+        return DMatrix::zeros(0, cols);
+    }
+    let tol = m.nrows().max(cols) as f64 * f64::EPSILON;
+    let svd = m.svd(false, true);
+    let v_t = svd.v_t.expect("the SVD was asked for V^T");
+    let top = svd.singular_values.max();
+    let keep: Vec<usize> = (0..svd.singular_values.len()).filter(|&k| svd.singular_values[k] > tol * top).collect();
+    DMatrix::from_fn(keep.len(), cols, |r, c| svd.singular_values[keep[r]] * v_t[(keep[r], c)])
 }
 
 /// `f` at every point of `grid`, in order, on up to `available_parallelism` threads (the
@@ -539,20 +564,28 @@ mod tests {
         assert!(evaluate(&[], &|w| w).is_empty());
     }
 
-    /// Trimming drops exactly the zero input columns and zero output rows and keeps the gain.
+    /// Compression drops the zero input and output, the copy of output 0 and the input
+    /// that only repeats input 0, and keeps the response's singular values.
     #[test]
-    fn trimming_keeps_the_response() {
+    fn compression_keeps_the_response() {
         let sys = LiftedSystem {
             a: DMatrix::from_row_slice(2, 2, &[0.5, 0.1, 0.0, -0.3]),
-            b: DMatrix::from_row_slice(2, 3, &[1.0, 0.0, 0.0, 0.5, 0.0, 0.0]),
-            c: DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 0.0, 0.2, 1.0]),
-            d: DMatrix::from_row_slice(3, 3, &[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0]),
+            b: DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0]),
+            c: DMatrix::from_row_slice(4, 2, &[1.0, 0.0, 0.0, 0.0, 0.2, 1.0, 1.0, 0.0]),
+            d: DMatrix::from_row_slice(
+                4,
+                4,
+                &[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2, 0.0, 0.0, 0.3, 0.0],
+            ),
         };
-        let t = sys.trimmed();
-        assert_eq!((t.b.ncols(), t.c.nrows()), (2, 2), "input 1 and output 1 are zero");
+        let t = sys.compressed();
+        assert_eq!((t.b.ncols(), t.c.nrows()), (2, 2), "rank 2 on both sides");
         for w in [0.0, 0.7, 3.0] {
-            assert!((t.gain_at(w) - sys.gain_at(w)).abs() <= 1e-15 * sys.gain_at(w), "omega {w}");
+            let (g, h) = (sys.gain_at(w), t.gain_at(w));
+            assert!((g - h).abs() <= 1e-14 * g, "omega {w}: {g} against {h}");
         }
+        let none = LiftedSystem { d: DMatrix::zeros(0, 4), c: DMatrix::zeros(0, 2), ..sys };
+        assert_eq!(none.compressed().gain_at(0.3), 0.0, "no output");
     }
 
     #[test]
