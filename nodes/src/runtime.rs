@@ -2,8 +2,9 @@
 //! the clock (DESIGN.md section 3) and the slot watchdog.
 //!
 //! A node runs slot by slot. [`NodeCtx::begin`] waits until the clock allows slot `s`:
-//! in `lockstep` until the tick's horizon passes `s`, in `realtime` until the tick of `s`
-//! arrives. Inputs are read by slot with [`In::at`]: in `lockstep` it waits for exactly
+//! in `lockstep` until the tick's horizon passes `s`, in `realtime` until the wall-clock
+//! start of `s`, slot 0's time taken from the first of the clock's beacons (one tick per
+//! period) the node receives. Inputs are read by slot with [`In::at`]: in `lockstep` it waits for exactly
 //! the message of that slot, so a node's output is a pure function of its inputs ordered
 //! by slot and a run over DDS equals the in-process co-simulation; in `realtime` it waits
 //! until the deadline the TDMA schedule gives the sample ([`NodeCtx::deadline_end_of`]) and
@@ -394,8 +395,19 @@ impl<'a> NodeCtx<'a> {
         }
         let realtime = self.suite.mode == Mode::Realtime;
         loop {
-            let allowed = if realtime { self.clock_progress >= s && self.horizon > s } else { self.horizon > s };
-            if allowed {
+            if let (true, Some(slot0)) = (realtime, self.slot0_at) {
+                // Between beacons every node keeps the slots on its own clock.
+                let start = slot0 + Duration::from_secs_f64(s as f64 * self.suite.t_slot());
+                while Instant::now() < start {
+                    if stop_requested() {
+                        return Err(Stopped.into());
+                    }
+                    Timer::at(start.min(Instant::now() + POLL)).await;
+                }
+                self.current = s;
+                return Ok(true);
+            }
+            if !realtime && self.horizon > s {
                 self.current = s;
                 return Ok(true);
             }

@@ -196,11 +196,11 @@ def test_wncs_plays_a_bag_written_by_rosbags(tmp_path, storage):
 
 
 def test_sigkill_during_recording_loses_under_100_ms(tmp_path):
-    """A recorder SIGKILLed while recording 1 kHz slot ticks (realtime, 1 ms slots) loses at
+    """A recorder SIGKILLed while recording tank 1's 1 kHz coupling level (realtime, 1 ms slots) loses at
     most the last 100 ms once `wncs bag recover` has salvaged the bag; a second recorder,
     stopped cleanly, is the reference; the recovered bag opens in rosbags."""
     killed, reference, out = tmp_path / "killed", tmp_path / "reference", tmp_path / "out"
-    select = ["--topic", "^/tdma/slot$", "--topic", "^/clock$"]
+    select = ["--topic", "^/tank1/coupling$"]
     recorders = []
     for bag in (killed, reference):
         p = subprocess.Popen([str(WNCS), "bag", "record", "--launch", str(LAUNCH), "--mode", "realtime",
@@ -210,7 +210,7 @@ def test_sigkill_during_recording_loses_under_100_ms(tmp_path):
     suite = subprocess.Popen([str(WNCS), "launch", str(LAUNCH), "--mode", "realtime", "--out", str(out),
                               "--start-delay", "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                              text=True, env=ENV)
-    time.sleep(2 + 3.5)  # the start delay, then 3.5 s of 1 kHz ticks
+    time.sleep(2 + 3.5)  # the start delay, then 3.5 s of 1 kHz coupling levels
     assert suite.poll() is None, "the run ended before the kill"
     recorders[0].kill()
     t_kill = time.time_ns()
@@ -226,24 +226,25 @@ def test_sigkill_during_recording_loses_under_100_ms(tmp_path):
     assert rec.returncode == 0, rec.stderr
     store = typestore()
 
-    def ticks(bag):
+    def samples(bag):
+        """Receive time by slot of every /tank1/coupling sample (one per 1 ms slot)."""
         with AnyReader([bag], default_typestore=store) as reader:
-            conns = [c for c in reader.connections if c.topic == "/tdma/slot"]
+            conns = [c for c in reader.connections if c.topic == "/tank1/coupling"]
             return {reader.deserialize(raw, c.msgtype).slot: t for c, t, raw in reader.messages(connections=conns)}
 
-    got, ref = ticks(killed), ticks(reference)
+    got, ref = samples(killed), samples(reference)
     assert set(got) <= set(ref)
     lost = [t for slot, t in ref.items() if slot not in got and t <= t_kill]
-    # The reference saw seconds of ticks up to the kill and ticks were still flowing when it came
-    # (at least 200 Hz over its last 500 ms, so a 100 ms loss window holds 20 ticks or more and
+    # The reference saw seconds of samples up to the kill, still flowing when it came
+    # (at least 200 Hz over its last 500 ms, so a 100 ms loss window holds 20 samples or more and
     # cannot hide); the killed bag kept most of them. A loaded machine runs the 1 kHz realtime
-    # suite slower than 1 kHz (3026 ticks on a quiet machine, 2971 and 1357 on loaded ones),
+    # suite slower than 1 kHz (3026 slot ticks in 3.5 s on a quiet machine, 2971 and 1357 on loaded ones, when this test recorded them),
     # so the counts are bounds on the rate, not the nominal 3500.
     before_kill = [t for t in ref.values() if t <= t_kill]
     last_500_ms = [t for t in before_kill if t > t_kill - 500_000_000]
     assert len(before_kill) > 1000 and len(last_500_ms) > 100, (len(before_kill), len(last_500_ms))
     assert len(got) > 0.95 * len(before_kill)
     window_ms = (t_kill - min(lost)) / 1e6 if lost else 0.0
-    print(f"SIGKILL at 1 kHz: {len(lost)} of {len(before_kill)} ticks lost, "
+    print(f"SIGKILL at 1 kHz: {len(lost)} of {len(before_kill)} samples lost, "
           f"the oldest {window_ms:.1f} ms before the kill")
     assert window_ms < 100.0
