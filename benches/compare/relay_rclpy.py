@@ -19,10 +19,12 @@ estimator between the hops.
 Usage (in the ROS environment of scripts/ros-env, inside a private network namespace, as
 scripts/compare runs it):
 
-    relay_rclpy.py --seconds 30 --period-ms 6 --wncs-dds DIR/dds.json
+    relay_rclpy.py --seconds 30 --period-ms 6 --wncs-dds "one process per node=DIR/dds.json" \
+        --wncs-dds "composed=DIR2/dds.json"
 
-prints the section of the table (ours from the `latency_us` of wncs's `dds.json`, theirs
-measured here) and one line `RESULT <json>`. Exit status: 0 measured, 2 a run failed.
+prints the section of the table (ours from the `latency_us` of each wncs run's `dds.json`,
+labelled, theirs measured here), the targets for each wncs run, and one line
+`RESULT <json>`. Exit status: 0 measured, 2 a run failed.
 """
 
 import argparse
@@ -157,20 +159,28 @@ def main():
     p.add_argument("--latencies", help=argparse.SUPPRESS)
     p.add_argument("--seconds", type=float, default=30.0, help="length of the rclpy run")
     p.add_argument("--period-ms", type=float, default=6.0, help="the sensor's sampling period")
-    p.add_argument("--wncs-dds", help="dds.json of the wncs realtime run to compare with")
+    p.add_argument("--wncs-dds", action="append", default=[], metavar="[LABEL=]FILE",
+                   help="dds.json of a wncs realtime run to compare with (repeatable)")
     p.add_argument("--workdir", default=".", help="directory for the latency file")
     args = p.parse_args()
     if args.role:
         return run_role(args.role, args)
 
-    try:
-        with open(args.wncs_dds) as f:
-            dds = json.load(f)
-        ours = dds["latency_us"]
-        if not ours:
-            raise KeyError("latency_us is empty")
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        print(f"relay_rclpy: {args.wncs_dds}: no latency_us ({e})", file=sys.stderr)
+    runs = []
+    for spec in args.wncs_dds:
+        label, _, path = spec.rpartition("=")
+        try:
+            with open(path) as f:
+                dds = json.load(f)
+            ours = dds["latency_us"]
+            if not ours:
+                raise KeyError("latency_us is empty")
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            print(f"relay_rclpy: {path}: no latency_us ({e})", file=sys.stderr)
+            return 2
+        runs.append((label or "wncs", ours, dds.get("latency_samples", "-")))
+    if not runs:
+        print("relay_rclpy: no --wncs-dds run to compare with", file=sys.stderr)
         return 2
     try:
         xs = measure(args)
@@ -178,21 +188,26 @@ def main():
         print(f"relay_rclpy: {e}", file=sys.stderr)
         return 2
     theirs = quantiles(xs)
-    ratio = theirs[1] / ours[1]
     verdict = lambda ok: "pass" if ok else "miss"  # noqa: E731
     print("| sensor -> estimate -> supervisor, realtime, loopback | p50 | p99 | max | samples |")
     print("| --- | --- | --- | --- | --- |")
-    print(f"| wncs (tank -> coordinator -> mcu -> supervisor) | {ours[0]:.0f} us | {ours[1]:.0f} us "
-          f"| {ours[2]:.0f} us | {dds.get('latency_samples', '-')} |")
-    print(f"| rclpy relays (sensor -> coordinator -> estimator -> supervisor) | {theirs[0]:.0f} us "
-          f"| {theirs[1]:.0f} us | {theirs[2]:.0f} us | {len(xs)} |")
+    for label, ours, samples in runs:
+        print(f"| wncs, {label} (tank -> coordinator -> mcu -> supervisor) | {ours[0]:.0f} us | {ours[1]:.0f} us "
+              f"| {ours[2]:.0f} us | {samples} |")
+    print(f"| rclpy relays, one process per node (sensor -> coordinator -> estimator -> supervisor) "
+          f"| {theirs[0]:.0f} us | {theirs[1]:.0f} us | {theirs[2]:.0f} us | {len(xs)} |")
     print()
-    print(f"p99 ratio rclpy / wncs: {ratio:.2f} (target >= {TARGET_RATIO:g}: {verdict(ratio >= TARGET_RATIO)}); "
-          f"wncs p99 {ours[1]:.0f} us (target < {TARGET_P99_US:.0f} us: {verdict(ours[1] < TARGET_P99_US)})")
-    result = {"wncs_us": ours, "rclpy_us": list(theirs), "rclpy_samples": len(xs), "p99_ratio": ratio}
+    result = {"rclpy_us": list(theirs), "rclpy_samples": len(xs), "wncs": []}
+    figures = []
+    for label, ours, _ in runs:
+        ratio = theirs[1] / ours[1]
+        print(f"wncs, {label}: p99 ratio rclpy / wncs {ratio:.2f} (target >= {TARGET_RATIO:g}: "
+              f"{verdict(ratio >= TARGET_RATIO)}); p99 {ours[1]:.0f} us (target < {TARGET_P99_US:.0f} us: "
+              f"{verdict(ours[1] < TARGET_P99_US)})")
+        result["wncs"].append({"label": label, "wncs_us": ours, "p99_ratio": ratio})
+        figures.append({"comparison": f"DDS path p99, {label}", "wncs_s": ours[1] * 1e-6,
+                        "theirs_s": theirs[1] * 1e-6, "theirs": "rclpy relays"})
     print("RESULT " + json.dumps(result))
-    figures = [{"comparison": "DDS path p99", "wncs_s": ours[1] * 1e-6, "theirs_s": theirs[1] * 1e-6,
-                "theirs": "rclpy relays"}]
     with open(os.path.join(args.workdir, "figures_relay.json"), "w") as f:
         json.dump(figures, f)
     return 0
