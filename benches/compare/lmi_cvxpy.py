@@ -184,7 +184,7 @@ def lifted(units, q):
 def l2_gain(units, q, grid=2048):
     """The exact l2 gain of the error system with gains q: the H-infinity norm of the lifted
     system, largest singular value over a uniform grid of [0, pi] and the angles of Phi's
-    eigenvalues, refined by scipy's bounded scalar search around the best point."""
+    eigenvalues, refined by scipy's bounded scalar search around every local maximum."""
     phi, b, c, d = lifted(units, q)
     if max(abs(np.linalg.eigvals(phi))) >= 1:
         return float("inf")
@@ -192,11 +192,17 @@ def l2_gain(units, q, grid=2048):
     gain = lambda w: np.linalg.svd(c @ np.linalg.solve(np.exp(1j * w) * eye - phi, b) + d, compute_uv=False)[0]
     omegas = np.unique(np.concatenate([np.linspace(0, np.pi, grid + 1), np.abs(np.angle(np.linalg.eigvals(phi)))]))
     values = [gain(w) for w in omegas]
-    k = int(np.argmax(values))
-    lo, hi = omegas[max(k - 1, 0)], omegas[min(k + 1, len(omegas) - 1)]
-    best = optimize.minimize_scalar(lambda w: -gain(w), bounds=(lo, hi), method="bounded",
-                                    options={"xatol": 1e-12})
-    return max(values[k], -best.fun)
+    best = max(values)
+    last = len(omegas) - 1
+    for k in range(len(omegas)):  # every local maximum of the grid, refined in its bracket
+        if values[k] < values[max(k - 1, 0)] or values[k] < values[min(k + 1, last)]:
+            continue
+        lo, hi = omegas[max(k - 1, 0)], omegas[min(k + 1, last)]
+        if hi > lo:
+            found = optimize.minimize_scalar(lambda w: -gain(w), bounds=(lo, hi), method="bounded",
+                                             options={"xatol": 1e-12})
+            best = max(best, -found.fun)
+    return best
 
 
 def compare(case, runs, eps):
@@ -234,7 +240,7 @@ def print_table(rows, runs, eps):
           f"+ Clarabel {clarabel.__version__} (cvxpy margin {'non-strict' if eps == 0 else eps}; "
           f"medians, wncs {len(rows[0]['wncs']['seconds_all'])} runs, cvxpy {runs})")
     print("| scenario | gamma wncs (certified) | cvxpy: mu^(1/2) / l2 gain of its gains | rel. diff | "
-          "wncs l2 gain in numpy | decisions wncs / cvxpy | LMI rows wncs / cvxpy | iterations "
+          "wncs l2 gain: numpy's rel. diff | decisions wncs / cvxpy | LMI rows wncs / cvxpy | iterations "
           "| clarabel s wncs / cvxpy | end to end s wncs / cvxpy | ratio |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     fmt = lambda v, f: "-" if v is None else format(v, f)
@@ -277,7 +283,11 @@ def main():
     if not cases:
         print(f"lmi_cvxpy: {args.dir / 'lmi.json'}: no scenario", file=sys.stderr)
         return 2
-    rows = [compare(c, args.repeats, args.eps) for c in cases]
+    try:
+        rows = [compare(c, args.repeats, args.eps) for c in cases]
+    except (InputError, KeyError, TypeError, np.linalg.LinAlgError) as e:
+        print(f"lmi_cvxpy: {args.dir / 'lmi.json'}: {type(e).__name__}: {e}", file=sys.stderr)
+        return 2
     print_table(rows, args.repeats, args.eps)
     figures = [{"comparison": f"LMI design, {r['scenario'].removeprefix('decentralized_sensor_')}",
                 "wncs_s": r["wncs"]["seconds"], "theirs_s": r["cvxpy"]["seconds"], "theirs": "cvxpy + Clarabel"}

@@ -168,7 +168,9 @@ def main():
 
     runs = []
     for spec in args.wncs_dds:
-        label, _, path = spec.rpartition("=")
+        label, sep, path = spec.partition("=")
+        if not sep:
+            label, path = "", spec
         try:
             with open(path) as f:
                 dds = json.load(f)

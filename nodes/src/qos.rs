@@ -12,10 +12,10 @@
 //!   TransientLocal, so a supervisor dashboard that joins late sees the current alarms.
 //! * The nodes' acks are Reliable and TransientLocal, and so are the clock's ticks in
 //!   `lockstep`: a node that starts after the clock still gets the latest tick.
-//! * In `realtime` the ticks are BestEffort, KeepLast(1): each tick carries the clock's
-//!   progress, so the next tick makes good a lost one. A Reliable reader would hold every
-//!   later tick until the lost one is repaired (RustDDS repairs on its heartbeat, 100 ms),
-//!   and the nodes behind a lossy link would stall by a hundred slots at every loss.
+//! * In `realtime` the ticks (one beacon per period) are BestEffort, KeepLast(1): a node
+//!   keeps its slots on its own clock from the earliest beacon it has seen, so the next
+//!   beacon makes good a lost one. A Reliable reader would hold every later beacon until
+//!   the lost one is repaired (RustDDS repairs on its heartbeat, 100 ms).
 //!
 //! Liveliness is Automatic with a lease of [`lease`] (three periods, at least 1 s), the
 //! time after which the supervisor calls a silent estimator STALE.

@@ -395,8 +395,15 @@ impl<'a> NodeCtx<'a> {
         }
         let realtime = self.suite.mode == Mode::Realtime;
         loop {
-            if let (true, Some(slot0)) = (realtime, self.slot0_at) {
-                // Between beacons every node keeps the slots on its own clock.
+            if let (true, Some(_)) = (realtime, self.slot0_at) {
+                // Between beacons every node keeps the slots on its own clock; at each
+                // slot's start it reads the beacons that came meanwhile (within a slot of
+                // their arrival, so the earliest estimate of slot 0 improves).
+                let ticks = self.ticks.as_mut().ok_or_else(|| anyhow!("the clock does not wait for ticks"))?;
+                for t in ticks.drain()? {
+                    self.tick(&t);
+                }
+                let slot0 = self.slot0_at.unwrap_or_else(Instant::now);
                 let start = slot0 + Duration::from_secs_f64(s as f64 * self.suite.t_slot());
                 while Instant::now() < start {
                     if stop_requested() {
@@ -425,18 +432,22 @@ impl<'a> NodeCtx<'a> {
     }
 
     /// Takes in a tick of this run's clock (a tick of another run, with another end, is
-    /// ignored). Realtime: the wall-clock time of slot 0 follows from the first tick, so
-    /// a node that falls behind has deadlines of the slots it works on, not of the tick
-    /// it happened to read last.
+    /// ignored). Realtime: the wall-clock time of slot 0 follows from the beacons, each
+    /// giving the time it is read minus its slot's offset; a beacon can only be read late,
+    /// so the earliest of them is kept (a node whose first beacon was delayed catches up
+    /// at a later one, read within a slot of its arrival by [`NodeCtx::begin`]). A node that falls behind has deadlines of the slots it works on, not of the
+    /// tick it happened to read last.
     fn tick(&mut self, t: &SlotTick) {
         if t.end_slot != self.suite.end_slot || t.slot > self.suite.end_slot {
             return;
         }
         self.horizon = self.horizon.max(t.horizon.min(self.suite.end_slot));
         self.clock_progress = self.clock_progress.max(t.slot);
-        if self.slot0_at.is_none() {
+        if t.slot < self.suite.end_slot {
             let since = Duration::from_secs_f64(t.slot as f64 * self.suite.t_slot());
-            self.slot0_at = Instant::now().checked_sub(since);
+            if let Some(at) = Instant::now().checked_sub(since) {
+                self.slot0_at = Some(self.slot0_at.map_or(at, |s| s.min(at)));
+            }
         }
     }
 

@@ -935,8 +935,8 @@ pub struct GammaTrial {
 #[derive(Debug, Clone)]
 pub struct Design {
     /// The `γ` the LMIs certify (given, minimised or the bisection's upper end); minimised,
-    /// the exact l2 gain of the gains where clarabel's point misses the active LMIs and that
-    /// gain exceeds the LMI's `γ` (by at most [`DesignSettings::bisection_tol`]).
+    /// the exact l2 gain of the gains (the frequency sweep's value) wherever that exceeds
+    /// clarabel's `γ`, by at most [`DesignSettings::bisection_tol`] relative.
     pub gamma: f64,
     /// How `γ` was found.
     pub search: GammaSearch,

@@ -10,10 +10,12 @@
 //!   receives and starts every later slot on its own clock ([`NodeCtx::begin`]), as the
 //!   stations of a TDMA network keep their slots between beacons. A tick (and a `/clock`,
 //!   which ros2-client's spinner of every node subscribes) per slot cost two DDS samples
-//!   to every node every millisecond: measured on the composed three-tank suite, 12.2 s
-//!   of CPU per 10 s of run against 7.5 s with beacons, and a sensor-to-estimate p99 of
-//!   1.59 ms against 1.11 ms. The nodes' acknowledgements are only watched. The ticks are
-//!   BestEffort there (a lost beacon is made good by the next), so the end is repeated.
+//!   to every node every millisecond: measured over 15 s runs of the three-tank suite,
+//!   25 s of CPU against 16 s with beacons one process per node (and a sensor-to-estimate
+//!   p99 of 2.8-4.8 ms against 1.7-2.4 ms), 18 s against 12 s composed (BENCHMARKS.md).
+//!   The nodes' acknowledgements are only watched. The ticks are BestEffort there (a lost
+//!   beacon is made good by the next), so the end, said when the last period is over, is
+//!   repeated.
 //!
 //! Both publish `/clock` (rosgraph_msgs/Clock, sim time `slot * T_slot`) with every tick,
 //! for `use_sim_time` tools: in realtime once per period. The clock's own figures (ticks, wall time, realtime
@@ -161,8 +163,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
                     break;
                 }
                 let due = t0 + Duration::from_secs_f64(slot as f64 * t_slot);
-                if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                    std::thread::sleep(wait);
+                if sleep_until(due) {
+                    break;
                 }
                 send(slot, (slot + spp).min(end))?;
                 let lateness = Instant::now().saturating_duration_since(due).as_secs_f64();
@@ -173,6 +175,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
                 worst = worst.max(lateness * 1e6);
                 acks.drain()?;
             }
+            // The end is said when the last period is over, not at its beacon.
+            sleep_until(t0 + Duration::from_secs_f64(end as f64 * t_slot));
             send(end, end)?;
             let total: u64 = late.iter().sum();
             let q = |p: f64| {
@@ -206,4 +210,17 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
         }
     }
     Ok(report)
+}
+
+/// Sleeps until `due` in steps of at most 100 ms (a period can be long), so that a stop
+/// request (SIGINT/SIGTERM) acts within 100 ms; returns whether one came.
+fn sleep_until(due: Instant) -> bool {
+    while let Some(wait) = due.checked_duration_since(Instant::now()) {
+        if stop_requested() {
+            request_stop();
+            return true;
+        }
+        std::thread::sleep(wait.min(Duration::from_millis(100)));
+    }
+    false
 }
