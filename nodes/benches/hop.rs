@@ -172,6 +172,7 @@ fn ping_pong(q: &QosProfile, rounds: usize) -> Result<(Vec<f64>, usize)> {
         for seq in 0..=total {
             let sent = Instant::now();
             ping.publisher.publish(sample(seq)).map_err(|e| anyhow!("ping: {e:?}"))?;
+            let mut tries = 1;
             loop {
                 let take = async { Some(ping.subscription.async_take().await) };
                 let timer = async {
@@ -182,7 +183,9 @@ fn ping_pong(q: &QosProfile, rounds: usize) -> Result<(Vec<f64>, usize)> {
                     Some(Ok((m, _))) if m.slot == seq => break,
                     Some(Ok(_)) => continue, // the echo of a ping sent again
                     Some(Err(e)) => bail!("ping: {e:?}"),
+                    None if tries == 50 => bail!("no echo of ping {seq} after {tries} tries"),
                     None => {
+                        tries += 1;
                         resent += 1;
                         ping.publisher.publish(sample(seq)).map_err(|e| anyhow!("ping: {e:?}"))?;
                     }

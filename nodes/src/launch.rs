@@ -24,6 +24,7 @@
 
 use crate::node::supervisor::SupervisorSettings;
 use crate::node::Outcome;
+use crate::runtime::NotReady;
 use crate::suite::{Role, Suite};
 use crate::{context, runtime, Mode};
 use anyhow::{anyhow, Context as _, Result};
@@ -276,10 +277,37 @@ pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsStrin
     args
 }
 
+/// How many times [`run_processes`] starts a suite whose clock found nodes not ready.
+const START_ATTEMPTS: usize = 3;
+
 /// Runs every node of `launch` as its own process (`exe node ...`); returns the names of
 /// the nodes that failed (empty: all exited 0). `keep_going`: a node's death is reported
-/// but does not stop the others.
+/// but does not stop the others. A suite whose clock exits with [`NotReady::EXIT_CODE`]
+/// (some node never became ready: nothing has run yet) is stopped and started again, up
+/// to [`START_ATTEMPTS`] times in all.
 pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going: bool) -> Result<Vec<String>> {
+    let mut attempt = 1;
+    loop {
+        let (failed, not_ready) = run_processes_once(exe, launch, out, keep_going)?;
+        if !not_ready || attempt == START_ATTEMPTS || runtime::stop_requested() {
+            return Ok(failed);
+        }
+        attempt += 1;
+        eprintln!(
+            "[launch] the suite did not start (a node never became ready; RustDDS's start-up deadlock, see \
+             runtime::NotReady): starting every node again, attempt {attempt} of {START_ATTEMPTS}"
+        );
+    }
+}
+
+/// One start of [`run_processes`]: the failed nodes, and whether the clock exited with
+/// [`NotReady::EXIT_CODE`] (then every node is stopped, `keep_going` or not).
+fn run_processes_once(
+    exe: &Path,
+    launch: &Launch,
+    out: Option<&Path>,
+    keep_going: bool,
+) -> Result<(Vec<String>, bool)> {
     let (tx, rx) = mpsc::channel::<Line>();
     let mut procs = Vec::new();
     for &role in launch.suite.roles() {
@@ -313,6 +341,7 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
     }
     drop(tx);
     let mut failed = Vec::new();
+    let mut not_ready = false;
     let mut stopping: Option<Instant> = None;
     loop {
         while let Ok(line) = rx.recv_timeout(Duration::from_millis(50)) {
@@ -325,6 +354,10 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
             if let Some(status) = p.child.try_wait()? {
                 p.status = Some(status);
+                if p.role == Role::Clock && status.code() == Some(i32::from(NotReady::EXIT_CODE)) {
+                    not_ready = true;
+                    stopping.get_or_insert_with(Instant::now);
+                }
                 if !status.success() && stopping.is_none() {
                     eprintln!("[launch] node {} died ({status})", p.role.name());
                     failed.push(p.role.name());
@@ -354,5 +387,5 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
             std::thread::sleep(Duration::from_millis(100));
         }
     }
-    Ok(failed)
+    Ok((failed, not_ready))
 }

@@ -48,6 +48,32 @@ impl std::fmt::Display for Stopped {
 
 impl std::error::Error for Stopped {}
 
+/// The clock's error when some nodes never reported ready: the suite did not start, and
+/// nothing of the run has happened yet. A node process exits with [`NotReady::EXIT_CODE`]
+/// on it, and the launcher starts the suite again ([`crate::launch::run_processes`]):
+/// RustDDS 0.15.1 (the newest release) can deadlock while a participant creates its
+/// endpoints (its discovery thread holds the discovery database's lock while it blocks on
+/// a full channel to the event loop, which waits for that lock; fixed upstream in
+/// Atostek/RustDDS#440, not released), and such a node never becomes ready.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct NotReady {
+    /// The nodes that never reported ready.
+    pub nodes: Vec<String>,
+}
+
+impl NotReady {
+    /// The exit code of a node process whose clock gave up waiting for the others.
+    pub const EXIT_CODE: u8 = 3;
+}
+
+impl std::fmt::Display for NotReady {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "nodes not ready after 60 s: {:?}", self.nodes)
+    }
+}
+
+impl std::error::Error for NotReady {}
+
 /// How often a blocked wait looks at the stop flag.
 const POLL: Duration = Duration::from_millis(100);
 

@@ -19,7 +19,7 @@ use std::time::Instant;
 use wncs::params::InputError;
 use wncs_nodes::launch::{handle_signals, node_args, run_composed, run_node, run_processes, Launch, Overrides};
 use wncs_nodes::recorder::RecordOptions;
-use wncs_nodes::runtime::Stopped;
+use wncs_nodes::runtime::{NotReady, Stopped};
 use wncs_nodes::suite::Role;
 use wncs_nodes::Mode;
 
@@ -327,6 +327,10 @@ fn main() -> ExitCode {
         Err(e) if e.downcast_ref::<Stopped>().is_some() => {
             eprintln!("wncs-node: stopped");
             ExitCode::from(130)
+        }
+        Err(e) if e.downcast_ref::<NotReady>().is_some() => {
+            eprintln!("wncs-node: {e:#}");
+            ExitCode::from(NotReady::EXIT_CODE)
         }
         Err(e) => {
             eprintln!("wncs-node: {e:#}");

@@ -21,7 +21,7 @@
 //! for `use_sim_time` tools: in realtime once per period. The clock's own figures (ticks, wall time, realtime
 //! slot jitter) come back in [`ClockReport`].
 
-use crate::runtime::{request_stop, stop_requested, In, NodeCtx, Out, Stopped};
+use crate::runtime::{request_stop, stop_requested, In, NodeCtx, NotReady, Out, Stopped};
 use crate::suite::topic;
 use crate::Mode;
 use anyhow::Result;
@@ -87,8 +87,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             }
         }
         if started.elapsed() > Duration::from_secs(60) {
-            let missing: Vec<&String> = nodes.iter().filter(|n| !progress.contains_key(*n)).collect();
-            anyhow::bail!("nodes not ready after 60 s: {missing:?}");
+            let missing = nodes.iter().filter(|n| !progress.contains_key(*n)).cloned().collect();
+            return Err(NotReady { nodes: missing }.into());
         }
     }
     // The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.

@@ -1,0 +1,72 @@
+//! The launcher starts a suite again when its clock found nodes not ready
+//! (`runtime::NotReady`, RustDDS's start-up deadlock): tested with a stand-in for
+//! `wncs-node` whose clock gives up on the first start and whose nodes stop on SIGTERM.
+
+use std::path::{Path, PathBuf};
+use wncs_nodes::launch::{run_processes, Launch, Overrides};
+use wncs_nodes::runtime::NotReady;
+
+/// A stand-in `wncs-node`: every invocation appends its node name to `starts`, and its
+/// count there is its attempt. In the first `fail` attempts the clock exits with
+/// `NotReady::EXIT_CODE` and every other node waits for SIGTERM from the launcher; after
+/// them every node exits 0.
+fn stand_in(dir: &Path, fail: usize) -> PathBuf {
+    let exe = dir.join("wncs-node");
+    let starts = dir.join("starts");
+    let script = format!(
+        "#!/bin/sh\n\
+         node=$(echo \"$@\" | sed 's/.*--node \\([^ ]*\\).*/\\1/')\n\
+         echo \"$node\" >> {starts}\n\
+         attempt=$(grep -c \"^$node\\$\" {starts})\n\
+         if [ \"$attempt\" -gt {fail} ]; then exit 0; fi\n\
+         if [ \"$node\" = clock ]; then echo 'nodes not ready after 60 s: [\"coordinator1\"]' >&2; exit {code}; fi\n\
+         trap 'exit 143' TERM\n\
+         while :; do sleep 0.05; done\n",
+        starts = starts.display(),
+        fail = fail,
+        code = NotReady::EXIT_CODE,
+    );
+    std::fs::write(&exe, script).unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    exe
+}
+
+/// A launch file of the tests' data (its scenario is what the stand-in's arguments name).
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
+}
+
+fn starts(dir: &Path, node: &str) -> usize {
+    std::fs::read_to_string(dir.join("starts")).unwrap().lines().filter(|l| *l == node).count()
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("wncs-restart-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// One failed start: every node is stopped and started again, and the run succeeds.
+#[test]
+fn a_suite_whose_nodes_were_not_ready_is_started_again() {
+    let dir = tempdir("once");
+    let exe = stand_in(&dir, 1);
+    let launch = Launch::load(&data("decentralized_short_launch.yaml"), &Overrides::default()).unwrap();
+    let failed = run_processes(&exe, &launch, None, false).unwrap();
+    assert!(failed.is_empty(), "failed: {failed:?}");
+    assert_eq!(starts(&dir, "clock"), 2, "started twice");
+    assert_eq!(starts(&dir, "supervisor"), 2, "every node started twice");
+}
+
+/// A suite that never starts is given up after three starts, with the clock failed.
+#[test]
+fn a_suite_that_never_starts_is_given_up_after_three_starts() {
+    let dir = tempdir("never");
+    let exe = stand_in(&dir, 10);
+    let launch = Launch::load(&data("decentralized_short_launch.yaml"), &Overrides::default()).unwrap();
+    let failed = run_processes(&exe, &launch, None, true).unwrap();
+    assert!(failed.contains(&"clock".to_string()), "failed: {failed:?}");
+    assert_eq!(starts(&dir, "clock"), 3);
+}
