@@ -3,9 +3,9 @@
 //!
 //! A node runs slot by slot. [`NodeCtx::begin`] waits until the clock allows slot `s`:
 //! in `lockstep` until the tick's horizon passes `s`, in `realtime` until the wall-clock
-//! start of `s`, slot 0's time taken from the first of the clock's beacons (one tick per
-//! period) the node receives. Inputs are read by slot with [`In::at`]: in `lockstep` it waits for exactly
-//! the message of that slot, so a node's output is a pure function of its inputs ordered
+//! start of `s`, slot 0's time taken from the earliest of the clock's beacons (one tick
+//! per period) the node has read. Inputs are read by slot with [`In::at`]: in `lockstep`
+//! it waits for exactly the message of that slot, so a node's output is a pure function of its inputs ordered
 //! by slot and a run over DDS equals the in-process co-simulation; in `realtime` it waits
 //! until the deadline the TDMA schedule gives the sample ([`NodeCtx::deadline_end_of`]) and
 //! returns `None` for a sample that did not come: that is the watchdog, and the estimator
@@ -421,15 +421,13 @@ impl<'a> NodeCtx<'a> {
         }
         let realtime = self.suite.mode == Mode::Realtime;
         loop {
-            if let (true, Some(_)) = (realtime, self.slot0_at) {
-                // Between beacons every node keeps the slots on its own clock; at each
-                // slot's start it reads the beacons that came meanwhile (within a slot of
-                // their arrival, so the earliest estimate of slot 0 improves).
-                let ticks = self.ticks.as_mut().ok_or_else(|| anyhow!("the clock does not wait for ticks"))?;
-                for t in ticks.drain()? {
-                    self.tick(&t);
-                }
-                let slot0 = self.slot0_at.unwrap_or_else(Instant::now);
+            if realtime {
+                // At each slot's start the beacons that came meanwhile (read within a slot
+                // of their arrival, so the earliest estimate of slot 0 improves).
+                self.drain_ticks()?;
+            }
+            if let (true, Some(slot0)) = (realtime, self.slot0_at) {
+                // Between beacons every node keeps the slots on its own clock.
                 let start = slot0 + Duration::from_secs_f64(s as f64 * self.suite.t_slot());
                 while Instant::now() < start {
                     if stop_requested() {
@@ -461,8 +459,9 @@ impl<'a> NodeCtx<'a> {
     /// ignored). Realtime: the wall-clock time of slot 0 follows from the beacons, each
     /// giving the time it is read minus its slot's offset; a beacon can only be read late,
     /// so the earliest of them is kept (a node whose first beacon was delayed catches up
-    /// at a later one, read within a slot of its arrival by [`NodeCtx::begin`]). A node that falls behind has deadlines of the slots it works on, not of the
-    /// tick it happened to read last.
+    /// at a later one, read within a slot of its arrival by [`NodeCtx::begin`]). A node
+    /// that falls behind has deadlines of the slots it works on, not of the tick it
+    /// happened to read last.
     fn tick(&mut self, t: &SlotTick) {
         if t.end_slot != self.suite.end_slot || t.slot > self.suite.end_slot {
             return;
@@ -530,12 +529,18 @@ impl<'a> NodeCtx<'a> {
         if stop_requested() {
             return Err(Stopped.into());
         }
+        self.drain_ticks()?;
+        Ok(self.clock_progress >= self.suite.end_slot)
+    }
+
+    /// Takes in every tick that has already arrived, without waiting.
+    fn drain_ticks(&mut self) -> Result<()> {
         if let Some(ticks) = self.ticks.as_mut() {
             for t in ticks.drain()? {
                 self.tick(&t);
             }
         }
-        Ok(self.clock_progress >= self.suite.end_slot)
+        Ok(())
     }
 
     /// After the last slot: waits (up to 10 s) until the clock reports that every node

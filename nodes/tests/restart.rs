@@ -48,13 +48,20 @@ fn tempdir(name: &str) -> PathBuf {
     d
 }
 
+/// `run_processes` on a short launch with the stand-in that fails `fail` starts: its
+/// directory (with `starts`) and the failed nodes.
+fn launch_with_stand_in(name: &str, fail: usize, keep_going: bool) -> (PathBuf, Vec<String>) {
+    let dir = tempdir(name);
+    let exe = stand_in(&dir, fail);
+    let launch = Launch::load(&data("decentralized_short_launch.yaml"), &Overrides::default()).unwrap();
+    let failed = run_processes(&exe, &launch, None, keep_going).unwrap();
+    (dir, failed)
+}
+
 /// One failed start: every node is stopped and started again, and the run succeeds.
 #[test]
 fn a_suite_whose_nodes_were_not_ready_is_started_again() {
-    let dir = tempdir("once");
-    let exe = stand_in(&dir, 1);
-    let launch = Launch::load(&data("decentralized_short_launch.yaml"), &Overrides::default()).unwrap();
-    let failed = run_processes(&exe, &launch, None, false).unwrap();
+    let (dir, failed) = launch_with_stand_in("once", 1, false);
     assert!(failed.is_empty(), "failed: {failed:?}");
     assert_eq!(starts(&dir, "clock"), 2, "started twice");
     assert_eq!(starts(&dir, "supervisor"), 2, "every node started twice");
@@ -63,10 +70,7 @@ fn a_suite_whose_nodes_were_not_ready_is_started_again() {
 /// A suite that never starts is given up after three starts, with the clock failed.
 #[test]
 fn a_suite_that_never_starts_is_given_up_after_three_starts() {
-    let dir = tempdir("never");
-    let exe = stand_in(&dir, 10);
-    let launch = Launch::load(&data("decentralized_short_launch.yaml"), &Overrides::default()).unwrap();
-    let failed = run_processes(&exe, &launch, None, true).unwrap();
+    let (dir, failed) = launch_with_stand_in("never", 10, true);
     assert!(failed.contains(&"clock".to_string()), "failed: {failed:?}");
     assert_eq!(starts(&dir, "clock"), 3);
 }

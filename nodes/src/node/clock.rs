@@ -18,8 +18,8 @@
 //!   repeated.
 //!
 //! Both publish `/clock` (rosgraph_msgs/Clock, sim time `slot * T_slot`) with every tick,
-//! for `use_sim_time` tools: in realtime once per period. The clock's own figures (ticks, wall time, realtime
-//! slot jitter) come back in [`ClockReport`].
+//! for `use_sim_time` tools: in realtime once per period. The clock's own figures (ticks,
+//! wall time, realtime beacon jitter) come back in [`ClockReport`].
 
 use crate::runtime::{request_stop, stop_requested, In, NodeCtx, NotReady, Out, Stopped};
 use crate::suite::topic;
