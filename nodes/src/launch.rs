@@ -7,6 +7,7 @@
 //!   periods: 20000            # optional: the scenario's by default
 //!   composed: false           # true: every node in one process
 //!   start_delay_s: 0          # wait before the first slot (for outside tools to attach)
+//!   ready_timeout_s: 60       # the clock gives up on nodes not ready by then (a restart)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
 //!   fault_injector:           # optional: proxy these topics (their producers write <topic>_raw)
 //!     topics: [/tank2/level, /pump1/command]
@@ -56,9 +57,15 @@ struct LaunchSpec {
     composed: bool,
     #[serde(default)]
     start_delay_s: f64,
+    #[serde(default = "default_ready_timeout_s")]
+    ready_timeout_s: f64,
     fault_injector: Option<InjectorSpec>,
     #[serde(default)]
     supervisor: SupervisorSettings,
+}
+
+fn default_ready_timeout_s() -> f64 {
+    60.0
 }
 
 /// The launch file's `fault_injector:` block.
@@ -124,6 +131,10 @@ impl Launch {
         }
         let mut suite = Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods);
         suite.start_delay = std::time::Duration::from_secs_f64(delay);
+        if !(1.0..=3600.0).contains(&spec.ready_timeout_s) {
+            return Err(InputError::new(file, "launch.ready_timeout_s", "must be within 1..=3600 s"));
+        }
+        suite.ready_timeout = std::time::Duration::from_secs_f64(spec.ready_timeout_s);
         if let Some(inj) = spec.fault_injector {
             let injections = match &inj.faults {
                 Some(f) => load_faults(&base.join(f))?,

@@ -48,8 +48,9 @@ impl std::fmt::Display for Stopped {
 
 impl std::error::Error for Stopped {}
 
-/// The clock's error when some nodes never reported ready: the suite did not start, and
-/// nothing of the run has happened yet. A node process exits with [`NotReady::EXIT_CODE`]
+/// The clock's error when the suite was not ready within the launch file's
+/// `ready_timeout_s`: some node never matched the clock's topics or never reported ready.
+/// The suite did not start, and nothing of the run has happened yet. A node process exits with [`NotReady::EXIT_CODE`]
 /// on it, and the launcher starts the suite again ([`crate::launch::run_processes`]):
 /// RustDDS 0.15.1 (the newest release) can deadlock while a participant creates its
 /// endpoints (its discovery thread holds the discovery database's lock while it blocks on
@@ -57,8 +58,11 @@ impl std::error::Error for Stopped {}
 /// Atostek/RustDDS#440, not released), and such a node never becomes ready.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NotReady {
-    /// The nodes that never reported ready.
-    pub nodes: Vec<String>,
+    /// How long the clock waited.
+    pub after: Duration,
+    /// What was missing: the clock's endpoints still short of peers (`topic (have/want)`),
+    /// or the nodes that never reported ready.
+    pub missing: Vec<String>,
 }
 
 impl NotReady {
@@ -68,7 +72,7 @@ impl NotReady {
 
 impl std::fmt::Display for NotReady {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "nodes not ready after 60 s: {:?}", self.nodes)
+        write!(f, "the suite was not ready after {:.1} s: {}", self.after.as_secs_f64(), self.missing.join(", "))
     }
 }
 
@@ -373,6 +377,13 @@ impl<'a> NodeCtx<'a> {
     /// Waits until every endpoint has matched the peers the suite expects (so that no
     /// lockstep sample is sent before its readers exist), then tells the clock.
     pub async fn ready(&mut self, endpoints: &[&dyn Endpoint]) -> Result<()> {
+        self.ready_by(endpoints, None).await
+    }
+
+    /// [`Self::ready`], giving up at `deadline` with [`NotReady`] naming the endpoints
+    /// still short of peers (the clock's wait: a node whose participant deadlocked at
+    /// start-up never matches them).
+    pub async fn ready_by(&mut self, endpoints: &[&dyn Endpoint], deadline: Option<Instant>) -> Result<()> {
         let started = Instant::now();
         let mut warned = false;
         loop {
@@ -392,6 +403,9 @@ impl<'a> NodeCtx<'a> {
             }
             if stop_requested() {
                 return Err(Stopped.into());
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return Err(NotReady { after: started.elapsed(), missing }.into());
             }
             if !warned && started.elapsed() > Duration::from_secs(10) {
                 self.log(&format!("still waiting for peers: {}", missing.join(", ")));

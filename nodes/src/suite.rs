@@ -133,6 +133,9 @@ pub struct Suite {
     /// How long the clock waits, once every node is ready, before the first slot (time
     /// for outside tools such as rclpy probes or a recorder to attach).
     pub start_delay: std::time::Duration,
+    /// How long the clock waits for every node to be ready before it gives up
+    /// ([`crate::runtime::NotReady`]; the launcher then starts the suite again).
+    pub ready_timeout: std::time::Duration,
     /// Topics the fault injector proxies (their producers write `<topic>_raw`).
     pub proxied: Vec<String>,
     /// The injections the fault injector starts with.
@@ -160,6 +163,7 @@ impl Suite {
             mode,
             end_slot,
             start_delay: std::time::Duration::ZERO,
+            ready_timeout: std::time::Duration::from_secs(60),
             proxied: Vec::new(),
             injections: Vec::new(),
             roles,

@@ -1,8 +1,13 @@
 //! The launcher starts a suite again when its clock found nodes not ready
 //! (`runtime::NotReady`, RustDDS's start-up deadlock): tested with a stand-in for
-//! `wncs-node` whose clock gives up on the first start and whose nodes stop on SIGTERM.
+//! `wncs-node` whose clock gives up on the first start and whose nodes stop on SIGTERM;
+//! and the real clock gives up when its peers never appear.
 
+mod common;
+
+use common::data;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 use wncs_nodes::launch::{run_processes, Launch, Overrides};
 use wncs_nodes::runtime::NotReady;
 
@@ -19,7 +24,7 @@ fn stand_in(dir: &Path, fail: usize) -> PathBuf {
          echo \"$node\" >> {starts}\n\
          attempt=$(grep -c \"^$node\\$\" {starts})\n\
          if [ \"$attempt\" -gt {fail} ]; then exit 0; fi\n\
-         if [ \"$node\" = clock ]; then echo 'nodes not ready after 60 s: [\"coordinator1\"]' >&2; exit {code}; fi\n\
+         if [ \"$node\" = clock ]; then echo 'the suite was not ready after 60.0 s: coordinator1' >&2; exit {code}; fi\n\
          trap 'exit 143' TERM\n\
          while :; do sleep 0.05; done\n",
         starts = starts.display(),
@@ -30,11 +35,6 @@ fn stand_in(dir: &Path, fail: usize) -> PathBuf {
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
     exe
-}
-
-/// A launch file of the tests' data (its scenario is what the stand-in's arguments name).
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(name)
 }
 
 fn starts(dir: &Path, node: &str) -> usize {
@@ -73,4 +73,34 @@ fn a_suite_that_never_starts_is_given_up_after_three_starts() {
     let (dir, failed) = launch_with_stand_in("never", 10, true);
     assert!(failed.contains(&"clock".to_string()), "failed: {failed:?}");
     assert_eq!(starts(&dir, "clock"), 3);
+}
+
+/// The real clock alone in a network namespace: its peers never match `/tdma/ack` and
+/// `/tdma/slot` (as when their participants deadlock at start-up, the CI failure of
+/// 524a3bc), and it gives up after the launch file's `ready_timeout_s` (2 s) with
+/// `NotReady::EXIT_CODE`, naming the topics short of peers.
+#[test]
+fn a_clock_whose_peers_never_match_gives_up_after_the_ready_timeout() {
+    let ns = common::Netns::new();
+    let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
+    let launch = data("lonely_clock_launch.yaml");
+    let t0 = Instant::now();
+    let out = ns.run(exe, &["node", "--launch", launch.to_str().unwrap(), "--node", "clock"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(i32::from(NotReady::EXIT_CODE)), "{stderr}");
+    assert!(stderr.contains("the suite was not ready after"), "{stderr}");
+    assert!(stderr.contains("/tdma/ack (0/9)") && stderr.contains("/tdma/slot (0/9)"), "{stderr}");
+    // The 2 s of the launch file, not the default 60 s.
+    assert!(t0.elapsed() < Duration::from_secs(30), "gave up after {:?}", t0.elapsed());
+}
+
+/// `ready_timeout_s` outside 1..=3600 s is refused, naming the field.
+#[test]
+fn a_ready_timeout_out_of_range_is_refused() {
+    let dir = tempdir("timeout");
+    let file = dir.join("launch.yaml");
+    let scenario = data("decentralized_short.yaml");
+    std::fs::write(&file, format!("launch:\n  scenario: {}\n  ready_timeout_s: 0\n", scenario.display())).unwrap();
+    let e = Launch::load(&file, &Overrides::default()).unwrap_err().to_string();
+    assert!(e.contains("launch.ready_timeout_s") && e.contains(file.to_str().unwrap()), "{e}");
 }

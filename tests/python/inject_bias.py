@@ -7,8 +7,9 @@ the topic, e.g. `wncs launch launch_scripts/injection.yaml` or nodes/tests/data/
     python tests/python/inject_bias.py --topic /tank2/level --channel tank2.sensor \\
         --bias 0.05 --start-slot 20000 --slots 120000
 
-It publishes one FaultInjection SET on /fault_injection/command (once the injector listens),
-prints the injector's ACTIVATED/DEACTIVATED events from /fault_injection/events (the ground
+It publishes a FaultInjection SET on /fault_injection/command whenever the injector's list
+(/fault_injector/list_faults) lacks it (at first, and again should the launcher start the suite
+again), prints the injector's ACTIVATED/DEACTIVATED events from /fault_injection/events (the ground
 truth) and the FaultAlarm transitions of /supervisor/alarm, and exits after the first RAISED
 alarm on the channel (or after --timeout seconds, with exit code 1).
 """
@@ -24,10 +25,13 @@ import rclpy  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from wncs_msgs.msg import FaultAlarm, FaultInjection  # noqa: E402
+from wncs_msgs.srv import ListFaults  # noqa: E402
 
 LATCHED = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+COMMAND = "/fault_injection/command"
+
 
 
 def main():
@@ -58,22 +62,36 @@ def main():
 
     node.create_subscription(FaultInjection, "/fault_injection/events", on_event, LATCHED)
     node.create_subscription(FaultAlarm, "/supervisor/alarm", on_alarm, LATCHED)
-    pub = node.create_publisher(FaultInjection, "/fault_injection/command", RELIABLE)
-    deadline = time.monotonic() + a.timeout
-    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
-    if pub.get_subscription_count() == 0:
-        print("no fault injector listens on /fault_injection/command", file=sys.stderr)
-        return 1
+    pub = node.create_publisher(FaultInjection, COMMAND, RELIABLE)
+    lister = node.create_client(ListFaults, "/fault_injector/list_faults")
     cmd = FaultInjection(action=FaultInjection.SET, name=a.name, topic=a.topic, channel=a.channel,
                          kind="bias", magnitude=a.bias, start_slot=a.start_slot,
                          end_slot=a.start_slot + a.slots)
     cmd.header.frame_id = "inject_bias"
-    pub.publish(cmd)
-    print(f"SET {a.name}: bias {a.bias} m on {a.topic} for slots {a.start_slot}..{cmd.end_slot}",
-          flush=True)
+    # Once a second the injector's list says whether it has the fault; it has not at first,
+    # nor after the launcher started the suite again because a node never became ready (the
+    # command is volatile: a new injector has not seen it). A SET only when it is missing, so
+    # an injection already acting is never replaced.
+    deadline = time.monotonic() + a.timeout
+    sent, asked, next_ask = False, None, 0.0
     while out["alarm"] is None and time.monotonic() < deadline:
+        if asked is not None and not asked.done() and time.monotonic() > next_ask + 1.0:
+            lister.remove_pending_request(asked)  # no answer in 2 s (an injector that died)
+            asked = None
+        if asked is not None and asked.done():
+            listed = any(f.name == a.name for f in asked.result().faults)
+            if not listed and pub.get_subscription_count() > 0:
+                pub.publish(cmd)
+                sent = True
+                print(f"SET {a.name}: bias {a.bias} m on {a.topic} for slots {a.start_slot}..{cmd.end_slot}",
+                      flush=True)
+            asked = None
+        if asked is None and time.monotonic() >= next_ask and lister.service_is_ready():
+            asked, next_ask = lister.call_async(ListFaults.Request()), time.monotonic() + 1.0
         rclpy.spin_once(node, timeout_sec=0.05)
+    if not sent:
+        print(f"no fault injector answered on /fault_injector/list_faults and listens on {COMMAND}",
+              file=sys.stderr)
     node.destroy_node()
     rclpy.shutdown()
     return 0 if out["alarm"] is not None else 1

@@ -71,11 +71,12 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
     let mut acks: In<SlotAck> = ctx.subscribe(topic::ACK)?;
     let ticks: Out<SlotTick> = ctx.publish(topic::SLOT)?;
     let clock: Out<Clock> = ctx.publish(topic::CLOCK)?;
-    ctx.ready(&[&acks, &ticks]).await?;
+    // Everyone ready within the launch's ready_timeout_s: matched, then reported ready.
+    let started = Instant::now();
+    let deadline = started + suite.ready_timeout;
+    ctx.ready_by(&[&acks, &ticks], Some(deadline)).await?;
     let nodes: Vec<String> = suite.roles().iter().skip(1).map(|r| r.name()).collect();
     let mut progress: BTreeMap<String, u64> = BTreeMap::new();
-    // Everyone ready?
-    let started = Instant::now();
     while progress.len() < nodes.len() {
         if stop_requested() {
             return Err(Stopped.into());
@@ -86,9 +87,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
                 *p = (*p).max(a.completed);
             }
         }
-        if started.elapsed() > Duration::from_secs(60) {
+        if Instant::now() >= deadline {
             let missing = nodes.iter().filter(|n| !progress.contains_key(*n)).cloned().collect();
-            return Err(NotReady { nodes: missing }.into());
+            return Err(NotReady { after: started.elapsed(), missing }.into());
         }
     }
     // The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.

@@ -96,6 +96,7 @@ pub fn data(name: &str) -> PathBuf {
 }
 
 /// The rows of a trace.csv as numbers (shortest round-trip decimals parse back exactly).
+#[allow(dead_code)] // not every test binary reads a trace
 pub fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
