@@ -6,6 +6,16 @@
 //! no run sends discovery traffic beyond the machine; `SUBNET` is the opt-in for
 //! multi-host runs; `OFF` is treated as `LOCALHOST` (RustDDS still needs same-host
 //! discovery to find the suite's own participants).
+//!
+//! On loopback, multicast works only if `lo` has the MULTICAST flag, which Linux does not
+//! set by default. Without it RustDDS 0.15.1 announces each participant by unicast to the
+//! well-known ports of participant ids 0..12 only (its `SPDP_LOCALHOST_PEER_COUNT`), so on
+//! one host at most 12 participants find each other, counting every DDS participant
+//! (rclpy's too): the suite's 9-11 nodes with a recorder and an rclpy tool can make 13,
+//! and a node that got id 12 waits for peers for ever (measured with `--bench chain`:
+//! ids 0-11 match, the rest do not). `ip link set lo multicast on` lifts the limit; the
+//! network namespaces of the tests, benches and scripts set it, and
+//! [`loopback_multicast_hint`] says so when a node waits for peers.
 
 use anyhow::{bail, Context as _, Result};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
@@ -47,4 +57,20 @@ pub fn context() -> Result<Context> {
     }
     let participant = builder.build().with_context(|| format!("creating the DDS participant in domain {domain}"))?;
     Context::from_domain_participant(participant).context("creating the ROS 2 context")
+}
+
+/// `lo`'s MULTICAST flag (`IFF_MULTICAST`) as `/sys/class/net/lo/flags` reports it.
+const IFF_MULTICAST: u32 = 0x1000;
+
+/// A hint for a node still waiting for peers when discovery is `LOCALHOST` and `lo` lacks
+/// the MULTICAST flag (module docs: then at most 12 participants of this host find each
+/// other); `None` when that is not the case or the flag cannot be read.
+pub fn loopback_multicast_hint() -> Option<&'static str> {
+    let localhost = matches!(from_env(), Ok((_, DiscoveryRange::Localhost)));
+    let flags = std::fs::read_to_string("/sys/class/net/lo/flags").ok()?;
+    let flags = u32::from_str_radix(flags.trim().trim_start_matches("0x"), 16).ok()?;
+    (localhost && flags & IFF_MULTICAST == 0).then_some(
+        "lo has no MULTICAST flag, so RustDDS finds at most 12 participants on this host \
+         (`ip link set lo multicast on` lifts that; see wncs_nodes::context)",
+    )
 }

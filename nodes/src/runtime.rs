@@ -408,7 +408,11 @@ impl<'a> NodeCtx<'a> {
                 return Err(NotReady { after: started.elapsed(), missing }.into());
             }
             if !warned && started.elapsed() > Duration::from_secs(10) {
-                self.log(&format!("still waiting for peers: {}", missing.join(", ")));
+                let mut line = format!("still waiting for peers: {}", missing.join(", "));
+                if let Some(hint) = crate::context::loopback_multicast_hint() {
+                    line += &format!(" ({hint})");
+                }
+                self.log(&line);
                 warned = true;
             }
             Timer::after(Duration::from_millis(10)).await;

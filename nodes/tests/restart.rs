@@ -76,12 +76,15 @@ fn a_suite_that_never_starts_is_given_up_after_three_starts() {
 }
 
 /// The real clock alone in a network namespace: its peers never match `/tdma/ack` and
-/// `/tdma/slot` (as when their participants deadlock at start-up, the CI failure of
-/// 524a3bc), and it gives up after the launch file's `ready_timeout_s` (2 s) with
-/// `NotReady::EXIT_CODE`, naming the topics short of peers.
+/// `/tdma/slot` (as when their participants deadlock at start-up, or were never found: the
+/// CI failure of 524a3bc), and it gives up after the launch file's `ready_timeout_s` (11 s)
+/// with `NotReady::EXIT_CODE`, naming the topics short of peers. Its `lo` has no MULTICAST
+/// flag (Linux's default), so its "still waiting" line (after 10 s) says what that limits.
 #[test]
 fn a_clock_whose_peers_never_match_gives_up_after_the_ready_timeout() {
     let ns = common::Netns::new();
+    let s = std::process::Command::new("ip").args(["-n", &ns.name, "link", "set", "lo", "multicast", "off"]).status();
+    assert!(s.is_ok_and(|s| s.success()), "ip link set lo multicast off");
     let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
     let launch = data("lonely_clock_launch.yaml");
     let t0 = Instant::now();
@@ -90,7 +93,8 @@ fn a_clock_whose_peers_never_match_gives_up_after_the_ready_timeout() {
     assert_eq!(out.status.code(), Some(i32::from(NotReady::EXIT_CODE)), "{stderr}");
     assert!(stderr.contains("the suite was not ready after"), "{stderr}");
     assert!(stderr.contains("/tdma/ack (0/9)") && stderr.contains("/tdma/slot (0/9)"), "{stderr}");
-    // The 2 s of the launch file, not the default 60 s.
+    assert!(stderr.contains("lo has no MULTICAST flag"), "{stderr}");
+    // The 11 s of the launch file, not the default 60 s.
     assert!(t0.elapsed() < Duration::from_secs(30), "gave up after {:?}", t0.elapsed());
 }
 

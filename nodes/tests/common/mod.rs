@@ -20,7 +20,7 @@ impl Netns {
             assert!(s.success(), "ip {args:?} failed");
         };
         ok(&["netns", "add", &name]);
-        ok(&["-n", &name, "link", "set", "lo", "up"]);
+        ok(&["-n", &name, "link", "set", "lo", "up", "multicast", "on"]); // see wncs_nodes::context
         Netns { name }
     }
 
