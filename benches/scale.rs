@@ -38,6 +38,7 @@ use wncs::estimate::lmi::LmiSettings;
 use wncs::estimate::observer::{Broadcast, StationObserver};
 use wncs::model::{Model, ModelSettings};
 use wncs::plant::chain::TankChainParams;
+use wncs::report::plot::loglog_slope;
 
 /// The chain lengths of the study.
 const SIZES: [usize; 6] = [3, 6, 12, 24, 48, 96];
@@ -408,20 +409,6 @@ fn child<T: serde::de::DeserializeOwned>(
     Ok(Ok(serde_json::from_str(line).with_context(|| format!("child output `{line}`"))?))
 }
 
-/// Least-squares slope of `ln y` against `ln x` over the finite positive pairs.
-fn slope(points: &[(f64, f64)]) -> Option<f64> {
-    let p: Vec<(f64, f64)> =
-        points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0 && y.is_finite()).map(|(x, y)| (x.ln(), y.ln())).collect();
-    if p.len() < 2 {
-        return None;
-    }
-    let k = p.len() as f64;
-    let (mx, my) = (p.iter().map(|q| q.0).sum::<f64>() / k, p.iter().map(|q| q.1).sum::<f64>() / k);
-    let sxx: f64 = p.iter().map(|q| (q.0 - mx).powi(2)).sum();
-    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
-    Some(sxy / sxx)
-}
-
 fn fmt_slope(s: Option<f64>) -> String {
     s.map_or("-".into(), |s| format!("{s:.2}"))
 }
@@ -554,12 +541,12 @@ fn print_table(rows: &[(Measured, DesignRow)]) {
     for (name, pts) in metrics {
         let vs_n: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.2)).collect();
         let vs_state: Vec<(f64, f64)> = pts.iter().map(|p| (p.1, p.2)).collect();
-        let tail = |v: &[(f64, f64)]| slope(&v[v.len().saturating_sub(2)..]);
+        let tail = |v: &[(f64, f64)]| loglog_slope(&v[v.len().saturating_sub(2)..]);
         println!(
             "  {name:<12} {} ({}) | {} ({})",
-            fmt_slope(slope(&vs_n)),
+            fmt_slope(loglog_slope(&vs_n)),
             fmt_slope(tail(&vs_n)),
-            fmt_slope(slope(&vs_state)),
+            fmt_slope(loglog_slope(&vs_state)),
             fmt_slope(tail(&vs_state))
         );
     }

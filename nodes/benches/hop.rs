@@ -13,19 +13,16 @@
 //! cargo bench -p wncs_nodes --bench hop [-- ROUNDS]     # as root: it makes its own network namespace
 //! ```
 
+mod common;
+
 use anyhow::{anyhow, bail, Context as _, Result};
-use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
-use std::process::Command;
+use common::{coupling_qos, sample, End};
+use ros2_client::QosProfile;
 use std::time::{Duration, Instant};
-use wncs_msgs::msg::Measurement;
-use wncs_msgs::RosMessage;
-use wncs_nodes::qos::{self, TopicClass};
 use wncs_nodes::Mode;
 
 /// Set inside the network namespace this bench makes for itself.
 const IN_NETNS: &str = "WNCS_HOP_IN_NETNS";
-/// The three-tank's period (s), for the QoS functions.
-const T_PERIOD: f64 = 0.024;
 /// How long one round trip may take before the ping counts as lost and is sent again.
 const LOST_AFTER: Duration = Duration::from_millis(100);
 
@@ -35,14 +32,13 @@ fn main() -> Result<()> {
         None => 5000,
     };
     if std::env::var_os(IN_NETNS).is_none() {
-        return in_network_namespace();
+        return common::in_network_namespace("wncs-hop", IN_NETNS);
     }
     println!("one DDS hop on loopback (two participants of one process, ping-pong), {rounds} rounds");
     println!("| QoS | one-way p50 | p99 | max | resent | slots/s at one hop per slot (p50) |");
     println!("| --- | --- | --- | --- | --- | --- |");
     for mode in [Mode::Lockstep, Mode::Realtime] {
-        let q = qos::qos(TopicClass::Periodic { t_cyc: 0.001 }, mode, T_PERIOD);
-        let (mut hops, resent) = ping_pong(&q, rounds)?;
+        let (mut hops, resent) = ping_pong(&coupling_qos(mode), rounds)?;
         hops.sort_by(f64::total_cmp);
         let at = |p: f64| hops[((hops.len() - 1) as f64 * p).round() as usize];
         let name = match mode {
@@ -60,104 +56,18 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// Runs this bench again inside a fresh network namespace with only loopback up
-/// (DESIGN.md section 4: no DDS traffic leaves the machine, parallel runs never meet).
-fn in_network_namespace() -> Result<()> {
-    let ns = format!("wncs-hop-{}", std::process::id());
-    let ip = |args: &[&str]| -> Result<()> {
-        let s = Command::new("ip").args(args).status().context("running ip(8) (iproute2; needs root)")?;
-        if !s.success() {
-            bail!("ip {}: {s}", args.join(" "));
-        }
-        Ok(())
-    };
-    ip(&["netns", "add", &ns])?;
-    let run = ip(&["-n", &ns, "link", "set", "lo", "up"]).and_then(|()| {
-        let exe = std::env::current_exe().context("this bench's path")?;
-        let s = Command::new("ip")
-            .args(["netns", "exec", &ns])
-            .arg(exe)
-            .args(std::env::args().skip(1))
-            .env(IN_NETNS, "1")
-            .status()
-            .context("ip netns exec")?;
-        if !s.success() {
-            bail!("the bench inside {ns}: {s}");
-        }
-        Ok(())
-    });
-    let removed = ip(&["netns", "del", &ns]);
-    run.and(removed)
-}
-
-/// A node on a participant of its own, with a publisher on `out` and a subscription on
-/// `input`, both with QoS `q` (the subscription without deadline and lease, [`qos::reader`]).
-struct End {
-    node: Node,
-    publisher: Publisher<Measurement>,
-    subscription: Subscription<Measurement>,
-}
-
-impl End {
-    fn new(name: &str, out: &str, input: &str, q: &QosProfile) -> Result<End> {
-        let context = wncs_nodes::context::context()?;
-        let mut node = context
-            .new_node(NodeName::new("/", name).map_err(|e| anyhow!("{name}: {e:?}"))?, NodeOptions::new())
-            .with_context(|| format!("creating node {name}"))?;
-        // The spinner keeps the node's view of matched peers current.
-        let spinner = node.spinner().with_context(|| format!("{name}: spinner"))?;
-        smol::spawn(async move {
-            let _ = spinner.spin().await;
-        })
-        .detach();
-        let type_name = MessageTypeName::new(Measurement::PACKAGE, Measurement::NAME);
-        let topic = |t: &str| {
-            let n = Name::parse(t).map_err(|e| anyhow!("{t}: {e:?}"))?;
-            node.create_topic(&n, type_name.clone(), q).with_context(|| format!("topic {t}"))
-        };
-        let (out_topic, in_topic) = (topic(out)?, topic(input)?);
-        let publisher = node.create_publisher(&out_topic, None).context("publisher")?;
-        let subscription = node.create_subscription(&in_topic, Some(qos::reader(q.clone()))).context("subscription")?;
-        Ok(End { node, publisher, subscription })
-    }
-
-    /// Waits (up to 30 s) until both endpoints have matched their peer.
-    fn matched(&self) -> Result<()> {
-        let started = Instant::now();
-        while self.publisher.get_subscription_count(&self.node) == 0
-            || self.subscription.get_publisher_count(&self.node) == 0
-        {
-            if started.elapsed() > Duration::from_secs(30) {
-                bail!("no match within 30 s");
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        Ok(())
-    }
-}
-
-fn sample(seq: u64) -> Measurement {
-    Measurement {
-        header: wncs_msgs::slot_header(seq, 1e-3, "hop"),
-        slot: seq,
-        subsystem: 0,
-        values: vec![0.4],
-        valid: vec![true],
-    }
-}
-
 /// `rounds` round trips with QoS `q`: the one-way hops (us, half of each round trip) and
 /// how many pings were sent again after [`LOST_AFTER`] (BestEffort may drop one).
 fn ping_pong(q: &QosProfile, rounds: usize) -> Result<(Vec<f64>, usize)> {
-    let ping = End::new("hop_ping", "/hop/ping", "/hop/pong", q)?;
-    let pong = End::new("hop_pong", "/hop/pong", "/hop/ping", q)?;
-    ping.matched()?;
-    pong.matched()?;
+    let ping = End::new("hop_ping", "/hop/ping", &["/hop/pong".into()], q)?;
+    let pong = End::new("hop_pong", "/hop/pong", &["/hop/ping".into()], q)?;
+    ping.matched(1, Duration::from_secs(30))?;
+    pong.matched(1, Duration::from_secs(30))?;
     let total = rounds as u64 + 1;
     let echo = std::thread::spawn(move || -> Result<()> {
         smol::block_on(async {
             loop {
-                let (m, _) = pong.subscription.async_take().await.map_err(|e| anyhow!("pong: {e:?}"))?;
+                let (m, _) = pong.subscriptions[0].async_take().await.map_err(|e| anyhow!("pong: {e:?}"))?;
                 pong.publisher.publish(m.clone()).map_err(|e| anyhow!("pong: {e:?}"))?;
                 if m.slot >= total {
                     return Ok(());
@@ -171,10 +81,10 @@ fn ping_pong(q: &QosProfile, rounds: usize) -> Result<(Vec<f64>, usize)> {
         // Round 0 warms the path up and is not counted; the last one tells the echo to end.
         for seq in 0..=total {
             let sent = Instant::now();
-            ping.publisher.publish(sample(seq)).map_err(|e| anyhow!("ping: {e:?}"))?;
+            ping.publisher.publish(sample(seq, "hop")).map_err(|e| anyhow!("ping: {e:?}"))?;
             let mut tries = 1;
             loop {
-                let take = async { Some(ping.subscription.async_take().await) };
+                let take = async { Some(ping.subscriptions[0].async_take().await) };
                 let timer = async {
                     smol::Timer::after(LOST_AFTER).await;
                     None
@@ -187,7 +97,7 @@ fn ping_pong(q: &QosProfile, rounds: usize) -> Result<(Vec<f64>, usize)> {
                     None => {
                         tries += 1;
                         resent += 1;
-                        ping.publisher.publish(sample(seq)).map_err(|e| anyhow!("ping: {e:?}"))?;
+                        ping.publisher.publish(sample(seq, "hop")).map_err(|e| anyhow!("ping: {e:?}"))?;
                     }
                 }
             }

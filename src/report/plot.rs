@@ -151,6 +151,22 @@ fn figure_frame<'a, 'b>(
 const COLORS: [RGBColor; 4] =
     [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
 
+/// The least-squares slope of `ln y` against `ln x` over the finite positive pairs: the
+/// growth order of a cost `y ~ x^slope` (the scale studies' fits); `None` with fewer
+/// than two such pairs.
+pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
+    let p: Vec<(f64, f64)> =
+        points.iter().filter(|(x, y)| *x > 0.0 && *y > 0.0 && y.is_finite()).map(|(x, y)| (x.ln(), y.ln())).collect();
+    if p.len() < 2 {
+        return None;
+    }
+    let k = p.len() as f64;
+    let (mx, my) = (p.iter().map(|q| q.0).sum::<f64>() / k, p.iter().map(|q| q.1).sum::<f64>() / k);
+    let sxx: f64 = p.iter().map(|q| (q.0 - mx).powi(2)).sum();
+    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
+    Some(sxy / sxx)
+}
+
 /// Writes a log-log chart of labelled series of `(x, y)` points to `file` (PNG), one
 /// colour and marker line per series: how a cost grows with problem size (the scale
 /// study of BENCHMARKS.md). Points with `x <= 0` or `y <= 0` cannot be drawn and are left
@@ -314,6 +330,16 @@ pub fn write_plots(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The slope of a power law is its exponent; unusable pairs are left out.
+    #[test]
+    fn loglog_slope_is_the_exponent_of_a_power_law() {
+        let cube: Vec<(f64, f64)> = [3.0, 6.0, 12.0, 24.0].iter().map(|&x: &f64| (x, 0.5 * x.powi(3))).collect();
+        assert!((loglog_slope(&cube).unwrap() - 3.0).abs() < 1e-12);
+        let with_bad = [cube.clone(), vec![(48.0, f64::NAN), (0.0, 1.0), (96.0, -1.0)]].concat();
+        assert!((loglog_slope(&with_bad).unwrap() - 3.0).abs() < 1e-12);
+        assert_eq!(loglog_slope(&cube[..1]), None);
+    }
 
     /// A short synthetic trace plots into three PNG files of the expected size.
     #[test]

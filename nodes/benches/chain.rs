@@ -1,0 +1,387 @@
+//! The lockstep coupling exchange of an N-tank chain over DDS: how the slots per second of
+//! a lockstep run fall with the number of tank nodes (issue 8, item 2).
+//!
+//! In every lockstep slot a tank node of the suite sends its level on `/tank{i}/coupling`
+//! and steps once it holds its neighbours' levels of that slot (`node::tank`): that
+//! exchange is the critical path of a lockstep run, since slot `s + 1` of a tank needs slot
+//! `s` of its neighbours. The node suite itself is three-tank only, so here `N` tank
+//! stand-ins of a chain (`plant::chain`: tank `k` reads tanks `k - 1` and `k + 1`) do
+//! exactly that exchange and nothing else, with the suite's lockstep QoS of a coupling
+//! topic, for `--slots` slots: composed (`N` participants in one process, a thread each, as
+//! `--composed` runs a suite) and one process per node. Left out: the clock's ticks and
+//! acknowledgements, the pumps, the estimators and the supervisor (the whole three-tank
+//! suite, against this bench at N = 3, is in BENCHMARKS.md).
+//!
+//! Printed per N: the time until every endpoint matched, slots/s (the slowest node's),
+//! the factor over real time with 1 ms slots, and peak RSS (the one process, or the sum
+//! over the node processes); then the log-log slope of the time per slot against N. A size
+//! whose matching exceeds `--limit` seconds (or its whole run twice that) ends that column.
+//!
+//! ```sh
+//! cargo bench -p wncs_nodes --bench chain [-- --slots 2000 --min-n 3 --max-n 96 --limit 300 --plot FILE]
+//! ```
+//! (as root: it makes its own network namespace).
+
+mod common;
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use common::{coupling_qos, sample, End};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{mpsc, Arc, Barrier};
+use std::time::{Duration, Instant};
+use wncs_nodes::Mode;
+
+/// Set inside the network namespace this bench makes for itself.
+const IN_NETNS: &str = "WNCS_CHAIN_IN_NETNS";
+/// The chain lengths of the scale study.
+const SIZES: [usize; 6] = [3, 6, 12, 24, 48, 96];
+
+/// What the command line asks for.
+struct Options {
+    slots: u64,
+    min_n: usize,
+    max_n: usize,
+    limit: Duration,
+    plot: Option<PathBuf>,
+    /// A child's part: `(N, Some(k))` runs node `k` of an `N`-tank chain, `(N, None)` the
+    /// whole chain composed.
+    child: Option<(usize, Option<usize>)>,
+}
+
+fn options() -> Result<Options> {
+    let mut o = Options { slots: 2000, min_n: 3, max_n: 96, limit: Duration::from_secs(300), plot: None, child: None };
+    let (mut tanks, mut node, mut composed) = (None, None, false);
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = |name: &str| args.next().with_context(|| format!("{name}: needs a value"));
+        let count = |name: &str, v: String| v.parse::<u64>().with_context(|| format!("{name}: `{v}` is not a count"));
+        match a.as_str() {
+            "--slots" => o.slots = count("--slots", value("--slots")?)?.max(1),
+            "--min-n" => o.min_n = count("--min-n", value("--min-n")?)? as usize,
+            "--max-n" => o.max_n = count("--max-n", value("--max-n")?)? as usize,
+            "--limit" => o.limit = Duration::from_secs(count("--limit", value("--limit")?)?),
+            // cargo bench runs a bench in its package's directory: a relative path is the
+            // workspace root's, as for the root package's benches.
+            "--plot" => o.plot = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(value("--plot")?)),
+            "--tanks" => tanks = Some(count("--tanks", value("--tanks")?)? as usize),
+            "--node" => node = Some(count("--node", value("--node")?)? as usize),
+            "--composed" => composed = true,
+            "--bench" => {} // cargo bench's
+            other => bail!("unknown argument `{other}` (--slots, --min-n, --max-n, --limit, --plot)"),
+        }
+    }
+    o.child = match (tanks, node, composed) {
+        (Some(n), Some(k), false) if k < n => Some((n, Some(k))),
+        (Some(n), None, true) if n >= 2 => Some((n, None)),
+        (None, None, false) => None,
+        _ => bail!("a child takes --tanks N with --node K < N, or --tanks N >= 2 with --composed"),
+    };
+    Ok(o)
+}
+
+fn main() -> Result<()> {
+    let o = options()?;
+    if std::env::var_os(IN_NETNS).is_none() {
+        return common::in_network_namespace("wncs-chain", IN_NETNS);
+    }
+    match o.child {
+        Some((n, Some(k))) => node_process(n, k, o.slots, o.limit),
+        Some((n, None)) => composed_process(n, o.slots, o.limit),
+        None => study(&o),
+    }
+}
+
+/// The coupling topic of tank `k` (0-based).
+fn coupling(k: usize) -> String {
+    format!("/chain/tank{}/coupling", k + 1)
+}
+
+/// Tank `k`'s neighbours in an `n`-tank chain.
+fn neighbours(n: usize, k: usize) -> Vec<usize> {
+    [k.checked_sub(1), (k + 1 < n).then_some(k + 1)].into_iter().flatten().collect()
+}
+
+/// Tank `k` of an `n`-tank chain: its node, and how many readers its coupling topic has.
+fn tank(n: usize, k: usize) -> Result<(End, usize)> {
+    let inputs: Vec<String> = neighbours(n, k).into_iter().map(coupling).collect();
+    let end = End::new(&format!("chain_tank{}", k + 1), &coupling(k), &inputs, &coupling_qos(Mode::Lockstep))?;
+    Ok((end, inputs.len()))
+}
+
+/// `slots` lockstep slots of one tank: send the level of slot `s`, then take each
+/// neighbour's level of slot `s` (Reliable and in order: the next sample of each).
+fn exchange(end: &End, slots: u64, frame: &str) -> Result<()> {
+    smol::block_on(async {
+        for s in 0..slots {
+            end.publisher.publish(sample(s, frame)).map_err(|e| anyhow!("{frame}: publish: {e:?}"))?;
+            for sub in &end.subscriptions {
+                let (m, _) = sub.async_take().await.map_err(|e| anyhow!("{frame}: take: {e:?}"))?;
+                if m.slot != s {
+                    bail!("{frame}: slot {} arrived in slot {s}", m.slot);
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+/// This process's peak resident set (kB), from `/proc/self/status`.
+fn peak_rss_kb() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find_map(|l| l.strip_prefix("VmHWM:").map(|v| v.trim().trim_end_matches(" kB").parse().ok()))
+        })
+        .flatten()
+        .unwrap_or(0)
+}
+
+/// Child: node `k` of an `n`-tank chain. Prints `matched` once its endpoints have matched,
+/// waits for a line on stdin, runs, prints `done ELAPSED_S PEAK_RSS_KB`, and keeps its
+/// participant until a second line (its last samples may not be acknowledged yet: a
+/// participant that leaves at once can take them with it).
+fn node_process(n: usize, k: usize, slots: u64, limit: Duration) -> Result<()> {
+    let (end, readers) = tank(n, k)?;
+    end.matched(readers, limit)?;
+    println!("matched");
+    std::io::stdout().flush()?;
+    std::io::stdin().lock().read_line(&mut String::new())?;
+    let t0 = Instant::now();
+    exchange(&end, slots, &format!("tank{}", k + 1))?;
+    println!("done {} {}", t0.elapsed().as_secs_f64(), peak_rss_kb());
+    std::io::stdout().flush()?;
+    std::io::stdin().lock().read_line(&mut String::new())?;
+    Ok(())
+}
+
+/// Child: all `n` tanks in this process, a participant and a thread each; prints
+/// `done MATCHED_S ELAPSED_S PEAK_RSS_KB` (elapsed: the slowest tank's, from a common start).
+fn composed_process(n: usize, slots: u64, limit: Duration) -> Result<()> {
+    let t0 = Instant::now();
+    let ends = (0..n).map(|k| tank(n, k)).collect::<Result<Vec<_>>>()?;
+    for (end, readers) in &ends {
+        end.matched(*readers, limit.saturating_sub(t0.elapsed()))?;
+    }
+    let matched = t0.elapsed().as_secs_f64();
+    let start = Arc::new(Barrier::new(n));
+    let threads: Vec<_> = ends
+        .into_iter()
+        .enumerate()
+        .map(|(k, (end, _))| {
+            let start = Arc::clone(&start);
+            std::thread::spawn(move || -> Result<(f64, End)> {
+                start.wait();
+                let t = Instant::now();
+                exchange(&end, slots, &format!("tank{}", k + 1))?;
+                Ok((t.elapsed().as_secs_f64(), end))
+            })
+        })
+        .collect();
+    // Every participant stays until all tanks are done (one that left could take its
+    // last, unacknowledged samples with it).
+    let mut elapsed: f64 = 0.0;
+    let mut done = Vec::with_capacity(n);
+    for t in threads {
+        let (e, end) = t.join().map_err(|_| anyhow!("a tank thread panicked"))??;
+        elapsed = elapsed.max(e);
+        done.push(end);
+    }
+    println!("done {matched} {elapsed} {}", peak_rss_kb());
+    Ok(())
+}
+
+/// One measured configuration.
+#[derive(Clone, Copy)]
+struct Run {
+    matched_s: f64,
+    slots_per_s: f64,
+    peak_rss_kb: u64,
+}
+
+/// Children of this bench with `args`, stdin and stdout piped; their stdout lines go to one
+/// channel as `(child, line)`.
+fn spawn(args: &[Vec<String>], tx: &mpsc::Sender<(usize, String)>) -> Result<Vec<Child>> {
+    let exe = std::env::current_exe().context("this bench's path")?;
+    let mut children = Vec::new();
+    for (i, a) in args.iter().enumerate() {
+        let mut child = Command::new(&exe)
+            .args(a)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .with_context(|| format!("starting {exe:?} {a:?}"))?;
+        let out = child.stdout.take().context("a child's stdout")?;
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            for l in BufReader::new(out).lines().map_while(Result::ok) {
+                let _ = tx.send((i, l));
+            }
+        });
+        children.push(child);
+    }
+    Ok(children)
+}
+
+/// The `want` lines starting with `prefix` (one per child) by `deadline`, by child.
+fn lines(rx: &mpsc::Receiver<(usize, String)>, prefix: &str, want: usize, deadline: Instant) -> Result<Vec<String>> {
+    let mut got: Vec<Option<String>> = vec![None; want];
+    while got.iter().any(Option::is_none) {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left) {
+            Ok((i, l)) if l.starts_with(prefix) => got[i] = Some(l),
+            Ok(_) => {}
+            Err(e) => {
+                let missing = got.iter().filter(|g| g.is_none()).count();
+                match e {
+                    mpsc::RecvTimeoutError::Timeout => {
+                        bail!("{missing} of {want} children did not say `{prefix}` in time")
+                    }
+                    mpsc::RecvTimeoutError::Disconnected => {
+                        bail!("{missing} of {want} children ended without `{prefix}`")
+                    }
+                }
+            }
+        }
+    }
+    Ok(got.into_iter().flatten().collect())
+}
+
+/// The numbers of a `done ...` line.
+fn numbers(line: &str) -> Result<Vec<f64>> {
+    line.split_whitespace().skip(1).map(|v| v.parse().with_context(|| format!("child line `{line}`"))).collect()
+}
+
+/// Runs children `args` to completion within `limit`: kills them all if not.
+fn supervised<T>(
+    args: &[Vec<String>],
+    limit: Duration,
+    f: impl FnOnce(&mut [Child], &mpsc::Receiver<(usize, String)>, Instant) -> Result<T>,
+) -> Result<T> {
+    let (tx, rx) = mpsc::channel();
+    let mut children = spawn(args, &tx)?;
+    drop(tx); // the channel ends when every child's stdout has
+    let r = f(&mut children, &rx, Instant::now() + limit);
+    for c in &mut children {
+        if r.is_err() {
+            let _ = c.kill();
+        }
+        let _ = c.wait();
+    }
+    r
+}
+
+/// The slots of a run at chain length `n`: `--slots` at N = 3, scaled by 3/N (about the
+/// same number of samples at every size), at least 100.
+fn slots_at(o: &Options, n: usize) -> u64 {
+    (o.slots * 3 / n as u64).max(o.slots.min(100))
+}
+
+fn run_composed(n: usize, o: &Options) -> Result<Run> {
+    let slots = slots_at(o, n);
+    let args = vec![vec![
+        "--composed".into(),
+        "--tanks".into(),
+        n.to_string(),
+        "--slots".into(),
+        slots.to_string(),
+        "--limit".into(),
+        o.limit.as_secs().to_string(),
+    ]];
+    supervised(&args, o.limit * 2, |_, rx, deadline| {
+        let done = numbers(&lines(rx, "done", 1, deadline)?[0])?;
+        Ok(Run { matched_s: done[0], slots_per_s: slots as f64 / done[1], peak_rss_kb: done[2] as u64 })
+    })
+}
+
+fn run_processes(n: usize, o: &Options) -> Result<Run> {
+    let slots = slots_at(o, n);
+    let args: Vec<Vec<String>> = (0..n)
+        .map(|k| {
+            [
+                "--tanks",
+                &n.to_string(),
+                "--node",
+                &k.to_string(),
+                "--slots",
+                &slots.to_string(),
+                "--limit",
+                &o.limit.as_secs().to_string(),
+            ]
+            .map(String::from)
+            .to_vec()
+        })
+        .collect();
+    let t0 = Instant::now();
+    supervised(&args, o.limit * 2, |children, rx, deadline| {
+        lines(rx, "matched", n, t0 + o.limit)?;
+        let matched_s = t0.elapsed().as_secs_f64();
+        for c in children.iter_mut() {
+            c.stdin.as_mut().context("a child's stdin")?.write_all(b"go\n")?;
+        }
+        let done = lines(rx, "done", n, deadline)?.iter().map(|l| numbers(l)).collect::<Result<Vec<_>>>()?;
+        for c in children.iter_mut() {
+            c.stdin.as_mut().context("a child's stdin")?.write_all(b"end\n")?;
+        }
+        let slowest = done.iter().map(|d| d[0]).fold(0.0, f64::max);
+        let rss = done.iter().map(|d| d[1] as u64).sum();
+        Ok(Run { matched_s, slots_per_s: slots as f64 / slowest, peak_rss_kb: rss })
+    })
+}
+
+/// The study: every size up to `--max-n`, composed and one process per node.
+fn study(o: &Options) -> Result<()> {
+    println!(
+        "lockstep coupling exchange of an N-tank chain over DDS, {} slots per run at N = 3 (x 3/N, at least 100), limit {:?}",
+        o.slots, o.limit
+    );
+    println!("| N | composed: matched | slots/s | x real time | peak RSS | processes: matched | slots/s | x real time | peak RSS (sum) |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let mut live = [true, true];
+    let mut points: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
+    for n in SIZES.into_iter().filter(|n| (o.min_n..=o.max_n).contains(n)) {
+        let mut cells = Vec::new();
+        for (m, run) in [run_composed as fn(usize, &Options) -> Result<Run>, run_processes].into_iter().enumerate() {
+            if !live[m] {
+                cells.push(["-"; 4].join(" | "));
+                continue;
+            }
+            match run(n, o) {
+                Ok(r) => {
+                    points[m].push((n as f64, 1.0 / r.slots_per_s));
+                    cells.push(format!(
+                        "{:.1} s | {:.0} | {:.2} | {:.0} MB",
+                        r.matched_s,
+                        r.slots_per_s,
+                        r.slots_per_s * 1e-3,
+                        r.peak_rss_kb as f64 / 1024.0
+                    ));
+                }
+                Err(e) => {
+                    live[m] = false;
+                    cells.push(format!("not measured: {e:#} | - | - | -"));
+                }
+            }
+        }
+        println!("| {n} | {} |", cells.join(" | "));
+    }
+    for (m, name) in ["composed", "one process per node"].into_iter().enumerate() {
+        match wncs::report::plot::loglog_slope(&points[m]) {
+            Some(s) => println!("time per slot against N, {name}: log-log slope {s:.2}"),
+            None => println!("time per slot against N, {name}: fewer than two sizes measured"),
+        }
+    }
+    if let Some(file) = &o.plot {
+        let series =
+            [("composed".to_string(), points[0].clone()), ("one process per node".to_string(), points[1].clone())];
+        wncs::report::plot::write_loglog(
+            file,
+            "Lockstep coupling exchange over DDS: time per slot",
+            ("N tanks", "s per slot"),
+            &series,
+        )?;
+        println!("wrote {}", file.display());
+    }
+    Ok(())
+}

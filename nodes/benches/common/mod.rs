@@ -1,0 +1,120 @@
+//! What the DDS benches share: their own network namespace, and a node on a participant
+//! of its own with one publisher and its subscriptions, all with a coupling topic's QoS.
+
+use anyhow::{anyhow, bail, Context as _, Result};
+use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use std::process::Command;
+use std::time::{Duration, Instant};
+use wncs_msgs::msg::Measurement;
+use wncs_msgs::RosMessage;
+use wncs_nodes::qos::{self, TopicClass};
+use wncs_nodes::Mode;
+
+/// The three-tank's period (s), for the QoS functions.
+pub const T_PERIOD: f64 = 0.024;
+
+/// The QoS the suite gives a coupling topic (`/tank{i}/coupling`, one sample per 1 ms slot)
+/// in `mode`.
+pub fn coupling_qos(mode: Mode) -> QosProfile {
+    qos::qos(TopicClass::Periodic { t_cyc: 0.001 }, mode, T_PERIOD)
+}
+
+/// Runs this bench again inside a fresh network namespace `{prefix}-{pid}` with only
+/// loopback up (DESIGN.md section 4: no DDS traffic leaves the machine, parallel runs never
+/// meet), with `flag` set in its environment; removes the namespace afterwards.
+pub fn in_network_namespace(prefix: &str, flag: &str) -> Result<()> {
+    let ns = format!("{prefix}-{}", std::process::id());
+    let ip = |args: &[&str]| -> Result<()> {
+        let s = Command::new("ip").args(args).status().context("running ip(8) (iproute2; needs root)")?;
+        if !s.success() {
+            bail!("ip {}: {s}", args.join(" "));
+        }
+        Ok(())
+    };
+    ip(&["netns", "add", &ns])?;
+    let run = ip(&["-n", &ns, "link", "set", "lo", "up", "multicast", "on"]).and_then(|()| {
+        let exe = std::env::current_exe().context("this bench's path")?;
+        let s = Command::new("ip")
+            .args(["netns", "exec", &ns])
+            .arg(exe)
+            .args(std::env::args().skip(1))
+            .env(flag, "1")
+            .status()
+            .context("ip netns exec")?;
+        if !s.success() {
+            bail!("the bench inside {ns}: {s}");
+        }
+        Ok(())
+    });
+    let removed = ip(&["netns", "del", &ns]);
+    run.and(removed)
+}
+
+/// A node on a participant of its own, with a publisher on `out` and a subscription on
+/// each of `inputs`, all with QoS `q` (the subscriptions without deadline and lease,
+/// [`qos::reader`]).
+pub struct End {
+    pub node: Node,
+    pub publisher: Publisher<Measurement>,
+    pub subscriptions: Vec<Subscription<Measurement>>,
+}
+
+impl End {
+    pub fn new(name: &str, out: &str, inputs: &[String], q: &QosProfile) -> Result<End> {
+        let context = wncs_nodes::context::context()?;
+        let mut node = context
+            .new_node(NodeName::new("/", name).map_err(|e| anyhow!("{name}: {e:?}"))?, NodeOptions::new())
+            .with_context(|| format!("creating node {name}"))?;
+        // The spinner keeps the node's view of matched peers current.
+        let spinner = node.spinner().with_context(|| format!("{name}: spinner"))?;
+        smol::spawn(async move {
+            let _ = spinner.spin().await;
+        })
+        .detach();
+        let type_name = MessageTypeName::new(Measurement::PACKAGE, Measurement::NAME);
+        let topic = |t: &str| {
+            let n = Name::parse(t).map_err(|e| anyhow!("{t}: {e:?}"))?;
+            node.create_topic(&n, type_name.clone(), q).with_context(|| format!("topic {t}"))
+        };
+        let out_topic = topic(out)?;
+        let in_topics = inputs.iter().map(|t| topic(t)).collect::<Result<Vec<_>>>()?;
+        let publisher = node.create_publisher(&out_topic, None).with_context(|| format!("{name}: publisher"))?;
+        let subscriptions = in_topics
+            .iter()
+            .map(|t| node.create_subscription(t, Some(qos::reader(q.clone()))))
+            .collect::<Result<Vec<_>, _>>()
+            .with_context(|| format!("{name}: subscription"))?;
+        Ok(End { node, publisher, subscriptions })
+    }
+
+    /// Waits (up to `limit`) until the publisher has matched `readers` subscriptions and
+    /// every subscription its publisher.
+    pub fn matched(&self, readers: usize, limit: Duration) -> Result<()> {
+        let started = Instant::now();
+        while self.publisher.get_subscription_count(&self.node) < readers
+            || self.subscriptions.iter().any(|s| s.get_publisher_count(&self.node) == 0)
+        {
+            if started.elapsed() > limit {
+                let readers_matched = self.publisher.get_subscription_count(&self.node);
+                let writers: Vec<usize> =
+                    self.subscriptions.iter().map(|s| s.get_publisher_count(&self.node)).collect();
+                bail!(
+                    "no match within {limit:?}: {readers_matched} of {readers} readers, writers per input {writers:?}"
+                );
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        Ok(())
+    }
+}
+
+/// The sample of slot (or sequence number) `slot`: a coupling level as a tank node sends it.
+pub fn sample(slot: u64, frame: &str) -> Measurement {
+    Measurement {
+        header: wncs_msgs::slot_header(slot, 1e-3, frame),
+        slot,
+        subsystem: 0,
+        values: vec![0.4],
+        valid: vec![true],
+    }
+}
