@@ -38,6 +38,7 @@ use wncs::estimate::lmi::LmiSettings;
 use wncs::estimate::observer::{Broadcast, StationObserver};
 use wncs::model::{Model, ModelSettings};
 use wncs::plant::chain::TankChainParams;
+use wncs::report::peak_rss_mb;
 use wncs::report::plot::loglog_slope;
 
 /// The chain lengths of the study.
@@ -160,18 +161,6 @@ fn run() -> anyhow::Result<ExitCode> {
     }
     parent(&args)?;
     Ok(ExitCode::SUCCESS)
-}
-
-/// `/proc/<pid>/status`'s `VmHWM` (peak resident set) in MB, NaN if unreadable.
-fn peak_rss_mb(pid: &str) -> f64 {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find_map(|l| l.strip_prefix("VmHWM:"))
-                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
-        })
-        .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
 /// RLIMIT_AS of this process: an allocation beyond it fails (and the process aborts)

@@ -31,6 +31,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{mpsc, Arc, Barrier};
 use std::time::{Duration, Instant};
+use wncs::report::peak_rss_mb;
+use wncs_nodes::launch::die_with_parent;
 use wncs_nodes::Mode;
 
 /// Set inside the network namespace this bench makes for itself.
@@ -127,37 +129,32 @@ fn exchange(end: &End, slots: u64, frame: &str) -> Result<()> {
     })
 }
 
-/// This process's peak resident set (kB), from `/proc/self/status`.
-fn peak_rss_kb() -> u64 {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines().find_map(|l| l.strip_prefix("VmHWM:").map(|v| v.trim().trim_end_matches(" kB").parse().ok()))
-        })
-        .flatten()
-        .unwrap_or(0)
+/// Waits for a line from the parent on stdin; an error if the parent has closed it.
+fn parent_says() -> Result<()> {
+    std::io::stdout().flush()?;
+    if std::io::stdin().lock().read_line(&mut String::new())? == 0 {
+        bail!("the bench's parent closed stdin");
+    }
+    Ok(())
 }
 
 /// Child: node `k` of an `n`-tank chain. Prints `matched` once its endpoints have matched,
-/// waits for a line on stdin, runs, prints `done ELAPSED_S PEAK_RSS_KB`, and keeps its
+/// waits for a line on stdin, runs, prints `done ELAPSED_S PEAK_RSS_MB`, and keeps its
 /// participant until a second line (its last samples may not be acknowledged yet: a
 /// participant that leaves at once can take them with it).
 fn node_process(n: usize, k: usize, slots: u64, limit: Duration) -> Result<()> {
     let (end, readers) = tank(n, k)?;
     end.matched(readers, limit)?;
     println!("matched");
-    std::io::stdout().flush()?;
-    std::io::stdin().lock().read_line(&mut String::new())?;
+    parent_says()?;
     let t0 = Instant::now();
     exchange(&end, slots, &format!("tank{}", k + 1))?;
-    println!("done {} {}", t0.elapsed().as_secs_f64(), peak_rss_kb());
-    std::io::stdout().flush()?;
-    std::io::stdin().lock().read_line(&mut String::new())?;
-    Ok(())
+    println!("done {} {}", t0.elapsed().as_secs_f64(), peak_rss_mb("self"));
+    parent_says()
 }
 
 /// Child: all `n` tanks in this process, a participant and a thread each; prints
-/// `done MATCHED_S ELAPSED_S PEAK_RSS_KB` (elapsed: the slowest tank's, from a common start).
+/// `done MATCHED_S ELAPSED_S PEAK_RSS_MB` (elapsed: the slowest tank's, from a common start).
 fn composed_process(n: usize, slots: u64, limit: Duration) -> Result<()> {
     let t0 = Instant::now();
     let ends = (0..n).map(|k| tank(n, k)).collect::<Result<Vec<_>>>()?;
@@ -182,13 +179,13 @@ fn composed_process(n: usize, slots: u64, limit: Duration) -> Result<()> {
     // Every participant stays until all tanks are done (one that left could take its
     // last, unacknowledged samples with it).
     let mut elapsed: f64 = 0.0;
-    let mut done = Vec::with_capacity(n);
+    let mut kept_alive = Vec::with_capacity(n);
     for t in threads {
         let (e, end) = t.join().map_err(|_| anyhow!("a tank thread panicked"))??;
         elapsed = elapsed.max(e);
-        done.push(end);
+        kept_alive.push(end);
     }
-    println!("done {matched} {elapsed} {}", peak_rss_kb());
+    println!("done {matched} {elapsed} {}", peak_rss_mb("self"));
     Ok(())
 }
 
@@ -197,21 +194,32 @@ fn composed_process(n: usize, slots: u64, limit: Duration) -> Result<()> {
 struct Run {
     matched_s: f64,
     slots_per_s: f64,
-    peak_rss_kb: u64,
+    peak_rss_mb: f64,
 }
 
-/// Children of this bench with `args`, stdin and stdout piped; their stdout lines go to one
-/// channel as `(child, line)`.
-fn spawn(args: &[Vec<String>], tx: &mpsc::Sender<(usize, String)>) -> Result<Vec<Child>> {
+/// The child processes of a measurement, killed (and waited for) when dropped: on every
+/// path out of [`supervised`], including a failed start halfway through.
+struct Children(Vec<Child>);
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Children of this bench with `args`, stdin and stdout piped, each stopped if this process
+/// dies; their stdout lines go to one channel as `(child, line)`.
+fn spawn(args: &[Vec<String>], tx: &mpsc::Sender<(usize, String)>) -> Result<Children> {
     let exe = std::env::current_exe().context("this bench's path")?;
-    let mut children = Vec::new();
+    let mut children = Children(Vec::new());
     for (i, a) in args.iter().enumerate() {
-        let mut child = Command::new(&exe)
-            .args(a)
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .spawn()
-            .with_context(|| format!("starting {exe:?} {a:?}"))?;
+        let mut cmd = Command::new(&exe);
+        cmd.args(a).stdin(Stdio::piped()).stdout(Stdio::piped());
+        die_with_parent(&mut cmd);
+        let mut child = cmd.spawn().with_context(|| format!("starting {exe:?} {a:?}"))?;
         let out = child.stdout.take().context("a child's stdout")?;
         let tx = tx.clone();
         std::thread::spawn(move || {
@@ -219,7 +227,7 @@ fn spawn(args: &[Vec<String>], tx: &mpsc::Sender<(usize, String)>) -> Result<Vec
                 let _ = tx.send((i, l));
             }
         });
-        children.push(child);
+        children.0.push(child);
     }
     Ok(children)
 }
@@ -248,12 +256,21 @@ fn lines(rx: &mpsc::Receiver<(usize, String)>, prefix: &str, want: usize, deadli
     Ok(got.into_iter().flatten().collect())
 }
 
-/// The numbers of a `done ...` line.
-fn numbers(line: &str) -> Result<Vec<f64>> {
-    line.split_whitespace().skip(1).map(|v| v.parse().with_context(|| format!("child line `{line}`"))).collect()
+/// The `count` numbers of a `done ...` line.
+fn numbers(line: &str, count: usize) -> Result<Vec<f64>> {
+    let v: Vec<f64> = line
+        .split_whitespace()
+        .skip(1)
+        .map(|v| v.parse().with_context(|| format!("child line `{line}`")))
+        .collect::<Result<_>>()?;
+    if v.len() != count {
+        bail!("child line `{line}`: {count} numbers expected");
+    }
+    Ok(v)
 }
 
-/// Runs children `args` to completion within `limit`: kills them all if not.
+/// Runs children `args` through `f`, which has until `limit` from now; the children are
+/// killed afterwards whatever happened (they have said all they will by then).
 fn supervised<T>(
     args: &[Vec<String>],
     limit: Duration,
@@ -262,20 +279,13 @@ fn supervised<T>(
     let (tx, rx) = mpsc::channel();
     let mut children = spawn(args, &tx)?;
     drop(tx); // the channel ends when every child's stdout has
-    let r = f(&mut children, &rx, Instant::now() + limit);
-    for c in &mut children {
-        if r.is_err() {
-            let _ = c.kill();
-        }
-        let _ = c.wait();
-    }
-    r
+    f(&mut children.0, &rx, Instant::now() + limit)
 }
 
 /// The slots of a run at chain length `n`: `--slots` at N = 3, scaled by 3/N (about the
-/// same number of samples at every size), at least 100.
+/// same number of samples at every size), but no fewer than `min(--slots, 100)`.
 fn slots_at(o: &Options, n: usize) -> u64 {
-    (o.slots * 3 / n as u64).max(o.slots.min(100))
+    (o.slots.saturating_mul(3) / n as u64).max(o.slots.min(100))
 }
 
 fn run_composed(n: usize, o: &Options) -> Result<Run> {
@@ -289,9 +299,9 @@ fn run_composed(n: usize, o: &Options) -> Result<Run> {
         "--limit".into(),
         o.limit.as_secs().to_string(),
     ]];
-    supervised(&args, o.limit * 2, |_, rx, deadline| {
-        let done = numbers(&lines(rx, "done", 1, deadline)?[0])?;
-        Ok(Run { matched_s: done[0], slots_per_s: slots as f64 / done[1], peak_rss_kb: done[2] as u64 })
+    supervised(&args, o.limit.saturating_mul(2), |_, rx, deadline| {
+        let done = numbers(&lines(rx, "done", 1, deadline)?[0], 3)?;
+        Ok(Run { matched_s: done[0], slots_per_s: slots as f64 / done[1], peak_rss_mb: done[2] })
     })
 }
 
@@ -314,19 +324,19 @@ fn run_processes(n: usize, o: &Options) -> Result<Run> {
         })
         .collect();
     let t0 = Instant::now();
-    supervised(&args, o.limit * 2, |children, rx, deadline| {
+    supervised(&args, o.limit.saturating_mul(2), |children, rx, deadline| {
         lines(rx, "matched", n, t0 + o.limit)?;
         let matched_s = t0.elapsed().as_secs_f64();
         for c in children.iter_mut() {
             c.stdin.as_mut().context("a child's stdin")?.write_all(b"go\n")?;
         }
-        let done = lines(rx, "done", n, deadline)?.iter().map(|l| numbers(l)).collect::<Result<Vec<_>>>()?;
+        let done = lines(rx, "done", n, deadline)?.iter().map(|l| numbers(l, 2)).collect::<Result<Vec<_>>>()?;
         for c in children.iter_mut() {
             c.stdin.as_mut().context("a child's stdin")?.write_all(b"end\n")?;
         }
         let slowest = done.iter().map(|d| d[0]).fold(0.0, f64::max);
-        let rss = done.iter().map(|d| d[1] as u64).sum();
-        Ok(Run { matched_s, slots_per_s: slots as f64 / slowest, peak_rss_kb: rss })
+        let rss = done.iter().map(|d| d[1]).sum();
+        Ok(Run { matched_s, slots_per_s: slots as f64 / slowest, peak_rss_mb: rss })
     })
 }
 
@@ -355,12 +365,12 @@ fn study(o: &Options) -> Result<()> {
                         r.matched_s,
                         r.slots_per_s,
                         r.slots_per_s * 1e-3,
-                        r.peak_rss_kb as f64 / 1024.0
+                        r.peak_rss_mb
                     ));
                 }
                 Err(e) => {
                     live[m] = false;
-                    cells.push(format!("not measured: {e:#} | - | - | -"));
+                    cells.push(format!("not measured: {} | - | - | -", format!("{e:#}").replace('|', "/")));
                 }
             }
         }

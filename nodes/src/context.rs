@@ -12,8 +12,8 @@
 //! well-known ports of participant ids 0..12 only (its `SPDP_LOCALHOST_PEER_COUNT`), so on
 //! one host at most 12 participants find each other, counting every DDS participant
 //! (rclpy's too): the suite's 9-11 nodes with a recorder and an rclpy tool can make 13,
-//! and a node that got id 12 waits for peers for ever (measured with `--bench chain`:
-//! ids 0-11 match, the rest do not). `ip link set lo multicast on` lifts the limit; the
+//! and a node that got id 12 or above may wait for peers for ever (measured with 24 nodes
+//! of `--bench chain`: ids 0-11 matched, id 12 found one neighbour, ids 13-23 none). `ip link set lo multicast on` lifts the limit; the
 //! network namespaces of the tests, benches and scripts set it, and
 //! [`loopback_multicast_hint`] says so when a node waits for peers.
 
@@ -66,10 +66,12 @@ const IFF_MULTICAST: u32 = 0x1000;
 /// the MULTICAST flag (module docs: then at most 12 participants of this host find each
 /// other); `None` when that is not the case or the flag cannot be read.
 pub fn loopback_multicast_hint() -> Option<&'static str> {
-    let localhost = matches!(from_env(), Ok((_, DiscoveryRange::Localhost)));
+    if !matches!(from_env(), Ok((_, DiscoveryRange::Localhost))) {
+        return None;
+    }
     let flags = std::fs::read_to_string("/sys/class/net/lo/flags").ok()?;
-    let flags = u32::from_str_radix(flags.trim().trim_start_matches("0x"), 16).ok()?;
-    (localhost && flags & IFF_MULTICAST == 0).then_some(
+    let flags = u32::from_str_radix(flags.trim().strip_prefix("0x")?, 16).ok()?;
+    (flags & IFF_MULTICAST == 0).then_some(
         "lo has no MULTICAST flag, so RustDDS finds at most 12 participants on this host \
          (`ip link set lo multicast on` lifts that; see wncs_nodes::context)",
     )

@@ -288,6 +288,25 @@ pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsStrin
     args
 }
 
+/// Makes the process `cmd` starts get SIGTERM when its parent dies, even by SIGKILL
+/// (Linux's `PR_SET_PDEATHSIG`), which stops a node cleanly: no child of a launcher or a
+/// bench is left waiting for peers that are gone.
+pub fn die_with_parent(cmd: &mut Command) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::process::CommandExt;
+        // SAFETY: prctl is async-signal-safe; the closure allocates nothing.
+        unsafe {
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) == -1 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+    }
+}
+
 /// How many times [`run_processes`] starts a suite whose clock found nodes not ready.
 const START_ATTEMPTS: usize = 3;
 
@@ -325,22 +344,8 @@ fn run_processes_once(
         let mut cmd = Command::new(exe);
         cmd.args(node_args(launch, role, out));
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
-        // No node outlives its launcher: if the launcher dies, even by SIGKILL, the kernel
-        // sends each node SIGTERM, which stops it cleanly (a lockstep node would otherwise
-        // wait for its clock for ever).
-        #[cfg(target_os = "linux")]
-        {
-            use std::os::unix::process::CommandExt;
-            // SAFETY: prctl is async-signal-safe; the closure allocates nothing.
-            unsafe {
-                cmd.pre_exec(|| {
-                    if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) == -1 {
-                        return Err(std::io::Error::last_os_error());
-                    }
-                    Ok(())
-                });
-            }
-        }
+        // No node outlives its launcher (a lockstep node would wait for its clock for ever).
+        die_with_parent(&mut cmd);
         let mut child = cmd.spawn().with_context(|| format!("starting {} ({})", role.name(), exe.display()))?;
         if let Some(stdout) = child.stdout.take() {
             forward(stdout, tx.clone(), Line::Out);

@@ -88,7 +88,9 @@ fn a_clock_whose_peers_never_match_gives_up_after_the_ready_timeout() {
     let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
     let launch = data("lonely_clock_launch.yaml");
     let t0 = Instant::now();
-    let out = ns.run(exe, &["node", "--launch", launch.to_str().unwrap(), "--node", "clock"]);
+    let out = ns
+        .run_within(exe, &["node", "--launch", launch.to_str().unwrap(), "--node", "clock"], Duration::from_secs(90))
+        .expect("the clock ends by itself (within 90 s)");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(i32::from(NotReady::EXIT_CODE)), "{stderr}");
     assert!(stderr.contains("the suite was not ready after"), "{stderr}");

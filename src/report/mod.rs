@@ -10,6 +10,19 @@ use crate::sim::scenario::Scenario;
 use nalgebra::{DMatrix, DVector};
 use std::path::{Path, PathBuf};
 
+/// The peak resident set (`VmHWM` of `/proc/<pid>/status`, `pid` a number or `self`) in
+/// MB, NaN if unreadable: the memory column of the benches.
+pub fn peak_rss_mb(pid: &str) -> f64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
 /// A run's outputs could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {

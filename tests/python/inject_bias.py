@@ -33,6 +33,11 @@ RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 COMMAND = "/fault_injection/command"
 
 
+def same(f, cmd):
+    """Whether the listed fault `f` is the one `cmd` sets."""
+    return (f.name, f.topic, f.channel, f.kind, f.magnitude, f.start_slot, f.end_slot) == \
+        (cmd.name, cmd.topic, cmd.channel, cmd.kind, cmd.magnitude, cmd.start_slot, cmd.end_slot)
+
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -79,10 +84,11 @@ def main():
             lister.remove_pending_request(asked)  # no answer in 2 s (an injector that died)
             asked = None
         if asked is not None and asked.done():
-            listed = any(f.name == a.name for f in asked.result().faults)
+            listed = any(same(f, cmd) for f in asked.result().faults)
             if not listed and pub.get_subscription_count() > 0:
                 pub.publish(cmd)
                 sent = True
+                next_ask = time.monotonic() + 1.0  # the SET's time to arrive before asking again
                 print(f"SET {a.name}: bias {a.bias} m on {a.topic} for slots {a.start_slot}..{cmd.end_slot}",
                       flush=True)
             asked = None

@@ -20,8 +20,9 @@ impl Netns {
             assert!(s.success(), "ip {args:?} failed");
         };
         ok(&["netns", "add", &name]);
-        ok(&["-n", &name, "link", "set", "lo", "up", "multicast", "on"]); // see wncs_nodes::context
-        Netns { name }
+        let ns = Netns { name }; // deleted on drop from here on, even if the next step fails
+        ok(&["-n", &ns.name, "link", "set", "lo", "up", "multicast", "on"]); // see wncs_nodes::context
+        ns
     }
 
     /// `program` to run inside the namespace, as the kilted distribution.
@@ -57,7 +58,7 @@ impl Netns {
 
     /// `program args` inside the namespace; `None` (and every process of the namespace
     /// killed) if it has not ended within `limit`.
-    fn run_within(&self, program: &Path, args: &[&str], limit: std::time::Duration) -> Option<Output> {
+    pub fn run_within(&self, program: &Path, args: &[&str], limit: std::time::Duration) -> Option<Output> {
         let child = self
             .command(program)
             .args(args)
