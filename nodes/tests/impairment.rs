@@ -23,6 +23,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+use wncs_nodes::runtime::NotReady;
 
 /// Loss probability of each direction of the link.
 const LOSS: f64 = 0.10;
@@ -448,37 +449,56 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     link.impair();
 
     let periods = PERIODS.to_string();
-    let mut nodes = Nodes(Vec::new());
-    for (ns, names) in [(&link.a, &PLANT_SIDE[..]), (&link.b, &ESTIMATOR_SIDE[..])] {
-        for &name in names {
-            let l = launch.to_str().unwrap();
-            let mut args = vec!["node", "--launch", l, "--node", name, "--mode", "realtime", "--periods", &periods];
-            if name == "supervisor" {
-                args.extend(["--out", out.to_str().unwrap()]);
+    // A suite whose clock found nodes not ready (it exits with NotReady's code: RustDDS's
+    // start-up deadlock, runtime::NotReady) has run nothing yet: it is started once more,
+    // as the launcher does; the link's counters then include the first start's discovery.
+    let mut attempt = 1;
+    let failed = loop {
+        let mut nodes = Nodes(Vec::new());
+        for (ns, names) in [(&link.a, &PLANT_SIDE[..]), (&link.b, &ESTIMATOR_SIDE[..])] {
+            for &name in names {
+                let l = launch.to_str().unwrap();
+                let mut args = vec!["node", "--launch", l, "--node", name, "--mode", "realtime", "--periods", &periods];
+                if name == "supervisor" {
+                    args.extend(["--out", out.to_str().unwrap()]);
+                }
+                let child = spawn(ns, exe, &args, &dir.join(format!("{name}.log")));
+                nodes.0.push((name.to_string(), child));
             }
-            let child = spawn(ns, exe, &args, &dir.join(format!("{name}.log")));
-            nodes.0.push((name.to_string(), child));
         }
-    }
-    // 24 s of plant time plus start-up (discovery across the impaired link included).
-    let limit = Duration::from_secs(80);
-    let mut failed = Vec::new();
-    for (name, child) in &mut nodes.0 {
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break Some(s);
+        // 24 s of plant time plus start-up (discovery across the impaired link included).
+        let limit = Duration::from_secs(80);
+        let run_started = Instant::now();
+        let mut failed = Vec::new();
+        let mut not_ready = false;
+        for (name, child) in &mut nodes.0 {
+            let status = loop {
+                if let Some(s) = child.try_wait().unwrap() {
+                    break Some(s);
+                }
+                if run_started.elapsed() > limit {
+                    break None;
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            };
+            match status {
+                Some(s) if s.success() => {}
+                Some(s) => {
+                    not_ready |= name == "clock" && s.code() == Some(i32::from(NotReady::EXIT_CODE));
+                    failed.push(format!("{name} ({s})"));
+                }
+                None => failed.push(format!("{name} (still running after {limit:?})")),
             }
-            if started.elapsed() > limit {
-                break None;
+            if not_ready {
+                break; // the others wait for a clock that is gone: stopped on drop
             }
-            std::thread::sleep(Duration::from_millis(50));
-        };
-        match status {
-            Some(s) if s.success() => {}
-            Some(s) => failed.push(format!("{name} ({s})")),
-            None => failed.push(format!("{name} (still running after {limit:?})")),
         }
-    }
+        if !not_ready || attempt == 2 {
+            break failed;
+        }
+        eprintln!("the suite was not ready (attempt {attempt}): {}\n{}", failed.join(", "), logs(&dir));
+        attempt += 1;
+    };
     let wall = started.elapsed();
     let (out_drop, out_queue) = link.counters("OUTPUT");
     let (in_drop, in_queue) = link.counters("INPUT");
@@ -564,7 +584,6 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
         assert!(mean_error < 0.2 * injected.abs() && max_error >= mean_error, "{channel}: {f}");
     }
     eprintln!("run time {:.1} s (nodes {:.1} s)", started.elapsed().as_secs_f64(), wall.as_secs_f64());
-    drop(nodes);
     drop(link);
     let _ = std::fs::remove_dir_all(&dir);
 }
