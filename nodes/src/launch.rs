@@ -324,8 +324,9 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
         }
         attempt += 1;
         eprintln!(
-            "[launch] the suite did not start (a node never became ready; RustDDS's start-up deadlock, see \
-             runtime::NotReady): starting every node again, attempt {attempt} of {START_ATTEMPTS}"
+            "[launch] the suite did not start (a node never became ready: RustDDS's start-up deadlock or \
+             discovery limit, see runtime::NotReady): starting every node again, attempt {attempt} of \
+             {START_ATTEMPTS}"
         );
     }
 }

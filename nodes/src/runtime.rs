@@ -50,12 +50,14 @@ impl std::error::Error for Stopped {}
 
 /// The clock's error when the suite was not ready within the launch file's
 /// `ready_timeout_s`: some node never matched the clock's topics or never reported ready.
-/// The suite did not start, and nothing of the run has happened yet. A node process exits with [`NotReady::EXIT_CODE`]
-/// on it, and the launcher starts the suite again ([`crate::launch::run_processes`]):
-/// RustDDS 0.15.1 (the newest release) can deadlock while a participant creates its
-/// endpoints (its discovery thread holds the discovery database's lock while it blocks on
-/// a full channel to the event loop, which waits for that lock; fixed upstream in
-/// Atostek/RustDDS#440, not released), and such a node never becomes ready.
+/// The suite did not start, and nothing of the run has happened yet. A node process exits
+/// with [`NotReady::EXIT_CODE`] on it, and the launcher starts the suite again
+/// ([`crate::launch::run_processes`]): RustDDS 0.15.1 (the newest release) can deadlock
+/// while a participant creates its endpoints (its discovery thread holds the discovery
+/// database's lock while it blocks on a full channel to the event loop, which waits for
+/// that lock; fixed upstream in Atostek/RustDDS#440, not released), and such a node never
+/// becomes ready. A node beyond the 12 participants that loopback discovery reaches
+/// without multicast ([`crate::context`]) is not found either.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NotReady {
     /// How long the clock waited.

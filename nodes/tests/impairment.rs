@@ -453,6 +453,7 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     // start-up deadlock, runtime::NotReady) has run nothing yet: it is started once more,
     // as the launcher does; the link's counters then include the first start's discovery.
     let mut attempt = 1;
+    let mut run_started = started;
     let failed = loop {
         let mut nodes = Nodes(Vec::new());
         for (ns, names) in [(&link.a, &PLANT_SIDE[..]), (&link.b, &ESTIMATOR_SIDE[..])] {
@@ -468,7 +469,6 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
         }
         // 24 s of plant time plus start-up (discovery across the impaired link included).
         let limit = Duration::from_secs(80);
-        let run_started = Instant::now();
         let mut failed = Vec::new();
         let mut not_ready = false;
         for (name, child) in &mut nodes.0 {
@@ -498,6 +498,7 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
         }
         eprintln!("the suite was not ready (attempt {attempt}): {}\n{}", failed.join(", "), logs(&dir));
         attempt += 1;
+        run_started = Instant::now();
     };
     let wall = started.elapsed();
     let (out_drop, out_queue) = link.counters("OUTPUT");
