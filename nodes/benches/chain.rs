@@ -7,8 +7,8 @@
 //! `s` of its neighbours. The node suite itself is three-tank only, so here `N` tank
 //! stand-ins of a chain (`plant::chain`: tank `k` reads tanks `k - 1` and `k + 1`) do
 //! exactly that exchange and nothing else, with the suite's lockstep QoS of a coupling
-//! topic, for `--slots` slots: composed (`N` participants in one process, a thread each, as
-//! `--composed` runs a suite) and one process per node. Left out: the clock's ticks and
+//! topic, for `--slots` slots: composed (one process, one participant, a thread per tank, as
+//! `--composed` runs a suite) and one process (and participant) per node. Left out: the clock's ticks and
 //! acknowledgements, the pumps, the estimators and the supervisor (the whole three-tank
 //! suite, against this bench at N = 3, is in BENCHMARKS.md).
 //!
@@ -26,6 +26,7 @@ mod common;
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use common::{coupling_qos, sample, End};
+use ros2_client::Context;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -105,10 +106,12 @@ fn neighbours(n: usize, k: usize) -> Vec<usize> {
     [k.checked_sub(1), (k + 1 < n).then_some(k + 1)].into_iter().flatten().collect()
 }
 
-/// Tank `k` of an `n`-tank chain: its node, and how many readers its coupling topic has.
-fn tank(n: usize, k: usize) -> Result<(End, usize)> {
+/// Tank `k` of an `n`-tank chain on `context`: its node, and how many readers its
+/// coupling topic has.
+fn tank(context: &Context, n: usize, k: usize) -> Result<(End, usize)> {
     let inputs: Vec<String> = neighbours(n, k).into_iter().map(coupling).collect();
-    let end = End::new(&format!("chain_tank{}", k + 1), &coupling(k), &inputs, &coupling_qos(Mode::Lockstep))?;
+    let name = format!("chain_tank{}", k + 1);
+    let end = End::new(context, &name, &coupling(k), &inputs, &coupling_qos(Mode::Lockstep))?;
     Ok((end, inputs.len()))
 }
 
@@ -143,7 +146,7 @@ fn parent_says() -> Result<()> {
 /// participant until a second line (its last samples may not be acknowledged yet: a
 /// participant that leaves at once can take them with it).
 fn node_process(n: usize, k: usize, slots: u64, limit: Duration) -> Result<()> {
-    let (end, readers) = tank(n, k)?;
+    let (end, readers) = tank(&wncs_nodes::context::context()?, n, k)?;
     end.matched(readers, limit)?;
     println!("matched");
     parent_says()?;
@@ -153,11 +156,13 @@ fn node_process(n: usize, k: usize, slots: u64, limit: Duration) -> Result<()> {
     parent_says()
 }
 
-/// Child: all `n` tanks in this process, a participant and a thread each; prints
-/// `done MATCHED_S ELAPSED_S PEAK_RSS_MB` (elapsed: the slowest tank's, from a common start).
+/// Child: all `n` tanks in this process on one participant (as `--composed` runs the
+/// suite), a thread each; prints `done MATCHED_S ELAPSED_S PEAK_RSS_MB` (elapsed: the
+/// slowest tank's, from a common start).
 fn composed_process(n: usize, slots: u64, limit: Duration) -> Result<()> {
     let t0 = Instant::now();
-    let ends = (0..n).map(|k| tank(n, k)).collect::<Result<Vec<_>>>()?;
+    let context = wncs_nodes::context::context()?;
+    let ends = (0..n).map(|k| tank(&context, n, k)).collect::<Result<Vec<_>>>()?;
     for (end, readers) in &ends {
         end.matched(*readers, limit.saturating_sub(t0.elapsed()))?;
     }

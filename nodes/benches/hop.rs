@@ -3,11 +3,12 @@
 //!
 //! A lockstep slot waits for one exchange of coupling levels between the tank nodes
 //! (`/tank{i}/coupling`, Reliable, deep history: [`qos`]), so the suite cannot run more
-//! slots per second than one hop's latency allows. Two participants of one process (as
-//! `--composed` runs them; RustDDS does not deliver within one participant) play
-//! ping-pong with `wncs_msgs/Measurement` samples of a coupling level: the one-way hop
-//! is half the round trip. Printed: p50, p99 and max of the hop for the lockstep and the
-//! realtime QoS of a coupling topic, and the slots per second one hop per slot allows.
+//! slots per second than one hop's latency allows. Two nodes of one process play ping-pong
+//! with `wncs_msgs/Measurement` samples of a coupling level, on one participant (as
+//! `--composed` runs the suite) and on two (as nodes of separate processes talk, without
+//! the process boundary): the one-way hop is half the round trip. Printed: p50, p99 and
+//! max of the hop for the lockstep and the realtime QoS of a coupling topic, and the slots
+//! per second one hop per slot allows.
 //!
 //! ```sh
 //! cargo bench -p wncs_nodes --bench hop [-- ROUNDS]     # as root: it makes its own network namespace
@@ -19,6 +20,7 @@ use anyhow::{anyhow, bail, Context as _, Result};
 use common::{coupling_qos, sample, End};
 use ros2_client::QosProfile;
 use std::time::{Duration, Instant};
+use wncs_nodes::context::context;
 use wncs_nodes::Mode;
 
 /// Set inside the network namespace this bench makes for itself.
@@ -34,19 +36,22 @@ fn main() -> Result<()> {
     if std::env::var_os(IN_NETNS).is_none() {
         return common::in_network_namespace("wncs-hop", IN_NETNS);
     }
-    println!("one DDS hop on loopback (two participants of one process, ping-pong), {rounds} rounds");
-    println!("| QoS | one-way p50 | p99 | max | resent | slots/s at one hop per slot (p50) |");
-    println!("| --- | --- | --- | --- | --- | --- |");
-    for mode in [Mode::Lockstep, Mode::Realtime] {
-        let (mut hops, resent) = ping_pong(&coupling_qos(mode), rounds)?;
+    println!("one DDS hop on loopback (two nodes of one process, ping-pong), {rounds} rounds");
+    println!("| nodes on | QoS | one-way p50 | p99 | max | resent | slots/s at one hop per slot (p50) |");
+    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    for (shared, mode) in
+        [(true, Mode::Lockstep), (true, Mode::Realtime), (false, Mode::Lockstep), (false, Mode::Realtime)]
+    {
+        let (mut hops, resent) = ping_pong(shared, &coupling_qos(mode), rounds)?;
         hops.sort_by(f64::total_cmp);
         let at = |p: f64| hops[((hops.len() - 1) as f64 * p).round() as usize];
         let name = match mode {
             Mode::Lockstep => "lockstep (Reliable, KeepLast 4096)",
             Mode::Realtime => "realtime (BestEffort, KeepLast 1)",
         };
+        let placement = if shared { "one participant" } else { "two participants" };
         println!(
-            "| {name} | {:.0} us | {:.0} us | {:.0} us | {resent} | {:.0} |",
+            "| {placement} | {name} | {:.0} us | {:.0} us | {:.0} us | {resent} | {:.0} |",
             at(0.5),
             at(0.99),
             at(1.0),
@@ -56,11 +61,14 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// `rounds` round trips with QoS `q`: the one-way hops (us, half of each round trip) and
-/// how many pings were sent again after [`LOST_AFTER`] (BestEffort may drop one).
-fn ping_pong(q: &QosProfile, rounds: usize) -> Result<(Vec<f64>, usize)> {
-    let ping = End::new("hop_ping", "/hop/ping", &["/hop/pong".into()], q)?;
-    let pong = End::new("hop_pong", "/hop/pong", &["/hop/ping".into()], q)?;
+/// `rounds` round trips with QoS `q` between two nodes on one participant (`shared`) or
+/// on two: the one-way hops (us, half of each round trip) and how many pings were sent
+/// again after [`LOST_AFTER`] (BestEffort may drop one).
+fn ping_pong(shared: bool, q: &QosProfile, rounds: usize) -> Result<(Vec<f64>, usize)> {
+    let first = context()?;
+    let second = if shared { first.clone() } else { context()? };
+    let ping = End::new(&first, "hop_ping", "/hop/ping", &["/hop/pong".into()], q)?;
+    let pong = End::new(&second, "hop_pong", "/hop/pong", &["/hop/ping".into()], q)?;
     ping.matched(1, Duration::from_secs(30))?;
     pong.matched(1, Duration::from_secs(30))?;
     let total = rounds as u64 + 1;

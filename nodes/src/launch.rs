@@ -5,7 +5,7 @@
 //!   scenario: ../params/scenarios/centralized_sampling.yaml   # relative to this file
 //!   mode: lockstep            # lockstep | realtime
 //!   periods: 20000            # optional: the scenario's by default
-//!   composed: false           # true: every node in one process
+//!   composed: false           # true: every node in one process, on one participant
 //!   start_delay_s: 0          # wait before the first slot (for outside tools to attach)
 //!   ready_timeout_s: 60       # the clock gives up on nodes not ready by then (a restart)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
@@ -19,8 +19,8 @@
 //! solves LMIs (`method: reformulated`) solves them in each process at start-up.
 //!
 //! The launcher starts one process per node (`wncs-node node --launch FILE --node NAME`)
-//! or all nodes composed in its own process, forwards their logs (stderr lines prefixed
-//! with the node's name, stdout as is), and stops everything cleanly on SIGINT/SIGTERM or
+//! or all nodes composed in its own process on one participant, forwards their logs
+//! (stderr lines prefixed with the node's name, stdout as is), and stops everything cleanly on SIGINT/SIGTERM or
 //! when a node dies, naming it.
 
 use crate::node::supervisor::SupervisorSettings;
@@ -188,19 +188,15 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
     smol::block_on(crate::node::run(&launch.suite, role, &context, launch.supervisor, out))
 }
 
-/// Runs every node of `launch` in this process (composition): the clock on a thread of
-/// its own (its realtime pacing sleeps), the others on a second.
-///
-/// Each node keeps a participant of its own: RustDDS 0.15 does not deliver between a
-/// writer and a reader of the same participant (measured here: a composed suite on one
-/// participant never matched), so one participant for many nodes, as DESIGN.md section
-/// 4 has it, waits for that.
+/// Runs every node of `launch` in this process (composition), all on one participant as
+/// ROS 2 composes nodes in one context (DESIGN.md section 4): the clock on a thread of its
+/// own (its realtime pacing sleeps), the others on a second.
 pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>> {
     let roles = launch.suite.roles();
-    let contexts = roles.iter().map(|_| context::context()).collect::<Result<Vec<_>>>()?;
+    let context = context::context()?;
     std::thread::scope(|scope| {
         let clock = scope.spawn(|| {
-            let r = smol::block_on(crate::node::run(&launch.suite, Role::Clock, &contexts[0], launch.supervisor, out));
+            let r = smol::block_on(crate::node::run(&launch.suite, Role::Clock, &context, launch.supervisor, out));
             if r.is_err() {
                 runtime::request_stop();
             }
@@ -209,10 +205,9 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
         let executor = smol::Executor::new();
         let tasks: Vec<_> = roles
             .iter()
-            .zip(&contexts)
-            .filter(|(&r, _)| r != Role::Clock)
-            .map(|(&role, context)| {
-                let fut = crate::node::run(&launch.suite, role, context, launch.supervisor, out);
+            .filter(|&&r| r != Role::Clock)
+            .map(|&role| {
+                let fut = crate::node::run(&launch.suite, role, &context, launch.supervisor, out);
                 (role, fut)
             })
             .collect();

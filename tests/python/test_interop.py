@@ -2,7 +2,8 @@
 
 scripts/pytest runs this inside a private network namespace with only loopback, so the DDS
 traffic of the test never leaves it. The suite (target/debug/wncs-node, built by the cargo tests
-before) runs the short busy scenario of nodes/tests/data in lockstep with a start delay; the
+before) runs the short busy scenario of nodes/tests/data in lockstep with a start delay, once
+with one process per node and once composed (every node in one process on one participant); the
 probe below attaches during the delay and then checks what DESIGN.md sections 4-5 promise:
 every node and topic with its type, the QoS from the schedule, and estimates, diagnostics and
 alarms whose values are the run's own records (the supervisor's trace.csv).
@@ -57,9 +58,10 @@ def in_private_netns():
     return sorted(os.listdir("/sys/class/net")) == ["lo"]
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    """Starts the suite, probes it with rclpy while it runs; returns what the probe saw."""
+@pytest.fixture(scope="module", params=["processes", "composed"])
+def run(request, tmp_path_factory):
+    """Starts the suite (one process per node, or composed), probes it with rclpy while it
+    runs; returns what the probe saw."""
     if not in_private_netns():
         pytest.fail("run through scripts/pytest: DDS tests need a private network namespace")
     assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
@@ -75,7 +77,8 @@ def run(tmp_path_factory):
     suite = subprocess.Popen(
         # Discovery between Fast DDS and ten participants on a loopback without multicast
         # can take seconds: the start delay covers it.
-        [str(NODE_EXE), "launch", str(LAUNCH), "--out", str(out), "--start-delay", "12"],
+        [str(NODE_EXE), "launch", str(LAUNCH), "--out", str(out), "--start-delay", "12"]
+        + (["--composed"] if request.param == "composed" else []),
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "ROS_DISTRO": "kilted"})
     graph = {}
@@ -103,7 +106,7 @@ def run(tmp_path_factory):
     assert suite.returncode == 0, f"suite failed:\n{log}"
     with open(out / "trace.csv") as f:
         trace = list(csv.DictReader(f))
-    return {**seen, "graph": graph, "trace": trace, "out": out, "log": log}
+    return {**seen, "graph": graph, "trace": trace, "out": out, "log": log, "mode": request.param}
 
 
 def test_every_topic_with_its_type(run):
@@ -116,10 +119,14 @@ def test_every_topic_with_its_type(run):
     assert all(g["qos"][t] for t in TOPICS if t not in ("/tdma/ack",)), g["qos"]
 
 
-@pytest.mark.xfail(strict=False, reason="known: rclpy's node list misses some RustDDS nodes: ros2-client "
-                   "publishes ros_discovery_info (TransientLocal) before Fast DDS matches and RustDDS 0.15 "
-                   "does not replay it (5-8 of 9 nodes seen; re-announcing did not help)")
-def test_every_node_name(run):
+def test_every_node_name(run, request):
+    if run["mode"] == "processes":
+        # Composed, one participant announces all nine nodes, and rclpy lists them all.
+        request.applymarker(pytest.mark.xfail(
+            strict=False, reason="known: rclpy's node list misses some RustDDS nodes of separate "
+            "participants: ros2-client publishes ros_discovery_info (TransientLocal) before Fast DDS "
+            "matches and RustDDS 0.15 does not replay it (5-8 of 9 nodes seen; re-announcing did "
+            "not help)"))
     assert set(NODES) <= run["graph"]["names"], run["graph"]["names"]
 
 

@@ -1,8 +1,8 @@
-//! What the DDS benches share: their own network namespace, and a node on a participant
-//! of its own with one publisher and its subscriptions, all with a coupling topic's QoS.
+//! What the DDS benches share: their own network namespace, and a node with one publisher
+//! and its subscriptions, all with a coupling topic's QoS.
 
 use anyhow::{anyhow, bail, Context as _, Result};
-use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
 use std::process::Command;
 use std::time::{Duration, Instant};
 use wncs_msgs::msg::Measurement;
@@ -50,18 +50,19 @@ pub fn in_network_namespace(prefix: &str, flag: &str) -> Result<()> {
     run.and(removed)
 }
 
-/// A node on a participant of its own, with a publisher on `out` and a subscription on
+/// A node on `context`'s participant, with a publisher on `out` and a subscription on
 /// each of `inputs`, all with QoS `q` (the subscriptions without deadline and lease,
 /// [`qos::reader`]).
 pub struct End {
     pub node: Node,
     pub publisher: Publisher<Measurement>,
     pub subscriptions: Vec<Subscription<Measurement>>,
+    out: String,
+    inputs: Vec<String>,
 }
 
 impl End {
-    pub fn new(name: &str, out: &str, inputs: &[String], q: &QosProfile) -> Result<End> {
-        let context = wncs_nodes::context::context()?;
+    pub fn new(context: &Context, name: &str, out: &str, inputs: &[String], q: &QosProfile) -> Result<End> {
         let mut node = context
             .new_node(NodeName::new("/", name).map_err(|e| anyhow!("{name}: {e:?}"))?, NodeOptions::new())
             .with_context(|| format!("creating node {name}"))?;
@@ -84,27 +85,39 @@ impl End {
             .map(|t| node.create_subscription(t, Some(qos::reader(q.clone()))))
             .collect::<Result<Vec<_>, _>>()
             .with_context(|| format!("{name}: subscription"))?;
-        Ok(End { node, publisher, subscriptions })
+        Ok(End { node, publisher, subscriptions, out: out.to_string(), inputs: inputs.to_vec() })
     }
 
-    /// Waits (up to `limit`) until the publisher has matched `readers` subscriptions and
+    /// The readers the publisher has found and the writers each subscription has found:
+    /// matched ones, or for an endpoint of the same participant (which ros2-client's match
+    /// counts leave out) the discovered ones, as `wncs_nodes::runtime` counts them.
+    fn found(&self) -> (usize, Vec<usize>) {
+        let readers = self.publisher.get_subscription_count(&self.node).max(self.node.subscription_count(&self.out));
+        let writers = self
+            .subscriptions
+            .iter()
+            .zip(&self.inputs)
+            .map(|(s, t)| s.get_publisher_count(&self.node).max(self.node.publisher_count(t)))
+            .collect();
+        (readers, writers)
+    }
+
+    /// Waits (up to `limit`) until the publisher has found `readers` subscriptions and
     /// every subscription its publisher.
     pub fn matched(&self, readers: usize, limit: Duration) -> Result<()> {
         let started = Instant::now();
-        while self.publisher.get_subscription_count(&self.node) < readers
-            || self.subscriptions.iter().any(|s| s.get_publisher_count(&self.node) == 0)
-        {
+        loop {
+            let (readers_matched, writers) = self.found();
+            if readers_matched >= readers && !writers.contains(&0) {
+                return Ok(());
+            }
             if started.elapsed() > limit {
-                let readers_matched = self.publisher.get_subscription_count(&self.node);
-                let writers: Vec<usize> =
-                    self.subscriptions.iter().map(|s| s.get_publisher_count(&self.node)).collect();
                 bail!(
                     "no match within {limit:?}: {readers_matched} of {readers} readers, writers per input {writers:?}"
                 );
             }
             std::thread::sleep(Duration::from_millis(10));
         }
-        Ok(())
     }
 }
 

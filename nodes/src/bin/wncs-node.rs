@@ -171,7 +171,7 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
         l.suite.mode,
         periods,
         periods as f64 * l.suite.t_period(),
-        if l.composed { "composed in one process" } else { "one process per node" }
+        if l.composed { "composed in one process on one participant" } else { "one process per node" }
     );
     if l.composed {
         let outcomes = run_composed(&l, out)?;
