@@ -886,16 +886,17 @@ pub struct DesignSettings {
 
 impl Default for DesignSettings {
     /// `γ` minimised, no bound on `ρ(Φ_e)`, fault scale 1, bisection to 2 %, default LMI
-    /// settings without clarabel's iterative refinement: every answer of [`design`] is
-    /// checked (the exact l2 gain, and the LMI layer's eigenvalues at a fixed `γ`), and
-    /// refinement is about 40 % of the Theorem 2 solve (BENCHMARKS.md).
+    /// settings without clarabel's iterative refinement (every answer of [`design`] is
+    /// checked, by the exact l2 gain and at a fixed `γ` by the LMI layer's eigenvalues, and
+    /// refinement is about 40 % of the Theorem 2 solve) and with one factorisation thread
+    /// (its KKT systems are too small to gain from more; BENCHMARKS.md).
     fn default() -> Self {
         DesignSettings {
             gamma: None,
             spectral_radius: None,
             fault_scale: None,
             bisection_tol: 0.02,
-            lmi: LmiSettings { iterative_refinement: false, ..LmiSettings::default() },
+            lmi: LmiSettings { iterative_refinement: false, threads: 1, ..LmiSettings::default() },
         }
     }
 }

@@ -228,6 +228,12 @@ pub struct LmiSettings {
     /// certifies the answer by other means ([`crate::estimate::design`]: the exact l2 gain)
     /// can turn it off.
     pub iterative_refinement: bool,
+    /// Threads of clarabel's KKT factorisation (`max_threads`; faer's supernodal LDL, which
+    /// clarabel picks for the Theorem 2 LMIs); 0 lets clarabel choose (every core).
+    /// Default 0. On 2 cores one thread solved the three-tank's Theorem 2 LMIs (KKT
+    /// systems of about 1,800 rows) 15 % faster than two (BENCHMARKS.md), so
+    /// [`crate::estimate::design`] sets 1.
+    pub threads: u32,
     /// Time limit of one solve in seconds. Default `f64::INFINITY` (none).
     pub time_limit: f64,
     /// clarabel's progress table on stdout. Default `false`.
@@ -304,6 +310,7 @@ impl Default for LmiSettingsBuilder {
                 tol_infeas: 1e-8,
                 max_iter: 200,
                 iterative_refinement: true,
+                threads: 0,
                 time_limit: f64::INFINITY,
                 verbose: false,
                 check_tol: 1e-6,
@@ -341,6 +348,12 @@ impl LmiSettingsBuilder {
     /// Sets [`LmiSettings::iterative_refinement`].
     pub fn iterative_refinement(mut self, on: bool) -> Self {
         self.settings.iterative_refinement = on;
+        self
+    }
+
+    /// Sets [`LmiSettings::threads`] (0: clarabel's choice).
+    pub fn threads(mut self, threads: u32) -> Self {
+        self.settings.threads = threads;
         self
     }
 
@@ -1149,6 +1162,7 @@ impl Problem {
         let clarabel_settings = DefaultSettingsBuilder::default()
             .max_iter(settings.max_iter)
             .iterative_refinement_enable(settings.iterative_refinement)
+            .max_threads(settings.threads)
             .time_limit(settings.time_limit)
             .verbose(settings.verbose)
             .tol_gap_abs(settings.tol_gap)
