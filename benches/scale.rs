@@ -327,7 +327,9 @@ fn design_once(n: usize, args: &Args) -> anyhow::Result<Designed> {
     let fault = FaultBufferModel::build(&model, Residuals::Shared)?;
     let settings = DesignSettings {
         gamma: (!args.design_minimise).then_some(args.design_gamma),
-        lmi: LmiSettings { time_limit: args.design_timeout, ..DesignSettings::default().lmi },
+        // clarabel picks its threads (as when BENCHMARKS.md's figures were measured): the
+        // three-tank's one thread is measured on KKT systems far smaller than these.
+        lmi: LmiSettings { time_limit: args.design_timeout, threads: 0, ..DesignSettings::default().lmi },
         ..Default::default()
     };
     let start = Instant::now();

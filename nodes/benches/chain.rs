@@ -7,8 +7,8 @@
 //! `s` of its neighbours. The node suite itself is three-tank only, so here `N` tank
 //! stand-ins of a chain (`plant::chain`: tank `k` reads tanks `k - 1` and `k + 1`) do
 //! exactly that exchange and nothing else, with the suite's lockstep QoS of a coupling
-//! topic, for `--slots` slots: composed (one process, one participant, a thread per tank, as
-//! `--composed` runs a suite) and one process (and participant) per node. Left out: the clock's ticks and
+//! topic, for `--slots` slots: composed (one process, one participant, a thread per
+//! tank, as `--composed` runs a suite) and one process (and participant) per node. Left out: the clock's ticks and
 //! acknowledgements, the pumps, the estimators and the supervisor (the whole three-tank
 //! suite, against this bench at N = 3, is in BENCHMARKS.md).
 //!
@@ -181,7 +181,7 @@ fn composed_process(n: usize, slots: u64, limit: Duration) -> Result<()> {
             })
         })
         .collect();
-    // Every participant stays until all tanks are done (one that left could take its
+    // Every tank's writer stays until all tanks are done (one that left could take its
     // last, unacknowledged samples with it).
     let mut elapsed: f64 = 0.0;
     let mut kept_alive = Vec::with_capacity(n);

@@ -11,10 +11,10 @@
 //! set by default. Without it RustDDS 0.15.1 announces each participant by unicast to the
 //! well-known ports of participant ids 0..12 only (its `SPDP_LOCALHOST_PEER_COUNT`), so on
 //! one host at most 12 participants find each other, counting every DDS participant
-//! (rclpy's too): the suite's 9-11 nodes with a recorder and an rclpy tool can make 13
-//! (composed, the suite is one participant), and a node that got id 12 or above may wait
-//! for peers for ever (measured with 24 nodes
-//! of `--bench chain`: ids 0-11 matched, id 12 found one neighbour, ids 13-23 none).
+//! (rclpy's too): the suite's 9-11 nodes, one participant each, with a recorder and an
+//! rclpy tool can make 13 (a composed suite is one participant), and a node that got id
+//! 12 or above may wait for peers for ever (measured with 24 nodes of `--bench chain`:
+//! ids 0-11 matched, id 12 found one neighbour, ids 13-23 none).
 //! `ip link set lo multicast on` lifts the limit; the network namespaces of the tests,
 //! benches and scripts set it, and [`loopback_multicast_hint`] says so when a node waits
 //! for peers.

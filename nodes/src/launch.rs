@@ -20,8 +20,8 @@
 //!
 //! The launcher starts one process per node (`wncs-node node --launch FILE --node NAME`)
 //! or all nodes composed in its own process on one participant, forwards their logs
-//! (stderr lines prefixed with the node's name, stdout as is), and stops everything cleanly on SIGINT/SIGTERM or
-//! when a node dies, naming it.
+//! (stderr lines prefixed with the node's name, stdout as is), and stops everything
+//! cleanly on SIGINT/SIGTERM or when a node dies, naming it.
 
 use crate::node::supervisor::SupervisorSettings;
 use crate::node::Outcome;

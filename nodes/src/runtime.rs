@@ -51,13 +51,15 @@ impl std::error::Error for Stopped {}
 /// The clock's error when the suite was not ready within the launch file's
 /// `ready_timeout_s`: some node never matched the clock's topics or never reported ready.
 /// The suite did not start, and nothing of the run has happened yet. A node process exits
-/// with [`NotReady::EXIT_CODE`] on it, and the launcher starts the suite again
-/// ([`crate::launch::run_processes`]): RustDDS 0.15.1 (the newest release) can deadlock
+/// with [`NotReady::EXIT_CODE`] on it, and the launcher starts the suite again (one process
+/// per node only, [`crate::launch::run_processes`]): RustDDS 0.15.1 (the newest release) can deadlock
 /// while a participant creates its endpoints (its discovery thread holds the discovery
 /// database's lock while it blocks on a full channel to the event loop, which waits for
 /// that lock; fixed upstream in Atostek/RustDDS#440, not released), and such a node never
 /// becomes ready. A node beyond the 12 participants that loopback discovery reaches
-/// without multicast ([`crate::context`]) is not found either.
+/// without multicast ([`crate::context`]) is not found either. A composed suite is not
+/// started again: its nodes share one participant, and a deadlock of that participant
+/// holds the clock as well, so the run hangs until it is killed.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NotReady {
     /// How long the clock waited.
@@ -269,6 +271,11 @@ pub trait Endpoint: Sync {
     fn matching(&self, node: &Node) -> (&str, usize, usize);
 }
 
+// Matched peers are the larger of ros2-client's match count and the ROS graph's count of
+// the topic's peers. The match count is exact for peers of other participants; for nodes
+// that share a participant (`--composed`) it is not kept (the participant's status events
+// go to whichever node's spinner takes them first), and only the graph's count, which
+// holds every endpoint discovered, sees them.
 impl<M: Serialize + Sync> Endpoint for Out<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
         let matched = self.publisher.get_subscription_count(node).max(node.subscription_count(&self.topic));

@@ -889,7 +889,8 @@ impl Default for DesignSettings {
     /// settings without clarabel's iterative refinement (every answer of [`design`] is
     /// checked, by the exact l2 gain and at a fixed `γ` by the LMI layer's eigenvalues, and
     /// refinement is about 40 % of the Theorem 2 solve) and with one factorisation thread
-    /// (its KKT systems are too small to gain from more; BENCHMARKS.md).
+    /// (the three-tank's KKT systems, about 1,800 rows, gain nothing from a second core;
+    /// BENCHMARKS.md).
     fn default() -> Self {
         DesignSettings {
             gamma: None,

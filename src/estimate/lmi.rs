@@ -228,8 +228,9 @@ pub struct LmiSettings {
     /// certifies the answer by other means ([`crate::estimate::design`]: the exact l2 gain)
     /// can turn it off.
     pub iterative_refinement: bool,
-    /// Threads of clarabel's KKT factorisation (`max_threads`; faer's supernodal LDL, which
-    /// clarabel picks for the Theorem 2 LMIs); 0 lets clarabel choose (every core).
+    /// Threads of clarabel's KKT factorisation (`max_threads`: used by faer's supernodal LDL,
+    /// which clarabel picks for the Theorem 2 LMIs, and not by QDLDL); 0 lets clarabel
+    /// choose (rayon's global pool: every core unless `RAYON_NUM_THREADS` says otherwise).
     /// Default 0. On 2 cores one thread solved the three-tank's Theorem 2 LMIs (KKT
     /// systems of about 1,800 rows) 15 % faster than two (BENCHMARKS.md), so
     /// [`crate::estimate::design`] sets 1.

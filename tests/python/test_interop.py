@@ -75,7 +75,7 @@ def run(request, tmp_path_factory):
     node.create_subscription(Measurement, "/tank1/level",
                              lambda m: seen.__setitem__("levels", seen["levels"] + 1), DEEP)
     suite = subprocess.Popen(
-        # Discovery between Fast DDS and ten participants on a loopback without multicast
+        # Discovery between Fast DDS and the suite's participants (ten, or one composed)
         # can take seconds: the start delay covers it.
         [str(NODE_EXE), "launch", str(LAUNCH), "--out", str(out), "--start-delay", "12"]
         + (["--composed"] if request.param == "composed" else []),
@@ -120,8 +120,8 @@ def test_every_topic_with_its_type(run):
 
 
 def test_every_node_name(run, request):
+    # Composed, one participant announces all nine nodes, and rclpy lists them all.
     if run["mode"] == "processes":
-        # Composed, one participant announces all nine nodes, and rclpy lists them all.
         request.applymarker(pytest.mark.xfail(
             strict=False, reason="known: rclpy's node list misses some RustDDS nodes of separate "
             "participants: ros2-client publishes ros_discovery_info (TransientLocal) before Fast DDS "

@@ -88,9 +88,11 @@ impl End {
         Ok(End { node, publisher, subscriptions, out: out.to_string(), inputs: inputs.to_vec() })
     }
 
-    /// The readers the publisher has found and the writers each subscription has found:
-    /// matched ones, or for an endpoint of the same participant (which ros2-client's match
-    /// counts leave out) the discovered ones, as `wncs_nodes::runtime` counts them.
+    /// The readers the publisher has found and the writers each subscription has found, as
+    /// `wncs_nodes::runtime` counts them: the larger of ros2-client's match count and the
+    /// graph's count (for nodes that share a participant the match count is not kept, and
+    /// the graph's count is of discovered endpoints, which the writer's event loop adds to
+    /// its matched readers a moment later).
     fn found(&self) -> (usize, Vec<usize>) {
         let readers = self.publisher.get_subscription_count(&self.node).max(self.node.subscription_count(&self.out));
         let writers = self
