@@ -207,7 +207,9 @@ def main():
               f"{verdict(ratio >= TARGET_RATIO)}); p99 {ours[1]:.0f} us (target < {TARGET_P99_US:.0f} us: "
               f"{verdict(ours[1] < TARGET_P99_US)})")
         result["wncs"].append({"label": label, "wncs_us": ours, "p99_ratio": ratio})
-        figures.append({"comparison": f"DDS path p99, {label}", "wncs_s": ours[1] * 1e-6,
+        # The plot's bar label, short enough not to run into the next one.
+        short = {"one process per node": "processes"}.get(label, label)
+        figures.append({"comparison": f"DDS p99, {short}", "wncs_s": ours[1] * 1e-6,
                         "theirs_s": theirs[1] * 1e-6, "theirs": "rclpy relays"})
     print("RESULT " + json.dumps(result))
     with open(os.path.join(args.workdir, "figures_relay.json"), "w") as f:
