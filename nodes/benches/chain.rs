@@ -8,9 +8,10 @@
 //! stand-ins of a chain (`plant::chain`: tank `k` reads tanks `k - 1` and `k + 1`) do
 //! exactly that exchange and nothing else, with the suite's lockstep QoS of a coupling
 //! topic, for `--slots` slots: composed (one process, one participant, a thread per
-//! tank, as `--composed` runs a suite) and one process (and participant) per node. Left out: the clock's ticks and
-//! acknowledgements, the pumps, the estimators and the supervisor (the whole three-tank
-//! suite, against this bench at N = 3, is in BENCHMARKS.md).
+//! tank, as `--composed` runs a suite) and one process (and participant) per node. Left
+//! out: the clock's ticks and acknowledgements, the pumps, the estimators and the
+//! supervisor (the whole three-tank suite, against this bench at N = 3, is in
+//! BENCHMARKS.md).
 //!
 //! Printed per N: the time until every endpoint matched, slots/s (the slowest node's),
 //! the factor over real time with 1 ms slots, and peak RSS (the one process, or the sum

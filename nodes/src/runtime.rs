@@ -52,8 +52,8 @@ impl std::error::Error for Stopped {}
 /// `ready_timeout_s`: some node never matched the clock's topics or never reported ready.
 /// The suite did not start, and nothing of the run has happened yet. A node process exits
 /// with [`NotReady::EXIT_CODE`] on it, and the launcher starts the suite again (one process
-/// per node only, [`crate::launch::run_processes`]): RustDDS 0.15.1 (the newest release) can deadlock
-/// while a participant creates its endpoints (its discovery thread holds the discovery
+/// per node only, [`crate::launch::run_processes`]): RustDDS 0.15.1 (the newest release)
+/// can deadlock while a participant creates its endpoints (its discovery thread holds the discovery
 /// database's lock while it blocks on a full channel to the event loop, which waits for
 /// that lock; fixed upstream in Atostek/RustDDS#440, not released), and such a node never
 /// becomes ready. A node beyond the 12 participants that loopback discovery reaches
@@ -271,22 +271,30 @@ pub trait Endpoint: Sync {
     fn matching(&self, node: &Node) -> (&str, usize, usize);
 }
 
-// Matched peers are the larger of ros2-client's match count and the ROS graph's count of
-// the topic's peers. The match count is exact for peers of other participants; for nodes
-// that share a participant (`--composed`) it is not kept (the participant's status events
-// go to whichever node's spinner takes them first), and only the graph's count, which
-// holds every endpoint discovered, sees them.
+/// The readers `publisher` of `node` on `topic` has found: the larger of ros2-client's
+/// match count and the ROS graph's count of the topic's readers. The match count is exact
+/// for peers of other participants; for nodes that share a participant (`--composed`) it
+/// is not kept (the participant's status events go to whichever node's spinner takes them
+/// first), and only the graph's count, which holds every endpoint discovered, sees them.
+pub fn readers_found<M: Serialize>(publisher: &Publisher<M>, node: &Node, topic: &str) -> usize {
+    publisher.get_subscription_count(node).max(node.subscription_count(topic))
+}
+
+/// The writers `subscription` of `node` on `topic` has found, counted as
+/// [`readers_found`] counts readers.
+pub fn writers_found<M: 'static>(subscription: &Subscription<M>, node: &Node, topic: &str) -> usize {
+    subscription.get_publisher_count(node).max(node.publisher_count(topic))
+}
+
 impl<M: Serialize + Sync> Endpoint for Out<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
-        let matched = self.publisher.get_subscription_count(node).max(node.subscription_count(&self.topic));
-        (&self.topic, matched, self.readers)
+        (&self.topic, readers_found(&self.publisher, node, &self.topic), self.readers)
     }
 }
 
 impl<M: Sync + 'static> Endpoint for In<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
-        let matched = self.subscription.get_publisher_count(node).max(node.publisher_count(&self.topic));
-        (&self.topic, matched, self.writers)
+        (&self.topic, writers_found(&self.subscription, node, &self.topic), self.writers)
     }
 }
 

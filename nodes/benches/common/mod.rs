@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use wncs_msgs::msg::Measurement;
 use wncs_msgs::RosMessage;
 use wncs_nodes::qos::{self, TopicClass};
+use wncs_nodes::runtime;
 use wncs_nodes::Mode;
 
 /// The three-tank's period (s), for the QoS functions.
@@ -89,17 +90,16 @@ impl End {
     }
 
     /// The readers the publisher has found and the writers each subscription has found, as
-    /// `wncs_nodes::runtime` counts them: the larger of ros2-client's match count and the
-    /// graph's count (for nodes that share a participant the match count is not kept, and
-    /// the graph's count is of discovered endpoints, which the writer's event loop adds to
-    /// its matched readers a moment later).
+    /// the suite counts them ([`runtime::readers_found`]; for nodes that share a participant
+    /// these are discovered endpoints, which the writer's event loop adds to its matched
+    /// readers a moment later).
     fn found(&self) -> (usize, Vec<usize>) {
-        let readers = self.publisher.get_subscription_count(&self.node).max(self.node.subscription_count(&self.out));
+        let readers = runtime::readers_found(&self.publisher, &self.node, &self.out);
         let writers = self
             .subscriptions
             .iter()
             .zip(&self.inputs)
-            .map(|(s, t)| s.get_publisher_count(&self.node).max(self.node.publisher_count(t)))
+            .map(|(s, t)| runtime::writers_found(s, &self.node, t))
             .collect();
         (readers, writers)
     }
