@@ -6,6 +6,7 @@
 //!   mode: lockstep            # lockstep | realtime
 //!   periods: 20000            # optional: the scenario's by default
 //!   composed: false           # true: every node in one process, on one participant
+//!   intra_process: false      # true (needs composed): nodes hand messages over in memory
 //!   start_delay_s: 0          # wait before the first slot (for outside tools to attach)
 //!   ready_timeout_s: 60       # the clock gives up on nodes not ready by then (a restart)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
@@ -23,6 +24,7 @@
 //! (stderr lines prefixed with the node's name, stdout as is), and stops everything
 //! cleanly on SIGINT/SIGTERM or when a node dies, naming it.
 
+use crate::intra::IntraProcess;
 use crate::node::supervisor::SupervisorSettings;
 use crate::node::Outcome;
 use crate::runtime::NotReady;
@@ -56,6 +58,8 @@ struct LaunchSpec {
     #[serde(default)]
     composed: bool,
     #[serde(default)]
+    intra_process: bool,
+    #[serde(default)]
     start_delay_s: f64,
     #[serde(default = "default_ready_timeout_s")]
     ready_timeout_s: f64,
@@ -87,6 +91,8 @@ pub struct Launch {
     pub suite: Suite,
     /// Composition.
     pub composed: bool,
+    /// Composed nodes hand their messages to each other in memory ([`crate::intra`]).
+    pub intra_process: bool,
     /// Supervisor settings.
     pub supervisor: SupervisorSettings,
 }
@@ -100,6 +106,8 @@ pub struct Overrides {
     pub periods: Option<u64>,
     /// Compose every node into one process.
     pub composed: bool,
+    /// Compose, with intra-process delivery between the nodes.
+    pub intra_process: bool,
     /// Seconds the clock waits before the first slot.
     pub start_delay_s: Option<f64>,
 }
@@ -173,7 +181,21 @@ impl Launch {
             }
             suite = suite.with_injector(inj.topics, injections);
         }
-        Ok(Launch { file: file.to_path_buf(), suite, composed: o.composed || spec.composed, supervisor: sup })
+        if spec.intra_process && !spec.composed && !o.composed {
+            return Err(InputError::new(
+                file,
+                "launch.intra_process",
+                "needs `composed: true` (nodes of different processes share no memory)",
+            ));
+        }
+        let intra_process = o.intra_process || spec.intra_process;
+        Ok(Launch {
+            file: file.to_path_buf(),
+            suite,
+            composed: o.composed || spec.composed || intra_process,
+            intra_process,
+            supervisor: sup,
+        })
     }
 }
 
@@ -185,7 +207,7 @@ pub fn handle_signals() -> Result<()> {
 /// Runs one node of `launch` in this process on its own participant.
 pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome> {
     let context = context::context()?;
-    smol::block_on(crate::node::run(&launch.suite, role, &context, launch.supervisor, out))
+    smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))
 }
 
 /// Runs every node of `launch` in this process (composition), all on one participant as
@@ -194,9 +216,12 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
 pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>> {
     let roles = launch.suite.roles();
     let context = context::context()?;
+    let intra = launch.intra_process.then(|| IntraProcess::new(&context));
+    let intra = intra.as_ref();
     std::thread::scope(|scope| {
         let clock = scope.spawn(|| {
-            let r = smol::block_on(crate::node::run(&launch.suite, Role::Clock, &context, launch.supervisor, out));
+            let r =
+                smol::block_on(crate::node::run(&launch.suite, Role::Clock, &context, intra, launch.supervisor, out));
             if r.is_err() {
                 runtime::request_stop();
             }
@@ -207,7 +232,7 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
             .iter()
             .filter(|&&r| r != Role::Clock)
             .map(|&role| {
-                let fut = crate::node::run(&launch.suite, role, &context, launch.supervisor, out);
+                let fut = crate::node::run(&launch.suite, role, &context, intra, launch.supervisor, out);
                 (role, fut)
             })
             .collect();
@@ -400,4 +425,35 @@ fn run_processes_once(
         }
     }
     Ok((failed, not_ready))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn launch_file(name: &str, body: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("wncs-launch-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/noisy_short.yaml");
+        let file = dir.join("launch.yaml");
+        std::fs::write(&file, format!("launch:\n  scenario: {}\n{body}", scenario.display())).unwrap();
+        file
+    }
+
+    /// Intra-process delivery is between nodes of one process: a launch file asking for it
+    /// one process per node is refused, naming the field; the command line's
+    /// `--intra-process` composes.
+    #[test]
+    fn intra_process_needs_composition() {
+        let file = launch_file("intra", "  intra_process: true\n");
+        let e = Launch::load(&file, &Overrides::default()).unwrap_err().to_string();
+        assert!(e.contains("launch.intra_process") && e.contains(file.to_str().unwrap()), "{e}");
+        let l = Launch::load(&file, &Overrides { composed: true, ..Default::default() }).unwrap();
+        assert!(l.composed && l.intra_process);
+        let plain = launch_file("plain", "");
+        let l = Launch::load(&plain, &Overrides { intra_process: true, ..Default::default() }).unwrap();
+        assert!(l.composed && l.intra_process);
+        let l = Launch::load(&plain, &Overrides::default()).unwrap();
+        assert!(!l.composed && !l.intra_process);
+    }
 }

@@ -11,6 +11,7 @@
 //! * [`qos`]: QoS of every topic from the TDMA schedule;
 //! * [`suite`]: who runs, who publishes and reads what;
 //! * [`runtime`]: endpoints, the slot discipline, the slot watchdog;
+//! * [`intra`]: intra-process delivery between composed nodes (`--intra-process`);
 //! * [`recorder`]: rosbag2 recording of a suite's topics;
 //! * [`player`]: a bag published on DDS;
 //! * [`replay`]: a recorded run replayed into fresh estimators, compared with the bag;
@@ -19,6 +20,7 @@
 
 pub mod cdr;
 pub mod context;
+pub mod intra;
 pub mod launch;
 pub mod node;
 pub mod player;

@@ -11,6 +11,8 @@
 //! returns `None` for a sample that did not come: that is the watchdog, and the estimator
 //! treats the sample as lost.
 
+use crate::intra::{IntraProcess, IntraReader, IntraWriter};
+use crate::qos::TopicClass;
 use crate::suite::{topic, Role, Suite};
 use crate::{qos, Mode};
 use anyhow::{anyhow, Context as _, Result};
@@ -121,11 +123,21 @@ pub struct Out<M: Serialize> {
     publisher: Publisher<M>,
     topic: String,
     readers: usize,
+    /// Intra-process delivery ([`crate::intra`]), when the process has it.
+    intra: Option<IntraWriter<M>>,
 }
 
 impl<M: RosMessage> Out<M> {
-    /// Publishes `m`.
+    /// Publishes `m`: on DDS, or with intra-process delivery to the process's
+    /// subscriptions and on DDS only when an outside reader needs it.
     pub fn send(&self, m: M) -> Result<()> {
+        let m = match &self.intra {
+            Some(w) => match w.hand(m) {
+                Some(m) => m,
+                None => return Ok(()),
+            },
+            None => m,
+        };
         self.publisher.publish(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
     }
 }
@@ -147,6 +159,8 @@ const STAMPS_KEPT: u64 = 4096;
 /// A subscription on a suite topic with a per-slot buffer.
 pub struct In<M> {
     subscription: Subscription<M>,
+    /// Intra-process delivery ([`crate::intra`]), when the process has it.
+    intra: Option<IntraReader<M>>,
     topic: String,
     writers: usize,
     pending: BTreeMap<u64, M>,
@@ -165,26 +179,46 @@ impl<M: RosMessage + Slotted> In<M> {
     }
 
     async fn receive(&mut self, timeout: Duration) -> Result<Option<M>> {
-        let take = async { Some(self.subscription.async_take().await) };
-        let timer = async {
-            Timer::after(timeout).await;
-            None
-        };
-        match smol::future::or(take, timer).await {
-            Some(Ok((m, info))) => {
-                self.record(&m, &info);
-                Ok(Some(m))
+        enum Got<M> {
+            Dds(ros2_client::ReadResult<(M, ros2_client::MessageInfo)>),
+            Handed(crate::intra::Handed<M>),
+            Nothing,
+        }
+        let end = Instant::now() + timeout;
+        loop {
+            let take = async { Got::Dds(self.subscription.async_take().await) };
+            let handed = async {
+                match &self.intra {
+                    Some(r) => r.recv().await.map_or(Got::Nothing, Got::Handed),
+                    None => std::future::pending().await,
+                }
+            };
+            let timer = async {
+                Timer::at(end).await;
+                Got::Nothing
+            };
+            match smol::future::or(handed, smol::future::or(take, timer)).await {
+                Got::Handed((m, sent_ns)) => {
+                    self.record(&m, Some(sent_ns));
+                    return Ok(Some(m));
+                }
+                // The DDS copy of a sample the queue has delivered.
+                Got::Dds(Ok((_, info))) if self.intra.as_ref().is_some_and(|r| r.is_own(&info)) => {}
+                Got::Dds(Ok((m, info))) => {
+                    self.record(&m, info.source_timestamp().map(|t| t.to_nanos()));
+                    return Ok(Some(m));
+                }
+                Got::Dds(Err(e)) => return Err(anyhow!("reading {}: {e:?}", self.topic)),
+                Got::Nothing => return Ok(None),
             }
-            Some(Err(e)) => Err(anyhow!("reading {}: {e:?}", self.topic)),
-            None => Ok(None),
         }
     }
 
-    fn record(&mut self, m: &M, info: &ros2_client::MessageInfo) {
+    fn record(&mut self, m: &M, sent_ns: Option<i64>) {
         let slot = m.belongs_to();
         let arrived_ns =
             std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
-        self.stamps.insert(slot, Stamp { arrived_ns, sent_ns: info.source_timestamp().map(|t| t.to_nanos()) });
+        self.stamps.insert(slot, Stamp { arrived_ns, sent_ns });
         if let Some((&newest, _)) = self.stamps.last_key_value() {
             self.stamps = self.stamps.split_off(&newest.saturating_sub(STAMPS_KEPT));
         }
@@ -200,11 +234,19 @@ impl<M: RosMessage + Slotted> In<M> {
         self.stamps.get(&slot).copied()
     }
 
-    /// Every message that has already arrived, in arrival order, without waiting.
+    /// Every message that has already arrived, in arrival order (handed over in the
+    /// process first, then from DDS), without waiting.
     pub fn drain(&mut self) -> Result<Vec<M>> {
         let mut all = Vec::new();
+        while let Some((m, sent_ns)) = self.intra.as_ref().and_then(IntraReader::try_recv) {
+            self.record(&m, Some(sent_ns));
+            all.push(m);
+        }
         while let Some((m, info)) = self.subscription.take().map_err(|e| anyhow!("reading {}: {e:?}", self.topic))? {
-            self.record(&m, &info);
+            if self.intra.as_ref().is_some_and(|r| r.is_own(&info)) {
+                continue;
+            }
+            self.record(&m, info.source_timestamp().map(|t| t.to_nanos()));
             all.push(m);
         }
         Ok(all)
@@ -286,13 +328,13 @@ pub fn writers_found<M: 'static>(subscription: &Subscription<M>, node: &Node, to
     subscription.get_publisher_count(node).max(node.publisher_count(topic))
 }
 
-impl<M: Serialize + Sync> Endpoint for Out<M> {
+impl<M: Serialize + Send + Sync> Endpoint for Out<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
         (&self.topic, readers_found(&self.publisher, node, &self.topic), self.readers)
     }
 }
 
-impl<M: Sync + 'static> Endpoint for In<M> {
+impl<M: Send + Sync + 'static> Endpoint for In<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
         (&self.topic, writers_found(&self.subscription, node, &self.topic), self.writers)
     }
@@ -306,6 +348,8 @@ pub struct NodeCtx<'a> {
     pub role: Role,
     /// The ROS 2 node.
     pub node: Node,
+    /// The process's intra-process delivery, if it has one ([`crate::intra`]).
+    intra: Option<&'a IntraProcess>,
     ticks: Option<In<SlotTick>>,
     acks: Option<Out<SlotAck>>,
     horizon: u64,
@@ -318,8 +362,14 @@ pub struct NodeCtx<'a> {
 
 impl<'a> NodeCtx<'a> {
     /// The node of `role` on `context`, with its spinner running on smol's global
-    /// executor (it answers graph queries and parameter services).
-    pub fn new(suite: &'a Suite, role: Role, context: &ros2_client::Context) -> Result<Self> {
+    /// executor (it answers graph queries and parameter services); its suite topics go
+    /// through `intra` between the nodes of the process when given.
+    pub fn new(
+        suite: &'a Suite,
+        role: Role,
+        context: &ros2_client::Context,
+        intra: Option<&'a IntraProcess>,
+    ) -> Result<Self> {
         let name = role.name();
         let mut node = context
             .new_node(
@@ -336,6 +386,7 @@ impl<'a> NodeCtx<'a> {
             suite,
             role,
             node,
+            intra,
             ticks: None,
             acks: None,
             horizon: 0,
@@ -368,21 +419,30 @@ impl<'a> NodeCtx<'a> {
     pub fn publish<M: RosMessage>(&mut self, name: &str) -> Result<Out<M>> {
         let name = &self.suite.published_as(self.role, name);
         let t = self.topic::<M>(name)?;
+        // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
+        let intra = self.intra.map(|i| i.writer(name, &t, self.suite.class(name) == TopicClass::Alarm)).transpose()?;
         let publisher =
             self.node.create_publisher(&t, None).with_context(|| format!("{}: publisher {name}", self.role.name()))?;
-        Ok(Out { publisher, topic: name.to_string(), readers: self.suite.readers(name) })
+        Ok(Out { publisher, topic: name.to_string(), readers: self.suite.readers(name), intra })
     }
 
     /// A subscription on `name` with the suite's QoS for it.
     pub fn subscribe<M: RosMessage>(&mut self, name: &str) -> Result<In<M>> {
         let t = self.topic::<M>(name)?;
         let q = qos::reader(self.qos_of(name));
+        // The queue before the DDS reader: a reader the graph shows has its queue.
+        let depth = match q.history {
+            ros2_client::qos::History::KeepLast { depth } => Some(depth.max(1)),
+            ros2_client::qos::History::KeepAll => None,
+        };
+        let intra = self.intra.map(|i| i.reader(name, depth)).transpose()?;
         let subscription = self
             .node
             .create_subscription(&t, Some(q))
             .with_context(|| format!("{}: subscription {name}", self.role.name()))?;
         Ok(In {
             subscription,
+            intra,
             topic: name.to_string(),
             writers: self.suite.writers(name),
             pending: BTreeMap::new(),

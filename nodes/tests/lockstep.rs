@@ -73,6 +73,14 @@ fn composed_reproduces_simulate() {
     lockstep_equals_simulate("noisy_short_launch.yaml", "noisy_short.yaml", &["--composed"]);
 }
 
+/// Every node in one process, handing its messages to the others in memory
+/// (`--intra-process`): the same run, bit for bit, the clock's ticks and the nodes'
+/// acknowledgements going through the queues as well.
+#[test]
+fn intra_process_reproduces_simulate() {
+    lockstep_equals_simulate("noisy_short_launch.yaml", "noisy_short.yaml", &["--intra-process"]);
+}
+
 /// The decentralized suite (control stations cs1..3 exchanging their states, no MCU), one
 /// process per node: every station's estimate at every unit equals the in-process
 /// stations' (same components, same per-station loss streams), with noise, 5 % random
@@ -104,16 +112,31 @@ fn decentralized_composed_reproduces_simulate() {
     lockstep_equals_simulate("decentralized_short_launch.yaml", "decentralized_short.yaml", &["--composed"]);
 }
 
+/// The decentralized suite composed with intra-process delivery: the stations' state
+/// broadcasts to each other go through the queues.
+#[test]
+fn decentralized_intra_process_reproduces_simulate() {
+    lockstep_equals_simulate("decentralized_short_launch.yaml", "decentralized_short.yaml", &["--intra-process"]);
+}
+
 /// Realtime mode runs the same suite on 1 ms wall-clock slots: no determinism to compare,
 /// but the run must finish, estimate, and report what the watchdog and the latency
 /// measurement saw (dds.json). Timing on a loaded machine varies, so the bounds are loose.
-#[test]
-fn realtime_runs_and_reports_its_transport() {
+fn realtime_runs_and_reports(extra: &[&str]) {
     let ns = Netns::new();
-    let out = tempdir("realtime");
+    let out = tempdir(&format!("realtime{}", extra.join("")));
     let launch = data("noisy_short_launch.yaml");
-    let args =
-        ["launch", launch.to_str().unwrap(), "--mode", "realtime", "--periods", "100", "--out", out.to_str().unwrap()];
+    let mut args = vec![
+        "launch",
+        launch.to_str().unwrap(),
+        "--mode",
+        "realtime",
+        "--periods",
+        "100",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
     // A 300-period lockstep launch takes 5-30 s here; a hung one is retried once.
     let run = ns.run_launch(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args, Duration::from_secs(240));
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
@@ -126,4 +149,18 @@ fn realtime_runs_and_reports_its_transport() {
     assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{dds}");
     let log = String::from_utf8_lossy(&run.stderr);
     assert!(log.contains("tick lateness"), "{log}");
+    eprintln!("realtime {extra:?}: sensor to estimate p50 {p50:.0} us, p99 {p99:.0} us, max {max:.0} us");
+}
+
+/// One process per node, realtime.
+#[test]
+fn realtime_runs_and_reports_its_transport() {
+    realtime_runs_and_reports(&[]);
+}
+
+/// Composed with intra-process delivery, realtime: the queues carry the sensor samples
+/// within their deadlines, and the latency is measured from the writer's hand-over time.
+#[test]
+fn realtime_intra_process_runs_and_reports_its_transport() {
+    realtime_runs_and_reports(&["--intra-process"]);
 }

@@ -196,10 +196,13 @@ def test_events_are_the_ground_truth(kinds):
     assert values["b.max_abs_error"] == f"{scores['b']['max_abs_error']:.6f}"
 
 
-def test_rclpy_bias_example(tmp_path):
-    """The README's example against a live lockstep run: +5 cm on tank 2 for 120 s."""
+@pytest.mark.parametrize("placement", ["processes", "intra_process"])
+def test_rclpy_bias_example(tmp_path, placement):
+    """The README's example against a live lockstep run: +5 cm on tank 2 for 120 s. With
+    --intra-process the composed nodes hand their messages over in memory, and what crosses to
+    rclpy (the injection command in, the events and alarms out) still goes over DDS."""
     out = tmp_path / "live"
-    suite = launch(DATA / "live_launch.yaml", out, 8)
+    suite = launch(DATA / "live_launch.yaml", out, 8, ["--intra-process"] if placement == "intra_process" else [])
     try:
         example = subprocess.run(
             [sys.executable, str(ROOT / "tests" / "python" / "inject_bias.py"), "--topic", "/tank2/level",

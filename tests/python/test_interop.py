@@ -3,8 +3,9 @@
 scripts/pytest runs this inside a private network namespace with only loopback, so the DDS
 traffic of the test never leaves it. The suite (target/debug/wncs-node, built by the cargo tests
 before) runs the short busy scenario of nodes/tests/data in lockstep with a start delay, once
-with one process per node and once composed (every node in one process on one participant); the
-probe below attaches during the delay and then checks what DESIGN.md sections 4-5 promise:
+with one process per node, once composed (every node in one process on one participant) and once
+composed with intra-process delivery (the nodes hand messages to each other in memory, and to
+the probe over DDS because it is a reader of another participant); the probe below attaches during the delay and then checks what DESIGN.md sections 4-5 promise:
 every node and topic with its type, the QoS from the schedule, and estimates, diagnostics and
 alarms whose values are the run's own records (the supervisor's trace.csv).
 """
@@ -58,9 +59,9 @@ def in_private_netns():
     return sorted(os.listdir("/sys/class/net")) == ["lo"]
 
 
-@pytest.fixture(scope="module", params=["processes", "composed"])
+@pytest.fixture(scope="module", params=["processes", "composed", "intra_process"])
 def run(request, tmp_path_factory):
-    """Starts the suite (one process per node, or composed), probes it with rclpy while it
+    """Starts the suite (one process per node, composed, or composed intra-process), probes it with rclpy while it
     runs; returns what the probe saw."""
     if not in_private_netns():
         pytest.fail("run through scripts/pytest: DDS tests need a private network namespace")
@@ -78,7 +79,7 @@ def run(request, tmp_path_factory):
         # Discovery between Fast DDS and the suite's participants (ten, or one composed)
         # can take seconds: the start delay covers it.
         [str(NODE_EXE), "launch", str(LAUNCH), "--out", str(out), "--start-delay", "12"]
-        + (["--composed"] if request.param == "composed" else []),
+        + {"processes": [], "composed": ["--composed"], "intra_process": ["--intra-process"]}[request.param],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "ROS_DISTRO": "kilted"})
     graph = {}

@@ -1,7 +1,8 @@
 //! `wncs-node`: the node suite's executable. `wncs launch` and `wncs demo` run it.
 //!
 //! ```text
-//! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--keep-going]
+//! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--intra-process]
+//!                 [--keep-going]
 //! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--out DIR]
 //! wncs-node demo [--out DIR] [--periods N] [--composed]
 //! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES]
@@ -47,10 +48,30 @@ struct RunArgs {
 }
 
 impl RunArgs {
-    /// What these options override in a launch file; `composed` from the launch command.
-    fn overrides(&self, composed: bool) -> Overrides {
-        Overrides { mode: self.mode, periods: self.periods, composed, start_delay_s: self.start_delay }
+    /// What these options override in a launch file; the placement from the launch
+    /// command.
+    fn overrides(&self, placement: Placement) -> Overrides {
+        Overrides {
+            mode: self.mode,
+            periods: self.periods,
+            composed: placement.composed,
+            intra_process: placement.intra_process,
+            start_delay_s: self.start_delay,
+        }
     }
+}
+
+/// Where the nodes run, as the launch command asks.
+#[derive(Args, Clone, Copy, Default)]
+struct Placement {
+    /// Every node in this process, on one DDS participant.
+    #[arg(long)]
+    composed: bool,
+    /// Composed (implies --composed), the nodes handing their messages to each other in
+    /// memory instead of through DDS (rclcpp's use_intra_process_comms); outside readers
+    /// still get them over DDS.
+    #[arg(long)]
+    intra_process: bool,
 }
 
 #[derive(Subcommand)]
@@ -61,9 +82,8 @@ enum Cmd {
         file: PathBuf,
         #[command(flatten)]
         run: RunArgs,
-        /// Every node in this process, on one DDS participant.
-        #[arg(long)]
-        composed: bool,
+        #[command(flatten)]
+        placement: Placement,
         /// A node's death is reported but does not stop the others.
         #[arg(long)]
         keep_going: bool,
@@ -159,8 +179,8 @@ fn demo_launch_file() -> PathBuf {
     }
 }
 
-fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Result<()> {
-    let l = Launch::load(file, &run.overrides(composed))?;
+fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) -> Result<()> {
+    let l = Launch::load(file, &run.overrides(placement))?;
     let out = run.out.as_deref();
     let started = Instant::now();
     let periods = l.suite.end_slot / l.suite.slots_per_period();
@@ -171,7 +191,11 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
         l.suite.mode,
         periods,
         periods as f64 * l.suite.t_period(),
-        if l.composed { "composed in one process on one participant" } else { "one process per node" }
+        match (l.composed, l.intra_process) {
+            (true, true) => "composed in one process on one participant, intra-process delivery",
+            (true, false) => "composed in one process on one participant",
+            _ => "one process per node",
+        }
     );
     if l.composed {
         let outcomes = run_composed(&l, out)?;
@@ -195,7 +219,7 @@ fn launch(file: &Path, run: &RunArgs, composed: bool, keep_going: bool) -> Resul
 /// `launch FILE --list-nodes`: `{"launch": FILE, "nodes": [{"name", "args"}]}` on stdout,
 /// one entry per node of the suite in start order, `args` as [`node_args`] gives them.
 fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
-    let l = Launch::load(file, &run.overrides(false))?;
+    let l = Launch::load(file, &run.overrides(Placement::default()))?;
     let nodes = l
         .suite
         .roles()
@@ -215,7 +239,7 @@ fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
 fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
     let role = Role::parse(name)
         .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
-    let l = Launch::load(file, &run.overrides(false))?;
+    let l = Launch::load(file, &run.overrides(Placement::default()))?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {
         eprintln!("{}", c.describe(l.suite.t_slot()));
@@ -245,7 +269,7 @@ fn record(
         Some(d) if !(d.is_finite() && d > 0.0) => return Err(cli("--duration", &"must be > 0 seconds").into()),
         d => d.map(std::time::Duration::from_secs_f64),
     };
-    let l = Launch::load(file, &Overrides { mode, periods: None, composed: false, start_delay_s: None })?;
+    let l = Launch::load(file, &Overrides { mode, ..Default::default() })?;
     let options = RecordOptions { topics, max_bag_size, duration };
     let info = wncs_nodes::recorder::record(&l.suite, out, &options)?;
     eprintln!("{info}");
@@ -309,7 +333,7 @@ fn main() -> ExitCode {
     }
     let r = match &cli.command {
         Cmd::Launch { file, run, list_nodes: true, .. } => list_nodes(file, run),
-        Cmd::Launch { file, run, composed, keep_going, .. } => launch(file, run, *composed, *keep_going),
+        Cmd::Launch { file, run, placement, keep_going, .. } => launch(file, run, *placement, *keep_going),
         Cmd::Node { launch, node: name, run } => node(launch, name, run),
         Cmd::Record { launch, out, topics, duration, max_bag_size, mode } => {
             record(launch, out, topics, *duration, *max_bag_size, *mode)
@@ -319,7 +343,7 @@ fn main() -> ExitCode {
         Cmd::Demo { run, composed } => {
             let mut run = run.clone();
             run.out.get_or_insert_with(|| PathBuf::from("out/demo"));
-            launch(&demo_launch_file(), &run, *composed, false)
+            launch(&demo_launch_file(), &run, Placement { composed: *composed, intra_process: false }, false)
         }
     };
     match r {

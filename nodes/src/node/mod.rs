@@ -9,6 +9,7 @@ pub mod pump;
 pub mod supervisor;
 pub mod tank;
 
+use crate::intra::IntraProcess;
 use crate::runtime::NodeCtx;
 use crate::suite::{Role, Suite};
 use anyhow::Result;
@@ -21,16 +22,18 @@ pub struct Outcome {
     pub clock: Option<clock::ClockReport>,
 }
 
-/// Runs the node of `role` on `context` until the run ends; the supervisor writes its
-/// outputs to `out`.
+/// Runs the node of `role` on `context` (its suite topics through `intra` between the
+/// nodes of the process, if given) until the run ends; the supervisor writes its outputs
+/// to `out`.
 pub async fn run(
     suite: &Suite,
     role: Role,
     context: &ros2_client::Context,
+    intra: Option<&IntraProcess>,
     supervisor: supervisor::SupervisorSettings,
     out: Option<&Path>,
 ) -> Result<Outcome> {
-    let mut ctx = NodeCtx::new(suite, role, context)?;
+    let mut ctx = NodeCtx::new(suite, role, context, intra)?;
     let mut outcome = Outcome::default();
     match role {
         Role::Clock => outcome.clock = Some(clock::run(&mut ctx).await?),
