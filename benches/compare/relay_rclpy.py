@@ -20,11 +20,12 @@ Usage (in the ROS environment of scripts/ros-env, inside a private network names
 scripts/compare runs it):
 
     relay_rclpy.py --seconds 30 --period-ms 6 --wncs-dds "one process per node=DIR/dds.json" \
-        --wncs-dds "composed=DIR2/dds.json"
+        --wncs-dds "composed=DIR2/dds.json" --wncs-dds "composed, intra-process=DIR3/dds.json"
 
 prints the section of the table (ours from the `latency_us` of each wncs run's `dds.json`,
 labelled, theirs measured here), the targets for each wncs run, and one line
-`RESULT <json>`. Exit status: 0 measured, 2 a run failed.
+`RESULT <json>`. A run labelled "..., intra-process" handed its messages between the nodes in
+memory (`--intra-process`): it is printed and plotted as such, not as a DDS path. Exit status: 0 measured, 2 a run failed.
 """
 
 import argparse
@@ -207,9 +208,11 @@ def main():
               f"{verdict(ratio >= TARGET_RATIO)}); p99 {ours[1]:.0f} us (target < {TARGET_P99_US:.0f} us: "
               f"{verdict(ours[1] < TARGET_P99_US)})")
         result["wncs"].append({"label": label, "wncs_us": ours, "p99_ratio": ratio})
-        # The plot's bar label, short enough not to run into the next one.
-        short = {"one process per node": "processes"}.get(label, label)
-        figures.append({"comparison": f"DDS p99, {short}", "wncs_s": ours[1] * 1e-6,
+        # The plot's bar label, short enough not to run into the next one; an intra-process
+        # run's path did not cross DDS between the nodes.
+        short = {"one process per node": "DDS p99, processes", "composed": "DDS p99, composed",
+                 "composed, intra-process": "p99, intra-process"}.get(label, f"p99, {label}")
+        figures.append({"comparison": short, "wncs_s": ours[1] * 1e-6,
                         "theirs_s": theirs[1] * 1e-6, "theirs": "rclpy relays"})
     print("RESULT " + json.dumps(result))
     with open(os.path.join(args.workdir, "figures_relay.json"), "w") as f:
