@@ -401,6 +401,11 @@ impl<'a> NodeCtx<'a> {
         Ok(ctx)
     }
 
+    /// Whether the node's suite topics go through the process's intra-process delivery.
+    pub fn intra_process(&self) -> bool {
+        self.intra.is_some()
+    }
+
     /// The suite's QoS for topic `name`.
     fn qos_of(&self, name: &str) -> ros2_client::QosProfile {
         qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period())

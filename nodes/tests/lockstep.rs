@@ -122,7 +122,7 @@ fn decentralized_intra_process_reproduces_simulate() {
 /// Realtime mode runs the same suite on 1 ms wall-clock slots: no determinism to compare,
 /// but the run must finish, estimate, and report what the watchdog and the latency
 /// measurement saw (dds.json). Timing on a loaded machine varies, so the bounds are loose.
-fn realtime_runs_and_reports(extra: &[&str]) {
+fn realtime_runs_and_reports(extra: &[&str], transport: &str) {
     let ns = Netns::new();
     let out = tempdir(&format!("realtime{}", extra.join("")));
     let launch = data("noisy_short_launch.yaml");
@@ -142,6 +142,7 @@ fn realtime_runs_and_reports(extra: &[&str]) {
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let dds: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("dds.json")).unwrap()).unwrap();
     assert_eq!(dds["mode"], "realtime");
+    assert_eq!(dds["transport"], transport);
     let estimates = dds["estimates"].as_u64().unwrap();
     assert!(estimates > 100 && estimates <= 400, "{dds}");
     assert_eq!(estimates + dds["estimates_missed"].as_u64().unwrap(), 400, "every unit accounted for: {dds}");
@@ -155,12 +156,12 @@ fn realtime_runs_and_reports(extra: &[&str]) {
 /// One process per node, realtime.
 #[test]
 fn realtime_runs_and_reports_its_transport() {
-    realtime_runs_and_reports(&[]);
+    realtime_runs_and_reports(&[], "dds");
 }
 
 /// Composed with intra-process delivery, realtime: the queues carry the sensor samples
 /// within their deadlines, and the latency is measured from the writer's hand-over time.
 #[test]
 fn realtime_intra_process_runs_and_reports_its_transport() {
-    realtime_runs_and_reports(&["--intra-process"]);
+    realtime_runs_and_reports(&["--intra-process"], "intra-process");
 }

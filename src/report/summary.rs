@@ -60,6 +60,9 @@ pub struct Summary {
 pub struct DdsFigures {
     /// Clock mode: `lockstep` or `realtime`.
     pub mode: &'static str,
+    /// How the nodes' messages travelled: `dds`, or `intra-process` (composed nodes
+    /// handing them over in memory, `wncs launch --intra-process`).
+    pub transport: &'static str,
     /// Estimates received.
     pub estimates: usize,
     /// Estimates that missed their deadline (realtime) at the supervisor.
@@ -73,9 +76,11 @@ pub struct DdsFigures {
 }
 
 impl DdsFigures {
-    /// The figures of a run in `mode` from its counts and its latency samples (us).
+    /// The figures of a run in `mode` over `transport` from its counts and its latency
+    /// samples (us).
     pub fn new(
         mode: &'static str,
+        transport: &'static str,
         estimates: usize,
         estimates_missed: u64,
         levels_missed: u64,
@@ -85,6 +90,7 @@ impl DdsFigures {
         let q = |p: f64| latency[((latency.len() - 1) as f64 * p).round() as usize];
         DdsFigures {
             mode,
+            transport,
             estimates,
             estimates_missed,
             levels_missed,

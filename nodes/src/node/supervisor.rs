@@ -335,7 +335,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         let per: Vec<String> = sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
         ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
     }
-    let dds = DdsFigures::new(suite.mode.name(), trace.t.len(), est_missed, lev_missed, latency_us);
+    let transport = if ctx.intra_process() { "intra-process" } else { "dds" };
+    let dds = DdsFigures::new(suite.mode.name(), transport, trace.t.len(), est_missed, lev_missed, latency_us);
     ctx.log(&dds.line());
     if let Some(e) = events.as_mut() {
         // The last events may still be on their way.
