@@ -7,10 +7,12 @@
 # per node (`composed: false`) solves it in every process (about a minute of start-up on 2
 # cores). `method: printed` (the thesis's gains) needs no solve.
 # Run: wncs launch launch_scripts/decentralized.yaml [--mode realtime] [--periods N] [--out DIR] [--composed]
+#      [--intra-process]
 launch:
   scenario: ../params/scenarios/decentralized_sensor_shared.yaml   # relative to this file (480 s of plant time)
   mode: lockstep            # lockstep (deterministic, faster than real time) | realtime (1 ms wall-clock slots)
   composed: true            # every node in one process (false: one process per node)
+  intra_process: false      # true: the composed nodes hand messages over in memory (13x faster lockstep)
   supervisor:
     sensor_threshold: 0.02      # m: alarm when a sensor fault estimate stays beyond this
     actuator_threshold: 1.0e-5  # m^3/s

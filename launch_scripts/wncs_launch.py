@@ -12,8 +12,8 @@ Launch arguments (``ros2 launch launch_scripts/centralized.launch.py mode:=realt
 (``cargo build --release -p wncs_nodes`` builds ``target/release/wncs-node``).
 
 A node that exits with an error shuts the launch down, as the built-in launcher does.
-Composition (``composed: true`` in the YAML) is the built-in launcher's own and is not
-used here.
+Composition (``composed: true`` in the YAML) and intra-process delivery
+(``intra_process: true``) are the built-in launcher's own and are not used here.
 """
 
 import json

@@ -10,13 +10,19 @@
 //! * every endpoint is still created on DDS, so the ROS graph (rclpy's `get_node_names`,
 //!   `ros2 topic info`) and the start-up's matching see what they see without it;
 //! * a writer also publishes on DDS while some reader of another participant (an rclpy
-//!   probe, `wncs bag record`) is on its topic, looked up at most every
-//!   [`REMOTE_CHECK`]; a reader that joins sees the topic's samples from then on, as a
-//!   Volatile reader would;
-//! * alarms (TransientLocal, the history a late joiner asks for) always go to DDS too;
-//! * a subscription drops the DDS copies of samples its own participant wrote, which it
-//!   already had from the queue, and takes samples of outside writers (an rclpy injection
-//!   command) from DDS as before.
+//!   probe, `wncs bag record`) is on its topic. The process's lookout thread looks the
+//!   readers up every [`REMOTE_CHECK`] (never on the send path), so a reader that joins
+//!   gets the topic's samples from at most that long after its discovery on, as a
+//!   Volatile reader would; while one listens, a sample costs its DDS write as well (and
+//!   RustDDS also delivers that copy to the process's own readers, which drop it);
+//! * alarms (TransientLocal: their history is for late joiners) always go to DDS too. The
+//!   other TransientLocal topics, the clock's lockstep ticks and the nodes'
+//!   acknowledgements, do not: their DDS history holds only what was written while an
+//!   outside reader listened, so a late joiner gets no tick or an old one (the nodes of the
+//!   process get every tick from the queues);
+//! * a subscription drops the DDS copies of samples written by the process's own writers
+//!   of its topic, which the queue has delivered, and takes samples of outside writers (an
+//!   rclpy injection command) from DDS as before.
 //!
 //! A queue keeps what the subscription's QoS history keeps: KeepLast(n) drops the oldest
 //! sample when full, as a DDS reader cache does (lockstep's window never fills its 4096).
@@ -24,16 +30,18 @@
 //! reports ready, and the clock starts the run only when every node has.
 
 use anyhow::{anyhow, Result};
-use ros2_client::dds::rustdds::{RTPSEntity, TopicDescription, GUID};
+use ros2_client::dds::rustdds::{DomainParticipant, RTPSEntity, TopicDescription, GUID};
 use ros2_client::{Context, MessageInfo};
 use smol::channel::{Receiver, Sender, TrySendError};
 use std::any::Any;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, RwLock};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-/// How often a writer looks for readers of other participants on its topic.
+/// How often the lookout looks for readers of other participants on the process's
+/// topics.
 pub const REMOTE_CHECK: Duration = Duration::from_millis(100);
 
 /// A sample handed over in memory, with its send time (wall-clock ns since the epoch, as
@@ -67,85 +75,172 @@ impl<M: Clone> Queues<M> {
         Ok(rx)
     }
 
-    /// Puts `m`, sent at `sent_ns`, into every subscription's queue.
-    fn hand(&self, m: &M, sent_ns: i64) {
-        let Ok(readers) = self.readers.lock() else { return };
+    /// Puts `m`, sent at `sent_ns`, into every subscription's queue; returns how many
+    /// took it. The queue of a subscription that is gone (only `oldest` still holds it)
+    /// is dropped.
+    fn hand(&self, m: &M, sent_ns: i64) -> usize {
+        let Ok(mut readers) = self.readers.lock() else { return 0 };
+        readers.retain(|q| q.tx.receiver_count() > 1);
         for q in readers.iter() {
             let mut sample = (m.clone(), sent_ns);
-            // KeepLast: a full queue drops its oldest sample; a closed one (its node has
-            // ended) takes nothing.
+            // KeepLast: a full queue drops its oldest sample.
             while let Err(TrySendError::Full(back)) = q.tx.try_send(sample) {
                 let _ = q.oldest.try_recv();
                 sample = back;
             }
         }
+        readers.len()
     }
+}
+
+/// What the process knows of one topic whatever its message type: its DDS name, the
+/// process's DDS writers on it and whether a reader of another participant is on it.
+#[derive(Default)]
+struct Shared {
+    /// The DDS topic name (`rt/...`), once a writer has registered.
+    dds_name: Mutex<Option<String>>,
+    /// The GUIDs of the process's DDS writers on the topic.
+    writers: RwLock<Vec<GUID>>,
+    /// Whether a reader of another participant is on the topic (the lookout's last look).
+    outside: AtomicBool,
+}
+
+/// One topic of the process: its shared facts and its typed queues.
+struct Entry {
+    shared: Arc<Shared>,
+    queues: Arc<dyn Any + Send + Sync>,
 }
 
 /// The topics of a process, each with its message type.
 #[derive(Default)]
-struct Topics(Mutex<HashMap<String, Arc<dyn Any + Send + Sync>>>);
+struct Topics(Mutex<HashMap<String, Entry>>);
 
 impl Topics {
-    /// The queues of `topic`, carrying `M`: an error if the process uses the topic with
-    /// another type.
-    fn queues<M: Send + 'static>(&self, topic: &str) -> Result<Arc<Queues<M>>> {
+    /// The facts and queues of `topic`, carrying `M`: an error if the process uses the
+    /// topic with another type.
+    fn queues<M: Send + 'static>(&self, topic: &str) -> Result<(Arc<Shared>, Arc<Queues<M>>)> {
         let mut topics = self.0.lock().map_err(|_| anyhow!("intra-process topics: lock poisoned"))?;
-        let entry = topics
-            .entry(topic.to_string())
-            .or_insert_with(|| {
-                Arc::new(Queues::<M> { topic: topic.to_string(), readers: Mutex::new(Vec::new()) })
-                    as Arc<dyn Any + Send + Sync>
-            })
-            .clone();
-        entry
+        let entry = topics.entry(topic.to_string()).or_insert_with(|| Entry {
+            shared: Arc::default(),
+            queues: Arc::new(Queues::<M> { topic: topic.to_string(), readers: Mutex::new(Vec::new()) }),
+        });
+        let queues = entry
+            .queues
+            .clone()
             .downcast::<Queues<M>>()
-            .map_err(|_| anyhow!("{topic}: published or subscribed with two message types in one process"))
+            .map_err(|_| anyhow!("{topic}: published or subscribed with two message types in one process"))?;
+        Ok((entry.shared.clone(), queues))
+    }
+
+    /// Marks each topic as read from outside or not, from the DDS names of the topics
+    /// that readers of other participants are on.
+    fn mark_outside(&self, read_outside: &HashSet<String>) {
+        let Ok(topics) = self.0.lock() else { return };
+        for e in topics.values() {
+            let outside =
+                e.shared.dds_name.lock().ok().and_then(|n| n.clone()).is_some_and(|n| read_outside.contains(&n));
+            e.shared.outside.store(outside, Ordering::Relaxed);
+        }
     }
 }
 
-/// The in-memory delivery of one composed process.
+/// How many samples the process's writers handed over, and how many of them they also
+/// published on DDS for readers outside the process.
+#[derive(Debug, Default)]
+pub struct Counts {
+    handed: AtomicU64,
+    published: AtomicU64,
+}
+
+impl Counts {
+    /// Samples handed to at least one queue of the process.
+    pub fn handed(&self) -> u64 {
+        self.handed.load(Ordering::Relaxed)
+    }
+
+    /// Samples also published on DDS because a reader outside the process was on their
+    /// topic (alarms, which always are, not counted).
+    pub fn published(&self) -> u64 {
+        self.published.load(Ordering::Relaxed)
+    }
+}
+
+/// The in-memory delivery of one composed process, with its lookout thread (stopped when
+/// this is dropped).
 pub struct IntraProcess {
-    context: Context,
-    participant: GUID,
-    started: Instant,
-    topics: Topics,
+    topics: Arc<Topics>,
+    counts: Arc<Counts>,
+    stop: Arc<AtomicBool>,
+    lookout: Option<JoinHandle<()>>,
 }
 
 impl IntraProcess {
     /// The delivery between the nodes on `context` (the process's one participant).
     pub fn new(context: &Context) -> Self {
-        IntraProcess {
-            context: context.clone(),
-            participant: context.domain_participant().guid(),
-            started: Instant::now(),
-            topics: Topics::default(),
-        }
+        let topics = Arc::new(Topics::default());
+        let stop = Arc::new(AtomicBool::new(false));
+        let participant = context.domain_participant();
+        let lookout = {
+            let (topics, stop) = (topics.clone(), stop.clone());
+            std::thread::spawn(move || look_out(&participant, &topics, &stop))
+        };
+        IntraProcess { topics, counts: Arc::default(), stop, lookout: Some(lookout) }
     }
 
-    /// A writer's end on `topic`, `always_dds` for topics whose DDS history late joiners
-    /// need.
+    /// What the process's writers have handed over and published so far.
+    pub fn counts(&self) -> &Counts {
+        &self.counts
+    }
+
+    /// The end of the DDS writer `writer` on `topic` (`dds`: its DDS topic), `always_dds`
+    /// for topics whose DDS history late joiners need.
     pub fn writer<M: Send + 'static>(
         &self,
         topic: &str,
         dds: &ros2_client::dds::rustdds::Topic,
+        writer: GUID,
         always_dds: bool,
     ) -> Result<IntraWriter<M>> {
-        Ok(IntraWriter {
-            queues: self.topics.queues(topic)?,
-            dds_topic: dds.name(),
-            context: self.context.clone(),
-            participant: self.participant,
-            started: self.started,
-            always_dds,
-            checked_at_ns: AtomicU64::new(u64::MAX),
-            remote: AtomicBool::new(false),
-        })
+        let (shared, queues) = self.topics.queues(topic)?;
+        let poisoned = || anyhow!("{topic}: intra-process topic: lock poisoned");
+        shared.dds_name.lock().map_err(|_| poisoned())?.get_or_insert_with(|| dds.name());
+        shared.writers.write().map_err(|_| poisoned())?.push(writer);
+        Ok(IntraWriter { queues, shared, counts: self.counts.clone(), always_dds })
     }
 
     /// A subscription's end on `topic`, keeping `depth` samples (`None`: all).
     pub fn reader<M: Clone + Send + 'static>(&self, topic: &str, depth: Option<usize>) -> Result<IntraReader<M>> {
-        Ok(IntraReader { queue: self.topics.queues::<M>(topic)?.subscribe(depth)?, participant: self.participant })
+        let (shared, queues) = self.topics.queues::<M>(topic)?;
+        Ok(IntraReader { queue: queues.subscribe(depth)?, shared })
+    }
+}
+
+impl Drop for IntraProcess {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.lookout.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// The lookout: every [`REMOTE_CHECK`] until `stop`, which of the process's topics a
+/// reader of another participant is on (the participant's discovered readers, its own
+/// among them, told apart by their GUID prefix).
+fn look_out(participant: &DomainParticipant, topics: &Topics, stop: &AtomicBool) {
+    let own = participant.guid().prefix;
+    while !stop.load(Ordering::Relaxed) {
+        let read_outside: HashSet<String> = participant
+            .discovered_readers()
+            .into_iter()
+            .filter(|r| r.reader_proxy.remote_reader_guid.prefix != own)
+            .map(|r| r.subscription_topic_data.topic_name)
+            .collect();
+        topics.mark_outside(&read_outside);
+        let next = Instant::now() + REMOTE_CHECK;
+        while !stop.load(Ordering::Relaxed) && Instant::now() < next {
+            std::thread::sleep(Duration::from_millis(10));
+        }
     }
 }
 
@@ -153,15 +248,9 @@ impl IntraProcess {
 /// says whether DDS needs it as well.
 pub struct IntraWriter<M> {
     queues: Arc<Queues<M>>,
-    dds_topic: String,
-    context: Context,
-    participant: GUID,
-    started: Instant,
+    shared: Arc<Shared>,
+    counts: Arc<Counts>,
     always_dds: bool,
-    /// When readers of other participants were last looked up (ns since `started`;
-    /// `u64::MAX`: never).
-    checked_at_ns: AtomicU64,
-    remote: AtomicBool,
 }
 
 impl<M: Clone> IntraWriter<M> {
@@ -169,37 +258,31 @@ impl<M: Clone> IntraWriter<M> {
     /// too (a reader of another participant, or a topic that always goes to DDS).
     pub fn hand(&self, m: M) -> Option<M> {
         let sent_ns = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
-        self.queues.hand(&m, sent_ns);
-        (self.always_dds || self.remote_readers()).then_some(m)
-    }
-
-    /// Whether a reader of another participant is on the topic, looked up at most every
-    /// [`REMOTE_CHECK`].
-    fn remote_readers(&self) -> bool {
-        let now = self.started.elapsed().as_nanos() as u64;
-        let last = self.checked_at_ns.load(Ordering::Relaxed);
-        if last == u64::MAX || now.saturating_sub(last) >= REMOTE_CHECK.as_nanos() as u64 {
-            let remote = self.context.domain_participant().discovered_readers().iter().any(|r| {
-                r.subscription_topic_data.topic_name == self.dds_topic
-                    && r.reader_proxy.remote_reader_guid.prefix != self.participant.prefix
-            });
-            self.remote.store(remote, Ordering::Relaxed);
-            self.checked_at_ns.store(now, Ordering::Relaxed);
+        if self.queues.hand(&m, sent_ns) > 0 {
+            self.counts.handed.fetch_add(1, Ordering::Relaxed);
         }
-        self.remote.load(Ordering::Relaxed)
+        let outside = self.shared.outside.load(Ordering::Relaxed);
+        if outside {
+            self.counts.published.fetch_add(1, Ordering::Relaxed);
+        }
+        (self.always_dds || outside).then_some(m)
     }
 }
 
 /// A subscription's end: the samples the process's writers handed over.
 pub struct IntraReader<M> {
     queue: Receiver<Handed<M>>,
-    participant: GUID,
+    shared: Arc<Shared>,
 }
 
 impl<M> IntraReader<M> {
-    /// The next handed-over sample, waiting for it (never, if every writer has gone).
-    pub async fn recv(&self) -> Option<Handed<M>> {
-        self.queue.recv().await.ok()
+    /// The next handed-over sample, waiting for it (for ever if none comes).
+    pub async fn recv(&self) -> Handed<M> {
+        match self.queue.recv().await {
+            Ok(h) => h,
+            // Not while the process's topics hold the sending end; never ready, not busy.
+            Err(_) => std::future::pending().await,
+        }
     }
 
     /// A handed-over sample if one is there, without waiting.
@@ -207,10 +290,11 @@ impl<M> IntraReader<M> {
         self.queue.try_recv().ok()
     }
 
-    /// Whether a DDS sample was written by this process's participant, so that the
-    /// queue has already delivered it.
+    /// Whether a DDS sample was written by one of the process's own writers of the topic,
+    /// so that the queue has already delivered it.
     pub fn is_own(&self, info: &MessageInfo) -> bool {
-        GUID::from(info.publisher_gid()).prefix == self.participant.prefix
+        let writer = GUID::from(info.publisher_gid());
+        self.shared.writers.read().is_ok_and(|w| w.contains(&writer))
     }
 }
 
@@ -221,10 +305,10 @@ mod tests {
     #[test]
     fn every_subscription_gets_each_sample_in_order() {
         let topics = Topics::default();
-        let q = topics.queues::<u32>("/a").unwrap();
+        let (_, q) = topics.queues::<u32>("/a").unwrap();
         let (r1, r2) = (q.subscribe(None).unwrap(), q.subscribe(Some(8)).unwrap());
         for m in 0..5 {
-            topics.queues::<u32>("/a").unwrap().hand(&m, 100 + i64::from(m));
+            assert_eq!(topics.queues::<u32>("/a").unwrap().1.hand(&m, 100 + i64::from(m)), 2);
         }
         for r in [r1, r2] {
             let got: Vec<_> = std::iter::from_fn(|| r.try_recv().ok()).collect();
@@ -235,13 +319,41 @@ mod tests {
     #[test]
     fn a_full_keep_last_queue_drops_its_oldest_sample() {
         let topics = Topics::default();
-        let q = topics.queues::<u32>("/a").unwrap();
+        let (_, q) = topics.queues::<u32>("/a").unwrap();
         let r = q.subscribe(Some(2)).unwrap();
         for m in 0..5 {
             q.hand(&m, 0);
         }
         let got: Vec<_> = std::iter::from_fn(|| r.try_recv().ok()).map(|(m, _)| m).collect();
         assert_eq!(got, [3, 4]);
+    }
+
+    #[test]
+    fn a_gone_subscription_takes_nothing() {
+        let topics = Topics::default();
+        let (_, q) = topics.queues::<u32>("/a").unwrap();
+        let kept = q.subscribe(Some(4)).unwrap();
+        drop(q.subscribe(Some(4)).unwrap());
+        assert_eq!(q.hand(&7, 0), 1);
+        assert_eq!(kept.try_recv().unwrap(), (7, 0));
+        assert_eq!(q.readers.lock().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn topics_are_marked_by_their_outside_readers() {
+        let topics = Topics::default();
+        for (topic, dds) in [("/a", "rt/a"), ("/b", "rt/b")] {
+            let (shared, _) = topics.queues::<u32>(topic).unwrap();
+            *shared.dds_name.lock().unwrap() = Some(dds.to_string());
+        }
+        let (unnamed, _) = topics.queues::<u32>("/c").unwrap();
+        topics.mark_outside(&HashSet::from(["rt/b".to_string(), "rt/c".to_string()]));
+        let outside = |t: &str| topics.queues::<u32>(t).unwrap().0.outside.load(Ordering::Relaxed);
+        assert!(!outside("/a") && outside("/b"));
+        // No writer of the process, no DDS name: nothing to publish there.
+        assert!(!unnamed.outside.load(Ordering::Relaxed));
+        topics.mark_outside(&HashSet::new());
+        assert!(!outside("/b"));
     }
 
     #[test]

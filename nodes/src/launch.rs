@@ -216,9 +216,9 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
 pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>> {
     let roles = launch.suite.roles();
     let context = context::context()?;
-    let intra = launch.intra_process.then(|| IntraProcess::new(&context));
-    let intra = intra.as_ref();
-    std::thread::scope(|scope| {
+    let delivery = launch.intra_process.then(|| IntraProcess::new(&context));
+    let intra = delivery.as_ref();
+    let outcomes = std::thread::scope(|scope| {
         let clock = scope.spawn(|| {
             let r =
                 smol::block_on(crate::node::run(&launch.suite, Role::Clock, &context, intra, launch.supervisor, out));
@@ -262,7 +262,17 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
             outcomes.push((role, r.with_context(|| format!("node {}", role.name()))?));
         }
         Ok(outcomes)
-    })
+    });
+    if let Some(d) = &delivery {
+        let c = d.counts();
+        eprintln!(
+            "[launch] intra-process: {} samples handed over in memory, {} of them also published on DDS \
+             for readers outside the process (and alarms, always)",
+            c.handed(),
+            c.published()
+        );
+    }
+    outcomes
 }
 
 /// One child process of the launcher.

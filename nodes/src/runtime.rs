@@ -143,13 +143,13 @@ impl<M: RosMessage> Out<M> {
 }
 
 /// When a message was sent and when it arrived: wall-clock nanoseconds since the epoch
-/// (the writer's DDS source timestamp and this reader's clock, the same clock on one
-/// host).
+/// (the writer's DDS source timestamp, or its hand-over time with intra-process delivery,
+/// and this reader's clock: the same clock on one host).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Stamp {
     /// Arrival at this reader.
     pub arrived_ns: i64,
-    /// The writer's source timestamp.
+    /// The writer's source timestamp (or hand-over time).
     pub sent_ns: Option<i64>,
 }
 
@@ -186,10 +186,13 @@ impl<M: RosMessage + Slotted> In<M> {
         }
         let end = Instant::now() + timeout;
         loop {
+            if Instant::now() >= end {
+                return Ok(None);
+            }
             let take = async { Got::Dds(self.subscription.async_take().await) };
             let handed = async {
                 match &self.intra {
-                    Some(r) => r.recv().await.map_or(Got::Nothing, Got::Handed),
+                    Some(r) => Got::Handed(r.recv().await),
                     None => std::future::pending().await,
                 }
             };
@@ -234,8 +237,8 @@ impl<M: RosMessage + Slotted> In<M> {
         self.stamps.get(&slot).copied()
     }
 
-    /// Every message that has already arrived, in arrival order (handed over in the
-    /// process first, then from DDS), without waiting.
+    /// Every message that has already arrived, without waiting: those handed over in the
+    /// process in their order, then those from DDS in theirs.
     pub fn drain(&mut self) -> Result<Vec<M>> {
         let mut all = Vec::new();
         while let Some((m, sent_ns)) = self.intra.as_ref().and_then(IntraReader::try_recv) {
@@ -424,10 +427,11 @@ impl<'a> NodeCtx<'a> {
     pub fn publish<M: RosMessage>(&mut self, name: &str) -> Result<Out<M>> {
         let name = &self.suite.published_as(self.role, name);
         let t = self.topic::<M>(name)?;
-        // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
-        let intra = self.intra.map(|i| i.writer(name, &t, self.suite.class(name) == TopicClass::Alarm)).transpose()?;
         let publisher =
             self.node.create_publisher(&t, None).with_context(|| format!("{}: publisher {name}", self.role.name()))?;
+        // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
+        let always_dds = self.suite.class(name) == TopicClass::Alarm;
+        let intra = self.intra.map(|i| i.writer(name, &t, publisher.guid(), always_dds)).transpose()?;
         Ok(Out { publisher, topic: name.to_string(), readers: self.suite.readers(name), intra })
     }
 

@@ -40,6 +40,11 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
         assert_eq!([row[col("u1")], row[col("u2")]], trace.flows[step], "step {step}");
     }
     eprintln!("{scenario} {extra:?}: {} steps, largest estimate difference {worst:e}", rows.len());
+    if extra.contains(&"--intra-process") {
+        // The queues carried the run, and with nobody outside listening nothing went to DDS.
+        let (handed, published) = intra_counts(&log);
+        assert!(handed > 10 * rows.len() as u64 && published == 0, "{handed} / {published}: {log}");
+    }
     assert_eq!(worst, 0.0, "largest estimate difference DDS vs in process");
     // The faults really moved the estimate: the comparison is not between two zeros.
     let peak = trace.f_hat.iter().map(|f| f[0].abs()).fold(0.0, f64::max);
@@ -53,6 +58,13 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
     assert_eq!(summary["faults"], expected["faults"]);
     assert_eq!(summary["conditions_ok"], expected["conditions_ok"]);
     trace
+}
+
+/// `(handed, published)` from the launcher's intra-process line.
+fn intra_counts(log: &str) -> (u64, u64) {
+    let line = log.lines().find(|l| l.starts_with("[launch] intra-process:")).unwrap_or_else(|| panic!("{log}"));
+    let n: Vec<u64> = line.split_whitespace().filter_map(|w| w.parse().ok()).collect();
+    (n[0], n[1])
 }
 
 fn tempdir(name: &str) -> PathBuf {

@@ -120,6 +120,19 @@ def test_every_topic_with_its_type(run):
     assert all(g["qos"][t] for t in TOPICS if t not in ("/tdma/ack",)), g["qos"]
 
 
+def test_the_placement_carries_the_suite(run):
+    """Intra-process, the queues carry the suite's messages and the probe's topics are published on
+    DDS as well, for it (it is a reader of another participant); otherwise there are no queues."""
+    lines = [line for line in run["log"].splitlines() if line.startswith("[launch] intra-process:")]
+    if run["mode"] != "intra_process":
+        assert lines == [], lines
+        return
+    assert len(lines) == 1, run["log"]
+    handed, published = [int(w) for w in lines[0].split() if w.isdigit()][:2]
+    # The probe reads every estimate, level and diagnostic: all of them went to DDS as well.
+    assert handed > published >= len(run["estimates"]) + run["levels"] > 0, lines[0]
+
+
 def test_every_node_name(run, request):
     # Composed, one participant announces all nine nodes, and rclpy lists them all.
     if run["mode"] == "processes":
