@@ -20,9 +20,10 @@
 //! solves LMIs (`method: reformulated`) solves them in each process at start-up.
 //!
 //! The launcher starts one process per node (`wncs-node node --launch FILE --node NAME`)
-//! or all nodes composed in its own process on one participant, forwards their logs
-//! (stderr lines prefixed with the node's name, stdout as is), and stops everything
-//! cleanly on SIGINT/SIGTERM or when a node dies, naming it.
+//! or one process with every node composed on one participant (`wncs-node composed
+//! --launch FILE`), forwards their logs (stderr lines prefixed with the node's name,
+//! stdout as is), stops everything cleanly on SIGINT/SIGTERM or when a node dies, naming
+//! it, and starts a suite that did not start ([`NotReady`]) again.
 
 use crate::intra::IntraProcess;
 use crate::node::supervisor::SupervisorSettings;
@@ -212,9 +213,29 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
 
 /// Runs every node of `launch` in this process (composition), all on one participant as
 /// ROS 2 composes nodes in one context (DESIGN.md section 4): the clock on a thread of its
-/// own (its realtime pacing sleeps), the others on a second.
+/// own (its realtime pacing sleeps), the others on a second. A watchdog exits the process
+/// with [`NotReady::EXIT_CODE`] if the clock has not started the run [`WATCHDOG_GRACE`]
+/// after the launch file's `ready_timeout_s` (its wait is then blocked: RustDDS's start-up
+/// deadlock), so that the launcher ([`run_processes`] with [`ChildSpec::composed`]) can
+/// start it again.
 pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>> {
     let roles = launch.suite.roles();
+    // The start-up watchdog: RustDDS's start-up deadlock would hold this process's one
+    // participant, the clock's wait for readiness included, for ever.
+    runtime::set_started(false);
+    let (_running, ended) = mpsc::channel::<()>();
+    let within = launch.suite.ready_timeout + WATCHDOG_GRACE;
+    std::thread::spawn(move || {
+        if watch_start(within, &ended) {
+            eprintln!(
+                "[launch] the composed suite did not start within {:.0} s and its clock is blocked (RustDDS's \
+                 start-up deadlock, see runtime::NotReady): exiting with code {}",
+                within.as_secs_f64(),
+                NotReady::EXIT_CODE
+            );
+            std::process::exit(i32::from(NotReady::EXIT_CODE));
+        }
+    });
     let context = context::context()?;
     let delivery = launch.intra_process.then(|| IntraProcess::new(&context));
     let intra = delivery.as_ref();
@@ -275,16 +296,71 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
     outcomes
 }
 
+/// How much longer than the launch file's `ready_timeout_s` [`run_composed`] waits for
+/// the run to start before it takes the clock for blocked.
+const WATCHDOG_GRACE: Duration = Duration::from_secs(10);
+
+/// Waits until the clock has started the run ([`runtime::started`]) or `ended` is
+/// dropped (the composed run is over); `true` if neither came `within`.
+fn watch_start(within: Duration, ended: &mpsc::Receiver<()>) -> bool {
+    let t0 = Instant::now();
+    loop {
+        match ended.recv_timeout(Duration::from_millis(100)) {
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            _ => return false,
+        }
+        if runtime::started() {
+            return false;
+        }
+        if t0.elapsed() >= within {
+            return true;
+        }
+    }
+}
+
+/// A child process the launcher starts: a node, or the whole suite composed.
+#[derive(Debug, Clone)]
+pub struct ChildSpec {
+    /// Its name in the launcher's lines (a node's name, or `composed`).
+    pub name: String,
+    /// Its arguments after the executable.
+    pub args: Vec<OsString>,
+    /// Whether its exit with [`NotReady::EXIT_CODE`] means the suite did not start (the
+    /// clock, or the composed suite).
+    pub starts_the_run: bool,
+}
+
+impl ChildSpec {
+    /// One process per node ([`node_args`]).
+    pub fn per_node(launch: &Launch, out: Option<&Path>) -> Vec<ChildSpec> {
+        launch
+            .suite
+            .roles()
+            .iter()
+            .map(|&role| ChildSpec {
+                name: role.name(),
+                args: node_args(launch, role, out),
+                starts_the_run: role == Role::Clock,
+            })
+            .collect()
+    }
+
+    /// Every node in one process ([`composed_args`]).
+    pub fn composed(launch: &Launch, out: Option<&Path>) -> Vec<ChildSpec> {
+        vec![ChildSpec { name: "composed".into(), args: composed_args(launch, out), starts_the_run: true }]
+    }
+}
+
 /// One child process of the launcher.
 struct Proc {
-    role: Role,
+    spec: ChildSpec,
     child: Child,
     status: Option<ExitStatus>,
 }
 
 enum Line {
     Out(String),
-    Err(Role, String),
+    Err(String, String),
 }
 
 /// A thread that sends every line of `from` to `to`, wrapped by `line`.
@@ -308,14 +384,34 @@ fn forward(
 pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsString> {
     let mut args: Vec<OsString> = vec!["node".into(), "--launch".into(), launch.file.clone().into()];
     args.extend(["--node".into(), role.name().into()]);
-    args.extend(["--mode", launch.suite.mode.name()].map(Into::into));
-    let periods = launch.suite.end_slot.div_ceil(launch.suite.slots_per_period());
-    args.extend(["--periods".into(), periods.to_string().into()]);
-    args.extend(["--start-delay".into(), launch.suite.start_delay.as_secs_f64().to_string().into()]);
+    args.extend(run_args(launch));
     if let (Some(o), Role::Supervisor) = (out, role) {
         args.extend(["--out".into(), o.as_os_str().to_owned()]);
     }
     args
+}
+
+/// The arguments of the process that runs every node of `launch` composed
+/// (`wncs-node composed`, [`run_composed`]), resolved as [`node_args`] resolves them.
+pub fn composed_args(launch: &Launch, out: Option<&Path>) -> Vec<OsString> {
+    let mut args: Vec<OsString> = vec!["composed".into(), "--launch".into(), launch.file.clone().into()];
+    args.extend(run_args(launch));
+    if let Some(o) = out {
+        args.extend(["--out".into(), o.as_os_str().to_owned()]);
+    }
+    if launch.intra_process {
+        args.push("--intra-process".into());
+    }
+    args
+}
+
+/// The clock mode, the periods and the start delay of `launch`, as arguments.
+fn run_args(launch: &Launch) -> Vec<OsString> {
+    let periods = launch.suite.end_slot.div_ceil(launch.suite.slots_per_period());
+    let delay = launch.suite.start_delay.as_secs_f64().to_string();
+    ["--mode", launch.suite.mode.name(), "--periods", &periods.to_string(), "--start-delay", &delay]
+        .map(Into::into)
+        .into()
 }
 
 /// Makes the process `cmd` starts get SIGTERM when its parent dies, even by SIGKILL
@@ -340,15 +436,17 @@ pub fn die_with_parent(cmd: &mut Command) {
 /// How many times [`run_processes`] starts a suite whose clock found nodes not ready.
 const START_ATTEMPTS: usize = 3;
 
-/// Runs every node of `launch` as its own process (`exe node ...`); returns the names of
-/// the nodes that failed (empty: all exited 0). `keep_going`: a node's death is reported
-/// but does not stop the others. A suite whose clock exits with [`NotReady::EXIT_CODE`]
-/// (some node never became ready: nothing has run yet) is stopped and started again, up
-/// to [`START_ATTEMPTS`] times in all.
-pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going: bool) -> Result<Vec<String>> {
+/// Runs the suite as the child processes `children` of `exe` ([`ChildSpec::per_node`]:
+/// one process per node, `exe node ...`; [`ChildSpec::composed`]: all in one, `exe
+/// composed ...`); returns the names of the children that failed (empty: all exited 0).
+/// `keep_going`: a child's death is reported but does not stop the others. A suite whose
+/// clock (or composed process) exits with [`NotReady::EXIT_CODE`] (some node never became
+/// ready, or the composed start-up watchdog fired: nothing has run yet) is stopped and
+/// started again, up to [`START_ATTEMPTS`] times in all.
+pub fn run_processes(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<Vec<String>> {
     let mut attempt = 1;
     loop {
-        let (failed, not_ready) = run_processes_once(exe, launch, out, keep_going)?;
+        let (failed, not_ready) = run_processes_once(exe, children, keep_going)?;
         if !not_ready || attempt == START_ATTEMPTS || runtime::stop_requested() {
             return Ok(failed);
         }
@@ -361,30 +459,26 @@ pub fn run_processes(exe: &Path, launch: &Launch, out: Option<&Path>, keep_going
     }
 }
 
-/// One start of [`run_processes`]: the failed nodes, and whether the clock exited with
-/// [`NotReady::EXIT_CODE`] (then every node is stopped, `keep_going` or not).
-fn run_processes_once(
-    exe: &Path,
-    launch: &Launch,
-    out: Option<&Path>,
-    keep_going: bool,
-) -> Result<(Vec<String>, bool)> {
+/// One start of [`run_processes`]: the failed children, and whether the clock exited
+/// with [`NotReady::EXIT_CODE`] (then every child is stopped, `keep_going` or not).
+fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<(Vec<String>, bool)> {
     let (tx, rx) = mpsc::channel::<Line>();
     let mut procs = Vec::new();
-    for &role in launch.suite.roles() {
+    for spec in children {
         let mut cmd = Command::new(exe);
-        cmd.args(node_args(launch, role, out));
+        cmd.args(&spec.args);
         cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
         // No node outlives its launcher (a lockstep node would wait for its clock for ever).
         die_with_parent(&mut cmd);
-        let mut child = cmd.spawn().with_context(|| format!("starting {} ({})", role.name(), exe.display()))?;
+        let mut child = cmd.spawn().with_context(|| format!("starting {} ({})", spec.name, exe.display()))?;
         if let Some(stdout) = child.stdout.take() {
             forward(stdout, tx.clone(), Line::Out);
         }
         if let Some(stderr) = child.stderr.take() {
-            forward(stderr, tx.clone(), move |l| Line::Err(role, l));
+            let name = spec.name.clone();
+            forward(stderr, tx.clone(), move |l| Line::Err(name.clone(), l));
         }
-        procs.push(Proc { role, child, status: None });
+        procs.push(Proc { spec: spec.clone(), child, status: None });
     }
     drop(tx);
     let mut failed = Vec::new();
@@ -395,24 +489,24 @@ fn run_processes_once(
             match line {
                 Line::Out(l) => println!("{l}"),
                 Line::Err(_, l) if l.starts_with('[') => eprintln!("{l}"),
-                Line::Err(role, l) => eprintln!("[{}] {l}", role.name()),
+                Line::Err(name, l) => eprintln!("[{name}] {l}"),
             }
         }
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {
             if let Some(status) = p.child.try_wait()? {
                 p.status = Some(status);
-                if p.role == Role::Clock && status.code() == Some(i32::from(NotReady::EXIT_CODE)) {
+                if p.spec.starts_the_run && status.code() == Some(i32::from(NotReady::EXIT_CODE)) {
                     not_ready = true;
                     stopping.get_or_insert_with(Instant::now);
                 }
                 if !status.success() && stopping.is_none() {
-                    eprintln!("[launch] node {} died ({status})", p.role.name());
-                    failed.push(p.role.name());
+                    eprintln!("[launch] node {} died ({status})", p.spec.name);
+                    failed.push(p.spec.name.clone());
                     if !keep_going {
                         stopping = Some(Instant::now());
                     }
                 } else if !status.success() {
-                    failed.push(p.role.name());
+                    failed.push(p.spec.name.clone());
                 }
             }
         }
@@ -448,6 +542,22 @@ mod tests {
         let file = dir.join("launch.yaml");
         std::fs::write(&file, format!("launch:\n  scenario: {}\n{body}", scenario.display())).unwrap();
         file
+    }
+
+    /// The composed start-up watchdog fires when the run neither started nor ended in
+    /// time, and not when either came.
+    #[test]
+    fn the_start_watchdog_fires_only_when_nothing_came() {
+        runtime::set_started(false);
+        let (running, ended) = mpsc::channel::<()>();
+        let t0 = Instant::now();
+        assert!(watch_start(Duration::from_millis(300), &ended));
+        assert!(t0.elapsed() >= Duration::from_millis(300));
+        runtime::set_started(true);
+        assert!(!watch_start(Duration::from_secs(60), &ended));
+        runtime::set_started(false);
+        drop(running);
+        assert!(!watch_start(Duration::from_secs(60), &ended));
     }
 
     /// Intra-process delivery is between nodes of one process: a launch file asking for it

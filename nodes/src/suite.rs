@@ -134,8 +134,7 @@ pub struct Suite {
     /// for outside tools such as rclpy probes or a recorder to attach).
     pub start_delay: std::time::Duration,
     /// How long the clock waits for every node to be ready before it gives up
-    /// ([`crate::runtime::NotReady`]; the launcher then starts a suite of one process per
-    /// node again).
+    /// ([`crate::runtime::NotReady`]; the launcher then starts the suite again).
     pub ready_timeout: std::time::Duration,
     /// Topics the fault injector proxies (their producers write `<topic>_raw`).
     pub proxied: Vec<String>,

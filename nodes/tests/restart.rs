@@ -8,23 +8,23 @@ mod common;
 use common::data;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use wncs_nodes::launch::{run_processes, Launch, Overrides};
+use wncs_nodes::launch::{run_processes, ChildSpec, Launch, Overrides};
 use wncs_nodes::runtime::NotReady;
 
-/// A stand-in `wncs-node`: every invocation appends its node name to `starts`, and its
-/// count there is its attempt. In the first `fail` attempts the clock exits with
-/// `NotReady::EXIT_CODE` and every other node waits for SIGTERM from the launcher; after
-/// them every node exits 0.
+/// A stand-in `wncs-node`: every invocation appends its node name (`composed` for the
+/// composed suite) to `starts`, and its count there is its attempt. In the first `fail`
+/// attempts the clock, or the composed suite, exits with `NotReady::EXIT_CODE` and every
+/// other node waits for SIGTERM from the launcher; after them every node exits 0.
 fn stand_in(dir: &Path, fail: usize) -> PathBuf {
     let exe = dir.join("wncs-node");
     let starts = dir.join("starts");
     let script = format!(
         "#!/bin/sh\n\
-         node=$(echo \"$@\" | sed 's/.*--node \\([^ ]*\\).*/\\1/')\n\
+         case \"$1\" in composed) node=composed ;; *) node=$(echo \"$@\" | sed 's/.*--node \\([^ ]*\\).*/\\1/') ;; esac\n\
          echo \"$node\" >> {starts}\n\
          attempt=$(grep -c \"^$node\\$\" {starts})\n\
          if [ \"$attempt\" -gt {fail} ]; then exit 0; fi\n\
-         if [ \"$node\" = clock ]; then echo 'the suite was not ready after 60.0 s: coordinator1' >&2; exit {code}; fi\n\
+         if [ \"$node\" = clock ] || [ \"$node\" = composed ]; then echo 'the suite was not ready after 60.0 s: coordinator1' >&2; exit {code}; fi\n\
          trap 'exit 143' TERM\n\
          while :; do sleep 0.05; done\n",
         starts = starts.display(),
@@ -54,7 +54,7 @@ fn launch_with_stand_in(name: &str, fail: usize, keep_going: bool) -> (PathBuf, 
     let dir = tempdir(name);
     let exe = stand_in(&dir, fail);
     let launch = Launch::load(&data("decentralized_short_launch.yaml"), &Overrides::default()).unwrap();
-    let failed = run_processes(&exe, &launch, None, keep_going).unwrap();
+    let failed = run_processes(&exe, &ChildSpec::per_node(&launch, None), keep_going).unwrap();
     (dir, failed)
 }
 
@@ -65,6 +65,24 @@ fn a_suite_whose_nodes_were_not_ready_is_started_again() {
     assert!(failed.is_empty(), "failed: {failed:?}");
     assert_eq!(starts(&dir, "clock"), 2, "started twice");
     assert_eq!(starts(&dir, "supervisor"), 2, "every node started twice");
+}
+
+/// Composed, the launcher runs the suite as one child (`wncs-node composed`), and a child
+/// that exits with `NotReady::EXIT_CODE` (its clock gave up, or its start-up watchdog took
+/// the clock for blocked) is started again.
+#[test]
+fn a_composed_suite_that_did_not_start_is_started_again() {
+    let dir = tempdir("composed");
+    let exe = stand_in(&dir, 1);
+    let o = Overrides { intra_process: true, ..Default::default() };
+    let launch = Launch::load(&data("decentralized_short_launch.yaml"), &o).unwrap();
+    let children = ChildSpec::composed(&launch, Some(&dir));
+    let args: Vec<String> = children[0].args.iter().map(|a| a.to_string_lossy().into_owned()).collect();
+    assert_eq!(args[..3], ["composed".to_string(), "--launch".into(), launch.file.display().to_string()]);
+    assert!(args.ends_with(&["--out".into(), dir.display().to_string(), "--intra-process".into()]), "{args:?}");
+    let failed = run_processes(&exe, &children, false).unwrap();
+    assert!(failed.is_empty(), "failed: {failed:?}");
+    assert_eq!(starts(&dir, "composed"), 2, "started twice");
 }
 
 /// A suite that never starts is given up after three starts, with the clock failed.

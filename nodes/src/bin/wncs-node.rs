@@ -4,6 +4,7 @@
 //! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--intra-process]
 //!                 [--keep-going]
 //! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--out DIR]
+//! wncs-node composed --launch FILE [--mode ..] [--periods N] [--out DIR] [--intra-process]
 //! wncs-node demo [--out DIR] [--periods N] [--composed]
 //! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES]
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
@@ -18,7 +19,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 use wncs::params::InputError;
-use wncs_nodes::launch::{handle_signals, node_args, run_composed, run_node, run_processes, Launch, Overrides};
+use wncs_nodes::launch::{
+    handle_signals, node_args, run_composed, run_node, run_processes, ChildSpec, Launch, Overrides,
+};
 use wncs_nodes::recorder::RecordOptions;
 use wncs_nodes::runtime::{NotReady, Stopped};
 use wncs_nodes::suite::Role;
@@ -64,7 +67,7 @@ impl RunArgs {
 /// Where the nodes run, as the launch command asks.
 #[derive(Args, Clone, Copy, Default)]
 struct Placement {
-    /// Every node in this process, on one DDS participant.
+    /// Every node in one process (the launcher's child), on one DDS participant.
     #[arg(long)]
     composed: bool,
     /// Composed (implies --composed), the nodes handing their messages to each other in
@@ -91,6 +94,18 @@ enum Cmd {
         /// other launchers: launch_scripts/*.launch.py).
         #[arg(long)]
         list_nodes: bool,
+    },
+    /// Run every node of a launch file in this process, on one DDS participant (what
+    /// `launch --composed` starts as its child, and starts again when it exits with 3).
+    Composed {
+        /// The launch file.
+        #[arg(long)]
+        launch: PathBuf,
+        #[command(flatten)]
+        run: RunArgs,
+        /// The nodes hand their messages to each other in memory.
+        #[arg(long)]
+        intra_process: bool,
     },
     /// Run one node of a launch file.
     Node {
@@ -197,18 +212,24 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
             _ => "one process per node",
         }
     );
-    if l.composed {
-        let outcomes = run_composed(&l, out)?;
-        for c in outcomes.into_iter().filter_map(|(_, o)| o.clock) {
-            eprintln!("{}", c.describe(l.suite.t_slot()));
-        }
-    } else {
-        let exe = std::env::current_exe()?;
-        let failed = run_processes(&exe, &l, out, keep_going)?;
-        if !failed.is_empty() {
-            return Err(anyhow!("node(s) failed: {}", failed.join(", ")));
-        }
-        eprintln!("[launch] done in {:.1} s", started.elapsed().as_secs_f64());
+    let children = if l.composed { ChildSpec::composed(&l, out) } else { ChildSpec::per_node(&l, out) };
+    let failed = run_processes(&std::env::current_exe()?, &children, keep_going)?;
+    if !failed.is_empty() {
+        return Err(anyhow!("node(s) failed: {}", failed.join(", ")));
+    }
+    eprintln!("[launch] done in {:.1} s", started.elapsed().as_secs_f64());
+    if wncs_nodes::runtime::stop_requested() {
+        return Err(Stopped.into());
+    }
+    Ok(())
+}
+
+/// `composed`: every node of `file` in this process.
+fn composed(file: &Path, run: &RunArgs, intra_process: bool) -> Result<()> {
+    let l = Launch::load(file, &run.overrides(Placement { composed: true, intra_process }))?;
+    let outcomes = run_composed(&l, run.out.as_deref())?;
+    for c in outcomes.into_iter().filter_map(|(_, o)| o.clock) {
+        eprintln!("{}", c.describe(l.suite.t_slot()));
     }
     if wncs_nodes::runtime::stop_requested() {
         return Err(Stopped.into());
@@ -334,6 +355,7 @@ fn main() -> ExitCode {
     let r = match &cli.command {
         Cmd::Launch { file, run, list_nodes: true, .. } => list_nodes(file, run),
         Cmd::Launch { file, run, placement, keep_going, .. } => launch(file, run, *placement, *keep_going),
+        Cmd::Composed { launch, run, intra_process } => composed(launch, run, *intra_process),
         Cmd::Node { launch, node: name, run } => node(launch, name, run),
         Cmd::Record { launch, out, topics, duration, max_bag_size, mode } => {
             record(launch, out, topics, *duration, *max_bag_size, *mode)

@@ -92,6 +92,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             return Err(NotReady { after: started.elapsed(), missing }.into());
         }
     }
+    crate::runtime::set_started(true);
     // The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.
     let delay_end = Instant::now() + suite.start_delay;
     while Instant::now() < delay_end {
