@@ -290,7 +290,7 @@ def main():
         return 2
     print_table(rows, args.repeats, args.eps)
     figures = [{"comparison": f"LMI design, {r['scenario'].removeprefix('decentralized_sensor_')}",
-                "wncs_s": r["wncs"]["seconds"], "theirs_s": r["cvxpy"]["seconds"], "theirs": "cvxpy + Clarabel"}
+                "wncs_s": r["wncs"]["seconds"], "theirs_s": r["cvxpy"]["seconds"], "theirs": "cvxpy"}
                for r in rows]
     (args.dir / "figures_lmi.json").write_text(json.dumps(figures))
     return 0 if all(r["agrees"] for r in rows) else 1

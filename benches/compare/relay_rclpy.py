@@ -213,7 +213,7 @@ def main():
         short = {"one process per node": "DDS p99, processes", "composed": "DDS p99, composed",
                  "composed, intra-process": "p99, intra-process"}.get(label, f"p99, {label}")
         figures.append({"comparison": short, "wncs_s": ours[1] * 1e-6,
-                        "theirs_s": theirs[1] * 1e-6, "theirs": "rclpy relays"})
+                        "theirs_s": theirs[1] * 1e-6, "theirs": "rclpy"})
     print("RESULT " + json.dumps(result))
     with open(os.path.join(args.workdir, "figures_relay.json"), "w") as f:
         json.dump(figures, f)
