@@ -3,9 +3,9 @@
 # its PI loop; the stations exchange their states on /cs{i}/state), supervisor and the TDMA
 # clock. No coordinator, no MCU.
 # The scenario's `design:` section (method: reformulated) solves the LMI design when the
-# scenario loads, once per process: composed (the default here) solves it once; one process
-# per node (`composed: false`) solves it in every process (about a minute of start-up on 2
-# cores). `method: printed` (the thesis's gains) needs no solve.
+# scenario loads, once per process: composed (the default here) solves it twice (the
+# launcher, which reads the file, and its one child); one process per node
+# (`composed: false`) in every process (about a minute of start-up on 2 cores). `method: printed` (the thesis's gains) needs no solve.
 # Run: wncs launch launch_scripts/decentralized.yaml [--mode realtime] [--periods N] [--out DIR] [--composed]
 #      [--intra-process]
 launch:

@@ -211,7 +211,8 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
     smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))
 }
 
-/// Runs every node of `launch` in this process (composition), all on one participant as
+/// Runs every node of `launch` in this process (composition), one run per process at a
+/// time (the watchdog below reads a process-wide flag), all on one participant as
 /// ROS 2 composes nodes in one context (DESIGN.md section 4): the clock on a thread of its
 /// own (its realtime pacing sleeps), the others on a second. A watchdog exits the process
 /// with [`NotReady::EXIT_CODE`] if the clock has not started the run [`WATCHDOG_GRACE`]
@@ -278,11 +279,22 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
             results
         }));
         let clock = clock.join().map_err(|_| anyhow!("the clock thread panicked"))?;
-        let mut outcomes = vec![(Role::Clock, clock.with_context(|| "node clock")?)];
-        for (role, r) in results {
-            outcomes.push((role, r.with_context(|| format!("node {}", role.name()))?));
+        // A node's failure stops the others, which then end `Stopped`: report the failure.
+        let all: Vec<(Role, Result<Outcome>)> = std::iter::once((Role::Clock, clock)).chain(results).collect();
+        let cause =
+            all.iter().position(|(_, r)| r.as_ref().is_err_and(|e| e.downcast_ref::<runtime::Stopped>().is_none()));
+        let mut outcomes = Vec::new();
+        let mut first_error = None;
+        for (k, (role, r)) in all.into_iter().enumerate() {
+            match r {
+                Ok(o) => outcomes.push((role, o)),
+                Err(e) if cause.is_none_or(|c| c == k) => {
+                    first_error.get_or_insert(e.context(format!("node {}", role.name())));
+                }
+                Err(_) => {}
+            }
         }
-        Ok(outcomes)
+        first_error.map_or(Ok(outcomes), Err)
     });
     if let Some(d) = &delivery {
         let c = d.counts();
@@ -321,8 +333,10 @@ fn watch_start(within: Duration, ended: &mpsc::Receiver<()>) -> bool {
 /// A child process the launcher starts: a node, or the whole suite composed.
 #[derive(Debug, Clone)]
 pub struct ChildSpec {
-    /// Its name in the launcher's lines (a node's name, or `composed`).
+    /// Its name in the launcher's lines and failures (a node's name, or `composed`).
     pub name: String,
+    /// What it is, for the launcher's messages (`node mcu`, `the composed suite`).
+    pub what: String,
     /// Its arguments after the executable.
     pub args: Vec<OsString>,
     /// Whether its exit with [`NotReady::EXIT_CODE`] means the suite did not start (the
@@ -339,6 +353,7 @@ impl ChildSpec {
             .iter()
             .map(|&role| ChildSpec {
                 name: role.name(),
+                what: format!("node {}", role.name()),
                 args: node_args(launch, role, out),
                 starts_the_run: role == Role::Clock,
             })
@@ -347,7 +362,12 @@ impl ChildSpec {
 
     /// Every node in one process ([`composed_args`]).
     pub fn composed(launch: &Launch, out: Option<&Path>) -> Vec<ChildSpec> {
-        vec![ChildSpec { name: "composed".into(), args: composed_args(launch, out), starts_the_run: true }]
+        vec![ChildSpec {
+            name: "composed".into(),
+            what: "the composed suite".into(),
+            args: composed_args(launch, out),
+            starts_the_run: true,
+        }]
     }
 }
 
@@ -459,8 +479,9 @@ pub fn run_processes(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Re
     }
 }
 
-/// One start of [`run_processes`]: the failed children, and whether the clock exited
-/// with [`NotReady::EXIT_CODE`] (then every child is stopped, `keep_going` or not).
+/// One start of [`run_processes`]: the failed children, and whether the clock (or the
+/// composed suite) exited with [`NotReady::EXIT_CODE`] (then every child is stopped,
+/// `keep_going` or not).
 fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<(Vec<String>, bool)> {
     let (tx, rx) = mpsc::channel::<Line>();
     let mut procs = Vec::new();
@@ -499,8 +520,13 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
                     not_ready = true;
                     stopping.get_or_insert_with(Instant::now);
                 }
+                // Ended by the stop the user asked for (SIGINT/SIGTERM: 130, or a signal):
+                // not a failure.
+                if runtime::stop_requested() && (status.code() == Some(130) || status.code().is_none()) {
+                    continue;
+                }
                 if !status.success() && stopping.is_none() {
-                    eprintln!("[launch] node {} died ({status})", p.spec.name);
+                    eprintln!("[launch] {} died ({status})", p.spec.what);
                     failed.push(p.spec.name.clone());
                     if !keep_going {
                         stopping = Some(Instant::now());

@@ -74,7 +74,7 @@ impl std::error::Error for Stopped {}
 /// without multicast ([`crate::context`]) is not found either. A composed suite shares
 /// one participant, whose deadlock holds the clock as well: there the start-up watchdog of
 /// [`crate::launch::run_composed`] exits the process with this code when the run has not
-/// started `ready_timeout_s` + 10 s after it began, and the launcher, which runs the
+/// started `ready_timeout_s` + 10 s after its nodes began to start, and the launcher, which runs the
 /// composed suite as its child (`wncs-node composed`), starts it again.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NotReady {

@@ -62,7 +62,8 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
 
 /// `(handed, published)` from the launcher's intra-process line.
 fn intra_counts(log: &str) -> (u64, u64) {
-    let line = log.lines().find(|l| l.starts_with("[launch] intra-process:")).unwrap_or_else(|| panic!("{log}"));
+    // The last start's (a start that did not start the run is retried).
+    let line = log.lines().rfind(|l| l.starts_with("[launch] intra-process:")).unwrap_or_else(|| panic!("{log}"));
     let n: Vec<u64> = line.split_whitespace().filter_map(|w| w.parse().ok()).collect();
     (n[0], n[1])
 }

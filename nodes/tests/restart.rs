@@ -85,6 +85,28 @@ fn a_composed_suite_that_did_not_start_is_started_again() {
     assert_eq!(starts(&dir, "composed"), 2, "started twice");
 }
 
+/// The composed start-up watchdog's wiring, with the real `wncs-node composed`: with
+/// `ready_timeout_s: 4` it takes the clock for blocked 14 s after the nodes began to start,
+/// and a start delay of 15 s keeps the first slot until after that. The clock marks the run
+/// started when every node is ready, before the delay, so the run ends well; a watchdog
+/// that missed the mark (not reset, not set, set after the delay) would exit 3 at 14 s.
+#[test]
+fn a_composed_run_in_its_start_delay_is_not_taken_for_blocked() {
+    let ns = common::Netns::new();
+    let dir = tempdir("watchdog");
+    let file = dir.join("launch.yaml");
+    let scenario = data("noisy_short.yaml");
+    std::fs::write(&file, format!("launch:\n  scenario: {}\n  ready_timeout_s: 4\n", scenario.display())).unwrap();
+    let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
+    let args = ["composed", "--launch", file.to_str().unwrap(), "--periods", "20", "--start-delay", "15"];
+    let t0 = Instant::now();
+    let out = ns.run_within(exe, &args, Duration::from_secs(120)).expect("the run ends (within 120 s)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("did not start within"), "{stderr}");
+    assert!(t0.elapsed() >= Duration::from_secs(15), "the start delay was kept");
+}
+
 /// A suite that never starts is given up after three starts, with the clock failed.
 #[test]
 fn a_suite_that_never_starts_is_given_up_after_three_starts() {

@@ -127,10 +127,11 @@ def test_the_placement_carries_the_suite(run):
     if run["mode"] != "intra_process":
         assert lines == [], lines
         return
-    assert len(lines) == 1, run["log"]
-    handed, published = [int(w) for w in lines[0].split() if w.isdigit()][:2]
+    # One line per start of the composed process (a start that did not start the run is retried).
+    assert lines, run["log"]
+    handed, published = [int(w) for w in lines[-1].split() if w.isdigit()][:2]
     # The probe reads every estimate, level and diagnostic: all of them went to DDS as well.
-    assert handed > published >= len(run["estimates"]) + run["levels"] > 0, lines[0]
+    assert handed > published >= len(run["estimates"]) + run["levels"] > 0, lines[-1]
 
 
 def test_every_node_name(run, request):

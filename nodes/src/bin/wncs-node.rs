@@ -4,7 +4,7 @@
 //! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--intra-process]
 //!                 [--keep-going]
 //! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--out DIR]
-//! wncs-node composed --launch FILE [--mode ..] [--periods N] [--out DIR] [--intra-process]
+//! wncs-node composed --launch FILE [--mode ..] [--periods N] [--start-delay S] [--out DIR] [--intra-process]
 //! wncs-node demo [--out DIR] [--periods N] [--composed]
 //! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES]
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
@@ -177,7 +177,7 @@ enum Cmd {
     Demo {
         #[command(flatten)]
         run: RunArgs,
-        /// Every node in this process, on one DDS participant.
+        /// Every node in one process (the launcher's child), on one DDS participant.
         #[arg(long)]
         composed: bool,
     },
@@ -217,10 +217,10 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
     if !failed.is_empty() {
         return Err(anyhow!("node(s) failed: {}", failed.join(", ")));
     }
-    eprintln!("[launch] done in {:.1} s", started.elapsed().as_secs_f64());
     if wncs_nodes::runtime::stop_requested() {
         return Err(Stopped.into());
     }
+    eprintln!("[launch] done in {:.1} s", started.elapsed().as_secs_f64());
     Ok(())
 }
 
