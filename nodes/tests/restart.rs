@@ -107,6 +107,28 @@ fn a_composed_run_in_its_start_delay_is_not_taken_for_blocked() {
     assert!(t0.elapsed() >= Duration::from_secs(15), "the start delay was kept");
 }
 
+/// A composed run whose node fails names that node, not the clock that the failure
+/// stopped: the supervisor cannot create its output directory (under a regular file),
+/// which it finds out before the run, while the clock waits for every node to be ready.
+#[test]
+fn a_failed_composed_run_names_the_node_that_failed() {
+    let ns = common::Netns::new();
+    let dir = tempdir("failed");
+    let blocker = dir.join("a-file");
+    std::fs::write(&blocker, "").unwrap();
+    let out = blocker.join("out");
+    let launch = data("noisy_short_launch.yaml");
+    let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
+    let args = ["launch", launch.to_str().unwrap(), "--composed", "--periods", "5", "--out", out.to_str().unwrap()];
+    let run = ns.run_within(exe, &args, Duration::from_secs(120)).expect("the run ends (within 120 s)");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("[composed] wncs-node: node supervisor: --out"), "{stderr}");
+    assert!(stderr.contains("creating the directory"), "{stderr}");
+    assert!(!stderr.contains("node clock"), "{stderr}");
+    assert!(stderr.contains("the composed suite died"), "{stderr}");
+}
+
 /// A suite that never starts is given up after three starts, with the clock failed.
 #[test]
 fn a_suite_that_never_starts_is_given_up_after_three_starts() {

@@ -20,7 +20,7 @@
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::{topic, Role};
 use crate::Mode;
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use std::path::Path;
 use std::time::{Duration, Instant};
 use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord, DdsFigures, InjectionScore};
@@ -86,6 +86,10 @@ struct Source {
 
 /// Runs the supervisor; `out` receives the summary and plots at the end.
 pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Option<&Path>) -> Result<()> {
+    // The output directory before the run, not after it: a bad `--out` costs no run.
+    if let Some(dir) = out {
+        std::fs::create_dir_all(dir).with_context(|| format!("--out {}: creating the directory", dir.display()))?;
+    }
     let suite = ctx.suite;
     let s = &suite.scenario;
     let sched = &s.model.schedule;
@@ -370,8 +374,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         summary.false_alarms = Some(false_alarms);
     }
     if let Some(dir) = out {
-        std::fs::create_dir_all(dir)?;
-        std::fs::write(dir.join("dds.json"), serde_json::to_string_pretty(&dds)? + "\n")?;
+        std::fs::write(dir.join("dds.json"), serde_json::to_string_pretty(&dds)? + "\n")
+            .with_context(|| format!("writing {}", dir.join("dds.json").display()))?;
         let files = write_outputs(dir, &summary, &trace)?;
         println!("{}", summary.table().trim_end());
         ctx.log(&format!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")));
