@@ -13,6 +13,7 @@ alarms whose values are the run's own records (the supervisor's trace.csv).
 import csv
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -62,11 +63,23 @@ def in_private_netns():
 @pytest.fixture(scope="module", params=["processes", "composed", "intra_process"])
 def run(request, tmp_path_factory):
     """Starts the suite (one process per node, composed, or composed intra-process), probes it with rclpy while it
-    runs; returns what the probe saw."""
+    runs; returns what the probe saw. A run in which Fast DDS never discovered some writer of the suite (seen once
+    in CI on 2026-12-20: the supervisor's alarm writer of one process per node, while its /diagnostics arrived) is
+    run again once, saying so; the checks below then hold for the second run."""
     if not in_private_netns():
         pytest.fail("run through scripts/pytest: DDS tests need a private network namespace")
     assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
-    out = tmp_path_factory.mktemp("suite")
+    for attempt in (1, 2):
+        seen = probe(request.param, tmp_path_factory.mktemp("suite"))
+        missing = [t for t in TOPICS if t != "/tdma/ack" and not seen["graph"].get("qos", {}).get(t)]
+        if not missing or attempt == 2:
+            return seen
+        print(f"attempt {attempt}: the probe never discovered a writer of {missing}: running the suite again",
+              file=sys.stderr)
+
+
+def probe(mode, out):
+    """One run of the suite in `mode`, probed by rclpy: what the probe saw."""
     rclpy.init()
     node = rclpy.create_node("wncs_probe")
     seen = {"estimates": [], "diagnostics": [], "alarms": [], "levels": 0}
@@ -79,7 +92,7 @@ def run(request, tmp_path_factory):
         # Discovery between Fast DDS and the suite's participants (ten, or one composed)
         # can take seconds: the start delay covers it.
         [str(NODE_EXE), "launch", str(LAUNCH), "--out", str(out), "--start-delay", "12"]
-        + {"processes": [], "composed": ["--composed"], "intra_process": ["--intra-process"]}[request.param],
+        + {"processes": [], "composed": ["--composed"], "intra_process": ["--intra-process"]}[mode],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "ROS_DISTRO": "kilted"})
     graph = {}
@@ -96,6 +109,9 @@ def run(request, tmp_path_factory):
                             for t in TOPICS}
         if graph and not set(NODES) <= graph["names"]:
             graph["names"] |= {n for n, _ in node.get_node_names_and_namespaces()}
+        # A topic is in the list as soon as the probe's own reader is: its writers may come later.
+        for t in [t for t in graph.get("qos", {}) if not graph["qos"][t]]:
+            graph["qos"][t] = [i.qos_profile for i in node.get_publishers_info_by_topic(t)]
     end = time.monotonic() + 2.0
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -107,7 +123,7 @@ def run(request, tmp_path_factory):
     assert suite.returncode == 0, f"suite failed:\n{log}"
     with open(out / "trace.csv") as f:
         trace = list(csv.DictReader(f))
-    return {**seen, "graph": graph, "trace": trace, "out": out, "log": log, "mode": request.param}
+    return {**seen, "graph": graph, "trace": trace, "out": out, "log": log, "mode": mode}
 
 
 def test_every_topic_with_its_type(run):
