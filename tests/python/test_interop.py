@@ -64,8 +64,9 @@ def in_private_netns():
 def run(request, tmp_path_factory):
     """Starts the suite (one process per node, composed, or composed intra-process), probes it with rclpy while it
     runs; returns what the probe saw. A run in which Fast DDS never discovered some writer of the suite (seen once
-    in CI on 2026-12-20: the supervisor's alarm writer of one process per node, while its /diagnostics arrived) is
-    run again once, saying so; the checks below then hold for the second run."""
+    in CI on 2026-12-20, one process per node: a topic without writers in the probe's graph and no alarm, while the
+    supervisor's /diagnostics arrived, so most likely its alarm writer) is run again once, saying so; the checks
+    below then hold for the second run."""
     if not in_private_netns():
         pytest.fail("run through scripts/pytest: DDS tests need a private network namespace")
     assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
