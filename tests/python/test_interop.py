@@ -268,7 +268,31 @@ def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
 def test_realtime_qos_offered_to_rclpy():
     """In realtime the sensor topics are offered BestEffort, KeepLast(1), with deadline and
     lifespan = the sensor's T_cyc (DESIGN.md section 4), so an rclpy subscriber with
-    qos_profile_sensor_data receives them, and rclpy sees the deadline the schedule gives."""
+    qos_profile_sensor_data receives them, and rclpy sees the deadline the schedule gives. A run
+    in which Fast DDS never discovered one of the three writers (seen in CI, last on 2026-12-20:
+    the mcu's estimate writer, after a 15 s delay and the 9.6 s run) is run again once."""
+    for attempt in (1, 2):
+        code, log, profiles, got = realtime_probe()
+        if len(profiles) == 3 or attempt == 2:
+            break
+        print(f"attempt {attempt}: the probe saw the writers of {sorted(profiles)} only: running the suite again",
+              file=sys.stderr)
+    assert code == 0, log
+    assert len(profiles) == 3, f"the probe saw the writers of {sorted(profiles)} only"
+    level = profiles["/tank1/level"]
+    assert level.reliability == ReliabilityPolicy.BEST_EFFORT
+    # RTPS durations have 2^-32 s resolution: 8 ms arrives as 7,999,999 ns.
+    assert abs(level.deadline.nanoseconds - 8_000_000) < 1_000, level.deadline
+    assert abs(level.lifespan.nanoseconds - 8_000_000) < 1_000, level.lifespan
+    assert abs(profiles["/tank3/level"].deadline.nanoseconds - 24_000_000) < 1_000
+    assert profiles["/fe/mcu/estimate"].reliability == ReliabilityPolicy.RELIABLE
+    # 400 periods, tank 1 sampled three times a period: BestEffort on loopback loses little.
+    assert len(got) > 0.9 * 1200, len(got)
+
+
+def realtime_probe():
+    """One realtime run probed with qos_profile_sensor_data: (exit code, log, the writers' QoS
+    by topic as first seen, the tank-1 levels received)."""
     from rclpy.qos import qos_profile_sensor_data
     rclpy.init()
     node = rclpy.create_node("wncs_probe_rt")
@@ -296,14 +320,4 @@ def test_realtime_qos_offered_to_rclpy():
             suite.kill()
         node.destroy_node()
         rclpy.shutdown()
-    assert suite.returncode == 0, log
-    assert len(profiles) == 3, f"the probe saw the writers of {sorted(profiles)} only"
-    level = profiles["/tank1/level"]
-    assert level.reliability == ReliabilityPolicy.BEST_EFFORT
-    # RTPS durations have 2^-32 s resolution: 8 ms arrives as 7,999,999 ns.
-    assert abs(level.deadline.nanoseconds - 8_000_000) < 1_000, level.deadline
-    assert abs(level.lifespan.nanoseconds - 8_000_000) < 1_000, level.lifespan
-    assert abs(profiles["/tank3/level"].deadline.nanoseconds - 24_000_000) < 1_000
-    assert profiles["/fe/mcu/estimate"].reliability == ReliabilityPolicy.RELIABLE
-    # 400 periods, tank 1 sampled three times a period: BestEffort on loopback loses little.
-    assert len(got) > 0.9 * 1200, len(got)
+    return suite.returncode, log, profiles, got
