@@ -36,9 +36,9 @@ use smol::channel::{Receiver, Sender, TrySendError};
 use std::any::Any;
 use std::collections::{HashMap, HashSet};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, RwLock};
+use std::sync::{Arc, Mutex, OnceLock, RwLock};
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 /// How often the lookout looks for readers of other participants on the process's
 /// topics.
@@ -98,7 +98,7 @@ impl<M: Clone> Queues<M> {
 #[derive(Default)]
 struct Shared {
     /// The DDS topic name (`rt/...`), once a writer has registered.
-    dds_name: Mutex<Option<String>>,
+    dds_name: OnceLock<String>,
     /// The GUIDs of the process's DDS writers on the topic.
     writers: RwLock<Vec<GUID>>,
     /// Whether a reader of another participant is on the topic (the lookout's last look).
@@ -137,8 +137,7 @@ impl Topics {
     fn mark_outside(&self, read_outside: &HashSet<String>) {
         let Ok(topics) = self.0.lock() else { return };
         for e in topics.values() {
-            let outside =
-                e.shared.dds_name.lock().ok().and_then(|n| n.clone()).is_some_and(|n| read_outside.contains(&n));
+            let outside = e.shared.dds_name.get().is_some_and(|n| read_outside.contains(n));
             e.shared.outside.store(outside, Ordering::Relaxed);
         }
     }
@@ -202,9 +201,8 @@ impl IntraProcess {
         always_dds: bool,
     ) -> Result<IntraWriter<M>> {
         let (shared, queues) = self.topics.queues(topic)?;
-        let poisoned = || anyhow!("{topic}: intra-process topic: lock poisoned");
-        shared.dds_name.lock().map_err(|_| poisoned())?.get_or_insert_with(|| dds.name());
-        shared.writers.write().map_err(|_| poisoned())?.push(writer);
+        shared.dds_name.get_or_init(|| dds.name());
+        shared.writers.write().map_err(|_| anyhow!("{topic}: intra-process topic: lock poisoned"))?.push(writer);
         Ok(IntraWriter { queues, shared, counts: self.counts.clone(), always_dds })
     }
 
@@ -257,8 +255,7 @@ impl<M: Clone> IntraWriter<M> {
     /// Hands `m` to every subscription of the process; returns it back when DDS needs it
     /// too (a reader of another participant, or a topic that always goes to DDS).
     pub fn hand(&self, m: M) -> Option<M> {
-        let sent_ns = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
-        if self.queues.hand(&m, sent_ns) > 0 {
+        if self.queues.hand(&m, crate::runtime::wall_clock_ns()) > 0 {
             self.counts.handed.fetch_add(1, Ordering::Relaxed);
         }
         let outside = self.shared.outside.load(Ordering::Relaxed);
@@ -344,7 +341,7 @@ mod tests {
         let topics = Topics::default();
         for (topic, dds) in [("/a", "rt/a"), ("/b", "rt/b")] {
             let (shared, _) = topics.queues::<u32>(topic).unwrap();
-            *shared.dds_name.lock().unwrap() = Some(dds.to_string());
+            shared.dds_name.set(dds.to_string()).unwrap();
         }
         let (unnamed, _) = topics.queues::<u32>("/c").unwrap();
         topics.mark_outside(&HashSet::from(["rt/b".to_string(), "rt/c".to_string()]));

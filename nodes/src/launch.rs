@@ -279,22 +279,19 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
             results
         }));
         let clock = clock.join().map_err(|_| anyhow!("the clock thread panicked"))?;
-        // A node's failure stops the others, which then end `Stopped`: report the failure.
-        let all: Vec<(Role, Result<Outcome>)> = std::iter::once((Role::Clock, clock)).chain(results).collect();
-        let cause =
-            all.iter().position(|(_, r)| r.as_ref().is_err_and(|e| e.downcast_ref::<runtime::Stopped>().is_none()));
-        let mut outcomes = Vec::new();
-        let mut first_error = None;
-        for (k, (role, r)) in all.into_iter().enumerate() {
+        let (mut outcomes, mut errors) = (Vec::new(), Vec::new());
+        for (role, r) in std::iter::once((Role::Clock, clock)).chain(results) {
             match r {
                 Ok(o) => outcomes.push((role, o)),
-                Err(e) if cause.is_none_or(|c| c == k) => {
-                    first_error.get_or_insert(e.context(format!("node {}", role.name())));
-                }
-                Err(_) => {}
+                Err(e) => errors.push(e.context(format!("node {}", role.name()))),
             }
         }
-        first_error.map_or(Ok(outcomes), Err)
+        // A node's failure stops the others, which then end `Stopped`: report the failure.
+        match errors.iter().position(|e| e.downcast_ref::<runtime::Stopped>().is_none()) {
+            Some(k) => Err(errors.swap_remove(k)),
+            None if errors.is_empty() => Ok(outcomes),
+            None => Err(errors.swap_remove(0)),
+        }
     });
     if let Some(d) = &delivery {
         let c = d.counts();

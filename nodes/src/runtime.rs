@@ -156,6 +156,11 @@ impl<M: RosMessage> Out<M> {
     }
 }
 
+/// Wall-clock nanoseconds since the epoch (0 before it), the time base of [`Stamp`].
+pub(crate) fn wall_clock_ns() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64)
+}
+
 /// When a message was sent and when it arrived: wall-clock nanoseconds since the epoch
 /// (the writer's DDS source timestamp, or its hand-over time with intra-process delivery,
 /// and this reader's clock: the same clock on one host).
@@ -219,11 +224,10 @@ impl<M: RosMessage + Slotted> In<M> {
                     self.record(&m, Some(sent_ns));
                     return Ok(Some(m));
                 }
-                // The DDS copy of a sample the queue has delivered.
-                Got::Dds(Ok((_, info))) if self.intra.as_ref().is_some_and(|r| r.is_own(&info)) => {}
                 Got::Dds(Ok((m, info))) => {
-                    self.record(&m, info.source_timestamp().map(|t| t.to_nanos()));
-                    return Ok(Some(m));
+                    if let Some(m) = self.accept_dds(m, &info) {
+                        return Ok(Some(m));
+                    }
                 }
                 Got::Dds(Err(e)) => return Err(anyhow!("reading {}: {e:?}", self.topic)),
                 Got::Nothing => return Ok(None),
@@ -231,11 +235,19 @@ impl<M: RosMessage + Slotted> In<M> {
         }
     }
 
+    /// A sample taken from DDS, recorded; `None` for the DDS copy of a sample the
+    /// intra-process queue has delivered.
+    fn accept_dds(&mut self, m: M, info: &ros2_client::MessageInfo) -> Option<M> {
+        if self.intra.as_ref().is_some_and(|r| r.is_own(info)) {
+            return None;
+        }
+        self.record(&m, info.source_timestamp().map(|t| t.to_nanos()));
+        Some(m)
+    }
+
     fn record(&mut self, m: &M, sent_ns: Option<i64>) {
         let slot = m.belongs_to();
-        let arrived_ns =
-            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64);
-        self.stamps.insert(slot, Stamp { arrived_ns, sent_ns });
+        self.stamps.insert(slot, Stamp { arrived_ns: wall_clock_ns(), sent_ns });
         if let Some((&newest, _)) = self.stamps.last_key_value() {
             self.stamps = self.stamps.split_off(&newest.saturating_sub(STAMPS_KEPT));
         }
@@ -260,11 +272,7 @@ impl<M: RosMessage + Slotted> In<M> {
             all.push(m);
         }
         while let Some((m, info)) = self.subscription.take().map_err(|e| anyhow!("reading {}: {e:?}", self.topic))? {
-            if self.intra.as_ref().is_some_and(|r| r.is_own(&info)) {
-                continue;
-            }
-            self.record(&m, info.source_timestamp().map(|t| t.to_nanos()));
-            all.push(m);
+            all.extend(self.accept_dds(m, &info));
         }
         Ok(all)
     }
