@@ -6,7 +6,7 @@
 use nalgebra::DMatrix;
 use wncs::estimate::design::{design, literal, DesignSettings, FaultBufferModel, LiteralSettings, ThesisCase};
 use wncs::estimate::lmi::{LmiError, LmiSettings};
-use wncs::estimate::periodic_norm::SweepSettings;
+use wncs::estimate::periodic_norm::NormSettings;
 use wncs::model::{Model, ModelSettings};
 use wncs::plant::three_tank::{ActuatorFaultEntry, ThreeTankParams};
 
@@ -169,7 +169,7 @@ fn printed_gains_exact_l2_gain() {
     for (case, (l2, rho)) in CASES.into_iter().zip(want) {
         let m = fault_model(case);
         let (l, v) = case.printed();
-        let ver = m.verify(&m.gains_from_entries(&l, &v).unwrap(), &SweepSettings::default()).unwrap();
+        let ver = m.verify(&m.gains_from_entries(&l, &v).unwrap(), &NormSettings::default()).unwrap();
         eprintln!("{case:?}: claimed {}, {:?}", case.claimed_gamma(), ver);
         assert!((ver.l2_gain - l2).abs() < 1e-3 * l2, "{case:?}: l2 gain {}", ver.l2_gain);
         assert!((ver.spectral_radius - rho).abs() < 1e-5, "{case:?}: rho {}", ver.spectral_radius);

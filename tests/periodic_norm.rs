@@ -1,9 +1,10 @@
 //! The exact l2 gain of periodic systems (`estimate::periodic_norm`) against answers
 //! computed another way: closed forms for LTI systems, a time-domain lower bound that does
-//! not use the lifting, and a brute-force dense sweep that does not use the refinement.
+//! not use the lifting, and a brute-force dense sweep that does not use the level-set
+//! iteration.
 
 use nalgebra::DMatrix;
-use wncs::estimate::periodic_norm::{NormError, PeriodicSystem, SweepSettings};
+use wncs::estimate::periodic_norm::{NormError, NormSettings, PeriodicSystem};
 
 fn scalar(v: f64) -> DMatrix<f64> {
     DMatrix::from_element(1, 1, v)
@@ -54,7 +55,7 @@ fn periodic_example() -> PeriodicSystem {
 fn first_order_lti_norm_is_analytic() {
     for (a, omega) in [(0.9, 0.0), (-0.95, std::f64::consts::PI), (0.9999, 0.0)] {
         let sys = PeriodicSystem::lti(scalar(a), scalar(2.0), scalar(-0.5), scalar(0.0)).unwrap();
-        let g = sys.l2_gain(&SweepSettings::default()).unwrap();
+        let g = sys.l2_gain(&NormSettings::default()).unwrap();
         let want = 1.0 / (1.0 - a.abs());
         assert!((g.gain - want).abs() <= 1e-12 * want, "a = {a}: {} vs {want}", g.gain);
         assert!((g.frequency - omega).abs() < 1e-9, "a = {a}: peak at {}", g.frequency);
@@ -72,7 +73,7 @@ fn sharp_resonance_matches_the_closed_form() {
     let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
     let c = DMatrix::from_row_slice(1, 2, &[0.0, 1.0]);
     let sys = PeriodicSystem::lti(a, b, c, scalar(0.0)).unwrap();
-    let g = sys.l2_gain(&SweepSettings::default()).unwrap();
+    let g = sys.l2_gain(&NormSettings::default()).unwrap();
     let want = 1.0 / (phi.sin() * (1.0 - r * r));
     let rel = (g.gain - want).abs() / want;
     assert!(rel < 1e-9, "gain {} vs {want}: relative error {rel:e}", g.gain);
@@ -122,7 +123,7 @@ fn finite_horizon_gain(sys: &PeriodicSystem, periods: usize) -> f64 {
 fn periodic_gain_bounds_and_approaches_the_time_domain_gain() {
     let sys = periodic_example();
     assert!((sys.spectral_radius() - 0.8).abs() < 1e-12);
-    let g = sys.l2_gain(&SweepSettings::default()).unwrap().gain;
+    let g = sys.l2_gain(&NormSettings::default()).unwrap().gain;
     let (t80, t160) = (finite_horizon_gain(&sys, 80), finite_horizon_gain(&sys, 160));
     assert!(t80 < t160 && t160 <= g * (1.0 + 1e-12), "finite horizons {t80}, {t160} vs the l2 gain {g}");
     let extrapolated = t160 + (t160 - t80) / 3.0;
@@ -132,16 +133,43 @@ fn periodic_gain_bounds_and_approaches_the_time_domain_gain() {
     assert_eq!(sys.lift().d.view((0, 2), (1, 4)).abs().max(), 0.0);
 }
 
-/// Refinement: the result equals the maximum of a dense brute-force sweep of the lifted
-/// response (200001 points) to 1e-6 and is never below it.
-#[test]
-fn refined_sweep_equals_a_dense_sweep() {
-    let sys = periodic_example();
+/// The maximum of a dense brute-force sweep of the lifted response (200001 points).
+fn dense_sweep(sys: &PeriodicSystem) -> f64 {
     let lifted = sys.lift();
-    let g = sys.l2_gain(&SweepSettings::default()).unwrap();
-    let dense = (0..=200_000).map(|k| lifted.gain_at(std::f64::consts::PI * k as f64 / 200_000.0)).fold(0.0, f64::max);
-    assert!(g.gain >= dense * (1.0 - 1e-12), "refined {} below dense {dense}", g.gain);
-    assert!((g.gain - dense) / dense < 1e-6, "refined {} vs dense {dense}", g.gain);
+    (0..=200_000).map(|k| lifted.gain_at(std::f64::consts::PI * k as f64 / 200_000.0)).fold(0.0, f64::max)
+}
+
+/// The level-set iteration equals the dense sweep to 1e-6 and is never below it, on the
+/// periodic example and on random LTI systems of several sizes (several peaks each), in
+/// a few dozen evaluations where the sweep takes 200001.
+#[test]
+fn level_set_equals_a_dense_sweep() {
+    let mut s = Stream(19);
+    let mut systems = vec![periodic_example()];
+    for (n, m, p) in [(4, 1, 1), (8, 3, 2), (12, 4, 5)] {
+        let a = s.matrix(n, n, 1.0);
+        let a = &a * (0.97 / wncs::estimate::periodic_norm::spectral_radius(&a));
+        systems.push(PeriodicSystem::lti(a, s.matrix(n, m, 1.0), s.matrix(p, n, 1.0), s.matrix(p, m, 0.2)).unwrap());
+    }
+    for (k, sys) in systems.iter().enumerate() {
+        let g = sys.l2_gain(&NormSettings::default()).unwrap();
+        let dense = dense_sweep(sys);
+        assert!(g.gain >= dense * (1.0 - 1e-12), "system {k}: level set {} below dense {dense}", g.gain);
+        assert!((g.gain - dense) / dense < 1e-6, "system {k}: level set {} vs dense {dense}", g.gain);
+        assert!((sys.lift().gain_at(g.frequency) - g.gain).abs() <= 1e-12 * g.gain, "system {k}: not its frequency");
+        assert!(g.evaluations < 100, "system {k}: {} evaluations", g.evaluations);
+    }
+}
+
+/// A response that is zero although `B` and `C` are not (the input drives a state that
+/// no output reads): gain 0 to rounding.
+#[test]
+fn an_unobservable_input_has_zero_gain() {
+    let a = DMatrix::from_row_slice(2, 2, &[0.5, 0.0, 0.0, -0.4]);
+    let b = DMatrix::from_row_slice(2, 1, &[1.0, 0.0]);
+    let c = DMatrix::from_row_slice(1, 2, &[0.0, 1.0]);
+    let g = PeriodicSystem::lti(a, b, c, scalar(0.0)).unwrap().l2_gain(&NormSettings::default()).unwrap();
+    assert!(g.gain < 1e-14, "gain {}", g.gain);
 }
 
 /// Reading 10: the per-unit eigenvalues say nothing. Nilpotent units (all eigenvalues 0)
@@ -155,7 +183,7 @@ fn stability_is_a_property_of_the_monodromy() {
     let d = vec![DMatrix::zeros(2, 2); 2];
     let sys = PeriodicSystem::new(vec![a0, a1], b.clone(), c.clone(), d.clone()).unwrap();
     assert!((sys.spectral_radius() - 4.0).abs() < 1e-12);
-    match sys.l2_gain(&SweepSettings::default()) {
+    match sys.l2_gain(&NormSettings::default()) {
         Err(NormError::Unstable { spectral_radius }) => assert!((spectral_radius - 4.0).abs() < 1e-12),
         other => panic!("expected Unstable, got {other:?}"),
     }
@@ -163,7 +191,7 @@ fn stability_is_a_property_of_the_monodromy() {
     let a1 = DMatrix::from_row_slice(2, 2, &[0.0, 0.1, 1.5, 0.0]);
     let sys = PeriodicSystem::new(vec![a0, a1], b, c, d).unwrap();
     assert!((sys.spectral_radius() - 0.15).abs() < 1e-12);
-    assert!(sys.l2_gain(&SweepSettings::default()).is_ok());
+    assert!(sys.l2_gain(&NormSettings::default()).is_ok());
 }
 
 #[test]

@@ -121,7 +121,7 @@
 //! `smaller_form_has_the_full_forms_gamma`).
 
 use super::lmi::{BlockMatrix, Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
-use super::periodic_norm::{NormError, PeriodicSystem, SweepSettings};
+use super::periodic_norm::{NormError, NormSettings, PeriodicSystem};
 use crate::model::Model;
 use crate::periodic::lifting::{entry_offsets, BufferEntry};
 use nalgebra::DMatrix;
@@ -484,10 +484,10 @@ impl FaultBufferModel {
     /// The exact spectral radius and l2 gain of the error system of `gains`.
     ///
     /// # Errors
-    /// [`DesignError::Gain`]; [`DesignError::Norm`] for bad sweep settings.
-    pub fn verify(&self, gains: &Gains, sweep: &SweepSettings) -> Result<Verification, DesignError> {
+    /// [`DesignError::Gain`]; [`DesignError::Norm`] for bad settings or no convergence.
+    pub fn verify(&self, gains: &Gains, settings: &NormSettings) -> Result<Verification, DesignError> {
         let sys = self.error_system(gains)?;
-        match sys.l2_gain(sweep) {
+        match sys.l2_gain(settings) {
             Ok(g) => Ok(Verification { spectral_radius: g.spectral_radius, l2_gain: g.gain, frequency: g.frequency }),
             Err(NormError::Unstable { spectral_radius }) => {
                 Ok(Verification { spectral_radius, l2_gain: f64::INFINITY, frequency: f64::NAN })
@@ -855,7 +855,7 @@ pub fn literal(model: &FaultBufferModel, settings: &LiteralSettings) -> Result<L
         l: vars.l.iter().map(|&l| feasp.solution.value(l).clone()).collect(),
         v: vars.v.iter().map(|&v| feasp.solution.value(v).clone()).collect(),
     };
-    let verification = model.verify(&gains, &SweepSettings::default())?;
+    let verification = model.verify(&gains, &NormSettings::default())?;
     Ok(LiteralOutcome {
         solve,
         feasp_t: feasp.t_min,
@@ -937,7 +937,7 @@ pub struct GammaTrial {
 #[derive(Debug, Clone)]
 pub struct Design {
     /// The `γ` the LMIs certify (given, minimised or the bisection's upper end); minimised,
-    /// the exact l2 gain of the gains (the frequency sweep's value) wherever that exceeds
+    /// the exact l2 gain of the gains (the level-set iteration's value) wherever that exceeds
     /// clarabel's `γ`, by at most [`DesignSettings::bisection_tol`] relative.
     pub gamma: f64,
     /// How `γ` was found.
@@ -1152,7 +1152,7 @@ fn certify(
     rho: Option<f64>,
     slack: f64,
 ) -> Result<Verification, DesignError> {
-    let verification = model.verify(gains, &SweepSettings::default())?;
+    let verification = model.verify(gains, &NormSettings::default())?;
     let r_e = verification.spectral_radius;
     if verification.l2_gain <= *gamma * (1.0 + slack) && r_e < 1.0 && rho.is_none_or(|r| r_e <= r) {
         Ok(verification)

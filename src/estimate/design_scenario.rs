@@ -22,7 +22,7 @@ use super::design::{
     design, literal, DesignError, DesignSettings, FaultBufferModel, Gains, LiteralSettings, Residuals, ThesisCase,
     Verification,
 };
-use super::periodic_norm::SweepSettings;
+use super::periodic_norm::NormSettings;
 use crate::params::{load_model, read_yaml, InputError, PlantDescription};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -146,7 +146,7 @@ impl DesignScenario {
         })?;
         let (l, v) = case.printed();
         let gains = self.model.gains_from_entries(&l, &v)?;
-        let verification = self.model.verify(&gains, &SweepSettings::default())?;
+        let verification = self.model.verify(&gains, &NormSettings::default())?;
         Ok(ObserverGains { gains, verification, gamma: Some(case.claimed_gamma()) })
     }
 

@@ -1,6 +1,5 @@
-//! The exact l2 gain of a theta-periodic discrete system, by period lifting and a
-//! frequency sweep of the lifted system with local refinement; the monodromy spectral
-//! radius.
+//! The exact l2 gain of a theta-periodic discrete system, by period lifting and the
+//! level-set (Hamiltonian) iteration on the lifted system; the monodromy spectral radius.
 //!
 //! A [`PeriodicSystem`] is
 //!
@@ -28,10 +27,34 @@
 //! (Bittanti & Colaneri, *Periodic Systems*, 2009, Section 6.6; the `ps2ls` lifting of
 //! PeriodicSystems.jl).
 //!
-//! The maximum is found by a sweep over a uniform grid of `[0, π]` augmented with points
-//! around the angle of every eigenvalue of `Φ` (a pole at `r e^{iφ}` makes a peak of width
-//! about `1 - r` at `φ`), then a golden-section search in the bracket of every local
-//! maximum of the sweep ([`SweepSettings`]).
+//! The maximum is found by the level-set iteration of Boyd & Balakrishnan (1990) and
+//! Bruinsma & Steinbuch (1990), in the discrete-time form obtained by the Cayley transform
+//! `z = (1 + s) / (1 - s)`, which maps the imaginary axis onto the unit circle
+//! (`ω = 2 atan ν`) and keeps the response and hence the norm:
+//!
+//! ```text
+//!   A_c = (I + Φ)^{-1} (Φ - I)       B_c = √2 (I + Φ)^{-1} B_L
+//!   C_c = √2 C_L (I + Φ)^{-1}        D_c = D_L - C_L (I + Φ)^{-1} B_L
+//! ```
+//!
+//! (`I + Φ` is invertible for `ρ(Φ) < 1`). For a level `γ > σ_max(D_c)`, with
+//! `R = γ² I - D_cᵀ D_c`, `γ` is a singular value of `G(iν)` exactly when `iν` is an
+//! eigenvalue of the Hamiltonian matrix
+//!
+//! ```text
+//!   H(γ) = [ A_c + B_c R⁻¹ D_cᵀ C_c           B_c R⁻¹ B_cᵀ                ]
+//!          [ -C_cᵀ (I + D_c R⁻¹ D_cᵀ) C_c     -(A_c + B_c R⁻¹ D_cᵀ C_c)ᵀ  ] .
+//! ```
+//!
+//! Between two consecutive such frequencies `σ_max - γ` keeps its sign, so the midpoints of
+//! those intervals show whether the response rises above `γ` anywhere. The iteration starts
+//! from a lower bound `γ_lb` (the response at `ω = 0`, `π`, every eigenvalue angle of `Φ`
+//! and a uniform grid), tests the level `(1 + 2ε) γ_lb`, raises `γ_lb` to the largest
+//! midpoint value and stops when no midpoint reaches the level: then
+//! `γ_lb <= ||G||_∞ <= (1 + 2ε) γ_lb`. It converges quadratically; on the three-tank
+//! design's error system it takes a few iterations and a few dozen evaluations of the
+//! response, where the frequency sweep with local refinement it replaced took 600 and
+//! certified nothing between its points ([`NormSettings`]).
 
 use nalgebra::{Complex, DMatrix};
 
@@ -63,42 +86,54 @@ pub enum NormError {
         spectral_radius: f64,
     },
     /// A setting is out of range.
-    #[error("sweep setting `{field}`: {message}")]
+    #[error("l2 gain setting `{field}`: {message}")]
     Settings {
-        /// The field of [`SweepSettings`].
+        /// The field of [`NormSettings`].
         field: &'static str,
         /// Why.
         message: String,
     },
+    /// LAPACK's eigenvalue routine failed on the `n x n` Hamiltonian (its `info`).
+    #[error("the eigenvalues of a {n} x {n} Hamiltonian did not converge (LAPACK dgeev info {info})")]
+    Eigenvalues {
+        /// The order of the matrix.
+        n: usize,
+        /// `dgeev`'s `info > 0`: eigenvalues `info+1 ..` converged, the others did not.
+        info: i32,
+    },
+    /// The level-set iteration did not meet its tolerance within `max_iterations`.
+    #[error("the l2 gain did not converge in {iterations} levels: at least {lower}")]
+    NoConvergence {
+        /// Levels tested.
+        iterations: usize,
+        /// The lower bound reached (a value of the response).
+        lower: f64,
+    },
 }
 
-/// Settings of the frequency sweep. Build them with [`SweepSettings::builder`] (which
-/// validates) or take [`SweepSettings::default`].
+/// Settings of the level-set iteration of the module docs. Build them with
+/// [`NormSettings::builder`] (which validates) or take [`NormSettings::default`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct SweepSettings {
-    /// Number of uniform intervals of `[0, π]` in the coarse sweep. Default 512.
-    pub grid: usize,
-    /// Points placed on each side of an eigenvalue angle `φ` of `Φ`, at `φ ± 2^k (1 - |λ|)`
-    /// for `k = 0 .. pole_points-1`. Default 8.
-    pub pole_points: usize,
-    /// The golden-section search stops when its bracket is narrower than
-    /// `frequency_tol` (radians per period). Default `1e-12`: with the peak quadratic in
-    /// `ω` this gives the gain to far better than `1e-6` relative even for peaks of width
-    /// `1e-5`.
-    pub frequency_tol: f64,
+pub struct NormSettings {
+    /// The relative tolerance `ε`: the gain returned, `γ_lb`, satisfies
+    /// `γ_lb <= ||G||_∞ <= (1 + 2ε) γ_lb`. Default `1e-12`.
+    pub tolerance: f64,
+    /// Most levels tested before [`NormError::NoConvergence`]. Default 100 (the iteration
+    /// converges quadratically: a handful is the rule).
+    pub max_iterations: usize,
 }
 
-impl Default for SweepSettings {
+impl Default for NormSettings {
     /// The defaults documented at each field.
     fn default() -> Self {
-        SweepSettingsBuilder::default().settings
+        NormSettingsBuilder::default().settings
     }
 }
 
-impl SweepSettings {
+impl NormSettings {
     /// A builder starting from the defaults.
-    pub fn builder() -> SweepSettingsBuilder {
-        SweepSettingsBuilder::default()
+    pub fn builder() -> NormSettingsBuilder {
+        NormSettingsBuilder::default()
     }
 
     /// Checks every field's range.
@@ -106,56 +141,50 @@ impl SweepSettings {
     /// # Errors
     /// [`NormError::Settings`] naming the first field out of range.
     pub fn validate(&self) -> Result<(), NormError> {
-        if self.grid < 2 {
-            return Err(NormError::Settings { field: "grid", message: format!("must be >= 2, got {}", self.grid) });
-        }
-        if !(self.frequency_tol.is_finite() && self.frequency_tol > 0.0) {
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
             return Err(NormError::Settings {
-                field: "frequency_tol",
-                message: format!("must be finite and > 0, got {}", self.frequency_tol),
+                field: "tolerance",
+                message: format!("must be finite and > 0, got {}", self.tolerance),
             });
+        }
+        if self.max_iterations == 0 {
+            return Err(NormError::Settings { field: "max_iterations", message: "must be >= 1, got 0".to_string() });
         }
         Ok(())
     }
 }
 
-/// Builder of [`SweepSettings`]; [`SweepSettingsBuilder::build`] validates.
+/// Builder of [`NormSettings`]; [`NormSettingsBuilder::build`] validates.
 #[derive(Debug, Clone)]
-pub struct SweepSettingsBuilder {
-    settings: SweepSettings,
+pub struct NormSettingsBuilder {
+    settings: NormSettings,
 }
 
-impl Default for SweepSettingsBuilder {
+impl Default for NormSettingsBuilder {
     /// A builder holding the documented defaults.
     fn default() -> Self {
-        SweepSettingsBuilder { settings: SweepSettings { grid: 512, pole_points: 8, frequency_tol: 1e-12 } }
+        NormSettingsBuilder { settings: NormSettings { tolerance: 1e-12, max_iterations: 100 } }
     }
 }
 
-impl SweepSettingsBuilder {
-    /// Sets [`SweepSettings::grid`].
-    pub fn grid(mut self, grid: usize) -> Self {
-        self.settings.grid = grid;
+impl NormSettingsBuilder {
+    /// Sets [`NormSettings::tolerance`].
+    pub fn tolerance(mut self, tolerance: f64) -> Self {
+        self.settings.tolerance = tolerance;
         self
     }
 
-    /// Sets [`SweepSettings::pole_points`].
-    pub fn pole_points(mut self, points: usize) -> Self {
-        self.settings.pole_points = points;
-        self
-    }
-
-    /// Sets [`SweepSettings::frequency_tol`].
-    pub fn frequency_tol(mut self, tol: f64) -> Self {
-        self.settings.frequency_tol = tol;
+    /// Sets [`NormSettings::max_iterations`].
+    pub fn max_iterations(mut self, iterations: usize) -> Self {
+        self.settings.max_iterations = iterations;
         self
     }
 
     /// The settings, validated.
     ///
     /// # Errors
-    /// As [`SweepSettings::validate`].
-    pub fn build(self) -> Result<SweepSettings, NormError> {
+    /// As [`NormSettings::validate`].
+    pub fn build(self) -> Result<NormSettings, NormError> {
         self.settings.validate()?;
         Ok(self.settings)
     }
@@ -328,7 +357,7 @@ impl PeriodicSystem {
     ///
     /// # Errors
     /// [`NormError::Unstable`] if `ρ(Φ) >= 1`; [`NormError::Settings`].
-    pub fn l2_gain(&self, settings: &SweepSettings) -> Result<L2Gain, NormError> {
+    pub fn l2_gain(&self, settings: &NormSettings) -> Result<L2Gain, NormError> {
         self.lift().hinf_norm(settings)
     }
 }
@@ -378,13 +407,19 @@ impl LiftedSystem {
         }
     }
 
-    /// The H-infinity norm `max_{ω in [0, π]} σ_max(G(e^{iω}))` by the sweep and
-    /// golden-section refinement of the module docs (the response of a real system is
+    /// The H-infinity norm `max_{ω in [0, π]} σ_max(G(e^{iω}))` by the level-set
+    /// iteration of the module docs (the response of a real system is
     /// conjugate-symmetric, so `[0, π]` suffices).
     ///
+    /// The starting points include a uniform grid of `⌈(n+1)/2⌉` intervals: with their
+    /// conjugates they are `n + 1` distinct points of the unit circle, where the
+    /// numerator `C adj(zI - Φ) B + D det(zI - Φ)` (degree `<= n`) cannot vanish unless it
+    /// is zero, so a zero start means a zero response.
+    ///
     /// # Errors
-    /// [`NormError::Unstable`] if `ρ(A) >= 1`; [`NormError::Settings`].
-    pub fn hinf_norm(&self, settings: &SweepSettings) -> Result<L2Gain, NormError> {
+    /// [`NormError::Unstable`] if `ρ(A) >= 1`; [`NormError::Settings`];
+    /// [`NormError::NoConvergence`].
+    pub fn hinf_norm(&self, settings: &NormSettings) -> Result<L2Gain, NormError> {
         settings.validate()?;
         let eig = if self.a.is_empty() { Vec::new() } else { self.a.complex_eigenvalues().iter().copied().collect() };
         let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
@@ -392,39 +427,133 @@ impl LiftedSystem {
             return Err(NormError::Unstable { spectral_radius: rho });
         }
         let pi = std::f64::consts::PI;
-        let mut grid: Vec<f64> = (0..=settings.grid).map(|k| pi * k as f64 / settings.grid as f64).collect();
-        for l in eig.iter().filter(|l| l.norm() > 0.0) {
-            let (phi, width) = (l.arg().abs(), 1.0 - l.norm());
-            grid.push(phi);
-            for k in 0..settings.pole_points {
-                let delta = width * f64::powi(2.0, k as i32);
-                grid.extend([phi - delta, phi + delta].into_iter().filter(|w| (0.0..=pi).contains(w)));
-            }
-        }
-        grid.sort_by(f64::total_cmp);
-        grid.dedup();
+        let intervals = (self.a.nrows() + 2) / 2;
+        let mut start: Vec<f64> = (0..=intervals).map(|k| pi * k as f64 / intervals as f64).collect();
+        start.extend(eig.iter().filter(|l| l.norm() > 0.0).map(|l| l.arg().abs()));
+        start.sort_by(f64::total_cmp);
+        start.dedup();
         let sys = self.compressed();
-        let values = evaluate(&grid, &|w| sys.gain_at(w));
-        let mut evaluations = values.len();
-        let mut best = (values[0], grid[0]);
-        for k in 0..grid.len() {
-            let left = if k > 0 { values[k - 1] } else { f64::NEG_INFINITY };
-            let right = values.get(k + 1).copied().unwrap_or(f64::NEG_INFINITY);
-            if values[k] < left || values[k] < right {
-                continue;
-            }
-            let lo = grid[k.saturating_sub(1)];
-            let hi = grid[(k + 1).min(grid.len() - 1)];
-            let (value, omega, evals) = golden_max(|w| sys.gain_at(w), lo, hi, settings.frequency_tol);
-            evaluations += evals;
-            for candidate in [(values[k], grid[k]), (value, omega)] {
-                if candidate.0 > best.0 {
-                    best = candidate;
-                }
-            }
+        let peak = |points: &[f64]| {
+            let values = evaluate(points, &|w| sys.gain_at(w));
+            values
+                .into_iter()
+                .zip(points.iter().copied())
+                .fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        };
+        let (mut gain, mut frequency) = peak(&start);
+        let mut evaluations = start.len();
+        let result = |gain, frequency, evaluations| Ok(L2Gain { gain, frequency, spectral_radius: rho, evaluations });
+        if gain == 0.0 {
+            return result(0.0, 0.0, evaluations);
         }
-        Ok(L2Gain { gain: best.0, frequency: best.1, spectral_radius: rho, evaluations })
+        let continuous = sys.cayley();
+        for _ in 0..settings.max_iterations {
+            let level = (1.0 + 2.0 * settings.tolerance) * gain;
+            let crossings = continuous.crossings(level)?;
+            let midpoints: Vec<f64> = crossings.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+            evaluations += midpoints.len();
+            let (top, at) = peak(&midpoints);
+            if top <= level {
+                return result(gain, frequency, evaluations);
+            }
+            (gain, frequency) = (top, at);
+        }
+        Err(NormError::NoConvergence { iterations: settings.max_iterations, lower: gain })
     }
+
+    /// The continuous-time system of the Cayley transform (module docs): the same response
+    /// at `s = iν` as `self` at `z = e^{iω}`, `ω = 2 atan ν`. Needs `ρ(A) < 1`.
+    fn cayley(&self) -> LiftedSystem {
+        let n = self.a.nrows();
+        let eye = DMatrix::<f64>::identity(n, n);
+        let m = (&eye + &self.a).try_inverse().expect("I + A is invertible for rho(A) < 1");
+        let (m_b, root2) = (&m * &self.b, std::f64::consts::SQRT_2);
+        LiftedSystem { a: &m * (&self.a - &eye), b: &m_b * root2, c: &self.c * &m * root2, d: &self.d - &self.c * &m_b }
+    }
+
+    /// The frequencies `ω = 2 atan ν` in `[0, π)`, ascending, of the imaginary eigenvalues
+    /// `iν` of the Hamiltonian `H(level)` of this continuous-time system (module docs):
+    /// where some singular value of the response equals `level`. An eigenvalue counts as
+    /// imaginary within `1e-8 ||H||` of the axis: a false one only adds a midpoint (whose
+    /// value decides), while a true one stays simple and near the axis unless two
+    /// crossings merge, that is unless the level is already at a peak. Empty if
+    /// `level <= σ_max(D)`, where `H` does not exist (never reached: the iteration's levels
+    /// lie above the response at `ω = π`, which is `D` here).
+    ///
+    /// # Errors
+    /// [`NormError::Eigenvalues`] if LAPACK's QR iteration fails on `H`.
+    fn crossings(&self, level: f64) -> Result<Vec<f64>, NormError> {
+        let n = self.a.nrows();
+        let m = self.b.ncols();
+        let r = DMatrix::<f64>::identity(m, m) * (level * level) - self.d.tr_mul(&self.d);
+        let Some(r) = r.cholesky() else { return Ok(Vec::new()) };
+        let dt_c = self.d.tr_mul(&self.c);
+        let f = &self.a + &self.b * r.solve(&dt_c);
+        let mut h = DMatrix::zeros(2 * n, 2 * n);
+        h.view_mut((0, 0), (n, n)).copy_from(&f);
+        h.view_mut((0, n), (n, n)).copy_from(&(&self.b * r.solve(&self.b.transpose())));
+        h.view_mut((n, 0), (n, n)).copy_from(&-(self.c.tr_mul(&self.c) + dt_c.tr_mul(&r.solve(&dt_c))));
+        h.view_mut((n, n), (n, n)).copy_from(&-f.transpose());
+        let tol = 1e-8 * h.norm();
+        let mut omega: Vec<f64> =
+            eigenvalues(h)?.iter().filter(|l| l.re.abs() <= tol && l.im >= 0.0).map(|l| 2.0 * l.im.atan()).collect();
+        omega.sort_by(f64::total_cmp);
+        Ok(omega)
+    }
+}
+
+/// The eigenvalues of a real square matrix by LAPACK's `dgeev` (balancing, Hessenberg
+/// reduction, and the multishift QR of `dhseqr` with its exceptional shifts and aggressive
+/// early deflation). nalgebra's Schur iteration, which has no iteration limit in
+/// `complex_eigenvalues`, ran for minutes without converging on the Hamiltonians of the
+/// thesis's printed gains; LAPACK takes milliseconds on them.
+///
+/// # Errors
+/// [`NormError::Eigenvalues`] if the QR iteration fails (`dgeev`'s `info > 0`).
+fn eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<Complex<f64>>, NormError> {
+    let n = m.nrows();
+    assert_eq!(n, m.ncols(), "eigenvalues of a square matrix");
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let order = i32::try_from(n).expect("a matrix of fewer than 2^31 rows");
+    let (mut re, mut im) = (vec![0.0; n], vec![0.0; n]);
+    let (mut unused_left, mut unused_right) = ([0.0], [0.0]);
+    let mut info = 0;
+    // `lwork = -1` asks for the optimal workspace size, returned in `work[0]`.
+    let mut call = |work: &mut [f64], lwork: i32, info: &mut i32| {
+        // SAFETY: `m` is column-major `n x n` with leading dimension `n`, `re` and `im`
+        // hold `n` values, no eigenvectors are asked for (`'N'`), so the one-element
+        // `vl`/`vr` with leading dimension 1 are never touched, and `work` holds
+        // `max(1, lwork)` values.
+        unsafe {
+            lapack::dgeev(
+                b'N',
+                b'N',
+                order,
+                m.as_mut_slice(),
+                order,
+                &mut re,
+                &mut im,
+                &mut unused_left,
+                1,
+                &mut unused_right,
+                1,
+                work,
+                lwork,
+                info,
+            );
+        }
+    };
+    let mut query = [0.0];
+    call(&mut query, -1, &mut info);
+    let mut work = vec![0.0; (query[0] as usize).max(3 * n)];
+    let lwork = i32::try_from(work.len()).unwrap_or(i32::MAX);
+    call(&mut work, lwork, &mut info);
+    if info != 0 {
+        return Err(NormError::Eigenvalues { n, info });
+    }
+    Ok(re.into_iter().zip(im).map(|(re, im)| Complex::new(re, im)).collect())
 }
 
 /// `σ_max(G) = sqrt(λ_max(G^H G))` of `G = re + i im`, from the Hermitian Gram matrix of
@@ -494,46 +623,9 @@ fn offsets(sizes: impl Iterator<Item = usize>) -> Vec<usize> {
         .collect()
 }
 
-/// Golden-section search for the maximum of `f` on `[lo, hi]` until the bracket is
-/// narrower than `tol`: `(max found, its argument, evaluations)`.
-fn golden_max(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, tol: f64) -> (f64, f64, usize) {
-    let r = (5f64.sqrt() - 1.0) / 2.0;
-    let (mut x1, mut x2) = (hi - r * (hi - lo), lo + r * (hi - lo));
-    let (mut f1, mut f2) = (f(x1), f(x2));
-    let mut evaluations = 2;
-    while hi - lo > tol {
-        if f1 < f2 {
-            lo = x1;
-            (x1, f1) = (x2, f2);
-            x2 = lo + r * (hi - lo);
-            f2 = f(x2);
-        } else {
-            hi = x2;
-            (x2, f2) = (x1, f1);
-            x1 = hi - r * (hi - lo);
-            f1 = f(x1);
-        }
-        evaluations += 1;
-    }
-    if f1 >= f2 {
-        (f1, x1, evaluations)
-    } else {
-        (f2, x2, evaluations)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// `max f` of a parabola: the value to rounding, the argument to `sqrt(eps)` (the
-    /// parabola is flat to `f64` within that distance of its vertex).
-    #[test]
-    fn golden_section_finds_the_vertex() {
-        let (v, x, _) = golden_max(|w| 3.0 - (w - 0.3).powi(2), 0.0, 1.0, 1e-12);
-        assert!((x - 0.3).abs() < 1e-7, "x = {x}");
-        assert!((v - 3.0).abs() < 1e-15);
-    }
 
     /// `σ_max` from the Gram matrix equals the largest singular value of the SVD, for tall,
     /// wide and rank-one complex matrices.
@@ -554,6 +646,83 @@ mod tests {
         let rank_one = &u * u.adjoint();
         let svd = rank_one.singular_values().max();
         assert!((parts(&rank_one) - svd).abs() <= 1e-14 * svd);
+    }
+
+    /// A stable random LTI system: `n` states, `m` inputs, `p` outputs, `ρ(A) = 0.9`.
+    fn random_system(n: usize, m: usize, p: usize, seed: u64) -> LiftedSystem {
+        let mut state = seed;
+        let mut next = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let a = DMatrix::from_fn(n, n, |_, _| next());
+        let a = &a * (0.9 / spectral_radius(&a));
+        let (b, c, d) = (
+            DMatrix::from_fn(n, m, |_, _| next()),
+            DMatrix::from_fn(p, n, |_, _| next()),
+            DMatrix::from_fn(p, m, |_, _| 0.3 * next()),
+        );
+        LiftedSystem { a, b, c, d }
+    }
+
+    /// `C (s I - A)^{-1} B + D` at a complex `s` (`z` for a discrete system).
+    fn response(sys: &LiftedSystem, s: Complex<f64>) -> DMatrix<Complex<f64>> {
+        let n = sys.a.nrows();
+        let resolvent = DMatrix::<Complex<f64>>::identity(n, n) * s - sys.a.map(Complex::from);
+        sys.c.map(Complex::from) * resolvent.lu().solve(&sys.b.map(Complex::from)).unwrap() + sys.d.map(Complex::from)
+    }
+
+    /// The Cayley transform keeps the response, entry by entry: `G_c(iν) = G(e^{iω})`
+    /// with `ω = 2 atan ν` (a wrong sign or factor in one of the four formulas breaks it).
+    #[test]
+    fn cayley_transform_keeps_the_response() {
+        let sys = random_system(5, 2, 3, 11);
+        let cont = sys.cayley();
+        for nu in [0.0, 0.3, 1.0, 4.0, 50.0] {
+            let omega = 2.0 * f64::atan(nu);
+            let g = response(&sys, Complex::new(omega.cos(), omega.sin()));
+            let gc = response(&cont, Complex::new(0.0, nu));
+            assert!((&g - &gc).norm() <= 1e-12 * g.norm(), "nu {nu}: {g} against {gc}");
+        }
+    }
+
+    /// At every frequency the Hamiltonian reports, the level is a singular value of the
+    /// response; and a level between the response's values at two points is crossed
+    /// between them.
+    #[test]
+    fn hamiltonian_crossings_are_where_a_singular_value_meets_the_level() {
+        let sys = random_system(6, 2, 2, 5);
+        let cont = sys.cayley();
+        let level = 0.5 * (sys.gain_at(0.0) + sys.gain_at(1.0));
+        let crossings = cont.crossings(level).unwrap();
+        assert!(!crossings.is_empty(), "no crossing for a level between two values");
+        for w in crossings {
+            let g = response(&sys, Complex::new(w.cos(), w.sin()));
+            let nearest = g.singular_values().iter().map(|s| (s - level).abs()).fold(f64::INFINITY, f64::min);
+            assert!(nearest <= 1e-8 * level, "omega {w}: no singular value within {nearest} of {level}");
+        }
+    }
+
+    /// LAPACK's eigenvalues of a companion matrix are the roots of its polynomial
+    /// `(z - 1)(z - 2)(z - 3)(z² + 1)`, real and complex; none of an empty matrix.
+    #[test]
+    fn eigenvalues_are_the_roots_of_the_companion_polynomial() {
+        // z^5 - 6 z^4 + 12 z^3 - 12 z^2 + 11 z - 6, in the companion form with the
+        // coefficients in the last column.
+        let mut m = DMatrix::zeros(5, 5);
+        for k in 1..5 {
+            m[(k, k - 1)] = 1.0;
+        }
+        for (k, c) in [6.0, -11.0, 12.0, -12.0, 6.0].into_iter().enumerate() {
+            m[(k, 4)] = c;
+        }
+        let mut got = eigenvalues(m).unwrap();
+        got.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+        let want = [Complex::new(0.0, -1.0), Complex::new(0.0, 1.0), 1.0.into(), 2.0.into(), 3.0.into()];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).norm() < 1e-12, "{got:?}");
+        }
+        assert!(eigenvalues(DMatrix::zeros(0, 0)).unwrap().is_empty());
     }
 
     /// The threaded evaluation returns the values in grid order.
@@ -589,7 +758,10 @@ mod tests {
     }
 
     #[test]
-    fn zero_grid_is_refused() {
-        assert!(matches!(SweepSettings::builder().grid(1).build(), Err(NormError::Settings { field: "grid", .. })));
+    fn bad_settings_are_refused() {
+        let tol = NormSettings::builder().tolerance(0.0).build();
+        assert!(matches!(tol, Err(NormError::Settings { field: "tolerance", .. })));
+        let iterations = NormSettings::builder().max_iterations(0).build();
+        assert!(matches!(iterations, Err(NormError::Settings { field: "max_iterations", .. })));
     }
 }
