@@ -124,6 +124,20 @@ fn coupled_lti_file_and_summary() {
     assert_eq!(v["lifted"]["a"][0].as_array().unwrap().len(), 9);
 }
 
+/// The six-tank chain: rates 1, 2, 3 cycled (theta = 6 units at T_base = 7 ms), a lifted
+/// state of each tank's 6 / l samples, every level sensor a fault channel.
+#[test]
+fn tank_chain_file() {
+    let v = json(&["model", "--params", "params/plants/tank_chain.yaml", "--json"]);
+    assert_eq!(v["plant"]["kind"], "tank_chain");
+    assert_eq!(v["plant"]["subsystems"].as_array().unwrap().len(), 6);
+    assert_eq!(v["plant"]["fault_channels"][5], "tank6.sensor");
+    assert_eq!((v["theta"].as_u64(), v["t_period"].as_f64()), (Some(6), Some(0.042)));
+    assert_eq!(v["lifted"]["a"][0].as_array().unwrap().len(), 2 * (6 + 3 + 2));
+    let f = temp_file("chain.yaml", "plant:\n  kind: tank_chain\n  tanks: 3\n  pumps: [tank1, tank9]\n");
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant.pumps[1]", "`tank9`");
+}
+
 const LTI: &str = "plant:\n  kind: coupled_lti\n  subsystems:\n    - {name: s1, t_cyc: 0.008, a: [[-1.0]], b: [[1.0]], c: [[1.0]]}\n    - {name: s2, t_cyc: 0.012, a: [[-2.0]], c: [[1.0]]}\n  couplings:\n    - {to: s1, from: s2, a: [[0.1]]}\n";
 
 #[test]

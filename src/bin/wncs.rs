@@ -399,7 +399,7 @@ fn model(params: &Path, schedule: Option<&Path>, json: bool) -> anyhow::Result<(
     let (description, model) = load_model(params, schedule)?;
     let three_tank = match &description {
         PlantDescription::ThreeTank(t) => Some(t),
-        PlantDescription::CoupledLti(_) => None,
+        PlantDescription::CoupledLti(_) | PlantDescription::TankChain(_) => None,
     };
     let report = ModelReport::new(description.kind(), &model, three_tank);
     if json {

@@ -206,7 +206,7 @@ pub fn load_design_scenario(path: &Path) -> Result<DesignScenario, InputError> {
             (true, Residuals::NonShared) => ThesisCase::ActuatorNonShared,
             (true, Residuals::Shared) => ThesisCase::ActuatorShared,
         }),
-        PlantDescription::CoupledLti(_) => None,
+        PlantDescription::CoupledLti(_) | PlantDescription::TankChain(_) => None,
     };
     if let Some(g) = s.gamma {
         check(path, "design.gamma", g.is_finite() && g > 0.0, "must be > 0 (or null to minimise)")?;

@@ -1,7 +1,9 @@
-//! Plant files: `kind: coupled_lti` (3.6) or `kind: three_tank` (3.17)-(3.18).
+//! Plant files: `kind: coupled_lti` (3.6), `kind: three_tank` (3.17)-(3.18) or
+//! `kind: tank_chain` (the `N`-tank chain of [`crate::plant::chain`]).
 //! The format is documented in DESIGN.md section 6 and in `params/plants/*.yaml`.
 
 use super::{matrix, parse_yaml, subsystem_index, InputError, Rows};
+use crate::plant::chain::TankChainParams;
 use crate::plant::three_tank::{ActuatorFaultEntry, LinearisationPoint, ThreeTankParams};
 use crate::plant::{CoupledPlant, Coupling, PlantError, Subsystem};
 use nalgebra::{DMatrix, DVector};
@@ -15,17 +17,20 @@ pub enum PlantDescription {
     CoupledLti(CoupledPlant),
     /// The three-tank from its physical parameters.
     ThreeTank(ThreeTankParams),
+    /// An `N`-tank chain from its physical and sampling parameters.
+    TankChain(TankChainParams),
 }
 
 impl PlantDescription {
-    /// The coupled LTI plant (the three-tank linearised as configured).
+    /// The coupled LTI plant (the three-tank or the chain linearised as configured).
     ///
     /// # Errors
-    /// For the three-tank, a [`PlantError`] from its parameter checks.
+    /// For the three-tank and the chain, a [`PlantError`] from their parameter checks.
     pub fn plant(&self) -> Result<CoupledPlant, PlantError> {
         match self {
             PlantDescription::CoupledLti(p) => Ok(p.clone()),
             PlantDescription::ThreeTank(t) => t.plant(),
+            PlantDescription::TankChain(c) => c.plant(),
         }
     }
 
@@ -34,6 +39,7 @@ impl PlantDescription {
         match self {
             PlantDescription::CoupledLti(_) => "coupled_lti",
             PlantDescription::ThreeTank(_) => "three_tank",
+            PlantDescription::TankChain(_) => "tank_chain",
         }
     }
 }
@@ -139,6 +145,32 @@ fn d_tcyc() -> [f64; 3] {
     default_three_tank().t_cyc
 }
 
+/// `kind: tank_chain`: every field but `tanks` defaults to [`TankChainParams::new`]'s,
+/// `pumps` names tanks (`tank1` .. `tankN`), and faults are modelled only if given.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TankChainSpec {
+    #[allow(dead_code)]
+    kind: String,
+    tanks: usize,
+    cross_section: Option<f64>,
+    pipe_cross_section: Option<f64>,
+    pipe_coefficients: Option<Vec<f64>>,
+    drain_coefficient: Option<f64>,
+    g: Option<f64>,
+    levels: Option<[f64; 2]>,
+    pumps: Option<Vec<String>>,
+    base_cycle: Option<f64>,
+    multiples: Option<Vec<usize>>,
+    faults: Option<ChainFaultsSpec>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ChainFaultsSpec {
+    sensor: Option<SensorFaultSpec>,
+}
+
 #[derive(Deserialize, Default, Clone, Copy)]
 #[serde(rename_all = "snake_case")]
 enum LinPoint {
@@ -200,14 +232,19 @@ pub fn load_plant(path: &Path) -> Result<PlantDescription, InputError> {
             params.plant().map_err(|e| plant_error(path, e))?;
             Ok(PlantDescription::ThreeTank(params))
         }
-        Some(other) => Err(InputError::new(
-            path,
-            "plant.kind",
-            format!("unknown kind `{other}`; expected `coupled_lti` or `three_tank`"),
-        )),
-        None => Err(InputError::new(path, "plant.kind", "missing; expected `coupled_lti` or `three_tank`")),
+        Some("tank_chain") => {
+            let spec: File<TankChainSpec> = parse_yaml(path, &text)?;
+            let params = tank_chain(path, spec.plant)?;
+            params.plant().map_err(|e| plant_error(path, e))?;
+            Ok(PlantDescription::TankChain(params))
+        }
+        Some(other) => Err(InputError::new(path, "plant.kind", format!("unknown kind `{other}`; expected {KINDS}"))),
+        None => Err(InputError::new(path, "plant.kind", format!("missing; expected {KINDS}"))),
     }
 }
+
+/// The kinds [`load_plant`] reads, for its errors.
+const KINDS: &str = "`coupled_lti`, `three_tank` or `tank_chain`";
 
 fn plant_error(path: &Path, e: PlantError) -> InputError {
     let field = format!("plant.{}", e.field());
@@ -236,6 +273,31 @@ fn three_tank(s: ThreeTankSpec) -> ThreeTankParams {
             Entry::LevelRate => ActuatorFaultEntry::LevelRate,
         }),
     }
+}
+
+fn tank_chain(path: &Path, s: TankChainSpec) -> Result<TankChainParams, InputError> {
+    let d = TankChainParams::new(s.tanks);
+    let pumps = match s.pumps {
+        Some(names) => {
+            let tanks: Vec<String> = (1..=s.tanks).map(|k| format!("tank{k}")).collect();
+            let index = |(k, name): (usize, &String)| subsystem_index(path, &format!("plant.pumps[{k}]"), &tanks, name);
+            names.iter().enumerate().map(index).collect::<Result<_, _>>()?
+        }
+        None => d.pumps,
+    };
+    Ok(TankChainParams {
+        tanks: s.tanks,
+        cross_section: s.cross_section.unwrap_or(d.cross_section),
+        pipe_cross_section: s.pipe_cross_section.unwrap_or(d.pipe_cross_section),
+        pipe_coefficients: s.pipe_coefficients.unwrap_or(d.pipe_coefficients),
+        drain_coefficient: s.drain_coefficient.unwrap_or(d.drain_coefficient),
+        g: s.g.unwrap_or(d.g),
+        levels: s.levels.unwrap_or(d.levels),
+        pumps,
+        base_cycle: s.base_cycle.unwrap_or(d.base_cycle),
+        multiples: s.multiples.unwrap_or(d.multiples),
+        sensor_fault_gain: s.faults.and_then(|f| f.sensor).map(|f| f.gain),
+    })
 }
 
 fn coupled_lti(path: &Path, spec: CoupledLtiSpec) -> Result<CoupledPlant, InputError> {
@@ -341,6 +403,36 @@ mod tests {
         assert_eq!(err.field, "plant.g");
         let err = load_str("plant:\n  kind: three_tank\n  operating_point: [0.3, 0.2]\n").unwrap_err();
         assert_eq!(err.field, "plant.operating_point");
+    }
+
+    /// The shipped chain file holds the defaults of its `N` (its comments say so) with
+    /// sensor faults; a file of `tanks` alone holds them without.
+    #[test]
+    fn tank_chain_loads_with_defaults() {
+        let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("params/plants/tank_chain.yaml");
+        let PlantDescription::TankChain(c) = load_plant(&shipped).unwrap() else { panic!("kind") };
+        assert_eq!(c, TankChainParams::new(6));
+        let PlantDescription::TankChain(c) = load_str("plant:\n  kind: tank_chain\n  tanks: 4\n").unwrap() else {
+            panic!("kind")
+        };
+        assert_eq!(c, TankChainParams { sensor_fault_gain: None, ..TankChainParams::new(4) });
+        assert_eq!(PlantDescription::TankChain(c).plant().unwrap().len(), 4);
+    }
+
+    #[test]
+    fn tank_chain_errors_name_the_field() {
+        let chain = |rest: &str| load_str(&format!("plant:\n  kind: tank_chain\n{rest}")).unwrap_err();
+        let err = chain("  levels: [0.3, 0.2]\n");
+        assert_eq!(err.field, "plant");
+        assert!(err.message.contains("missing field `tanks`"), "{err}");
+        let err = chain("  tanks: 3\n  pumps: [tank1, tank4]\n");
+        assert_eq!(err.field, "plant.pumps[1]");
+        assert!(err.message.contains("`tank4`"), "{err}");
+        assert_eq!(chain("  tanks: 3\n  pumps: [tank2, tank2]\n").field, "plant.pumps[1]");
+        assert_eq!(chain("  tanks: 3\n  levels: [0.2, 0.3]\n").field, "plant.levels");
+        assert_eq!(chain("  tanks: 0\n").field, "plant.tanks");
+        assert_eq!(chain("  tanks: 3\n  multiples: [1, 0]\n").field, "plant.multiples[1]");
+        assert_eq!(chain("  tanks: 3\n  faults: {actuator: {entry: flow}}\n").field, "plant.faults.actuator");
     }
 
     #[test]
