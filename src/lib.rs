@@ -25,3 +25,7 @@ pub mod plant;
 pub mod report;
 pub mod schedule;
 pub mod sim;
+
+// The LAPACK behind `lapack::dgeev` in estimate::periodic_norm (and clarabel's BLAS):
+// the system's OpenBLAS, linked here explicitly rather than through clarabel's features.
+use openblas_src as _;

@@ -65,7 +65,7 @@ fn first_order_lti_norm_is_analytic() {
 /// `G(z) = 1 / ((z - p)(z - p*))`, `p = r e^{iφ}`: `|G|^-2 = 4 r^2 cos^2 ω - 4 r (1 + r^2)
 /// cos φ cos ω + (1 + r^2)^2 - 4 r^2 sin^2 φ`, minimal at `cos ω = (1 + r^2) cos φ / (2 r)`,
 /// so the norm is `1 / (sin φ (1 - r^2))`. With `r = 0.9995` the peak is 1e-3 wide, far
-/// narrower than the coarse grid: the pole points and the refinement must find it.
+/// narrower than the starting grid: the level set must find it.
 #[test]
 fn sharp_resonance_matches_the_closed_form() {
     let (r, phi) = (0.9995_f64, 1.0_f64);

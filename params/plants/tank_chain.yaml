@@ -1,7 +1,8 @@
 # An N-tank chain (src/plant/chain.rs): the three-tank of Section 3.3 generalised, for scale
 # studies. Tank k drains into tank k+1 through a pipe, the last tank into the reservoir;
 # pumps feed the tanks named in `pumps`. SI units, time in seconds. Every field but `tanks`
-# may be left out: the defaults are the values below (for this N), from Section 6.1.
+# may be left out: the defaults are the values below (for this N), from Section 6.1, except
+# `faults`, which left out means no fault channels.
 # `wncs model --params params/plants/tank_chain.yaml`
 plant:
   kind: tank_chain

@@ -49,12 +49,13 @@
 //! Between two consecutive such frequencies `σ_max - γ` keeps its sign, so the midpoints of
 //! those intervals show whether the response rises above `γ` anywhere. The iteration starts
 //! from a lower bound `γ_lb` (the response at `ω = 0`, `π`, every eigenvalue angle of `Φ`
-//! and a uniform grid), tests the level `(1 + 2ε) γ_lb`, raises `γ_lb` to the largest
-//! midpoint value and stops when no midpoint reaches the level: then
-//! `γ_lb <= ||G||_∞ <= (1 + 2ε) γ_lb`. It converges quadratically; on the three-tank
-//! design's error system it takes a few iterations and a few dozen evaluations of the
+//! and a uniform grid, and `σ_max(D_c)`), tests the level `(1 + 2ε) γ_lb`, raises `γ_lb`
+//! to the largest midpoint value and stops when no midpoint reaches the level: then, up to
+//! rounding, `γ_lb <= ||G||_∞ <= (1 + 2ε) γ_lb` ([`NormSettings`]). The iteration
+//! converges quadratically; on the three-tank
+//! design's error system it takes two or three levels and about ten evaluations of the
 //! response, where the frequency sweep with local refinement it replaced took 600 and
-//! certified nothing between its points ([`NormSettings`]).
+//! bounded nothing between its points.
 
 use nalgebra::{Complex, DMatrix};
 
@@ -98,8 +99,16 @@ pub enum NormError {
     Eigenvalues {
         /// The order of the matrix.
         n: usize,
-        /// `dgeev`'s `info > 0`: eigenvalues `info+1 ..` converged, the others did not.
+        /// `dgeev`'s `info`: if `> 0`, eigenvalues `info+1 ..` converged and the others did
+        /// not; `< 0` would be an argument the wrapper got wrong.
         info: i32,
+    },
+    /// A level of the iteration is not above `σ_max(D)` of the Cayley transform in
+    /// rounding (`R` has no Cholesky factor): the tolerance is too fine for the gain.
+    #[error("the l2 gain's level {level} is not above the feedthrough in rounding: raise the tolerance")]
+    Feedthrough {
+        /// The level tested.
+        level: f64,
     },
     /// The level-set iteration did not meet its tolerance within `max_iterations`.
     #[error("the l2 gain did not converge in {iterations} levels: at least {lower}")]
@@ -417,13 +426,15 @@ impl LiftedSystem {
     /// is zero, so a zero start means a zero response.
     ///
     /// # Errors
-    /// [`NormError::Unstable`] if `ρ(A) >= 1`; [`NormError::Settings`];
-    /// [`NormError::NoConvergence`].
+    /// [`NormError::Unstable`] if `ρ(A) >= 1` (or not a number); [`NormError::Settings`];
+    /// [`NormError::Eigenvalues`], [`NormError::Feedthrough`] and
+    /// [`NormError::NoConvergence`] when rounding defeats the iteration.
     pub fn hinf_norm(&self, settings: &NormSettings) -> Result<L2Gain, NormError> {
         settings.validate()?;
-        let eig = if self.a.is_empty() { Vec::new() } else { self.a.complex_eigenvalues().iter().copied().collect() };
-        let rho = eig.iter().map(|l| l.norm()).fold(0.0, f64::max);
-        if rho >= 1.0 {
+        let eig = eigenvalues(self.a.clone())?;
+        let finite = eig.iter().all(|l| l.norm().is_finite());
+        let rho = if finite { eig.iter().map(|l| l.norm()).fold(0.0, f64::max) } else { f64::NAN };
+        if rho.is_nan() || rho >= 1.0 {
             return Err(NormError::Unstable { spectral_radius: rho });
         }
         let pi = std::f64::consts::PI;
@@ -447,46 +458,59 @@ impl LiftedSystem {
             return result(0.0, 0.0, evaluations);
         }
         let continuous = sys.cayley();
+        // `D_c` is the response at `ω = π`, computed another way: the levels must lie above
+        // both values for `R` to be positive definite.
+        let feedthrough = sigma_max(&continuous.d, &DMatrix::zeros(continuous.d.nrows(), continuous.d.ncols()));
+        if feedthrough > gain {
+            (gain, frequency) = (feedthrough, pi);
+        }
         for _ in 0..settings.max_iterations {
             let level = (1.0 + 2.0 * settings.tolerance) * gain;
             let crossings = continuous.crossings(level)?;
             let midpoints: Vec<f64> = crossings.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
             evaluations += midpoints.len();
             let (top, at) = peak(&midpoints);
+            if top > gain {
+                (gain, frequency) = (top, at);
+            }
             if top <= level {
                 return result(gain, frequency, evaluations);
             }
-            (gain, frequency) = (top, at);
         }
         Err(NormError::NoConvergence { iterations: settings.max_iterations, lower: gain })
     }
 
     /// The continuous-time system of the Cayley transform (module docs): the same response
-    /// at `s = iν` as `self` at `z = e^{iω}`, `ω = 2 atan ν`. Needs `ρ(A) < 1`.
+    /// at `s = iν` as `self` at `z = e^{iω}`, `ω = 2 atan ν`, with `(I + A)^{-1}` applied
+    /// by LU solves. Needs `ρ(A) < 1`.
     fn cayley(&self) -> LiftedSystem {
         let n = self.a.nrows();
         let eye = DMatrix::<f64>::identity(n, n);
-        let m = (&eye + &self.a).try_inverse().expect("I + A is invertible for rho(A) < 1");
-        let (m_b, root2) = (&m * &self.b, std::f64::consts::SQRT_2);
-        LiftedSystem { a: &m * (&self.a - &eye), b: &m_b * root2, c: &self.c * &m * root2, d: &self.d - &self.c * &m_b }
+        let solve = |lu: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>, rhs: DMatrix<f64>| {
+            lu.solve(&rhs).expect("I + A is invertible for rho(A) < 1")
+        };
+        let (lu, lu_t) = ((&eye + &self.a).lu(), (&eye + self.a.transpose()).lu());
+        let m_b = solve(&lu, self.b.clone());
+        let c_m = solve(&lu_t, self.c.transpose()).transpose();
+        let root2 = std::f64::consts::SQRT_2;
+        LiftedSystem { a: solve(&lu, &self.a - &eye), b: &m_b * root2, c: c_m * root2, d: &self.d - &self.c * &m_b }
     }
 
     /// The frequencies `ω = 2 atan ν` in `[0, π)`, ascending, of the imaginary eigenvalues
     /// `iν` of the Hamiltonian `H(level)` of this continuous-time system (module docs):
     /// where some singular value of the response equals `level`. An eigenvalue counts as
-    /// imaginary within `1e-8 ||H||` of the axis: a false one only adds a midpoint (whose
-    /// value decides), while a true one stays simple and near the axis unless two
-    /// crossings merge, that is unless the level is already at a peak. Empty if
-    /// `level <= σ_max(D)`, where `H` does not exist (never reached: the iteration's levels
-    /// lie above the response at `ω = π`, which is `D` here).
+    /// imaginary within `1e-6 ||H||` of the axis, well above the `√ε ||H||` by which
+    /// rounding can move a nearly double pair off it: a false one only adds a midpoint,
+    /// whose value decides. The caller's levels lie above `σ_max(D)`, so `H` exists.
     ///
     /// # Errors
-    /// [`NormError::Eigenvalues`] if LAPACK's QR iteration fails on `H`.
+    /// [`NormError::Eigenvalues`] if LAPACK's QR iteration fails on `H`;
+    /// [`NormError::Feedthrough`] for a level at or below `σ_max(D)` in rounding.
     fn crossings(&self, level: f64) -> Result<Vec<f64>, NormError> {
         let n = self.a.nrows();
         let m = self.b.ncols();
         let r = DMatrix::<f64>::identity(m, m) * (level * level) - self.d.tr_mul(&self.d);
-        let Some(r) = r.cholesky() else { return Ok(Vec::new()) };
+        let Some(r) = r.cholesky() else { return Err(NormError::Feedthrough { level }) };
         let dt_c = self.d.tr_mul(&self.c);
         let f = &self.a + &self.b * r.solve(&dt_c);
         let mut h = DMatrix::zeros(2 * n, 2 * n);
@@ -494,7 +518,7 @@ impl LiftedSystem {
         h.view_mut((0, n), (n, n)).copy_from(&(&self.b * r.solve(&self.b.transpose())));
         h.view_mut((n, 0), (n, n)).copy_from(&-(self.c.tr_mul(&self.c) + dt_c.tr_mul(&r.solve(&dt_c))));
         h.view_mut((n, n), (n, n)).copy_from(&-f.transpose());
-        let tol = 1e-8 * h.norm();
+        let tol = 1e-6 * h.norm();
         let mut omega: Vec<f64> =
             eigenvalues(h)?.iter().filter(|l| l.re.abs() <= tol && l.im >= 0.0).map(|l| 2.0 * l.im.atan()).collect();
         omega.sort_by(f64::total_cmp);
@@ -547,6 +571,9 @@ fn eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<Complex<f64>>, NormError> {
     };
     let mut query = [0.0];
     call(&mut query, -1, &mut info);
+    if info != 0 {
+        return Err(NormError::Eigenvalues { n, info });
+    }
     let mut work = vec![0.0; (query[0] as usize).max(3 * n)];
     let lwork = i32::try_from(work.len()).unwrap_or(i32::MAX);
     call(&mut work, lwork, &mut info);

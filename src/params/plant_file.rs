@@ -145,8 +145,9 @@ fn d_tcyc() -> [f64; 3] {
     default_three_tank().t_cyc
 }
 
-/// `kind: tank_chain`: every field but `tanks` defaults to [`TankChainParams::new`]'s,
-/// `pumps` names tanks (`tank1` .. `tankN`), and faults are modelled only if given.
+/// `kind: tank_chain`: every field but `tanks` and `faults` defaults to
+/// [`TankChainParams::new`]'s, `pumps` names tanks (`tank1` .. `tankN`), and faults are
+/// modelled only if given (as for the three-tank).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TankChainSpec {
@@ -279,9 +280,7 @@ fn tank_chain(path: &Path, s: TankChainSpec) -> Result<TankChainParams, InputErr
     let d = TankChainParams::new(s.tanks);
     let pumps = match s.pumps {
         Some(names) => {
-            let tanks: Vec<String> = (1..=s.tanks).map(|k| format!("tank{k}")).collect();
-            let index = |(k, name): (usize, &String)| subsystem_index(path, &format!("plant.pumps[{k}]"), &tanks, name);
-            names.iter().enumerate().map(index).collect::<Result<_, _>>()?
+            names.iter().enumerate().map(|(k, name)| tank_index(path, k, s.tanks, name)).collect::<Result<_, _>>()?
         }
         None => d.pumps,
     };
@@ -298,6 +297,18 @@ fn tank_chain(path: &Path, s: TankChainSpec) -> Result<TankChainParams, InputErr
         multiples: s.multiples.unwrap_or(d.multiples),
         sensor_fault_gain: s.faults.and_then(|f| f.sensor).map(|f| f.gain),
     })
+}
+
+/// The 0-based index of `tank{k}` in a chain of `tanks`, for `plant.pumps[entry]`.
+fn tank_index(path: &Path, entry: usize, tanks: usize, name: &str) -> Result<usize, InputError> {
+    match name.strip_prefix("tank").and_then(|k| k.parse::<usize>().ok()) {
+        Some(k) if (1..=tanks).contains(&k) && name == format!("tank{k}") => Ok(k - 1),
+        _ => Err(InputError::new(
+            path,
+            format!("plant.pumps[{entry}]"),
+            format!("no tank is named `{name}` (the chain has tank1 .. tank{tanks})"),
+        )),
+    }
 }
 
 fn coupled_lti(path: &Path, spec: CoupledLtiSpec) -> Result<CoupledPlant, InputError> {
@@ -429,6 +440,7 @@ mod tests {
         assert_eq!(err.field, "plant.pumps[1]");
         assert!(err.message.contains("`tank4`"), "{err}");
         assert_eq!(chain("  tanks: 3\n  pumps: [tank2, tank2]\n").field, "plant.pumps[1]");
+        assert_eq!(chain("  tanks: 3\n  pumps: [tank01]\n").field, "plant.pumps[0]");
         assert_eq!(chain("  tanks: 3\n  levels: [0.2, 0.3]\n").field, "plant.levels");
         assert_eq!(chain("  tanks: 0\n").field, "plant.tanks");
         assert_eq!(chain("  tanks: 3\n  multiples: [1, 0]\n").field, "plant.multiples[1]");
