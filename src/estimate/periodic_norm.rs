@@ -432,8 +432,7 @@ impl LiftedSystem {
     pub fn hinf_norm(&self, settings: &NormSettings) -> Result<L2Gain, NormError> {
         settings.validate()?;
         let eig = eigenvalues(self.a.clone())?;
-        let finite = eig.iter().all(|l| l.norm().is_finite());
-        let rho = if finite { eig.iter().map(|l| l.norm()).fold(0.0, f64::max) } else { f64::NAN };
+        let rho = largest_modulus(&eig);
         if rho.is_nan() || rho >= 1.0 {
             return Err(NormError::Unstable { spectral_radius: rho });
         }
@@ -528,9 +527,10 @@ impl LiftedSystem {
 
 /// The eigenvalues of a real square matrix by LAPACK's `dgeev` (balancing, Hessenberg
 /// reduction, and the multishift QR of `dhseqr` with its exceptional shifts and aggressive
-/// early deflation). nalgebra's Schur iteration, which has no iteration limit in
-/// `complex_eigenvalues`, ran for minutes without converging on the Hamiltonians of the
-/// thesis's printed gains; LAPACK takes milliseconds on them.
+/// early deflation): the module's one eigenvalue routine (Hamiltonians, `Φ`, `ρ`).
+/// nalgebra's Schur iteration, which has no iteration limit in `complex_eigenvalues`, ran
+/// for minutes without converging on the Hamiltonians of the thesis's printed gains;
+/// LAPACK takes milliseconds on them.
 ///
 /// # Errors
 /// [`NormError::Eigenvalues`] if the QR iteration fails (`dgeev`'s `info > 0`).
@@ -631,12 +631,16 @@ fn evaluate(grid: &[f64], f: &(dyn Fn(f64) -> f64 + Sync)) -> Vec<f64> {
     })
 }
 
-/// `ρ(M)`, the largest eigenvalue modulus (0 for an empty matrix).
+/// `ρ(M)`, the largest eigenvalue modulus (0 for an empty matrix), from [`eigenvalues`];
+/// NaN, which no stability test `ρ < 1` passes, if LAPACK fails or an eigenvalue is not
+/// finite.
 pub fn spectral_radius(m: &DMatrix<f64>) -> f64 {
-    if m.is_empty() {
-        return 0.0;
-    }
-    m.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max)
+    eigenvalues(m.clone()).map_or(f64::NAN, |eig| largest_modulus(&eig))
+}
+
+/// The largest modulus of `eig` (0 if empty), NaN if one is not finite.
+fn largest_modulus(eig: &[Complex<f64>]) -> f64 {
+    eig.iter().map(|l| l.norm()).try_fold(0.0, |top: f64, r| r.is_finite().then(|| top.max(r))).unwrap_or(f64::NAN)
 }
 
 /// `[0, s_0, s_0 + s_1, ..]`: offsets of stacked blocks of the given sizes, with the total
