@@ -681,11 +681,9 @@ mod tests {
 
     /// A stable random LTI system: `n` states, `m` inputs, `p` outputs, `ρ(A) = 0.9`.
     fn random_system(n: usize, m: usize, p: usize, seed: u64) -> LiftedSystem {
-        let mut state = seed;
-        let mut next = move || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut next = move || rng.gen_range(-1.0..1.0);
         let a = DMatrix::from_fn(n, n, |_, _| next());
         let a = &a * (0.9 / spectral_radius(&a));
         let (b, c, d) = (
