@@ -8,7 +8,8 @@ parameter files, one process per node. The node list and each node's command lin
 
 Launch arguments (``ros2 launch launch_scripts/centralized.launch.py mode:=realtime``):
 ``mode`` (lockstep | realtime), ``periods``, ``out`` (the supervisor's output directory),
-``start_delay`` (seconds). The executable is ``$WNCS_NODE`` or ``wncs-node`` on ``PATH``
+``start_delay`` (seconds), ``realtime_priority`` (SCHED_FIFO 1-99 for every node process,
+memory locked; needs root or an rtprio limit). The executable is ``$WNCS_NODE`` or ``wncs-node`` on ``PATH``
 (``cargo build --release -p wncs_nodes`` builds ``target/release/wncs-node``).
 
 A node that exits with an error shuts the launch down, as the built-in launcher does.
@@ -29,6 +30,7 @@ ARGUMENTS = {
     "periods": ("--periods", "periods to run (default: the launch file's or the scenario's)"),
     "out": ("--out", "directory for the supervisor's summary.json, trace.csv and plots"),
     "start_delay": ("--start-delay", "seconds the clock waits, once every node is ready"),
+    "realtime_priority": ("--realtime-priority", "SCHED_FIFO priority (1-99) of every node process, memory locked"),
 }
 
 

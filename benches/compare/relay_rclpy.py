@@ -25,7 +25,10 @@ scripts/compare runs it):
 prints the section of the table (ours from the `latency_us` of each wncs run's `dds.json`,
 labelled, theirs measured here), the targets for each wncs run, and one line
 `RESULT <json>`. A run labelled "..., intra-process" handed its messages between the nodes in
-memory (`--intra-process`): it is printed and plotted as such, not as a DDS path. Exit status: 0 measured, 2 a run failed.
+memory (`--intra-process`): it is printed and plotted as such, not as a DDS path. With
+`--realtime-priority N` the relays run under SCHED_FIFO at N with locked memory, as
+`wncs launch --realtime-priority N` runs wncs's nodes: compare such runs with each other.
+Exit status: 0 measured, 2 a run failed.
 """
 
 import argparse
@@ -55,9 +58,22 @@ def qos():
     return sensor, estimate
 
 
+def realtime(priority):
+    """This process under SCHED_FIFO at `priority`, its memory locked: what
+    `wncs launch --realtime-priority` gives every node process (nodes/src/priority.rs)."""
+    import ctypes
+
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(1 | 2) != 0:  # MCL_CURRENT | MCL_FUTURE
+        raise OSError(ctypes.get_errno(), "mlockall")
+
+
 def run_role(role, args):
     """One node of the rclpy path, spinning until SIGTERM; the supervisor writes its
     latencies (us, one per line) to args.latencies when it stops."""
+    if args.realtime_priority:
+        realtime(args.realtime_priority)
     import rclpy
     from rclpy.node import Node
     from wncs_msgs.msg import FaultEstimate, Measurement
@@ -131,6 +147,8 @@ def measure(args):
     procs = []
     for role in ROLES:
         cmd = [sys.executable, __file__, "--role", role, "--period-ms", str(args.period_ms), "--latencies", latencies]
+        if args.realtime_priority:
+            cmd += ["--realtime-priority", str(args.realtime_priority)]
         procs.append((role, subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)))
         if role == "supervisor":
             time.sleep(1.0)  # the consumers first, as wncs's launcher waits for every node
@@ -163,6 +181,9 @@ def main():
     p.add_argument("--wncs-dds", action="append", default=[], metavar="[LABEL=]FILE",
                    help="dds.json of a wncs realtime run to compare with (repeatable)")
     p.add_argument("--workdir", default=".", help="directory for the latency file")
+    p.add_argument("--realtime-priority", type=int, choices=range(1, 100), metavar="1..99",
+                   help="run the relays under SCHED_FIFO at this priority, memory locked, as the wncs "
+                        "runs compared with (wncs launch --realtime-priority)")
     args = p.parse_args()
     if args.role:
         return run_role(args.role, args)
@@ -197,7 +218,8 @@ def main():
     for label, ours, samples in runs:
         print(f"| wncs, {label} (tank -> coordinator -> mcu -> supervisor) | {ours[0]:.0f} us | {ours[1]:.0f} us "
               f"| {ours[2]:.0f} us | {samples} |")
-    print(f"| rclpy relays, one process per node (sensor -> coordinator -> estimator -> supervisor) "
+    fifo = f", SCHED_FIFO {args.realtime_priority}" if args.realtime_priority else ""
+    print(f"| rclpy relays, one process per node{fifo} (sensor -> coordinator -> estimator -> supervisor) "
           f"| {theirs[0]:.0f} us | {theirs[1]:.0f} us | {theirs[2]:.0f} us | {len(xs)} |")
     print()
     result = {"rclpy_us": list(theirs), "rclpy_samples": len(xs), "wncs": []}
@@ -209,13 +231,16 @@ def main():
               f"{verdict(ours[1] < TARGET_P99_US)})")
         result["wncs"].append({"label": label, "wncs_us": ours, "p99_ratio": ratio})
         # The plot's bar label, short enough not to run into the next one; an intra-process
-        # run's path did not cross DDS between the nodes.
+        # run's path did not cross DDS between the nodes; a run under SCHED_FIFO is marked.
+        base, fifo, _ = label.partition(", SCHED_FIFO")
         short = {"one process per node": "DDS p99, processes", "composed": "DDS p99, composed",
-                 "composed, intra-process": "p99, intra-process"}.get(label, f"p99, {label}")
+                 "composed, intra-process": "p99, intra-process"}.get(base, f"p99, {base}") + (", FIFO" if fifo else "")
         figures.append({"comparison": short, "wncs_s": ours[1] * 1e-6,
                         "theirs_s": theirs[1] * 1e-6, "theirs": "rclpy"})
     print("RESULT " + json.dumps(result))
-    with open(os.path.join(args.workdir, "figures_relay.json"), "w") as f:
+    # The relays under SCHED_FIFO are a second run of this script: their figures go beside.
+    name = "figures_relay_fifo.json" if args.realtime_priority else "figures_relay.json"
+    with open(os.path.join(args.workdir, name), "w") as f:
         json.dump(figures, f)
     return 0
 

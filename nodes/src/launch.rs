@@ -8,6 +8,7 @@
 //!   composed: false           # true: every node in one process, on one participant
 //!   intra_process: false      # true (needs composed): nodes hand messages over in memory
 //!   start_delay_s: 0          # wait before the first slot (for outside tools to attach)
+//!   realtime_priority: 20     # optional: SCHED_FIFO 1..=99 and locked memory ([`crate::priority`])
 //!   ready_timeout_s: 60       # the clock gives up on nodes not ready by then (a restart)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
 //!   fault_injector:           # optional: proxy these topics (their producers write <topic>_raw)
@@ -30,7 +31,7 @@ use crate::node::supervisor::SupervisorSettings;
 use crate::node::Outcome;
 use crate::runtime::NotReady;
 use crate::suite::{Role, Suite};
-use crate::{context, runtime, Mode};
+use crate::{context, priority, runtime, Mode};
 use anyhow::{anyhow, Context as _, Result};
 use serde::Deserialize;
 use std::ffi::OsString;
@@ -62,6 +63,7 @@ struct LaunchSpec {
     intra_process: bool,
     #[serde(default)]
     start_delay_s: f64,
+    realtime_priority: Option<u8>,
     #[serde(default = "default_ready_timeout_s")]
     ready_timeout_s: f64,
     fault_injector: Option<InjectorSpec>,
@@ -94,6 +96,8 @@ pub struct Launch {
     pub composed: bool,
     /// Composed nodes hand their messages to each other in memory ([`crate::intra`]).
     pub intra_process: bool,
+    /// Every node process runs under `SCHED_FIFO` at this priority ([`crate::priority`]).
+    pub realtime_priority: Option<u8>,
     /// Supervisor settings.
     pub supervisor: SupervisorSettings,
 }
@@ -111,6 +115,8 @@ pub struct Overrides {
     pub intra_process: bool,
     /// Seconds the clock waits before the first slot.
     pub start_delay_s: Option<f64>,
+    /// `SCHED_FIFO` priority of the node processes.
+    pub realtime_priority: Option<u8>,
 }
 
 impl Launch {
@@ -189,12 +195,17 @@ impl Launch {
                 "needs `composed: true` (nodes of different processes share no memory)",
             ));
         }
+        let realtime_priority = o.realtime_priority.or(spec.realtime_priority);
+        if realtime_priority.is_some_and(|p| !crate::priority::PRIORITIES.contains(&p)) {
+            return Err(InputError::new(file, "launch.realtime_priority", "must be within 1..=99 (SCHED_FIFO)"));
+        }
         let intra_process = o.intra_process || spec.intra_process;
         Ok(Launch {
             file: file.to_path_buf(),
             suite,
             composed: o.composed || spec.composed || intra_process,
             intra_process,
+            realtime_priority,
             supervisor: sup,
         })
     }
@@ -205,8 +216,12 @@ pub fn handle_signals() -> Result<()> {
     ctrlc::set_handler(runtime::request_stop).context("installing the signal handler")
 }
 
-/// Runs one node of `launch` in this process on its own participant.
+/// Runs one node of `launch` in this process on its own participant (under `SCHED_FIFO`
+/// if the launch asks for a realtime priority).
 pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome> {
+    if let Some(p) = launch.realtime_priority {
+        priority::set_realtime_priority(p)?;
+    }
     let context = context::context()?;
     smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))
 }
@@ -214,7 +229,8 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
 /// Runs every node of `launch` in this process (composition), one run per process at a
 /// time (the watchdog below reads a process-wide flag), all on one participant as
 /// ROS 2 composes nodes in one context (DESIGN.md section 4): the clock on a thread of its
-/// own (its realtime pacing sleeps), the others on a second. A watchdog exits the process
+/// own (its realtime pacing sleeps), the others on a second; every thread but the
+/// watchdog's under `SCHED_FIFO` if the launch asks for a realtime priority. A watchdog exits the process
 /// with [`NotReady::EXIT_CODE`] if the clock has not started the run [`WATCHDOG_GRACE`]
 /// after the launch file's `ready_timeout_s` (its wait is then blocked: RustDDS's start-up
 /// deadlock), so that the launcher ([`run_processes`] with [`ChildSpec::composed`]) can
@@ -237,6 +253,9 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
             std::process::exit(i32::from(NotReady::EXIT_CODE));
         }
     });
+    if let Some(p) = launch.realtime_priority {
+        priority::set_realtime_priority(p)?;
+    }
     let context = context::context()?;
     let delivery = launch.intra_process.then(|| IntraProcess::new(&context));
     let intra = delivery.as_ref();
@@ -422,13 +441,19 @@ pub fn composed_args(launch: &Launch, out: Option<&Path>) -> Vec<OsString> {
     args
 }
 
-/// The clock mode, the periods and the start delay of `launch`, as arguments.
+/// The clock mode, the periods, the start delay and the realtime priority of `launch`, as
+/// arguments.
 fn run_args(launch: &Launch) -> Vec<OsString> {
     let periods = launch.suite.end_slot.div_ceil(launch.suite.slots_per_period());
     let delay = launch.suite.start_delay.as_secs_f64().to_string();
-    ["--mode", launch.suite.mode.name(), "--periods", &periods.to_string(), "--start-delay", &delay]
-        .map(Into::into)
-        .into()
+    let mut args: Vec<OsString> =
+        ["--mode", launch.suite.mode.name(), "--periods", &periods.to_string(), "--start-delay", &delay]
+            .map(Into::into)
+            .into();
+    if let Some(p) = launch.realtime_priority {
+        args.extend(["--realtime-priority".into(), p.to_string().into()]);
+    }
+    args
 }
 
 /// Makes the process `cmd` starts get SIGTERM when its parent dies, even by SIGKILL
@@ -598,5 +623,31 @@ mod tests {
         assert!(l.composed && l.intra_process);
         let l = Launch::load(&plain, &Overrides::default()).unwrap();
         assert!(!l.composed && !l.intra_process);
+    }
+
+    /// A realtime priority from the file or the command line (which wins) reaches every
+    /// process's arguments; one outside SCHED_FIFO's 1..=99 is refused, naming the field.
+    #[test]
+    fn realtime_priority_is_checked_and_passed_on() {
+        for bad in ["0", "100", "300", "-1"] {
+            let file = launch_file(&format!("prio{bad}"), &format!("  realtime_priority: {bad}\n"));
+            let e = Launch::load(&file, &Overrides::default()).unwrap_err().to_string();
+            assert!(e.contains("realtime_priority") && e.contains(file.to_str().unwrap()), "{bad}: {e}");
+        }
+        let file = launch_file("prio", "  realtime_priority: 20\n");
+        let args = |l: &Launch| {
+            let a: Vec<String> = node_args(l, Role::Mcu, None).iter().map(|a| a.to_string_lossy().into()).collect();
+            let c: Vec<String> = composed_args(l, None).iter().map(|a| a.to_string_lossy().into()).collect();
+            (a.join(" "), c.join(" "))
+        };
+        let l = Launch::load(&file, &Overrides::default()).unwrap();
+        assert_eq!(l.realtime_priority, Some(20));
+        let (node, composed) = args(&l);
+        assert!(node.contains("--realtime-priority 20") && composed.contains("--realtime-priority 20"), "{node}");
+        let l = Launch::load(&file, &Overrides { realtime_priority: Some(5), ..Default::default() }).unwrap();
+        assert!(args(&l).0.contains("--realtime-priority 5"));
+        let l = Launch::load(&launch_file("noprio", ""), &Overrides::default()).unwrap();
+        assert_eq!(l.realtime_priority, None);
+        assert!(!args(&l).0.contains("--realtime-priority") && !args(&l).1.contains("--realtime-priority"));
     }
 }

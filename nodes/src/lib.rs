@@ -12,6 +12,7 @@
 //! * [`suite`]: who runs, who publishes and reads what;
 //! * [`runtime`]: endpoints, the slot discipline, the slot watchdog;
 //! * [`intra`]: intra-process delivery between composed nodes (`--intra-process`);
+//! * [`priority`]: `SCHED_FIFO` and locked memory for realtime runs (`--realtime-priority`);
 //! * [`recorder`]: rosbag2 recording of a suite's topics;
 //! * [`player`]: a bag published on DDS;
 //! * [`replay`]: a recorded run replayed into fresh estimators, compared with the bag;
@@ -24,6 +25,7 @@ pub mod intra;
 pub mod launch;
 pub mod node;
 pub mod player;
+pub mod priority;
 pub mod qos;
 pub mod recorder;
 pub mod replay;

@@ -135,7 +135,7 @@ fn decentralized_intra_process_reproduces_simulate() {
 /// Realtime mode runs the same suite on 1 ms wall-clock slots: no determinism to compare,
 /// but the run must finish, estimate, and report what the watchdog and the latency
 /// measurement saw (dds.json). Timing on a loaded machine varies, so the bounds are loose.
-fn realtime_runs_and_reports(extra: &[&str], transport: &str) {
+fn realtime_runs_and_reports(extra: &[&str], transport: &str, priority: Option<i64>) {
     let ns = Netns::new();
     let out = tempdir(&format!("realtime{}", extra.join("")));
     let launch = data("noisy_short_launch.yaml");
@@ -156,6 +156,7 @@ fn realtime_runs_and_reports(extra: &[&str], transport: &str) {
     let dds: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("dds.json")).unwrap()).unwrap();
     assert_eq!(dds["mode"], "realtime");
     assert_eq!(dds["transport"], transport);
+    assert_eq!(dds["realtime_priority"].as_i64(), priority, "{dds}");
     let estimates = dds["estimates"].as_u64().unwrap();
     assert!(estimates > 100 && estimates <= 400, "{dds}");
     assert_eq!(estimates + dds["estimates_missed"].as_u64().unwrap(), 400, "every unit accounted for: {dds}");
@@ -169,12 +170,20 @@ fn realtime_runs_and_reports(extra: &[&str], transport: &str) {
 /// One process per node, realtime.
 #[test]
 fn realtime_runs_and_reports_its_transport() {
-    realtime_runs_and_reports(&[], "dds");
+    realtime_runs_and_reports(&[], "dds", None);
+}
+
+/// Composed under `--realtime-priority`: the supervisor's thread, created after the
+/// policy was set, runs under SCHED_FIFO at that priority (read back by the supervisor
+/// into dds.json).
+#[test]
+fn realtime_priority_reaches_the_composed_nodes() {
+    realtime_runs_and_reports(&["--composed", "--realtime-priority", "10"], "dds", Some(10));
 }
 
 /// Composed with intra-process delivery, realtime: the queues carry the sensor samples
 /// within their deadlines, and the latency is measured from the writer's hand-over time.
 #[test]
 fn realtime_intra_process_runs_and_reports_its_transport() {
-    realtime_runs_and_reports(&["--intra-process"], "intra-process");
+    realtime_runs_and_reports(&["--intra-process"], "intra-process", None);
 }

@@ -106,8 +106,8 @@ enum Command {
         json: bool,
     },
     /// The node suite over DDS: `wncs launch FILE [--mode lockstep|realtime] [--periods N]
-    /// [--out DIR] [--composed] [--intra-process] [--keep-going] [--list-nodes]` (runs
-    /// `wncs-node launch`).
+    /// [--out DIR] [--composed] [--intra-process] [--realtime-priority P] [--keep-going]
+    /// [--list-nodes]` (runs `wncs-node launch`).
     #[command(disable_help_flag = true)]
     Launch {
         /// Arguments of `wncs-node launch`.

@@ -63,6 +63,9 @@ pub struct DdsFigures {
     /// How the nodes' messages travelled: `dds`, or `intra-process` (composed nodes
     /// handing them over in memory, `wncs launch --intra-process`).
     pub transport: &'static str,
+    /// The supervisor's `SCHED_FIFO` priority (`wncs launch --realtime-priority`), null if
+    /// it was time-shared: a latency is only comparable with one of the same scheduling.
+    pub realtime_priority: Option<i32>,
     /// Estimates received.
     pub estimates: usize,
     /// Estimates that missed their deadline (realtime) at the supervisor.
@@ -91,6 +94,7 @@ impl DdsFigures {
         DdsFigures {
             mode,
             transport,
+            realtime_priority: None,
             estimates,
             estimates_missed,
             levels_missed,
@@ -104,8 +108,11 @@ impl DdsFigures {
         let lat =
             self.latency_us.map_or("-".into(), |[a, b, c]| format!("p50 {a:.0} us, p99 {b:.0} us, max {c:.0} us"));
         format!(
-            "{} estimates, {} missed their deadline ({} level samples); sensor to estimate {lat}",
-            self.estimates, self.estimates_missed, self.levels_missed
+            "{} estimates, {} missed their deadline ({} level samples); sensor to estimate {lat}{}",
+            self.estimates,
+            self.estimates_missed,
+            self.levels_missed,
+            self.realtime_priority.map_or(String::new(), |p| format!(" (SCHED_FIFO {p})"))
         )
     }
 }

@@ -83,9 +83,11 @@ def test_listed_commands_run_the_same_suite(tmp_path):
 
 def test_launch_arguments_reach_the_command_lines():
     nodes = dict(wncs_launch.node_commands(str(SHORT), {"mode": "realtime", "periods": 7, "out": "o",
-                                                       "start_delay": ""}, exe=str(NODE_EXE)))
+                                                       "start_delay": "", "realtime_priority": 20},
+                                              exe=str(NODE_EXE)))
     for name, argv in nodes.items():
         assert argv[0] == str(NODE_EXE)
+        assert argv[argv.index("--realtime-priority") + 1] == "20"
         assert argv[argv.index("--node") + 1] == name
         assert argv[argv.index("--mode") + 1] == "realtime"
         assert argv[argv.index("--periods") + 1] == "7"

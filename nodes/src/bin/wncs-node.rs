@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--intra-process]
-//!                 [--keep-going]
+//!                 [--realtime-priority P] [--keep-going]
 //! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--out DIR]
 //! wncs-node composed --launch FILE [--mode ..] [--periods N] [--start-delay S] [--out DIR] [--intra-process]
 //! wncs-node demo [--out DIR] [--periods N] [--composed]
@@ -48,6 +48,10 @@ struct RunArgs {
     /// Seconds the clock waits, once every node is ready, before the first slot.
     #[arg(long, value_name = "SECONDS")]
     start_delay: Option<f64>,
+    /// Run every node process under SCHED_FIFO at this priority (1-99), its memory locked,
+    /// as the ROS 2 realtime demos do (needs root or an rtprio limit; for realtime mode).
+    #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(u8).range(1..=99))]
+    realtime_priority: Option<u8>,
 }
 
 impl RunArgs {
@@ -60,6 +64,7 @@ impl RunArgs {
             composed: placement.composed,
             intra_process: placement.intra_process,
             start_delay_s: self.start_delay,
+            realtime_priority: self.realtime_priority,
         }
     }
 }

@@ -340,7 +340,10 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
     }
     let transport = if ctx.intra_process() { "intra-process" } else { "dds" };
-    let dds = DdsFigures::new(suite.mode.name(), transport, trace.t.len(), est_missed, lev_missed, latency_us);
+    let dds = DdsFigures {
+        realtime_priority: crate::priority::realtime_priority(),
+        ..DdsFigures::new(suite.mode.name(), transport, trace.t.len(), est_missed, lev_missed, latency_us)
+    };
     ctx.log(&dds.line());
     if let Some(e) = events.as_mut() {
         // The last events may still be on their way.
