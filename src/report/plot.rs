@@ -216,10 +216,14 @@ pub fn write_loglog(
     root.present().map_err(|e| err(&e))
 }
 
+/// Width (px) of one comparison in [`write_pairs`]: its two bars and its label.
+const PAIR_WIDTH: u32 = 170;
+
 /// Writes a bar chart of paired times to `file` (PNG), log scale: per comparison
 /// `(name, other, ours, theirs)`, `ours` and `theirs` (seconds) side by side under its name,
 /// with `theirs / ours` and the other side's name above the pair (the side-by-side study of
-/// BENCHMARKS.md). `names` labels the two bars in the legend.
+/// BENCHMARKS.md). `names` labels the two bars in the legend. The chart is 1100 px wide,
+/// or [`PAIR_WIDTH`] per comparison if that is more.
 ///
 /// # Errors
 /// [`PlotError`] if the font is missing, there is nothing to draw (no pair, or a time that
@@ -239,7 +243,9 @@ pub fn write_pairs(
     let times = || pairs.iter().flat_map(|&(_, _, a, b)| [a, b]);
     let (lo, hi) = times().fold((f64::MAX, f64::MIN), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let (floor, n) = (lo / 10.0, pairs.len() as f64);
-    let root = BitMapBackend::new(file, (1100, 600)).into_drawing_area();
+    // Room for every comparison's label under its bars.
+    let width = (PAIR_WIDTH * pairs.len() as u32).max(1100);
+    let root = BitMapBackend::new(file, (width, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     let mut chart = figure_frame(&root, title)
         // Headroom above the bars for the ratios and the legend.
@@ -387,8 +393,8 @@ mod tests {
         assert!(!file.exists());
     }
 
-    /// A chart of paired times is written (1100 px wide); a time that is not positive is
-    /// an error naming the file, and nothing is written.
+    /// A chart of paired times is written (1100 px wide, wider for more than 6 pairs); a
+    /// time that is not positive is an error naming the file, and nothing is written.
     #[test]
     fn pairs_write_a_png_and_refuse_a_non_positive_time() {
         let file = std::env::temp_dir().join(format!("wncs-pairs-{}.png", std::process::id()));
@@ -397,6 +403,11 @@ mod tests {
         let bytes = std::fs::read(&file).unwrap();
         assert_eq!(&bytes[1..4], b"PNG");
         assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 1100);
+        std::fs::remove_file(&file).unwrap();
+        let nine = vec![pairs[0].clone(); 9];
+        write_pairs(&file, "side by side", ("wncs", "theirs"), &nine).unwrap();
+        let bytes = std::fs::read(&file).unwrap();
+        assert_eq!(u32::from_be_bytes(bytes[16..20].try_into().unwrap()), 9 * PAIR_WIDTH);
         std::fs::remove_file(&file).unwrap();
         pairs.push(("design".to_string(), "cvxpy".to_string(), 0.0, 1.0));
         let e = write_pairs(&file, "side by side", ("wncs", "theirs"), &pairs).unwrap_err();
