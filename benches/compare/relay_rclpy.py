@@ -152,7 +152,14 @@ def measure(args):
         procs.append((role, subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)))
         if role == "supervisor":
             time.sleep(1.0)  # the consumers first, as wncs's launcher waits for every node
-    time.sleep(args.seconds)
+    # A role that cannot start (SCHED_FIFO refused, rclpy missing) is reported at once.
+    time.sleep(min(3.0, args.seconds))
+    early = [f"{role} exited {p.returncode}: {p.stderr.read()[-800:]}" for role, p in procs if p.poll() is not None]
+    if early:
+        for _, p in procs:
+            p.kill()
+        raise RuntimeError("; ".join(early))
+    time.sleep(max(0.0, args.seconds - 3.0))
     failed = []
     for role, p in reversed(procs):
         if p.poll() is not None:
@@ -172,6 +179,14 @@ def measure(args):
     return xs
 
 
+def priority(v):
+    """A SCHED_FIFO priority, 1..99 (argparse type)."""
+    p = int(v)
+    if not 1 <= p <= 99:
+        raise argparse.ArgumentTypeError(f"{v} is not a SCHED_FIFO priority (1..99)")
+    return p
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--role", choices=ROLES, help=argparse.SUPPRESS)
@@ -181,7 +196,7 @@ def main():
     p.add_argument("--wncs-dds", action="append", default=[], metavar="[LABEL=]FILE",
                    help="dds.json of a wncs realtime run to compare with (repeatable)")
     p.add_argument("--workdir", default=".", help="directory for the latency file")
-    p.add_argument("--realtime-priority", type=int, choices=range(1, 100), metavar="1..99",
+    p.add_argument("--realtime-priority", type=priority, metavar="1..99",
                    help="run the relays under SCHED_FIFO at this priority, memory locked, as the wncs "
                         "runs compared with (wncs launch --realtime-priority)")
     args = p.parse_args()
@@ -199,6 +214,11 @@ def main():
             ours = dds["latency_us"]
             if not ours:
                 raise KeyError("latency_us is empty")
+            # A latency compares only with one of the same scheduling.
+            if dds.get("realtime_priority") != args.realtime_priority:
+                print(f"relay_rclpy: {path}: realtime_priority {dds.get('realtime_priority')}, but these relays run "
+                      f"under {args.realtime_priority} (--realtime-priority)", file=sys.stderr)
+                return 2
         except (OSError, ValueError, KeyError, TypeError) as e:
             print(f"relay_rclpy: {path}: no latency_us ({e})", file=sys.stderr)
             return 2
@@ -232,9 +252,9 @@ def main():
         result["wncs"].append({"label": label, "wncs_us": ours, "p99_ratio": ratio})
         # The plot's bar label, short enough not to run into the next one; an intra-process
         # run's path did not cross DDS between the nodes; a run under SCHED_FIFO is marked.
-        base, fifo, _ = label.partition(", SCHED_FIFO")
+        base, marked, _ = label.partition(", SCHED_FIFO")
         short = {"one process per node": "DDS p99, processes", "composed": "DDS p99, composed",
-                 "composed, intra-process": "p99, intra-process"}.get(base, f"p99, {base}") + (", FIFO" if fifo else "")
+                 "composed, intra-process": "p99, intra-process"}.get(base, f"p99, {base}") + (", FIFO" if marked else "")
         figures.append({"comparison": short, "wncs_s": ours[1] * 1e-6,
                         "theirs_s": theirs[1] * 1e-6, "theirs": "rclpy"})
     print("RESULT " + json.dumps(result))

@@ -197,7 +197,12 @@ impl Launch {
         }
         let realtime_priority = o.realtime_priority.or(spec.realtime_priority);
         if realtime_priority.is_some_and(|p| !crate::priority::PRIORITIES.contains(&p)) {
-            return Err(InputError::new(file, "launch.realtime_priority", "must be within 1..=99 (SCHED_FIFO)"));
+            let range = crate::priority::PRIORITIES;
+            return Err(InputError::new(
+                file,
+                "launch.realtime_priority",
+                format!("must be within {range:?} (SCHED_FIFO)"),
+            ));
         }
         let intra_process = o.intra_process || spec.intra_process;
         Ok(Launch {
@@ -211,6 +216,14 @@ impl Launch {
     }
 }
 
+impl Launch {
+    /// Puts this process under the launch's realtime priority, if it has one
+    /// ([`priority::set_realtime_priority`]): before the node creates its participant.
+    fn enter_realtime_priority(&self) -> Result<()> {
+        self.realtime_priority.map_or(Ok(()), priority::set_realtime_priority)
+    }
+}
+
 /// Installs the SIGINT/SIGTERM handler that asks every node to stop.
 pub fn handle_signals() -> Result<()> {
     ctrlc::set_handler(runtime::request_stop).context("installing the signal handler")
@@ -219,9 +232,7 @@ pub fn handle_signals() -> Result<()> {
 /// Runs one node of `launch` in this process on its own participant (under `SCHED_FIFO`
 /// if the launch asks for a realtime priority).
 pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome> {
-    if let Some(p) = launch.realtime_priority {
-        priority::set_realtime_priority(p)?;
-    }
+    launch.enter_realtime_priority()?;
     let context = context::context()?;
     smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))
 }
@@ -229,8 +240,8 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
 /// Runs every node of `launch` in this process (composition), one run per process at a
 /// time (the watchdog below reads a process-wide flag), all on one participant as
 /// ROS 2 composes nodes in one context (DESIGN.md section 4): the clock on a thread of its
-/// own (its realtime pacing sleeps), the others on a second; every thread but the
-/// watchdog's under `SCHED_FIFO` if the launch asks for a realtime priority. A watchdog exits the process
+/// own (its realtime pacing sleeps), the others on this one; every thread under
+/// `SCHED_FIFO` if the launch asks for a realtime priority. A watchdog exits the process
 /// with [`NotReady::EXIT_CODE`] if the clock has not started the run [`WATCHDOG_GRACE`]
 /// after the launch file's `ready_timeout_s` (its wait is then blocked: RustDDS's start-up
 /// deadlock), so that the launcher ([`run_processes`] with [`ChildSpec::composed`]) can
@@ -253,9 +264,7 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
             std::process::exit(i32::from(NotReady::EXIT_CODE));
         }
     });
-    if let Some(p) = launch.realtime_priority {
-        priority::set_realtime_priority(p)?;
-    }
+    launch.enter_realtime_priority()?;
     let context = context::context()?;
     let delivery = launch.intra_process.then(|| IntraProcess::new(&context));
     let intra = delivery.as_ref();

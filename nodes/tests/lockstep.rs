@@ -173,12 +173,15 @@ fn realtime_runs_and_reports_its_transport() {
     realtime_runs_and_reports(&[], "dds", None);
 }
 
-/// Composed under `--realtime-priority`: the supervisor's thread, created after the
-/// policy was set, runs under SCHED_FIFO at that priority (read back by the supervisor
-/// into dds.json).
+/// Under `--realtime-priority`, composed and one process per node: at the end of the run
+/// every thread of the supervisor's process (composed: of every node, the clock's and
+/// RustDDS's included, which were created after the policy was set, and the signal
+/// handler's, which was not) runs under SCHED_FIFO at that priority, as the supervisor
+/// reads them back into dds.json.
 #[test]
-fn realtime_priority_reaches_the_composed_nodes() {
+fn realtime_priority_reaches_every_thread() {
     realtime_runs_and_reports(&["--composed", "--realtime-priority", "10"], "dds", Some(10));
+    realtime_runs_and_reports(&["--realtime-priority", "11"], "dds", Some(11));
 }
 
 /// Composed with intra-process delivery, realtime: the queues carry the sensor samples

@@ -3,9 +3,11 @@
 //! ```text
 //! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--intra-process]
 //!                 [--realtime-priority P] [--keep-going]
-//! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--out DIR]
-//! wncs-node composed --launch FILE [--mode ..] [--periods N] [--start-delay S] [--out DIR] [--intra-process]
-//! wncs-node demo [--out DIR] [--periods N] [--composed]
+//! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--start-delay S] [--realtime-priority P]
+//!                 [--out DIR]
+//! wncs-node composed --launch FILE [--mode ..] [--periods N] [--start-delay S] [--realtime-priority P] [--out DIR]
+//!                 [--intra-process]
+//! wncs-node demo [--out DIR] [--periods N] [--composed] [--realtime-priority P]
 //! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES]
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
 //! wncs-node play BAG [--topic REGEX].. [--remap /from:=/to].. [--rate R] [--clock HZ] [--delay S]
@@ -50,8 +52,14 @@ struct RunArgs {
     start_delay: Option<f64>,
     /// Run every node process under SCHED_FIFO at this priority (1-99), its memory locked,
     /// as the ROS 2 realtime demos do (needs root or an rtprio limit; for realtime mode).
-    #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(u8).range(1..=99))]
+    #[arg(long, value_name = "PRIORITY", value_parser = realtime_priority)]
     realtime_priority: Option<u8>,
+}
+
+/// `--realtime-priority`: one of [`wncs_nodes::priority::PRIORITIES`].
+fn realtime_priority(v: &str) -> Result<u8, String> {
+    let range = wncs_nodes::priority::PRIORITIES;
+    v.parse().ok().filter(|p| range.contains(p)).ok_or_else(|| format!("must be within {range:?} (SCHED_FIFO)"))
 }
 
 impl RunArgs {
@@ -217,6 +225,13 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
             _ => "one process per node",
         }
     );
+    if let Some(p) = l.realtime_priority {
+        let note = match l.suite.mode {
+            Mode::Realtime => "",
+            Mode::Lockstep => " (lockstep gains nothing from it: it is for realtime mode)",
+        };
+        eprintln!("[launch] every node process under SCHED_FIFO {p}, memory locked{note}");
+    }
     let children = if l.composed { ChildSpec::composed(&l, out) } else { ChildSpec::per_node(&l, out) };
     let failed = run_processes(&std::env::current_exe()?, &children, keep_going)?;
     if !failed.is_empty() {
