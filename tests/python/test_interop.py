@@ -65,17 +65,33 @@ def run(request, tmp_path_factory):
     """Starts the suite (one process per node, composed, or composed intra-process), probes it with rclpy while it
     runs; returns what the probe saw. A run in which Fast DDS never discovered some writer of the suite (seen once
     in CI on 2026-12-20, one process per node: a topic without writers in the probe's graph and no alarm, while the
-    supervisor's /diagnostics arrived, so most likely its alarm writer) is run again once, saying so; the checks
-    below then hold for the second run."""
+    supervisor's /diagnostics arrived, so most likely its alarm writer) is run again, saying so, up to three runs
+    in all (CI on 2026-12-21 missed a writer in two runs in a row, /supervisor/alarm and then
+    /coordinator1/measurements: the miss picks a random writer); the checks below then hold for the last run."""
     if not in_private_netns():
         pytest.fail("run through scripts/pytest: DDS tests need a private network namespace")
     assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
-    for attempt in (1, 2):
-        seen = probe(request.param, tmp_path_factory.mktemp("suite"))
-        missing = [t for t in TOPICS if t != "/tdma/ack" and not seen["graph"].get("qos", {}).get(t)]
-        if not missing or attempt == 2:
-            return seen
-        print(f"attempt {attempt}: the probe never discovered a writer of {missing}: running the suite again",
+    def missing(seen):
+        return [t for t in TOPICS if t != "/tdma/ack" and not seen["graph"].get("qos", {}).get(t)]
+
+    return until_discovered(lambda: probe(request.param, tmp_path_factory.mktemp("suite")), missing)
+
+
+#: Runs of a probed suite before a writer Fast DDS never discovered counts as a failure.
+ATTEMPTS = 3
+
+
+def until_discovered(run, missing):
+    """``run()`` until ``missing(result)`` (the writers the probe never discovered) is empty, at most
+    :data:`ATTEMPTS` times, saying so on stderr before each new run; the last result. Between Fast DDS and
+    RustDDS 0.15 a writer is now and then never discovered in a run (a random one), which a new run does not
+    repeat."""
+    for attempt in range(1, ATTEMPTS + 1):
+        result = run()
+        gone = missing(result)
+        if not gone or attempt == ATTEMPTS:
+            return result
+        print(f"attempt {attempt}: the probe never discovered a writer of {gone}: running the suite again",
               file=sys.stderr)
 
 
@@ -270,13 +286,10 @@ def test_realtime_qos_offered_to_rclpy():
     lifespan = the sensor's T_cyc (DESIGN.md section 4), so an rclpy subscriber with
     qos_profile_sensor_data receives them, and rclpy sees the deadline the schedule gives. A run
     in which Fast DDS never discovered one of the three writers (seen in CI, last on 2026-12-20:
-    the mcu's estimate writer, after a 15 s delay and the 9.6 s run) is run again once."""
-    for attempt in (1, 2):
-        code, log, profiles, got = realtime_probe()
-        if len(profiles) == 3 or attempt == 2:
-            break
-        print(f"attempt {attempt}: the probe saw the writers of {sorted(profiles)} only: running the suite again",
-              file=sys.stderr)
+    the mcu's estimate writer, after a 15 s delay and the 9.6 s run) is run again
+    (:func:`until_discovered`)."""
+    code, log, profiles, got = until_discovered(realtime_probe,
+                                                lambda r: [t for t in REALTIME_WRITERS if t not in r[2]])
     assert code == 0, log
     assert len(profiles) == 3, f"the probe saw the writers of {sorted(profiles)} only"
     level = profiles["/tank1/level"]
@@ -288,6 +301,10 @@ def test_realtime_qos_offered_to_rclpy():
     assert profiles["/fe/mcu/estimate"].reliability == ReliabilityPolicy.RELIABLE
     # 400 periods, tank 1 sampled three times a period: BestEffort on loopback loses little.
     assert len(got) > 0.9 * 1200, len(got)
+
+
+#: The writers whose realtime QoS the probe reads.
+REALTIME_WRITERS = ("/tank1/level", "/tank3/level", "/fe/mcu/estimate")
 
 
 def realtime_probe():
@@ -310,7 +327,7 @@ def realtime_probe():
         end = time.monotonic() + 90
         while suite.poll() is None and time.monotonic() < end:
             rclpy.spin_once(node, timeout_sec=0.05)
-            for t in ("/tank1/level", "/tank3/level", "/fe/mcu/estimate"):
+            for t in REALTIME_WRITERS:
                 info = [] if t in profiles else node.get_publishers_info_by_topic(t)
                 if info:
                     profiles[t] = info[0].qos_profile
