@@ -63,7 +63,7 @@ pub fn set_realtime_priority(priority: u8) -> Result<()> {
 
 /// Thread `tid`'s `SCHED_FIFO` priority (0: the calling thread), `None` if it is
 /// time-shared or under another policy.
-pub fn thread_realtime_priority(tid: libc::pid_t) -> Option<i32> {
+fn thread_realtime_priority(tid: libc::pid_t) -> Option<i32> {
     // SAFETY: no pointers; an unknown `tid` gives -1.
     if unsafe { libc::sched_getscheduler(tid) } & !libc::SCHED_RESET_ON_FORK != libc::SCHED_FIFO {
         return None;

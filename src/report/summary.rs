@@ -63,8 +63,9 @@ pub struct DdsFigures {
     /// How the nodes' messages travelled: `dds`, or `intra-process` (composed nodes
     /// handing them over in memory, `wncs launch --intra-process`).
     pub transport: &'static str,
-    /// The supervisor's `SCHED_FIFO` priority (`wncs launch --realtime-priority`), null if
-    /// it was time-shared: a latency is only comparable with one of the same scheduling.
+    /// The `SCHED_FIFO` priority of every thread of the supervisor's process (the lowest,
+    /// `wncs launch --realtime-priority`), null if any was time-shared: a latency is only
+    /// comparable with one of the same scheduling.
     pub realtime_priority: Option<i32>,
     /// Estimates received.
     pub estimates: usize,
