@@ -113,3 +113,58 @@ fn relinearising_at_the_estimated_levels_removes_the_offset() {
         assert!(tank1.fault_free_mean.unwrap() > 2e-3, "seed {seed}: without it {:?}", tank1.fault_free_mean);
     }
 }
+
+/// The six-tank chain (params/scenarios/tank_chain.yaml) runs the same closed loop: six
+/// tanks, pumps on tanks 1 and 6 holding their set points, the augmented estimator on the
+/// chain's lifted model. The sensor faults on tank 1 (pumped) and tank 4 (between) are
+/// estimated within 10 % (seen: 7.3 % high and 1.3 % high; the levels settle away from the
+/// linearisation point x*, which the chain's levels all start at and only the pumped tanks
+/// keep), and the estimates of the tanks without a fault stay below 3 mm.
+#[test]
+fn the_tank_chain_runs_the_closed_loop() {
+    let s = load_scenario(Path::new("params/scenarios/tank_chain.yaml"), Default::default()).unwrap();
+    let trace = simulate(&s, |_| {});
+    assert!(trace.levels.iter().all(|l| l.len() == 6) && trace.flows.iter().all(|u| u.len() == 2));
+    let summary = summarise(&s, &trace);
+    assert!(summary.conditions_ok, "{:?}", summary.first_violation);
+    for f in &summary.faults {
+        let estimated = f.estimated_amplitude.unwrap();
+        assert!(
+            (estimated - f.injected).abs() < 0.1 * f.injected.abs(),
+            "{}: {estimated} vs {}",
+            f.channel,
+            f.injected
+        );
+    }
+    // Just before the first fault: the pumped tanks at their set points, every estimate small.
+    let before = trace.k.iter().rposition(|&k| k == 2999).unwrap();
+    let x = &trace.levels[before];
+    assert!((x[0] - s.tanks.setpoints[0]).abs() < 1e-3 && (x[5] - s.tanks.setpoints[1]).abs() < 1e-3, "{x:?}");
+    assert!(trace.f_hat[before].iter().all(|f| f.abs() < 3e-3), "{:?}", trace.f_hat[before]);
+}
+
+/// What the chain cannot do, or a scenario gets wrong about it, is refused naming the field.
+#[test]
+fn chain_scenarios_are_checked_against_the_chain() {
+    let dir = std::env::temp_dir().join(format!("wncs-chain-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plant = std::fs::canonicalize("params/plants/tank_chain.yaml").unwrap();
+    let case = |extra: &str, estimator: &str| {
+        let file = dir.join("s.yaml");
+        let text = format!(
+            "scenario:\n  plant: {}\n  periods: 10\n  estimator: krein\n  krein: {{gamma: 1.0{estimator}}}\n{extra}",
+            plant.display()
+        );
+        std::fs::write(&file, text).unwrap();
+        load_scenario(&file, Default::default()).map(|_| ()).unwrap_err()
+    };
+    let e = case("  initial_levels: [0.3, 0.2, 0.25]\n", "");
+    assert_eq!(e.field, "scenario.initial_levels");
+    assert!(e.message.contains("needs 6 levels"), "{e}");
+    let e = case("  faults: [{channel: tank3.actuator, value: 1.0e-5, start_period: 1, end_period: 2}]\n", "");
+    assert_eq!(e.field, "scenario.faults[0].channel");
+    assert!(e.message.contains("tank1|tank6"), "{e}");
+    let e = case("", ", relinearise: 0.005");
+    assert_eq!(e.field, "scenario.krein.relinearise");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

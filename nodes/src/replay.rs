@@ -215,10 +215,9 @@ fn decentralized(suite: &Suite, bag: &Reader) -> Result<ReplayReport> {
         states.push(Output::read(bag, &topic::cs_state(i), |m: &StateEstimate| m.slot)?);
         estimates.push(Output::read(bag, &topic::cs_estimate(i), |m: &FaultEstimate| m.slot)?);
         let cs = CsUnit::new(s, i)?;
-        commands.push(if cs.has_pump() {
-            Some(Output::read(bag, &topic::pump_command(i), |m: &Command| m.slot)?)
-        } else {
-            None
+        commands.push(match suite.pump_of(i) {
+            Some(p) => Some(Output::read(bag, &topic::pump_command(p), |m: &Command| m.slot)?),
+            None => None,
         });
         stations.push(cs);
     }

@@ -9,16 +9,16 @@
 use crate::qos::TopicClass;
 use crate::Mode;
 use wncs::sim::scenario::{Estimator, Scenario};
-use wncs::sim::tank::NEIGHBOURS;
 
-/// One node of the three-tank suite.
+/// One node of a tank suite.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Role {
     /// The TDMA master.
     Clock,
     /// Tank `i` (0-based) with its level sensor.
     Tank(usize),
-    /// Pump `i` (0-based).
+    /// Pump `p` (0-based, in input order: `u_p`; for the three-tank pump `p` feeds tank
+    /// `p`).
     Pump(usize),
     /// The network gateway that applies the scheduler model (3.23) to the sensors'
     /// samples and relays the MCU's commands to the pumps.
@@ -46,25 +46,6 @@ impl Role {
             Role::Cs(i) => format!("cs{}", i + 1),
             Role::Supervisor => "supervisor".into(),
             Role::Injector => "fault_injector".into(),
-        }
-    }
-
-    /// The role of a node name.
-    pub fn parse(name: &str) -> Option<Role> {
-        let index = |prefix: &str, n: usize| -> Option<usize> {
-            let i: usize = name.strip_prefix(prefix)?.parse().ok()?;
-            (1..=n).contains(&i).then(|| i - 1)
-        };
-        match name {
-            "clock" => Some(Role::Clock),
-            "coordinator1" => Some(Role::Coordinator),
-            "mcu" => Some(Role::Mcu),
-            "supervisor" => Some(Role::Supervisor),
-            "fault_injector" => Some(Role::Injector),
-            _ => index("tank", 3)
-                .map(Role::Tank)
-                .or_else(|| index("pump", 2).map(Role::Pump))
-                .or_else(|| index("cs", 3).map(Role::Cs)),
         }
     }
 }
@@ -144,15 +125,17 @@ pub struct Suite {
 }
 
 impl Suite {
-    /// The suite of `scenario` for `periods` periods: centralized (coordinator, MCU) or,
-    /// for the decentralized observer, one control station per tank.
+    /// The suite of `scenario` for `periods` periods: a node per tank and per pump, and
+    /// centralized (coordinator, MCU) or, for the decentralized observer, one control
+    /// station per tank.
     pub fn new(mut scenario: Scenario, mode: Mode, periods: u64) -> Self {
         scenario.periods = periods;
+        let (tanks, pumps) = (scenario.tanks.tanks(), scenario.tanks.pumps());
         let mut roles = vec![Role::Clock];
-        roles.extend((0..3).map(Role::Tank));
-        roles.extend((0..2).map(Role::Pump));
+        roles.extend((0..tanks).map(Role::Tank));
+        roles.extend((0..pumps).map(Role::Pump));
         if matches!(scenario.estimator, Estimator::Observer(_)) {
-            roles.extend((0..3).map(Role::Cs));
+            roles.extend((0..tanks).map(Role::Cs));
         } else {
             roles.extend([Role::Coordinator, Role::Mcu]);
         }
@@ -201,6 +184,21 @@ impl Suite {
         data && self.readers(name) > 0
     }
 
+    /// The node called `name`, if the suite has one.
+    pub fn role(&self, name: &str) -> Option<Role> {
+        self.roles.iter().copied().find(|r| r.name() == name)
+    }
+
+    /// Number of tanks.
+    pub fn tanks(&self) -> usize {
+        self.scenario.tanks.tanks()
+    }
+
+    /// The pump that feeds tank `i`, if it has one.
+    pub fn pump_of(&self, i: usize) -> Option<usize> {
+        self.scenario.tanks.network.pump_of(i)
+    }
+
     /// Whether this is the decentralized suite (control stations, no MCU).
     pub fn decentralized(&self) -> bool {
         self.roles.iter().any(|r| matches!(r, Role::Cs(_)))
@@ -210,7 +208,7 @@ impl Suite {
     /// fault channels they estimate (`/fe/mcu/estimate`, or `/fe/cs{i}/estimate`).
     pub fn estimators(&self) -> Vec<(String, String)> {
         if self.decentralized() {
-            (0..3).map(|i| (Role::Cs(i).name(), topic::cs_estimate(i))).collect()
+            (0..self.tanks()).map(|i| (Role::Cs(i).name(), topic::cs_estimate(i))).collect()
         } else {
             vec![(Role::Mcu.name(), topic::ESTIMATE.into())]
         }
@@ -220,7 +218,7 @@ impl Suite {
     /// inputs) or each pump's own.
     pub fn command_topics(&self) -> Vec<String> {
         if self.decentralized() {
-            (0..2).map(topic::pump_command).collect()
+            (0..self.scenario.tanks.pumps()).map(topic::pump_command).collect()
         } else {
             vec![topic::COMMAND.into()]
         }
@@ -251,28 +249,27 @@ impl Suite {
         match role {
             Role::Clock => vec![topic::ACK.into()],
             Role::Tank(i) => {
-                let mut t: Vec<String> = NEIGHBOURS[i].iter().map(|&n| topic::coupling(n)).collect();
-                if i < 2 {
-                    t.push(topic::flow(i));
-                }
+                let mut t: Vec<String> =
+                    self.scenario.tanks.network.neighbours(i).into_iter().map(topic::coupling).collect();
+                t.extend(self.pump_of(i).map(topic::flow));
                 t
             }
             Role::Pump(i) => vec![topic::pump_command(i)],
             Role::Coordinator => {
-                let mut t: Vec<String> = (0..3).map(topic::level).collect();
+                let mut t: Vec<String> = (0..self.tanks()).map(topic::level).collect();
                 t.push(topic::COMMAND.into());
                 t
             }
             Role::Mcu => vec![topic::MEASUREMENTS.into()],
             Role::Cs(i) => {
                 let mut t = vec![topic::level(i)];
-                t.extend((0..3).filter(|&l| l != i).map(topic::cs_state));
+                t.extend((0..self.tanks()).filter(|&l| l != i).map(topic::cs_state));
                 t
             }
             Role::Supervisor => {
                 let mut t: Vec<String> = self.estimators().into_iter().map(|(_, t)| t).collect();
                 t.extend(self.command_topics());
-                t.extend((0..3).map(topic::level));
+                t.extend((0..self.tanks()).map(topic::level));
                 if self.roles.contains(&Role::Injector) {
                     t.push(topic::INJECTION_EVENTS.into());
                 }
@@ -314,7 +311,8 @@ impl Suite {
     pub fn class(&self, topic: &str) -> TopicClass {
         let schedule = &self.scenario.model.schedule;
         let t_cyc_of = |i: usize| schedule.subsystems.get(i).map_or(schedule.t_period, |s| s.t_cyc);
-        let tank = |name: &str| -> Option<usize> { name.strip_prefix("/tank")?.get(..1)?.parse::<usize>().ok() };
+        let tank =
+            |name: &str| -> Option<usize> { name.strip_prefix("/tank")?.split('/').next()?.parse::<usize>().ok() };
         let topic = topic.strip_suffix("_raw").unwrap_or(topic);
         match topic {
             topic::ALARM | topic::INJECTION_EVENTS => TopicClass::Alarm,
@@ -350,7 +348,8 @@ mod tests {
         let d = suite("decentralized_short.yaml");
         let names: Vec<String> = d.roles().iter().map(Role::name).collect();
         assert_eq!(names, ["clock", "tank1", "tank2", "tank3", "pump1", "pump2", "cs1", "cs2", "cs3", "supervisor"]);
-        assert!(d.roles().iter().all(|r| Role::parse(&r.name()) == Some(*r)));
+        assert!(d.roles().iter().all(|r| d.role(&r.name()) == Some(*r)));
+        assert_eq!(d.role("tank4"), None);
         assert_eq!(d.subscriptions(Role::Cs(1)), ["/tank2/level", "/cs1/state", "/cs3/state"]);
         assert_eq!(d.readers("/cs1/state"), 2);
         assert_eq!(d.readers("/fe/cs3/estimate"), 1);

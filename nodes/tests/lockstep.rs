@@ -37,7 +37,7 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
             worst = worst.max((row[col(&format!("fhat_{name}"))] - trace.f_hat[step][c]).abs());
             assert_eq!(row[col(&format!("f_{name}"))], trace.f_true[step][c]);
         }
-        assert_eq!([row[col("u1")], row[col("u2")]], trace.flows[step], "step {step}");
+        assert_eq!(vec![row[col("u1")], row[col("u2")]], trace.flows[step], "step {step}");
     }
     eprintln!("{scenario} {extra:?}: {} steps, largest estimate difference {worst:e}", rows.len());
     if extra.contains(&"--intra-process") {
@@ -189,4 +189,14 @@ fn realtime_priority_reaches_every_thread() {
 #[test]
 fn realtime_intra_process_runs_and_reports_its_transport() {
     realtime_runs_and_reports(&["--intra-process"], "intra-process", None);
+}
+
+/// The six-tank chain's suite (tank1..6, pumps on tanks 1 and 6, each tank exchanging
+/// levels with its chain neighbours), composed: the suite follows the plant, and every
+/// estimate and command is the in-process run's, bit for bit.
+#[test]
+fn the_chain_suite_reproduces_simulate() {
+    let trace = lockstep_equals_simulate("chain_short_launch.yaml", "chain_short.yaml", &["--composed"]);
+    assert_eq!(trace.channels.len(), 6);
+    assert!(trace.flows.iter().all(|u| u.len() == 2));
 }

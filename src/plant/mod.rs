@@ -1,5 +1,6 @@
-//! Plants: coupled LTI sub-systems (3.6), the three-tank benchmark (3.17)-(3.18) and its
-//! generalisation to a chain of N tanks ([`chain`]).
+//! Plants: coupled LTI sub-systems (3.6), the three-tank benchmark (3.17)-(3.18), its
+//! generalisation to a chain of N tanks ([`chain`]) and the Torricelli physics both run in
+//! the simulator ([`tanks`]).
 //!
 //! A [`CoupledPlant`] is the continuous-time description every later step starts from:
 //!
@@ -14,6 +15,7 @@
 //! Units are SI, time in seconds.
 
 pub mod chain;
+pub mod tanks;
 pub mod three_tank;
 
 use nalgebra::{DMatrix, DVector};

@@ -301,14 +301,16 @@ pub fn write_plots(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError>
     let levels = Panel {
         title: "Water levels".into(),
         y_label: "level (cm)",
-        series: (0..3)
-            .map(|k| (format!("tank {}", k + 1), COLORS[k], series(&|i| trace.levels[i][k] * 100.0)))
+        series: (0..trace.levels.first().map_or(0, Vec::len))
+            .map(|k| (format!("tank {}", k + 1), COLORS[k % COLORS.len()], series(&|i| trace.levels[i][k] * 100.0)))
             .collect(),
     };
     let flows = Panel {
         title: "Pump flows".into(),
         y_label: "flow (cm³/s)",
-        series: (0..2).map(|k| (format!("pump {}", k + 1), COLORS[k], series(&|i| trace.flows[i][k] * 1e6))).collect(),
+        series: (0..trace.flows.first().map_or(0, Vec::len))
+            .map(|k| (format!("pump {}", k + 1), COLORS[k % COLORS.len()], series(&|i| trace.flows[i][k] * 1e6)))
+            .collect(),
     };
     let faults: Vec<Panel> = trace
         .channels
@@ -357,8 +359,8 @@ mod tests {
             t: (0..n).map(|i| i as f64 * 0.1).collect(),
             k: (0..n as u64).collect(),
             j: vec![0; n],
-            levels: (0..n).map(|i| [0.3, 0.2, 0.25 + 1e-4 * i as f64]).collect(),
-            flows: vec![[2e-5, 5e-5]; n],
+            levels: (0..n).map(|i| vec![0.3, 0.2, 0.25 + 1e-4 * i as f64]).collect(),
+            flows: vec![vec![2e-5, 5e-5]; n],
             f_true: (0..n).map(|i| vec![if i > 200 { 0.07 } else { 0.0 }, 0.0]).collect(),
             f_hat: (0..n).map(|i| vec![if i > 210 { 0.069 } else { 0.001 }, 1e-7]).collect(),
             fresh: vec![vec![true, true]; n],

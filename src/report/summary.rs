@@ -303,7 +303,8 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
             Horizon::Continuous => "continuous",
             Horizon::ResetPerPeriod => "reset_per_period",
         }),
-        linearised_at: match s.params.linearise_at {
+        // A tank chain is linearised at its operating point.
+        linearised_at: match s.three_tank.as_ref().map_or(LinearisationPoint::OperatingPoint, |p| p.linearise_at) {
             LinearisationPoint::OperatingPoint => "operating_point",
             LinearisationPoint::Equilibrium => "equilibrium",
         },
@@ -334,22 +335,30 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
     }
 }
 
-/// Writes `trace.csv`: one row per estimator step with time, levels, flows, and per
-/// fault channel the injected value and the estimate (physical units).
+/// Writes `trace.csv`: one row per estimator step with time, the levels `x1..xN`, the
+/// pump flows `u1..uP` (as many as the first step has), and per fault channel the
+/// injected value and the estimate (physical units).
 ///
 /// # Errors
 /// I/O errors of the writer.
 pub fn write_trace(trace: &Trace, out: impl Write) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(out);
-    write!(w, "t,k,j,x1,x2,x3,u1,u2")?;
+    write!(w, "t,k,j")?;
+    for (prefix, n) in [("x", trace.levels.first().map_or(0, Vec::len)), ("u", trace.flows.first().map_or(0, Vec::len))]
+    {
+        for i in 1..=n {
+            write!(w, ",{prefix}{i}")?;
+        }
+    }
     for c in &trace.channels {
         write!(w, ",f_{c},fhat_{c}")?;
     }
     writeln!(w)?;
     for i in 0..trace.t.len() {
-        let x = trace.levels[i];
-        let u = trace.flows[i];
-        write!(w, "{},{},{},{},{},{},{},{}", trace.t[i], trace.k[i], trace.j[i], x[0], x[1], x[2], u[0], u[1])?;
+        write!(w, "{},{},{}", trace.t[i], trace.k[i], trace.j[i])?;
+        for v in trace.levels[i].iter().chain(&trace.flows[i]) {
+            write!(w, ",{v}")?;
+        }
         for c in 0..trace.channels.len() {
             write!(w, ",{},{}", trace.f_true[i][c], trace.f_hat[i][c])?;
         }

@@ -56,20 +56,17 @@ impl Pi {
         Pi { settings, setpoint, u_max, integrator: u0, dt }
     }
 
-    /// The loops of tanks 1 and 2 of a scenario: set points from the operating point, the
-    /// pump limits, integrators at the flows that hold the set points, one update per period.
-    pub fn of_scenario(s: &super::scenario::Scenario) -> [Pi; 2] {
-        let u_hold = s.initial_command();
-        let loop_of = |i: usize| {
-            Pi::new(
-                s.controller,
-                s.params.operating_point[i],
-                s.params.pump_max[i],
-                u_hold[i],
-                s.model.schedule.t_period,
-            )
-        };
-        [loop_of(0), loop_of(1)]
+    /// The loops of a scenario, one per pump (for the three-tank: of tanks 1 and 2): set
+    /// points from the operating point, the pump limits, integrators at the flows in force at
+    /// the start, one update per period.
+    pub fn of_scenario(s: &super::scenario::Scenario) -> Vec<Pi> {
+        let t = &s.tanks;
+        (0..t.pumps())
+            .map(|p| {
+                let max = t.network.pumps[p].max;
+                Pi::new(s.controller, t.setpoints[p], max, t.rest_flows[p], s.model.schedule.t_period)
+            })
+            .collect()
     }
 
     /// One update from the measured level; returns the saturated command (m^3/s).

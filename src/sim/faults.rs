@@ -1,23 +1,26 @@
 //! Faults of a scenario, in physical units: a sensor fault adds metres to a level
 //! measurement ((6.1)), an actuator fault adds m^3/s to a pump's flow ((6.12)).
 
+use crate::plant::tanks::TankNetwork;
+
 /// Where a fault acts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FaultTarget {
     /// The level sensor of tank `i` (0-based): channel `tank{i+1}.sensor`.
     Sensor(usize),
-    /// The pump of tank `i` (0 or 1): channel `tank{i+1}.actuator`.
+    /// The pump of tank `i` (0-based; a tank with a pump): channel `tank{i+1}.actuator`.
     Actuator(usize),
 }
 
 impl FaultTarget {
-    /// Parses `tank1.sensor`, `tank2.actuator`, ...
-    pub fn parse(channel: &str) -> Option<FaultTarget> {
+    /// Parses `tank1.sensor`, `tank2.actuator`, ... of a tank of `network` (an actuator
+    /// only on a tank with a pump).
+    pub fn parse(channel: &str, network: &TankNetwork) -> Option<FaultTarget> {
         let (tank, kind) = channel.split_once('.')?;
-        let i: usize = tank.strip_prefix("tank")?.parse().ok()?;
-        match (kind, i) {
-            ("sensor", 1..=3) => Some(FaultTarget::Sensor(i - 1)),
-            ("actuator", 1..=2) => Some(FaultTarget::Actuator(i - 1)),
+        let i = tank.strip_prefix("tank")?.parse::<usize>().ok()?.checked_sub(1)?;
+        match kind {
+            "sensor" if i < network.tanks => Some(FaultTarget::Sensor(i)),
+            "actuator" if network.pump_of(i).is_some() => Some(FaultTarget::Actuator(i)),
             _ => None,
         }
     }
@@ -105,8 +108,15 @@ mod tests {
         let i = f(Shape::Intermittent { on: 2, off: 3 });
         let pattern: Vec<f64> = (10..=16).map(|k| i.at(k)).collect();
         assert_eq!(pattern, [2.0, 2.0, 0.0, 0.0, 0.0, 2.0, 2.0]);
-        assert_eq!(FaultTarget::parse("tank2.actuator"), Some(FaultTarget::Actuator(1)));
-        assert_eq!(FaultTarget::parse("tank3.actuator"), None);
-        assert_eq!(FaultTarget::parse("pump1"), None);
+        let three = crate::plant::three_tank::ThreeTankParams::default().tank_plant().network;
+        assert_eq!(FaultTarget::parse("tank3.sensor", &three), Some(FaultTarget::Sensor(2)));
+        assert_eq!(FaultTarget::parse("tank4.sensor", &three), None);
+        assert_eq!(FaultTarget::parse("tank0.sensor", &three), None);
+        assert_eq!(FaultTarget::parse("tank2.actuator", &three), Some(FaultTarget::Actuator(1)));
+        assert_eq!(FaultTarget::parse("tank3.actuator", &three), None);
+        assert_eq!(FaultTarget::parse("pump1", &three), None);
+        let chain = crate::plant::chain::TankChainParams::new(5).tank_plant().network;
+        assert_eq!(FaultTarget::parse("tank5.actuator", &chain), Some(FaultTarget::Actuator(4)));
+        assert_eq!(FaultTarget::parse("tank2.actuator", &chain), None);
     }
 }

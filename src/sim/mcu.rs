@@ -20,6 +20,7 @@ use crate::estimate::krein::{algorithm1_model, KreinFilter, KreinModel, KreinSet
 use crate::estimate::krein_augmented::augmented_model;
 use crate::model::Model;
 use crate::periodic::lifting::entry_offsets;
+use crate::plant::three_tank::ThreeTankParams;
 use crate::schedule::scheduler::Delivered;
 use nalgebra::{DMatrix, DVector};
 
@@ -44,14 +45,14 @@ pub fn estimator(s: &Scenario, e: &EstimatorConfig) -> (KreinFilter, Vec<f64>) {
     for i in n_bar..n {
         pi0[(i, i)] = e.pi0_fault;
     }
-    let lin = s.params.linearise();
-    let levels = e.initial_levels.unwrap_or(s.initial_levels);
+    let x_lin = &s.tanks.x_lin;
+    let levels = e.initial_levels.as_ref().unwrap_or(&s.initial_levels);
     let mut z0 = DVector::zeros(n);
     for (p, entry) in s.model.lifted.layout[0].iter().enumerate() {
-        z0[p] = levels[entry.subsystem] - lin.x[entry.subsystem];
+        z0[p] = levels[entry.subsystem] - x_lin[entry.subsystem];
     }
     let settings = KreinSettings { gamma: e.gamma, pi0, z0, horizon: e.horizon };
-    (KreinFilter::new(model, settings), s.params.fault_scales())
+    (KreinFilter::new(model, settings), s.tanks.fault_scales.clone())
 }
 
 /// What one MCU step produces.
@@ -65,8 +66,8 @@ pub struct McuStep {
     pub gamma_used: f64,
     /// Violations of (4.26) at this step.
     pub violations: Vec<Violation>,
-    /// At unit 0: the command for the next period (m^3/s).
-    pub command: Option<[f64; 2]>,
+    /// At unit 0: the command for the next period (m^3/s, per pump).
+    pub command: Option<Vec<f64>>,
 }
 
 /// The MCU's re-linearisation ([`Relineariser`]) and where its filter keeps the levels.
@@ -79,19 +80,19 @@ struct Relinearisation {
 }
 
 impl Relinearisation {
-    fn new(s: &Scenario, e: &EstimatorConfig, threshold: f64) -> Self {
+    fn new(s: &Scenario, params: &ThreeTankParams, e: &EstimatorConfig, threshold: f64) -> Self {
         let layout = &s.model.lifted.layout[0];
         let (offsets, _) = entry_offsets(layout, |i| s.model.plant.subsystems()[i].n());
         let current = std::array::from_fn(|i| {
             let p = layout.iter().position(|b| b.subsystem == i && b.unit == 0 && !b.previous_period);
             offsets[p.expect("every sub-system is sampled at unit 0 (Definition 1)")]
         });
-        Relinearisation { rule: Relineariser::new(s, threshold), current, config: e.clone() }
+        Relinearisation { rule: Relineariser::new(params, &s.model, threshold), current, config: e.clone() }
     }
 
     /// At the start of a period: gives `filter` the model at the estimated levels
     /// `x_lin + x̂(k, 0)` if the rule says so.
-    fn update(&mut self, filter: &mut KreinFilter, x_lin: [f64; 3]) {
+    fn update(&mut self, filter: &mut KreinFilter, x_lin: &[f64]) {
         let est: [f64; 3] = std::array::from_fn(|i| x_lin[i] + filter.state_entry(self.current[i]));
         if let Some(model) = self.rule.propose(est) {
             filter.swap_model(krein_model(&model, &self.config));
@@ -106,34 +107,43 @@ pub struct Mcu {
     filter: KreinFilter,
     scales: Vec<f64>,
     delivered: Vec<Vec<Delivered>>,
-    x_lin: [f64; 3],
-    u_lin: [f64; 2],
-    pi: [Pi; 2],
-    in_force: [f64; 2],
-    pending: Option<[f64; 2]>,
-    last_measured: [f64; 2],
+    x_lin: Vec<f64>,
+    u_lin: Vec<f64>,
+    /// The tank each pump feeds, in input order.
+    pump_tanks: Vec<usize>,
+    pi: Vec<Pi>,
+    in_force: Vec<f64>,
+    pending: Option<Vec<f64>>,
+    /// Per pump: its tank's last level delivered on time (m).
+    last_measured: Vec<f64>,
+    /// `u(k, j) - u*`, the filter's known input.
+    u_dev: DVector<f64>,
     relinearisation: Option<Box<Relinearisation>>,
 }
 
 impl Mcu {
     /// The MCU running estimator `e` of a scenario; the pumps start at the flows that hold
-    /// the set points, and so does the PI's integrator.
+    /// the set points, and so does the PI's integrator. (Re-linearisation needs the
+    /// three-tank; the scenario loader refuses it for other plants.)
     pub fn new(s: &Scenario, e: &EstimatorConfig) -> Self {
         let (filter, scales) = estimator(s, e);
-        let lin = s.params.linearise();
-        let setpoint = [s.params.operating_point[0], s.params.operating_point[1]];
-        let u_hold = s.initial_command();
+        let t = &s.tanks;
         Mcu {
             filter,
             scales,
             delivered: s.model.scheduler.delivered.clone(),
-            x_lin: lin.x,
-            u_lin: lin.u,
+            x_lin: t.x_lin.clone(),
+            u_lin: t.u_lin.clone(),
+            pump_tanks: t.network.pumps.iter().map(|p| p.tank).collect(),
             pi: Pi::of_scenario(s),
-            in_force: u_hold,
+            in_force: s.initial_command().to_vec(),
             pending: None,
-            last_measured: setpoint,
-            relinearisation: e.relinearise.map(|t| Box::new(Relinearisation::new(s, e, t))),
+            last_measured: t.setpoints.clone(),
+            u_dev: DVector::zeros(t.pumps()),
+            relinearisation: e
+                .relinearise
+                .zip(s.three_tank.as_ref())
+                .map(|(d, params)| Box::new(Relinearisation::new(s, params, e, d))),
         }
     }
 
@@ -142,9 +152,10 @@ impl Mcu {
         self.relinearisation.as_ref().map(|r| r.rule.count())
     }
 
-    /// The command in force (the one applied at the start of the current period).
-    pub fn command_in_force(&self) -> [f64; 2] {
-        self.in_force
+    /// The command in force (the one applied at the start of the current period), per
+    /// pump.
+    pub fn command_in_force(&self) -> &[f64] {
+        &self.in_force
     }
 
     /// Unit `j` with the delivered rows `ys` of `y_s(k, j)` (`None`: lost).
@@ -154,7 +165,7 @@ impl Mcu {
                 self.in_force = next;
             }
             if let Some(r) = self.relinearisation.as_mut() {
-                r.update(&mut self.filter, self.x_lin);
+                r.update(&mut self.filter, &self.x_lin);
             }
         }
         let delivered = &self.delivered[j];
@@ -163,18 +174,21 @@ impl Mcu {
             .zip(delivered)
             .map(|(v, d)| v.map(|v| if d.lost { v } else { v - self.x_lin[d.subsystem] }))
             .collect();
-        let u_dev = DVector::from_vec(vec![self.in_force[0] - self.u_lin[0], self.in_force[1] - self.u_lin[1]]);
-        let out = self.filter.step(&ys_dev, &u_dev);
+        for (p, u) in self.u_dev.iter_mut().enumerate() {
+            *u = self.in_force[p] - self.u_lin[p];
+        }
+        let out = self.filter.step(&ys_dev, &self.u_dev);
         let command = (j == 0).then(|| {
             for (v, d) in ys.iter().zip(delivered) {
-                if let (Some(v), false, 0, true) = (v, d.lost, d.delay, d.subsystem < 2) {
+                let pump = self.pump_tanks.iter().position(|&t| t == d.subsystem);
+                if let (Some(v), false, 0, Some(p)) = (v, d.lost, d.delay, pump) {
                     if v.is_finite() {
-                        self.last_measured[d.subsystem] = *v;
+                        self.last_measured[p] = *v;
                     }
                 }
             }
-            let next = [self.pi[0].update(self.last_measured[0]), self.pi[1].update(self.last_measured[1])];
-            self.pending = Some(next);
+            let next: Vec<f64> = self.pi.iter_mut().zip(&self.last_measured).map(|(pi, &y)| pi.update(y)).collect();
+            self.pending = Some(next.clone());
             next
         });
         McuStep {

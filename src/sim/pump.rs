@@ -4,7 +4,7 @@
 
 use super::faults::{Fault, FaultTarget};
 
-/// Pump `i` feeding tank `i`.
+/// A pump and the faults of its channel.
 #[derive(Debug, Clone)]
 pub struct Pump {
     faults: Vec<Fault>,
@@ -13,10 +13,10 @@ pub struct Pump {
 }
 
 impl Pump {
-    /// Pump `index` (0-based) with initial command `command` and the faults of its channel
-    /// (others in `faults` are ignored).
-    pub fn new(index: usize, command: f64, faults: &[Fault]) -> Self {
-        Pump { faults: faults.iter().filter(|f| f.target == FaultTarget::Actuator(index)).cloned().collect(), command }
+    /// The pump of tank `tank` (0-based) with initial command `command` and the faults of
+    /// its channel `tank{tank+1}.actuator` (others in `faults` are ignored).
+    pub fn new(tank: usize, command: f64, faults: &[Fault]) -> Self {
+        Pump { faults: faults.iter().filter(|f| f.target == FaultTarget::Actuator(tank)).cloned().collect(), command }
     }
 
     /// The flow delivered in period `k` (m^3/s).

@@ -4,8 +4,8 @@
 //! point of its current model ([`ThreeTankParams::relinearised`]: the gains of the new point
 //! and its Taylor constant, in the coordinates of the first linearisation, so the estimator's
 //! state carries over). A point outside (3.18)'s flow directions keeps the current model.
+//! The three-tank only: the scenario loader refuses `relinearise` for a tank chain.
 
-use super::scenario::Scenario;
 use crate::model::Model;
 use crate::plant::three_tank::ThreeTankParams;
 
@@ -23,15 +23,10 @@ pub struct Relineariser {
 }
 
 impl Relineariser {
-    /// For the scenario's plant, starting from its own linearisation.
-    pub fn new(s: &Scenario, threshold: f64) -> Self {
-        Relineariser {
-            threshold,
-            at: s.params.linearise().at,
-            params: s.params.clone(),
-            model: s.model.clone(),
-            count: 0,
-        }
+    /// For the three-tank `params` of a scenario's `model`, starting from its own
+    /// linearisation.
+    pub fn new(params: &ThreeTankParams, model: &Model, threshold: f64) -> Self {
+        Relineariser { threshold, at: params.linearise().at, params: params.clone(), model: model.clone(), count: 0 }
     }
 
     /// The model linearised at `estimated` (m) if it has moved more than `δ` from the

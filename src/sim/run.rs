@@ -32,10 +32,10 @@ pub struct Trace {
     pub k: Vec<u64>,
     /// Unit `j`.
     pub j: Vec<usize>,
-    /// True levels at the sampling instant (m).
-    pub levels: Vec<[f64; 3]>,
-    /// Pump flows in force (m^3/s).
-    pub flows: Vec<[f64; 2]>,
+    /// True levels at the sampling instant (m, per tank).
+    pub levels: Vec<Vec<f64>>,
+    /// Pump flows in force (m^3/s, per pump).
+    pub flows: Vec<Vec<f64>>,
     /// Injected fault per estimator channel, physical units.
     pub f_true: Vec<Vec<f64>>,
     /// Fault estimate per channel, physical units (last value where not fresh).
@@ -57,8 +57,15 @@ pub struct Trace {
 /// The estimation and control side of the loop: the centralized MCU behind its
 /// coordinator's network, or the decentralized CSs, each on its own sensor.
 enum Control {
-    Centralized { network: Box<Network>, mcu: Box<Mcu> },
-    Decentralized { stations: Vec<Station> },
+    Centralized {
+        network: Box<Network>,
+        mcu: Box<Mcu>,
+    },
+    /// The stations, and the tank each pump feeds (in input order).
+    Decentralized {
+        stations: Vec<Station>,
+        pump_tanks: Vec<usize>,
+    },
 }
 
 /// What the control side did at one unit.
@@ -67,7 +74,7 @@ struct UnitStep {
     fresh: Vec<bool>,
     violations: Vec<Violation>,
     gamma_used: f64,
-    command: Option<[f64; 2]>,
+    command: Option<Vec<f64>>,
 }
 
 impl Control {
@@ -79,6 +86,7 @@ impl Control {
             // The loader took the gains from the scenario's own design, so they fit it.
             Estimator::Observer(o) => Control::Decentralized {
                 stations: Station::all(s, o).expect("a loaded scenario's gains fit its design"),
+                pump_tanks: s.tanks.network.pumps.iter().map(|p| p.tank).collect(),
             },
         }
     }
@@ -97,17 +105,15 @@ impl Control {
                     command: step.command,
                 }
             }
-            Control::Decentralized { stations } => {
+            Control::Decentralized { stations, pump_tanks } => {
                 let own = |i: usize| updated.iter().position(|&l| l == i).map(|p| y[p]);
-                let mut command = [None; 2];
+                let mut by_tank = vec![None; stations.len()];
                 let sent: Vec<Vec<Broadcast>> = stations
                     .iter_mut()
                     .enumerate()
                     .map(|(i, cs)| {
                         let (c, b) = cs.measure(j, own(i));
-                        if let Some(slot) = command.get_mut(i) {
-                            *slot = c;
-                        }
+                        by_tank[i] = c;
                         b
                     })
                     .collect();
@@ -119,20 +125,17 @@ impl Control {
                     fresh.extend(std::iter::repeat_n(step.fresh, step.f_hat.len()));
                     f_hat.extend(step.f_hat);
                 }
-                let command = match command {
-                    [Some(a), Some(b)] => Some([a, b]),
-                    _ => None,
-                };
+                let command = pump_tanks.iter().map(|&t| by_tank[t]).collect();
                 UnitStep { f_hat, fresh, violations: Vec::new(), gamma_used: f64::NAN, command }
             }
         }
     }
 
-    fn command_in_force(&self) -> [f64; 2] {
+    fn command_in_force(&self) -> Vec<f64> {
         match self {
-            Control::Centralized { mcu, .. } => mcu.command_in_force(),
-            Control::Decentralized { stations, .. } => {
-                std::array::from_fn(|i| stations[i].command_in_force().unwrap_or(0.0))
+            Control::Centralized { mcu, .. } => mcu.command_in_force().to_vec(),
+            Control::Decentralized { stations, pump_tanks } => {
+                pump_tanks.iter().map(|&t| stations[t].command_in_force().unwrap_or(0.0)).collect()
             }
         }
     }
@@ -140,7 +143,7 @@ impl Control {
     fn relinearisations(&self) -> Option<u64> {
         match self {
             Control::Centralized { mcu, .. } => mcu.relinearisations(),
-            Control::Decentralized { stations } => {
+            Control::Decentralized { stations, .. } => {
                 stations.iter().filter_map(Station::relinearisations).reduce(|a, b| a + b)
             }
         }
@@ -149,7 +152,7 @@ impl Control {
     fn network(&self) -> NetworkStats {
         match self {
             Control::Centralized { network, .. } => network.stats,
-            Control::Decentralized { stations } => {
+            Control::Decentralized { stations, .. } => {
                 stations.iter().map(Station::network).fold(NetworkStats::default(), |a, b| NetworkStats {
                     delivered: a.delivered + b.delivered,
                     random_losses: a.random_losses + b.random_losses,
@@ -168,7 +171,10 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
     let mut control = Control::of_scenario(s);
     let mut tanks = Tank::all(s);
     let u0 = s.initial_command();
-    let mut pumps = [Pump::new(0, u0[0], &s.faults), Pump::new(1, u0[1], &s.faults)];
+    let mut pumps: Vec<Pump> =
+        s.tanks.network.pumps.iter().zip(u0).map(|(p, &u)| Pump::new(p.tank, u, &s.faults)).collect();
+    // Every slot: the levels each tank holds for its neighbours, and the inflow of each.
+    let (mut held, mut inflow) = (levels(&tanks), vec![0.0; tanks.len()]);
     let true_channel = |c: &str, k: u64| -> f64 { s.faults.iter().filter(|f| f.channel == c).map(|f| f.at(k)).sum() };
     let steps = s.periods as usize * theta;
     let mut trace =
@@ -200,15 +206,20 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
                 trace.fresh.push(step.fresh);
                 unit += 1;
             }
-            let flows = [pumps[0].flow(k), pumps[1].flow(k)];
-            let held = levels(&tanks);
-            for (i, tank) in tanks.iter_mut().enumerate() {
-                tank.step(dt, held, flows.get(i).copied().unwrap_or(0.0));
+            for (pump, spec) in pumps.iter().zip(&s.tanks.network.pumps) {
+                inflow[spec.tank] = pump.flow(k);
+            }
+            for (h, tank) in held.iter_mut().zip(&tanks) {
+                *h = tank.level;
+            }
+            for (tank, &q) in tanks.iter_mut().zip(&inflow) {
+                tank.step(dt, &mut held, q);
             }
         }
         if let Some(c) = issued {
-            pumps[0].command = c[0];
-            pumps[1].command = c[1];
+            for (pump, c) in pumps.iter_mut().zip(c) {
+                pump.command = c;
+            }
         }
         if k % 500 == 499 {
             progress(k + 1);

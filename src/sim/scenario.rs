@@ -16,6 +16,7 @@ use crate::estimate::krein::Horizon;
 use crate::estimate::krein_augmented::FaultModel;
 use crate::model::Model;
 use crate::params::{load_model, read_yaml, InputError, PlantDescription};
+use crate::plant::tanks::TankPlant;
 use crate::plant::three_tank::ThreeTankParams;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -33,10 +34,11 @@ pub enum EstimatorKind {
 }
 
 impl Scenario {
-    /// The pump flows in force at the start: those that hold the tanks at the equilibrium
-    /// of the set points (the PI's integrators start there too).
-    pub fn initial_command(&self) -> [f64; 2] {
-        self.params.holding_flows(self.params.equilibrium())
+    /// The pump flows in force at the start, per pump ([`TankPlant::rest_flows`]: for
+    /// the three-tank those that hold the tanks at the equilibrium of the set points); the
+    /// PI's integrators start there too.
+    pub fn initial_command(&self) -> &[f64] {
+        &self.tanks.rest_flows
     }
 }
 
@@ -70,8 +72,8 @@ pub struct ObserverConfig {
     /// Where the gains come from: the design's method (`reformulated`, `literal`,
     /// `printed`), or `printed` when the command line asked for the thesis's gains.
     pub method: &'static str,
-    /// Levels of the initial estimate (m); `None`: the run's initial levels.
-    pub initial_levels: Option<[f64; 3]>,
+    /// Levels of the initial estimate (m, per tank); `None`: the run's initial levels.
+    pub initial_levels: Option<Vec<f64>>,
     /// `δ` (m): each CS re-linearises its observer's model at its estimated levels when
     /// they have moved more than `δ` ([`crate::sim::station`]); `None`: one model.
     pub relinearise: Option<f64>,
@@ -120,8 +122,8 @@ pub struct EstimatorConfig {
     pub pi0_fault: f64,
     /// Fault model (augmented only).
     pub fault: FaultModel,
-    /// Levels of the initial estimate (m); `None`: the run's initial levels.
-    pub initial_levels: Option<[f64; 3]>,
+    /// Levels of the initial estimate (m, per tank); `None`: the run's initial levels.
+    pub initial_levels: Option<Vec<f64>>,
     /// Weight `σ_d` of the process disturbance in the estimator's model (1: the thesis).
     pub process_weight: f64,
     /// Weight `σ_v` of the measurement noise in the estimator's model (1: the thesis).
@@ -159,16 +161,19 @@ pub struct Scenario {
     pub name: String,
     /// The scenario file.
     pub file: PathBuf,
-    /// The three-tank.
-    pub params: ThreeTankParams,
+    /// The tanks, their pumps and the linearisation point.
+    pub tanks: TankPlant,
+    /// The three-tank's parameters (`None` for a tank chain): what re-linearisation
+    /// needs.
+    pub three_tank: Option<ThreeTankParams>,
     /// Models of Chapter 3 under the scenario's schedule.
     pub model: Model,
     /// Periods to run.
     pub periods: u64,
     /// Physics of the tanks.
     pub plant_kind: PlantKind,
-    /// Initial levels (m).
-    pub initial_levels: [f64; 3],
+    /// Initial levels (m, per tank).
+    pub initial_levels: Vec<f64>,
     /// PI settings.
     pub controller: PiSettings,
     /// Estimator.
@@ -204,7 +209,7 @@ struct Spec {
     #[serde(default)]
     plant_model: PlantModel,
     #[serde(default)]
-    initial_levels: Option<[f64; 3]>,
+    initial_levels: Option<Vec<f64>>,
     #[serde(default)]
     warmup_s: f64,
     #[serde(default)]
@@ -218,7 +223,7 @@ struct Spec {
     #[serde(default)]
     observer: Option<ObserverSpec>,
     #[serde(default)]
-    estimator_initial_levels: Option<[f64; 3]>,
+    estimator_initial_levels: Option<Vec<f64>>,
     #[serde(default)]
     noise: Option<NoiseSpec>,
     #[serde(default)]
@@ -353,7 +358,7 @@ fn centralized(
     path: &Path,
     kind: EstimatorKind,
     e: Option<&EstimatorSpec>,
-    initial_levels: Option<[f64; 3]>,
+    initial_levels: Option<Vec<f64>>,
 ) -> Result<EstimatorConfig, InputError> {
     let block = kind.name();
     let e = e.ok_or_else(|| {
@@ -394,7 +399,7 @@ fn observer(
     path: &Path,
     (plant_file, schedule_file): (&Path, Option<&Path>),
     printed_gains: bool,
-    initial_levels: Option<[f64; 3]>,
+    initial_levels: Option<Vec<f64>>,
     spec: Option<&ObserverSpec>,
 ) -> Result<ObserverConfig, InputError> {
     let relinearise = spec.and_then(|o| o.relinearise);
@@ -435,32 +440,49 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
     let plant_file = dir.join(&s.plant);
     let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
     let (description, model) = load_model(&plant_file, schedule_file.as_deref())?;
-    let PlantDescription::ThreeTank(params) = description else {
-        return Err(InputError::new(path, "scenario.plant", "the simulator runs the three-tank (`kind: three_tank`)"));
+    let (tanks, three_tank) = match &description {
+        PlantDescription::ThreeTank(p) => (p.tank_plant(), Some(p.clone())),
+        PlantDescription::TankChain(c) => (c.tank_plant(), None),
+        PlantDescription::CoupledLti(_) => {
+            return Err(InputError::new(
+                path,
+                "scenario.plant",
+                "the simulator runs tanks (`kind: three_tank` or `kind: tank_chain`), not a `coupled_lti` plant",
+            ))
+        }
     };
     check(path, "scenario.periods", s.periods > 0, "must be at least 1")?;
     let kind = overrides.estimator.unwrap_or(s.estimator);
     let estimator = match kind {
         EstimatorKind::Krein => {
-            Estimator::Krein(centralized(path, kind, s.krein.as_ref(), s.estimator_initial_levels)?)
+            Estimator::Krein(centralized(path, kind, s.krein.as_ref(), s.estimator_initial_levels.clone())?)
         }
         EstimatorKind::KreinAugmented => {
-            Estimator::Krein(centralized(path, kind, s.krein_augmented.as_ref(), s.estimator_initial_levels)?)
+            Estimator::Krein(centralized(path, kind, s.krein_augmented.as_ref(), s.estimator_initial_levels.clone())?)
         }
         EstimatorKind::Observer => Estimator::Observer(Box::new(observer(
             path,
             (&plant_file, schedule_file.as_deref()),
             overrides.printed_gains,
-            s.estimator_initial_levels,
+            s.estimator_initial_levels.clone(),
             s.observer.as_ref(),
         )?)),
     };
-    let initial_levels = s.initial_levels.unwrap_or_else(|| params.equilibrium());
+    let relinearise = match &estimator {
+        Estimator::Krein(e) => e.relinearise.map(|_| format!("scenario.{}.relinearise", e.kind.name())),
+        Estimator::Observer(o) => o.relinearise.map(|_| "scenario.observer.relinearise".to_string()),
+    };
+    if let (Some(field), None) = (relinearise, &three_tank) {
+        return Err(InputError::new(path, field, "re-linearisation is implemented for the three-tank only"));
+    }
+    let initial_levels = s.initial_levels.unwrap_or_else(|| tanks.rest_levels.clone());
     for (field, levels) in [
-        ("scenario.initial_levels", Some(initial_levels)),
-        ("scenario.estimator_initial_levels", s.estimator_initial_levels),
+        ("scenario.initial_levels", Some(&initial_levels)),
+        ("scenario.estimator_initial_levels", s.estimator_initial_levels.as_ref()),
     ] {
         if let Some(l) = levels {
+            let n = tanks.tanks();
+            check(path, field, l.len() == n, &format!("needs {n} levels, one per tank; got {}", l.len()))?;
             check(path, field, l.iter().all(|v| v.is_finite() && *v >= 0.0), "levels must be finite and >= 0")?;
         }
     }
@@ -482,11 +504,17 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
     let mut faults = Vec::with_capacity(s.faults.len());
     for (k, f) in s.faults.iter().enumerate() {
         let field = |name: &str| format!("scenario.faults[{k}].{name}");
-        let target = FaultTarget::parse(&f.channel).ok_or_else(|| {
+        let target = FaultTarget::parse(&f.channel, &tanks.network).ok_or_else(|| {
+            let pumped: Vec<String> = tanks.network.pumps.iter().map(|p| format!("tank{}", p.tank + 1)).collect();
             InputError::new(
                 path,
                 field("channel"),
-                format!("unknown channel `{}`; use tank1..3.sensor or tank1..2.actuator", f.channel),
+                format!(
+                    "unknown channel `{}`; use tank1..{}.sensor or {}.actuator (the tanks with a pump)",
+                    f.channel,
+                    tanks.tanks(),
+                    pumped.join("|")
+                ),
             )
         })?;
         check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
@@ -523,7 +551,8 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
     Ok(Scenario {
         name: s.name.unwrap_or_else(|| path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
         file: path.to_path_buf(),
-        params,
+        tanks,
+        three_tank,
         model,
         periods: s.periods,
         plant_kind: match s.plant_model {

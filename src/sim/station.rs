@@ -72,9 +72,9 @@ pub struct Station {
 struct StationRelinearisation {
     rule: Relineariser,
     /// The linearisation point `x*` (m) of the observer's coordinates.
-    x_lin: [f64; 3],
+    x_lin: Vec<f64>,
     /// The newest level deviation of every other tank this CS has heard.
-    known: [f64; 3],
+    known: Vec<f64>,
     residuals: Residuals,
     gains: Gains,
 }
@@ -84,7 +84,7 @@ impl StationRelinearisation {
     /// observer the model at the levels it estimates if the rule says so. A model the
     /// observer cannot take (its gain pattern no longer fits) is not adopted.
     fn update(&mut self, i: usize, observer: &mut StationObserver, received: &[Broadcast]) {
-        for l in (0..3).filter(|&l| l != i) {
+        for l in (0..self.known.len()).filter(|&l| l != i) {
             let newest = received
                 .iter()
                 .filter(|b| b.entry.subsystem == l)
@@ -119,24 +119,23 @@ impl Station {
     /// # Panics
     /// If `i` is not a sub-system of the plant.
     pub fn new(s: &Scenario, o: &ObserverConfig, i: usize) -> Result<Self, DesignError> {
-        let lin = s.params.linearise();
-        let levels = o.initial_levels.unwrap_or(s.initial_levels);
+        let x_lin = &s.tanks.x_lin;
+        let levels = o.initial_levels.as_ref().unwrap_or(&s.initial_levels);
         let layout = &s.model.lifted.layout[0];
-        let x0 = DVector::from_iterator(layout.len(), layout.iter().map(|e| levels[e.subsystem] - lin.x[e.subsystem]));
+        let x0 = DVector::from_iterator(layout.len(), layout.iter().map(|e| levels[e.subsystem] - x_lin[e.subsystem]));
         let fault = &o.design.model;
         let f0 = DVector::zeros(fault.af[0].ncols());
         let y_prev: Vec<DVector<f64>> = layout
             .iter()
             .filter(|e| e.subsystem == i && e.previous_period)
-            .map(|_| DVector::from_element(1, levels[i] - lin.x[i]))
+            .map(|_| DVector::from_element(1, levels[i] - x_lin[i]))
             .collect();
         let observer = StationObserver::new(&s.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)?;
         let plant = &s.model.plant;
         let channels = plant.offsets(|x| x.s());
-        let scales = s.params.fault_scales()[channels[i]..channels[i + 1]].to_vec();
+        let scales = s.tanks.fault_scales[channels[i]..channels[i + 1]].to_vec();
         let q = plant.offsets(|x| x.q());
-        let u0 = s.initial_command();
-        let has_pump = q[i + 1] > q[i];
+        let pump = s.tanks.network.pump_of(i);
         let m: Vec<usize> = plant.subsystems().iter().map(|x| x.m()).collect();
         let mut p = vec![0.0; m.len()];
         p[i] = s.random_loss.probability;
@@ -151,18 +150,18 @@ impl Station {
                 .collect(),
             observer,
             scales,
-            x_lin: lin.x[i],
+            x_lin: x_lin[i],
             u: DVector::zeros(q[plant.len()]),
-            pump: has_pump.then(|| (q[i], lin.u[i])),
-            pi: has_pump.then(|| Pi::of_scenario(s)[i].clone()),
-            in_force: has_pump.then(|| u0[i]),
+            pump: pump.map(|p| (q[i], s.tanks.u_lin[p])),
+            pi: pump.map(|p| Pi::of_scenario(s).swap_remove(p)),
+            in_force: pump.map(|p| s.initial_command()[p]),
             pending: None,
-            last_measured: s.params.operating_point[i],
-            relinearisation: o.relinearise.map(|t| {
+            last_measured: pump.map_or(levels[i], |p| s.tanks.setpoints[p]),
+            relinearisation: o.relinearise.zip(s.three_tank.as_ref()).map(|(t, params)| {
                 Box::new(StationRelinearisation {
-                    rule: Relineariser::new(s, t),
-                    x_lin: lin.x,
-                    known: std::array::from_fn(|l| levels[l] - lin.x[l]),
+                    rule: Relineariser::new(params, &s.model, t),
+                    x_lin: x_lin.clone(),
+                    known: levels.iter().zip(x_lin).map(|(l, x)| l - x).collect(),
                     residuals: fault.residuals,
                     gains: o.gains.gains.clone(),
                 })

@@ -1,21 +1,24 @@
-//! The physical three-tank as three co-simulated components, one per tank node.
+//! The physical tanks as co-simulated components, one per tank node.
 //!
 //! Tank `i` steps `S dx_i/dt = inflow_i - outflow_i(x_i, x_neighbours)` over one slot
-//! with RK4, its neighbours' levels held at their values at the start of the slot (what a
-//! tank node receives from its neighbours each slot). The step is at most one slot
-//! (1 ms); the levels change by micrometres per slot, so the one-slot coupling lag is far
-//! below the sensor noise.
+//! with RK4 ([`TankNetwork::rate`]), its neighbours' levels held at their values at the
+//! start of the slot (what a tank node receives from its neighbours each slot). The step
+//! is at most one slot (1 ms); the levels change by micrometres per slot, so the one-slot
+//! coupling lag is far below the sensor noise.
 //!
 //! [`PlantKind::Linear`] replaces the Torricelli flows by the linearisation the
-//! estimators use (3.17)-(3.18), with its Taylor constant, so estimator tests can
-//! separate linearisation error from everything else.
+//! estimators use ((3.17)-(3.18) for the three-tank): the tank's row of the continuous
+//! linear plant with its Taylor constant, so estimator tests can separate linearisation
+//! error from everything else.
 
 use super::faults::{Fault, FaultTarget};
 use super::scenario::{Noise, Scenario};
-use crate::plant::three_tank::{Linearisation, ThreeTankParams};
+use crate::plant::tanks::TankNetwork;
+use crate::plant::CoupledPlant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
+use std::sync::Arc;
 
 /// Which physics the tanks run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -27,9 +30,26 @@ pub enum PlantKind {
     Linear,
 }
 
-/// Which tanks tank `i` exchanges water with (pipes 1-3 and 3-2, Fig. 6.1): the levels a
-/// tank node receives from its neighbours every slot.
-pub const NEIGHBOURS: [&[usize]; 3] = [&[2], &[2], &[0, 1]];
+/// Tank `i`'s row of the continuous linear plant (3.6) in deviations from `x*`, `u*`:
+/// `dx_i/dt = c_i + Σ_j A_ij (x_j - x*_j) + B_i (u - u*)`.
+#[derive(Debug, Clone, PartialEq)]
+struct LinearRow {
+    /// `(j, A_ij)` for the tank itself and its neighbours, in index order.
+    a: Vec<(usize, f64)>,
+    /// `x*` of those tanks, in the same order.
+    x_lin: Vec<f64>,
+    /// `B_i` on its own pump's input, with that input's `u*`.
+    b: Option<(f64, f64)>,
+    /// The Taylor constant `c_i` (m/s).
+    affine: f64,
+}
+
+/// The physics of one tank.
+#[derive(Debug, Clone)]
+enum Physics {
+    Nonlinear(Arc<TankNetwork>),
+    Linear(LinearRow),
+}
 
 /// One tank with its level sensor: the component a `tank{i}` node runs.
 ///
@@ -39,9 +59,7 @@ pub const NEIGHBOURS: [&[usize]; 3] = [&[2], &[2], &[0, 1]];
 #[derive(Debug, Clone)]
 pub struct Tank {
     index: usize,
-    params: ThreeTankParams,
-    lin: Linearisation,
-    kind: PlantKind,
+    physics: Physics,
     noise: ChaCha8Rng,
     /// Random-walk step per slot (m): `process_std sqrt(T_slot)`.
     walk: f64,
@@ -52,25 +70,47 @@ pub struct Tank {
 }
 
 impl Tank {
-    /// Tank `index` (0-based) at `level`, with the scenario's noise and the faults of its
-    /// sensor (others in `faults` are ignored); `t_slot` is the integration step.
+    /// Tank `index` (0-based) of `network` at `level`, with `kind` physics (linear: the
+    /// rows of `linear`, one-state sub-systems in tank order, at `x_lin`, `u_lin`), the
+    /// scenario's noise and the faults of its sensor (others in `faults` are ignored);
+    /// `t_slot` is the integration step.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         index: usize,
-        params: ThreeTankParams,
-        kind: PlantKind,
+        network: &Arc<TankNetwork>,
+        (kind, linear, x_lin, u_lin): (PlantKind, &CoupledPlant, &[f64], &[f64]),
         level: f64,
         noise: &Noise,
         faults: &[Fault],
         t_slot: f64,
     ) -> Self {
-        let lin = params.linearise();
+        let physics = match kind {
+            PlantKind::Nonlinear => Physics::Nonlinear(Arc::clone(network)),
+            PlantKind::Linear => {
+                let mut cols = network.neighbours(index);
+                cols.push(index);
+                cols.sort_unstable();
+                let own = &linear.subsystems()[index];
+                let a_ij = |j: usize| {
+                    if j == index {
+                        own.a[(0, 0)]
+                    } else {
+                        linear.coupling(index, j).map_or(0.0, |a| a[(0, 0)])
+                    }
+                };
+                Physics::Linear(LinearRow {
+                    a: cols.iter().map(|&j| (j, a_ij(j))).collect(),
+                    x_lin: cols.iter().map(|&j| x_lin[j]).collect(),
+                    b: network.pump_of(index).map(|p| (own.b[(0, 0)], u_lin[p])),
+                    affine: own.affine[0],
+                })
+            }
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(noise.seed);
         rng.set_stream(index as u64 + 1);
         Tank {
             index,
-            params,
-            lin,
-            kind,
+            physics,
             noise: rng,
             walk: noise.process_std * t_slot.sqrt(),
             measurement_std: noise.measurement_std,
@@ -81,12 +121,19 @@ impl Tank {
 
     /// Tank `i` of a scenario at its initial level.
     pub fn of_scenario(i: usize, s: &Scenario) -> Self {
-        Tank::new(i, s.params.clone(), s.plant_kind, s.initial_levels[i], &s.noise, &s.faults, s.model.schedule.t_slot)
+        let network = Arc::new(s.tanks.network.clone());
+        Tank::of_network(i, s, &network)
     }
 
-    /// The three tanks of a scenario at their initial levels.
-    pub fn all(s: &Scenario) -> [Tank; 3] {
-        std::array::from_fn(|i| Tank::of_scenario(i, s))
+    fn of_network(i: usize, s: &Scenario, network: &Arc<TankNetwork>) -> Self {
+        let linear = (s.plant_kind, &s.model.plant, &s.tanks.x_lin[..], &s.tanks.u_lin[..]);
+        Tank::new(i, network, linear, s.initial_levels[i], &s.noise, &s.faults, s.model.schedule.t_slot)
+    }
+
+    /// The tanks of a scenario at their initial levels.
+    pub fn all(s: &Scenario) -> Vec<Tank> {
+        let network = Arc::new(s.tanks.network.clone());
+        (0..s.tanks.tanks()).map(|i| Tank::of_network(i, s, &network)).collect()
     }
 
     /// The sensor's reading in period `k`: level + measurement noise + sensor fault (m).
@@ -96,40 +143,33 @@ impl Tank {
     }
 
     /// `dx_i/dt` (m/s) at own level `xi`, neighbour levels `held` (entry `i` ignored) and
-    /// own inflow (m^3/s; tank 3 has no pump).
-    fn rate(&self, xi: f64, held: [f64; 3], inflow: f64) -> f64 {
+    /// own inflow (m^3/s; 0 for a tank without a pump).
+    fn rate(&self, xi: f64, held: &mut [f64], inflow: f64) -> f64 {
         let i = self.index;
-        let mut y = held;
-        y[i] = xi;
-        let mut flows = [0.0; 2];
-        if let Some(f) = flows.get_mut(i) {
-            *f = inflow;
-        }
-        match self.kind {
-            PlantKind::Nonlinear => self.params.rhs([y[0].max(0.0), y[1].max(0.0), y[2].max(0.0)], flows)[i],
-            PlantKind::Linear => {
-                let l = &self.lin;
-                let d = [y[0] - l.x[0], y[1] - l.x[1], y[2] - l.x[2]];
-                let du = flows.get(i).map_or(0.0, |f| f - l.u[i]);
-                l.affine[i]
-                    + match i {
-                        0 => -l.a13 * d[0] + l.a13 * d[2] + l.b * du,
-                        1 => -(l.a2 + l.a32) * d[1] + l.a32 * d[2] + l.b * du,
-                        _ => l.a13 * d[0] + l.a32 * d[1] - (l.a32 + l.a13) * d[2],
-                    }
+        held[i] = xi;
+        match &self.physics {
+            Physics::Nonlinear(network) => network.rate(i, held, inflow),
+            Physics::Linear(row) => {
+                let mut sum = row.a.iter().zip(&row.x_lin).fold(0.0, |acc, (&(j, a), x)| acc + a * (held[j] - x));
+                if let Some((b, u)) = row.b {
+                    sum += b * (inflow - u);
+                }
+                row.affine + sum
             }
         }
     }
 
     /// One slot of length `dt`: RK4 with the neighbours' levels `held` at their values
-    /// at the start of the slot (entries of tanks that are not [`NEIGHBOURS`] are not
-    /// read), then the process noise's random-walk step.
-    pub fn step(&mut self, dt: f64, held: [f64; 3], inflow: f64) {
+    /// at the start of the slot (entries of tanks that are not neighbours
+    /// ([`TankNetwork::neighbours`]) are not read, entry `i` is overwritten), then the
+    /// process noise's random-walk step.
+    pub fn step(&mut self, dt: f64, held: &mut [f64], inflow: f64) {
         let x = self.level;
         let k1 = self.rate(x, held, inflow);
         let k2 = self.rate(x + 0.5 * dt * k1, held, inflow);
         let k3 = self.rate(x + 0.5 * dt * k2, held, inflow);
         let k4 = self.rate(x + dt * k3, held, inflow);
+        held[self.index] = x;
         let d = if self.walk > 0.0 {
             let v: f64 = StandardNormal.sample(&mut self.noise);
             self.walk * v
@@ -141,24 +181,28 @@ impl Tank {
 }
 
 /// The levels of `tanks` (what every tank holds for its neighbours during a slot).
-pub fn levels(tanks: &[Tank; 3]) -> [f64; 3] {
-    std::array::from_fn(|i| tanks[i].level)
+pub fn levels(tanks: &[Tank]) -> Vec<f64> {
+    tanks.iter().map(|t| t.level).collect()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plant::three_tank::ThreeTankParams;
 
     const QUIET: Noise = Noise { seed: 0, process_std: 0.0, measurement_std: 0.0 };
 
-    fn tanks(p: &ThreeTankParams, kind: PlantKind, x: [f64; 3]) -> [Tank; 3] {
-        std::array::from_fn(|i| Tank::new(i, p.clone(), kind, x[i], &QUIET, &[], 1e-3))
+    fn tanks(p: &ThreeTankParams, kind: PlantKind, x: [f64; 3]) -> Vec<Tank> {
+        let tp = p.tank_plant();
+        let network = Arc::new(tp.network);
+        let plant = p.plant().unwrap();
+        (0..3).map(|i| Tank::new(i, &network, (kind, &plant, &tp.x_lin, &tp.u_lin), x[i], &QUIET, &[], 1e-3)).collect()
     }
 
-    fn step_all(t: &mut [Tank; 3], flows: [f64; 2]) {
-        let held = levels(t);
+    fn step_all(t: &mut [Tank], flows: [f64; 2]) {
+        let mut held = levels(t);
         for (i, tank) in t.iter_mut().enumerate() {
-            tank.step(1e-3, held, flows.get(i).copied().unwrap_or(0.0));
+            tank.step(1e-3, &mut held, flows.get(i).copied().unwrap_or(0.0));
         }
     }
 
@@ -194,22 +238,45 @@ mod tests {
         assert!((rate - lin.affine[2]).abs() < 1e-8, "{rate} vs {}", lin.affine[2]);
     }
 
+    /// The linear physics is (3.17) with the coefficients (3.18) and the Taylor constant,
+    /// term for term: one Euler-sized check of each tank's rate off the linearisation point.
+    #[test]
+    fn linear_physics_is_3_17() {
+        let p = ThreeTankParams::default();
+        let l = p.linearise();
+        let t = tanks(&p, PlantKind::Linear, l.x);
+        let y = [0.31, 0.19, 0.26];
+        let d = [y[0] - l.x[0], y[1] - l.x[1], y[2] - l.x[2]];
+        let du = [1e-5, -2e-5];
+        let want = [
+            l.affine[0] + (-l.a13 * d[0] + l.a13 * d[2] + l.b * du[0]),
+            l.affine[1] + (-(l.a2 + l.a32) * d[1] + l.a32 * d[2] + l.b * du[1]),
+            l.affine[2] + (l.a13 * d[0] + l.a32 * d[1] - (l.a32 + l.a13) * d[2]),
+        ];
+        for (i, tank) in t.iter().enumerate() {
+            let inflow = if i < 2 { l.u[i] + du[i] } else { 0.0 };
+            let got = tank.rate(y[i], &mut y.clone(), inflow);
+            assert!((got - want[i]).abs() <= 1e-15 * want[i].abs().max(1e-6), "tank {}: {got} vs {}", i + 1, want[i]);
+        }
+    }
+
     /// A tank reads only its neighbours' levels: what a tank node receives is enough to
     /// reproduce the co-simulation bit for bit.
     #[test]
     fn a_tank_reads_only_its_neighbours() {
         let p = ThreeTankParams::default();
+        let network = p.tank_plant().network;
         for kind in [PlantKind::Nonlinear, PlantKind::Linear] {
             for i in 0..3 {
                 let x = [0.31, 0.19, 0.26];
-                let mut a = Tank::new(i, p.clone(), kind, x[i], &QUIET, &[], 1e-3);
+                let mut a = tanks(&p, kind, x).swap_remove(i);
                 let mut b = a.clone();
                 let mut garbage = [f64::NAN; 3];
-                for &n in NEIGHBOURS[i] {
+                for n in network.neighbours(i) {
                     garbage[n] = x[n];
                 }
-                a.step(1e-3, x, 1e-4);
-                b.step(1e-3, garbage, 1e-4);
+                a.step(1e-3, &mut x.clone(), 1e-4);
+                b.step(1e-3, &mut garbage, 1e-4);
                 assert_eq!(a.level.to_bits(), b.level.to_bits(), "{kind:?} tank {}", i + 1);
             }
         }

@@ -26,7 +26,6 @@ use wncs_nodes::launch::{
 };
 use wncs_nodes::recorder::RecordOptions;
 use wncs_nodes::runtime::{NotReady, Stopped};
-use wncs_nodes::suite::Role;
 use wncs_nodes::Mode;
 
 #[derive(Parser)]
@@ -278,9 +277,11 @@ fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
 }
 
 fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
-    let role = Role::parse(name)
-        .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
     let l = Launch::load(file, &run.overrides(Placement::default()))?;
+    let role = l
+        .suite
+        .role(name)
+        .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {
         eprintln!("{}", c.describe(l.suite.t_slot()));

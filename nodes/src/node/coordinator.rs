@@ -25,7 +25,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     }
     let mut command: In<Command> = ctx.subscribe(topic::COMMAND)?;
     let out: Out<Measurement> = ctx.publish(topic::MEASUREMENTS)?;
-    let pumps: Vec<Out<Command>> = vec![ctx.publish(&topic::pump_command(0))?, ctx.publish(&topic::pump_command(1))?];
+    let pumps: Vec<Out<Command>> =
+        (0..s.tanks.pumps()).map(|p| ctx.publish(&topic::pump_command(p))).collect::<Result<_>>()?;
     let mut endpoints: Vec<&dyn Endpoint> = levels.iter().map(|e| e as &dyn Endpoint).collect();
     endpoints.extend([&command as &dyn Endpoint, &out]);
     endpoints.extend(pumps.iter().map(|e| e as &dyn Endpoint));

@@ -43,7 +43,8 @@ pub struct CsUnit {
     held: Held,
     channels: Vec<String>,
     outputs: usize,
-    has_pump: bool,
+    /// The pump of the station's tank, if it has one (its input index).
+    pump: Option<usize>,
     gamma: f64,
     conditions_ok: bool,
     spp: u64,
@@ -79,7 +80,7 @@ impl CsUnit {
         let v = o.gains.verification;
         Ok(CsUnit {
             i,
-            has_pump: station.command_in_force().is_some(),
+            pump: s.tanks.network.pump_of(i),
             station,
             held,
             channels: plant.fault_channels()[offsets[i]..offsets[i + 1]].to_vec(),
@@ -93,22 +94,17 @@ impl CsUnit {
         })
     }
 
-    /// Whether the station drives a pump (publishes `/pump{i}/command`).
-    pub fn has_pump(&self) -> bool {
-        self.has_pump
-    }
-
     /// Phase 1 of unit `j` starting at `slot`: the station's level message (`None`: not
     /// there, or the sensor does not sample at `j`): its state and, at unit 0 with a
     /// pump, the command for the next period.
     pub fn measure(&mut self, slot: u64, j: usize, level: Option<&Measurement>) -> (StateEstimate, Option<Command>) {
         let (command, sent) = self.station.measure(j, level.and_then(value));
         let header = wncs_msgs::slot_header(slot, self.t_slot, &self.name);
-        let command = command.filter(|_| self.has_pump).map(|c| Command {
+        let command = command.zip(self.pump).map(|(c, p)| Command {
             header: header.clone(),
             slot,
             apply_from_slot: slot - slot % self.spp + self.spp,
-            subsystem: self.i as u32,
+            subsystem: p as u32,
             values: vec![c],
         });
         (state_message(header, slot, self.i, self.outputs, &sent), command)
@@ -167,7 +163,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     }
     let state: Out<StateEstimate> = ctx.publish(&topic::cs_state(i))?;
     let estimate: Out<FaultEstimate> = ctx.publish(&topic::cs_estimate(i))?;
-    let pump: Option<Out<Command>> = if cs.has_pump() { Some(ctx.publish(&topic::pump_command(i))?) } else { None };
+    let pump: Option<Out<Command>> = suite.pump_of(i).map(|p| ctx.publish(&topic::pump_command(p))).transpose()?;
     let mut endpoints: Vec<&dyn Endpoint> = vec![&level, &state, &estimate];
     endpoints.extend(others.iter().map(|(_, e)| e as &dyn Endpoint));
     if let Some(p) = &pump {

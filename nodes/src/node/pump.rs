@@ -16,7 +16,8 @@ use wncs_msgs::msg::{Command, Measurement};
 pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
-    let mut pump = Pump::new(i, s.initial_command()[i], &s.faults);
+    let tank = s.tanks.network.pumps[i].tank;
+    let mut pump = Pump::new(tank, s.initial_command()[i], &s.faults);
     let mut command: In<Command> = ctx.subscribe(&topic::pump_command(i))?;
     let flow: Out<Measurement> = ctx.publish(&topic::flow(i))?;
     ctx.ready(&[&command, &flow]).await?;
@@ -35,7 +36,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
                     }
                 }
             }
-            flow.send(measurement(ctx, slot, i, pump.flow(k)))?;
+            flow.send(measurement(ctx, slot, tank, pump.flow(k)))?;
         }
         ctx.done(slot)?;
         slot += 1;

@@ -111,7 +111,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         commands.push(ctx.subscribe(&t)?);
     }
     let mut levels: Vec<In<Measurement>> = Vec::new();
-    for i in 0..3 {
+    for i in 0..suite.tanks() {
         levels.push(ctx.subscribe(&topic::level(i))?);
     }
     let alarms: Out<FaultAlarm> = ctx.publish(topic::ALARM)?;
@@ -138,9 +138,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let lease = crate::qos::lease(sched.t_period);
     let spp = suite.slots_per_period();
     let diag_every = (1.0 / sched.t_period).round().max(1.0) as u64;
-    let mut level = s.initial_levels;
-    let mut flow = s.initial_command();
-    let mut next_flow: [Option<f64>; 2] = [None; 2];
+    let mut level = s.initial_levels.clone();
+    let mut flow = s.initial_command().to_vec();
+    let mut next_flow: Vec<Option<f64>> = vec![None; flow.len()];
     let mut latency_us: Vec<f64> = Vec::new();
     let mut alarm_log: Vec<AlarmRecord> = Vec::new();
     let mut event_log: Vec<FaultInjection> = Vec::new();
@@ -282,8 +282,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 trace.t.push(t);
                 trace.k.push(k);
                 trace.j.push(u.j);
-                trace.levels.push(level);
-                trace.flows.push(flow);
+                trace.levels.push(level.clone());
+                trace.flows.push(flow.clone());
                 trace.f_true.push(channels.iter().map(|c| true_channel(c, k)).collect());
                 trace.f_hat.push(f_hat);
                 trace.fresh.push(fresh);
@@ -459,7 +459,7 @@ fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule
 /// Takes the pump flows of a command (`/mcu/command`: both, `/pump{i}/command`: its own,
 /// from input `subsystem` on) as the flows in force from the next period, if every value
 /// is finite.
-fn set_flows(next: &mut [Option<f64>; 2], c: &Command) {
+fn set_flows(next: &mut [Option<f64>], c: &Command) {
     if c.values.iter().all(|v| v.is_finite()) {
         for (n, v) in c.values.iter().enumerate() {
             if let Some(slot) = next.get_mut(c.subsystem as usize + n) {

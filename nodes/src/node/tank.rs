@@ -5,7 +5,7 @@
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::Result;
-use wncs::sim::tank::{Tank, NEIGHBOURS};
+use wncs::sim::tank::Tank;
 use wncs_msgs::msg::Measurement;
 
 /// The first value of a measurement, if it has one that is valid and finite.
@@ -34,10 +34,11 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let level: Out<Measurement> = ctx.publish(&topic::level(i))?;
     let coupling: Out<Measurement> = ctx.publish(&topic::coupling(i))?;
     let mut neighbours: Vec<(usize, In<Measurement>)> = Vec::new();
-    for &n in NEIGHBOURS[i] {
+    for n in s.tanks.network.neighbours(i) {
         neighbours.push((n, ctx.subscribe(&topic::coupling(n))?));
     }
-    let mut flow: Option<In<Measurement>> = if i < 2 { Some(ctx.subscribe(&topic::flow(i))?) } else { None };
+    let pump = s.tanks.network.pump_of(i);
+    let mut flow: Option<In<Measurement>> = pump.map(|p| ctx.subscribe(&topic::flow(p))).transpose()?;
     let mut endpoints: Vec<&dyn Endpoint> = vec![&level, &coupling];
     endpoints.extend(neighbours.iter().map(|(_, e)| e as &dyn Endpoint));
     if let Some(f) = &flow {
@@ -50,8 +51,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
         .collect();
     // What the tank holds until the first messages arrive (realtime only): the initial
     // levels and the holding flow.
-    let mut held = s.initial_levels;
-    let mut inflow = s.initial_command().get(i).copied().unwrap_or(0.0);
+    let mut held = s.initial_levels.clone();
+    let mut inflow = pump.map_or(0.0, |p| s.initial_command()[p]);
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let k = slot / spp;
@@ -70,7 +71,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
                 held[*n] = v;
             }
         }
-        tank.step(sched.t_slot, held, inflow);
+        tank.step(sched.t_slot, &mut held, inflow);
         ctx.done(slot)?;
         slot += 1;
     }

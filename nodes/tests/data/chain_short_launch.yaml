@@ -1,0 +1,3 @@
+launch:
+  scenario: chain_short.yaml
+  mode: lockstep
