@@ -115,3 +115,32 @@ fn relinearising_stations_remove_the_linearisation_error() {
     let ratio = f.estimated_amplitude.unwrap() / f.injected;
     assert!((ratio - 1.0).abs() < 1e-3, "pump: {ratio}");
 }
+
+/// The decentralized suite on a three-tank chain (`kind: tank_chain`, tanks 1-2-3 in a row,
+/// pumps at both ends, shared residuals, the design's gains at a fixed γ = 1e4): one station
+/// per tank, a PI loop on each pumped tank, and the fault of the middle tank's sensor (the
+/// one without a pump) estimated within 1 % (seen 5.002 of 5 cm), the other stations'
+/// estimates below 1 mm.
+#[test]
+fn stations_run_on_a_tank_chain() {
+    let dir = std::env::temp_dir().join(format!("wncs-chain-observer-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("plant.yaml"),
+        "plant:\n  kind: tank_chain\n  tanks: 3\n  faults:\n    sensor: {gain: 2.5}\n",
+    )
+    .unwrap();
+    let scenario = "design:\n  plant: plant.yaml\n  residuals: shared\n  method: reformulated\n  gamma: 10000.0\n\
+                    scenario:\n  plant: plant.yaml\n  periods: 3000\n  warmup_s: 5\n  estimator: observer\n  \
+                    faults:\n    - {channel: tank2.sensor, value: 0.05, start_period: 1000, end_period: 2500}\n";
+    std::fs::write(dir.join("scenario.yaml"), scenario).unwrap();
+    let (trace, summary) = run(dir.join("scenario.yaml").to_str().unwrap(), PlantKind::Nonlinear, false);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(trace.channels, ["tank1.sensor", "tank2.sensor", "tank3.sensor"]);
+    assert!(trace.flows.iter().all(|u| u.len() == 2 && u.iter().all(|&u| u > 0.0)));
+    let f = &summary.faults[0];
+    let estimated = f.estimated_amplitude.unwrap();
+    assert!((estimated - 0.05).abs() < 5e-4, "{estimated}");
+    let during = trace.k.iter().rposition(|&k| k == 2400).unwrap();
+    assert!(trace.f_hat[during][0].abs() < 1e-3 && trace.f_hat[during][2].abs() < 1e-3, "{:?}", trace.f_hat[during]);
+}

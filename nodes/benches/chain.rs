@@ -4,14 +4,14 @@
 //! In every lockstep slot a tank node of the suite sends its level on `/tank{i}/coupling`
 //! and steps once it holds its neighbours' levels of that slot (`node::tank`): that
 //! exchange is the critical path of a lockstep run, since slot `s + 1` of a tank needs slot
-//! `s` of its neighbours. The node suite itself is three-tank only, so here `N` tank
+//! `s` of its neighbours. Here `N` tank
 //! stand-ins of a chain (`plant::chain`: tank `k` reads tanks `k - 1` and `k + 1`) do
 //! exactly that exchange and nothing else, with the suite's lockstep QoS of a coupling
 //! topic, for `--slots` slots: composed (one process, one participant, a thread per
 //! tank, as `--composed` runs a suite) and one process (and participant) per node. Left
 //! out: the clock's ticks and acknowledgements, the pumps, the estimators and the
-//! supervisor (the whole three-tank suite, against this bench at N = 3, is in
-//! BENCHMARKS.md).
+//! supervisor (the whole suite per N is `benches/suite.rs`; BENCHMARKS.md compares the
+//! two).
 //!
 //! Printed per N: the time until every endpoint matched, slots/s (the slowest node's),
 //! the factor over real time with 1 ms slots, and peak RSS (the one process, or the sum

@@ -353,6 +353,23 @@ pub fn writers_found<M: 'static>(subscription: &Subscription<M>, node: &Node, to
     subscription.get_publisher_count(node).max(node.publisher_count(topic))
 }
 
+/// `create()` of a DDS endpoint, again while it fails because its participant's event loop
+/// is not taking new endpoints yet. RustDDS 0.15 hands a new reader (writer) to that loop
+/// through a channel of 100 (10) places and fails the creation with "sending on a full
+/// channel" when they are taken: a composed suite of a hundred nodes creating its endpoints
+/// at once while the loop is busy with discovery meets it (seen at 102 nodes). The failed
+/// endpoint is dropped, which removes it from discovery again. Up to 2 s in 10 ms steps,
+/// at start-up only.
+fn when_not_full<T, E: std::fmt::Display>(mut create: impl FnMut() -> Result<T, E>) -> Result<T, E> {
+    for _ in 0..200 {
+        match create() {
+            Err(e) if e.to_string().contains("full channel") => std::thread::sleep(Duration::from_millis(10)),
+            done => return done,
+        }
+    }
+    create()
+}
+
 impl<M: Serialize + Send + Sync> Endpoint for Out<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
         (&self.topic, readers_found(&self.publisher, node, &self.topic), self.readers)
@@ -449,8 +466,8 @@ impl<'a> NodeCtx<'a> {
     pub fn publish<M: RosMessage>(&mut self, name: &str) -> Result<Out<M>> {
         let name = &self.suite.published_as(self.role, name);
         let t = self.topic::<M>(name)?;
-        let publisher =
-            self.node.create_publisher(&t, None).with_context(|| format!("{}: publisher {name}", self.role.name()))?;
+        let publisher = when_not_full(|| self.node.create_publisher(&t, None))
+            .with_context(|| format!("{}: publisher {name}", self.role.name()))?;
         // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
         let always_dds = self.suite.class(name) == TopicClass::Alarm;
         let intra = self.intra.map(|i| i.writer(name, &t, publisher.guid(), always_dds)).transpose()?;
@@ -467,9 +484,7 @@ impl<'a> NodeCtx<'a> {
             ros2_client::qos::History::KeepAll => None,
         };
         let intra = self.intra.map(|i| i.reader(name, depth)).transpose()?;
-        let subscription = self
-            .node
-            .create_subscription(&t, Some(q))
+        let subscription = when_not_full(|| self.node.create_subscription(&t, Some(q.clone())))
             .with_context(|| format!("{}: subscription {name}", self.role.name()))?;
         Ok(In {
             subscription,
@@ -687,5 +702,32 @@ impl<'a> NodeCtx<'a> {
     pub fn log(&self, message: &str) {
         eprintln!("[{}] {message}", self.role.name());
         ros2_client::rosout!(self.node, ros2_client::ros2::LogLevel::Info, "{}", message);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A creation refused for a full channel is made again until the channel has room;
+    /// any other error is returned at once.
+    #[test]
+    fn endpoints_wait_for_room_in_the_event_loop() {
+        let mut calls = 0;
+        let made = when_not_full(|| {
+            calls += 1;
+            if calls < 3 {
+                Err("create failed, poisoned: Cannot add DataReader. Error: sending on a full channel")
+            } else {
+                Ok(calls)
+            }
+        });
+        assert_eq!(made, Ok(3));
+        let mut calls = 0;
+        let refused: Result<(), &str> = when_not_full(|| {
+            calls += 1;
+            Err("topic kind")
+        });
+        assert_eq!((refused, calls), (Err("topic kind"), 1));
     }
 }

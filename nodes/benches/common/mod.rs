@@ -1,9 +1,12 @@
-//! What the DDS benches share: their own network namespace, and a node with one publisher
-//! and its subscriptions, all with a coupling topic's QoS.
+//! What the DDS benches share: their own network namespace ([`netns`]), and a node with one
+//! publisher and its subscriptions, all with a coupling topic's QoS.
+
+mod netns;
+
+pub use netns::in_network_namespace;
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
-use std::process::Command;
 use std::time::{Duration, Instant};
 use wncs_msgs::msg::Measurement;
 use wncs_msgs::RosMessage;
@@ -18,37 +21,6 @@ pub const T_PERIOD: f64 = 0.024;
 /// in `mode`.
 pub fn coupling_qos(mode: Mode) -> QosProfile {
     qos::qos(TopicClass::Periodic { t_cyc: 0.001 }, mode, T_PERIOD)
-}
-
-/// Runs this bench again inside a fresh network namespace `{prefix}-{pid}` with only
-/// loopback up (DESIGN.md section 4: no DDS traffic leaves the machine, parallel runs never
-/// meet), with `flag` set in its environment; removes the namespace afterwards.
-pub fn in_network_namespace(prefix: &str, flag: &str) -> Result<()> {
-    let ns = format!("{prefix}-{}", std::process::id());
-    let ip = |args: &[&str]| -> Result<()> {
-        let s = Command::new("ip").args(args).status().context("running ip(8) (iproute2; needs root)")?;
-        if !s.success() {
-            bail!("ip {}: {s}", args.join(" "));
-        }
-        Ok(())
-    };
-    ip(&["netns", "add", &ns])?;
-    let run = ip(&["-n", &ns, "link", "set", "lo", "up", "multicast", "on"]).and_then(|()| {
-        let exe = std::env::current_exe().context("this bench's path")?;
-        let s = Command::new("ip")
-            .args(["netns", "exec", &ns])
-            .arg(exe)
-            .args(std::env::args().skip(1))
-            .env(flag, "1")
-            .status()
-            .context("ip netns exec")?;
-        if !s.success() {
-            bail!("the bench inside {ns}: {s}");
-        }
-        Ok(())
-    });
-    let removed = ip(&["netns", "del", &ns]);
-    run.and(removed)
 }
 
 /// A node on `context`'s participant, with a publisher on `out` and a subscription on

@@ -1,0 +1,250 @@
+//! The whole node suite of an N-tank chain in lockstep over DDS (issue 8, item 2): clock,
+//! tanks, pumps, coordinator, MCU with the centralized estimator and supervisor, as
+//! `wncs-node launch` runs them, one process per node and composed.
+//!
+//! For each N of the scale study it writes a plant file (`kind: tank_chain`, `tanks: N`,
+//! the defaults of [`wncs::plant::chain::TankChainParams::new`]: rates cycling 1, 2, 3,
+//! pumps at both ends, sensor faults), a scenario (the fault-augmented Krein estimator of
+//! `params/scenarios/tank_chain.yaml`, noise, a tank-1 sensor fault from the second
+//! period) and a lockstep launch file, runs the launcher on them for about `--slots` slots
+//! (whole periods, at least 2) and prints, per placement: slots/s and the factor over real
+//! time (the clock's own figures), the launcher's wall time from start to end (matching
+//! included), and the peak RSS of the launcher's process tree (the sum over its processes,
+//! sampled every 100 ms). The clock waits up to half of `--limit` for the nodes to match
+//! (`ready_timeout_s`), and a run that does not end within `--limit` seconds is stopped and
+//! ends its column. Then the log-log slope of the time per slot against N.
+//!
+//! ```sh
+//! cargo bench -p wncs_nodes --bench suite [-- --slots 6000 --min-n 3 --max-n 96 --limit 600 --plot FILE]
+//! ```
+//! (as root: it makes its own network namespace).
+
+#[path = "common/netns.rs"]
+mod netns;
+
+use anyhow::{bail, Context as _, Result};
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use wncs::plant::chain::TankChainParams;
+use wncs::schedule::TdmaSettings;
+use wncs_nodes::launch::die_with_parent;
+
+/// Set inside the network namespace this bench makes for itself.
+const IN_NETNS: &str = "WNCS_SUITE_IN_NETNS";
+/// The chain lengths of the scale study.
+const SIZES: [usize; 6] = [3, 6, 12, 24, 48, 96];
+
+struct Options {
+    slots: u64,
+    min_n: usize,
+    max_n: usize,
+    limit: Duration,
+    plot: Option<PathBuf>,
+}
+
+fn options() -> Result<Options> {
+    let mut o = Options { slots: 6000, min_n: 3, max_n: 96, limit: Duration::from_secs(600), plot: None };
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = |name: &str| args.next().with_context(|| format!("{name}: needs a value"));
+        let count = |name: &str, v: String| v.parse::<u64>().with_context(|| format!("{name}: `{v}` is not a count"));
+        match a.as_str() {
+            "--slots" => o.slots = count("--slots", value("--slots")?)?.max(1),
+            "--min-n" => o.min_n = count("--min-n", value("--min-n")?)? as usize,
+            "--max-n" => o.max_n = count("--max-n", value("--max-n")?)? as usize,
+            "--limit" => o.limit = Duration::from_secs(count("--limit", value("--limit")?)?),
+            // cargo bench runs a bench in its package's directory: a relative path is the
+            // workspace root's.
+            "--plot" => o.plot = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(value("--plot")?)),
+            "--bench" => {} // cargo bench's
+            other => bail!("unknown argument `{other}` (--slots, --min-n, --max-n, --limit, --plot)"),
+        }
+    }
+    Ok(o)
+}
+
+fn main() -> Result<()> {
+    let o = options()?;
+    if std::env::var_os(IN_NETNS).is_none() {
+        return netns::in_network_namespace("wncs-suite", IN_NETNS);
+    }
+    study(&o)
+}
+
+/// Writes the plant, scenario and launch files of the `n`-tank suite into `dir`, the clock
+/// waiting up to `ready` for the nodes to match; returns the launch file and the slots per
+/// period.
+fn suite_files(dir: &Path, n: usize, ready: Duration) -> Result<(PathBuf, u64)> {
+    std::fs::create_dir_all(dir)?;
+    let params = TankChainParams::new(n);
+    let t_slot = TdmaSettings::default().t_slot;
+    // theta = 6 units of T_base, T_base = (N + 1) slots (chain::min_base_cycle).
+    let spp = (6.0 * params.base_cycle / t_slot).round() as u64;
+    std::fs::write(
+        dir.join("plant.yaml"),
+        format!("plant:\n  kind: tank_chain\n  tanks: {n}\n  faults:\n    sensor: {{gain: 2.5}}\n"),
+    )?;
+    std::fs::write(
+        dir.join("scenario.yaml"),
+        "scenario:\n  plant: plant.yaml\n  periods: 2\n  controller: {kp: 5.0e-4, ki: 0.5e-4, integral: per_second}\n  \
+         estimator: krein_augmented\n  krein_augmented: {gamma: 300.0, horizon: continuous, fault_weight: 0.1}\n  \
+         noise: {seed: 1, process_std: 1.0e-4, measurement_std: 5.0e-4}\n  \
+         faults:\n    - {channel: tank1.sensor, value: 0.05, start_period: 1, end_period: 1000000}\n",
+    )?;
+    let launch = dir.join("launch.yaml");
+    let ready = ready.as_secs().max(1);
+    std::fs::write(
+        &launch,
+        format!("launch:\n  scenario: scenario.yaml\n  mode: lockstep\n  ready_timeout_s: {ready}\n"),
+    )?;
+    Ok((launch, spp))
+}
+
+/// The resident set (MB) of `root` and all its descendants, now.
+fn tree_rss_mb(root: u32) -> f64 {
+    let mut parent: HashMap<u32, u32> = HashMap::new();
+    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
+        let Some(pid) = entry.file_name().to_str().and_then(|s| s.parse::<u32>().ok()) else { continue };
+        // /proc/PID/stat: "pid (comm) state ppid ...", comm may hold spaces.
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else { continue };
+        let ppid = stat.rsplit_once(')').and_then(|(_, rest)| rest.split_whitespace().nth(1)?.parse().ok());
+        if let Some(ppid) = ppid {
+            parent.insert(pid, ppid);
+        }
+    }
+    let in_tree = |mut pid: u32| loop {
+        if pid == root {
+            return true;
+        }
+        match parent.get(&pid) {
+            Some(&p) if p != 0 => pid = p,
+            _ => return false,
+        }
+    };
+    parent
+        .keys()
+        .filter(|&&pid| in_tree(pid))
+        .filter_map(|pid| std::fs::read_to_string(format!("/proc/{pid}/status")).ok())
+        .filter_map(|s| {
+            s.lines().find_map(|l| l.strip_prefix("VmRSS:")?.split_whitespace().next()?.parse::<f64>().ok())
+        })
+        .sum::<f64>()
+        / 1024.0
+}
+
+/// One measured run.
+struct Run {
+    slots_per_s: f64,
+    real_time: f64,
+    wall_s: f64,
+    peak_rss_mb: f64,
+}
+
+/// The launcher on `launch` for `periods` periods with `flags`, stopped after `limit`.
+fn run(launch: &Path, periods: u64, flags: &[&str], limit: Duration) -> Result<Run> {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_wncs-node"));
+    cmd.arg("launch").arg(launch).args(["--periods", &periods.to_string()]).args(flags);
+    cmd.stdout(Stdio::null()).stderr(Stdio::piped());
+    die_with_parent(&mut cmd);
+    let t0 = Instant::now();
+    let mut child = cmd.spawn().context("starting wncs-node launch")?;
+    let stderr = child.stderr.take().context("the launcher's stderr")?;
+    let log = std::thread::spawn(move || BufReader::new(stderr).lines().map_while(Result::ok).collect::<Vec<_>>());
+    let mut peak: f64 = 0.0;
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            let _ = child.wait();
+            bail!("not done in {} s", limit.as_secs());
+        }
+        peak = peak.max(tree_rss_mb(child.id()));
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let wall_s = t0.elapsed().as_secs_f64();
+    let log = log.join().map_err(|_| anyhow::anyhow!("the log reader panicked"))?;
+    if !status.success() {
+        // The reasons, not the progress reports or the other nodes' "stopped".
+        let said: Vec<&str> = log
+            .iter()
+            .filter(|l| l.contains("wncs-node:") && !l.ends_with("stopped") && !l.contains("node(s) failed"))
+            .map(String::as_str)
+            .collect();
+        bail!("the launcher failed ({status}): {}", said.join(" / "));
+    }
+    // "[clock] 48000 slots in 0.5 s: 92056 slots/s, 92.1x real time"
+    let line = log.iter().rfind(|l| l.starts_with("[clock]") && l.contains("slots/s")).context("no clock figures")?;
+    let field = |after: &str, before: &str| -> Result<f64> {
+        let rest = line.split_once(after).map(|(_, r)| r).context("clock line")?;
+        rest.split_once(before).context("clock line")?.0.trim().parse().with_context(|| format!("clock line `{line}`"))
+    };
+    Ok(Run {
+        slots_per_s: field("s: ", "slots/s")?,
+        real_time: field("slots/s, ", "x real time")?,
+        wall_s,
+        peak_rss_mb: peak,
+    })
+}
+
+fn study(o: &Options) -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("wncs-suite-bench-{}", std::process::id()));
+    println!(
+        "lockstep whole suite of an N-tank chain over DDS (centralized, fault-augmented Krein), about {} slots per run, limit {:?}",
+        o.slots, o.limit
+    );
+    println!("| N | nodes | periods | processes: slots/s | x real time | wall s | peak RSS (sum) | composed: slots/s | x real time | wall s | peak RSS |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let mut live = [true, true];
+    let mut points: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
+    for n in SIZES.into_iter().filter(|n| (o.min_n..=o.max_n).contains(n)) {
+        // One long start rather than the launcher's three of 60 s: the bench's limit ends it.
+        let (launch, spp) = suite_files(&dir.join(format!("tanks{n}")), n, o.limit / 2)?;
+        let periods = (o.slots / spp).max(2);
+        let mut cells = Vec::new();
+        for (m, flags) in [&[][..], &["--composed"][..]].into_iter().enumerate() {
+            if !live[m] {
+                cells.push(["-"; 4].join(" | "));
+                continue;
+            }
+            match run(&launch, periods, flags, o.limit) {
+                Ok(r) => {
+                    points[m].push((n as f64, 1.0 / r.slots_per_s));
+                    cells.push(format!(
+                        "{:.0} | {:.2} | {:.1} | {:.0} MB",
+                        r.slots_per_s, r.real_time, r.wall_s, r.peak_rss_mb
+                    ));
+                }
+                Err(e) => {
+                    live[m] = false;
+                    cells.push(format!("not measured: {} | - | - | -", format!("{e:#}").replace('|', "/")));
+                }
+            }
+        }
+        // clock, tanks, two pumps, coordinator, MCU, supervisor.
+        println!("| {n} | {} | {periods} | {} |", n + 6, cells.join(" | "));
+    }
+    for (m, name) in ["one process per node", "composed"].into_iter().enumerate() {
+        match wncs::report::plot::loglog_slope(&points[m]) {
+            Some(s) => println!("time per slot against N, {name}: log-log slope {s:.2}"),
+            None => println!("time per slot against N, {name}: fewer than two sizes measured"),
+        }
+    }
+    if let Some(file) = &o.plot {
+        let series =
+            [("one process per node".to_string(), points[0].clone()), ("composed".to_string(), points[1].clone())];
+        wncs::report::plot::write_loglog(
+            file,
+            "Lockstep node suite over DDS: time per slot",
+            ("N tanks", "s per slot"),
+            &series,
+        )?;
+        println!("wrote {}", file.display());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
