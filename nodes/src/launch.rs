@@ -16,7 +16,7 @@
 //!     faults: ../params/faults/thesis_sensor.yaml   # optional: injections from the start
 //! ```
 //!
-//! An `observer` scenario gives the decentralized suite (control stations `cs1..3`, no
+//! An `observer` scenario gives the decentralized suite (a control station `cs{i}` per tank, no
 //! coordinator, no MCU); every process loads the scenario, so a scenario whose `design:`
 //! solves LMIs (`method: reformulated`) solves them in each process at start-up.
 //!

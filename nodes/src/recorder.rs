@@ -105,9 +105,7 @@ impl Recorder<'_> {
         // The reader keeps what it receives until the recorder takes it, whatever history
         // the writers keep (realtime samples and ticks are KeepLast(1)).
         let deep = qos::reader(q.clone()).history(History::KeepLast { depth: qos::LOCKSTEP_DEPTH });
-        let subscription = self
-            .node
-            .create_subscription::<M>(&t, Some(deep))
+        let subscription = crate::runtime::when_not_full(|| self.node.create_subscription::<M>(&t, Some(deep.clone())))
             .with_context(|| format!("recorder: subscription {name}"))?;
         let reliable = matches!(q.reliability, ros2_client::qos::Reliability::Reliable { .. });
         let type_name = M::ros_type_name();

@@ -360,7 +360,7 @@ pub fn writers_found<M: 'static>(subscription: &Subscription<M>, node: &Node, to
 /// at once while the loop is busy with discovery meets it (seen at 102 nodes). The failed
 /// endpoint is dropped, which removes it from discovery again. Up to 2 s in 10 ms steps,
 /// at start-up only.
-fn when_not_full<T, E: std::fmt::Display>(mut create: impl FnMut() -> Result<T, E>) -> Result<T, E> {
+pub(crate) fn when_not_full<T, E: std::fmt::Display>(mut create: impl FnMut() -> Result<T, E>) -> Result<T, E> {
     for _ in 0..200 {
         match create() {
             Err(e) if e.to_string().contains("full channel") => std::thread::sleep(Duration::from_millis(10)),

@@ -147,22 +147,27 @@ impl TankPlant {
 
 impl ThreeTankParams {
     /// The three-tank as a tank network: pipes 1 -> 3 (`a1`) and 3 -> 2 (`a3`), the drain
-    /// of tank 2 (`a2`), pumps on tanks 1 and 2; linearised as configured, starting at the
+    /// of tank 2 (`a2`), pumps on tanks 1 and 2.
+    pub fn network(&self) -> TankNetwork {
+        let [a1, a2, a3] = self.outflow_coefficients;
+        TankNetwork {
+            tanks: 3,
+            cross_section: self.cross_section,
+            pipe_cross_section: self.pipe_cross_section,
+            g: self.g,
+            pipes: vec![Pipe { from: 0, to: 2, coefficient: a1 }, Pipe { from: 2, to: 1, coefficient: a3 }],
+            drains: vec![Drain { tank: 1, coefficient: a2 }],
+            pumps: (0..2).map(|p| PumpSpec { tank: p, max: self.pump_max[p] }).collect(),
+        }
+    }
+
+    /// The three-tank's [`Self::network`], linearised as configured, starting at the
     /// equilibrium of the set points with the flows that hold it.
     pub fn tank_plant(&self) -> TankPlant {
-        let [a1, a2, a3] = self.outflow_coefficients;
         let lin = self.linearise();
         let rest = self.equilibrium();
         TankPlant {
-            network: TankNetwork {
-                tanks: 3,
-                cross_section: self.cross_section,
-                pipe_cross_section: self.pipe_cross_section,
-                g: self.g,
-                pipes: vec![Pipe { from: 0, to: 2, coefficient: a1 }, Pipe { from: 2, to: 1, coefficient: a3 }],
-                drains: vec![Drain { tank: 1, coefficient: a2 }],
-                pumps: (0..2).map(|p| PumpSpec { tank: p, max: self.pump_max[p] }).collect(),
-            },
+            network: self.network(),
             x_lin: lin.x.to_vec(),
             u_lin: lin.u.to_vec(),
             setpoints: self.operating_point[..2].to_vec(),
@@ -175,11 +180,15 @@ impl ThreeTankParams {
 
 impl TankChainParams {
     /// The chain as a tank network: pipe `k -> k+1` for every `k`, the last tank's drain,
-    /// the pumps of [`Self::pumps`] with the three-tank's limit of pump 1
+    /// the pumps of [`Self::pumps`] in tank order (the order of [`Self::plant`]'s inputs,
+    /// whatever order the file lists them in) with the three-tank's limit of pump 1
     /// ([`ThreeTankParams::default`]). Linearised at the operating point `x*`, where a run
     /// also starts, with the pump flows that hold the pumped tanks still there (the others
-    /// drift by their Taylor constants, as tank 3 of the three-tank does at `x0`).
+    /// drift by their Taylor constants, as tank 3 of the three-tank does at `x0`). For a
+    /// chain that passes [`Self::validate`].
     pub fn tank_plant(&self) -> TankPlant {
+        let mut pumps = self.pumps.clone();
+        pumps.sort_unstable();
         let pipe = |k: usize| self.pipe_coefficients[k % self.pipe_coefficients.len()];
         let u_max = ThreeTankParams::default().pump_max[0];
         let network = TankNetwork {
@@ -191,13 +200,13 @@ impl TankChainParams {
                 .map(|k| Pipe { from: k, to: k + 1, coefficient: pipe(k) })
                 .collect(),
             drains: vec![Drain { tank: self.tanks.saturating_sub(1), coefficient: self.drain_coefficient }],
-            pumps: self.pumps.iter().map(|&tank| PumpSpec { tank, max: u_max }).collect(),
+            pumps: pumps.iter().map(|&tank| PumpSpec { tank, max: u_max }).collect(),
         };
         let x = self.operating_point();
         // The flow that cancels the rest of a pumped tank's balance.
-        let hold: Vec<f64> = self.pumps.iter().map(|&k| -network.rate(k, &x, 0.0) * network.cross_section).collect();
+        let hold: Vec<f64> = pumps.iter().map(|&k| -network.rate(k, &x, 0.0) * network.cross_section).collect();
         TankPlant {
-            setpoints: self.pumps.iter().map(|&k| x[k]).collect(),
+            setpoints: pumps.iter().map(|&k| x[k]).collect(),
             rest_levels: x.clone(),
             rest_flows: hold.clone(),
             u_lin: hold,
@@ -212,15 +221,18 @@ impl TankChainParams {
 mod tests {
     use super::*;
 
-    /// The network's rates are the three-tank's right-hand side bit for bit (same flows,
-    /// summed in the same order), wherever the levels are.
+    /// The network's rates are the three-tank's balances of `three_tank`'s module docs bit
+    /// for bit (the same flows, summed in the same order), wherever the levels are (negative
+    /// ones count as empty).
     #[test]
     fn three_tank_network_is_the_three_tank_rhs() {
         let p = ThreeTankParams::default();
-        let net = p.tank_plant().network;
+        let net = p.network();
+        let s = p.cross_section;
         for x in [[0.30, 0.20, 0.25], [0.1, 0.4, 0.2], [0.0, 0.0, 0.0], [-0.01, 0.3, 0.3_f64]] {
             for u in [[1e-4, 2e-5], [0.0, 0.0]] {
-                let want = p.rhs([x[0].max(0.0), x[1].max(0.0), x[2].max(0.0)], u);
+                let [q13, q32, q20] = p.flows([x[0].max(0.0), x[1].max(0.0), x[2].max(0.0)]);
+                let want = [(u[0] - q13) / s, (u[1] + q32 - q20) / s, (q13 - q32) / s];
                 for (i, w) in want.iter().enumerate() {
                     let inflow = net.pump_of(i).map_or(0.0, |q| u[q]);
                     assert_eq!(net.rate(i, &x, inflow).to_bits(), w.to_bits(), "tank {} at {x:?}", i + 1);
@@ -257,5 +269,10 @@ mod tests {
         assert_eq!(net.neighbours(3), [2, 4]);
         assert_eq!(tp.setpoints, [tp.x_lin[0], tp.x_lin[6]]);
         assert_eq!(tp.fault_scales, vec![2.5; 7]);
+        // Pumps listed against the tank order still feed the plant's inputs in tank order.
+        let listed = TankChainParams { pumps: vec![6, 0], ..chain };
+        assert_eq!(listed.tank_plant(), tp);
+        let (_, b, _) = listed.plant().unwrap().continuous();
+        assert!(b[(0, 0)] > 0.0 && b[(6, 1)] > 0.0);
     }
 }

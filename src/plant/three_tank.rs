@@ -207,11 +207,12 @@ impl ThreeTankParams {
         ]
     }
 
-    /// The nonlinear right-hand side `dx/dt` (m/s) at levels `x` and pump flows `u`.
+    /// The nonlinear right-hand side `dx/dt` (m/s) at levels `x` and pump flows `u`: the
+    /// balances of the module docs, by the tank network ([`Self::network`]) the simulator
+    /// runs.
     pub fn rhs(&self, x: [f64; 3], u: [f64; 2]) -> [f64; 3] {
-        let [q13, q32, q20] = self.flows(x);
-        let s = self.cross_section;
-        [(u[0] - q13) / s, (u[1] + q32 - q20) / s, (q13 - q32) / s]
+        let network = self.network();
+        std::array::from_fn(|i| network.rate(i, &x, u.get(i).copied().unwrap_or(0.0)))
     }
 
     /// The equilibrium with tanks 1 and 2 at the operating point: tank 3 at

@@ -1,13 +1,15 @@
 //! The thesis's discrete PI of one tank level (Section 6.1: `Kp = 5e-4`, `Ki = 0.5e-4`;
-//! tanks 1 and 2 each have one loop), one update per period from the unit-0 measurement.
-//! The centralized MCU runs both loops, a decentralized control station its own.
+//! one loop per pump, on the level of the tank it feeds: tanks 1 and 2 of the three-tank),
+//! one update per period from the unit-0 measurement. The centralized MCU runs every loop,
+//! a decentralized control station its own tank's.
 //!
 //! ```text
 //!   e = r - y ,   u = sat(u_I + Kp e) ,   u_I += Ki T_period e   unless saturated
 //! ```
 //!
 //! The integrator freezes while the output is saturated (anti-windup) and starts at the
-//! flows that hold tanks 1 and 2 at their set points. The command computed in period `k`
+//! flows in force at the start ([`crate::plant::tanks::TankPlant::rest_flows`]: for the
+//! three-tank those that hold tanks 1 and 2 at their set points). The command computed in period `k`
 //! is applied from the start of period `k+1` (synchronous actuation at the period
 //! boundary: the instant at which every sub-system is sampled, so the ZOH input of the
 //! lifted model is exact).

@@ -18,6 +18,9 @@ impl FaultTarget {
     pub fn parse(channel: &str, network: &TankNetwork) -> Option<FaultTarget> {
         let (tank, kind) = channel.split_once('.')?;
         let i = tank.strip_prefix("tank")?.parse::<usize>().ok()?.checked_sub(1)?;
+        if tank != format!("tank{}", i + 1) {
+            return None; // `tank01`: the channel would not match the plant's `tank1` by name
+        }
         match kind {
             "sensor" if i < network.tanks => Some(FaultTarget::Sensor(i)),
             "actuator" if network.pump_of(i).is_some() => Some(FaultTarget::Actuator(i)),
@@ -112,6 +115,7 @@ mod tests {
         assert_eq!(FaultTarget::parse("tank3.sensor", &three), Some(FaultTarget::Sensor(2)));
         assert_eq!(FaultTarget::parse("tank4.sensor", &three), None);
         assert_eq!(FaultTarget::parse("tank0.sensor", &three), None);
+        assert_eq!(FaultTarget::parse("tank01.sensor", &three), None);
         assert_eq!(FaultTarget::parse("tank2.actuator", &three), Some(FaultTarget::Actuator(1)));
         assert_eq!(FaultTarget::parse("tank3.actuator", &three), None);
         assert_eq!(FaultTarget::parse("pump1", &three), None);

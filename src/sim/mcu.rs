@@ -1,9 +1,9 @@
 //! The main control unit (centralized architecture, Chapter 4): the component an `mcu`
 //! node runs. At every arithmetic unit it runs one step of the scenario's estimator on
 //! the delivered samples `y_s(k, j)`, taken as deviations from the linearisation point,
-//! with the command in force as known input; at unit 0 it also updates the PI from the
-//! tank 1-2 levels delivered on time (a lost or non-finite one keeps the last value) and
-//! issues the command for the next period.
+//! with the command in force as known input; at unit 0 it also updates the PI loops from
+//! the levels of the pumped tanks delivered on time (a lost or non-finite one keeps the last
+//! value) and issues the command for the next period.
 //!
 //! With `relinearise: δ` in the estimator's settings the MCU re-linearises its model at
 //! the start of every period in which the estimated levels `x* + x̂(k, 0)` have moved more

@@ -1,5 +1,6 @@
-//! The closed-loop three-tank simulator (Section 6.2): a co-simulation of the components
-//! the node suite runs, one TDMA slot at a time.
+//! The closed-loop simulator of a tank network (Section 6.2: the three-tank; also an
+//! `N`-tank chain, [`crate::plant::tanks`]): a co-simulation of the components the node
+//! suite runs, one TDMA slot at a time.
 //!
 //! * [`tank`]: each tank integrates its own Torricelli ODE over one slot (fixed-step RK4)
 //!   with its neighbours' levels of the last slot held, as a tank node does;

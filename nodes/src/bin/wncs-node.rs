@@ -124,7 +124,8 @@ enum Cmd {
         /// The launch file.
         #[arg(long)]
         launch: PathBuf,
-        /// The node (clock, tank1..3, pump1..2, coordinator1, mcu, supervisor).
+        /// The node, as `wncs-node launch FILE --list-nodes` names them (clock, tank{i}, pump{p},
+        /// coordinator1 and mcu or cs{i}, supervisor, fault_injector).
         #[arg(long)]
         node: String,
         #[command(flatten)]

@@ -6,8 +6,8 @@
 //! 1. if sensor `i` samples at `j`, the station reads `/tank{i}/level` (in realtime by the
 //!    end of the sample's TDMA slot, a sample missing then is lost), [`Station::measure`]s it,
 //!    and publishes its samples and residuals ([`Broadcast`]) on `/cs{i}/state`; at unit 0
-//!    a station with a pump publishes the command for the next period on
-//!    `/pump{i}/command` (`apply_from_slot` = the next period's first slot, as the
+//!    a station whose tank has a pump publishes the command for the next period on that
+//!    pump's `/pump{p}/command` (`apply_from_slot` = the next period's first slot, as the
 //!    coordinator relays the MCU's command in the centralized suite);
 //! 2. it collects the other stations' `/cs{l}/state` of the same slot (lockstep: waits;
 //!    realtime: until the end of the unit's command slot, as the MCU waits for its packet), [`Station::update`]s and publishes `/fe/cs{i}/estimate`.

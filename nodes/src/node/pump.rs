@@ -1,9 +1,10 @@
-//! `pump{i}`: the actuator ([`wncs::sim::pump::Pump`]). At the start of every period it
+//! `pump{p}`: the actuator ([`wncs::sim::pump::Pump`]). At the start of every period it
 //! takes the command in force from then on (holding the last one if none came) and
 //! publishes the flow it delivers over the period.
 //!
-//! The command comes on `/pump{i}/command` in both suites: relayed by the coordinator
-//! from the MCU's (centralized) or sent by control station `cs{i}` (decentralized).
+//! The command comes on `/pump{p}/command` in both suites: relayed by the coordinator
+//! from the MCU's (centralized) or sent by the control station of the tank the pump feeds
+//! (decentralized).
 
 use crate::node::tank::measurement;
 use crate::runtime::{In, NodeCtx, Out};

@@ -6,7 +6,7 @@
 //! * Alarm: a channel's estimate beyond its threshold for `persistence_s` of sim time
 //!   raises it; back within for as long clears it. Each transition is a FaultAlarm on
 //!   `/supervisor/alarm` (TransientLocal).
-//! * Estimators: `/fe/mcu/estimate` (centralized) or `/fe/cs{1..3}/estimate`
+//! * Estimators: `/fe/mcu/estimate` (centralized) or `/fe/cs{i}/estimate`, one per tank
 //!   (decentralized). Each unit gives one trace row: every estimator's channels from its
 //!   estimate of that unit, in the plant's channel order (sub-system order), as
 //!   `wncs simulate` builds its row; the pump flows come from `/mcu/command` or
@@ -456,8 +456,8 @@ fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule
     }
 }
 
-/// Takes the pump flows of a command (`/mcu/command`: both, `/pump{i}/command`: its own,
-/// from input `subsystem` on) as the flows in force from the next period, if every value
+/// Takes the pump flows of a command (`/mcu/command`: every pump's, `/pump{p}/command`:
+/// its own, from input `subsystem` on) as the flows in force from the next period, if every value
 /// is finite.
 fn set_flows(next: &mut [Option<f64>], c: &Command) {
     if c.values.iter().all(|v| v.is_finite()) {
