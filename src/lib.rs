@@ -29,3 +29,27 @@ pub mod sim;
 // The LAPACK behind `lapack::dgeev` in estimate::periodic_norm (and clarabel's BLAS):
 // the system's OpenBLAS, linked here explicitly rather than through clarabel's features.
 use openblas_src as _;
+
+extern "C" {
+    /// OpenBLAS's thread count, process-wide.
+    fn openblas_set_num_threads(threads: std::os::raw::c_int);
+}
+
+/// Runs OpenBLAS on one thread from the library's first BLAS or LAPACK call on (clarabel's
+/// solves in [`estimate::lmi`], `dgeev` in [`estimate::periodic_norm`], both call this
+/// first), unless the user chose its threads (`OPENBLAS_NUM_THREADS` or `OMP_NUM_THREADS`
+/// set). Clarabel hands BLAS and LAPACK the dense blocks of the decomposed PSD cones, 14 x 14
+/// and smaller in the three-tank designs: too small to share, so OpenBLAS's other threads
+/// only spin and wake. On two cores one thread makes the Theorem 2 designs 15-20 % faster
+/// (BENCHMARKS.md, issue 8).
+pub(crate) fn one_blas_thread() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("OPENBLAS_NUM_THREADS").is_none() && std::env::var_os("OMP_NUM_THREADS").is_none() {
+            // SAFETY: sets an integer of OpenBLAS's global state, no pointers; every BLAS
+            // and LAPACK call of this library waits for `call_once` first, so none runs
+            // while it changes.
+            unsafe { openblas_set_num_threads(1) }
+        }
+    });
+}

@@ -1351,12 +1351,14 @@ mod tests {
     }
 
     /// The smaller form is equivalent: on the three-tank with sensor faults (non-shared
-    /// residuals) its minimal `γ` equals that of the full form to 1e-5 relative, both
+    /// residuals) its minimal `γ` equals that of the full form to 2e-5 relative, both
     /// non-strict (`eps = 0`, so that the margin, which acts on different forms, drops out),
-    /// with fewer decisions. Measured: 862.47010 against 862.46192, 9.5e-6 apart (2.2e-6
-    /// with separate level and fault blocks of `G(j)`): the accuracy clarabel reaches on
-    /// these LMIs (`P(j)` spans about 1e5); cvxpy's scaled full form gives 862.47121
-    /// (BENCHMARKS.md). A reduction that cut the feasible set (a live state
+    /// with fewer decisions. Measured: 862.47221 against 862.45877, 1.6e-5 apart, with one
+    /// OpenBLAS thread (`crate::one_blas_thread`); 862.47162 against 862.46958, 2.4e-6
+    /// apart, with two: the accuracy clarabel reaches on the unscaled full form (`P(j)`
+    /// spans about 1e5, and its `γ` moves with the rounding of BLAS, whatever the
+    /// tolerances: 1e-10 gives the same point), while cvxpy's scaled full form gives
+    /// 862.47121 and the exact l2 gain of the gains 862.47117 (BENCHMARKS.md). A reduction that cut the feasible set (a live state
     /// fixed, a row eliminated that is not a copied sample) would raise `γ`, one that widened
     /// it would lower `γ`.
     ///
@@ -1381,7 +1383,7 @@ mod tests {
                 "gamma: smaller form {small} ({} decisions), full form {full} ({full_decisions})",
                 report.decisions
             );
-            assert!((small - full).abs() <= 1e-5 * full, "gamma: smaller form {small}, full form {full}");
+            assert!((small - full).abs() <= 2e-5 * full, "gamma: smaller form {small}, full form {full}");
             assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);
         }
     }

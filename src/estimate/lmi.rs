@@ -1158,6 +1158,7 @@ impl Problem {
     /// the point.
     fn run(&self, settings: &LmiSettings, feasp: bool) -> Result<Raw, LmiError> {
         settings.validate()?;
+        crate::one_blas_thread();
         let data = self.conic(settings, feasp);
         let n = data.c.len();
         let clarabel_settings = DefaultSettingsBuilder::default()

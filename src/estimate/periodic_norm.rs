@@ -541,6 +541,7 @@ fn eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<Complex<f64>>, NormError> {
         return Ok(Vec::new());
     }
     let order = i32::try_from(n).expect("a matrix of fewer than 2^31 rows");
+    crate::one_blas_thread();
     let (mut re, mut im) = (vec![0.0; n], vec![0.0; n]);
     let (mut unused_left, mut unused_right) = ([0.0], [0.0]);
     let mut info = 0;
