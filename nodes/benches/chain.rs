@@ -24,73 +24,54 @@
 //! (as root: it makes its own network namespace).
 
 mod common;
+#[path = "common/study.rs"]
+mod study;
 
 use anyhow::{anyhow, bail, Context as _, Result};
 use common::{coupling_qos, sample, End};
 use ros2_client::Context;
 use std::io::{BufRead, BufReader, Write};
-use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::{mpsc, Arc, Barrier};
 use std::time::{Duration, Instant};
+use study::{Options, Placements};
 use wncs::report::peak_rss_mb;
 use wncs_nodes::launch::die_with_parent;
 use wncs_nodes::Mode;
 
 /// Set inside the network namespace this bench makes for itself.
 const IN_NETNS: &str = "WNCS_CHAIN_IN_NETNS";
-/// The chain lengths of the scale study.
-const SIZES: [usize; 6] = [3, 6, 12, 24, 48, 96];
+/// A child's part: `(N, Some(k))` runs node `k` of an `N`-tank chain, `(N, None)` the
+/// whole chain composed.
+type Part = Option<(usize, Option<usize>)>;
 
-/// What the command line asks for.
-struct Options {
-    slots: u64,
-    min_n: usize,
-    max_n: usize,
-    limit: Duration,
-    plot: Option<PathBuf>,
-    /// A child's part: `(N, Some(k))` runs node `k` of an `N`-tank chain, `(N, None)` the
-    /// whole chain composed.
-    child: Option<(usize, Option<usize>)>,
-}
-
-fn options() -> Result<Options> {
-    let mut o = Options { slots: 2000, min_n: 3, max_n: 96, limit: Duration::from_secs(300), plot: None, child: None };
+/// The study's flags and a child's own: `--tanks N` with `--node K` or `--composed`.
+fn options() -> Result<(Options, Part)> {
     let (mut tanks, mut node, mut composed) = (None, None, false);
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = |name: &str| args.next().with_context(|| format!("{name}: needs a value"));
-        let count = |name: &str, v: String| v.parse::<u64>().with_context(|| format!("{name}: `{v}` is not a count"));
-        match a.as_str() {
-            "--slots" => o.slots = count("--slots", value("--slots")?)?.max(1),
-            "--min-n" => o.min_n = count("--min-n", value("--min-n")?)? as usize,
-            "--max-n" => o.max_n = count("--max-n", value("--max-n")?)? as usize,
-            "--limit" => o.limit = Duration::from_secs(count("--limit", value("--limit")?)?),
-            // cargo bench runs a bench in its package's directory: a relative path is the
-            // workspace root's, as for the root package's benches.
-            "--plot" => o.plot = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(value("--plot")?)),
-            "--tanks" => tanks = Some(count("--tanks", value("--tanks")?)? as usize),
-            "--node" => node = Some(count("--node", value("--node")?)? as usize),
+    let o = Options::parse(2000, Duration::from_secs(300), |flag, value| {
+        match flag {
+            "--tanks" => tanks = Some(value()? as usize),
+            "--node" => node = Some(value()? as usize),
             "--composed" => composed = true,
-            "--bench" => {} // cargo bench's
-            other => bail!("unknown argument `{other}` (--slots, --min-n, --max-n, --limit, --plot)"),
+            _ => return Ok(false),
         }
-    }
-    o.child = match (tanks, node, composed) {
+        Ok(true)
+    })?;
+    let child = match (tanks, node, composed) {
         (Some(n), Some(k), false) if k < n => Some((n, Some(k))),
         (Some(n), None, true) if n >= 2 => Some((n, None)),
         (None, None, false) => None,
         _ => bail!("a child takes --tanks N with --node K < N, or --tanks N >= 2 with --composed"),
     };
-    Ok(o)
+    Ok((o, child))
 }
 
 fn main() -> Result<()> {
-    let o = options()?;
+    let (o, child) = options()?;
     if std::env::var_os(IN_NETNS).is_none() {
         return common::in_network_namespace("wncs-chain", IN_NETNS);
     }
-    match o.child {
+    match child {
         Some((n, Some(k))) => node_process(n, k, o.slots, o.limit),
         Some((n, None)) => composed_process(n, o.slots, o.limit),
         None => study(&o),
@@ -354,50 +335,27 @@ fn study(o: &Options) -> Result<()> {
     );
     println!("| N | composed: matched | slots/s | x real time | peak RSS | processes: matched | slots/s | x real time | peak RSS (sum) |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    let mut live = [true, true];
-    let mut points: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
-    for n in SIZES.into_iter().filter(|n| (o.min_n..=o.max_n).contains(n)) {
-        let mut cells = Vec::new();
-        for (m, run) in [run_composed as fn(usize, &Options) -> Result<Run>, run_processes].into_iter().enumerate() {
-            if !live[m] {
-                cells.push(["-"; 4].join(" | "));
-                continue;
-            }
-            match run(n, o) {
-                Ok(r) => {
-                    points[m].push((n as f64, 1.0 / r.slots_per_s));
-                    cells.push(format!(
+    let mut placements = Placements::new(["composed", "one process per node"]);
+    for n in o.sizes() {
+        let cells: Vec<String> = [run_composed as fn(usize, &Options) -> Result<Run>, run_processes]
+            .into_iter()
+            .enumerate()
+            .map(|(m, run)| {
+                placements.cells(m, n, || {
+                    let r = run(n, o)?;
+                    let cells = format!(
                         "{:.1} s | {:.0} | {:.2} | {:.0} MB",
                         r.matched_s,
                         r.slots_per_s,
                         r.slots_per_s * 1e-3,
                         r.peak_rss_mb
-                    ));
-                }
-                Err(e) => {
-                    live[m] = false;
-                    cells.push(format!("not measured: {} | - | - | -", format!("{e:#}").replace('|', "/")));
-                }
-            }
-        }
+                    );
+                    Ok((r.slots_per_s, cells))
+                })
+            })
+            .collect();
         println!("| {n} | {} |", cells.join(" | "));
     }
-    for (m, name) in ["composed", "one process per node"].into_iter().enumerate() {
-        match wncs::report::plot::loglog_slope(&points[m]) {
-            Some(s) => println!("time per slot against N, {name}: log-log slope {s:.2}"),
-            None => println!("time per slot against N, {name}: fewer than two sizes measured"),
-        }
-    }
-    if let Some(file) = &o.plot {
-        let series =
-            [("composed".to_string(), points[0].clone()), ("one process per node".to_string(), points[1].clone())];
-        wncs::report::plot::write_loglog(
-            file,
-            "Lockstep coupling exchange over DDS: time per slot",
-            ("N tanks", "s per slot"),
-            &series,
-        )?;
-        println!("wrote {}", file.display());
-    }
+    placements.finish("Lockstep coupling exchange over DDS: time per slot", o.plot.as_deref())?;
     Ok(())
 }

@@ -21,6 +21,8 @@
 
 #[path = "common/netns.rs"]
 mod netns;
+#[path = "common/study.rs"]
+mod study;
 
 use anyhow::{bail, Context as _, Result};
 use std::collections::HashMap;
@@ -28,46 +30,15 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
+use study::{Options, Placements};
 use wncs::plant::chain::TankChainParams;
 use wncs::schedule::TdmaSettings;
 use wncs_nodes::launch::die_with_parent;
 
 /// Set inside the network namespace this bench makes for itself.
 const IN_NETNS: &str = "WNCS_SUITE_IN_NETNS";
-/// The chain lengths of the scale study.
-const SIZES: [usize; 6] = [3, 6, 12, 24, 48, 96];
-
-struct Options {
-    slots: u64,
-    min_n: usize,
-    max_n: usize,
-    limit: Duration,
-    plot: Option<PathBuf>,
-}
-
-fn options() -> Result<Options> {
-    let mut o = Options { slots: 6000, min_n: 3, max_n: 96, limit: Duration::from_secs(600), plot: None };
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = |name: &str| args.next().with_context(|| format!("{name}: needs a value"));
-        let count = |name: &str, v: String| v.parse::<u64>().with_context(|| format!("{name}: `{v}` is not a count"));
-        match a.as_str() {
-            "--slots" => o.slots = count("--slots", value("--slots")?)?.max(1),
-            "--min-n" => o.min_n = count("--min-n", value("--min-n")?)? as usize,
-            "--max-n" => o.max_n = count("--max-n", value("--max-n")?)? as usize,
-            "--limit" => o.limit = Duration::from_secs(count("--limit", value("--limit")?)?),
-            // cargo bench runs a bench in its package's directory: a relative path is the
-            // workspace root's.
-            "--plot" => o.plot = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(value("--plot")?)),
-            "--bench" => {} // cargo bench's
-            other => bail!("unknown argument `{other}` (--slots, --min-n, --max-n, --limit, --plot)"),
-        }
-    }
-    Ok(o)
-}
-
 fn main() -> Result<()> {
-    let o = options()?;
+    let o = Options::parse(6000, Duration::from_secs(600), |_, _| Ok(false))?;
     if std::env::var_os(IN_NETNS).is_none() {
         return netns::in_network_namespace("wncs-suite", IN_NETNS);
     }
@@ -199,52 +170,29 @@ fn study(o: &Options) -> Result<()> {
     );
     println!("| N | nodes | periods | processes: slots/s | x real time | wall s | peak RSS (sum) | composed: slots/s | x real time | wall s | peak RSS |");
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
-    let mut live = [true, true];
-    let mut points: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
-    for n in SIZES.into_iter().filter(|n| (o.min_n..=o.max_n).contains(n)) {
+    let mut placements = Placements::new(["one process per node", "composed"]);
+    for n in o.sizes() {
         // One long start rather than the launcher's three of 60 s: the bench's limit ends it.
         let (launch, spp) = suite_files(&dir.join(format!("tanks{n}")), n, o.limit / 2)?;
         let periods = (o.slots / spp).max(2);
-        let mut cells = Vec::new();
-        for (m, flags) in [&[][..], &["--composed"][..]].into_iter().enumerate() {
-            if !live[m] {
-                cells.push(["-"; 4].join(" | "));
-                continue;
-            }
-            match run(&launch, periods, flags, o.limit) {
-                Ok(r) => {
-                    points[m].push((n as f64, 1.0 / r.slots_per_s));
-                    cells.push(format!(
+        let cells: Vec<String> = [&[][..], &["--composed"][..]]
+            .into_iter()
+            .enumerate()
+            .map(|(m, flags)| {
+                placements.cells(m, n, || {
+                    let r = run(&launch, periods, flags, o.limit)?;
+                    let cells = format!(
                         "{:.0} | {:.2} | {:.1} | {:.0} MB",
                         r.slots_per_s, r.real_time, r.wall_s, r.peak_rss_mb
-                    ));
-                }
-                Err(e) => {
-                    live[m] = false;
-                    cells.push(format!("not measured: {} | - | - | -", format!("{e:#}").replace('|', "/")));
-                }
-            }
-        }
+                    );
+                    Ok((r.slots_per_s, cells))
+                })
+            })
+            .collect();
         // clock, tanks, two pumps, coordinator, MCU, supervisor.
         println!("| {n} | {} | {periods} | {} |", n + 6, cells.join(" | "));
     }
-    for (m, name) in ["one process per node", "composed"].into_iter().enumerate() {
-        match wncs::report::plot::loglog_slope(&points[m]) {
-            Some(s) => println!("time per slot against N, {name}: log-log slope {s:.2}"),
-            None => println!("time per slot against N, {name}: fewer than two sizes measured"),
-        }
-    }
-    if let Some(file) = &o.plot {
-        let series =
-            [("one process per node".to_string(), points[0].clone()), ("composed".to_string(), points[1].clone())];
-        wncs::report::plot::write_loglog(
-            file,
-            "Lockstep node suite over DDS: time per slot",
-            ("N tanks", "s per slot"),
-            &series,
-        )?;
-        println!("wrote {}", file.display());
-    }
+    placements.finish("Lockstep node suite over DDS: time per slot", o.plot.as_deref())?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
 }
