@@ -63,11 +63,9 @@ impl Pi {
     /// the start, one update per period.
     pub fn of_scenario(s: &super::scenario::Scenario) -> Vec<Pi> {
         let t = &s.tanks;
+        let u0 = s.initial_command();
         (0..t.pumps())
-            .map(|p| {
-                let max = t.network.pumps[p].max;
-                Pi::new(s.controller, t.setpoints[p], max, t.rest_flows[p], s.model.schedule.t_period)
-            })
+            .map(|p| Pi::new(s.controller, t.setpoints[p], t.network.pumps[p].max, u0[p], s.model.schedule.t_period))
             .collect()
     }
 

@@ -74,7 +74,6 @@ impl Tank {
     /// rows of `linear`, one-state sub-systems in tank order, at `x_lin`, `u_lin`), the
     /// scenario's noise and the faults of its sensor (others in `faults` are ignored);
     /// `t_slot` is the integration step.
-    #[allow(clippy::too_many_arguments)]
     pub fn new(
         index: usize,
         network: &Arc<TankNetwork>,
