@@ -277,7 +277,7 @@ fn bad_scenario_exits_2() {
         &["gamma-min", "--scenario", f.to_str().unwrap()],
         &f,
         "scenario.krein_augmented.relinearise",
-        "must be > 0",
+        "must be within (0, 10] m; got -0.1",
     );
     let text = std::fs::read_to_string("params/scenarios/decentralized_sensor_shared.yaml")
         .unwrap()
@@ -288,6 +288,112 @@ fn bad_scenario_exits_2() {
         &["simulate", "--scenario", f.to_str().unwrap(), "--out", "/tmp/x"],
         &f,
         "scenario.observer.relinearise",
-        "must be > 0",
+        "must be within (0, 10] m; got 0",
+    );
+}
+
+/// Issue 23's probes of extreme values: each one is refused with exit 2, naming the file,
+/// the field and the accepted range (before, several ran to a summary of NaN rows and a
+/// plot that never finished, or aborted allocating the trace).
+#[test]
+fn extreme_scenario_values_exit_2_naming_field_and_range() {
+    let params = format!("{}/params/", env!("CARGO_MANIFEST_DIR"));
+    let read =
+        |name: &str| std::fs::read_to_string(format!("params/scenarios/{name}.yaml")).unwrap().replace("../", &params);
+    let centralized = read("demo");
+    let decentralized = read("decentralized_sensor_shared");
+    let cases: [(&str, &str, &str, &str, &str); 14] = [
+        ("demo", "process_std: 1.0e-4", "process_std: .inf", "scenario.noise.process_std", "[0, 1] m/sqrt(s); got inf"),
+        ("demo", "measurement_std: 5.0e-4", "measurement_std: 1e308", "scenario.noise.measurement_std", "got 1e308"),
+        ("demo", "value: 0.07", "value: 1e308", "scenario.faults[0].value", "[-10, 10] m; got 1e308"),
+        ("decentralized", "value: 0.07", "value: 1e308", "scenario.faults[0].value", "[-10, 10] m"),
+        (
+            "demo",
+            "warmup_s: 20 ",
+            "initial_levels: [1e308, 0.2, 0.2]\n  warmup_s: 20 ",
+            "scenario.initial_levels[0]",
+            "[0, 10] m",
+        ),
+        (
+            "demo",
+            "warmup_s: 20 ",
+            "initial_levels: [0.3, 1000, 0.2]\n  warmup_s: 20 ",
+            "scenario.initial_levels[1]",
+            "got 1000",
+        ),
+        ("demo", "periods: 5000 ", "periods: 1000000000000 ", "scenario.periods", "1..=1314000000"),
+        ("demo", "kp: 5.0e-4", "kp: .nan", "scenario.controller.kp", "got NaN"),
+        ("demo", "warmup_s: 20 ", "warmup_s: .nan ", "scenario.warmup_s", "[0, 120) s"),
+        ("demo", "warmup_s: 20 ", "warmup_s: -100 ", "scenario.warmup_s", "got -100"),
+        (
+            "demo",
+            "start_period: 1000, end_period: 3250",
+            "start_period: 6000, end_period: 7000",
+            "scenario.faults[0].end_period",
+            "end_period <= 4999",
+        ),
+        (
+            "demo",
+            "value: 0.07, start",
+            "value: 0.07, shape: intermittent, on_periods: 0, off_periods: 3, start",
+            "scenario.faults[0].on_periods",
+            "at least 1",
+        ),
+        ("demo", "gamma: 300.0", "gamma: 1.0e-300", "scenario.krein_augmented.gamma", "[1e-6, 1e9]; got 1e-300"),
+        ("decentralized", "gamma: null", "gamma: 1.0e-300", "design.gamma", "[1e-6, 1e9]; got 1e-300"),
+    ];
+    for (base, from, to, field, phrase) in cases {
+        let text = if base == "demo" { &centralized } else { &decentralized };
+        assert!(text.contains(from), "{base} has no `{from}`");
+        let f = temp_file("scenario.yaml", &text.replacen(from, to, 1));
+        rejects(&["simulate", "--scenario", f.to_str().unwrap(), "--out", "/tmp/x"], &f, field, phrase);
+    }
+    let demo = temp_file("scenario.yaml", &centralized);
+    let args = ["simulate", "--scenario", demo.to_str().unwrap(), "--out", "/tmp/x", "--periods", "1000000000000"];
+    rejects(&args, &demo, "--periods", "1..=1314000000");
+}
+
+/// A `--periods` that cuts a fault window off is a warning naming the fault, not an
+/// error: the shorter run is written.
+#[test]
+fn a_shorter_run_warns_of_the_faults_it_cuts_off() {
+    let dir = temp_file("keep", "");
+    let out_dir = dir.parent().unwrap();
+    let out = wncs(&[
+        "simulate",
+        "--scenario",
+        "params/scenarios/demo.yaml",
+        "--out",
+        out_dir.to_str().unwrap(),
+        "--periods",
+        "1200",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("warning: params/scenarios/demo.yaml: --periods = 1200 cuts off the fault on tank1.sensor (periods 1000..=3250)"), "{err}");
+    assert!(!err.contains("tank1.sensor (periods 1600"), "{err}");
+    assert_eq!(err.matches("cuts off").count(), 3, "{err}");
+    let summary: Value = serde_json::from_slice(&std::fs::read(out_dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["complete"], true);
+    assert_eq!(summary["diverged_at_s"], Value::Null);
+}
+
+/// Plant and schedule numbers are checked against their ranges too.
+#[test]
+fn extreme_plant_and_schedule_values_exit_2() {
+    let plant = std::fs::read_to_string(PLANT).unwrap();
+    let f = temp_file("plant.yaml", &plant.replacen("g: 9.81", "g: .inf", 1));
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant.g", "(0, 100] m/s^2; got inf");
+    let lti = "plant:\n  kind: coupled_lti\n  subsystems:\n    - {name: s1, t_cyc: 0.008, a: [[-1.0, 1e300]], b: [[1.0]], c: [[1.0, 0.0]]}\n";
+    let f = temp_file("plant.yaml", lti);
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant.subsystems[0].a[0][1]", "got 1e300");
+    let f = temp_file("plant.yaml", &lti.replace("t_cyc: 0.008", "t_cyc: .nan").replace("1e300", "0.0"));
+    rejects(&["model", "--params", f.to_str().unwrap()], &f, "plant.subsystems[0].t_cyc", "(0, 3600] s");
+    let sched = temp_file("schedule.yaml", "schedule:\n  t_slot: -0.001\n");
+    rejects(
+        &["model", "--params", PLANT, "--schedule", sched.to_str().unwrap()],
+        &sched,
+        "schedule.t_slot",
+        "(0, 1] s",
     );
 }

@@ -40,7 +40,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
-use wncs::params::{read_yaml, InputError};
+use wncs::params::{limits, read_yaml, InputError};
 use wncs::sim::injection::{load_faults, Kind};
 use wncs::sim::scenario::load_scenario;
 
@@ -100,6 +100,9 @@ pub struct Launch {
     pub realtime_priority: Option<u8>,
     /// Supervisor settings.
     pub supervisor: SupervisorSettings,
+    /// What the launcher tells the user before it starts (fault windows that the run's
+    /// length cuts off).
+    pub warnings: Vec<String>,
 }
 
 /// Command-line overrides of a launch file.
@@ -129,26 +132,28 @@ impl Launch {
         let spec = doc.launch;
         let base = file.parent().unwrap_or(Path::new("."));
         let scenario_file = base.join(&spec.scenario);
-        let scenario = load_scenario(&scenario_file, Default::default())?;
-        let periods = o.periods.or(spec.periods).unwrap_or(scenario.periods);
-        // A run of up to a year of slots; beyond, slot arithmetic could overflow.
-        let max = (365 * 86_400_000) / scenario.model.schedule.slots_per_period() as u64;
-        if periods == 0 || periods > max {
-            return Err(InputError::new(file, "launch.periods", format!("must be within 1..={max}")));
-        }
+        let mut scenario = load_scenario(&scenario_file, Default::default())?;
+        let periods = match (o.periods, spec.periods) {
+            (Some(p), _) => Some((p, "--periods")),
+            (None, Some(p)) => Some((p, "launch.periods")),
+            (None, None) => None,
+        };
+        let mut warnings = match periods {
+            Some((p, field)) => scenario.run_for(p, file, field)?,
+            None => Vec::new(),
+        };
+        let periods = scenario.periods;
         let sup = spec.supervisor;
-        if !(sup.persistence_s >= 0.0 && sup.sensor_threshold > 0.0 && sup.actuator_threshold > 0.0) {
-            return Err(InputError::new(file, "launch.supervisor", "thresholds must be > 0 and persistence_s >= 0"));
-        }
-        let delay = o.start_delay_s.unwrap_or(spec.start_delay_s);
-        if !(0.0..=3600.0).contains(&delay) {
-            return Err(InputError::new(file, "launch.start_delay_s", "must be within 0..=3600 s"));
-        }
+        limits::ALARM_THRESHOLD.check(file, "launch.supervisor.sensor_threshold", sup.sensor_threshold)?;
+        limits::ALARM_THRESHOLD.check(file, "launch.supervisor.actuator_threshold", sup.actuator_threshold)?;
+        limits::PERSISTENCE.check(file, "launch.supervisor.persistence_s", sup.persistence_s)?;
+        let delay = match o.start_delay_s {
+            Some(d) => limits::START_DELAY.check(file, "--start-delay", d)?,
+            None => limits::START_DELAY.check(file, "launch.start_delay_s", spec.start_delay_s)?,
+        };
         let mut suite = Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods);
         suite.start_delay = std::time::Duration::from_secs_f64(delay);
-        if !(1.0..=3600.0).contains(&spec.ready_timeout_s) {
-            return Err(InputError::new(file, "launch.ready_timeout_s", "must be within 1..=3600 s"));
-        }
+        limits::READY_TIMEOUT.check(file, "launch.ready_timeout_s", spec.ready_timeout_s)?;
         suite.ready_timeout = std::time::Duration::from_secs_f64(spec.ready_timeout_s);
         if let Some(inj) = spec.fault_injector {
             let injections = match &inj.faults {
@@ -178,6 +183,19 @@ impl Launch {
                     "launch.fault_injector.faults",
                     format!("injection {}: the pattern needs {theta} entries, one per TDMA unit", i.name),
                 ));
+            }
+            let end_slot = suite.end_slot;
+            for i in injections.iter().filter(|i| i.start_slot >= end_slot) {
+                let message = format!(
+                    "injection {} starts at slot {}, after the run's last slot {}",
+                    i.name,
+                    i.start_slot,
+                    end_slot - 1
+                );
+                match o.periods {
+                    Some(_) => warnings.push(format!("{}: --periods cuts off {message}", file.display())),
+                    None => return Err(InputError::new(file, "launch.fault_injector.faults", message)),
+                }
             }
             if let Some(i) = injections.iter().find(|i| !inj.topics.contains(&i.topic)) {
                 return Err(InputError::new(
@@ -212,6 +230,7 @@ impl Launch {
             intra_process,
             realtime_priority,
             supervisor: sup,
+            warnings,
         })
     }
 }
@@ -549,21 +568,23 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
                 p.status = Some(status);
                 if p.spec.starts_the_run && status.code() == Some(i32::from(NotReady::EXIT_CODE)) {
                     not_ready = true;
+                    failed.push(p.spec.name.clone());
                     stopping.get_or_insert_with(Instant::now);
+                    continue;
                 }
                 // Ended by the stop the user asked for (SIGINT/SIGTERM: 130, or a signal):
                 // not a failure.
                 if runtime::stop_requested() && (status.code() == Some(130) || status.code().is_none()) {
                     continue;
                 }
+                // A child that ends while the launcher stops the others was stopped by it
+                // (or lost its peers): only the one that died first is the failure.
                 if !status.success() && stopping.is_none() {
                     eprintln!("[launch] {} died ({status})", p.spec.what);
                     failed.push(p.spec.name.clone());
                     if !keep_going {
                         stopping = Some(Instant::now());
                     }
-                } else if !status.success() {
-                    failed.push(p.spec.name.clone());
                 }
             }
         }

@@ -297,10 +297,9 @@ fn overrides(estimator: Option<EstimatorArg>, printed_gains: bool) -> Overrides 
 fn scenario(path: &Path, periods: Option<u64>, overrides: Overrides) -> Result<Scenario, InputError> {
     let mut s = load_scenario(path, overrides)?;
     if let Some(p) = periods {
-        if p == 0 {
-            return Err(InputError::new(path, "--periods", "must be at least 1"));
+        for warning in s.run_for(p, path, "--periods")? {
+            eprintln!("wncs: warning: {warning}");
         }
-        s.periods = p;
     }
     Ok(s)
 }

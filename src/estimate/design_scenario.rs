@@ -23,7 +23,7 @@ use super::design::{
     Verification,
 };
 use super::periodic_norm::NormSettings;
-use crate::params::{load_model, read_yaml, InputError, PlantDescription};
+use crate::params::{limits, load_model, read_yaml, InputError, PlantDescription};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -171,20 +171,13 @@ impl DesignScenario {
     }
 }
 
-fn check(path: &Path, field: &str, ok: bool, message: &str) -> Result<(), InputError> {
-    if ok {
-        Ok(())
-    } else {
-        Err(InputError::new(path, field, message))
-    }
-}
-
 /// Loads a design scenario and builds its error model.
 ///
 /// # Errors
 /// An [`InputError`] naming the scenario file (or the plant/schedule file it refers to)
-/// and the field for every invalid entry: unknown keys, `gamma <= 0`, `spectral_radius`
-/// outside `(0, 1]`, `fault_scale <= 0`, `tau <= 0`, `method: printed` on a plant that is
+/// and the field for every invalid entry: unknown keys, a number outside its
+/// [`limits`] range (`gamma`, `spectral_radius`, `fault_scale`, the region),
+/// `method: printed` on a plant that is
 /// not the three-tank, a plant without a fault channel.
 pub fn load_design_scenario(path: &Path) -> Result<DesignScenario, InputError> {
     let spec: File = read_yaml(path)?;
@@ -209,17 +202,17 @@ pub fn load_design_scenario(path: &Path) -> Result<DesignScenario, InputError> {
         PlantDescription::CoupledLti(_) | PlantDescription::TankChain(_) => None,
     };
     if let Some(g) = s.gamma {
-        check(path, "design.gamma", g.is_finite() && g > 0.0, "must be > 0 (or null to minimise)")?;
+        limits::GAMMA.check(path, "design.gamma", g)?;
     }
     if let Some(r) = s.spectral_radius {
-        check(path, "design.spectral_radius", r > 0.0 && r <= 1.0, "must be in (0, 1]")?;
+        limits::SPECTRAL_RADIUS.check(path, "design.spectral_radius", r)?;
     }
     if let Some(f) = s.fault_scale {
-        check(path, "design.fault_scale", f.is_finite() && f > 0.0, "must be > 0")?;
+        limits::FAULT_SCALE.check(path, "design.fault_scale", f)?;
     }
     if let Some(r) = s.region {
-        check(path, "design.region.tau", r.tau.is_finite() && r.tau > 0.0, "must be > 0")?;
-        check(path, "design.region.alpha", r.alpha.is_finite(), "must be finite")?;
+        limits::REGION_TAU.check(path, "design.region.tau", r.tau)?;
+        limits::REGION_ALPHA.check(path, "design.region.alpha", r.alpha)?;
     }
     let method = match s.method {
         MethodSpec::Reformulated => DesignMethod::Reformulated(DesignSettings {

@@ -5,6 +5,7 @@
 //! file and the field (`plant.subsystems[1].b`, `schedule.scheduler.delays[0]`), with the
 //! line and column where the YAML parser knows them.
 
+pub mod limits;
 mod plant_file;
 mod schedule_file;
 
@@ -81,6 +82,9 @@ fn matrix(path: &Path, field: &str, rows: &Rows) -> Result<nalgebra::DMatrix<f64
     let ncols = rows.first().map_or(0, Vec::len);
     if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != ncols) {
         return Err(InputError::new(path, field, format!("row {k} has {} entries but row 0 has {ncols}", r.len())));
+    }
+    for (k, r) in rows.iter().enumerate() {
+        limits::MATRIX_ENTRY.check_all(path, &format!("{field}[{k}]"), r)?;
     }
     Ok(nalgebra::DMatrix::from_fn(rows.len(), ncols, |r, c| rows[r][c]))
 }

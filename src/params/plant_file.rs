@@ -2,6 +2,7 @@
 //! `kind: tank_chain` (the `N`-tank chain of [`crate::plant::chain`]).
 //! The format is documented in DESIGN.md section 6 and in `params/plants/*.yaml`.
 
+use super::limits::{self, Range};
 use super::{matrix, parse_yaml, subsystem_index, InputError, Rows};
 use crate::plant::chain::TankChainParams;
 use crate::plant::three_tank::{ActuatorFaultEntry, LinearisationPoint, ThreeTankParams};
@@ -230,12 +231,14 @@ pub fn load_plant(path: &Path) -> Result<PlantDescription, InputError> {
         Some("three_tank") => {
             let spec: File<ThreeTankSpec> = parse_yaml(path, &text)?;
             let params = three_tank(spec.plant);
+            check_three_tank(path, &params)?;
             params.plant().map_err(|e| plant_error(path, e))?;
             Ok(PlantDescription::ThreeTank(params))
         }
         Some("tank_chain") => {
             let spec: File<TankChainSpec> = parse_yaml(path, &text)?;
             let params = tank_chain(path, spec.plant)?;
+            check_tank_chain(path, &params)?;
             params.plant().map_err(|e| plant_error(path, e))?;
             Ok(PlantDescription::TankChain(params))
         }
@@ -252,6 +255,56 @@ fn plant_error(path: &Path, e: PlantError) -> InputError {
     let message = e.to_string();
     let message = message.strip_prefix(&format!("{}: ", e.field())).unwrap_or(&message).to_string();
     InputError::new(path, field, message)
+}
+
+/// The three-tank's numbers against their [`limits`] (the physics is checked by
+/// [`ThreeTankParams::validate`]).
+fn check_three_tank(path: &Path, p: &ThreeTankParams) -> Result<(), InputError> {
+    let checks: [(&str, Range, &[f64]); 7] = [
+        ("cross_section", limits::CROSS_SECTION, &[p.cross_section]),
+        ("pipe_cross_section", limits::PIPE_CROSS_SECTION, &[p.pipe_cross_section]),
+        ("outflow_coefficients", limits::OUTFLOW_COEFFICIENT, &p.outflow_coefficients),
+        ("g", limits::GRAVITY, &[p.g]),
+        ("operating_point", limits::LEVEL, &p.operating_point),
+        ("pump_max", limits::PUMP_FLOW, &p.pump_max),
+        ("t_cyc", limits::SAMPLING_PERIOD, &p.t_cyc),
+    ];
+    check_numbers(path, &checks)?;
+    if let Some(g) = p.sensor_fault_gain {
+        limits::FAULT_GAIN.check(path, "plant.faults.sensor.gain", g)?;
+    }
+    Ok(())
+}
+
+/// The chain's numbers against their [`limits`] (the physics is checked by
+/// [`TankChainParams::validate`]).
+fn check_tank_chain(path: &Path, p: &TankChainParams) -> Result<(), InputError> {
+    let checks: [(&str, Range, &[f64]); 7] = [
+        ("cross_section", limits::CROSS_SECTION, &[p.cross_section]),
+        ("pipe_cross_section", limits::PIPE_CROSS_SECTION, &[p.pipe_cross_section]),
+        ("pipe_coefficients", limits::OUTFLOW_COEFFICIENT, &p.pipe_coefficients),
+        ("drain_coefficient", limits::OUTFLOW_COEFFICIENT, &[p.drain_coefficient]),
+        ("g", limits::GRAVITY, &[p.g]),
+        ("levels", limits::LEVEL, &p.levels),
+        ("base_cycle", limits::SAMPLING_PERIOD, &[p.base_cycle]),
+    ];
+    check_numbers(path, &checks)?;
+    if let Some(g) = p.sensor_fault_gain {
+        limits::FAULT_GAIN.check(path, "plant.faults.sensor.gain", g)?;
+    }
+    Ok(())
+}
+
+/// Checks each `(field, range, values)`: a single value is named `plant.<field>`, a
+/// list's entries `plant.<field>[k]`.
+fn check_numbers(path: &Path, checks: &[(&str, Range, &[f64])]) -> Result<(), InputError> {
+    for (field, range, values) in checks {
+        match values {
+            [v] => range.check(path, &format!("plant.{field}"), *v).map(drop)?,
+            _ => range.check_all(path, &format!("plant.{field}"), values)?,
+        }
+    }
+    Ok(())
 }
 
 fn three_tank(s: ThreeTankSpec) -> ThreeTankParams {
@@ -315,6 +368,7 @@ fn coupled_lti(path: &Path, spec: CoupledLtiSpec) -> Result<CoupledPlant, InputE
     let mut subsystems = Vec::with_capacity(spec.subsystems.len());
     for (k, s) in spec.subsystems.iter().enumerate() {
         let field = |name: &str| format!("plant.subsystems[{k}].{name}");
+        limits::SAMPLING_PERIOD.check(path, &field("t_cyc"), s.t_cyc)?;
         let a = matrix(path, &field("a"), &s.a)?;
         let c = matrix(path, &field("c"), &s.c)?;
         let (n, m) = (a.nrows(), c.nrows());
@@ -328,6 +382,9 @@ fn coupled_lti(path: &Path, spec: CoupledLtiSpec) -> Result<CoupledPlant, InputE
         let n_faults = n_faults.unwrap_or(0);
         let ef = opt("ef", &s.ef, n, n_faults)?;
         let ff = opt("ff", &s.ff, m, n_faults)?;
+        if let Some(affine) = &s.affine {
+            limits::MATRIX_ENTRY.check_all(path, &field("affine"), affine)?;
+        }
         let affine = s.affine.clone().map_or_else(|| DVector::zeros(n), DVector::from_vec);
         let channels = s
             .fault_channels

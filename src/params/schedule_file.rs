@@ -1,7 +1,7 @@
 //! Schedule files (`params/schedules/*.yaml`): TDMA settings and the delays and losses
 //! of the scheduler model (3.23), resolved against a plant's sub-system names.
 
-use super::{read_yaml, subsystem_index, InputError};
+use super::{limits, read_yaml, subsystem_index, InputError};
 use crate::model::ModelSettings;
 use crate::periodic::integrated::DelayedFault;
 use crate::schedule::scheduler::{DelaySpec, LossForm, LossSpec, SchedulerLayout, SchedulerSpec};
@@ -119,8 +119,19 @@ struct EntrySpec {
 pub fn load_schedule(path: &Path, names: &[String]) -> Result<ModelSettings, InputError> {
     let file: File = read_yaml(path)?;
     let s = file.schedule;
-    for name in s.subsystems.keys() {
-        subsystem_index(path, &format!("schedule.subsystems.{name}"), names, name)?;
+    limits::SLOT.check(path, "schedule.t_slot", s.t_slot)?;
+    if let Some(t) = s.max_transmission_time {
+        limits::SLOT.check(path, "schedule.max_transmission_time", t)?;
+    }
+    for (name, sub) in &s.subsystems {
+        let field = format!("schedule.subsystems.{name}");
+        subsystem_index(path, &field, names, name)?;
+        if let Some(t) = sub.t_cri {
+            limits::SAMPLING_PERIOD.check(path, &format!("{field}.t_cri"), t)?;
+        }
+        if let Some(t) = sub.max_transmission_time {
+            limits::SLOT.check(path, &format!("{field}.max_transmission_time"), t)?;
+        }
     }
     let priority = match &s.priority {
         None => None,

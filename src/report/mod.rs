@@ -55,6 +55,33 @@ fn write_atomically(
     std::fs::rename(&tmp, path).map_err(io)
 }
 
+/// Marks `dir/summary.json` as the result of a run in which node `node` failed:
+/// `complete: false`, `failed_node` and `reason`, the rest as the supervisor wrote it (its
+/// figures over the trace so far). Where the supervisor wrote no summary (it was the node
+/// that died, or the run never began) the summary holds these three keys alone. Returns
+/// whether the supervisor's summary was there.
+///
+/// # Errors
+/// [`WriteError`] naming the file that could not be read or written.
+pub fn mark_failed(dir: &Path, node: &str, reason: &str) -> Result<bool, WriteError> {
+    let path = dir.join("summary.json");
+    let io = |source| WriteError::Io { path: path.clone(), source };
+    let written = match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str::<serde_json::Value>(&text).ok().filter(serde_json::Value::is_object),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(io(e)),
+    };
+    let found = written.is_some();
+    let mut summary = written.unwrap_or_else(|| serde_json::json!({ "last_period": null }));
+    summary["complete"] = false.into();
+    summary["failed_node"] = node.into();
+    summary["reason"] = reason.into();
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| io(e.into()))?;
+    std::fs::create_dir_all(dir).map_err(io)?;
+    write_atomically(&path, |w| writeln!(w, "{json}"))?;
+    Ok(found)
+}
+
 /// The outputs of a run in `dir` (DESIGN.md section 6): `summary.json`, `trace.csv` and
 /// the plots. Returns the summary and the files written. Used by `wncs simulate` and by
 /// the supervisor node, so both paths report the same figures.

@@ -63,14 +63,50 @@ struct Panel<'a> {
     series: Vec<Line>,
 }
 
+/// The largest magnitude a chart draws: larger values are clipped to it, and NaN and
+/// infinite ones are left out; the panel's title says how many of each.
+const PLOT_LIMIT: f64 = 1e9;
+
+/// `lines` ready to draw: non-finite points dropped, the others clipped to
+/// `±`[`PLOT_LIMIT`]; with the counts of both.
+fn drawable(lines: &[Line]) -> (Vec<Line>, usize, usize) {
+    let (mut skipped, mut clipped) = (0, 0);
+    let lines = lines
+        .iter()
+        .map(|(name, color, data)| {
+            let points = data
+                .iter()
+                .filter(|(x, y)| {
+                    let finite = x.is_finite() && y.is_finite();
+                    skipped += usize::from(!finite);
+                    finite
+                })
+                .map(|&(x, y)| {
+                    clipped += usize::from(y.abs() > PLOT_LIMIT);
+                    (x, y.clamp(-PLOT_LIMIT, PLOT_LIMIT))
+                })
+                .collect();
+            (name.clone(), *color, points)
+        })
+        .collect();
+    (lines, skipped, clipped)
+}
+
 fn draw(file: &Path, panels: &[Panel], height_each: u32) -> Result<(), PlotError> {
     let err = |e: &dyn std::fmt::Display| PlotError::Draw { file: file.to_path_buf(), message: e.to_string() };
     let root = BitMapBackend::new(file, (1100, height_each * panels.len() as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(&e))?;
     for (area, panel) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
-        let points = panel.series.iter().flat_map(|s| s.2.iter());
+        let (series, skipped, clipped) = drawable(&panel.series);
+        let mut title = panel.title.clone();
+        if skipped > 0 {
+            title += &format!(" ({skipped} non-finite values not drawn)");
+        }
+        if clipped > 0 {
+            title += &format!(" ({clipped} values clipped to ±{PLOT_LIMIT:e})");
+        }
         let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for &(x, y) in points {
+        for &(x, y) in series.iter().flat_map(|s| s.2.iter()) {
             x0 = x0.min(x);
             x1 = x1.max(x);
             y0 = y0.min(y);
@@ -81,7 +117,7 @@ fn draw(file: &Path, panels: &[Panel], height_each: u32) -> Result<(), PlotError
         }
         let pad = ((y1 - y0) * 0.08).max(1e-6);
         let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, ("sans-serif", 20))
+            .caption(&title, ("sans-serif", 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(80)
@@ -94,7 +130,7 @@ fn draw(file: &Path, panels: &[Panel], height_each: u32) -> Result<(), PlotError
             .label_style(("sans-serif", 14))
             .draw()
             .map_err(|e| err(&e))?;
-        let lines = panel.series.iter().map(|(name, color, data)| (name.as_str(), *color, data.as_slice()));
+        let lines = series.iter().map(|(name, color, data)| (name.as_str(), *color, data.as_slice()));
         draw_lines(&mut chart, lines, false, None).map_err(|e| err(&e))?;
     }
     root.present().map_err(|e| err(&e))
@@ -375,6 +411,34 @@ mod tests {
             let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
             assert_eq!(h, height, "{}", f.display());
         }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// Non-finite and absurd values (a diverged estimator) are left out or clipped, counted,
+    /// and the plots are still written: plotters' axis code never sees an infinite range.
+    #[test]
+    fn non_finite_and_huge_values_are_skipped_or_clipped() {
+        let data = vec![(0.0, 1.0), (1.0, f64::NAN), (2.0, f64::INFINITY), (3.0, 1e304), (4.0, -1e300)];
+        let (lines, skipped, clipped) = drawable(&[("x".into(), COLORS[0], data)]);
+        assert_eq!((skipped, clipped), (2, 2));
+        assert_eq!(lines[0].2, vec![(0.0, 1.0), (3.0, PLOT_LIMIT), (4.0, -PLOT_LIMIT)]);
+        let n = 50;
+        let trace = Trace {
+            channels: vec!["tank1.sensor".into()],
+            t_period: 0.1,
+            t: (0..n).map(|i| i as f64 * 0.1).collect(),
+            k: (0..n as u64).collect(),
+            j: vec![0; n],
+            levels: (0..n).map(|i| vec![if i > 10 { f64::NAN } else { 0.3 }]).collect(),
+            flows: vec![vec![f64::INFINITY]; n],
+            f_true: vec![vec![0.0]; n],
+            f_hat: (0..n).map(|i| vec![1e300 * i as f64]).collect(),
+            fresh: vec![vec![true]; n],
+            ..Default::default()
+        };
+        let dir = std::env::temp_dir().join(format!("wncs-plot-nan-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(write_plots(&trace, &dir).unwrap().len(), 3);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -16,9 +16,24 @@ use std::io::Write;
 #[allow(missing_docs)]
 pub struct Summary {
     pub scenario: String,
+    /// Whether the run reached its last period (false: stopped, or a node failed).
+    pub complete: bool,
+    /// An incomplete run: the last period of which the trace has a row (null: none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_period: Option<Option<u64>>,
+    /// An incomplete run: why it ended.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// An incomplete node-suite run: the node that failed (the launcher adds it,
+    /// [`crate::report::mark_failed`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failed_node: Option<String>,
     pub estimator: EstimatorKind,
     pub gamma: f64,
     pub conditions_ok: bool,
+    /// When an estimate first diverged (non-finite or beyond [`crate::sim::run::DIVERGED`],
+    /// s), null if none did; a diverged run is not `conditions_ok`.
+    pub diverged_at_s: Option<f64>,
     pub faults: Vec<FaultFigures>,
     pub horizon: Option<&'static str>,
     pub linearised_at: &'static str,
@@ -52,6 +67,43 @@ pub struct Summary {
     /// Node suite: what the supervisor saw of the transport (also in `dds.json`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub dds: Option<DdsFigures>,
+    /// Node suite: how each estimator node kept up.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub estimators: Vec<EstimatorHealth>,
+}
+
+/// How one estimator node kept up over a node-suite run, as the supervisor saw it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EstimatorHealth {
+    /// The node (`mcu`, `cs1`, ...).
+    pub estimator: String,
+    /// Realtime: it was STALE (no estimate for longer than its lease) at some time. (In
+    /// lockstep the run waits for every estimate, so a STALE spell loses nothing and is
+    /// only logged.)
+    pub went_stale: bool,
+    /// Periods in which at least one unit had no estimate from it.
+    pub periods_missed: u64,
+    /// One of its estimates diverged ([`crate::sim::run::diverged`]).
+    pub diverged: bool,
+}
+
+impl Summary {
+    /// Records the estimators' health; an estimator that went STALE or diverged makes the
+    /// run not `conditions_ok` (a few late estimates do not: they are counted).
+    pub fn set_health(&mut self, health: Vec<EstimatorHealth>) {
+        if health.iter().any(|h| h.went_stale || h.diverged) {
+            self.conditions_ok = false;
+        }
+        self.estimators = health;
+    }
+
+    /// Marks the run incomplete: it ended after `last_period` (`None`: before any row) for
+    /// `reason`.
+    pub fn set_incomplete(&mut self, last_period: Option<u64>, reason: String) {
+        self.complete = false;
+        self.last_period = Some(last_period);
+        self.reason = Some(reason);
+    }
 }
 
 /// What the node suite's supervisor saw of the transport: the estimates it received, the
@@ -292,12 +344,18 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
     let verification = observer.map(|o| o.gains.verification);
     Summary {
         scenario: s.name.clone(),
+        complete: true,
+        last_period: None,
+        reason: None,
+        failed_node: None,
         estimator: s.estimator_kind(),
         gamma: s.gamma(),
-        conditions_ok: match verification {
-            None => trace.violations == 0,
-            Some(v) => v.spectral_radius < 1.0 && (s.gamma().is_nan() || v.l2_gain <= s.gamma()),
-        },
+        conditions_ok: trace.diverged_at.is_none()
+            && match verification {
+                None => trace.violations == 0,
+                Some(v) => v.spectral_radius < 1.0 && (s.gamma().is_nan() || v.l2_gain <= s.gamma()),
+            },
+        diverged_at_s: trace.diverged_at,
         faults,
         horizon: krein.map(|e| match e.horizon {
             Horizon::Continuous => "continuous",
@@ -332,6 +390,7 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         injections: Vec::new(),
         false_alarms: None,
         dds: None,
+        estimators: Vec::new(),
     }
 }
 
@@ -365,4 +424,80 @@ pub fn write_trace(trace: &Trace, out: impl Write) -> std::io::Result<()> {
         writeln!(w)?;
     }
     w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::run::TraceRow;
+    use crate::sim::scenario::load_scenario;
+
+    fn demo() -> Scenario {
+        let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/scenarios/demo.yaml");
+        load_scenario(&file, Default::default()).unwrap()
+    }
+
+    fn row(t: f64, f_hat: f64, fresh: bool) -> TraceRow {
+        TraceRow {
+            t,
+            k: 0,
+            j: 0,
+            levels: vec![0.3; 3],
+            flows: vec![1e-5; 2],
+            f_true: vec![0.0; 3],
+            f_hat: vec![f_hat, 0.0, 0.0],
+            fresh: vec![fresh, true, true],
+        }
+    }
+
+    /// A fresh estimate that is not finite, or beyond `DIVERGED`, marks the run diverged
+    /// from that step on and not `conditions_ok`; a stale (held) one does not.
+    #[test]
+    fn a_diverged_estimate_fails_the_conditions() {
+        let s = demo();
+        for bad in [f64::NAN, f64::INFINITY, -2e3] {
+            let mut trace = Trace::new(&s);
+            trace.push(row(0.0, 0.01, true));
+            trace.push(row(0.5, bad, false));
+            assert_eq!(trace.diverged_at, None);
+            trace.push(row(1.0, bad, true));
+            trace.push(row(1.5, 0.0, true));
+            let summary = summarise(&s, &trace);
+            assert_eq!(summary.diverged_at_s, Some(1.0), "{bad}");
+            assert!(!summary.conditions_ok, "{bad}");
+        }
+        let mut trace = Trace::new(&s);
+        trace.push(row(0.0, 999.0, true));
+        assert!(summarise(&s, &trace).conditions_ok);
+    }
+
+    /// STALE or diverged estimators make a run not `conditions_ok`; late estimates are
+    /// counted only. An incomplete run says where and why it ended.
+    #[test]
+    fn estimator_health_and_incomplete_runs() {
+        let s = demo();
+        let mut trace = Trace::new(&s);
+        trace.push(row(0.0, 0.0, true));
+        let health = |went_stale, periods_missed, diverged| EstimatorHealth {
+            estimator: "mcu".into(),
+            went_stale,
+            periods_missed,
+            diverged,
+        };
+        let mut summary = summarise(&s, &trace);
+        summary.set_health(vec![health(false, 9, false)]);
+        assert!(summary.conditions_ok);
+        summary.set_health(vec![health(true, 0, false)]);
+        assert!(!summary.conditions_ok);
+        let mut summary = summarise(&s, &trace);
+        summary.set_health(vec![health(false, 0, true)]);
+        assert!(!summary.conditions_ok);
+        assert!(summary.complete);
+        summary.set_incomplete(Some(41), "stopped".into());
+        let json = serde_json::to_value(&summary).unwrap();
+        assert_eq!(json["complete"], false);
+        assert_eq!(json["last_period"], 41);
+        assert_eq!(json["reason"], "stopped");
+        assert_eq!(json["estimators"][0]["diverged"], true);
+    }
 }

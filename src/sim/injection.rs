@@ -24,6 +24,7 @@
 //! state per topic is [`Proxy`]; it is a pure function of the messages and the set of
 //! injections, so lockstep runs with injections stay deterministic.
 
+use crate::params::limits;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -309,8 +310,11 @@ impl InjectionSpec {
         if !self.topic.starts_with('/') {
             return Err(("topic", format!("`{}` is not an absolute topic name", self.topic)));
         }
-        if !self.magnitude.is_finite() {
-            return Err(("magnitude", "must be finite".into()));
+        if !limits::INJECTION_MAGNITUDE.contains(self.magnitude) {
+            return Err((
+                "magnitude",
+                format!("must be within {}; got {}", limits::INJECTION_MAGNITUDE, self.magnitude),
+            ));
         }
         let probability = matches!(kind, Kind::Drop | Kind::LossOfEffectiveness);
         if probability && !(0.0..=1.0).contains(&self.magnitude) {

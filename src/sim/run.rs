@@ -52,6 +52,66 @@ pub struct Trace {
     pub network: NetworkStats,
     /// How often the MCU re-linearised its model (`None`: it does not).
     pub relinearisations: Option<u64>,
+    /// The first step (time, s) at which a fresh estimate was non-finite or beyond
+    /// [`DIVERGED`]: the estimator diverged.
+    pub diverged_at: Option<f64>,
+}
+
+/// An estimate beyond this magnitude (m, m^3/s or m/s) has diverged: a hundred times the
+/// largest fault a scenario may state ([`crate::params::limits::SENSOR_FAULT`]).
+pub const DIVERGED: f64 = 1e3;
+
+/// Whether an estimate has diverged: non-finite, or beyond [`DIVERGED`].
+pub fn diverged(estimate: f64) -> bool {
+    !estimate.is_finite() || estimate.abs() > DIVERGED
+}
+
+/// One row of a [`Trace`]: what the loop held at one estimator step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TraceRow {
+    /// Time of the step (s).
+    pub t: f64,
+    /// Period `k`.
+    pub k: u64,
+    /// Unit `j`.
+    pub j: usize,
+    /// True (or, in the node suite, last received) levels (m, per tank).
+    pub levels: Vec<f64>,
+    /// Pump flows in force (m^3/s, per pump).
+    pub flows: Vec<f64>,
+    /// Injected fault per channel.
+    pub f_true: Vec<f64>,
+    /// Fault estimate per channel.
+    pub f_hat: Vec<f64>,
+    /// Which channels were estimated at the step.
+    pub fresh: Vec<bool>,
+}
+
+impl Trace {
+    /// An empty trace of scenario `s`'s estimator channels.
+    pub fn new(s: &Scenario) -> Self {
+        Trace {
+            channels: s.model.plant.fault_channels(),
+            t_period: s.model.schedule.t_period,
+            max_gamma_used: s.gamma(),
+            ..Default::default()
+        }
+    }
+
+    /// Appends a row, noting the first fresh estimate that [`diverged`].
+    pub fn push(&mut self, row: TraceRow) {
+        if self.diverged_at.is_none() && row.f_hat.iter().zip(&row.fresh).any(|(v, fresh)| *fresh && diverged(*v)) {
+            self.diverged_at = Some(row.t);
+        }
+        self.t.push(row.t);
+        self.k.push(row.k);
+        self.j.push(row.j);
+        self.levels.push(row.levels);
+        self.flows.push(row.flows);
+        self.f_true.push(row.f_true);
+        self.f_hat.push(row.f_hat);
+        self.fresh.push(row.fresh);
+    }
 }
 
 /// The estimation and control side of the loop: the centralized MCU behind its
@@ -167,7 +227,6 @@ impl Control {
 pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
     let sched = &s.model.schedule;
     let theta = sched.theta();
-    let channels = s.model.plant.fault_channels();
     let mut control = Control::of_scenario(s);
     let mut tanks = Tank::all(s);
     let u0 = s.initial_command();
@@ -175,11 +234,8 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
         s.tanks.network.pumps.iter().zip(u0).map(|(p, &u)| Pump::new(p.tank, u, &s.faults)).collect();
     // Every slot: the levels each tank holds for its neighbours, and the inflow of each.
     let (mut held, mut inflow) = (levels(&tanks), vec![0.0; tanks.len()]);
-    let true_channel = |c: &str, k: u64| -> f64 { s.faults.iter().filter(|f| f.channel == c).map(|f| f.at(k)).sum() };
-    let steps = s.periods as usize * theta;
-    let mut trace =
-        Trace { channels: channels.clone(), t_period: sched.t_period, max_gamma_used: s.gamma(), ..Default::default() };
-    trace.t.reserve(steps);
+    let mut trace = Trace::new(s);
+    trace.t.reserve(s.periods as usize * theta);
     let dt = sched.t_slot;
     for k in 0..s.periods {
         let mut issued = None;
@@ -196,14 +252,16 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
                 }
                 trace.max_gamma_used = trace.max_gamma_used.max(step.gamma_used);
                 issued = step.command.or(issued);
-                trace.t.push(k as f64 * sched.t_period + u.offset);
-                trace.k.push(k);
-                trace.j.push(j);
-                trace.levels.push(levels(&tanks));
-                trace.flows.push(control.command_in_force());
-                trace.f_true.push(channels.iter().map(|c| true_channel(c, k)).collect());
-                trace.f_hat.push(step.f_hat);
-                trace.fresh.push(step.fresh);
+                trace.push(TraceRow {
+                    t: k as f64 * sched.t_period + u.offset,
+                    k,
+                    j,
+                    levels: levels(&tanks),
+                    flows: control.command_in_force(),
+                    f_true: s.true_faults(&trace.channels, k),
+                    f_hat: step.f_hat,
+                    fresh: step.fresh,
+                });
                 unit += 1;
             }
             for (pump, spec) in pumps.iter().zip(&s.tanks.network.pumps) {

@@ -15,6 +15,7 @@ use crate::estimate::design_scenario::{load_design_scenario, DesignScenario, Obs
 use crate::estimate::krein::Horizon;
 use crate::estimate::krein_augmented::FaultModel;
 use crate::model::Model;
+use crate::params::limits::{self, Range};
 use crate::params::{load_model, read_yaml, InputError, PlantDescription};
 use crate::plant::tanks::TankPlant;
 use crate::plant::three_tank::ThreeTankParams;
@@ -96,6 +97,37 @@ impl Scenario {
             Estimator::Krein(e) => e.kind,
             Estimator::Observer(_) => EstimatorKind::Observer,
         }
+    }
+
+    /// The true value in period `k` of each fault channel of `channels`: the sum of the
+    /// scenario's faults on it (0 where none acts).
+    pub fn true_faults(&self, channels: &[String], k: u64) -> Vec<f64> {
+        channels.iter().map(|c| self.faults.iter().filter(|f| f.channel == *c).map(|f| f.at(k)).sum()).collect()
+    }
+
+    /// Runs the scenario for `periods` instead of the file's number (a command-line
+    /// `--periods`, a launch file's `periods`), within [`limits::max_periods`]. Returns a
+    /// warning for each fault window the new length cuts off: a shorter run is a
+    /// deliberate choice, not an error.
+    ///
+    /// # Errors
+    /// An [`InputError`] naming `file` and `field` for a length outside the range.
+    pub fn run_for(&mut self, periods: u64, file: &Path, field: &str) -> Result<Vec<String>, InputError> {
+        self.periods = limits::check_periods(file, field, periods, self.model.schedule.slots_per_period())?;
+        Ok(self
+            .faults
+            .iter()
+            .filter(|f| f.end >= periods)
+            .map(|f| {
+                format!(
+                    "{}: {field} = {periods} cuts off the fault on {} (periods {}..={})",
+                    file.display(),
+                    f.channel,
+                    f.start,
+                    f.end
+                )
+            })
+            .collect())
     }
 
     /// The `γ` of the estimator (the observer's: its method's, NaN if it has none).
@@ -365,17 +397,16 @@ fn centralized(
         InputError::new(path, format!("scenario.{block}"), "missing: the settings of the chosen estimator")
     })?;
     let field = |name: &str| format!("scenario.{block}.{name}");
-    check(path, &field("gamma"), e.gamma.is_finite() && e.gamma > 0.0, "must be > 0")?;
-    check(path, &field("pi0"), e.pi0.is_finite() && e.pi0 > 0.0, "must be > 0")?;
-    check(path, &field("pi0_fault"), e.pi0_fault.is_finite() && e.pi0_fault > 0.0, "must be > 0")?;
-    check(path, &field("fault_leak"), e.fault_leak > 0.0 && e.fault_leak <= 1.0, "must be in (0, 1]")?;
-    let weight = e.fault_weight.unwrap_or(FaultModel::default().weight);
-    check(path, &field("fault_weight"), weight.is_finite() && weight > 0.0, "must be > 0")?;
-    for (name, v) in [("process_weight", e.process_weight), ("measurement_weight", e.measurement_weight)] {
-        check(path, &field(name), v.is_finite() && v > 0.0, "must be > 0")?;
-    }
+    limits::GAMMA.check(path, &field("gamma"), e.gamma)?;
+    limits::PI0.check(path, &field("pi0"), e.pi0)?;
+    limits::PI0.check(path, &field("pi0_fault"), e.pi0_fault)?;
+    limits::FAULT_LEAK.check(path, &field("fault_leak"), e.fault_leak)?;
+    let weight =
+        limits::WEIGHT.check(path, &field("fault_weight"), e.fault_weight.unwrap_or(FaultModel::default().weight))?;
+    limits::WEIGHT.check(path, &field("process_weight"), e.process_weight)?;
+    limits::WEIGHT.check(path, &field("measurement_weight"), e.measurement_weight)?;
     if let Some(t) = e.relinearise {
-        check(path, &field("relinearise"), t.is_finite() && t > 0.0, "must be > 0 (m)")?;
+        limits::RELINEARISE.check(path, &field("relinearise"), t)?;
     }
     Ok(EstimatorConfig {
         kind,
@@ -404,7 +435,7 @@ fn observer(
 ) -> Result<ObserverConfig, InputError> {
     let relinearise = spec.and_then(|o| o.relinearise);
     if let Some(t) = relinearise {
-        check(path, "scenario.observer.relinearise", t.is_finite() && t > 0.0, "must be > 0 (m)")?;
+        limits::RELINEARISE.check(path, "scenario.observer.relinearise", t)?;
     }
     let design = load_design_scenario(path)?;
     let same = |a: &Path, b: &Path| a == b || a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
@@ -451,7 +482,7 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
             ))
         }
     };
-    check(path, "scenario.periods", s.periods > 0, "must be at least 1")?;
+    limits::check_periods(path, "scenario.periods", s.periods, model.schedule.slots_per_period())?;
     let kind = overrides.estimator.unwrap_or(s.estimator);
     let estimator = match kind {
         EstimatorKind::Krein => {
@@ -483,7 +514,7 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
         if let Some(l) = levels {
             let n = tanks.tanks();
             check(path, field, l.len() == n, &format!("needs {n} levels, one per tank; got {}", l.len()))?;
-            check(path, field, l.iter().all(|v| v.is_finite() && *v >= 0.0), "levels must be finite and >= 0")?;
+            limits::LEVEL.check_all(path, field, l)?;
         }
     }
     let noise = s.noise.map_or(Noise { seed: 0, process_std: 0.0, measurement_std: 0.0 }, |n| Noise {
@@ -491,16 +522,12 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
         process_std: n.process_std,
         measurement_std: n.measurement_std,
     });
-    check(path, "scenario.noise", noise.process_std >= 0.0 && noise.measurement_std >= 0.0, "std must be >= 0")?;
+    limits::PROCESS_STD.check(path, "scenario.noise.process_std", noise.process_std)?;
+    limits::MEASUREMENT_STD.check(path, "scenario.noise.measurement_std", noise.measurement_std)?;
     let random_loss = s
         .random_loss
         .map_or(RandomLoss { probability: 0.0, seed: 0 }, |l| RandomLoss { probability: l.probability, seed: l.seed });
-    check(
-        path,
-        "scenario.random_loss.probability",
-        (0.0..1.0).contains(&random_loss.probability),
-        "must be in [0, 1)",
-    )?;
+    limits::LOSS_PROBABILITY.check(path, "scenario.random_loss.probability", random_loss.probability)?;
     let mut faults = Vec::with_capacity(s.faults.len());
     for (k, f) in s.faults.iter().enumerate() {
         let field = |name: &str| format!("scenario.faults[{k}].{name}");
@@ -518,18 +545,31 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
             )
         })?;
         check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
-        check(path, &field("value"), f.value.is_finite(), "must be finite")?;
+        check(
+            path,
+            &field("end_period"),
+            f.end_period < s.periods,
+            &format!("the window must end inside the run of {} periods (end_period <= {})", s.periods, s.periods - 1),
+        )?;
+        let values = match target {
+            FaultTarget::Sensor(_) => limits::SENSOR_FAULT,
+            FaultTarget::Actuator(_) => limits::ACTUATOR_FAULT,
+        };
+        values.check(path, &field("value"), f.value)?;
         let shape = match f.shape {
             ShapeSpec::Step => Shape::Step,
             ShapeSpec::Ramp => Shape::Ramp,
-            ShapeSpec::Intermittent => Shape::Intermittent {
-                on: f
-                    .on_periods
-                    .ok_or_else(|| InputError::new(path, field("on_periods"), "needed for `intermittent`"))?,
-                off: f
-                    .off_periods
-                    .ok_or_else(|| InputError::new(path, field("off_periods"), "needed for `intermittent`"))?,
-            },
+            ShapeSpec::Intermittent => {
+                let periods = |name: &str, v: Option<u64>| match v {
+                    None => Err(InputError::new(path, field(name), "needed for `intermittent`")),
+                    Some(0) => Err(InputError::new(path, field(name), "must be at least 1 period")),
+                    Some(n) => Ok(n),
+                };
+                Shape::Intermittent {
+                    on: periods("on_periods", f.on_periods)?,
+                    off: periods("off_periods", f.off_periods)?,
+                }
+            }
         };
         faults.push(Fault {
             channel: f.channel.clone(),
@@ -540,14 +580,19 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
             end: f.end_period,
         });
     }
-    let controller = s.controller.map_or(PiSettings::default(), |c| PiSettings {
-        kp: c.kp,
-        ki: c.ki,
-        integral: match c.integral {
-            Integral::PerSecond => IntegralForm::PerSecond,
-            Integral::PerUpdate => IntegralForm::PerUpdate,
+    let controller = match s.controller {
+        None => PiSettings::default(),
+        Some(c) => PiSettings {
+            kp: limits::PI_GAIN.check(path, "scenario.controller.kp", c.kp)?,
+            ki: limits::PI_GAIN.check(path, "scenario.controller.ki", c.ki)?,
+            integral: match c.integral {
+                Integral::PerSecond => IntegralForm::PerSecond,
+                Integral::PerUpdate => IntegralForm::PerUpdate,
+            },
         },
-    });
+    };
+    let duration = s.periods as f64 * model.schedule.t_period;
+    let warmup = Range::below(0.0, duration, "s (the run's length)").check(path, "scenario.warmup_s", s.warmup_s)?;
     Ok(Scenario {
         name: s.name.unwrap_or_else(|| path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
         file: path.to_path_buf(),
@@ -565,6 +610,6 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
         noise,
         random_loss,
         faults,
-        warmup: s.warmup_s,
+        warmup,
     })
 }

@@ -209,6 +209,9 @@ fn demo_launch_file() -> PathBuf {
 
 fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) -> Result<()> {
     let l = Launch::load(file, &run.overrides(placement))?;
+    for warning in &l.warnings {
+        eprintln!("[launch] warning: {warning}");
+    }
     let out = run.out.as_deref();
     let started = Instant::now();
     let periods = l.suite.end_slot / l.suite.slots_per_period();
@@ -234,6 +237,19 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
     }
     let children = if l.composed { ChildSpec::composed(&l, out) } else { ChildSpec::per_node(&l, out) };
     let failed = run_processes(&std::env::current_exe()?, &children, keep_going)?;
+    if let (Some(dir), Some(first)) = (out, failed.first()) {
+        let reason = format!("{} died", children.iter().find(|c| c.name == *first).map_or(first.as_str(), |c| &c.what));
+        match wncs::report::mark_failed(dir, first, &reason) {
+            Ok(true) => {
+                eprintln!("[launch] {}: the results so far, marked incomplete", dir.join("summary.json").display())
+            }
+            Ok(false) => eprintln!(
+                "[launch] the supervisor wrote no results; {} says only that {reason}",
+                dir.join("summary.json").display()
+            ),
+            Err(e) => eprintln!("[launch] {e}"),
+        }
+    }
     if !failed.is_empty() {
         return Err(anyhow!("node(s) failed: {}", failed.join(", ")));
     }

@@ -482,7 +482,10 @@ mod tests {
             (bias("x", "/tank2/level", 300, 200), "end_slot: must be after start_slot"),
             (bias("x", "/tank1/level", 1, 2), "topic: /tank1/level is not a proxied topic"),
             (bias("", "/tank2/level", 1, 2), "name: must not be empty"),
-            (FaultInjection { magnitude: f64::NAN, ..bias("x", "/tank2/level", 1, 2) }, "magnitude: must be finite"),
+            (
+                FaultInjection { magnitude: f64::NAN, ..bias("x", "/tank2/level", 1, 2) },
+                "magnitude: must be within [-100, 100]; got NaN",
+            ),
             (
                 FaultInjection { kind: "drop_pattern".into(), pattern: vec![1, 0], ..bias("x", "/tank2/level", 1, 2) },
                 "pattern: needs 4 entries",

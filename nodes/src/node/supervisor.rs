@@ -23,9 +23,11 @@ use crate::Mode;
 use anyhow::{Context as _, Result};
 use std::path::Path;
 use std::time::{Duration, Instant};
-use wncs::report::summary::{score_injections, summarise, Acted, AlarmRecord, DdsFigures, InjectionScore};
+use wncs::report::summary::{
+    score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore,
+};
 use wncs::report::write_outputs;
-use wncs::sim::run::Trace;
+use wncs::sim::run::{diverged, Trace, TraceRow, DIVERGED};
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, FaultInjection, Measurement};
 
@@ -81,6 +83,13 @@ struct Source {
     last_seen: Instant,
     stale: bool,
     violated_recently: bool,
+    /// A fresh estimate of it has [`diverged`]: ERROR on `/diagnostics` from then on.
+    diverged: bool,
+    /// It was STALE at some time of the run.
+    went_stale: bool,
+    /// Periods in which at least one unit had no estimate from it.
+    periods_missed: u64,
+    last_missed_period: Option<u64>,
     last: Option<FaultEstimate>,
 }
 
@@ -103,6 +112,10 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
             last_seen: Instant::now(),
             stale: false,
             violated_recently: false,
+            diverged: false,
+            went_stale: false,
+            periods_missed: 0,
+            last_missed_period: None,
             last: None,
         });
     }
@@ -132,9 +145,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         .map(|c| if c.ends_with(".sensor") { settings.sensor_threshold } else { settings.actuator_threshold })
         .collect();
     let mut state = vec![Alarm::default(); channels.len()];
-    let mut trace =
-        Trace { channels: channels.clone(), t_period: sched.t_period, max_gamma_used: s.gamma(), ..Default::default() };
-    let true_channel = |c: &str, k: u64| -> f64 { s.faults.iter().filter(|f| f.channel == c).map(|f| f.at(k)).sum() };
+    let mut trace = Trace::new(s);
     let lease = crate::qos::lease(sched.t_period);
     let spp = suite.slots_per_period();
     let diag_every = (1.0 / sched.t_period).round().max(1.0) as u64;
@@ -146,190 +157,214 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let mut event_log: Vec<FaultInjection> = Vec::new();
     let mut units_missed = 0u64;
     let mut slot = 0;
-    while ctx.begin(slot).await? {
-        let k = slot / spp;
-        let within = (slot % spp) as usize;
-        if within == 0 {
-            for (f, next) in flow.iter_mut().zip(next_flow.iter_mut()) {
-                if let Some(v) = next.take() {
-                    *f = v;
+    // The run until the clock ends it, or until it is stopped or fails: then the results
+    // so far are written all the same, marked incomplete.
+    let ended: Result<()> = async {
+        while ctx.begin(slot).await? {
+            let k = slot / spp;
+            let within = (slot % spp) as usize;
+            if within == 0 {
+                for (f, next) in flow.iter_mut().zip(next_flow.iter_mut()) {
+                    if let Some(v) = next.take() {
+                        *f = v;
+                    }
                 }
             }
-        }
-        if let Some(u) = sched.unit_starting_at(within) {
-            for &i in &u.subsystems_updated {
-                if let Some(v) =
-                    levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value)
-                {
-                    level[i] = v;
+            if let Some(u) = sched.unit_starting_at(within) {
+                for &i in &u.subsystems_updated {
+                    if let Some(v) =
+                        levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value)
+                    {
+                        level[i] = v;
+                    }
                 }
-            }
-            // The estimates of this unit, one per estimator; in lockstep a silent
-            // estimator is reported STALE after one lease of wall time, and the wait goes on.
-            let mut got: Vec<Option<FaultEstimate>> = Vec::with_capacity(sources.len());
-            for src in sources.iter_mut() {
-                let estimate = loop {
-                    let deadline = match suite.mode {
-                        Mode::Lockstep => Instant::now() + lease,
-                        // The end of the chain sensor -> coordinator -> mcu (or sensor -> cs
-                        // -> the other stations -> cs) -> here: one slot after the
-                        // estimator's step is due (the end of the command slot), and not
-                        // before the unit's T_cyc,min.
-                        Mode::Realtime => {
-                            let due = u.command_slot().map_or(0, |t| t + 2 - u.first_slot);
-                            ctx.deadline_slots(due.max(sched.slots_per_base) as u32).unwrap_or_else(Instant::now)
+                // The estimates of this unit, one per estimator; in lockstep a silent
+                // estimator is reported STALE after one lease of wall time, and the wait goes on.
+                let mut got: Vec<Option<FaultEstimate>> = Vec::with_capacity(sources.len());
+                for src in sources.iter_mut() {
+                    let estimate = loop {
+                        let deadline = match suite.mode {
+                            Mode::Lockstep => Instant::now() + lease,
+                            // The end of the chain sensor -> coordinator -> mcu (or sensor -> cs
+                            // -> the other stations -> cs) -> here: one slot after the
+                            // estimator's step is due (the end of the command slot), and not
+                            // before the unit's T_cyc,min.
+                            Mode::Realtime => {
+                                let due = u.command_slot().map_or(0, |t| t + 2 - u.first_slot);
+                                ctx.deadline_slots(due.max(sched.slots_per_base) as u32).unwrap_or_else(Instant::now)
+                            }
+                        };
+                        match src.input.at(slot, Some(deadline)).await? {
+                            Some(e) => break Some(e),
+                            None => {
+                                if !src.stale && src.last_seen.elapsed() >= lease {
+                                    src.stale = true;
+                                    src.went_stale = true;
+                                    ctx.log(&format!("no estimate from {} within its lease: STALE", src.name));
+                                    diagnostics.send(DiagnosticArray {
+                                        header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
+                                        status: vec![status(
+                                            &src.name,
+                                            src.last.as_ref(),
+                                            DiagnosticStatus::STALE,
+                                            "no estimate within the lease",
+                                        )],
+                                    })?;
+                                }
+                                if suite.mode == Mode::Realtime {
+                                    break None;
+                                }
+                            }
                         }
                     };
-                    match src.input.at(slot, Some(deadline)).await? {
-                        Some(e) => break Some(e),
-                        None => {
-                            if !src.stale && src.last_seen.elapsed() >= lease {
-                                src.stale = true;
-                                ctx.log(&format!("no estimate from {} within its lease: STALE", src.name));
-                                diagnostics.send(DiagnosticArray {
-                                    header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
-                                    status: vec![status(
-                                        &src.name,
-                                        src.last.as_ref(),
-                                        DiagnosticStatus::STALE,
-                                        "no estimate within the lease",
-                                    )],
-                                })?;
-                            }
-                            if suite.mode == Mode::Realtime {
-                                break None;
-                            }
+                    if estimate.is_none() && src.last_missed_period != Some(k) {
+                        src.last_missed_period = Some(k);
+                        src.periods_missed += 1;
+                    }
+                    got.push(estimate);
+                }
+                if suite.mode == Mode::Lockstep && u.j == 0 {
+                    for c in commands.iter_mut() {
+                        if let Some(c) = c.at(slot - within as u64 + spp, None).await? {
+                            set_flows(&mut next_flow, &c);
                         }
                     }
-                };
-                got.push(estimate);
+                }
+                if got.iter().all(Option::is_none) {
+                    units_missed += 1;
+                } else {
+                    // Sensor to estimate: the level's source timestamp at its tank to the
+                    // arrival here of the unit's last estimate (one host, one clock).
+                    let sensor =
+                        u.subsystems_updated.first().and_then(|&i| levels[i].stamp(slot)).and_then(|s| s.sent_ns);
+                    let arrived = sources
+                        .iter()
+                        .zip(&got)
+                        .filter(|(_, e)| e.is_some())
+                        .filter_map(|(src, _)| src.input.stamp(slot))
+                        .map(|s| s.arrived_ns)
+                        .max();
+                    if let (Some(sent), Some(got)) = (sensor, arrived) {
+                        latency_us.push((got - sent) as f64 / 1e3);
+                    }
+                    let t = k as f64 * sched.t_period + u.offset;
+                    // One row: each estimator's channels from its estimate, a channel of an
+                    // estimator that did not report held at its last value (not fresh).
+                    let mut f_hat: Vec<f64> =
+                        trace.f_hat.last().cloned().unwrap_or_else(|| vec![f64::NAN; channels.len()]);
+                    let mut fresh = vec![false; channels.len()];
+                    let mut from: Vec<Option<String>> = vec![None; channels.len()];
+                    let mut violated = false;
+                    for (src, e) in sources.iter_mut().zip(got) {
+                        let Some(e) = e else { continue };
+                        src.last_seen = Instant::now();
+                        src.stale = false;
+                        if !e.conditions_ok {
+                            src.violated_recently = true;
+                            // The observer's flag is its design's verification, not a step's
+                            // condition: the in-process run counts no violating steps for it.
+                            violated |= e.estimator != "observer";
+                        }
+                        if !src.diverged && e.estimate.iter().zip(&e.fresh).any(|(v, fresh)| *fresh && diverged(*v)) {
+                            src.diverged = true;
+                            ctx.log(&format!(
+                                "the estimate of {} diverged at t = {t:.2} s: {:?}",
+                                src.name, e.estimate
+                            ));
+                        }
+                        trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
+                        for (n, c) in channel_indices(&e, &channels) {
+                            f_hat[c] = e.estimate.get(n).copied().unwrap_or(f64::NAN);
+                            fresh[c] = e.fresh.get(n).copied().unwrap_or(false);
+                            from[c] = Some(e.source.clone());
+                        }
+                        src.last = Some(e);
+                    }
+                    if violated {
+                        trace.violations += 1;
+                    }
+                    for (c, a) in state.iter_mut().enumerate() {
+                        if !fresh[c] || !f_hat[c].is_finite() {
+                            continue;
+                        }
+                        if let Some(raised) = a.update(t, f_hat[c].abs() > threshold[c], settings.persistence_s) {
+                            alarms.send(FaultAlarm {
+                                header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
+                                slot,
+                                source: from[c].clone().unwrap_or_default(),
+                                channel: channels[c].clone(),
+                                state: if raised { FaultAlarm::RAISED } else { FaultAlarm::CLEARED },
+                                estimate: f_hat[c],
+                                threshold: threshold[c],
+                                persistence_s: settings.persistence_s,
+                            })?;
+                            ctx.log(&format!(
+                                "{} {} at t = {t:.2} s ({:.4})",
+                                channels[c],
+                                if raised { "RAISED" } else { "cleared" },
+                                f_hat[c]
+                            ));
+                            alarm_log.push(AlarmRecord { t, channel: channels[c].clone(), raised });
+                        }
+                    }
+                    trace.push(TraceRow {
+                        t,
+                        k,
+                        j: u.j,
+                        levels: level.clone(),
+                        flows: flow.clone(),
+                        f_true: s.true_faults(&channels, k),
+                        f_hat,
+                        fresh,
+                    });
+                }
             }
-            if suite.mode == Mode::Lockstep && u.j == 0 {
+            if suite.mode == Mode::Realtime {
                 for c in commands.iter_mut() {
-                    if let Some(c) = c.at(slot - within as u64 + spp, None).await? {
+                    c.poll()?;
+                    if let Some(c) = c.take_through(slot + spp).pop() {
                         set_flows(&mut next_flow, &c);
                     }
                 }
             }
-            if got.iter().all(Option::is_none) {
-                units_missed += 1;
-            } else {
-                // Sensor to estimate: the level's source timestamp at its tank to the
-                // arrival here of the unit's last estimate (one host, one clock).
-                let sensor = u.subsystems_updated.first().and_then(|&i| levels[i].stamp(slot)).and_then(|s| s.sent_ns);
-                let arrived = sources
-                    .iter()
-                    .zip(&got)
-                    .filter(|(_, e)| e.is_some())
-                    .filter_map(|(src, _)| src.input.stamp(slot))
-                    .map(|s| s.arrived_ns)
-                    .max();
-                if let (Some(sent), Some(got)) = (sensor, arrived) {
-                    latency_us.push((got - sent) as f64 / 1e3);
-                }
-                let t = k as f64 * sched.t_period + u.offset;
-                // One row: each estimator's channels from its estimate, a channel of an
-                // estimator that did not report held at its last value (not fresh).
-                let mut f_hat: Vec<f64> = trace.f_hat.last().cloned().unwrap_or_else(|| vec![f64::NAN; channels.len()]);
-                let mut fresh = vec![false; channels.len()];
-                let mut from: Vec<Option<String>> = vec![None; channels.len()];
-                let mut violated = false;
-                for (src, e) in sources.iter_mut().zip(got) {
-                    let Some(e) = e else { continue };
-                    src.last_seen = Instant::now();
-                    src.stale = false;
-                    if !e.conditions_ok {
-                        src.violated_recently = true;
-                        // The observer's flag is its design's verification, not a step's
-                        // condition: the in-process run counts no violating steps for it.
-                        violated |= e.estimator != "observer";
-                    }
-                    trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
-                    for (n, c) in channel_indices(&e, &channels) {
-                        f_hat[c] = e.estimate.get(n).copied().unwrap_or(f64::NAN);
-                        fresh[c] = e.fresh.get(n).copied().unwrap_or(false);
-                        from[c] = Some(e.source.clone());
-                    }
-                    src.last = Some(e);
-                }
-                if violated {
-                    trace.violations += 1;
-                }
-                for (c, a) in state.iter_mut().enumerate() {
-                    if !fresh[c] || !f_hat[c].is_finite() {
-                        continue;
-                    }
-                    if let Some(raised) = a.update(t, f_hat[c].abs() > threshold[c], settings.persistence_s) {
-                        alarms.send(FaultAlarm {
-                            header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
-                            slot,
-                            source: from[c].clone().unwrap_or_default(),
-                            channel: channels[c].clone(),
-                            state: if raised { FaultAlarm::RAISED } else { FaultAlarm::CLEARED },
-                            estimate: f_hat[c],
-                            threshold: threshold[c],
-                            persistence_s: settings.persistence_s,
-                        })?;
-                        ctx.log(&format!(
-                            "{} {} at t = {t:.2} s ({:.4})",
-                            channels[c],
-                            if raised { "RAISED" } else { "cleared" },
-                            f_hat[c]
-                        ));
-                        alarm_log.push(AlarmRecord { t, channel: channels[c].clone(), raised });
-                    }
-                }
-                trace.t.push(t);
-                trace.k.push(k);
-                trace.j.push(u.j);
-                trace.levels.push(level.clone());
-                trace.flows.push(flow.clone());
-                trace.f_true.push(channels.iter().map(|c| true_channel(c, k)).collect());
-                trace.f_hat.push(f_hat);
-                trace.fresh.push(fresh);
+            if let Some(e) = events.as_mut() {
+                event_log.extend(e.drain()?);
             }
-        }
-        if suite.mode == Mode::Realtime {
-            for c in commands.iter_mut() {
-                c.poll()?;
-                if let Some(c) = c.take_through(slot + spp).pop() {
-                    set_flows(&mut next_flow, &c);
+            if within == 0 && k.is_multiple_of(diag_every) {
+                let status: Vec<DiagnosticStatus> = sources
+                    .iter_mut()
+                    .filter(|src| !src.stale)
+                    .map(|src| {
+                        let own = |c: &usize| src.last.as_ref().is_none_or(|e| e.channels.contains(&channels[*c]));
+                        let raised = state.iter().enumerate().any(|(c, a)| a.raised && own(&c));
+                        let diverged_message = format!("the estimate diverged (non-finite or beyond {DIVERGED:e})");
+                        let (level, message) = match (src.violated_recently, raised) {
+                            _ if src.diverged => (DiagnosticStatus::ERROR, diverged_message.as_str()),
+                            (true, _) if suite.decentralized() => (
+                                DiagnosticStatus::ERROR,
+                                "the observer design is not verified (rho >= 1 or l2 gain > gamma)",
+                            ),
+                            (true, _) => (DiagnosticStatus::ERROR, "existence conditions violated in the last second"),
+                            (false, true) => (DiagnosticStatus::WARN, "fault alarm raised"),
+                            (false, false) => (DiagnosticStatus::OK, "estimating"),
+                        };
+                        src.violated_recently = false;
+                        status(&src.name, src.last.as_ref(), level, message)
+                    })
+                    .collect();
+                if !status.is_empty() {
+                    diagnostics.send(DiagnosticArray {
+                        header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
+                        status,
+                    })?;
                 }
             }
+            ctx.done(slot)?;
+            slot += 1;
         }
-        if let Some(e) = events.as_mut() {
-            event_log.extend(e.drain()?);
-        }
-        if within == 0 && k.is_multiple_of(diag_every) {
-            let status: Vec<DiagnosticStatus> = sources
-                .iter_mut()
-                .filter(|src| !src.stale)
-                .map(|src| {
-                    let own = |c: &usize| src.last.as_ref().is_none_or(|e| e.channels.contains(&channels[*c]));
-                    let raised = state.iter().enumerate().any(|(c, a)| a.raised && own(&c));
-                    let (level, message) = match (src.violated_recently, raised) {
-                        (true, _) if suite.decentralized() => (
-                            DiagnosticStatus::ERROR,
-                            "the observer design is not verified (rho >= 1 or l2 gain > gamma)",
-                        ),
-                        (true, _) => (DiagnosticStatus::ERROR, "existence conditions violated in the last second"),
-                        (false, true) => (DiagnosticStatus::WARN, "fault alarm raised"),
-                        (false, false) => (DiagnosticStatus::OK, "estimating"),
-                    };
-                    src.violated_recently = false;
-                    status(&src.name, src.last.as_ref(), level, message)
-                })
-                .collect();
-            if !status.is_empty() {
-                diagnostics.send(DiagnosticArray {
-                    header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
-                    status,
-                })?;
-            }
-        }
-        ctx.done(slot)?;
-        slot += 1;
+        Ok(())
     }
+    .await;
     // In lockstep the supervisor's waits are leases for STALE, not deadlines: no misses.
     let (est_missed, lev_missed) = match suite.mode {
         Mode::Realtime => (units_missed, levels.iter().map(|l| l.misses).sum()),
@@ -345,7 +380,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         ..DdsFigures::new(suite.mode.name(), transport, trace.t.len(), est_missed, lev_missed, latency_us)
     };
     ctx.log(&dds.line());
-    if let Some(e) = events.as_mut() {
+    if let (Some(e), true) = (events.as_mut(), ended.is_ok()) {
         // The last events may still be on their way.
         let until = Instant::now() + Duration::from_millis(300);
         while Instant::now() < until {
@@ -358,6 +393,20 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     add_injected_truth(&mut trace, &acted, sched);
     let mut summary = summarise(s, &trace);
     summary.dds = Some(dds.clone());
+    summary.set_health(
+        sources
+            .iter()
+            .map(|src| EstimatorHealth {
+                estimator: src.name.clone(),
+                went_stale: src.went_stale && suite.mode == Mode::Realtime,
+                periods_missed: src.periods_missed,
+                diverged: src.diverged,
+            })
+            .collect(),
+    );
+    if let Err(e) = &ended {
+        summary.set_incomplete(trace.k.last().copied(), format!("{e:#}"));
+    }
     if events.is_some() {
         let t_end = suite.end_slot as f64 * suite.t_slot();
         let (scores, false_alarms) = score_injections(s, &trace, &acted, &alarm_log, t_end);
@@ -381,8 +430,16 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
             .with_context(|| format!("writing {}", dir.join("dds.json").display()))?;
         let files = write_outputs(dir, &summary, &trace)?;
         println!("{}", summary.table().trim_end());
-        ctx.log(&format!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ")));
+        let files = files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ");
+        match &ended {
+            Ok(()) => ctx.log(&format!("wrote {files}")),
+            Err(_) => ctx.log(&format!(
+                "the run ended early (after period {}): wrote the results so far, marked incomplete: {files}",
+                trace.k.last().map_or("none".into(), |k| k.to_string())
+            )),
+        }
     }
+    ended?;
     ctx.finish().await
 }
 
