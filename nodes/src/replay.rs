@@ -12,10 +12,11 @@
 use crate::node::cs::CsUnit;
 use crate::node::mcu::McuUnit;
 use crate::suite::{topic, Suite};
-use anyhow::{anyhow, Context as _, Result};
+use anyhow::Result;
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
+use wncs::params::InputError;
 use wncs::sim::scenario::Estimator;
 use wncs_bag::Reader;
 use wncs_msgs::msg::{Command, FaultEstimate, Measurement, StateEstimate};
@@ -66,14 +67,27 @@ impl fmt::Display for ReplayReport {
     }
 }
 
-/// The messages of `topic` in the bag, by slot (the last one of a slot wins).
-fn by_slot<M: RosMessage>(bag: &Reader, topic: &str, slot: impl Fn(&M) -> u64) -> Result<BTreeMap<u64, M>> {
-    let mut out = BTreeMap::new();
-    for m in bag.messages_on(&[topic]).with_context(|| format!("the bag has no topic {topic}"))? {
-        let msg: M = crate::cdr::decode(topic, m.data)?;
-        out.insert(slot(&msg), msg);
+/// A bag being replayed: its reader and where it is, for the errors.
+struct Bag<'a> {
+    reader: Reader,
+    path: &'a Path,
+}
+
+impl Bag<'_> {
+    /// The messages of `topic` in the bag, by slot (the last one of a slot wins).
+    ///
+    /// # Errors
+    /// An [`InputError`] naming the bag and the topic: the bag has no such topic, or a
+    /// message on it is not of the topic's type.
+    fn by_slot<M: RosMessage>(&self, topic: &str, slot: impl Fn(&M) -> u64) -> Result<BTreeMap<u64, M>, InputError> {
+        let bad = |message: String| InputError::new(self.path, topic, message);
+        let mut out = BTreeMap::new();
+        for m in self.reader.messages_on(&[topic]).map_err(|e| bad(format!("the bag has no such topic ({e})")))? {
+            let msg: M = crate::cdr::decode(topic, m.data).map_err(|e| bad(format!("{e:#}")))?;
+            out.insert(slot(&msg), msg);
+        }
+        Ok(out)
     }
-    Ok(out)
 }
 
 /// Accumulates the differences of one topic.
@@ -114,8 +128,8 @@ struct Output<M> {
 }
 
 impl<M: RosMessage> Output<M> {
-    fn read(bag: &Reader, topic: &str, slot: impl Fn(&M) -> u64) -> Result<Self> {
-        Ok(Output { recorded: by_slot(bag, topic, slot)?, cmp: Compare::new(topic) })
+    fn read(bag: &Bag, topic: &str, slot: impl Fn(&M) -> u64) -> Result<Self, InputError> {
+        Ok(Output { recorded: bag.by_slot(topic, slot)?, cmp: Compare::new(topic) })
     }
 
     /// Compares the regenerated `m` of `slot` with the recorded one: `values` gives the
@@ -164,31 +178,33 @@ fn state_values(r: &StateEstimate, m: &StateEstimate) -> (Vec<f64>, Vec<f64>, bo
 /// `/cs{i}/state`, `/fe/cs{i}/estimate` and `/pump{i}/command`.
 ///
 /// # Errors
-/// The bag cannot be read, lacks the estimators' input or output topics, or holds a
-/// message that is not of its topic's type.
+/// An [`InputError`] naming the bag (and the topic): the bag cannot be read, lacks the
+/// estimators' input or output topics, or holds a message that is not of its topic's
+/// type. A difference is not an error: it is in the report.
 pub fn replay_estimate(suite: &Suite, path: &Path) -> Result<ReplayReport> {
-    let bag = Reader::open(path).with_context(|| format!("opening {}", path.display()))?;
+    let reader = Reader::open(path).map_err(|e| InputError::new(path, "(bag)", e))?;
+    let bag = Bag { reader, path };
     match &suite.scenario.estimator {
         Estimator::Krein(_) => centralized(suite, &bag),
         Estimator::Observer(_) => decentralized(suite, &bag),
     }
 }
 
-fn last_slot<M>(outputs: &[&Output<M>], topic: &str) -> Result<u64> {
+fn last_slot<M>(bag: &Bag, outputs: &[&Output<M>], topic: &str) -> Result<u64, InputError> {
     outputs
         .iter()
         .filter_map(|o| o.recorded.keys().next_back().copied())
         .max()
-        .ok_or_else(|| anyhow!("{topic}: no recorded estimate"))
+        .ok_or_else(|| InputError::new(bag.path, topic, "no recorded estimate"))
 }
 
-fn centralized(suite: &Suite, bag: &Reader) -> Result<ReplayReport> {
+fn centralized(suite: &Suite, bag: &Bag) -> Result<ReplayReport> {
     let s = &suite.scenario;
     let spp = suite.slots_per_period();
-    let inputs: BTreeMap<u64, Measurement> = by_slot(bag, topic::MEASUREMENTS, |m: &Measurement| m.slot)?;
+    let inputs: BTreeMap<u64, Measurement> = bag.by_slot(topic::MEASUREMENTS, |m: &Measurement| m.slot)?;
     let mut est = Output::read(bag, topic::ESTIMATE, |m: &FaultEstimate| m.slot)?;
     let mut cmd = Output::read(bag, topic::COMMAND, |m: &Command| m.slot)?;
-    let last = last_slot(&[&est], topic::ESTIMATE)?;
+    let last = last_slot(bag, &[&est], topic::ESTIMATE)?;
     let mut mcu = McuUnit::new(s)?;
     for slot in 0..=last {
         let Some(u) = s.model.schedule.unit_starting_at((slot % spp) as usize) else { continue };
@@ -201,7 +217,7 @@ fn centralized(suite: &Suite, bag: &Reader) -> Result<ReplayReport> {
     Ok(ReplayReport { topics: vec![est.finish(last), cmd.finish(last)] })
 }
 
-fn decentralized(suite: &Suite, bag: &Reader) -> Result<ReplayReport> {
+fn decentralized(suite: &Suite, bag: &Bag) -> Result<ReplayReport> {
     let s = &suite.scenario;
     let spp = suite.slots_per_period();
     let n = s.model.plant.len();
@@ -210,8 +226,8 @@ fn decentralized(suite: &Suite, bag: &Reader) -> Result<ReplayReport> {
     let (mut states, mut estimates, mut commands) = (Vec::new(), Vec::new(), Vec::new());
     let mut stations = Vec::new();
     for i in 0..n {
-        levels.push(by_slot(bag, &topic::level(i), |m: &Measurement| m.slot)?);
-        received.push(by_slot(bag, &topic::cs_state(i), |m: &StateEstimate| m.slot)?);
+        levels.push(bag.by_slot(&topic::level(i), |m: &Measurement| m.slot)?);
+        received.push(bag.by_slot(&topic::cs_state(i), |m: &StateEstimate| m.slot)?);
         states.push(Output::read(bag, &topic::cs_state(i), |m: &StateEstimate| m.slot)?);
         estimates.push(Output::read(bag, &topic::cs_estimate(i), |m: &FaultEstimate| m.slot)?);
         let cs = CsUnit::new(s, i)?;
@@ -221,7 +237,7 @@ fn decentralized(suite: &Suite, bag: &Reader) -> Result<ReplayReport> {
         });
         stations.push(cs);
     }
-    let last = last_slot(&estimates.iter().collect::<Vec<_>>(), "/fe/cs*/estimate")?;
+    let last = last_slot(bag, &estimates.iter().collect::<Vec<_>>(), "/fe/cs*/estimate")?;
     for slot in 0..=last {
         let Some(u) = s.model.schedule.unit_starting_at((slot % spp) as usize) else { continue };
         for (i, cs) in stations.iter_mut().enumerate() {

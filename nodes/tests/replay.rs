@@ -94,22 +94,45 @@ fn changed_observer_gains_fail_the_replay() {
     assert!(!report.within(1e-9));
 }
 
-/// The command line: exit 0 and the verdict on the golden bag; a bag that is not there is
-/// an error naming it.
+/// The command line: exit 0 and the verdict on the golden bag; a bag that is not there,
+/// or that lacks an estimator's topic, is bad input (exit 2) naming the bag and the topic;
+/// exit 1 is kept for a real difference.
 #[test]
 fn replay_estimate_command_line() {
     let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
+    let run = |launch: &Path, bag: &Path| {
+        let out = Command::new(exe).args(["replay-estimate", "--launch"]).arg(launch).arg(bag).output().unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
     let launch = root().join("nodes/tests/data/noisy_short_launch.yaml");
-    let ok = Command::new(exe)
-        .args(["replay-estimate", "--launch"])
-        .arg(&launch)
-        .arg(root().join("tests/data/golden/centralized"))
-        .output()
-        .unwrap();
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
-    assert!(String::from_utf8_lossy(&ok.stdout).contains("reproduces every recorded output"));
-    let missing =
-        Command::new(exe).args(["replay-estimate", "--launch"]).arg(&launch).arg("/nonexistent/bag").output().unwrap();
-    assert_eq!(missing.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent/bag"));
+    let golden = root().join("tests/data/golden/centralized");
+    let (code, stdout, stderr) = run(&launch, &golden);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(stdout.contains("reproduces every recorded output"));
+    let (code, _, stderr) = run(&launch, Path::new("/nonexistent/bag"));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("/nonexistent/bag"), "{stderr}");
+    // The decentralized bag has no coordinator measurements for the centralized estimator.
+    let (code, _, stderr) = run(&launch, &root().join("tests/data/golden/decentralized"));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("/coordinator1/measurements"), "{stderr}");
+    assert!(!stderr.contains('\x1b') && !stderr.contains("backtrace"), "{stderr}");
+    // The estimator's fault weight doubled: a difference, exit 1.
+    let dir = std::env::temp_dir().join(format!("wncs-replay-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let data = root().join("nodes/tests/data");
+    let scenario = std::fs::read_to_string(data.join("noisy_short.yaml"))
+        .unwrap()
+        .replace("../../../params/", &format!("{}/params/", root().display()))
+        .replace("fault_weight: 0.1", "fault_weight: 0.2");
+    std::fs::write(dir.join("noisy_short.yaml"), scenario).unwrap();
+    std::fs::copy(&launch, dir.join("launch.yaml")).unwrap();
+    let (code, _, stderr) = run(&dir.join("launch.yaml"), &golden);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("differs from the recording"), "{stderr}");
 }
