@@ -25,15 +25,20 @@ pub enum BagError {
     /// The bag directory or file does not exist.
     #[error("{}: no such bag directory or file", .0.display())]
     NotFound(PathBuf),
-    /// The MCAP library rejected a file (bad magic, torn record, bad CRC, bad chunk, ...).
-    #[error("{}: invalid MCAP: {source}", path.display())]
+    /// The MCAP library failed on a file (writing, or rewriting in [`crate::recover`]); files
+    /// that do not read give [`BagError::Corrupt`]. The message is the library's on one line
+    /// (its record parse errors carry a coloured multi-line backtrace, left out); the error
+    /// itself is in `error`, not exposed as [`std::error::Error::source`] so that printing the
+    /// chain does not print that backtrace.
+    #[error("{}: MCAP: {}", path.display(), crate::scan::plain_mcap_error(error))]
     Mcap {
         /// The `.mcap` file.
         path: PathBuf,
         /// The MCAP library's error.
-        source: mcap::McapError,
+        error: mcap::McapError,
     },
-    /// A file is not what it should be; `what` says where and how.
+    /// A file is not what it should be (empty, foreign, cut short, a record that does not fit
+    /// or parse, a CRC mismatch); `what` says where and how, on one line.
     #[error("{}: {what}", path.display())]
     Corrupt {
         /// The file.
@@ -78,8 +83,8 @@ impl BagError {
     }
 
     /// A [`BagError::Mcap`] for `path`.
-    pub(crate) fn mcap(path: impl Into<PathBuf>, source: mcap::McapError) -> Self {
-        BagError::Mcap { path: path.into(), source }
+    pub(crate) fn mcap(path: impl Into<PathBuf>, error: mcap::McapError) -> Self {
+        BagError::Mcap { path: path.into(), error }
     }
 
     /// A [`BagError::Corrupt`] for `path`.

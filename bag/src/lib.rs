@@ -9,13 +9,19 @@
 //!   order.
 //! - [`info`] gives what `ros2 bag info` prints ([`BagInfo`]'s `Display`).
 //! - [`recover`] salvages a bag whose writer was killed (no footer, torn tail, no
-//!   `metadata.yaml`).
+//!   `metadata.yaml`) or whose files were damaged (it resynchronises after a damaged chunk
+//!   and keeps every chunk whose CRC holds).
+//!
+//! No byte string makes reading, [`info`] or [`recover`] panic: record lengths are checked
+//! against the bytes present before the `mcap` crate parses a record (the crate's streaming
+//! readers index by the length fields as they stand), and errors are one line, naming the
+//! file and the byte offset.
 //!
 //! Compression: this crate writes uncompressed chunks (so an unfinished chunk can be
 //! salvaged record by record, and writing costs no CPU on a 2-core machine). For reading it
 //! builds `mcap` with its `zstd` feature only: rosbags' `CompressionMode.STORAGE` and
 //! rosbag2's `zstd_*` storage presets compress chunks with zstd. `lz4` chunks (another
-//! rosbag2 MCAP option) give [`BagError::Mcap`] with "Unsupported compression format";
+//! rosbag2 MCAP option) give [`BagError::Unsupported`] naming the chunk;
 //! rosbag2's file-level compression (`compression_mode: FILE`, `*.mcap.zstd`) gives
 //! [`BagError::Unsupported`].
 //!
@@ -29,6 +35,7 @@ mod metadata;
 mod qos;
 mod reader;
 mod recover;
+mod scan;
 mod writer;
 
 pub use error::BagError;

@@ -13,8 +13,11 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use mcap::records::op;
+
 use crate::error::BagError;
 use crate::metadata::{self, file_name_of, BagInfo, FileInfo, TopicInfo};
+use crate::scan::{self, ChunkError};
 use crate::writer::Span;
 
 /// One message, borrowed from its [`Reader`].
@@ -88,25 +91,101 @@ impl McapContents {
     }
 }
 
-/// Reads a complete MCAP file (strict: end magic, chunk CRCs).
+/// Reads a complete MCAP file (strict: magic at both ends, footer, chunk and summary CRCs).
 pub(crate) fn read_mcap(path: &Path) -> Result<McapContents, BagError> {
     let buf = std::fs::read(path).map_err(|e| BagError::io(path, "read", e))?;
     read_mcap_bytes(path, &buf)
 }
 
+/// What the strict read tells a user to do about a damaged file.
+const RUN_RECOVER: &str = "`wncs bag recover` salvages its intact records";
+
+/// Reads a complete MCAP file held in `buf`: every record of the data section is framed and
+/// checked by [`crate::scan`] (lengths against the bytes left, chunk CRCs) before the `mcap`
+/// crate parses it; the summary section is only checked (its CRC, or with CRC 0 that its
+/// records parse), since it repeats the data section's schemas and channels.
+///
+/// # Errors
+/// [`BagError::Corrupt`] naming the file and, on one line, the first record that fails and
+/// its byte offset; [`BagError::Unsupported`] for a chunk compression other than zstd.
 pub(crate) fn read_mcap_bytes(path: &Path, buf: &[u8]) -> Result<McapContents, BagError> {
-    let records = mcap::read::ChunkFlattener::new_with_options(buf, mcap::read::Options::ValidateChunkCrcs.into())
-        .map_err(|e| BagError::mcap(path, e))?;
+    let bad = |what: String| BagError::corrupt(path, what);
+    if buf.is_empty() {
+        return Err(bad("empty file (0 bytes), not an MCAP file".into()));
+    }
+    if !buf.starts_with(mcap::MAGIC) {
+        return Err(bad("not an MCAP file (bad magic)".into()));
+    }
     let mut contents = McapContents::default();
-    let mut past_data_end = false;
-    for record in records {
-        let record = record.map_err(|e| BagError::mcap(path, e))?;
-        // The summary section repeats schemas and channels; messages never appear there.
-        if matches!(record, mcap::records::Record::DataEnd(_)) {
-            past_data_end = true;
+    let mut pos = mcap::MAGIC.len();
+    // The data section, up to DataEnd (or a Footer, for a file without DataEnd).
+    let summary_start = loop {
+        let frame = scan::frame_at(buf, pos).map_err(|e| bad(format!("{}; {RUN_RECOVER}", e.describe(pos))))?;
+        match frame.opcode {
+            op::DATA_END => break frame.end(),
+            op::FOOTER => break frame.start,
+            op::CHUNK => {
+                let chunk = scan::decode_chunk(frame.body, false).map_err(|e| match e {
+                    ChunkError::Unsupported(name) => BagError::Unsupported {
+                        path: path.to_path_buf(),
+                        what: format!("chunk compression `{name}` (chunk at byte {pos})"),
+                    },
+                    e => bad(format!("chunk at byte {pos}: {e}; {RUN_RECOVER}")),
+                })?;
+                let base = pos + scan::FRAME_HEADER;
+                for inner in scan::Frames::new(&chunk.records) {
+                    let inner = inner.map_err(|(at, e)| bad(format!("chunk at byte {pos}: {}", e.describe(at))))?;
+                    if matches!(inner.opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+                        let record = scan::parse(&inner, 0)
+                            .map_err(|e| bad(format!("chunk at byte {base}, uncompressed records: {e}")))?;
+                        contents.take(record);
+                    }
+                }
+            }
+            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::METADATA => {
+                contents.take(scan::parse(&frame, 0).map_err(bad)?);
+            }
+            // Header, indexes, attachments, private records: not needed.
+            _ => {}
         }
-        if !past_data_end {
-            contents.take(record);
+        pos = frame.end();
+    };
+    // The summary section, up to the Footer, which ends the file before the end magic.
+    pos = summary_start;
+    let mut summary_records = Vec::new();
+    let footer = loop {
+        let frame = scan::frame_at(buf, pos).map_err(|e| bad(format!("summary: {}", e.describe(pos))))?;
+        if frame.opcode == op::FOOTER {
+            break frame;
+        }
+        summary_records.push(frame);
+        pos = frame.end();
+    };
+    if buf.len() - footer.end() != mcap::MAGIC.len() || !buf.ends_with(mcap::MAGIC) {
+        return Err(bad(format!(
+            "footer at byte {} is not followed by the end magic and the end of the file",
+            footer.start
+        )));
+    }
+    let Ok(mcap::records::Record::Footer(f)) = scan::parse(&footer, 0) else {
+        return Err(bad(format!("footer at byte {} does not parse", footer.start)));
+    };
+    if f.summary_crc != 0 {
+        // MCAP specification: the CRC of the summary section up to the footer's
+        // summary_offset_start field (the footer's opcode and length included).
+        let calculated = crc32fast::hash(&buf[summary_start..footer.start + scan::FRAME_HEADER + 16]);
+        if calculated != f.summary_crc {
+            return Err(bad(format!(
+                "summary section (bytes {summary_start}..{}) CRC mismatch (stored {:08x}, computed {calculated:08x}); {RUN_RECOVER}",
+                footer.end(),
+                f.summary_crc
+            )));
+        }
+    } else {
+        for frame in &summary_records {
+            if frame.opcode != op::ATTACHMENT && scan::opcode_name(frame.opcode).is_some() {
+                scan::parse(frame, 0).map_err(|e| bad(format!("summary: {e}")))?;
+            }
         }
     }
     Ok(contents)
@@ -141,10 +220,7 @@ fn layout(path: &Path) -> Result<Layout, BagError> {
                 what: format!("compression_mode `{}`", info.compression_mode),
             });
         }
-        let files: Vec<PathBuf> = info.files.iter().map(|f| path.join(file_name_of(&f.path))).collect();
-        if let Some(missing) = files.iter().find(|f| !f.is_file()) {
-            return Err(BagError::NotFound(missing.clone()));
-        }
+        let files = listed_files(path, &info)?;
         return Ok(Layout { storage: info.storage_identifier.clone(), files, metadata: Some(info) });
     }
     let files = storage_files(path)?;
@@ -153,6 +229,62 @@ fn layout(path: &Path) -> Result<Layout, BagError> {
     };
     let storage = if first.extension().is_some_and(|e| e == "db3") { "sqlite3" } else { "mcap" };
     Ok(Layout { storage: storage.into(), files, metadata: None })
+}
+
+/// The files `metadata.yaml` lists, each checked to be there and to start (and for MCAP end)
+/// as its storage's files do: the magic `\x89MCAP0\r\n` at both ends with a Footer record
+/// before the end magic (MCAP specification), or sqlite3's header string `SQLite format 3\0`.
+///
+/// # Errors
+/// [`BagError::NotFound`] naming a missing file, [`BagError::Corrupt`] naming an empty or
+/// foreign one, [`BagError::Io`].
+fn listed_files(dir: &Path, info: &BagInfo) -> Result<Vec<PathBuf>, BagError> {
+    use std::io::{Read as _, Seek as _, SeekFrom};
+    const SQLITE_HEADER: &[u8] = b"SQLite format 3\0";
+    // Footer record: opcode, length 20, summary_start u64, summary_offset_start u64, crc u32.
+    const FOOTER_RECORD: usize = scan::FRAME_HEADER + 20;
+    let mut files = Vec::new();
+    for f in &info.files {
+        let file = dir.join(file_name_of(&f.path));
+        let meta = match std::fs::metadata(&file) {
+            Ok(m) if m.is_file() => m,
+            _ => return Err(BagError::NotFound(file)),
+        };
+        if meta.len() == 0 {
+            return Err(BagError::corrupt(&file, "empty file (0 bytes), listed in metadata.yaml"));
+        }
+        let mut handle = std::fs::File::open(&file).map_err(|e| BagError::io(&file, "open", e))?;
+        let mut head = [0u8; 16];
+        let n = handle.read(&mut head).map_err(|e| BagError::io(&file, "read", e))?;
+        let head = &head[..n];
+        let ok = match info.storage_identifier.as_str() {
+            "mcap" => {
+                let tail_len = FOOTER_RECORD + mcap::MAGIC.len();
+                let mut tail = vec![0u8; tail_len];
+                let long_enough = meta.len() >= (mcap::MAGIC.len() + tail_len) as u64;
+                if long_enough {
+                    handle.seek(SeekFrom::End(-(tail_len as i64))).map_err(|e| BagError::io(&file, "seek", e))?;
+                    handle.read_exact(&mut tail).map_err(|e| BagError::io(&file, "read", e))?;
+                }
+                if !head.starts_with(mcap::MAGIC) {
+                    Err("not an MCAP file (bad magic)")
+                } else if !long_enough
+                    || !tail.ends_with(mcap::MAGIC)
+                    || tail[0] != op::FOOTER
+                    || tail[1..9] != 20u64.to_le_bytes()
+                {
+                    Err("no MCAP footer (a writer that died leaves none: `wncs bag recover` salvages the file)")
+                } else {
+                    Ok(())
+                }
+            }
+            "sqlite3" if !head.starts_with(SQLITE_HEADER) => Err("not a sqlite3 file (bad header)"),
+            _ => Ok(()),
+        };
+        ok.map_err(|what| BagError::corrupt(&file, what))?;
+        files.push(file);
+    }
+    Ok(files)
 }
 
 /// The `.mcap` (or else `.db3`) files of a directory, ordered by their `_<n>` index.
@@ -191,9 +323,11 @@ impl Reader {
     /// Opens a bag directory (with or without `metadata.yaml`) or a single `.mcap`/`.db3`.
     ///
     /// # Errors
-    /// [`BagError::NotFound`], [`BagError::Unsupported`] (storage, file-level compression),
-    /// [`BagError::Metadata`], [`BagError::Mcap`] (e.g. a file without footer: run
-    /// [`crate::recover`]), [`BagError::Sqlite`], [`BagError::Io`].
+    /// [`BagError::NotFound`] (the bag, or a file `metadata.yaml` lists),
+    /// [`BagError::Unsupported`] (storage, file-level or chunk compression),
+    /// [`BagError::Metadata`], [`BagError::Corrupt`] naming a file that is empty, foreign or
+    /// damaged (e.g. without footer, as a killed writer leaves it: run [`crate::recover`]),
+    /// [`BagError::Sqlite`], [`BagError::Io`].
     pub fn open(path: &Path) -> Result<Reader, BagError> {
         let layout = layout(path)?;
         let mut topics: Vec<TopicInfo> = layout.metadata.as_ref().map(|m| m.topics.clone()).unwrap_or_default();
@@ -431,14 +565,18 @@ fn load_sqlite(path: &Path, topics: &mut Vec<TopicInfo>, out: &mut Vec<Stored>) 
     Ok(span)
 }
 
-/// The description of a bag, like `ros2 bag info`: from `metadata.yaml` alone when the
-/// directory has one, else from reading the storage files.
+/// The description of a bag, like `ros2 bag info`: from `metadata.yaml` when the directory
+/// has one (after checking that every file it lists is there, not empty, and starts and ends
+/// as its storage's files do), else from reading the storage files.
 ///
 /// # Errors
-/// As [`Reader::open`].
+/// As [`Reader::open`]; with `metadata.yaml`, [`BagError::NotFound`] or
+/// [`BagError::Corrupt`] naming a listed file that is missing, empty or not of its storage.
 pub fn info(path: &Path) -> Result<BagInfo, BagError> {
     if path.is_dir() && path.join("metadata.yaml").is_file() {
-        return metadata::read_metadata(path);
+        let info = metadata::read_metadata(path)?;
+        listed_files(path, &info)?;
+        return Ok(info);
     }
     Reader::open(path).map(|r| r.info)
 }

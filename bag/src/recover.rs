@@ -14,6 +14,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::fs::File;
 use std::io::BufWriter;
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 
 use mcap::records::{op, Record};
@@ -21,6 +22,7 @@ use mcap::records::{op, Record};
 use crate::error::BagError;
 use crate::metadata::{self, file_name_of, write_metadata_atomic, BagInfo, FileInfo, TopicInfo, METADATA_VERSION};
 use crate::reader::{read_mcap_bytes, storage_files, McapContents};
+use crate::scan::{self, ChunkCrc, Frame, FrameError};
 use crate::writer::{finish_mcap, mcap_options, Span};
 
 /// Whether [`recover`] had anything to do.
@@ -50,11 +52,20 @@ pub struct FileRecovery {
     pub healthy: bool,
     /// Messages in the file now.
     pub messages: u64,
-    /// Bytes after the last intact record (the torn tail), 0 for a healthy file.
+    /// Bytes of the data section not salvaged (sum of [`FileRecovery::skipped`]), 0 for a
+    /// healthy file. The summary section is rebuilt, not salvaged, and not counted.
     pub bytes_dropped: u64,
+    /// The byte ranges of the original file whose records were not salvaged, in file order:
+    /// damaged chunks and records, bytes between them and the next record that checks, the
+    /// torn tail.
+    pub skipped: Vec<Range<u64>>,
+    /// Chunk records found whose CRC failed or whose records did not check (their messages
+    /// are in no salvaged file).
+    pub damaged_chunks: u64,
     /// Messages dropped because their channel record was lost.
     pub messages_dropped: u64,
-    /// Why the scan stopped (e.g. "record 0x05 at byte 1234 torn"), for a damaged file.
+    /// What was wrong, in file order ("chunk at byte 1234 (bytes 1234..5678): CRC
+    /// mismatch ...; file ends at byte 9999 without footer"), for a damaged file.
     pub damage: Option<String>,
 }
 
@@ -85,11 +96,20 @@ impl fmt::Display for RecoverReport {
             } else {
                 writeln!(
                     f,
-                    "  {name}: rewritten, {} messages salvaged, {} bytes dropped ({})",
+                    "  {name}: rewritten, {} messages salvaged, {} bytes dropped in {} ranges, {} damaged chunks ({})",
                     file.messages,
                     file.bytes_dropped,
+                    file.skipped.len(),
+                    file.damaged_chunks,
                     file.damage.as_deref().unwrap_or("no footer")
                 )?;
+                const SHOWN: usize = 8;
+                for r in file.skipped.iter().take(SHOWN) {
+                    writeln!(f, "    skipped bytes {}..{} ({} bytes)", r.start, r.end, r.end - r.start)?;
+                }
+                if file.skipped.len() > SHOWN {
+                    writeln!(f, "    and {} more ranges", file.skipped.len() - SHOWN)?;
+                }
             }
         }
         for (topic, n) in &self.messages_per_topic {
@@ -102,12 +122,148 @@ impl fmt::Display for RecoverReport {
     }
 }
 
-/// What a linear scan of a damaged file got.
+/// What a scan of a damaged file got.
+#[derive(Default)]
 struct Salvage {
     contents: McapContents,
-    /// Offset just past the last intact record.
-    good_end: usize,
-    damage: Option<String>,
+    /// Byte ranges not salvaged, in file order.
+    skipped: Vec<Range<u64>>,
+    /// Chunk records found whose CRC or records failed.
+    damaged_chunks: u64,
+    /// What was wrong, in file order.
+    notes: Vec<String>,
+    /// Whether the file keeps its records in chunks (then a top-level Message is damage).
+    chunked: bool,
+}
+
+impl Salvage {
+    fn skip(&mut self, from: usize, to: usize) {
+        if to > from {
+            self.skipped.push(from as u64..to as u64);
+        }
+    }
+}
+
+/// What one step of the scan found at an offset.
+enum Step {
+    /// A record kept (or not needed); the next one starts here.
+    Next(usize),
+    /// DataEnd or Footer: the data section ends; the summary is rebuilt, not read.
+    End,
+    /// The record here is damaged.
+    Damaged(String),
+    /// An unfinished chunk whose records were salvaged up to this offset.
+    SalvagedTo(usize, String),
+}
+
+/// Whether a record could start at `pos`: the end of the file, a torn header at the end, a
+/// specification (or private) opcode whose length fits, or a specification opcode whose
+/// length runs past the end of the file.
+fn plausible_at(buf: &[u8], pos: usize) -> bool {
+    match scan::frame_at(buf, pos) {
+        Ok(frame) => scan::opcode_is_valid(frame.opcode),
+        Err(FrameError::TornHeader { .. }) => true,
+        // A record cut short by the end of the file (the writer died), or a damaged length.
+        Err(FrameError::TooLong { opcode, .. }) => scan::opcode_name(opcode).is_some(),
+    }
+}
+
+/// The records of a finished chunk that may be kept: all of them if its CRC holds; for a
+/// chunk without CRC (0) all of them only if every one is a complete Schema, Channel or
+/// Message record that parses and every message is on a channel known by then whose CDR
+/// messages start with a CDR encapsulation header; else why not.
+fn chunk_records<'a>(chunk: &'a scan::Chunk<'_>, contents: &McapContents) -> Result<Vec<Record<'a>>, String> {
+    let checked = chunk.crc == ChunkCrc::Holds;
+    let mut cdr: BTreeMap<u16, bool> =
+        contents.channels.iter().map(|(id, c)| (*id, c.message_encoding == "cdr")).collect();
+    let mut records = Vec::new();
+    for inner in scan::Frames::new(&chunk.records) {
+        let inner = inner.map_err(|(at, e)| format!("its records: {}", e.describe(at)))?;
+        match inner.opcode {
+            op::SCHEMA | op::CHANNEL | op::MESSAGE => {
+                let record = scan::parse(&inner, 0).map_err(|e| format!("its records: {e}"))?;
+                if !checked {
+                    match &record {
+                        Record::Channel(c) => {
+                            cdr.insert(c.id, c.message_encoding == "cdr");
+                        }
+                        Record::Message { header, data } => match cdr.get(&header.channel_id) {
+                            None => {
+                                return Err(format!("no CRC, and a message on unknown channel {}", header.channel_id))
+                            }
+                            Some(true) if !scan::cdr_header_plausible(data) => {
+                                return Err(format!("no CRC, and a message at byte {} is not CDR", inner.start))
+                            }
+                            _ => {}
+                        },
+                        _ => {}
+                    }
+                }
+                records.push(record);
+            }
+            other if !checked => {
+                return Err(format!("no CRC, and its records hold a {}", scan::record_label(other)));
+            }
+            _ => {}
+        }
+    }
+    Ok(records)
+}
+
+/// A finished chunk at `frame`, decoded and checked ([`chunk_records`]); `exact` as in
+/// [`scan::decode_chunk`].
+fn check_chunk<'a>(frame: &Frame<'a>, exact: bool) -> Result<scan::Chunk<'a>, String> {
+    scan::decode_chunk(frame.body, exact).map_err(|e| e.to_string())
+}
+
+/// Whether the scan may resume at `pos` after damage: a chunk that decodes and checks (its
+/// records ending the record exactly), a chunk still being written, the `rosbag2` Metadata
+/// record, a DataEnd that the file's footer points after, or the footer itself; in a file
+/// without chunks also a Schema, Channel or Message record that parses, followed by two
+/// plausible records.
+fn resumes_at(buf: &[u8], pos: usize, s: &Salvage) -> bool {
+    let frame = match scan::frame_at(buf, pos) {
+        Ok(frame) => frame,
+        Err(FrameError::TooLong { opcode: op::CHUNK, announced: u64::MAX, .. }) => {
+            return unfinished_chunk_header(&buf[pos + scan::FRAME_HEADER..]).is_ok()
+        }
+        Err(_) => return false,
+    };
+    match frame.opcode {
+        op::CHUNK => check_chunk(&frame, true).is_ok_and(|c| chunk_records(&c, &s.contents).is_ok()),
+        op::FOOTER => {
+            frame.body.len() == 20 && buf.len() - frame.end() == mcap::MAGIC.len() && buf.ends_with(mcap::MAGIC)
+        }
+        op::DATA_END => {
+            frame.body.len() == 4
+                && footer_summary_start(buf)
+                    .is_some_and(|start| start == frame.end() as u64 || (start == 0 && buf.len() - 37 == frame.end()))
+        }
+        op::METADATA => {
+            matches!(scan::parse(&frame, 0), Ok(Record::Metadata(m)) if m.name == "rosbag2")
+                && plausible_at(buf, frame.end())
+        }
+        op::SCHEMA | op::CHANNEL | op::MESSAGE if !s.chunked => {
+            let ok = match scan::parse(&frame, 0) {
+                Ok(Record::Message { header, .. }) => s.contents.channels.contains_key(&header.channel_id),
+                Ok(_) => true,
+                Err(_) => false,
+            };
+            ok && plausible_at(buf, frame.end())
+                && scan::frame_at(buf, frame.end()).is_ok_and(|next| plausible_at(buf, next.end()))
+        }
+        _ => false,
+    }
+}
+
+/// `summary_start` of a Footer record ending the file just before the end magic.
+fn footer_summary_start(buf: &[u8]) -> Option<u64> {
+    let at = buf.len().checked_sub(scan::FRAME_HEADER + 20 + mcap::MAGIC.len())?;
+    let frame = scan::frame_at(buf, at).ok()?;
+    if frame.opcode != op::FOOTER || frame.body.len() != 20 || !buf.ends_with(mcap::MAGIC) {
+        return None;
+    }
+    u64_at(frame.body, 0)
 }
 
 fn u64_at(buf: &[u8], at: usize) -> Option<u64> {
@@ -118,129 +274,242 @@ fn u32_at(buf: &[u8], at: usize) -> Option<u32> {
     buf.get(at..at.checked_add(4)?).and_then(|b| b.try_into().ok()).map(u32::from_le_bytes)
 }
 
-/// Scans the records of `buf` (absolute offset `base`), top level or inside a chunk.
-fn scan(buf: &[u8], base: usize, s: &mut Salvage, top: bool) {
-    let mut pos = 0;
-    loop {
-        if pos == buf.len() {
-            if top {
-                s.damage.get_or_insert_with(|| format!("file ends at byte {} without footer", base + pos));
-            }
-            return;
-        }
-        let (Some(&opcode), Some(len)) = (buf.get(pos), u64_at(buf, pos + 1)) else {
-            s.damage = Some(format!("torn record header at byte {}", base + pos));
-            return;
-        };
-        let body_start = pos + 9;
-        let avail = (buf.len() - body_start) as u64;
-        if len > avail {
-            if top && opcode == op::CHUNK {
-                partial_chunk(&buf[body_start..], base + body_start, s);
-                s.damage = Some(format!(
-                    "unfinished chunk at byte {} ({})",
-                    base + pos,
-                    s.damage.take().unwrap_or_else(|| "all its records intact".into())
-                ));
-            } else {
-                s.damage = Some(format!(
-                    "record 0x{opcode:02x} at byte {} torn ({len} bytes announced, {avail} present)",
-                    base + pos
-                ));
-            }
-            return;
-        }
-        let next = body_start + len as usize;
-        let body = &buf[body_start..next];
-        match opcode {
-            op::FOOTER | op::DATA_END if top => {
-                s.good_end = base + next;
-                s.damage.get_or_insert_with(|| format!("summary after byte {} unreadable", base + next));
-                return;
-            }
-            op::CHUNK if top => {
-                let ok = match mcap::parse_record(opcode, body) {
-                    Ok(Record::Chunk { header, data }) => match mcap::read::ChunkReader::new(header, &data) {
-                        Ok(records) => {
-                            let mut ok = true;
-                            for record in records {
-                                match record {
-                                    Ok(r) => s.contents.take(r),
-                                    Err(_) => {
-                                        ok = false;
-                                        break;
-                                    }
-                                }
-                            }
-                            ok
-                        }
-                        Err(_) => false,
-                    },
-                    _ => false,
-                };
-                if !ok {
-                    s.damage = Some(format!("chunk at byte {} does not decode", base + pos));
-                    return;
-                }
-            }
-            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::METADATA => match mcap::parse_record(opcode, body) {
-                Ok(r) => s.contents.take(r),
-                Err(_) => {
-                    s.damage = Some(format!("record 0x{opcode:02x} at byte {} does not parse", base + pos));
-                    return;
-                }
-            },
-            // Header, indexes, statistics, attachments: rebuilt by the writer or not kept.
-            _ => {}
-        }
-        pos = next;
-        s.good_end = base + pos;
-    }
-}
-
-/// The records of a Chunk record cut short: header `message_start_time u64,
-/// message_end_time u64, uncompressed_size u64, uncompressed_crc u32, compression
-/// (u32 length + bytes), records_size u64`, then the records.
-fn partial_chunk(body: &[u8], base: usize, s: &mut Salvage) {
-    let Some(clen) = u32_at(body, 28) else {
-        s.damage = Some("torn chunk header".into());
-        return;
-    };
-    let name_end = 32 + clen as usize;
-    let Some(compression) = body.get(32..name_end) else {
-        s.damage = Some("torn chunk header".into());
-        return;
-    };
+/// The records of a chunk the writer had not finished (its length still the placeholder
+/// `u64::MAX`), from its body to the end of the file: header `message_start_time u64,
+/// message_end_time u64, uncompressed_size u64, uncompressed_crc u32, compression (u32
+/// length + bytes), records_size u64`, then the records. Only an uncompressed chunk's records
+/// can be had.
+fn unfinished_chunk_header(body: &[u8]) -> Result<(usize, &[u8]), String> {
+    let torn = || "torn chunk header".to_owned();
+    let clen = u32_at(body, 28).ok_or_else(torn)?;
+    let name_end = 32usize.checked_add(clen as usize).ok_or_else(torn)?;
+    let compression = body.get(32..name_end).ok_or_else(torn)?;
     if !compression.is_empty() {
-        s.damage = Some(format!("{} compressed, nothing salvaged from it", String::from_utf8_lossy(compression)));
-        return;
+        return Err(format!("{} compressed, nothing salvaged from it", String::from_utf8_lossy(compression)));
     }
-    let Some(records_size) = u64_at(body, name_end) else {
-        s.damage = Some("torn chunk header".into());
-        return;
-    };
-    let data = &body[name_end + 8..];
+    let records_size = u64_at(body, name_end).ok_or_else(torn)?;
+    let start = name_end + 8;
+    let data = &body[start..];
     let data = match usize::try_from(records_size) {
         Ok(n) if n <= data.len() => &data[..n],
         _ => data,
     };
-    scan(data, base + name_end + 8, s, false);
+    Ok((start, data))
 }
 
-/// Scans a damaged file. An empty file or a cut magic (killed before the first flush) is an
+/// Salvages the complete records of an unfinished chunk at `pos`, one by one as for a chunk
+/// without CRC ([`chunk_records`]), stopping at the first that is torn or fails.
+fn unfinished_chunk(buf: &[u8], pos: usize, s: &mut Salvage) -> Step {
+    let body_start = pos + scan::FRAME_HEADER;
+    let (start, data) = match unfinished_chunk_header(&buf[body_start..]) {
+        Ok(x) => x,
+        Err(why) => return Step::Damaged(format!("unfinished chunk at byte {pos}: {why}")),
+    };
+    let base = body_start + start;
+    let mut end = base;
+    let mut why = None;
+    for inner in scan::Frames::new(data) {
+        let inner = match inner {
+            Ok(f) => f,
+            Err((at, e)) => {
+                why = Some(e.describe(base + at));
+                break;
+            }
+        };
+        if !matches!(inner.opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+            why = Some(format!("{} at byte {} in a chunk", scan::record_label(inner.opcode), base + inner.start));
+            break;
+        }
+        let record = match scan::parse(&inner, base) {
+            Ok(r) => r,
+            Err(e) => {
+                why = Some(e);
+                break;
+            }
+        };
+        if let Record::Message { header, data } = &record {
+            match s.contents.channels.get(&header.channel_id) {
+                None => {
+                    why = Some(format!("message at byte {} on unknown channel", base + inner.start));
+                    break;
+                }
+                Some(c) if c.message_encoding == "cdr" && !scan::cdr_header_plausible(data) => {
+                    why = Some(format!("message at byte {} is not CDR", base + inner.start));
+                    break;
+                }
+                _ => {}
+            }
+        }
+        s.contents.take(record);
+        end = base + inner.end();
+    }
+    s.chunked = true;
+    let why = why.unwrap_or_else(|| "all its records intact".into());
+    Step::SalvagedTo(end, format!("unfinished chunk at byte {pos} ({why})"))
+}
+
+/// A chunk at `pos` whose length field is wrong but whose header, records and CRC (not 0)
+/// are intact: its header read from the bytes after the length field, to the end of the
+/// file. Returns the chunk and the offset just past its records.
+fn chunk_by_its_header(buf: &[u8], pos: usize) -> Option<(scan::Chunk<'_>, usize)> {
+    let rest = buf.get(pos + scan::FRAME_HEADER..)?;
+    let Ok(Record::Chunk { header, data }) = mcap::parse_record(op::CHUNK, rest) else { return None };
+    if header.uncompressed_crc == 0 {
+        return None;
+    }
+    let end = data.as_ptr() as usize - rest.as_ptr() as usize + data.len();
+    let chunk = scan::decode_chunk(&rest[..end], true).ok()?;
+    Some((chunk, pos + scan::FRAME_HEADER + end))
+}
+
+/// Takes the records of a chunk that checks; returns the offset the next record starts at.
+fn take_chunk(
+    buf: &[u8],
+    chunk: &scan::Chunk<'_>,
+    body_start: usize,
+    end: usize,
+    s: &mut Salvage,
+) -> Result<usize, String> {
+    let records = chunk_records(chunk, &s.contents)?;
+    for r in records {
+        s.contents.take(r);
+    }
+    s.chunked = true;
+    // Padding after the records is allowed, but a wrong length that still fits the file
+    // would skip what follows: prefer the end of the records when a record starts there.
+    let records_end = body_start + chunk.records_end;
+    Ok(if records_end != end && !plausible_at(buf, end) && plausible_at(buf, records_end) { records_end } else { end })
+}
+
+/// The record at `pos`, kept if it checks; see [`recover`].
+fn step(buf: &[u8], pos: usize, s: &mut Salvage) -> Step {
+    let frame = match scan::frame_at(buf, pos) {
+        Ok(frame) => frame,
+        Err(FrameError::TooLong { opcode: op::CHUNK, .. }) => {
+            if let Some((chunk, end)) = chunk_by_its_header(buf, pos) {
+                if let Ok(next) = take_chunk(buf, &chunk, pos + scan::FRAME_HEADER, end, s) {
+                    s.notes.push(format!("chunk at byte {pos}: length field damaged, records intact (CRC holds)"));
+                    return Step::Next(next);
+                }
+            }
+            // Unfinished (the writer died) or cut short.
+            return unfinished_chunk(buf, pos, s);
+        }
+        Err(e) => return Step::Damaged(e.describe(pos)),
+    };
+    match frame.opcode {
+        op::DATA_END | op::FOOTER => Step::End,
+        op::CHUNK => {
+            let body_start = pos + scan::FRAME_HEADER;
+            let checked = match scan::decode_chunk(frame.body, false) {
+                Ok(chunk) => take_chunk(buf, &chunk, body_start, frame.end(), s),
+                Err(e @ scan::ChunkError::Header(_)) => match chunk_by_its_header(buf, pos) {
+                    Some((chunk, end)) => take_chunk(buf, &chunk, body_start, end, s).inspect(|_| {
+                        s.notes.push(format!("chunk at byte {pos}: length field damaged, records intact (CRC holds)"));
+                    }),
+                    None => Err(e.to_string()),
+                },
+                Err(e) => Err(e.to_string()),
+            };
+            match checked {
+                Ok(next) => Step::Next(next),
+                Err(why) => {
+                    s.damaged_chunks += 1;
+                    Step::Damaged(format!("chunk at byte {pos} (bytes {pos}..{}): {why}", frame.end()))
+                }
+            }
+        }
+        op::MESSAGE if s.chunked => Step::Damaged(format!("Message record at byte {pos} outside a chunk")),
+        opcode if !scan::opcode_is_valid(opcode) => {
+            Step::Damaged(format!("unknown opcode 0x{opcode:02x} at byte {pos}"))
+        }
+        opcode => {
+            let record = match opcode {
+                op::SCHEMA | op::CHANNEL | op::MESSAGE | op::METADATA => match scan::parse(&frame, 0) {
+                    Ok(r) => Some(r),
+                    Err(e) => return Step::Damaged(e),
+                },
+                _ => None,
+            };
+            // A length that fits but is wrong lands the next record in the middle of data.
+            if !plausible_at(buf, frame.end()) {
+                return Step::Damaged(format!(
+                    "{} at byte {pos} is followed by no plausible record at byte {}",
+                    scan::record_label(opcode),
+                    frame.end()
+                ));
+            }
+            if let Some(r) = record {
+                s.contents.take(r);
+            }
+            Step::Next(frame.end())
+        }
+    }
+}
+
+/// Scans a damaged file, resuming after each damaged stretch at the next offset where
+/// [`resumes_at`] holds. An empty file or a cut magic (killed before the first flush) is an
 /// empty recording; anything else without the MCAP magic is an error.
 fn salvage(path: &Path, buf: &[u8]) -> Result<Salvage, BagError> {
-    let mut s = Salvage { contents: McapContents::default(), good_end: 0, damage: None };
+    let mut s = Salvage::default();
     if buf.len() < mcap::MAGIC.len() && mcap::MAGIC.starts_with(buf) {
-        s.damage = Some(format!("{} bytes, no MCAP header", buf.len()));
+        s.notes.push(format!("{} bytes, no MCAP header", buf.len()));
         return Ok(s);
     }
     if !buf.starts_with(mcap::MAGIC) {
         return Err(BagError::corrupt(path, "not an MCAP file (bad magic), nothing to recover"));
     }
-    s.good_end = mcap::MAGIC.len();
-    scan(&buf[mcap::MAGIC.len()..], mcap::MAGIC.len(), &mut s, true);
+    let mut pos = mcap::MAGIC.len();
+    // Writers that chunk put the first chunk right after the Header.
+    if let Ok(header) = scan::frame_at(buf, pos).map(|f| f.end()) {
+        s.chunked = buf.get(header) == Some(&op::CHUNK);
+    }
+    let mut damaged_from: Option<usize> = None;
+    let mut ended = false;
+    while pos < buf.len() {
+        if let Some(from) = damaged_from {
+            if !resumes_at(buf, pos, &s) {
+                pos += 1;
+                continue;
+            }
+            s.skip(from, pos);
+            damaged_from = None;
+        }
+        match step(buf, pos, &mut s) {
+            Step::Next(next) => pos = next,
+            Step::End => {
+                ended = true;
+                break;
+            }
+            Step::Damaged(why) => {
+                s.notes.push(why);
+                damaged_from = Some(pos);
+                pos += 1;
+            }
+            Step::SalvagedTo(end, why) => {
+                s.notes.push(why);
+                damaged_from = Some(end);
+                pos = end;
+            }
+        }
+    }
+    if let Some(from) = damaged_from {
+        s.skip(from, buf.len());
+    }
+    if !ended {
+        s.notes.push(format!("file ends at byte {} without footer", buf.len()));
+    }
     Ok(s)
+}
+
+/// The first few notes of a scan and how many more, on one line.
+fn summarize(notes: &[String]) -> String {
+    const SHOWN: usize = 4;
+    let mut text = notes.iter().take(SHOWN).cloned().collect::<Vec<_>>().join("; ");
+    if notes.len() > SHOWN {
+        text.push_str(&format!("; and {} more", notes.len() - SHOWN));
+    }
+    text
 }
 
 /// Rewrites `path` with `contents` (temporary file, fsync, rename); returns the messages
@@ -252,7 +521,8 @@ fn rewrite(path: &Path, contents: &McapContents, info: &BagInfo) -> Result<(u64,
     let file = File::create(&tmp).map_err(|e| BagError::io(&tmp, "create", e))?;
     let err = |e| BagError::mcap(&tmp, e);
     let mut w = mcap_options(crate::WriterOptions::default().chunk_size).create(BufWriter::new(file)).map_err(err)?;
-    for (id, (name, encoding, data)) in &contents.schemas {
+    // Schema id 0 means "no schema" (MCAP specification): such a record is not kept.
+    for (id, (name, encoding, data)) in contents.schemas.iter().filter(|(id, _)| **id != 0) {
         w.add_schema_with_id(*id, name, encoding, data).map_err(err)?;
     }
     for (id, c) in &contents.channels {
@@ -317,13 +587,19 @@ pub fn recover(dir: &Path) -> Result<RecoverReport, BagError> {
     let mut scanned = Vec::new();
     for path in &paths {
         let buf = std::fs::read(path).map_err(|e| BagError::io(path, "read", e))?;
-        let intact = buf.ends_with(mcap::MAGIC) && mcap::read::footer(&buf).is_ok();
         match read_mcap_bytes(path, &buf) {
-            Ok(contents) if intact => scanned.push((path.clone(), contents, None)),
-            _ => {
-                let s = salvage(path, &buf)?;
-                let dropped = (buf.len() - s.good_end.min(buf.len())) as u64;
-                scanned.push((path.clone(), s.contents, Some((dropped, s.damage))));
+            Ok(contents) => scanned.push((path.clone(), contents, None)),
+            Err(strict) => {
+                let mut s = salvage(path, &buf)?;
+                if s.notes.is_empty() {
+                    // The data section is intact; the summary is what failed.
+                    s.notes.push(match strict {
+                        BagError::Corrupt { what, .. } => what,
+                        other => other.to_string(),
+                    });
+                }
+                let contents = std::mem::take(&mut s.contents);
+                scanned.push((path.clone(), contents, Some(s)));
             }
         }
     }
@@ -384,21 +660,26 @@ pub fn recover(dir: &Path) -> Result<RecoverReport, BagError> {
 
     let mut report_files = Vec::new();
     for ((path, contents, damage), file) in scanned.iter().zip(&info.files) {
-        let (healthy, messages_dropped, bytes_dropped, damage) = match damage {
-            None => (true, 0, 0, None),
-            Some((bytes, what)) => {
-                let (_, dropped) = rewrite(path, contents, &info)?;
-                (false, dropped, *bytes, what.clone())
-            }
-        };
-        report_files.push(FileRecovery {
+        let mut report = FileRecovery {
             path: path.clone(),
-            healthy,
+            healthy: true,
             messages: file.message_count,
-            bytes_dropped,
-            messages_dropped,
-            damage,
-        });
+            bytes_dropped: 0,
+            skipped: Vec::new(),
+            damaged_chunks: 0,
+            messages_dropped: 0,
+            damage: None,
+        };
+        if let Some(s) = damage {
+            let (_, dropped) = rewrite(path, contents, &info)?;
+            report.healthy = false;
+            report.messages_dropped = dropped;
+            report.bytes_dropped = s.skipped.iter().map(|r| r.end - r.start).sum();
+            report.skipped = s.skipped.clone();
+            report.damaged_chunks = s.damaged_chunks;
+            report.damage = Some(summarize(&s.notes));
+        }
+        report_files.push(report);
     }
     let wrote_metadata = !all_intact || existing.is_none();
     if wrote_metadata {
