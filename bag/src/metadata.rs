@@ -116,7 +116,15 @@ fn scalar(s: &str) -> String {
             '\\' => out.push_str("\\\\"),
             '\n' => out.push_str("\\n"),
             '\t' => out.push_str("\\t"),
-            c if (c as u32) < 0x20 => out.push_str(&format!("\\x{:02x}", c as u32)),
+            // YAML 1.2's printable set (section 5.1) leaves out C0 and C1 controls, DEL,
+            // U+FFFE and U+FFFF, and YAML 1.1 breaks lines at U+0085, U+2028 and U+2029:
+            // all are written as escapes, as is a byte order mark.
+            c if (c as u32) < 0x20 || ('\u{7f}'..='\u{9f}').contains(&c) => {
+                out.push_str(&format!("\\x{:02x}", c as u32))
+            }
+            c @ ('\u{2028}' | '\u{2029}' | '\u{feff}' | '\u{fffe}' | '\u{ffff}') => {
+                out.push_str(&format!("\\u{:04x}", c as u32))
+            }
             c => out.push(c),
         }
     }
@@ -125,10 +133,12 @@ fn scalar(s: &str) -> String {
 }
 
 /// The QoS YAML text as a value of the key `offered_qos_profiles` at `indent` spaces: the
-/// caller's block sequence shifted right (which keeps its meaning), `[]` when empty.
+/// caller's block sequence shifted right (which keeps its meaning), `[]` when empty or not a
+/// YAML sequence (text salvaged from a damaged file may be anything).
 fn qos_node(text: &str, indent: usize) -> String {
     let text = text.trim_end();
-    if text.trim().is_empty() {
+    let sequence = matches!(serde_norway::from_str::<serde_norway::Value>(text), Ok(serde_norway::Value::Sequence(_)));
+    if text.trim().is_empty() || !sequence {
         return " []".to_owned();
     }
     let pad = " ".repeat(indent);

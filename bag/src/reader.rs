@@ -102,8 +102,9 @@ const RUN_RECOVER: &str = "`wncs bag recover` salvages its intact records";
 
 /// Reads a complete MCAP file held in `buf`: every record of the data section is framed and
 /// checked by [`crate::scan`] (lengths against the bytes left, chunk CRCs) before the `mcap`
-/// crate parses it; the summary section is only checked (its CRC, or with CRC 0 that its
-/// records parse), since it repeats the data section's schemas and channels.
+/// crate parses it, and every message must be on a channel of the data section; the summary
+/// section is only checked (its CRC, or with CRC 0 that its records parse), since it repeats
+/// the data section's schemas and channels.
 ///
 /// # Errors
 /// [`BagError::Corrupt`] naming the file and, on one line, the first record that fails and
@@ -150,6 +151,12 @@ pub(crate) fn read_mcap_bytes(path: &Path, buf: &[u8]) -> Result<McapContents, B
         }
         pos = frame.end();
     };
+    if let Some((h, _)) = contents.messages.iter().find(|(h, _)| !contents.channels.contains_key(&h.channel_id)) {
+        return Err(bad(format!(
+            "message of log time {} on unknown channel {}; {RUN_RECOVER}",
+            h.log_time, h.channel_id
+        )));
+    }
     // The summary section, up to the Footer, which ends the file before the end magic.
     pos = summary_start;
     let mut summary_records = Vec::new();
@@ -473,9 +480,8 @@ fn load_mcap(
     }
     let mut span = Span::default();
     for (header, data) in contents.messages {
-        let Some(&topic) = index.get(&header.channel_id) else {
-            return Err(BagError::corrupt(path, format!("message on unknown channel {}", header.channel_id)));
-        };
+        // read_mcap checked that every message's channel is known.
+        let Some(&topic) = index.get(&header.channel_id) else { continue };
         topics[topic].message_count += 1;
         span.add(header.log_time);
         out.push(Stored { topic, log_time: header.log_time, publish_time: header.publish_time, data });
