@@ -1,14 +1,26 @@
-//! [`recover`]: make a bag whose writer died (SIGKILL, power loss) readable again.
+//! [`recover`]: make a bag whose writer died (SIGKILL, power loss), or whose files were
+//! damaged, readable again.
 //!
 //! A killed [`crate::Writer`] leaves its last `.mcap` file without summary, footer and end
 //! magic, maybe with a torn last record and an unfinished chunk (a Chunk record whose length
 //! is still the placeholder `u64::MAX` the mcap crate writes before streaming the records),
 //! and no `metadata.yaml`. MCAP records are `opcode: u8, length: u64 LE, body`, so a linear
-//! scan finds every complete record; inside an unfinished *uncompressed* chunk the records are
-//! laid out the same way and every complete one is salvaged too (this crate writes
-//! uncompressed chunks for that reason). From an unfinished compressed chunk nothing is
-//! salvaged. Each damaged file is rewritten as a valid MCAP (temporary file, fsync, rename
-//! over the original) and `metadata.yaml` is written from what was salvaged.
+//! scan finds every complete record; inside an unfinished (or cut) *uncompressed* chunk the
+//! records are laid out the same way and every complete one that checks is salvaged too
+//! (this crate writes uncompressed chunks for that reason). From an unfinished compressed
+//! chunk nothing is salvaged.
+//!
+//! What is kept: the records of a chunk whose CRC holds; of a chunk without CRC (0), or an
+//! unfinished one, only records that are complete Schema, Channel or Message records that
+//! parse, messages on a channel known by then whose CDR data starts with a CDR encapsulation
+//! header (their content is not checked against the schema); top-level records of a file
+//! without chunks that parse and are followed by a plausible record. After a damaged record
+//! or chunk the scan moves forward byte by byte to the next offset where a chunk decodes and
+//! checks (or the `rosbag2` Metadata record, a DataEnd the footer points after, the footer),
+//! so every intact chunk after the damage is kept; the bytes passed over are reported
+//! ([`FileRecovery::skipped`]). Schemas and channels also come from the summary section when
+//! its CRC holds. Each damaged file is rewritten as a valid MCAP (temporary file, fsync,
+//! rename over the original) and `metadata.yaml` is written from what was salvaged.
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -447,6 +459,29 @@ fn step(buf: &[u8], pos: usize, s: &mut Salvage) -> Step {
     }
 }
 
+/// Takes the schemas and channels of the summary section (which repeats the data section's,
+/// MCAP specification "Summary Section") when the footer ends the file and the summary's CRC
+/// (not 0) holds, so that messages whose channel record was in a damaged chunk are kept.
+fn preload_summary(buf: &[u8], s: &mut Salvage) {
+    let Some(start) = footer_summary_start(buf).and_then(|v| usize::try_from(v).ok()) else { return };
+    let footer = buf.len() - (scan::FRAME_HEADER + 20 + mcap::MAGIC.len());
+    let Some(crc) = u32_at(buf, footer + scan::FRAME_HEADER + 16) else { return };
+    if start < mcap::MAGIC.len() || start > footer || crc == 0 {
+        return;
+    }
+    if crc32fast::hash(&buf[start..footer + scan::FRAME_HEADER + 16]) != crc {
+        return;
+    }
+    for frame in scan::Frames::new(&buf[start..footer]) {
+        let Ok(frame) = frame else { return };
+        if matches!(frame.opcode, op::SCHEMA | op::CHANNEL) {
+            if let Ok(record) = scan::parse(&frame, start) {
+                s.contents.take(record);
+            }
+        }
+    }
+}
+
 /// Scans a damaged file, resuming after each damaged stretch at the next offset where
 /// [`resumes_at`] holds. An empty file or a cut magic (killed before the first flush) is an
 /// empty recording; anything else without the MCAP magic is an error.
@@ -459,6 +494,7 @@ fn salvage(path: &Path, buf: &[u8]) -> Result<Salvage, BagError> {
     if !buf.starts_with(mcap::MAGIC) {
         return Err(BagError::corrupt(path, "not an MCAP file (bad magic), nothing to recover"));
     }
+    preload_summary(buf, &mut s);
     let mut pos = mcap::MAGIC.len();
     // Writers that chunk put the first chunk right after the Header.
     if let Ok(header) = scan::frame_at(buf, pos).map(|f| f.end()) {

@@ -130,11 +130,13 @@ fn random_flips_lose_only_the_chunks_they_hit() {
     let (dir, file) = bag("flips_src", 30_000, 4096);
     let buf = std::fs::read(&file).expect("read");
     let all = chunks(&buf);
-    // The first chunk holds the schemas and channels; flips land anywhere after it.
-    let from = all[0].end;
+    // 200 flips in the data section, one of them in the first chunk (which holds the
+    // schemas and channels: recover then takes them from the intact summary).
+    let data_end = records(&buf).iter().find(|r| r.0 == 0x0f).expect("DataEnd").1;
     let mut seed = 23;
-    let hits: Vec<usize> =
-        (0..200).map(|_| from + (splitmix64(&mut seed) % (buf.len() - from) as u64) as usize).collect();
+    let mut hits: Vec<usize> =
+        (0..199).map(|_| MAGIC + (splitmix64(&mut seed) % (data_end - MAGIC) as u64) as usize).collect();
+    hits.push(all[0].records_start + 50);
     let copy = damaged(&dir, &file, "flips", |b| {
         for &at in &hits {
             b[at] ^= 1 << (at % 8);
