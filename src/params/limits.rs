@@ -181,11 +181,31 @@ pub fn max_periods(slots_per_period: usize) -> u64 {
 /// # Errors
 /// An [`InputError`] naming `file` and `field` with the accepted range.
 pub fn check_periods(file: &Path, field: &str, periods: u64, slots_per_period: usize) -> Result<u64, InputError> {
-    let max = max_periods(slots_per_period);
-    if (1..=max).contains(&periods) {
-        Ok(periods)
+    check_count(file, field, periods, 1..=max_periods(slots_per_period), " (a year of slots)")
+}
+
+/// The most tanks of a chain: four times the largest of the scale study, and lifted
+/// models that fit in memory.
+pub const MAX_TANKS: u64 = 384;
+/// The largest rate multiple of a chain's tank (`T_cyc = multiple * base_cycle`).
+pub const MAX_MULTIPLE: u64 = 1000;
+
+/// A count `v` if it is within `range`; `note` follows the range in the message.
+///
+/// # Errors
+/// An [`InputError`] naming `file` and `field` with the accepted range.
+pub fn check_count(
+    file: &Path,
+    field: &str,
+    v: u64,
+    range: std::ops::RangeInclusive<u64>,
+    note: &str,
+) -> Result<u64, InputError> {
+    if range.contains(&v) {
+        Ok(v)
     } else {
-        Err(InputError::new(file, field, format!("must be within 1..={max} (a year of slots); got {periods}")))
+        let (lo, hi) = range.into_inner();
+        Err(InputError::new(file, field, format!("must be within {lo}..={hi}{note}; got {v}")))
     }
 }
 

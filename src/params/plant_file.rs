@@ -330,6 +330,10 @@ fn three_tank(s: ThreeTankSpec) -> ThreeTankParams {
 }
 
 fn tank_chain(path: &Path, s: TankChainSpec) -> Result<TankChainParams, InputError> {
+    limits::check_count(path, "plant.tanks", s.tanks as u64, 1..=limits::MAX_TANKS, "")?;
+    for (k, m) in s.multiples.iter().flatten().enumerate() {
+        limits::check_count(path, &format!("plant.multiples[{k}]"), *m as u64, 1..=limits::MAX_MULTIPLE, "")?;
+    }
     let d = TankChainParams::new(s.tanks);
     let pumps = match s.pumps {
         Some(names) => {
