@@ -3,9 +3,10 @@
 
 use std::path::Path;
 use wncs::report::summary::{summarise, Summary};
-use wncs::sim::run::{simulate, Trace};
+use wncs::sim::run::simulate;
 use wncs::sim::scenario::{load_scenario, Estimator, Overrides};
 use wncs::sim::tank::PlantKind;
+use wncs::sim::trace::Trace;
 
 fn run(file: &str, plant: PlantKind, printed_gains: bool) -> (Trace, Summary) {
     run_with(file, plant, printed_gains, None)
@@ -34,8 +35,9 @@ fn run_with(file: &str, plant: PlantKind, printed_gains: bool, relinearise: Opti
 fn printed_gains_jump_like_the_thesis() {
     let (trace, summary) = run("params/scenarios/decentralized_sensor_shared.yaml", PlantKind::Linear, true);
     let c = trace.channels.iter().position(|c| c == "tank1.sensor").unwrap();
-    let onset = trace.k.iter().position(|&k| k == 8969).unwrap();
-    let jump = trace.f_hat[onset][c] - trace.f_hat[onset - 1][c];
+    let rows: Vec<_> = trace.rows().collect();
+    let onset = rows.iter().position(|r| r.k == 8969).unwrap();
+    let jump = rows[onset].f_hat[c] - rows[onset - 1].f_hat[c];
     assert!((jump / 0.07 - 0.85).abs() < 0.01, "first-update jump {jump}");
     let f = &summary.faults[0];
     let estimated = f.estimated_amplitude.unwrap();
@@ -137,10 +139,11 @@ fn stations_run_on_a_tank_chain() {
     let (trace, summary) = run(dir.join("scenario.yaml").to_str().unwrap(), PlantKind::Nonlinear, false);
     std::fs::remove_dir_all(&dir).unwrap();
     assert_eq!(trace.channels, ["tank1.sensor", "tank2.sensor", "tank3.sensor"]);
-    assert!(trace.flows.iter().all(|u| u.len() == 2 && u.iter().all(|&u| u > 0.0)));
+    let rows: Vec<_> = trace.rows().collect();
+    assert!(rows.iter().all(|r| r.flows.len() == 2 && r.flows.iter().all(|&u| u > 0.0)));
     let f = &summary.faults[0];
     let estimated = f.estimated_amplitude.unwrap();
     assert!((estimated - 0.05).abs() < 5e-4, "{estimated}");
-    let during = trace.k.iter().rposition(|&k| k == 2400).unwrap();
-    assert!(trace.f_hat[during][0].abs() < 1e-3 && trace.f_hat[during][2].abs() < 1e-3, "{:?}", trace.f_hat[during]);
+    let during = &rows[rows.iter().rposition(|r| r.k == 2400).unwrap()].f_hat;
+    assert!(during[0].abs() < 1e-3 && during[2].abs() < 1e-3, "{during:?}");
 }

@@ -124,7 +124,7 @@ fn relinearising_at_the_estimated_levels_removes_the_offset() {
 fn the_tank_chain_runs_the_closed_loop() {
     let s = load_scenario(Path::new("params/scenarios/tank_chain.yaml"), Default::default()).unwrap();
     let trace = simulate(&s, |_| {});
-    assert!(trace.levels.iter().all(|l| l.len() == 6) && trace.flows.iter().all(|u| u.len() == 2));
+    assert!(trace.rows().all(|r| r.levels.len() == 6 && r.flows.len() == 2));
     let summary = summarise(&s, &trace);
     assert!(summary.conditions_ok, "{:?}", summary.first_violation);
     for f in &summary.faults {
@@ -137,10 +137,11 @@ fn the_tank_chain_runs_the_closed_loop() {
         );
     }
     // Just before the first fault: the pumped tanks at their set points, every estimate small.
-    let before = trace.k.iter().rposition(|&k| k == 2999).unwrap();
-    let x = &trace.levels[before];
+    let rows: Vec<_> = trace.rows().collect();
+    let before = &rows[rows.iter().rposition(|r| r.k == 2999).unwrap()];
+    let x = &before.levels;
     assert!((x[0] - s.tanks.setpoints[0]).abs() < 1e-3 && (x[5] - s.tanks.setpoints[1]).abs() < 1e-3, "{x:?}");
-    assert!(trace.f_hat[before].iter().all(|f| f.abs() < 3e-3), "{:?}", trace.f_hat[before]);
+    assert!(before.f_hat.iter().all(|f| f.abs() < 3e-3), "{:?}", before.f_hat);
 }
 
 /// What the chain cannot do, or a scenario gets wrong about it, is refused naming the field.

@@ -13,7 +13,7 @@ use wncs::sim::scenario::load_scenario;
 /// Runs `launch` (with `extra` arguments) and checks it against the in-process run of
 /// `scenario`: every estimate, injected fault and flow, and the summary's figures. Returns
 /// the in-process trace.
-fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wncs::sim::run::Trace {
+fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wncs::sim::trace::Trace {
     let ns = Netns::new();
     let out = tempdir(&format!("lockstep-{scenario}{}", extra.join("")));
     let launch = data(launch);
@@ -27,17 +27,17 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
     let s = load_scenario(&data(scenario), Default::default()).unwrap();
     let trace = simulate(&s, |_| {});
     let (header, rows) = read_trace(&out.join("trace.csv"));
-    assert_eq!(rows.len(), trace.t.len(), "one row per estimator step");
+    assert_eq!(rows.len(), trace.len(), "one row per estimator step");
     let col = |name: &str| header.iter().position(|h| h == name).unwrap_or_else(|| panic!("no column {name}"));
     let mut worst = 0.0f64;
-    for (step, row) in rows.iter().enumerate() {
-        assert_eq!(row[col("k")] as u64, trace.k[step]);
-        assert_eq!(row[col("j")] as usize, trace.j[step]);
+    for (step, (row, expected)) in rows.iter().zip(trace.rows()).enumerate() {
+        assert_eq!(row[col("k")] as u64, expected.k);
+        assert_eq!(row[col("j")] as usize, expected.j);
         for (c, name) in trace.channels.iter().enumerate() {
-            worst = worst.max((row[col(&format!("fhat_{name}"))] - trace.f_hat[step][c]).abs());
-            assert_eq!(row[col(&format!("f_{name}"))], trace.f_true[step][c]);
+            worst = worst.max((row[col(&format!("fhat_{name}"))] - expected.f_hat[c]).abs());
+            assert_eq!(row[col(&format!("f_{name}"))], expected.f_true[c]);
         }
-        assert_eq!(vec![row[col("u1")], row[col("u2")]], trace.flows[step], "step {step}");
+        assert_eq!(vec![row[col("u1")], row[col("u2")]], expected.flows, "step {step}");
     }
     eprintln!("{scenario} {extra:?}: {} steps, largest estimate difference {worst:e}", rows.len());
     if extra.contains(&"--intra-process") {
@@ -47,7 +47,7 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
     }
     assert_eq!(worst, 0.0, "largest estimate difference DDS vs in process");
     // The faults really moved the estimate: the comparison is not between two zeros.
-    let peak = trace.f_hat.iter().map(|f| f[0].abs()).fold(0.0, f64::max);
+    let peak = trace.rows().map(|r| r.f_hat[0].abs()).fold(0.0, f64::max);
     assert!(peak > 0.03, "peak tank1 estimate {peak}");
     assert!(trace.network.random_losses > 0);
 
@@ -198,5 +198,5 @@ fn realtime_intra_process_runs_and_reports_its_transport() {
 fn the_chain_suite_reproduces_simulate() {
     let trace = lockstep_equals_simulate("chain_short_launch.yaml", "chain_short.yaml", &["--composed"]);
     assert_eq!(trace.channels.len(), 6);
-    assert!(trace.flows.iter().all(|u| u.len() == 2));
+    assert!(trace.rows().all(|r| r.flows.len() == 2));
 }

@@ -27,8 +27,9 @@ use wncs::report::design::DesignReport;
 use wncs::report::model::ModelReport;
 use wncs::report::write_run;
 use wncs::sim::mcu::estimator;
-use wncs::sim::run::simulate;
+use wncs::sim::run::simulate_into;
 use wncs::sim::scenario::{load_scenario, Estimator, EstimatorConfig, EstimatorKind, Overrides, Scenario};
+use wncs::sim::trace::Trace;
 
 #[derive(Parser)]
 #[command(name = "wncs", version, about = "Fault estimation for wireless networked control systems")]
@@ -308,7 +309,9 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let started = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
-    let trace = simulate(s, |k| {
+    // The rows go to a spill file beside the outputs: memory stays flat over any run length.
+    let trace = Trace::spilled(s, out).with_context(|| format!("{}: the trace's spill file", out.display()))?;
+    let trace = simulate_into(s, trace, |k| {
         if bar.is_none() && started.elapsed().as_secs_f64() > 1.0 {
             let b = indicatif::ProgressBar::new(s.periods);
             b.set_style(

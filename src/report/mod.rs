@@ -5,8 +5,8 @@ pub mod model;
 pub mod plot;
 pub mod summary;
 
-use crate::sim::run::Trace;
 use crate::sim::scenario::Scenario;
+use crate::sim::trace::Trace;
 use nalgebra::{DMatrix, DVector};
 use std::path::{Path, PathBuf};
 

@@ -4,7 +4,7 @@
 //! Text is drawn with DejaVu Sans (Debian's `fonts-dejavu-core`, installed by
 //! `scripts/setup`), loaded once at run time.
 
-use crate::sim::run::Trace;
+use crate::sim::trace::Trace;
 use plotters::coord::ranged1d::Ranged;
 use plotters::coord::CoordTranslate;
 use plotters::prelude::*;
@@ -45,12 +45,6 @@ fn font() -> Result<(), PlotError> {
     } else {
         Err(PlotError::NoFont(&FONT_PATHS))
     }
-}
-
-/// At most `max` evenly spaced indices of `0..n`.
-fn decimate(n: usize, max: usize) -> impl Iterator<Item = usize> {
-    let step = n.div_ceil(max).max(1);
-    (0..n).step_by(step)
 }
 
 /// A labelled line: name, colour, `(t, value)` points.
@@ -331,21 +325,23 @@ pub fn write_pairs(
 /// [`PlotError`] if the font is missing or a PNG cannot be written.
 pub fn write_plots(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError> {
     font()?;
-    let n = trace.t.len();
-    let idx: Vec<usize> = decimate(n, 3000).collect();
-    let series = |f: &dyn Fn(usize) -> f64| idx.iter().map(|&i| (trace.t[i], f(i))).collect::<Vec<_>>();
+    // At most 3000 evenly spaced rows, read once from the trace.
+    let step = trace.len().div_ceil(3000).max(1);
+    let rows: Vec<_> = trace.rows().step_by(step).collect();
+    let series = |f: &dyn Fn(&crate::sim::trace::TraceRow) -> f64| rows.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
+    let (levels, flows) = rows.first().map_or((0, 0), |r| (r.levels.len(), r.flows.len()));
     let levels = Panel {
         title: "Water levels".into(),
         y_label: "level (cm)",
-        series: (0..trace.levels.first().map_or(0, Vec::len))
-            .map(|k| (format!("tank {}", k + 1), COLORS[k % COLORS.len()], series(&|i| trace.levels[i][k] * 100.0)))
+        series: (0..levels)
+            .map(|k| (format!("tank {}", k + 1), COLORS[k % COLORS.len()], series(&|r| r.levels[k] * 100.0)))
             .collect(),
     };
     let flows = Panel {
         title: "Pump flows".into(),
         y_label: "flow (cm³/s)",
-        series: (0..trace.flows.first().map_or(0, Vec::len))
-            .map(|k| (format!("pump {}", k + 1), COLORS[k % COLORS.len()], series(&|i| trace.flows[i][k] * 1e6)))
+        series: (0..flows)
+            .map(|k| (format!("pump {}", k + 1), COLORS[k % COLORS.len()], series(&|r| r.flows[k] * 1e6)))
             .collect(),
     };
     let faults: Vec<Panel> = trace
@@ -358,8 +354,8 @@ pub fn write_plots(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError>
                 title: format!("Fault and its estimate: {name}"),
                 y_label: unit,
                 series: vec![
-                    ("injected".into(), RGBColor(90, 90, 90), series(&|i| trace.f_true[i][c] * scale)),
-                    ("estimate".into(), COLORS[0], series(&|i| trace.f_hat[i][c] * scale)),
+                    ("injected".into(), RGBColor(90, 90, 90), series(&|r| r.f_true[c] * scale)),
+                    ("estimate".into(), COLORS[0], series(&|r| r.f_hat[c] * scale)),
                 ],
             }
         })
@@ -368,12 +364,16 @@ pub fn write_plots(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError>
     draw(&files[0], &[levels], 420)?;
     draw(&files[1], &faults, 300)?;
     draw(&files[2], &[flows], 420)?;
+    trace
+        .check()
+        .map_err(|e| PlotError::Draw { file: files[0].clone(), message: format!("reading the trace: {e}") })?;
     Ok(files.to_vec())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sim::trace::TraceRow;
 
     /// The slope of a power law is its exponent; unusable pairs are left out.
     #[test]
@@ -388,20 +388,19 @@ mod tests {
     /// A short synthetic trace plots into three PNG files of the expected size.
     #[test]
     fn writes_three_pngs() {
-        let n = 500;
-        let trace = Trace {
-            channels: vec!["tank1.sensor".into(), "tank1.actuator".into()],
-            t_period: 0.024,
-            t: (0..n).map(|i| i as f64 * 0.1).collect(),
-            k: (0..n as u64).collect(),
-            j: vec![0; n],
-            levels: (0..n).map(|i| vec![0.3, 0.2, 0.25 + 1e-4 * i as f64]).collect(),
-            flows: vec![vec![2e-5, 5e-5]; n],
-            f_true: (0..n).map(|i| vec![if i > 200 { 0.07 } else { 0.0 }, 0.0]).collect(),
-            f_hat: (0..n).map(|i| vec![if i > 210 { 0.069 } else { 0.001 }, 1e-7]).collect(),
-            fresh: vec![vec![true, true]; n],
-            ..Default::default()
-        };
+        let mut trace = Trace::new(vec!["tank1.sensor".into(), "tank1.actuator".into()], 0.024);
+        for i in 0..500 {
+            trace.push(TraceRow {
+                t: i as f64 * 0.1,
+                k: i as u64,
+                j: 0,
+                levels: vec![0.3, 0.2, 0.25 + 1e-4 * i as f64],
+                flows: vec![2e-5, 5e-5],
+                f_true: vec![if i > 200 { 0.07 } else { 0.0 }, 0.0],
+                f_hat: vec![if i > 210 { 0.069 } else { 0.001 }, 1e-7],
+                fresh: vec![true, true],
+            });
+        }
         let dir = std::env::temp_dir().join(format!("wncs-plot-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let files = write_plots(&trace, &dir).unwrap();
@@ -422,20 +421,19 @@ mod tests {
         let (lines, skipped, clipped) = drawable(&[("x".into(), COLORS[0], data)]);
         assert_eq!((skipped, clipped), (2, 2));
         assert_eq!(lines[0].2, vec![(0.0, 1.0), (3.0, PLOT_LIMIT), (4.0, -PLOT_LIMIT)]);
-        let n = 50;
-        let trace = Trace {
-            channels: vec!["tank1.sensor".into()],
-            t_period: 0.1,
-            t: (0..n).map(|i| i as f64 * 0.1).collect(),
-            k: (0..n as u64).collect(),
-            j: vec![0; n],
-            levels: (0..n).map(|i| vec![if i > 10 { f64::NAN } else { 0.3 }]).collect(),
-            flows: vec![vec![f64::INFINITY]; n],
-            f_true: vec![vec![0.0]; n],
-            f_hat: (0..n).map(|i| vec![1e300 * i as f64]).collect(),
-            fresh: vec![vec![true]; n],
-            ..Default::default()
-        };
+        let mut trace = Trace::new(vec!["tank1.sensor".into()], 0.1);
+        for i in 0..50 {
+            trace.push(TraceRow {
+                t: i as f64 * 0.1,
+                k: i as u64,
+                j: 0,
+                levels: vec![if i > 10 { f64::NAN } else { 0.3 }],
+                flows: vec![f64::INFINITY],
+                f_true: vec![0.0],
+                f_hat: vec![1e300 * i as f64],
+                fresh: vec![true],
+            });
+        }
         let dir = std::env::temp_dir().join(format!("wncs-plot-nan-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         assert_eq!(write_plots(&trace, &dir).unwrap().len(), 3);

@@ -3,11 +3,11 @@
 use crate::estimate::krein::{Horizon, Violation};
 use crate::plant::three_tank::LinearisationPoint;
 use crate::sim::injection::Injection;
-use crate::sim::metrics::{fault_figures, FaultFigures, Series, Window};
+use crate::sim::metrics::{FaultFigureStream, FaultFigures, Window};
 use crate::sim::network::NetworkStats;
-use crate::sim::run::Trace;
 use crate::sim::scenario::{Estimator, EstimatorKind, Scenario};
 use crate::sim::tank::PlantKind;
+use crate::sim::trace::Trace;
 use serde::Serialize;
 use std::io::Write;
 
@@ -125,25 +125,60 @@ pub struct DdsFigures {
     pub estimates_missed: u64,
     /// Level samples that missed their deadline at the supervisor.
     pub levels_missed: u64,
-    /// Sensor-to-estimate latency (us): p50, p99, max over the estimates with both stamps.
+    /// Sensor-to-estimate latency (us): p50, p99, max over the estimates with both stamps
+    /// (to three significant digits, [`Latencies`]).
     pub latency_us: Option<[f64; 3]>,
     /// Samples behind `latency_us`.
     pub latency_samples: usize,
 }
 
+/// Sensor-to-estimate latencies of a run, in bounded memory: a histogram of three
+/// significant digits (quantiles within 0.1 %) however long the run.
+#[derive(Debug, Clone)]
+pub struct Latencies(hdrhistogram::Histogram<u64>);
+
+impl Default for Latencies {
+    fn default() -> Self {
+        Latencies(hdrhistogram::Histogram::new(3).expect("3 significant digits are within hdrhistogram's 0..=5"))
+    }
+}
+
+impl Latencies {
+    /// Records one latency (ns); the histogram grows to hold it (clamped only beyond what
+    /// it can track, `u64::MAX / 2` ns).
+    pub fn record(&mut self, ns: u64) {
+        let ns = ns.max(1);
+        if self.0.record(ns).is_err() {
+            self.0.saturating_record(ns);
+        }
+    }
+
+    /// Samples recorded.
+    pub fn len(&self) -> usize {
+        self.0.len() as usize
+    }
+
+    /// Whether none was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The latency (us) at quantile `q` in `[0, 1]`.
+    pub fn quantile_us(&self, q: f64) -> f64 {
+        self.0.value_at_quantile(q) as f64 / 1e3
+    }
+}
+
 impl DdsFigures {
-    /// The figures of a run in `mode` over `transport` from its counts and its latency
-    /// samples (us).
+    /// The figures of a run in `mode` over `transport` from its counts and its latencies.
     pub fn new(
         mode: &'static str,
         transport: &'static str,
         estimates: usize,
         estimates_missed: u64,
         levels_missed: u64,
-        mut latency: Vec<f64>,
+        latency: &Latencies,
     ) -> Self {
-        latency.sort_by(f64::total_cmp);
-        let q = |p: f64| latency[((latency.len() - 1) as f64 * p).round() as usize];
         DdsFigures {
             mode,
             transport,
@@ -151,7 +186,8 @@ impl DdsFigures {
             estimates,
             estimates_missed,
             levels_missed,
-            latency_us: (!latency.is_empty()).then(|| [q(0.5), q(0.99), q(1.0)]),
+            latency_us: (!latency.is_empty())
+                .then(|| [latency.quantile_us(0.5), latency.quantile_us(0.99), latency.quantile_us(1.0)]),
             latency_samples: latency.len(),
         }
     }
@@ -243,22 +279,25 @@ pub fn score_injections(
         (a.injection.channel.clone(), Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude })
     }));
     let all: Vec<Window> = windows.iter().map(|(_, w)| *w).collect();
+    // The figures (errors included) of additive injections on an estimated channel.
+    let wanted: Vec<(usize, &str, Window)> = acted
+        .iter()
+        .filter(|a| a.injection.kind.is_additive())
+        .filter_map(|a| {
+            let c = trace.channels.iter().position(|n| *n == a.injection.channel)?;
+            Some((
+                c,
+                a.injection.channel.as_str(),
+                Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude },
+            ))
+        })
+        .collect();
+    let mut figures = stream_figures(trace, &wanted, &all, s.warmup).into_iter();
     let scores = acted
         .iter()
         .map(|a| {
             let w = Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude };
-            let c = trace.channels.iter().position(|n| *n == a.injection.channel);
-            // The figures (errors included) of additive injections on an estimated channel.
-            let figures = c.filter(|_| a.injection.kind.is_additive()).map(|c| {
-                let (t, value, truth) = series(trace, c);
-                fault_figures(
-                    &a.injection.channel,
-                    Some(Series { t: &t, value: &value, truth: &truth }),
-                    w,
-                    &all,
-                    s.warmup,
-                )
-            });
+            let estimated = a.injection.kind.is_additive() && trace.channels.contains(&a.injection.channel);
             InjectionScore {
                 name: a.injection.name.clone(),
                 topic: a.injection.topic.clone(),
@@ -266,7 +305,7 @@ pub fn score_injections(
                 magnitude: a.injection.magnitude,
                 activated_s: a.on,
                 deactivated_s: a.off,
-                figures,
+                figures: if estimated { figures.next() } else { None },
                 alarm_delay_s: alarms
                     .iter()
                     .find(|al| al.raised && al.channel == a.injection.channel && al.t >= w.on)
@@ -281,16 +320,30 @@ pub fn score_injections(
     (scores, false_alarms)
 }
 
-/// The estimate series of channel `c` (times, estimates, true values): the steps at
-/// which it was estimated.
-fn series(trace: &Trace, c: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let (mut t, mut value, mut truth) = (Vec::new(), Vec::new(), Vec::new());
-    for k in (0..trace.t.len()).filter(|&k| trace.fresh[k][c]) {
-        t.push(trace.t[k]);
-        value.push(trace.f_hat[k][c]);
-        truth.push(trace.f_true[k][c]);
+/// The figures of each `(channel index, channel name, window)` over the trace's estimates
+/// of that channel (the steps at which it was estimated), in two streaming passes over
+/// the rows ([`FaultFigureStream`]).
+fn stream_figures(trace: &Trace, wanted: &[(usize, &str, Window)], all: &[Window], warmup: f64) -> Vec<FaultFigures> {
+    let mut streams: Vec<FaultFigureStream> =
+        wanted.iter().map(|(_, name, w)| FaultFigureStream::new(name, *w, all, warmup)).collect();
+    if streams.is_empty() {
+        return Vec::new();
     }
-    (t, value, truth)
+    for row in trace.rows() {
+        for ((c, _, _), f) in wanted.iter().zip(&mut streams) {
+            if row.fresh[*c] {
+                f.push(row.t, row.f_hat[*c], row.f_true[*c]);
+            }
+        }
+    }
+    for row in trace.rows() {
+        for ((c, _, _), f) in wanted.iter().zip(&mut streams) {
+            if row.fresh[*c] {
+                f.push_again(row.t, row.f_hat[*c]);
+            }
+        }
+    }
+    streams.into_iter().map(FaultFigureStream::finish).collect()
 }
 
 impl Summary {
@@ -326,14 +379,20 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         value: f.value,
     };
     let all: Vec<Window> = s.faults.iter().map(window).collect();
+    let wanted: Vec<(usize, &str, Window)> = s
+        .faults
+        .iter()
+        .filter_map(|f| {
+            Some((trace.channels.iter().position(|name| *name == f.channel)?, f.channel.as_str(), window(f)))
+        })
+        .collect();
+    let mut estimated = stream_figures(trace, &wanted, &all, s.warmup).into_iter();
     let faults = s
         .faults
         .iter()
-        .map(|f| {
-            let c = trace.channels.iter().position(|name| *name == f.channel);
-            let data = c.map(|c| series(trace, c));
-            let s_ref = data.as_ref().map(|(t, value, truth)| Series { t, value, truth });
-            fault_figures(&f.channel, s_ref, window(f), &all, s.warmup)
+        .map(|f| match trace.channels.contains(&f.channel) {
+            true => estimated.next().expect("one figure per estimated fault"),
+            false => FaultFigureStream::new(&f.channel, window(f), &all, s.warmup).finish(),
         })
         .collect();
     let (krein, observer) = match &s.estimator {
@@ -403,8 +462,9 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
 pub fn write_trace(trace: &Trace, out: impl Write) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(out);
     write!(w, "t,k,j")?;
-    for (prefix, n) in [("x", trace.levels.first().map_or(0, Vec::len)), ("u", trace.flows.first().map_or(0, Vec::len))]
-    {
+    let first = trace.rows().next();
+    let widths = first.as_ref().map_or((0, 0), |r| (r.levels.len(), r.flows.len()));
+    for (prefix, n) in [("x", widths.0), ("u", widths.1)] {
         for i in 1..=n {
             write!(w, ",{prefix}{i}")?;
         }
@@ -413,24 +473,25 @@ pub fn write_trace(trace: &Trace, out: impl Write) -> std::io::Result<()> {
         write!(w, ",f_{c},fhat_{c}")?;
     }
     writeln!(w)?;
-    for i in 0..trace.t.len() {
-        write!(w, "{},{},{}", trace.t[i], trace.k[i], trace.j[i])?;
-        for v in trace.levels[i].iter().chain(&trace.flows[i]) {
+    for row in trace.rows() {
+        write!(w, "{},{},{}", row.t, row.k, row.j)?;
+        for v in row.levels.iter().chain(&row.flows) {
             write!(w, ",{v}")?;
         }
-        for c in 0..trace.channels.len() {
-            write!(w, ",{},{}", trace.f_true[i][c], trace.f_hat[i][c])?;
+        for (truth, estimate) in row.f_true.iter().zip(&row.f_hat) {
+            write!(w, ",{truth},{estimate}")?;
         }
         writeln!(w)?;
     }
-    w.flush()
+    w.flush()?;
+    trace.check()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::run::TraceRow;
     use crate::sim::scenario::load_scenario;
+    use crate::sim::trace::TraceRow;
 
     fn demo() -> Scenario {
         let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/scenarios/demo.yaml");
@@ -456,7 +517,7 @@ mod tests {
     fn a_diverged_estimate_fails_the_conditions() {
         let s = demo();
         for bad in [f64::NAN, f64::INFINITY, -2e3] {
-            let mut trace = Trace::new(&s);
+            let mut trace = Trace::of(&s);
             trace.push(row(0.0, 0.01, true));
             trace.push(row(0.5, bad, false));
             assert_eq!(trace.diverged_at, None);
@@ -466,9 +527,26 @@ mod tests {
             assert_eq!(summary.diverged_at_s, Some(1.0), "{bad}");
             assert!(!summary.conditions_ok, "{bad}");
         }
-        let mut trace = Trace::new(&s);
+        let mut trace = Trace::of(&s);
         trace.push(row(0.0, 999.0, true));
         assert!(summarise(&s, &trace).conditions_ok);
+    }
+
+    /// The latency figures come from a bounded histogram: quantiles within 0.1 % of the
+    /// exact order statistics, the count exact.
+    #[test]
+    fn latency_quantiles_within_a_thousandth() {
+        let mut l = Latencies::default();
+        for us in 1..=100_000u64 {
+            l.record(us * 1000);
+        }
+        let d = DdsFigures::new("realtime", "dds", 5, 0, 0, &l);
+        let [p50, p99, max] = d.latency_us.unwrap();
+        for (got, exact) in [(p50, 50_000.0), (p99, 99_000.0), (max, 100_000.0)] {
+            assert!((got - exact).abs() <= 1e-3 * exact, "{got} vs {exact}");
+        }
+        assert_eq!(d.latency_samples, 100_000);
+        assert_eq!(DdsFigures::new("realtime", "dds", 0, 0, 0, &Latencies::default()).latency_us, None);
     }
 
     /// STALE or diverged estimators make a run not `conditions_ok`; late estimates are
@@ -476,7 +554,7 @@ mod tests {
     #[test]
     fn estimator_health_and_incomplete_runs() {
         let s = demo();
-        let mut trace = Trace::new(&s);
+        let mut trace = Trace::of(&s);
         trace.push(row(0.0, 0.0, true));
         let health = |went_stale, periods_missed, diverged| EstimatorHealth {
             estimator: "mcu".into(),

@@ -63,75 +63,170 @@ pub struct FaultFigures {
 /// Distance from a fault window beyond which a sample counts as fault-free (s).
 pub const FAULT_FREE_MARGIN: f64 = 10.0;
 
-fn mean_over(s: &Series, lo: f64, hi: f64) -> Option<f64> {
-    let (mut sum, mut n) = (0.0, 0usize);
-    for (t, v) in s.t.iter().zip(s.value) {
-        if *t >= lo && *t < hi {
-            sum += v;
-            n += 1;
-        }
-    }
-    (n > 0).then(|| sum / n as f64)
+/// A running mean over the samples of a time interval `[lo, hi)`.
+#[derive(Debug, Clone, Copy)]
+struct MeanOver {
+    lo: f64,
+    hi: f64,
+    sum: f64,
+    n: usize,
 }
 
-/// The figures of fault `w` on `channel`; `all` are every fault window of the run
+impl MeanOver {
+    fn new(lo: f64, hi: f64) -> Self {
+        MeanOver { lo, hi, sum: 0.0, n: 0 }
+    }
+
+    fn push(&mut self, t: f64, v: f64) {
+        if t >= self.lo && t < self.hi {
+            self.sum += v;
+            self.n += 1;
+        }
+    }
+
+    fn mean(&self) -> Option<f64> {
+        (self.n > 0).then(|| self.sum / self.n as f64)
+    }
+}
+
+/// The figures of one fault window computed from its channel's estimate samples as they
+/// come, in time order: [`FaultFigureStream::push`] every sample, then, for the
+/// fault-free spread about its mean, [`FaultFigureStream::push_again`] every sample a
+/// second time, then [`FaultFigureStream::finish`]. Two passes, so that a trace of any
+/// length needs no memory of its samples, and every sum is added in the order of the
+/// samples.
+#[derive(Debug, Clone)]
+pub struct FaultFigureStream {
+    channel: String,
+    w: Window,
+    /// The fault-free samples: after `warmup` and a margin away from every window.
+    free: Vec<Window>,
+    warmup: f64,
+    amp: MeanOver,
+    before: MeanOver,
+    after: MeanOver,
+    free_sum: f64,
+    free_n: usize,
+    free_sq: f64,
+    err_sum: f64,
+    err_n: usize,
+    err_max: Option<f64>,
+    detection: Option<f64>,
+    /// Settling: the first in-window sample after the last one outside 5 % of the value
+    /// (`None` until then or if the last sample was outside); whether the next in-window
+    /// sample follows one outside.
+    settle: Option<f64>,
+    after_bad: bool,
+}
+
+impl FaultFigureStream {
+    /// The figures of fault `w` on `channel`; `all` are every fault window of the run
+    /// (for the fault-free statistics), `warmup` the seconds excluded at the start.
+    pub fn new(channel: &str, w: Window, all: &[Window], warmup: f64) -> Self {
+        let quarter = (w.off - w.on) / 4.0;
+        FaultFigureStream {
+            channel: channel.to_string(),
+            w,
+            free: all.to_vec(),
+            warmup,
+            amp: MeanOver::new(w.off - quarter, w.off),
+            before: MeanOver::new(w.on - FAULT_FREE_MARGIN, w.on),
+            after: MeanOver::new(w.off + quarter, w.off + 2.0 * quarter),
+            free_sum: -0.0,
+            free_n: 0,
+            free_sq: -0.0,
+            err_sum: -0.0,
+            err_n: 0,
+            err_max: None,
+            detection: None,
+            settle: None,
+            after_bad: true,
+        }
+    }
+
+    fn is_free(&self, t: f64) -> bool {
+        t >= self.warmup && self.free.iter().all(|f| t < f.on - FAULT_FREE_MARGIN || t >= f.off + FAULT_FREE_MARGIN)
+    }
+
+    /// First pass: the sample at `t` with estimate `value` and the fault's true value
+    /// `truth` there.
+    pub fn push(&mut self, t: f64, value: f64, truth: f64) {
+        self.amp.push(t, value);
+        self.before.push(t, value);
+        self.after.push(t, value);
+        if self.is_free(t) {
+            self.free_sum += value;
+            self.free_n += 1;
+        }
+        let w = self.w;
+        if t >= w.on && t < w.off {
+            let e = (value - truth).abs();
+            self.err_sum += e;
+            self.err_n += 1;
+            self.err_max = Some(self.err_max.map_or(e, |m| m.max(e)));
+            if w.value != 0.0 {
+                if self.detection.is_none() && value / w.value >= 0.5 {
+                    self.detection = Some(t - w.on);
+                }
+                if (value - w.value).abs() <= 0.05 * w.value.abs() {
+                    if self.after_bad {
+                        self.settle = Some(t - w.on);
+                        self.after_bad = false;
+                    }
+                } else {
+                    self.settle = None;
+                    self.after_bad = true;
+                }
+            }
+        }
+    }
+
+    /// Second pass: the sample at `t` again, for the fault-free spread.
+    pub fn push_again(&mut self, t: f64, value: f64) {
+        if let (true, Some(m)) = (self.is_free(t), self.free_mean()) {
+            self.free_sq += (value - m) * (value - m);
+        }
+    }
+
+    fn free_mean(&self) -> Option<f64> {
+        (self.free_n > 0).then(|| self.free_sum / self.free_n as f64)
+    }
+
+    /// The figures (DESIGN.md section 6 keys) of the samples given.
+    pub fn finish(self) -> FaultFigures {
+        let amp = self.amp.mean();
+        let (before, after) = (self.before.mean(), self.after.mean());
+        let free_mean = self.free_mean();
+        FaultFigures {
+            channel: self.channel,
+            injected: self.w.value,
+            estimated_amplitude: amp,
+            rise_amplitude: amp.zip(before).map(|(a, b)| a - b),
+            fall_amplitude: amp.zip(after).map(|(a, b)| a - b),
+            after_fault_mean: after,
+            fault_free_mean: free_mean,
+            fault_free_std: free_mean.map(|_| (self.free_sq / self.free_n as f64).sqrt()),
+            detection_delay_s: self.detection,
+            settling_time_s: self.settle,
+            mean_abs_error: (self.err_n > 0).then(|| self.err_sum / self.err_n as f64),
+            max_abs_error: self.err_max,
+        }
+    }
+}
+
+/// The figures of fault `w` on `channel` from its estimate series `s` (`None`: the
+/// channel is not estimated, every figure null); `all` are every fault window of the run
 /// (for the fault-free statistics), `warmup` the seconds excluded at the start.
 pub fn fault_figures(channel: &str, s: Option<Series>, w: Window, all: &[Window], warmup: f64) -> FaultFigures {
-    let mut out = FaultFigures {
-        channel: channel.to_string(),
-        injected: w.value,
-        estimated_amplitude: None,
-        rise_amplitude: None,
-        fall_amplitude: None,
-        after_fault_mean: None,
-        fault_free_mean: None,
-        fault_free_std: None,
-        detection_delay_s: None,
-        settling_time_s: None,
-        mean_abs_error: None,
-        max_abs_error: None,
-    };
-    let Some(s) = s else { return out };
-    let quarter = (w.off - w.on) / 4.0;
-    let amp = mean_over(&s, w.off - quarter, w.off);
-    let before = mean_over(&s, w.on - FAULT_FREE_MARGIN, w.on);
-    let after = mean_over(&s, w.off + quarter, w.off + 2.0 * quarter);
-    out.estimated_amplitude = amp;
-    out.rise_amplitude = amp.zip(before).map(|(a, b)| a - b);
-    out.fall_amplitude = amp.zip(after).map(|(a, b)| a - b);
-    out.after_fault_mean = after;
-    let free: Vec<f64> =
-        s.t.iter()
-            .zip(s.value)
-            .filter(|(t, _)| {
-                **t >= warmup && all.iter().all(|f| **t < f.on - FAULT_FREE_MARGIN || **t >= f.off + FAULT_FREE_MARGIN)
-            })
-            .map(|(_, v)| *v)
-            .collect();
-    if !free.is_empty() {
-        let m = free.iter().sum::<f64>() / free.len() as f64;
-        let var = free.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / free.len() as f64;
-        out.fault_free_mean = Some(m);
-        out.fault_free_std = Some(var.sqrt());
+    let mut f = FaultFigureStream::new(channel, w, all, warmup);
+    let Some(s) = s else { return f.finish() };
+    for ((t, v), truth) in s.t.iter().zip(s.value).zip(s.truth) {
+        f.push(*t, *v, *truth);
     }
-    let in_window = |t: &&f64| **t >= w.on && **t < w.off;
-    let inside: Vec<(f64, f64)> =
-        s.t.iter().zip(s.value).filter(|(t, _)| in_window(t)).map(|(t, v)| (*t, *v)).collect();
-    let errors: Vec<f64> = (s.t.iter().zip(s.value).zip(s.truth))
-        .filter(|((t, _), _)| in_window(t))
-        .map(|((_, v), truth)| (v - truth).abs())
-        .collect();
-    out.mean_abs_error = (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64);
-    out.max_abs_error = errors.iter().copied().reduce(f64::max);
-    if w.value != 0.0 {
-        out.detection_delay_s = inside.iter().find(|(_, v)| v / w.value >= 0.5).map(|(t, _)| t - w.on);
-        let within = |v: f64| (v - w.value).abs() <= 0.05 * w.value.abs();
-        out.settling_time_s = match inside.iter().rposition(|(_, v)| !within(*v)) {
-            None => inside.first().map(|(t, _)| t - w.on),
-            Some(last_bad) => inside.get(last_bad + 1).map(|(t, _)| t - w.on),
-        };
+    for (t, v) in s.t.iter().zip(s.value) {
+        f.push_again(*t, *v);
     }
-    out
+    f.finish()
 }
 
 #[cfg(test)]

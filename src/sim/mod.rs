@@ -14,7 +14,8 @@
 //! * [`faults`]: sensor and actuator faults of the scenario, in physical units;
 //! * [`injection`]: topic-level fault injection (the `fault_injector` node's proxy);
 //! * [`scenario`]: the scenario files under `params/scenarios/`;
-//! * [`run`]: the loop, producing a [`run::Trace`] and the [`metrics`] of DESIGN.md
+//! * [`trace`]: the rows of a run, in memory or streamed to a spill file;
+//! * [`run`]: the loop, producing a [`trace::Trace`] and the [`metrics`] of DESIGN.md
 //!   section 6.
 
 pub mod controller;
@@ -29,3 +30,4 @@ pub mod run;
 pub mod scenario;
 pub mod station;
 pub mod tank;
+pub mod trace;

@@ -16,103 +16,9 @@ use super::pump::Pump;
 use super::scenario::{Estimator, Scenario};
 use super::station::Station;
 use super::tank::{levels, Tank};
+use super::trace::{Trace, TraceRow};
 use crate::estimate::krein::Violation;
 use crate::estimate::observer::Broadcast;
-
-/// What a run records, one entry per estimator step.
-#[derive(Debug, Clone, Default)]
-pub struct Trace {
-    /// Estimator fault channels.
-    pub channels: Vec<String>,
-    /// Period length (s).
-    pub t_period: f64,
-    /// Time of the step (s).
-    pub t: Vec<f64>,
-    /// Period `k`.
-    pub k: Vec<u64>,
-    /// Unit `j`.
-    pub j: Vec<usize>,
-    /// True levels at the sampling instant (m, per tank).
-    pub levels: Vec<Vec<f64>>,
-    /// Pump flows in force (m^3/s, per pump).
-    pub flows: Vec<Vec<f64>>,
-    /// Injected fault per estimator channel, physical units.
-    pub f_true: Vec<Vec<f64>>,
-    /// Fault estimate per channel, physical units (last value where not fresh).
-    pub f_hat: Vec<Vec<f64>>,
-    /// Which channels were estimated at the step.
-    pub fresh: Vec<Vec<bool>>,
-    /// Steps that violated (4.26).
-    pub violations: u64,
-    /// The first violation.
-    pub first_violation: Option<Violation>,
-    /// The largest `γ` a step had to use.
-    pub max_gamma_used: f64,
-    /// What the network did.
-    pub network: NetworkStats,
-    /// How often the MCU re-linearised its model (`None`: it does not).
-    pub relinearisations: Option<u64>,
-    /// The first step (time, s) at which a fresh estimate was non-finite or beyond
-    /// [`DIVERGED`]: the estimator diverged.
-    pub diverged_at: Option<f64>,
-}
-
-/// An estimate beyond this magnitude (m, m^3/s or m/s) has diverged: a hundred times the
-/// largest fault a scenario may state ([`crate::params::limits::SENSOR_FAULT`]).
-pub const DIVERGED: f64 = 1e3;
-
-/// Whether an estimate has diverged: non-finite, or beyond [`DIVERGED`].
-pub fn diverged(estimate: f64) -> bool {
-    !estimate.is_finite() || estimate.abs() > DIVERGED
-}
-
-/// One row of a [`Trace`]: what the loop held at one estimator step.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TraceRow {
-    /// Time of the step (s).
-    pub t: f64,
-    /// Period `k`.
-    pub k: u64,
-    /// Unit `j`.
-    pub j: usize,
-    /// True (or, in the node suite, last received) levels (m, per tank).
-    pub levels: Vec<f64>,
-    /// Pump flows in force (m^3/s, per pump).
-    pub flows: Vec<f64>,
-    /// Injected fault per channel.
-    pub f_true: Vec<f64>,
-    /// Fault estimate per channel.
-    pub f_hat: Vec<f64>,
-    /// Which channels were estimated at the step.
-    pub fresh: Vec<bool>,
-}
-
-impl Trace {
-    /// An empty trace of scenario `s`'s estimator channels.
-    pub fn new(s: &Scenario) -> Self {
-        Trace {
-            channels: s.model.plant.fault_channels(),
-            t_period: s.model.schedule.t_period,
-            max_gamma_used: s.gamma(),
-            ..Default::default()
-        }
-    }
-
-    /// Appends a row, noting the first fresh estimate that [`diverged`].
-    pub fn push(&mut self, row: TraceRow) {
-        if self.diverged_at.is_none() && row.f_hat.iter().zip(&row.fresh).any(|(v, fresh)| *fresh && diverged(*v)) {
-            self.diverged_at = Some(row.t);
-        }
-        self.t.push(row.t);
-        self.k.push(row.k);
-        self.j.push(row.j);
-        self.levels.push(row.levels);
-        self.flows.push(row.flows);
-        self.f_true.push(row.f_true);
-        self.f_hat.push(row.f_hat);
-        self.fresh.push(row.fresh);
-    }
-}
 
 /// The estimation and control side of the loop: the centralized MCU behind its
 /// coordinator's network, or the decentralized CSs, each on its own sensor.
@@ -223,8 +129,14 @@ impl Control {
     }
 }
 
-/// Runs the scenario; `progress(k)` is called every 500 periods.
-pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
+/// Runs the scenario, its trace in memory; `progress(k)` is called every 500 periods.
+pub fn simulate(s: &Scenario, progress: impl FnMut(u64)) -> Trace {
+    simulate_into(s, Trace::of(s), progress)
+}
+
+/// Runs the scenario into `trace` (an empty [`Trace::of`] or [`Trace::spilled`] of it);
+/// `progress(k)` is called every 500 periods.
+pub fn simulate_into(s: &Scenario, mut trace: Trace, mut progress: impl FnMut(u64)) -> Trace {
     let sched = &s.model.schedule;
     let theta = sched.theta();
     let mut control = Control::of_scenario(s);
@@ -234,8 +146,6 @@ pub fn simulate(s: &Scenario, mut progress: impl FnMut(u64)) -> Trace {
         s.tanks.network.pumps.iter().zip(u0).map(|(p, &u)| Pump::new(p.tank, u, &s.faults)).collect();
     // Every slot: the levels each tank holds for its neighbours, and the inflow of each.
     let (mut held, mut inflow) = (levels(&tanks), vec![0.0; tanks.len()]);
-    let mut trace = Trace::new(s);
-    trace.t.reserve(s.periods as usize * theta);
     let dt = sched.t_slot;
     for k in 0..s.periods {
         let mut issued = None;

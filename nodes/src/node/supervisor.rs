@@ -14,8 +14,9 @@
 //! * Diagnostics, once per second of sim time: one status per estimator (named after its
 //!   node), OK, WARN (an alarm on one of its channels is raised), ERROR (the existence
 //!   conditions failed in the last second; for the observer: its design is not
-//!   verified), STALE (no estimate from it for longer than the liveliness lease of wall
-//!   time; each estimator has its own).
+//!   verified; or its estimate diverged), STALE (no estimate from it for longer than the
+//!   liveliness lease of wall time; each estimator has its own); its values are the last
+//!   estimate per channel, `gamma`, `slot` and, in realtime, `deadline_misses` so far.
 
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::{topic, Role};
@@ -24,10 +25,10 @@ use anyhow::{Context as _, Result};
 use std::path::Path;
 use std::time::{Duration, Instant};
 use wncs::report::summary::{
-    score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore,
+    score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore, Latencies,
 };
 use wncs::report::write_outputs;
-use wncs::sim::run::{diverged, Trace, TraceRow, DIVERGED};
+use wncs::sim::trace::{diverged, Trace, TraceRow, DIVERGED};
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, FaultInjection, Measurement};
 
@@ -145,14 +146,20 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         .map(|c| if c.ends_with(".sensor") { settings.sensor_threshold } else { settings.actuator_threshold })
         .collect();
     let mut state = vec![Alarm::default(); channels.len()];
-    let mut trace = Trace::new(s);
+    // A run may last days: the rows go to a spill file beside the outputs as they come.
+    let mut trace = match out {
+        Some(dir) => {
+            Trace::spilled(s, dir).with_context(|| format!("--out {}: the trace's spill file", dir.display()))?
+        }
+        None => Trace::of(s),
+    };
     let lease = crate::qos::lease(sched.t_period);
     let spp = suite.slots_per_period();
     let diag_every = (1.0 / sched.t_period).round().max(1.0) as u64;
     let mut level = s.initial_levels.clone();
     let mut flow = s.initial_command().to_vec();
     let mut next_flow: Vec<Option<f64>> = vec![None; flow.len()];
-    let mut latency_us: Vec<f64> = Vec::new();
+    let mut latency = Latencies::default();
     let mut alarm_log: Vec<AlarmRecord> = Vec::new();
     let mut event_log: Vec<FaultInjection> = Vec::new();
     let mut units_missed = 0u64;
@@ -245,13 +252,13 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                         .map(|s| s.arrived_ns)
                         .max();
                     if let (Some(sent), Some(got)) = (sensor, arrived) {
-                        latency_us.push((got - sent) as f64 / 1e3);
+                        latency.record(u64::try_from(got - sent).unwrap_or(0));
                     }
                     let t = k as f64 * sched.t_period + u.offset;
                     // One row: each estimator's channels from its estimate, a channel of an
                     // estimator that did not report held at its last value (not fresh).
                     let mut f_hat: Vec<f64> =
-                        trace.f_hat.last().cloned().unwrap_or_else(|| vec![f64::NAN; channels.len()]);
+                        trace.last().map_or_else(|| vec![f64::NAN; channels.len()], |r| r.f_hat.clone());
                     let mut fresh = vec![false; channels.len()];
                     let mut from: Vec<Option<String>> = vec![None; channels.len()];
                     let mut violated = false;
@@ -349,7 +356,10 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                             (false, false) => (DiagnosticStatus::OK, "estimating"),
                         };
                         src.violated_recently = false;
-                        status(&src.name, src.last.as_ref(), level, message)
+                        let mut st = status(&src.name, src.last.as_ref(), level, message);
+                        // Realtime: its estimates that missed their deadline so far.
+                        st.values.push(KeyValue { key: "deadline_misses".into(), value: src.input.misses.to_string() });
+                        st
                     })
                     .collect();
                 if !status.is_empty() {
@@ -377,7 +387,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     let transport = if ctx.intra_process() { "intra-process" } else { "dds" };
     let dds = DdsFigures {
         realtime_priority: crate::priority::realtime_priority(),
-        ..DdsFigures::new(suite.mode.name(), transport, trace.t.len(), est_missed, lev_missed, latency_us)
+        ..DdsFigures::new(suite.mode.name(), transport, trace.len(), est_missed, lev_missed, &latency)
     };
     ctx.log(&dds.line());
     if let (Some(e), true) = (events.as_mut(), ended.is_ok()) {
@@ -390,7 +400,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         }
     }
     let acted = acted(&event_log, suite.t_slot());
-    add_injected_truth(&mut trace, &acted, sched);
+    add_injected_truth(&mut trace, &acted, sched).context("the trace's spill file")?;
     let mut summary = summarise(s, &trace);
     summary.dds = Some(dds.clone());
     summary.set_health(
@@ -405,7 +415,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
             .collect(),
     );
     if let Err(e) = &ended {
-        summary.set_incomplete(trace.k.last().copied(), format!("{e:#}"));
+        summary.set_incomplete(trace.last().map(|r| r.k), format!("{e:#}"));
     }
     if events.is_some() {
         let t_end = suite.end_slot as f64 * suite.t_slot();
@@ -435,7 +445,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
             Ok(()) => ctx.log(&format!("wrote {files}")),
             Err(_) => ctx.log(&format!(
                 "the run ended early (after period {}): wrote the results so far, marked incomplete: {files}",
-                trace.k.last().map_or("none".into(), |k| k.to_string())
+                trace.last().map_or("none".into(), |r| r.k.to_string())
             )),
         }
     }
@@ -498,19 +508,21 @@ fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
 /// Adds the additive injections' values to the trace's ground truth (`f_true`), over the
 /// time each acted (activation to deactivation event). An injection on a command topic
 /// acts on the command in force from the period start, so it is evaluated there.
-fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule::Schedule) {
+fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule::Schedule) -> std::io::Result<()> {
     let spp = sched.slots_per_period() as u64;
-    for (step, (k, j)) in trace.k.iter().zip(&trace.j).enumerate() {
-        let slot = k * spp + sched.units[*j].first_slot as u64;
-        for a in acted {
-            let at = if a.injection.topic.ends_with("/command") { k * spp } else { slot };
+    let channels: Vec<Option<usize>> =
+        acted.iter().map(|a| trace.channels.iter().position(|n| *n == a.injection.channel)).collect();
+    trace.change_rows(|row| {
+        let slot = row.k * spp + sched.units[row.j].first_slot as u64;
+        for (a, c) in acted.iter().zip(&channels) {
+            let at = if a.injection.topic.ends_with("/command") { row.k * spp } else { slot };
             let t = at as f64 * sched.t_slot;
             let acting = t >= a.on && a.off.is_none_or(|off| t < off);
-            if let (true, Some(c)) = (acting, trace.channels.iter().position(|n| *n == a.injection.channel)) {
-                trace.f_true[step][c] += a.injection.truth(at);
+            if let (true, Some(c)) = (acting, c) {
+                row.f_true[*c] += a.injection.truth(at);
             }
         }
-    }
+    })
 }
 
 /// Takes the pump flows of a command (`/mcu/command`: every pump's, `/pump{p}/command`:
