@@ -11,6 +11,7 @@ alarms whose values are the run's own records (the supervisor's trace.csv).
 """
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -244,7 +245,8 @@ def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
                              lambda a: diags.extend((time.monotonic(), s) for s in a.status), DEEP)
     log = open(tmp_path / "launch.log", "w+")
     suite = subprocess.Popen(
-        [str(NODE_EXE), "launch", str(LAUNCH), "--periods", "100000", "--keep-going", "--start-delay", "2"],
+        [str(NODE_EXE), "launch", str(LAUNCH), "--periods", "100000", "--keep-going", "--start-delay", "2",
+         "--out", str(tmp_path / "out")],
         stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "ROS_DISTRO": "kilted"})
     try:
         def spin_until(cond, seconds):
@@ -274,6 +276,16 @@ def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
         text = log.read()
         assert "node mcu died" in text, text
         assert "stopping every node" in text, text
+        assert "node(s) failed: mcu\n" in text, text  # only the node that died
+        # The results so far, marked incomplete; the dead estimator fails the conditions.
+        summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+        assert summary["complete"] is False and summary["failed_node"] == "mcu", summary
+        assert summary["reason"] == "node mcu died", summary
+        assert summary["last_period"] > 0, summary
+        assert summary["conditions_ok"] is False, summary
+        mcu_health = [e for e in summary["estimators"] if e["estimator"] == "mcu"]
+        assert mcu_health and mcu_health[0]["went_stale"] and mcu_health[0]["periods_missed"] > 0, summary
+        assert (tmp_path / "out" / "trace.csv").stat().st_size > 0
     finally:
         if suite.poll() is None:
             suite.kill()
