@@ -62,10 +62,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--minutes", type=int, default=30)
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "soak")
+    ap.add_argument("--node", type=Path, default=NODE, help="the wncs-node binary (default: the release build)")
     args = ap.parse_args()
     periods = int(args.minutes * 60 / T_PERIOD) + 200
     log = open(args.out.parent / f"{args.out.name}.log", "w") if args.out.parent.exists() else subprocess.DEVNULL
-    suite = subprocess.Popen([str(NODE), "launch", str(LAUNCH), "--mode", "realtime", "--periods", str(periods),
+    suite = subprocess.Popen([str(args.node), "launch", str(LAUNCH), "--mode", "realtime", "--periods", str(periods),
                               "--out", str(args.out)], stdout=log, stderr=subprocess.STDOUT)
     rclpy.init()
     node = rclpy.create_node("wncs_soak")

@@ -9,6 +9,10 @@
 //! bodies are never parsed: this crate does not use them, and `parse_record` slices an
 //! attachment body shorter than its header plus CRC out of bounds.
 
+/// The most bytes a compressed chunk may claim to hold (writers chunk at a few MiB): a
+/// header claiming more is damage or a decompression bomb, not a chunk to inflate.
+const MAX_UNCOMPRESSED_CHUNK: u64 = 1 << 30;
+
 use std::borrow::Cow;
 use std::io::Read as _;
 
@@ -214,6 +218,11 @@ pub(crate) fn decode_chunk(body: &[u8], exact: bool) -> Result<Chunk<'_>, ChunkE
         "zstd" => {
             let mut out = Vec::new();
             let limit = header.uncompressed_size;
+            if limit > MAX_UNCOMPRESSED_CHUNK {
+                return Err(ChunkError::Decompress(format!(
+                    "the header says {limit} bytes uncompressed, more than the {MAX_UNCOMPRESSED_CHUNK} a chunk may hold"
+                )));
+            }
             let decoder = zstd::stream::read::Decoder::with_buffer(data)
                 .map_err(|e| ChunkError::Decompress(one_line(&e.to_string())))?;
             decoder

@@ -386,6 +386,9 @@ pub struct ChildSpec {
     /// Whether its exit with [`NotReady::EXIT_CODE`] means the suite did not start (the
     /// clock, or the composed suite).
     pub starts_the_run: bool,
+    /// Whether it writes the run's results when stopped (the supervisor, or the composed
+    /// suite): it is given [`RESULTS_GRACE`] before it is killed.
+    pub writes_results: bool,
 }
 
 impl ChildSpec {
@@ -400,6 +403,7 @@ impl ChildSpec {
                 what: format!("node {}", role.name()),
                 args: node_args(launch, role, out),
                 starts_the_run: role == Role::Clock,
+                writes_results: role == Role::Supervisor,
             })
             .collect()
     }
@@ -411,6 +415,7 @@ impl ChildSpec {
             what: "the composed suite".into(),
             args: composed_args(launch, out),
             starts_the_run: true,
+            writes_results: true,
         }]
     }
 }
@@ -503,6 +508,12 @@ pub fn die_with_parent(cmd: &mut Command) {
     }
 }
 
+/// How long a stopped child has to end before it is killed.
+const STOP_GRACE: Duration = Duration::from_secs(5);
+/// How long the child that writes the results (the supervisor, or the composed suite) has
+/// to end when stopped: it writes the summary, trace and plots of the run so far.
+const RESULTS_GRACE: Duration = Duration::from_secs(120);
+
 /// How many times [`run_processes`] starts a suite whose clock found nodes not ready.
 const START_ATTEMPTS: usize = 3;
 
@@ -568,8 +579,10 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
                 p.status = Some(status);
                 if p.spec.starts_the_run && status.code() == Some(i32::from(NotReady::EXIT_CODE)) {
                     not_ready = true;
-                    failed.push(p.spec.name.clone());
-                    stopping.get_or_insert_with(Instant::now);
+                    if stopping.is_none() {
+                        failed.push(p.spec.name.clone());
+                        stopping = Some(Instant::now());
+                    }
                     continue;
                 }
                 // Ended by the stop the user asked for (SIGINT/SIGTERM: 130, or a signal):
@@ -597,7 +610,9 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
         }
         if let Some(since) = stopping {
             for p in procs.iter_mut().filter(|p| p.status.is_none()) {
-                let signal = if since.elapsed() < Duration::from_secs(5) { libc::SIGTERM } else { libc::SIGKILL };
+                // The child that writes the results gets longer: it streams the whole trace.
+                let grace = if p.spec.writes_results { RESULTS_GRACE } else { STOP_GRACE };
+                let signal = if since.elapsed() < grace { libc::SIGTERM } else { libc::SIGKILL };
                 // SAFETY: kill(2) on the pid of a child we started and have not reaped.
                 unsafe {
                     libc::kill(p.child.id() as libc::pid_t, signal);

@@ -190,12 +190,27 @@ pub fn replay_estimate(suite: &Suite, path: &Path) -> Result<ReplayReport> {
     }
 }
 
-fn last_slot<M>(bag: &Bag, outputs: &[&Output<M>], topic: &str) -> Result<u64, InputError> {
-    outputs
+/// The last slot with a recorded estimate among `outputs` (one per estimator), which the
+/// replay runs the estimators up to. A recording of the suite has an estimate at every
+/// unit; one whose estimates cover less than half of the units up to their last slot (a
+/// damaged or foreign bag: a slot of 2^64 - 1 would replay for ever) is refused.
+fn last_slot<M>(bag: &Bag, suite: &Suite, outputs: &[&Output<M>], topic: &str) -> Result<u64, InputError> {
+    let last = outputs
         .iter()
         .filter_map(|o| o.recorded.keys().next_back().copied())
         .max()
-        .ok_or_else(|| InputError::new(bag.path, topic, "no recorded estimate"))
+        .ok_or_else(|| InputError::new(bag.path, topic, "no recorded estimate"))?;
+    let per_unit = suite.slots_per_period() / suite.scenario.model.schedule.theta() as u64;
+    let units = last / per_unit.max(1) + 1;
+    let recorded = outputs.iter().map(|o| o.recorded.len() as u64).max().unwrap_or(0);
+    if recorded.saturating_mul(2) < units {
+        return Err(InputError::new(
+            bag.path,
+            topic,
+            format!("the estimates end at slot {last} but only {recorded} of its {units} units have one"),
+        ));
+    }
+    Ok(last)
 }
 
 fn centralized(suite: &Suite, bag: &Bag) -> Result<ReplayReport> {
@@ -204,7 +219,7 @@ fn centralized(suite: &Suite, bag: &Bag) -> Result<ReplayReport> {
     let inputs: BTreeMap<u64, Measurement> = bag.by_slot(topic::MEASUREMENTS, |m: &Measurement| m.slot)?;
     let mut est = Output::read(bag, topic::ESTIMATE, |m: &FaultEstimate| m.slot)?;
     let mut cmd = Output::read(bag, topic::COMMAND, |m: &Command| m.slot)?;
-    let last = last_slot(bag, &[&est], topic::ESTIMATE)?;
+    let last = last_slot(bag, suite, &[&est], topic::ESTIMATE)?;
     let mut mcu = McuUnit::new(s)?;
     for slot in 0..=last {
         let Some(u) = s.model.schedule.unit_starting_at((slot % spp) as usize) else { continue };
@@ -237,7 +252,7 @@ fn decentralized(suite: &Suite, bag: &Bag) -> Result<ReplayReport> {
         });
         stations.push(cs);
     }
-    let last = last_slot(bag, &estimates.iter().collect::<Vec<_>>(), "/fe/cs*/estimate")?;
+    let last = last_slot(bag, suite, &estimates.iter().collect::<Vec<_>>(), "/fe/cs*/estimate")?;
     for slot in 0..=last {
         let Some(u) = s.model.schedule.unit_starting_at((slot % spp) as usize) else { continue };
         for (i, cs) in stations.iter_mut().enumerate() {

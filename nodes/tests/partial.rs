@@ -53,6 +53,19 @@ fn node_pid(ns: &Netns, name: &str) -> i32 {
         .unwrap_or_else(|| panic!("no process runs node {name}"))
 }
 
+/// The launcher's pid: the process of `ns` whose command line is `wncs-node launch ...`
+/// (it runs under `ip netns exec`, which does not pass a signal on).
+fn launcher_pid(ns: &Netns) -> i32 {
+    let pids = std::process::Command::new("ip").args(["netns", "pids", &ns.name]).output().unwrap();
+    String::from_utf8_lossy(&pids.stdout)
+        .split_whitespace()
+        .filter_map(|p| p.parse::<i32>().ok())
+        .find(|p| {
+            std::fs::read(format!("/proc/{p}/cmdline")).is_ok_and(|c| c.split(|b| *b == 0).nth(1) == Some(b"launch"))
+        })
+        .expect("the launcher's pid")
+}
+
 /// Ends `child` within `limit` (killing it otherwise), with its exit code.
 fn wait(mut child: Child, limit: Duration) -> Option<i32> {
     let t0 = Instant::now();
@@ -116,18 +129,8 @@ fn a_stopped_run_writes_the_results_so_far() {
         ["launch", launch.to_str().unwrap(), "--composed", "--periods", "1000000", "--out", out.to_str().unwrap()];
     let child = start(&ns, &args, &log);
     wait_for(&log, "tank1.sensor RAISED", Duration::from_secs(120));
-    // The launcher runs under `ip netns exec`, which passes the signal's default on: the
-    // launcher is the namespace's process whose command line starts `wncs-node launch`.
-    let pids = std::process::Command::new("ip").args(["netns", "pids", &ns.name]).output().unwrap();
-    let launcher = String::from_utf8_lossy(&pids.stdout)
-        .split_whitespace()
-        .filter_map(|p| p.parse::<i32>().ok())
-        .find(|p| {
-            std::fs::read(format!("/proc/{p}/cmdline")).is_ok_and(|c| c.split(|b| *b == 0).nth(1) == Some(b"launch"))
-        })
-        .expect("the launcher's pid");
     // SAFETY: kill(2) on a pid read from the namespace's process list.
-    assert_eq!(unsafe { libc::kill(launcher, libc::SIGINT) }, 0);
+    assert_eq!(unsafe { libc::kill(launcher_pid(&ns), libc::SIGINT) }, 0);
     let code = wait(child, Duration::from_secs(60));
     let text = std::fs::read_to_string(&log).unwrap();
     assert_eq!(code, Some(130), "{text}");
@@ -136,4 +139,44 @@ fn a_stopped_run_writes_the_results_so_far() {
     assert_eq!(s["reason"], "stopped by a signal", "{s}");
     assert!(s.get("failed_node").is_none(), "{s}");
     assert!(s["last_period"].as_u64().is_some_and(|k| k >= 40), "{s}");
+}
+
+/// Realtime with `--keep-going`, the MCU killed: the run goes on without it and, stopped,
+/// its summary says the estimator went STALE and missed periods, and is not
+/// `conditions_ok` (before: `conditions_ok: true`, only `estimates_missed` showed it).
+#[test]
+fn a_dead_estimator_in_realtime_fails_the_conditions() {
+    let ns = Netns::new();
+    let dir = tempdir("realtime");
+    let (out, log) = (dir.join("out"), dir.join("launch.log"));
+    let launch = data("noisy_short_launch.yaml");
+    let args = [
+        "launch",
+        launch.to_str().unwrap(),
+        "--mode",
+        "realtime",
+        "--keep-going",
+        "--periods",
+        "100000",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let child = start(&ns, &args, &log);
+    wait_for(&log, "tank1.sensor RAISED", Duration::from_secs(120));
+    // SAFETY: kill(2) on a pid read from the namespace's process list.
+    assert_eq!(unsafe { libc::kill(node_pid(&ns, "mcu"), libc::SIGKILL) }, 0);
+    wait_for(&log, "STALE", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_secs(2));
+    // SAFETY: as above; the launcher is the namespace's `wncs-node launch` process.
+    assert_eq!(unsafe { libc::kill(launcher_pid(&ns), libc::SIGINT) }, 0);
+    let code = wait(child, Duration::from_secs(60));
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(code, Some(1), "{text}");
+    let s = summary(&out);
+    assert_eq!((s["complete"].clone(), s["failed_node"].clone()), (false.into(), "mcu".into()), "{s}");
+    assert_eq!(s["conditions_ok"], false, "{s}");
+    let mcu = &s["estimators"][0];
+    assert_eq!(mcu["estimator"], "mcu", "{s}");
+    assert_eq!(mcu["went_stale"], true, "{s}");
+    assert!(mcu["periods_missed"].as_u64().is_some_and(|n| n > 10), "{s}");
 }

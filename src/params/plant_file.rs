@@ -260,49 +260,53 @@ fn plant_error(path: &Path, e: PlantError) -> InputError {
 /// The three-tank's numbers against their [`limits`] (the physics is checked by
 /// [`ThreeTankParams::validate`]).
 fn check_three_tank(path: &Path, p: &ThreeTankParams) -> Result<(), InputError> {
-    let checks: [(&str, Range, &[f64]); 7] = [
-        ("cross_section", limits::CROSS_SECTION, &[p.cross_section]),
-        ("pipe_cross_section", limits::PIPE_CROSS_SECTION, &[p.pipe_cross_section]),
+    let scalars = [
+        ("cross_section", limits::CROSS_SECTION, p.cross_section),
+        ("pipe_cross_section", limits::PIPE_CROSS_SECTION, p.pipe_cross_section),
+        ("g", limits::GRAVITY, p.g),
+    ];
+    let lists: [(&str, Range, &[f64]); 4] = [
         ("outflow_coefficients", limits::OUTFLOW_COEFFICIENT, &p.outflow_coefficients),
-        ("g", limits::GRAVITY, &[p.g]),
         ("operating_point", limits::LEVEL, &p.operating_point),
         ("pump_max", limits::PUMP_FLOW, &p.pump_max),
         ("t_cyc", limits::SAMPLING_PERIOD, &p.t_cyc),
     ];
-    check_numbers(path, &checks)?;
-    if let Some(g) = p.sensor_fault_gain {
-        limits::FAULT_GAIN.check(path, "plant.faults.sensor.gain", g)?;
-    }
-    Ok(())
+    check_numbers(path, &scalars, &lists, p.sensor_fault_gain)
 }
 
 /// The chain's numbers against their [`limits`] (the physics is checked by
 /// [`TankChainParams::validate`]).
 fn check_tank_chain(path: &Path, p: &TankChainParams) -> Result<(), InputError> {
-    let checks: [(&str, Range, &[f64]); 7] = [
-        ("cross_section", limits::CROSS_SECTION, &[p.cross_section]),
-        ("pipe_cross_section", limits::PIPE_CROSS_SECTION, &[p.pipe_cross_section]),
-        ("pipe_coefficients", limits::OUTFLOW_COEFFICIENT, &p.pipe_coefficients),
-        ("drain_coefficient", limits::OUTFLOW_COEFFICIENT, &[p.drain_coefficient]),
-        ("g", limits::GRAVITY, &[p.g]),
-        ("levels", limits::LEVEL, &p.levels),
-        ("base_cycle", limits::SAMPLING_PERIOD, &[p.base_cycle]),
+    let scalars = [
+        ("cross_section", limits::CROSS_SECTION, p.cross_section),
+        ("pipe_cross_section", limits::PIPE_CROSS_SECTION, p.pipe_cross_section),
+        ("drain_coefficient", limits::OUTFLOW_COEFFICIENT, p.drain_coefficient),
+        ("g", limits::GRAVITY, p.g),
+        ("base_cycle", limits::SAMPLING_PERIOD, p.base_cycle),
     ];
-    check_numbers(path, &checks)?;
-    if let Some(g) = p.sensor_fault_gain {
-        limits::FAULT_GAIN.check(path, "plant.faults.sensor.gain", g)?;
-    }
-    Ok(())
+    let lists: [(&str, Range, &[f64]); 2] = [
+        ("pipe_coefficients", limits::OUTFLOW_COEFFICIENT, &p.pipe_coefficients),
+        ("levels", limits::LEVEL, &p.levels),
+    ];
+    check_numbers(path, &scalars, &lists, p.sensor_fault_gain)
 }
 
-/// Checks each `(field, range, values)`: a single value is named `plant.<field>`, a
-/// list's entries `plant.<field>[k]`.
-fn check_numbers(path: &Path, checks: &[(&str, Range, &[f64])]) -> Result<(), InputError> {
-    for (field, range, values) in checks {
-        match values {
-            [v] => range.check(path, &format!("plant.{field}"), *v).map(drop)?,
-            _ => range.check_all(path, &format!("plant.{field}"), values)?,
-        }
+/// Checks each scalar `(field, range, value)` as `plant.<field>`, each list's entries as
+/// `plant.<field>[k]`, and the sensor fault gain.
+fn check_numbers(
+    path: &Path,
+    scalars: &[(&str, Range, f64)],
+    lists: &[(&str, Range, &[f64])],
+    sensor_fault_gain: Option<f64>,
+) -> Result<(), InputError> {
+    for (field, range, v) in scalars {
+        range.check(path, &format!("plant.{field}"), *v)?;
+    }
+    for (field, range, values) in lists {
+        range.check_all(path, &format!("plant.{field}"), values)?;
+    }
+    if let Some(g) = sensor_fault_gain {
+        limits::FAULT_GAIN.check(path, "plant.faults.sensor.gain", g)?;
     }
     Ok(())
 }

@@ -58,8 +58,8 @@ fn write_atomically(
 /// Marks `dir/summary.json` as the result of a run in which node `node` failed:
 /// `complete: false`, `failed_node` and `reason`, the rest as the supervisor wrote it (its
 /// figures over the trace so far). Where the supervisor wrote no summary (it was the node
-/// that died, or the run never began) the summary holds these three keys alone. Returns
-/// whether the supervisor's summary was there.
+/// that died, or the run never began) the summary holds these three keys and a null
+/// `last_period`. Returns whether the supervisor's summary was there.
 ///
 /// # Errors
 /// [`WriteError`] naming the file that could not be read or written.
@@ -100,6 +100,8 @@ pub fn write_run(dir: &Path, s: &Scenario, trace: &Trace) -> Result<(summary::Su
 /// [`WriteError`] naming the file that could not be written.
 pub fn write_outputs(dir: &Path, summary: &summary::Summary, trace: &Trace) -> Result<Vec<PathBuf>, WriteError> {
     std::fs::create_dir_all(dir).map_err(|source| WriteError::Io { path: dir.to_path_buf(), source })?;
+    // A summary computed from a trace whose rows could not all be read is not written.
+    trace.check().map_err(|source| WriteError::Io { path: dir.join("summary.json"), source })?;
     let json = serde_json::to_string_pretty(&summary)
         .map_err(|e| WriteError::Io { path: dir.join("summary.json"), source: e.into() })?;
     let summary_path = dir.join("summary.json");

@@ -77,9 +77,9 @@ pub struct Summary {
 pub struct EstimatorHealth {
     /// The node (`mcu`, `cs1`, ...).
     pub estimator: String,
-    /// Realtime: it was STALE (no estimate for longer than its lease) at some time. (In
-    /// lockstep the run waits for every estimate, so a STALE spell loses nothing and is
-    /// only logged.)
+    /// It was STALE (no estimate for longer than its lease): in realtime at any time; in
+    /// lockstep, where the run waits for every estimate and a STALE spell that ends loses
+    /// nothing, at the end of the run.
     pub went_stale: bool,
     /// Periods in which at least one unit had no estimate from it.
     pub periods_missed: u64,
@@ -275,42 +275,34 @@ pub fn score_injections(
         .iter()
         .map(|f| (f.channel.clone(), Window { on: f.start as f64 * tp, off: (f.end + 1) as f64 * tp, value: f.value }))
         .collect();
-    windows.extend(acted.iter().map(|a| {
-        (a.injection.channel.clone(), Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude })
-    }));
+    let window = |a: &Acted| Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude };
+    windows.extend(acted.iter().map(|a| (a.injection.channel.clone(), window(a))));
     let all: Vec<Window> = windows.iter().map(|(_, w)| *w).collect();
     // The figures (errors included) of additive injections on an estimated channel.
-    let wanted: Vec<(usize, &str, Window)> = acted
-        .iter()
-        .filter(|a| a.injection.kind.is_additive())
-        .filter_map(|a| {
-            let c = trace.channels.iter().position(|n| *n == a.injection.channel)?;
-            Some((
-                c,
-                a.injection.channel.as_str(),
-                Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude },
-            ))
-        })
-        .collect();
-    let mut figures = stream_figures(trace, &wanted, &all, s.warmup).into_iter();
-    let scores = acted
+    let wanted: Vec<(Option<usize>, &str, Window)> = acted
         .iter()
         .map(|a| {
-            let w = Window { on: a.on, off: a.off.unwrap_or(t_end), value: a.injection.magnitude };
-            let estimated = a.injection.kind.is_additive() && trace.channels.contains(&a.injection.channel);
-            InjectionScore {
-                name: a.injection.name.clone(),
-                topic: a.injection.topic.clone(),
-                kind: a.injection.kind.name(),
-                magnitude: a.injection.magnitude,
-                activated_s: a.on,
-                deactivated_s: a.off,
-                figures: if estimated { figures.next() } else { None },
-                alarm_delay_s: alarms
-                    .iter()
-                    .find(|al| al.raised && al.channel == a.injection.channel && al.t >= w.on)
-                    .map(|al| al.t - w.on),
-            }
+            let c = trace.channels.iter().position(|n| *n == a.injection.channel);
+            (c.filter(|_| a.injection.kind.is_additive()), a.injection.channel.as_str(), window(a))
+        })
+        .collect();
+    let figures = stream_figures(trace, &wanted, &all, s.warmup);
+    let scores = acted
+        .iter()
+        .zip(&wanted)
+        .zip(figures)
+        .map(|((a, (c, _, _)), figures)| InjectionScore {
+            name: a.injection.name.clone(),
+            topic: a.injection.topic.clone(),
+            kind: a.injection.kind.name(),
+            magnitude: a.injection.magnitude,
+            activated_s: a.on,
+            deactivated_s: a.off,
+            figures: c.map(|_| figures),
+            alarm_delay_s: alarms
+                .iter()
+                .find(|al| al.raised && al.channel == a.injection.channel && al.t >= a.on)
+                .map(|al| al.t - a.on),
         })
         .collect();
     let false_alarms = alarms
@@ -322,24 +314,29 @@ pub fn score_injections(
 
 /// The figures of each `(channel index, channel name, window)` over the trace's estimates
 /// of that channel (the steps at which it was estimated), in two streaming passes over
-/// the rows ([`FaultFigureStream`]).
-fn stream_figures(trace: &Trace, wanted: &[(usize, &str, Window)], all: &[Window], warmup: f64) -> Vec<FaultFigures> {
+/// the rows ([`FaultFigureStream`]); a channel the trace does not estimate (`None`) has
+/// every figure null.
+fn stream_figures(
+    trace: &Trace,
+    wanted: &[(Option<usize>, &str, Window)],
+    all: &[Window],
+    warmup: f64,
+) -> Vec<FaultFigures> {
     let mut streams: Vec<FaultFigureStream> =
         wanted.iter().map(|(_, name, w)| FaultFigureStream::new(name, *w, all, warmup)).collect();
-    if streams.is_empty() {
-        return Vec::new();
-    }
-    for row in trace.rows() {
-        for ((c, _, _), f) in wanted.iter().zip(&mut streams) {
-            if row.fresh[*c] {
-                f.push(row.t, row.f_hat[*c], row.f_true[*c]);
+    if wanted.iter().any(|(c, _, _)| c.is_some()) {
+        for row in trace.rows() {
+            for (f, c) in streams.iter_mut().zip(wanted).filter_map(|(f, (c, _, _))| Some((f, (*c)?))) {
+                if row.fresh[c] {
+                    f.push(row.t, row.f_hat[c], row.f_true[c]);
+                }
             }
         }
-    }
-    for row in trace.rows() {
-        for ((c, _, _), f) in wanted.iter().zip(&mut streams) {
-            if row.fresh[*c] {
-                f.push_again(row.t, row.f_hat[*c]);
+        for row in trace.rows() {
+            for (f, c) in streams.iter_mut().zip(wanted).filter_map(|(f, (c, _, _))| Some((f, (*c)?))) {
+                if row.fresh[c] {
+                    f.push_again(row.t, row.f_hat[c]);
+                }
             }
         }
     }
@@ -379,22 +376,12 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
         value: f.value,
     };
     let all: Vec<Window> = s.faults.iter().map(window).collect();
-    let wanted: Vec<(usize, &str, Window)> = s
+    let wanted: Vec<(Option<usize>, &str, Window)> = s
         .faults
         .iter()
-        .filter_map(|f| {
-            Some((trace.channels.iter().position(|name| *name == f.channel)?, f.channel.as_str(), window(f)))
-        })
+        .map(|f| (trace.channels.iter().position(|name| *name == f.channel), f.channel.as_str(), window(f)))
         .collect();
-    let mut estimated = stream_figures(trace, &wanted, &all, s.warmup).into_iter();
-    let faults = s
-        .faults
-        .iter()
-        .map(|f| match trace.channels.contains(&f.channel) {
-            true => estimated.next().expect("one figure per estimated fault"),
-            false => FaultFigureStream::new(&f.channel, window(f), &all, s.warmup).finish(),
-        })
-        .collect();
+    let faults = stream_figures(trace, &wanted, &all, s.warmup);
     let (krein, observer) = match &s.estimator {
         Estimator::Krein(e) => (Some(e), None),
         Estimator::Observer(o) => (None, Some(o)),
@@ -458,7 +445,7 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
 /// injected value and the estimate (physical units).
 ///
 /// # Errors
-/// I/O errors of the writer.
+/// I/O errors of the writer, and the spill file's ([`Trace::check`]).
 pub fn write_trace(trace: &Trace, out: impl Write) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(out);
     write!(w, "t,k,j")?;

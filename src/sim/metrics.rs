@@ -1,5 +1,6 @@
 //! The per-fault figures of `summary.json` (DESIGN.md section 6), computed by one
-//! function for every path (in-process simulation, node suite, bag replay).
+//! accumulator ([`FaultFigureStream`]) for every path (in-process simulation, node suite,
+//! bag replay).
 //!
 //! For a fault active on `[t_on, t_off)` with window length `W` and injected value `v`,
 //! over the estimate samples of its channel (the steps at which that channel is
@@ -99,7 +100,8 @@ impl MeanOver {
 pub struct FaultFigureStream {
     channel: String,
     w: Window,
-    /// The fault-free samples: after `warmup` and a margin away from every window.
+    /// Every fault window of the run: a sample is fault-free after `warmup` and a margin
+    /// away from each.
     free: Vec<Window>,
     warmup: f64,
     amp: MeanOver,

@@ -108,17 +108,23 @@ impl Scenario {
     /// Runs the scenario for `periods` instead of the file's number (a command-line
     /// `--periods`, a launch file's `periods`), within [`limits::max_periods`]. Returns a
     /// warning for each fault window the new length cuts off: a shorter run is a
-    /// deliberate choice, not an error.
+    /// deliberate choice, not an error (and one if the run ends within the warm-up).
     ///
     /// # Errors
     /// An [`InputError`] naming `file` and `field` for a length outside the range.
     pub fn run_for(&mut self, periods: u64, file: &Path, field: &str) -> Result<Vec<String>, InputError> {
         self.periods = limits::check_periods(file, field, periods, self.model.schedule.slots_per_period())?;
-        Ok(self
-            .faults
-            .iter()
-            .filter(|f| f.end >= periods)
-            .map(|f| {
+        let duration = periods as f64 * self.model.schedule.t_period;
+        let warmup = (self.warmup >= duration).then(|| {
+            format!(
+                "{}: {field} = {periods} ({duration} s) ends within the warm-up of {} s: no fault-free figures",
+                file.display(),
+                self.warmup
+            )
+        });
+        Ok(warmup
+            .into_iter()
+            .chain(self.faults.iter().filter(|f| f.end >= periods).map(|f| {
                 format!(
                     "{}: {field} = {periods} cuts off the fault on {} (periods {}..={})",
                     file.display(),
@@ -126,7 +132,7 @@ impl Scenario {
                     f.start,
                     f.end
                 )
-            })
+            }))
             .collect())
     }
 

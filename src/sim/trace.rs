@@ -24,6 +24,12 @@ pub fn diverged(estimate: f64) -> bool {
     !estimate.is_finite() || estimate.abs() > DIVERGED
 }
 
+/// Whether a fresh one of `estimates` (per channel, with its `fresh` flag) has
+/// [`diverged`].
+pub fn any_diverged(estimates: &[f64], fresh: &[bool]) -> bool {
+    estimates.iter().zip(fresh).any(|(v, fresh)| *fresh && diverged(*v))
+}
+
 /// One row of a [`Trace`]: what the loop held at one estimator step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TraceRow {
@@ -117,8 +123,9 @@ pub struct Trace {
     rows: Rows,
     len: usize,
     last: Option<TraceRow>,
-    /// The first I/O error of the spill file, reported by [`Trace::check`].
-    error: RefCell<Option<std::io::Error>>,
+    /// The first I/O error of the spill file (kind and message), reported by
+    /// [`Trace::check`] to every caller.
+    error: RefCell<Option<(std::io::ErrorKind, String)>>,
 }
 
 impl Trace {
@@ -176,7 +183,7 @@ impl Trace {
     /// # Panics
     /// A spilled trace's rows must all have the first row's widths.
     pub fn push(&mut self, row: TraceRow) {
-        if self.diverged_at.is_none() && row.f_hat.iter().zip(&row.fresh).any(|(v, fresh)| *fresh && diverged(*v)) {
+        if self.diverged_at.is_none() && any_diverged(&row.f_hat, &row.fresh) {
             self.diverged_at = Some(row.t);
         }
         match &mut self.rows {
@@ -188,7 +195,7 @@ impl Trace {
                 let mut bytes = Vec::with_capacity(Spill::record_len(widths));
                 Spill::encode(&row, &mut bytes);
                 if let Err(e) = spill.file.get_mut().write_all(&bytes) {
-                    self.error.borrow_mut().get_or_insert(e);
+                    self.fail(&e);
                 }
             }
         }
@@ -210,7 +217,7 @@ impl Trace {
                 let file = match reader {
                     Ok(f) => f,
                     Err(e) => {
-                        self.error.borrow_mut().get_or_insert(e);
+                        self.fail(&e);
                         return Box::new(std::iter::empty());
                     }
                 };
@@ -223,7 +230,7 @@ impl Trace {
                         buf.resize(per_read.min(self.len - i) * len, 0);
                         // Positioned reads: the writer's offset stays at the end.
                         if let Err(e) = file.read_exact_at(&mut buf, (i * len) as u64) {
-                            self.error.borrow_mut().get_or_insert(e);
+                            self.fail(&e);
                             return None;
                         }
                         at = 0;
@@ -267,12 +274,21 @@ impl Trace {
         Ok(())
     }
 
-    /// The first I/O error the spill file met, if any (after the readers are done).
+    /// Keeps the first I/O error of the spill file.
+    fn fail(&self, e: &std::io::Error) {
+        self.error.borrow_mut().get_or_insert_with(|| (e.kind(), e.to_string()));
+    }
+
+    /// The first I/O error the spill file met, if any: a reader of [`Trace::rows`] that
+    /// met one saw fewer rows than there are.
     ///
     /// # Errors
-    /// That error.
+    /// That error (every call, not only the first).
     pub fn check(&self) -> std::io::Result<()> {
-        self.error.borrow_mut().take().map_or(Ok(()), Err)
+        match &*self.error.borrow() {
+            Some((kind, message)) => Err(std::io::Error::new(*kind, format!("the trace's spill file: {message}"))),
+            None => Ok(()),
+        }
     }
 }
 

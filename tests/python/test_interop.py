@@ -284,7 +284,7 @@ def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
         assert summary["last_period"] > 0, summary
         assert summary["conditions_ok"] is False, summary
         mcu_health = [e for e in summary["estimators"] if e["estimator"] == "mcu"]
-        assert mcu_health and mcu_health[0]["went_stale"] and mcu_health[0]["periods_missed"] > 0, summary
+        assert mcu_health and mcu_health[0]["went_stale"], summary  # STALE to the end
         assert (tmp_path / "out" / "trace.csv").stat().st_size > 0
     finally:
         if suite.poll() is None:

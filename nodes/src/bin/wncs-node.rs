@@ -235,6 +235,16 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
         };
         eprintln!("[launch] every node process under SCHED_FIFO {p}, memory locked{note}");
     }
+    if let Some(dir) = out {
+        // An earlier run's summary must not pass for this run's (wncs::report::mark_failed).
+        match std::fs::remove_file(dir.join("summary.json")) {
+            // Nothing there (or no directory yet: the supervisor reports a bad `--out`).
+            Err(e) if !matches!(e.kind(), std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory) => {
+                return Err(anyhow!("--out {}: removing the last run's summary.json: {e}", dir.display()))
+            }
+            _ => {}
+        }
+    }
     let children = if l.composed { ChildSpec::composed(&l, out) } else { ChildSpec::per_node(&l, out) };
     let failed = run_processes(&std::env::current_exe()?, &children, keep_going)?;
     if let (Some(dir), Some(first)) = (out, failed.first()) {

@@ -28,7 +28,7 @@ use wncs::report::summary::{
     score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore, Latencies,
 };
 use wncs::report::write_outputs;
-use wncs::sim::trace::{diverged, Trace, TraceRow, DIVERGED};
+use wncs::sim::trace::{any_diverged, Trace, TraceRow, DIVERGED};
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, FaultInjection, Measurement};
 
@@ -84,7 +84,8 @@ struct Source {
     last_seen: Instant,
     stale: bool,
     violated_recently: bool,
-    /// A fresh estimate of it has [`diverged`]: ERROR on `/diagnostics` from then on.
+    /// A fresh estimate of it has diverged ([`any_diverged`]): ERROR on `/diagnostics`
+    /// from then on.
     diverged: bool,
     /// It was STALE at some time of the run.
     went_stale: bool,
@@ -252,7 +253,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                         .map(|s| s.arrived_ns)
                         .max();
                     if let (Some(sent), Some(got)) = (sensor, arrived) {
-                        latency.record(u64::try_from(got - sent).unwrap_or(0));
+                        latency.record(got.checked_sub(sent).and_then(|ns| u64::try_from(ns).ok()).unwrap_or(0));
                     }
                     let t = k as f64 * sched.t_period + u.offset;
                     // One row: each estimator's channels from its estimate, a channel of an
@@ -272,7 +273,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                             // condition: the in-process run counts no violating steps for it.
                             violated |= e.estimator != "observer";
                         }
-                        if !src.diverged && e.estimate.iter().zip(&e.fresh).any(|(v, fresh)| *fresh && diverged(*v)) {
+                        if !src.diverged && any_diverged(&e.estimate, &e.fresh) {
                             src.diverged = true;
                             ctx.log(&format!(
                                 "the estimate of {} diverged at t = {t:.2} s: {:?}",
@@ -357,8 +358,11 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                         };
                         src.violated_recently = false;
                         let mut st = status(&src.name, src.last.as_ref(), level, message);
-                        // Realtime: its estimates that missed their deadline so far.
-                        st.values.push(KeyValue { key: "deadline_misses".into(), value: src.input.misses.to_string() });
+                        if suite.mode == Mode::Realtime {
+                            // Its estimates that missed their deadline so far.
+                            let misses = src.input.misses.to_string();
+                            st.values.push(KeyValue { key: "deadline_misses".into(), value: misses });
+                        }
                         st
                     })
                     .collect();
@@ -400,7 +404,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         }
     }
     let acted = acted(&event_log, suite.t_slot());
-    add_injected_truth(&mut trace, &acted, sched).context("the trace's spill file")?;
+    if !acted.is_empty() {
+        add_injected_truth(&mut trace, &acted, sched).context("the trace's spill file")?;
+    }
     let mut summary = summarise(s, &trace);
     summary.dds = Some(dds.clone());
     summary.set_health(
@@ -408,7 +414,12 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
             .iter()
             .map(|src| EstimatorHealth {
                 estimator: src.name.clone(),
-                went_stale: src.went_stale && suite.mode == Mode::Realtime,
+                // In lockstep the run waits for every estimate, so a STALE spell that ended
+                // lost nothing (a loaded machine); one that lasted to the end is a dead node.
+                went_stale: match suite.mode {
+                    Mode::Realtime => src.went_stale,
+                    Mode::Lockstep => src.stale,
+                },
                 periods_missed: src.periods_missed,
                 diverged: src.diverged,
             })
@@ -418,7 +429,12 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
         summary.set_incomplete(trace.last().map(|r| r.k), format!("{e:#}"));
     }
     if events.is_some() {
-        let t_end = suite.end_slot as f64 * suite.t_slot();
+        // An injection still acting at the end acted until the run's end, or, for a run
+        // that ended early, until its last row.
+        let t_end = match (&ended, trace.last()) {
+            (Err(_), Some(last)) => last.t,
+            _ => suite.end_slot as f64 * suite.t_slot(),
+        };
         let (scores, false_alarms) = score_injections(s, &trace, &acted, &alarm_log, t_end);
         for sc in &scores {
             ctx.log(&format!(
@@ -431,7 +447,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
                 sc.alarm_delay_s.map_or("-".into(), |v| format!("{v:.2} s"))
             ));
         }
-        diagnostics.send(scores_status(ctx, suite.end_slot, &scores, false_alarms))?;
+        if ended.is_ok() {
+            diagnostics.send(scores_status(ctx, suite.end_slot, &scores, false_alarms))?;
+        }
         summary.injections = scores;
         summary.false_alarms = Some(false_alarms);
     }
