@@ -16,6 +16,7 @@ from pathlib import Path
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -80,7 +81,9 @@ def main():
 
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    spin = threading.Thread(target=lambda: rclpy.spin(node), daemon=True)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spin = threading.Thread(target=executor.spin)
     spin.start()
     rows = []  # (minute, {node: MB}, misses)
     try:
@@ -102,15 +105,20 @@ def main():
             suite.wait(timeout=60)
         except subprocess.TimeoutExpired:
             suite.kill()
+        executor.shutdown()
+        spin.join()
         node.destroy_node()
         rclpy.shutdown()
     if len(rows) < 2:
         return 1
-    print("\n| node | RSS first (MB) | RSS last (MB) | slope (MB/min) |")
-    print("| --- | --- | --- | --- |")
+    # The first minutes hold start-up (DDS discovery, allocator warm-up): the second half
+    # says whether memory grows.
+    print("\n| node | RSS first (MB) | RSS last (MB) | slope, whole run (MB/min) | slope, second half (MB/min) |")
+    print("| --- | --- | --- | --- | --- |")
     for name in rows[0][1]:
         pts = [(m, r[name]) for m, r, _ in rows if r.get(name) is not None]
-        print(f"| {name} | {pts[0][1]:.1f} | {pts[-1][1]:.1f} | {slope(pts):+.3f} |")
+        half = pts[len(pts) // 2:]
+        print(f"| {name} | {pts[0][1]:.1f} | {pts[-1][1]:.1f} | {slope(pts):+.3f} | {slope(half):+.3f} |")
     per_minute = [b[2] - a[2] for a, b in zip(rows, rows[1:])]
     print(f"\ndeadline misses per minute: {per_minute}")
     print(f"misses per minute, first half {sum(per_minute[:len(per_minute) // 2])}, "
