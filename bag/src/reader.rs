@@ -180,7 +180,7 @@ pub(crate) fn read_mcap_bytes(path: &Path, buf: &[u8]) -> Result<McapContents, B
     if f.summary_crc != 0 {
         // MCAP specification: the CRC of the summary section up to the footer's
         // summary_offset_start field (the footer's opcode and length included).
-        let calculated = crc32fast::hash(&buf[summary_start..footer.start + scan::FRAME_HEADER + 16]);
+        let calculated = crc32fast::hash(&buf[summary_start..scan::summary_crc_end(footer.start)]);
         if calculated != f.summary_crc {
             return Err(bad(format!(
                 "summary section (bytes {summary_start}..{}) CRC mismatch (stored {:08x}, computed {calculated:08x}); {RUN_RECOVER}",
@@ -249,7 +249,6 @@ fn listed_files(dir: &Path, info: &BagInfo) -> Result<Vec<PathBuf>, BagError> {
     use std::io::{Read as _, Seek as _, SeekFrom};
     const SQLITE_HEADER: &[u8] = b"SQLite format 3\0";
     // Footer record: opcode, length 20, summary_start u64, summary_offset_start u64, crc u32.
-    const FOOTER_RECORD: usize = scan::FRAME_HEADER + 20;
     let mut files = Vec::new();
     for f in &info.files {
         let file = dir.join(file_name_of(&f.path));
@@ -266,7 +265,7 @@ fn listed_files(dir: &Path, info: &BagInfo) -> Result<Vec<PathBuf>, BagError> {
         let head = &head[..n];
         let ok = match info.storage_identifier.as_str() {
             "mcap" => {
-                let tail_len = FOOTER_RECORD + mcap::MAGIC.len();
+                let tail_len = scan::FILE_TAIL;
                 let mut tail = vec![0u8; tail_len];
                 let long_enough = meta.len() >= (mcap::MAGIC.len() + tail_len) as u64;
                 if long_enough {

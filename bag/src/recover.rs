@@ -248,8 +248,9 @@ fn resumes_at(buf: &[u8], pos: usize, s: &Salvage) -> bool {
         }
         op::DATA_END => {
             frame.body.len() == 4
-                && footer_summary_start(buf)
-                    .is_some_and(|start| start == frame.end() as u64 || (start == 0 && buf.len() - 37 == frame.end()))
+                && footer_summary_start(buf).is_some_and(|start| {
+                    start == frame.end() as u64 || (start == 0 && buf.len() - scan::FILE_TAIL == frame.end())
+                })
         }
         op::METADATA => {
             matches!(scan::parse(&frame, 0), Ok(Record::Metadata(m)) if m.name == "rosbag2")
@@ -270,7 +271,7 @@ fn resumes_at(buf: &[u8], pos: usize, s: &Salvage) -> bool {
 
 /// `summary_start` of a Footer record ending the file just before the end magic.
 fn footer_summary_start(buf: &[u8]) -> Option<u64> {
-    let at = buf.len().checked_sub(scan::FRAME_HEADER + 20 + mcap::MAGIC.len())?;
+    let at = buf.len().checked_sub(scan::FILE_TAIL)?;
     let frame = scan::frame_at(buf, at).ok()?;
     if frame.opcode != op::FOOTER || frame.body.len() != 20 || !buf.ends_with(mcap::MAGIC) {
         return None;
@@ -464,12 +465,12 @@ fn step(buf: &[u8], pos: usize, s: &mut Salvage) -> Step {
 /// (not 0) holds, so that messages whose channel record was in a damaged chunk are kept.
 fn preload_summary(buf: &[u8], s: &mut Salvage) {
     let Some(start) = footer_summary_start(buf).and_then(|v| usize::try_from(v).ok()) else { return };
-    let footer = buf.len() - (scan::FRAME_HEADER + 20 + mcap::MAGIC.len());
-    let Some(crc) = u32_at(buf, footer + scan::FRAME_HEADER + 16) else { return };
+    let footer = buf.len() - scan::FILE_TAIL;
+    let Some(crc) = u32_at(buf, scan::summary_crc_end(footer)) else { return };
     if start < mcap::MAGIC.len() || start > footer || crc == 0 {
         return;
     }
-    if crc32fast::hash(&buf[start..footer + scan::FRAME_HEADER + 16]) != crc {
+    if crc32fast::hash(&buf[start..scan::summary_crc_end(footer)]) != crc {
         return;
     }
     for frame in scan::Frames::new(&buf[start..footer]) {

@@ -21,6 +21,19 @@ use mcap::records::{op, Record};
 /// Opcode and length in front of every record body.
 pub(crate) const FRAME_HEADER: usize = 9;
 
+/// A Footer record: its frame header and its body (summary start, summary offset start,
+/// summary CRC, 8 + 8 + 4 bytes).
+pub(crate) const FOOTER_RECORD: usize = FRAME_HEADER + 20;
+
+/// The footer record and the closing magic: the last bytes of every finished MCAP file.
+pub(crate) const FILE_TAIL: usize = FOOTER_RECORD + mcap::MAGIC.len();
+
+/// The end of the summary CRC's span for a footer record at `footer`: the summary and the
+/// footer up to its CRC field.
+pub(crate) fn summary_crc_end(footer: usize) -> usize {
+    footer + FRAME_HEADER + 16
+}
+
 /// The name of an opcode of the MCAP specification (0x01..=0x0f), `None` for any other.
 pub(crate) fn opcode_name(opcode: u8) -> Option<&'static str> {
     Some(match opcode {
