@@ -55,10 +55,19 @@ impl Range {
     /// # Errors
     /// An [`InputError`] naming `file` and `field`, the range and the value.
     pub fn check(&self, file: &Path, field: &str, v: f64) -> Result<f64, InputError> {
+        self.accept(v).map_err(|message| InputError::new(file, field, message))
+    }
+
+    /// `v` if [`Range::contains`] it, else what is wrong with it (the range and the
+    /// value), for a caller that names the field itself.
+    ///
+    /// # Errors
+    /// The message.
+    pub fn accept(&self, v: f64) -> Result<f64, String> {
         if self.contains(v) {
             Ok(v)
         } else {
-            Err(InputError::new(file, field, format!("must be within {self}; got {}", Number(v))))
+            Err(format!("must be within {self}; got {}", Number(v)))
         }
     }
 

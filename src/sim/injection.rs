@@ -310,12 +310,7 @@ impl InjectionSpec {
         if !self.topic.starts_with('/') {
             return Err(("topic", format!("`{}` is not an absolute topic name", self.topic)));
         }
-        if !limits::INJECTION_MAGNITUDE.contains(self.magnitude) {
-            return Err((
-                "magnitude",
-                format!("must be within {}; got {}", limits::INJECTION_MAGNITUDE, self.magnitude),
-            ));
-        }
+        limits::INJECTION_MAGNITUDE.accept(self.magnitude).map_err(|m| ("magnitude", m))?;
         let probability = matches!(kind, Kind::Drop | Kind::LossOfEffectiveness);
         if probability && !(0.0..=1.0).contains(&self.magnitude) {
             return Err(("magnitude", format!("must be within 0..=1 for `{}`", self.kind)));
