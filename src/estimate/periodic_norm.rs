@@ -663,11 +663,9 @@ mod tests {
     /// wide and rank-one complex matrices.
     #[test]
     fn sigma_max_equals_the_largest_singular_value() {
-        let mut state = 0x5eed_u64;
-        let mut next = move || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        };
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
+        let mut next = move || rng.gen_range(-1.0..1.0);
         let parts = |g: &DMatrix<Complex<f64>>| sigma_max(&g.map(|v| v.re), &g.map(|v| v.im));
         for (r, c) in [(7, 3), (3, 7), (5, 5), (1, 4)] {
             let g = DMatrix::from_fn(r, c, |_, _| Complex::new(next(), next()));

@@ -59,10 +59,11 @@ pub(crate) fn smat(v: &[f64], m: usize) -> DMatrix<f64> {
 mod tests {
     use super::*;
 
-    use crate::estimate::lmi::tests::Rng;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
 
-    fn symmetric(rng: &mut Rng, m: usize) -> DMatrix<f64> {
-        let x = DMatrix::from_fn(m, m, |_, _| rng.next());
+    fn symmetric(rng: &mut ChaCha8Rng, m: usize) -> DMatrix<f64> {
+        let x = DMatrix::from_fn(m, m, |_, _| rng.gen_range(-1.0..1.0));
         (&x + x.transpose()) * 0.5
     }
 
@@ -75,7 +76,7 @@ mod tests {
 
     #[test]
     fn inner_product_is_trace_of_product() {
-        let mut rng = Rng(0x5eed_0001);
+        let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_0001);
         for m in 1..=10 {
             let (x, y) = (symmetric(&mut rng, m), symmetric(&mut rng, m));
             let lhs: f64 = svec(&x).iter().zip(svec(&y)).map(|(a, b)| a * b).sum();
@@ -86,7 +87,7 @@ mod tests {
 
     #[test]
     fn smat_inverts_svec() {
-        let mut rng = Rng(0x5eed_0002);
+        let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_0002);
         for m in 1..=10 {
             let x = symmetric(&mut rng, m);
             let err = (smat(&svec(&x), m) - &x).amax();

@@ -1,0 +1,372 @@
+//! The reformulated design with the slack `G(j)` (reading 9), solved in the smaller form
+//! (docs/design-reformulation.md), `γ` minimised or bisected, and verified.
+
+use super::lmis::{brl_reduced, reduced, region, stored_rows, variables, Gamma, Reduced};
+use super::{DesignError, FaultBufferModel, Gains, Verification};
+use crate::estimate::lmi::{Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
+use crate::estimate::periodic_norm::NormSettings;
+use nalgebra::DMatrix;
+use std::time::Instant;
+
+/// Settings of [`design`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignSettings {
+    /// `Some(γ)`: find gains for this `γ`; `None`: minimise `γ` (the smaller form of
+    /// docs/design-reformulation.md).
+    pub gamma: Option<f64>,
+    /// A bound `r < 1` on the spectral radius of the error monodromy `Φ_e` (reading 10);
+    /// `None` for none beyond stability.
+    pub spectral_radius: Option<f64>,
+    /// The scale `s > 0` of the fault coordinates of `Step` (an exact change of
+    /// coordinates); `None`: 1. [`FaultBufferModel::fault_scale`] (the largest `|E_d,f|`
+    /// or `|F_d,f|`) is the natural choice; the three-tank's four cases solve with 1.
+    pub fault_scale: Option<f64>,
+    /// Relative width at which the bisection on `γ` stops (`γ_hi / γ_lo <= 1 + tol`).
+    /// Default `0.02`.
+    pub bisection_tol: f64,
+    /// The LMI solver's settings.
+    pub lmi: LmiSettings,
+}
+
+impl Default for DesignSettings {
+    /// `γ` minimised, no bound on `ρ(Φ_e)`, fault scale 1, bisection to 2 %, default LMI
+    /// settings without clarabel's iterative refinement (every answer of [`design`] is
+    /// checked, by the exact l2 gain and at a fixed `γ` by the LMI layer's eigenvalues, and
+    /// refinement is about 40 % of the Theorem 2 solve) and with one factorisation thread
+    /// (the three-tank's KKT systems, about 1,800 rows, gain nothing from a second core;
+    /// BENCHMARKS.md).
+    fn default() -> Self {
+        DesignSettings {
+            gamma: None,
+            spectral_radius: None,
+            fault_scale: None,
+            bisection_tol: 0.02,
+            lmi: LmiSettings { iterative_refinement: false, threads: 1, ..LmiSettings::default() },
+        }
+    }
+}
+
+/// How `γ` was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GammaSearch {
+    /// Given by the caller.
+    Fixed,
+    /// The LMI minimum of `γ` (one solve; its gains passed the exact check, the LMIs hold at
+    /// clarabel's point to its accuracy: [`Report::worst_margin`] may be slightly positive).
+    Minimised,
+    /// Bisection over fixed-`γ` solves (the minimisation had no verified answer).
+    Bisection,
+}
+
+impl std::fmt::Display for GammaSearch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            GammaSearch::Fixed => "fixed",
+            GammaSearch::Minimised => "minimised",
+            GammaSearch::Bisection => "bisection",
+        })
+    }
+}
+
+/// One fixed-`γ` solve of a search, and what came of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GammaTrial {
+    /// The `γ` tried.
+    pub gamma: f64,
+    /// `Ok(worst margin)` or the solver's error as text.
+    pub outcome: Result<f64, String>,
+}
+
+/// A verified design of the reformulation.
+#[derive(Debug, Clone)]
+pub struct Design {
+    /// The `γ` the LMIs certify (given, minimised or the bisection's upper end); minimised,
+    /// the exact l2 gain of the gains (the level-set iteration's value) wherever that exceeds
+    /// clarabel's `γ`, by at most [`DesignSettings::bisection_tol`] relative.
+    pub gamma: f64,
+    /// How `γ` was found.
+    pub search: GammaSearch,
+    /// Every solve of the search in order (empty for [`GammaSearch::Fixed`]): the minimisation
+    /// attempt as `γ = NaN`, then the fixed-`γ` solves.
+    pub trials: Vec<GammaTrial>,
+    /// The fault scale `s` used.
+    pub fault_scale: f64,
+    /// The gains `Q = T^{-1} G^{-1} Z`.
+    pub gains: Gains,
+    /// Their exact figures: `l2_gain <= gamma`, `spectral_radius` below the bound.
+    pub verification: Verification,
+    /// The report of the solve that gave the gains (status, iterations, worst margin).
+    pub report: Report,
+    /// Wall-clock time of building, solving (all solves of the search) and verifying, seconds.
+    pub solve_seconds: f64,
+}
+
+/// One solve of the reformulated LMIs (the smaller form of docs/design-reformulation.md) in the coordinates of
+/// [`Step`] with scale `s`: `γ` fixed (checked by the LMI layer) or minimised (clarabel's
+/// point unchecked, for [`design`]'s exact check); returns `γ`, the gains in the original
+/// coordinates and the report.
+pub(super) fn solve_reformulated(
+    model: &FaultBufferModel,
+    s: f64,
+    gamma: Option<f64>,
+    rho: Option<f64>,
+    lmi: &LmiSettings,
+) -> Result<(f64, Gains, Report), DesignError> {
+    let theta = model.theta();
+    let steps: Vec<Reduced> = (0..theta).map(|j| reduced(model, j, s)).collect();
+    let p_masks: Vec<DMatrix<bool>> = steps.iter().map(|r| r.p_mask.clone()).collect();
+    let mut problem = Problem::new();
+    let vars = variables(&mut problem, model, "Z", Some(&p_masks))?;
+    // `γ` given (inputs scaled by 1/γ, last block -I) or `μ = γ²` a decision.
+    let level = match gamma {
+        Some(g) => Gamma::Fixed(g),
+        None => Gamma::Variable(problem.scalar("gamma^2")),
+    };
+    let (last, input_scale) = match level {
+        Gamma::Fixed(g) => (Gamma::Fixed(1.0), 1.0 / g),
+        mu => (mu, 1.0),
+    };
+    // Rows of each BRL eliminated with their entry of G (none with a bound: G is shared).
+    let stored: Vec<Vec<usize>> = (0..theta)
+        .map(|j| if rho.is_some() { Vec::new() } else { stored_rows(model, j, &steps[(j + 1) % theta]) })
+        .collect();
+    let slack: Vec<MatrixVar> = (0..theta)
+        .map(|j| {
+            let mask = model.slack_mask(j);
+            let free = DMatrix::from_fn(mask.nrows(), mask.ncols(), |r, c| mask[(r, c)] && !stored[j].contains(&r));
+            problem.full_structured(&format!("G({j})"), &free)
+        })
+        .collect();
+    let p_r: Vec<MatrixVar> = match rho {
+        Some(_) => (0..theta)
+            .map(|j| problem.symmetric_structured(&format!("P_r({j})"), &p_masks[j]))
+            .collect::<Result<_, _>>()?,
+        None => Vec::new(),
+    };
+    for (j, &g) in slack.iter().enumerate() {
+        let (red, next) = (&steps[j], &steps[(j + 1) % theta]);
+        let p_next = vars.p[(j + 1) % theta];
+        let f = brl_reduced(model, &vars, j, (red, next), (p_next, vars.p[j], g), &stored[j], (last, input_scale));
+        problem.constrain(&format!("BRL j={j}"), f, Sense::NegativeDefinite)?;
+        if let Some(r) = rho {
+            // P_r(j+1) - G - G^T (P_r is 0 on dead states) and S P_r(j) S^T.
+            let top = Expr::var(p_r[(j + 1) % theta]) - Expr::var(g).he();
+            let p = Expr::term(&red.select, p_r[j], &red.select.transpose());
+            let a = (&red.step.a0, &red.step.a1);
+            let beta = r.powf(1.0 / theta as f64);
+            let f = region(model, &vars, j, top, a, p, &|m| gm(g, m), beta);
+            problem.constrain(&format!("rho j={j}"), f, Sense::NegativeDefinite)?;
+        }
+    }
+    let (solution, gamma) = match level {
+        Gamma::Fixed(g) => (problem.solve(lmi)?, g),
+        Gamma::Variable(mu) => {
+            problem.minimize(&Objective::new().scalar(mu, 1.0))?;
+            let solution = problem.solve_unchecked(lmi)?;
+            let gamma = solution.scalar(mu).max(0.0).sqrt();
+            (solution, gamma)
+        }
+    };
+    let mut gains = Gains { l: Vec::with_capacity(theta), v: Vec::with_capacity(theta) };
+    for (j, &g) in slack.iter().enumerate() {
+        let (n1, nf1) = model.dims((j + 1) % theta);
+        let mut z = DMatrix::zeros(n1 + nf1, model.c[j].nrows());
+        z.rows_mut(0, n1).copy_from(solution.value(vars.l[j]));
+        z.rows_mut(n1, nf1).copy_from(solution.value(vars.v[j]));
+        // G(j) with its eliminated entries, `c_p` (`brl_reduced`).
+        let mut g_value = solution.value(g).clone();
+        let next = &steps[(j + 1) % theta];
+        stored[j].iter().for_each(|&p| g_value[(p, p)] = next.p_dead[(p, p)]);
+        let q = g_value.lu().solve(&z).ok_or_else(|| {
+            // The BRL gives G + G^T > P(j+1) > 0, so G is non-singular where it holds.
+            LmiError::Unknown { status: format!("{}: G({j}) is singular", solution.report.status), iterations: 0 }
+        })?;
+        // Q = T(j+1)^-1 Q': L = L', V = V' / s.
+        gains.l.push(q.rows(0, n1).zip_map(&model.l_mask[j], |v, free| if free { v } else { 0.0 }));
+        gains.v.push(q.rows(n1, nf1).zip_map(&model.v_mask[j], |v, free| if free { v / s } else { 0.0 }));
+    }
+    Ok((gamma, gains, solution.report))
+}
+
+/// Whether a solver error means "no verified answer at this `γ`" (the bisection moves up)
+/// rather than a bug or bad input (the search stops).
+fn no_answer(e: &DesignError) -> bool {
+    matches!(
+        e,
+        DesignError::Lmi(LmiError::Infeasible { .. } | LmiError::Unknown { .. } | LmiError::Verification { .. })
+    )
+}
+
+/// The reformulated design ([`super`], reading 9): slack `G(j)` block diagonal over the samples, gain pattern kept,
+/// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
+///
+/// `γ` minimised: one solve with `μ = γ²` a decision (the smaller form of docs/design-reformulation.md).
+/// Its point is certified by the exact check, not by the LMI layer's eigenvalue check: at
+/// the optimum the LMIs are active, and with `P(j)` spanning about `1e5` (the slow
+/// bias/level mode) clarabel's absolute error exceeds the margin `eps` (measured: the BRL
+/// misses `-eps` by up to `3e-5` while the gains pass the exact check); an exact l2 gain
+/// above clarabel's `γ` by at most `bisection_tol` becomes the design's `γ`
+/// (`certify_minimised`). If the exact check fails beyond that, or clarabel has no answer,
+/// bisection on `log γ` over fixed-`γ` solves (checked by
+/// the LMI layer): the upper end starts at 10 and grows tenfold to `1e8` until a solve is
+/// verified, then the bracket is halved until `γ_hi / γ_lo <= 1 + bisection_tol`. A
+/// fixed-`γ` solve that fails for any reason counts as "not feasible" there, so the
+/// bisection's `γ` is an upper bound of the LMI's optimum to that tolerance where the
+/// solver is reliable ([`Design::trials`] lists them).
+///
+/// # Errors
+/// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0`, a
+/// bound outside `(0, 1]`, a scale `<= 0` or a tolerance `<= 0`; [`DesignError::Norm`];
+/// [`DesignError::NotVerified`] if the exact l2 gain of the gains exceeds `γ` or `ρ(Φ_e)`
+/// exceeds the bound (or 1).
+pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Design, DesignError> {
+    if let Some(g) = settings.gamma.filter(|g| !(g.is_finite() && *g > 0.0)) {
+        return Err(DesignError::Settings { field: "gamma", message: format!("must be > 0, got {g}") });
+    }
+    if let Some(r) = settings.spectral_radius.filter(|r| !(*r > 0.0 && *r <= 1.0)) {
+        return Err(DesignError::Settings { field: "spectral_radius", message: format!("must be in (0, 1], got {r}") });
+    }
+    if let Some(s) = settings.fault_scale.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(DesignError::Settings { field: "fault_scale", message: format!("must be > 0, got {s}") });
+    }
+    if !(settings.bisection_tol.is_finite() && settings.bisection_tol > 0.0) {
+        let message = format!("must be > 0, got {}", settings.bisection_tol);
+        return Err(DesignError::Settings { field: "bisection_tol", message });
+    }
+    let start = Instant::now();
+    let s = settings.fault_scale.unwrap_or(1.0);
+    let rho = settings.spectral_radius;
+    let mut trials = Vec::new();
+    let (search, (gamma, gains, report), verification) = match settings.gamma {
+        Some(g) => {
+            let found = solve_reformulated(model, s, Some(g), rho, &settings.lmi)?;
+            let verification = certify(model, &found, rho, 0.0)?;
+            (GammaSearch::Fixed, found, verification)
+        }
+        None => {
+            let minimised = solve_reformulated(model, s, None, rho, &settings.lmi)
+                .and_then(|found| certify_minimised(model, found, rho, settings.bisection_tol));
+            match minimised {
+                Ok((found, verification)) => (GammaSearch::Minimised, found, verification),
+                Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
+                    trials.push(GammaTrial { gamma: f64::NAN, outcome: Err(e.to_string()) });
+                    let found = bisect(model, s, rho, settings, &mut trials)?;
+                    let verification = certify(model, &found, rho, 0.0)?;
+                    (GammaSearch::Bisection, found, verification)
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    };
+    Ok(Design {
+        gamma,
+        search,
+        trials,
+        fault_scale: s,
+        gains,
+        verification,
+        report,
+        solve_seconds: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// The exact check of [`design`]: the error system of the gains has `l2 gain <= γ`,
+/// `ρ(Φ_e) < 1` and `ρ(Φ_e) <= r` for a bound `r`; `slack` admits an l2 gain up to
+/// `γ (1 + slack)` (the minimised point, below), 0 elsewhere.
+///
+/// # Errors
+/// [`DesignError::NotVerified`] if not; [`DesignError::Norm`], [`DesignError::Gain`] from
+/// [`FaultBufferModel::verify`].
+pub(super) fn certify(
+    model: &FaultBufferModel,
+    (gamma, gains, _): &(f64, Gains, Report),
+    rho: Option<f64>,
+    slack: f64,
+) -> Result<Verification, DesignError> {
+    let verification = model.verify(gains, &NormSettings::default())?;
+    let r_e = verification.spectral_radius;
+    if verification.l2_gain <= *gamma * (1.0 + slack) && r_e < 1.0 && rho.is_none_or(|r| r_e <= r) {
+        Ok(verification)
+    } else {
+        Err(DesignError::NotVerified {
+            gamma: *gamma,
+            l2_gain: verification.l2_gain,
+            spectral_radius: verification.spectral_radius,
+        })
+    }
+}
+
+/// The exact check of the minimised point, which admits an l2 gain above the LMI's `γ` by
+/// at most the bisection's tolerance `tol` and then makes that gain the design's `γ`. At
+/// the optimum the LMIs are active and clarabel meets them only to its tolerances, so the
+/// exact l2 gain of its gains may exceed its `γ` slightly (measured: by 1.3e-6 relative,
+/// with one OpenBLAS thread instead of two); the bisection could not certify a `γ` closer
+/// to the optimum than `tol`, so these gains, with their exact l2 gain, are the better
+/// answer.
+///
+/// # Errors
+/// As [`certify`].
+pub(super) fn certify_minimised(
+    model: &FaultBufferModel,
+    found: (f64, Gains, Report),
+    rho: Option<f64>,
+    tol: f64,
+) -> Result<((f64, Gains, Report), Verification), DesignError> {
+    let verification = certify(model, &found, rho, tol)?;
+    let (gamma, gains, report) = found;
+    Ok(((gamma.max(verification.l2_gain), gains, report), verification))
+}
+
+/// The bisection of [`design`] on `log γ`.
+fn bisect(
+    model: &FaultBufferModel,
+    s: f64,
+    rho: Option<f64>,
+    settings: &DesignSettings,
+    trials: &mut Vec<GammaTrial>,
+) -> Result<(f64, Gains, Report), DesignError> {
+    let attempt = |g: f64, trials: &mut Vec<GammaTrial>| -> Result<Option<(f64, Gains, Report)>, DesignError> {
+        match solve_reformulated(model, s, Some(g), rho, &settings.lmi) {
+            Ok(found) => {
+                trials.push(GammaTrial { gamma: g, outcome: Ok(found.2.worst_margin) });
+                Ok(Some(found))
+            }
+            Err(e) if no_answer(&e) => {
+                trials.push(GammaTrial { gamma: g, outcome: Err(e.to_string()) });
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    };
+    let (mut lo, mut hi) = (1.0, 10.0);
+    let mut best = loop {
+        if let Some(found) = attempt(hi, trials)? {
+            break found;
+        }
+        if hi >= 1e8 {
+            let status = trials.last().and_then(|t| t.outcome.clone().err()).unwrap_or_default();
+            return Err(DesignError::Lmi(LmiError::Unknown {
+                status: format!("no verified solve for gamma in [10, 1e8]; last: {status}"),
+                iterations: 0,
+            }));
+        }
+        lo = hi;
+        hi *= 10.0;
+    };
+    while hi / lo > 1.0 + settings.bisection_tol {
+        let mid = (lo * hi).sqrt();
+        match attempt(mid, trials)? {
+            Some(found) => {
+                hi = mid;
+                best = found;
+            }
+            None => lo = mid,
+        }
+    }
+    Ok(best)
+}
+
+/// `G M`: the slack times a constant of the error model.
+pub(super) fn gm(g: MatrixVar, m: &DMatrix<f64>) -> Expr {
+    Expr::right_mul(g, m)
+}

@@ -1,0 +1,82 @@
+use super::lmis::{brl, step, variables, Gamma};
+use super::reformulated::{certify, certify_minimised, gm, solve_reformulated};
+use super::*;
+use crate::estimate::lmi::{BlockMatrix, Expr, LmiSettings, Objective, Problem, Sense};
+use crate::model::{Model, ModelSettings};
+use crate::plant::three_tank::ThreeTankParams;
+
+/// `γ` minimised over the full reformulated LMIs, before the reductions of the module
+/// docs: (5.25) with the slack `G(j)` (`P(j+1) - G - G^T`, `G A_e0 + Z A_e1`, ...), the
+/// `-γ I` blocks and `P(j) >> 0`.
+fn full_gamma(model: &FaultBufferModel, lmi: &LmiSettings) -> (f64, usize) {
+    let theta = model.theta();
+    let mut problem = Problem::new();
+    let vars = variables(&mut problem, model, "Z", None).unwrap();
+    let gamma = problem.scalar("gamma");
+    for j in 0..theta {
+        let g = problem.full_structured(&format!("G({j})"), &model.slack_mask(j));
+        let p = BlockMatrix::single(vars.p[j].rows(), Expr::var(vars.p[j]));
+        problem.constrain(&format!("P({j}) > 0"), p, Sense::PositiveDefinite).unwrap();
+        let top = Expr::var(vars.p[(j + 1) % theta]) - Expr::var(g).he();
+        let f = brl(model, &step(model, j, 1.0), &vars, j, top, &|m| gm(g, m), Gamma::Variable(gamma));
+        problem.constrain(&format!("BRL j={j}"), f, Sense::NegativeDefinite).unwrap();
+    }
+    problem.minimize(&Objective::new().scalar(gamma, 1.0)).unwrap();
+    let solution = problem.solve_unchecked(lmi).unwrap();
+    (solution.scalar(gamma), solution.report.decisions)
+}
+
+/// The smaller form is equivalent: on the three-tank with sensor faults (non-shared
+/// residuals) its minimal `γ` equals that of the full form to 2e-5 relative, both
+/// non-strict (`eps = 0`, so that the margin, which acts on different forms, drops out),
+/// with fewer decisions. Measured: 862.47221 against 862.45877, 1.6e-5 apart, with one
+/// OpenBLAS thread (`crate::one_blas_thread`); 862.47162 against 862.46958, 2.4e-6
+/// apart, with two: the accuracy clarabel reaches on the unscaled full form (`P(j)`
+/// spans about 1e5, and its `γ` moves with the rounding of BLAS, whatever the
+/// tolerances: 1e-10 gives the same point), while cvxpy's scaled full form gives
+/// 862.47121 and the exact l2 gain of the gains 862.47117 (BENCHMARKS.md). A reduction that cut the feasible set (a live state
+/// fixed, a row eliminated that is not a copied sample) would raise `γ`, one that widened
+/// it would lower `γ`.
+///
+/// The same for pump faults (non-shared residuals). In both cases the eliminated rows
+/// of a copied sample with a fault form a `2 x 2` block of `G(j)` (its level and its
+/// fault).
+#[test]
+fn smaller_form_has_the_full_forms_gamma() {
+    let sensor = ThreeTankParams::default();
+    let actuator = ThreeTankParams {
+        sensor_fault_gain: None,
+        actuator_faults: Some(crate::plant::three_tank::ActuatorFaultEntry::LevelRate),
+        ..ThreeTankParams::default()
+    };
+    for params in [sensor, actuator] {
+        let model = Model::build(params.plant().unwrap(), &ModelSettings::default()).unwrap();
+        let model = FaultBufferModel::build(&model, Residuals::NonShared).unwrap();
+        let lmi = LmiSettings { eps: 0.0, ..LmiSettings::default() };
+        let (full, full_decisions) = full_gamma(&model, &lmi);
+        let (small, _, report) = solve_reformulated(&model, 1.0, None, None, &lmi).unwrap();
+        eprintln!("gamma: smaller form {small} ({} decisions), full form {full} ({full_decisions})", report.decisions);
+        assert!((small - full).abs() <= 2e-5 * full, "gamma: smaller form {small}, full form {full}");
+        assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);
+    }
+}
+
+/// The minimised point's check admits an l2 gain above the LMI's `γ` by at most the
+/// tolerance and then reports that gain; beyond the tolerance it refuses. Gains of a
+/// real design with their exact l2 gain `g`: claimed `γ = g (1 - 1e-6)` passes with
+/// `γ = g`, claimed `γ = 1.01 g` keeps its `γ`, claimed `γ = 0.97 g` fails at 2 %.
+#[test]
+fn minimised_point_is_certified_by_its_exact_l2_gain() {
+    let model = Model::build(ThreeTankParams::default().plant().unwrap(), &ModelSettings::default()).unwrap();
+    let model = FaultBufferModel::build(&model, Residuals::NonShared).unwrap();
+    let d = design(&model, &DesignSettings::default()).unwrap();
+    let g = d.verification.l2_gain;
+    let found = |gamma: f64| (gamma, d.gains.clone(), d.report.clone());
+    let ((gamma, _, _), v) = certify_minimised(&model, found(g * (1.0 - 1e-6)), None, 0.02).unwrap();
+    assert_eq!((gamma, v.l2_gain), (g, g));
+    let ((gamma, _, _), _) = certify_minimised(&model, found(g * 1.01), None, 0.02).unwrap();
+    assert_eq!(gamma, g * 1.01);
+    let err = certify_minimised(&model, found(g * 0.97), None, 0.02).unwrap_err();
+    assert!(matches!(err, DesignError::NotVerified { gamma, .. } if gamma == g * 0.97), "{err}");
+    assert!(certify(&model, &found(g * (1.0 - 1e-6)), None, 0.0).is_err(), "no slack: refused");
+}
