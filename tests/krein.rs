@@ -1,5 +1,8 @@
 //! Algorithm 1 and the augmented estimator against independent computations.
 
+mod common;
+
+use common::TestRng;
 use nalgebra::{DMatrix, DVector};
 use wncs::estimate::krein::{algorithm1_model, gamma_min, Horizon, KreinFilter, KreinModel, KreinSettings};
 use wncs::estimate::krein_augmented::{augmented_model, FaultModel};
@@ -20,17 +23,6 @@ fn three_tank(schedule: Option<&str>) -> Model {
 fn settings(model: &KreinModel, gamma: f64, pi0: f64) -> KreinSettings {
     let n = model.steps[0].a.nrows();
     KreinSettings { gamma, pi0: DMatrix::identity(n, n) * pi0, z0: DVector::zeros(n), horizon: Horizon::Continuous }
-}
-
-/// Small deterministic generator for test data.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 % 2_000_001) as f64 / 1_000_000.0 - 1.0
-    }
 }
 
 /// Every unknown of `steps` steps stacked in one vector ξ = [z0; η_0..; v_0..] with its
@@ -114,7 +106,7 @@ fn check_against_dense(mut model: KreinModel, gamma: f64, steps: usize) {
     }
     let s = settings(&model, gamma, 1.0);
     let theta = model.steps.len();
-    let mut rng = Rng(99);
+    let mut rng = TestRng::new(99);
     let ys: Vec<DVector<f64>> =
         (0..steps).map(|a| DVector::from_fn(model.steps[a % theta].h.nrows(), |_, _| rng.next())).collect();
     let dense = dense_estimates(&model, &s, &ys);

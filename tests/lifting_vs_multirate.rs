@@ -7,6 +7,9 @@
 //! without any of the lifting's index bookkeeping or coupling-segment integrals. Over
 //! 1000 periods the lifted samples must agree to 1e-12 relative to the largest state.
 
+mod common;
+
+use common::TestRng;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
 use wncs::discretize::zoh;
@@ -14,26 +17,8 @@ use wncs::model::{Model, ModelSettings};
 use wncs::plant::three_tank::ThreeTankParams;
 use wncs::plant::{CoupledPlant, Coupling, Subsystem};
 
-/// Small deterministic generator for test data (xorshift64*).
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let v = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d);
-        (v >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    }
-    fn matrix(&mut self, r: usize, c: usize, scale: f64) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |_, _| self.next() * scale)
-    }
-    fn vector(&mut self, n: usize, scale: f64) -> DVector<f64> {
-        DVector::from_fn(n, |_, _| self.next() * scale)
-    }
-}
-
 fn random_plant(rates: &[usize], seed: u64) -> CoupledPlant {
-    let mut rng = Rng(seed | 1);
+    let mut rng = TestRng::new(seed);
     let n_sub = rates.len();
     let subs = rates
         .iter()
@@ -82,7 +67,7 @@ fn worst_error(plant: CoupledPlant, periods: usize, seed: u64) -> f64 {
     let theta = sched.theta();
     let tmin = sched.t_cyc_min;
     let l: Vec<usize> = sched.subsystems.iter().map(|s| s.l).collect();
-    let mut rng = Rng(seed ^ 0x9e37_79b9_7f4a_7c15);
+    let mut rng = TestRng::new(seed ^ 0x9e37_79b9_7f4a_7c15);
 
     // Per-sample signals: u_i, d_i chosen at each sample of i; f per period.
     let total = (periods + 1) * h; // base ticks from t = -h

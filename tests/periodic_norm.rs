@@ -3,25 +3,14 @@
 //! not use the lifting, and a brute-force dense sweep that does not use the level-set
 //! iteration.
 
+mod common;
+
+use common::TestRng;
 use nalgebra::DMatrix;
 use wncs::estimate::periodic_norm::{NormError, NormSettings, PeriodicSystem};
 
 fn scalar(v: f64) -> DMatrix<f64> {
     DMatrix::from_element(1, 1, v)
-}
-
-/// A fixed pseudo-random stream in `[-1, 1)` (a 64-bit LCG: seeded, reproducible).
-struct Stream(u64);
-
-impl Stream {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-
-    fn matrix(&mut self, r: usize, c: usize, scale: f64) -> DMatrix<f64> {
-        DMatrix::from_fn(r, c, |_, _| scale * self.next())
-    }
 }
 
 /// A theta = 3 system whose state size changes with the unit (2, 3, 1 states; 2, 1, 3
@@ -30,7 +19,7 @@ fn periodic_example() -> PeriodicSystem {
     let n = [2, 3, 1];
     let nw = [2, 1, 3];
     let nz = [1, 2, 2];
-    let mut s = Stream(7);
+    let mut s = TestRng::new(7);
     let mut a: Vec<DMatrix<f64>> = (0..3).map(|j| s.matrix(n[(j + 1) % 3], n[j], 0.9)).collect();
     let rho = PeriodicSystem::new(
         a.clone(),
@@ -144,7 +133,7 @@ fn dense_sweep(sys: &PeriodicSystem) -> f64 {
 /// a few dozen evaluations where the sweep takes 200001.
 #[test]
 fn level_set_equals_a_dense_sweep() {
-    let mut s = Stream(19);
+    let mut s = TestRng::new(19);
     let mut systems = vec![periodic_example()];
     for (n, m, p) in [(4, 1, 1), (8, 3, 2), (12, 4, 5)] {
         let a = s.matrix(n, n, 1.0);

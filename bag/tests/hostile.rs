@@ -2,10 +2,12 @@
 //! does not, no byte string makes info, reading or recover panic, errors are one plain line.
 //!
 //! Every damaged bag is made here from a bag written by this crate's `Writer`, with
-//! deterministic damage (a fixed splitmix64 seed, or proptest's seeded cases).
+//! deterministic damage (a fixed ChaCha8 seed, or proptest's seeded cases).
 
 mod common;
 
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
@@ -92,14 +94,6 @@ fn damaged(dir: &Path, file: &Path, label: &str, damage: impl FnOnce(&mut Vec<u8
     copy
 }
 
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
 #[test]
 fn a_damaged_middle_chunk_loses_its_messages_and_no_others() {
     let (dir, file) = bag("one_chunk_src", 3000, 4096);
@@ -133,9 +127,8 @@ fn random_flips_lose_only_the_chunks_they_hit() {
     // 200 flips in the data section, one of them in the first chunk (which holds the
     // schemas and channels: recover then takes them from the intact summary).
     let data_end = records(&buf).iter().find(|r| r.0 == 0x0f).expect("DataEnd").1;
-    let mut seed = 23;
-    let mut hits: Vec<usize> =
-        (0..199).map(|_| MAGIC + (splitmix64(&mut seed) % (data_end - MAGIC) as u64) as usize).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(23);
+    let mut hits: Vec<usize> = (0..199).map(|_| rng.gen_range(MAGIC..data_end)).collect();
     hits.push(all[0].records_start + 50);
     let copy = damaged(&dir, &file, "flips", |b| {
         for &at in &hits {
