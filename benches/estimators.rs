@@ -9,9 +9,9 @@ use std::path::Path;
 use wncs::estimate::krein::{algorithm1_model, Horizon, KreinFilter, KreinModel, KreinSettings};
 use wncs::estimate::krein_augmented::{augmented_model, FaultModel};
 use wncs::model::{Model, ModelSettings};
+use wncs::params::load_scenario;
 use wncs::plant::three_tank::ThreeTankParams;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::load_scenario;
 
 fn filter(model: KreinModel, gamma: f64) -> KreinFilter {
     let n = model.steps[0].a.nrows();

@@ -2,9 +2,10 @@
 //! tank with its own observer (5.2)/(5.11), on the sensor fault of (6.9).
 
 use std::path::Path;
+use wncs::params::load_scenario;
 use wncs::report::summary::{summarise, Summary};
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{load_scenario, Estimator, Overrides};
+use wncs::sim::scenario::{Estimator, Overrides};
 use wncs::sim::tank::PlantKind;
 use wncs::sim::trace::Trace;
 

@@ -2,9 +2,12 @@
 //! estimator: the estimated amplitudes of the sensor faults (6.1).
 
 use std::path::Path;
+use wncs::estimate::EstimatorKind;
+use wncs::params::load_scenario;
 use wncs::report::summary::summarise;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{load_scenario, Estimator, EstimatorKind, Noise, Overrides};
+use wncs::sim::scenario::{Estimator, Overrides};
+use wncs::sim::tank::Noise;
 use wncs::sim::tank::PlantKind;
 
 fn amplitudes(file: &str, plant: PlantKind) -> Vec<(f64, f64, f64)> {

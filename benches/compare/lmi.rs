@@ -10,10 +10,13 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use wncs::estimate::design::{design, Design, DesignSettings, FaultBufferModel};
-use wncs::estimate::design_scenario::{load_design_scenario, DesignMethod, ObserverGains};
+use wncs::estimate::design_scenario::{DesignMethod, ObserverGains};
+use wncs::params::load_design_scenario;
+use wncs::params::load_scenario;
 use wncs::report::summary::summarise;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{load_scenario, Estimator, Noise, Overrides, Scenario};
+use wncs::sim::scenario::{Estimator, Overrides, Scenario};
+use wncs::sim::tank::Noise;
 use wncs::sim::tank::PlantKind;
 
 /// Step `j` of the error model (5.22) and the patterns of the decisions, unscaled.

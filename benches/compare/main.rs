@@ -36,9 +36,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 use wncs::estimate::krein::{Condition, Horizon, KreinFilter, KreinSettings, KreinStep};
+use wncs::estimate::EstimatorKind;
+use wncs::params::load_scenario;
 use wncs::sim::mcu::estimator;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{load_scenario, Estimator, EstimatorKind, Overrides, Scenario};
+use wncs::sim::scenario::{Estimator, Overrides, Scenario};
 
 mod lmi;
 
@@ -231,7 +233,7 @@ fn centralized(path: &Path, kind: EstimatorKind) -> anyhow::Result<(Scenario, Kr
     let Estimator::Krein(config) = &s.estimator else {
         anyhow::bail!("{}: no centralized estimator {}", path.display(), kind.name());
     };
-    let (filter, _) = estimator(&s, config);
+    let (filter, _) = estimator(s.plant(), config);
     Ok((s, filter))
 }
 

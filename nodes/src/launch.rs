@@ -40,9 +40,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
+use wncs::params::load_faults;
+use wncs::params::load_scenario;
 use wncs::params::{limits, read_yaml, InputError};
-use wncs::sim::injection::{load_faults, Kind};
-use wncs::sim::scenario::load_scenario;
+use wncs::sim::injection::Kind;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

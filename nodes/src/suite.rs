@@ -336,7 +336,7 @@ impl Suite {
 mod tests {
     use super::*;
     use std::path::Path;
-    use wncs::sim::scenario::load_scenario;
+    use wncs::params::load_scenario;
 
     fn suite(file: &str) -> Suite {
         let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(file);

@@ -7,8 +7,8 @@ mod common;
 use common::{data, read_trace, Netns};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
+use wncs::params::load_scenario;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::load_scenario;
 
 /// Runs `launch` (with `extra` arguments) and checks it against the in-process run of
 /// `scenario`: every estimate, injected fault and flow, and the summary's figures. Returns

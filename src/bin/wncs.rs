@@ -21,14 +21,18 @@ use wncs::estimate::krein::{gamma_min, gamma_stationary, KreinFilter, KreinSetti
 /// Relative change of P(k, 0) per period below which the Riccati recursion counts as
 /// stationary.
 const STATIONARY_TOL: f64 = 1e-10;
-use wncs::estimate::design_scenario::{load_design_scenario, DesignScenario};
+use wncs::estimate::design_scenario::DesignScenario;
+use wncs::estimate::EstimatorKind;
+use wncs::params::load_design_scenario;
+use wncs::params::load_scenario;
 use wncs::params::{load_model, InputError, PlantDescription};
 use wncs::report::design::DesignReport;
 use wncs::report::model::ModelReport;
 use wncs::report::write_run;
 use wncs::sim::mcu::estimator;
+use wncs::sim::mcu::EstimatorConfig;
 use wncs::sim::run::simulate_into;
-use wncs::sim::scenario::{load_scenario, Estimator, EstimatorConfig, EstimatorKind, Overrides, Scenario};
+use wncs::sim::scenario::{Estimator, Overrides, Scenario};
 use wncs::sim::trace::Trace;
 
 #[derive(Parser)]
@@ -344,7 +348,7 @@ fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
 }
 
 fn gamma_min_cmd(s: &Scenario, e: &EstimatorConfig, stationary: bool, json: bool) -> anyhow::Result<()> {
-    let (filter, _) = estimator(s, e);
+    let (filter, _) = estimator(s.plant(), e);
     let model = filter.model().clone();
     let base: KreinSettings = filter.settings().clone();
     let mut hi = 1.0;

@@ -14,3 +14,26 @@ pub mod krein_augmented;
 pub mod lmi;
 pub mod observer;
 pub mod periodic_norm;
+
+/// Which estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatorKind {
+    /// Algorithm 1 as written (fault as memoryless unknown input).
+    Krein,
+    /// The fault-augmented Krein-space estimator (reading 8).
+    KreinAugmented,
+    /// The decentralized observer (5.2)/(5.11), one per control station.
+    Observer,
+}
+
+impl EstimatorKind {
+    /// The name used in scenario files, summaries and messages.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EstimatorKind::Krein => "krein",
+            EstimatorKind::KreinAugmented => "krein_augmented",
+            EstimatorKind::Observer => "observer",
+        }
+    }
+}

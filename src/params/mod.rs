@@ -5,11 +5,17 @@
 //! file and the field (`plant.subsystems[1].b`, `schedule.scheduler.delays[0]`), with the
 //! line and column where the YAML parser knows them.
 
+mod design_file;
+mod fault_file;
 pub mod limits;
 mod plant_file;
+mod scenario_file;
 mod schedule_file;
 
+pub use design_file::load_design_scenario;
+pub use fault_file::load_faults;
 pub use plant_file::{load_plant, PlantDescription};
+pub use scenario_file::load_scenario;
 pub use schedule_file::load_schedule;
 
 use std::path::{Path, PathBuf};

@@ -130,6 +130,17 @@ pub struct Subsystem {
     pub fault_channels: Vec<String>,
 }
 
+/// Where a fault channel enters the plant (3.6): through `F_f,i` alone, a sensor fault in
+/// the output's units, or through `E_f,i`, an actuator (or process) fault in the units of
+/// the dynamics' input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultEntry {
+    /// `E_f,i` column zero: the fault adds to the measurement only.
+    Sensor,
+    /// `E_f,i` column non-zero: the fault drives the dynamics.
+    Actuator,
+}
+
 impl Subsystem {
     /// A sub-system with no disturbance, fault or constant input: `(A_ii, B_i, C_i)` only.
     /// `B_d,i = I` is the usual default for process noise; add it with [`Self::with_bd`].
@@ -356,6 +367,18 @@ impl CoupledPlant {
     /// Names of all fault channels, sub-system by sub-system (the order of `f`).
     pub fn fault_channels(&self) -> Vec<String> {
         self.subsystems.iter().flat_map(|s| s.fault_channels.iter().cloned()).collect()
+    }
+
+    /// Where each fault channel enters ([`FaultEntry`]), in the order of [`Self::fault_channels`].
+    pub fn fault_entries(&self) -> Vec<FaultEntry> {
+        let entry = |s: &Subsystem, k: usize| {
+            if s.ef.column(k).iter().all(|&v| v == 0.0) {
+                FaultEntry::Sensor
+            } else {
+                FaultEntry::Actuator
+            }
+        };
+        self.subsystems.iter().flat_map(|s| (0..s.s()).map(move |k| entry(s, k))).collect()
     }
 
     /// The whole continuous-time model `(A, B, C)` of (3.6) with stacked states, inputs and

@@ -4,6 +4,7 @@
 //! Text is drawn with DejaVu Sans (Debian's `fonts-dejavu-core`, installed by
 //! `scripts/setup`), loaded once at run time.
 
+use crate::plant::FaultEntry;
 use crate::sim::trace::Trace;
 use plotters::coord::ranged1d::Ranged;
 use plotters::coord::CoordTranslate;
@@ -349,7 +350,10 @@ pub fn write_plots(trace: &Trace, dir: &Path) -> Result<Vec<PathBuf>, PlotError>
         .iter()
         .enumerate()
         .map(|(c, name)| {
-            let (unit, scale) = if name.ends_with(".sensor") { ("fault (cm)", 100.0) } else { ("fault (cm³/s)", 1e6) };
+            let (unit, scale) = match trace.entries[c] {
+                FaultEntry::Sensor => ("fault (cm)", 100.0),
+                FaultEntry::Actuator => ("fault (cm³/s)", 1e6),
+            };
             Panel {
                 title: format!("Fault and its estimate: {name}"),
                 y_label: unit,
@@ -388,7 +392,7 @@ mod tests {
     /// A short synthetic trace plots into three PNG files of the expected size.
     #[test]
     fn writes_three_pngs() {
-        let mut trace = Trace::new(vec!["tank1.sensor".into(), "tank1.actuator".into()], 0.024);
+        let mut trace = Trace::new(vec!["tank1.sensor".into(), "tank1.actuator".into()], vec![FaultEntry::Sensor, FaultEntry::Actuator], 0.024);
         for i in 0..500 {
             trace.push(TraceRow {
                 t: i as f64 * 0.1,
@@ -421,7 +425,7 @@ mod tests {
         let (lines, skipped, clipped) = drawable(&[("x".into(), COLORS[0], data)]);
         assert_eq!((skipped, clipped), (2, 2));
         assert_eq!(lines[0].2, vec![(0.0, 1.0), (3.0, PLOT_LIMIT), (4.0, -PLOT_LIMIT)]);
-        let mut trace = Trace::new(vec!["tank1.sensor".into()], 0.1);
+        let mut trace = Trace::new(vec!["tank1.sensor".into()], vec![FaultEntry::Sensor], 0.1);
         for i in 0..50 {
             trace.push(TraceRow {
                 t: i as f64 * 0.1,

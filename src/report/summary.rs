@@ -1,11 +1,12 @@
 //! `summary.json` and `trace.csv` of a closed-loop run (DESIGN.md section 6).
 
 use crate::estimate::krein::{Horizon, Violation};
+use crate::estimate::EstimatorKind;
 use crate::plant::three_tank::LinearisationPoint;
 use crate::sim::injection::Injection;
 use crate::sim::metrics::{FaultFigureStream, FaultFigures, Window};
 use crate::sim::network::NetworkStats;
-use crate::sim::scenario::{Estimator, EstimatorKind, Scenario};
+use crate::sim::scenario::{Estimator, Scenario};
 use crate::sim::tank::PlantKind;
 use crate::sim::trace::Trace;
 use serde::Serialize;
@@ -477,7 +478,7 @@ pub fn write_trace(trace: &Trace, out: impl Write) -> std::io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::scenario::load_scenario;
+    use crate::params::load_scenario;
     use crate::sim::trace::TraceRow;
 
     fn demo() -> Scenario {

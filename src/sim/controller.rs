@@ -14,6 +14,8 @@
 //! boundary: the instant at which every sub-system is sampled, so the ZOH input of the
 //! lifted model is exact).
 
+use super::loop_plant::LoopPlant;
+
 /// How the integral gain is scaled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum IntegralForm {
@@ -58,14 +60,14 @@ impl Pi {
         Pi { settings, setpoint, u_max, integrator: u0, dt }
     }
 
-    /// The loops of a scenario, one per pump (for the three-tank: of tanks 1 and 2): set
-    /// points from the operating point, the pump limits, integrators at the flows in force at
-    /// the start, one update per period.
-    pub fn of_scenario(s: &super::scenario::Scenario) -> Vec<Pi> {
-        let t = &s.tanks;
-        let u0 = s.initial_command();
+    /// The loops of plant `p` with `settings`, one per pump (for the three-tank: of tanks 1
+    /// and 2): set points from the operating point, the pump limits, integrators at the flows
+    /// in force at the start, one update per period.
+    pub fn loops(settings: PiSettings, p: LoopPlant<'_>) -> Vec<Pi> {
+        let t = p.tanks;
+        let u0 = p.initial_command();
         (0..t.pumps())
-            .map(|p| Pi::new(s.controller, t.setpoints[p], t.network.pumps[p].max, u0[p], s.model.schedule.t_period))
+            .map(|k| Pi::new(settings, t.setpoints[k], t.network.pumps[k].max, u0[k], p.model.schedule.t_period))
             .collect()
     }
 

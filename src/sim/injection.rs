@@ -271,12 +271,6 @@ impl Proxy {
     }
 }
 
-#[derive(serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct FaultFile {
-    faults: Vec<InjectionSpec>,
-}
-
 /// One entry of a fault file (or the fields of a live FaultInjection command).
 #[derive(Debug, Clone, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -340,21 +334,6 @@ impl InjectionSpec {
     }
 }
 
-/// Loads a fault file (`params/faults/*.yaml`).
-///
-/// # Errors
-/// [`InputError`](crate::params::InputError) naming the file and the entry's field.
-pub fn load_faults(path: &std::path::Path) -> Result<Vec<Injection>, crate::params::InputError> {
-    let file: FaultFile = crate::params::read_yaml(path)?;
-    file.faults
-        .iter()
-        .enumerate()
-        .map(|(n, f)| {
-            f.build().map_err(|(field, m)| crate::params::InputError::new(path, format!("faults[{n}].{field}"), m))
-        })
-        .collect()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -416,20 +395,6 @@ mod tests {
         assert_eq!(out.iter().map(|p| p.slot).collect::<Vec<_>>(), [9, 10, 10]);
         let out = run(&inj(Kind::Reorder, 0.0), 9..14);
         assert_eq!(out.iter().map(|p| p.slot).collect::<Vec<_>>(), [9, 11, 10, 13, 12]);
-    }
-
-    /// The fault files of the repository load, and their windows are (6.1)/(6.12)'s periods.
-    #[test]
-    fn thesis_fault_files() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/faults");
-        let sensor = load_faults(&dir.join("thesis_sensor.yaml")).unwrap();
-        assert_eq!(sensor.len(), 3);
-        assert_eq!((sensor[0].start_slot, sensor[0].end_slot), (8969 * 24, 13471 * 24));
-        assert_eq!(sensor[2].magnitude, -0.05);
-        let actuator = load_faults(&dir.join("thesis_actuator.yaml")).unwrap();
-        assert!((actuator[0].magnitude + 0.2 * 1.2417e-4).abs() < 1e-12);
-        assert!((actuator[1].magnitude + 0.3 * 1.2188e-4).abs() < 1e-12);
-        assert_eq!(actuator[1].start_slot, 10169 * 24);
     }
 
     #[test]

@@ -14,15 +14,44 @@
 //! part of that move as fault (the 1-5 % overestimate and the offset after the fault).
 
 use super::controller::Pi;
+use super::controller::PiSettings;
+use super::loop_plant::LoopPlant;
 use super::relinearise::Relineariser;
-use super::scenario::{EstimatorConfig, EstimatorKind, Scenario};
-use crate::estimate::krein::{algorithm1_model, KreinFilter, KreinModel, KreinSettings, Violation};
+use crate::estimate::krein::{algorithm1_model, Horizon, KreinFilter, KreinModel, KreinSettings, Violation};
 use crate::estimate::krein_augmented::augmented_model;
+use crate::estimate::krein_augmented::FaultModel;
+use crate::estimate::EstimatorKind;
 use crate::model::Model;
 use crate::periodic::lifting::entry_offsets;
 use crate::plant::three_tank::ThreeTankParams;
 use crate::schedule::scheduler::Delivered;
 use nalgebra::{DMatrix, DVector};
+
+/// Settings of a centralized estimator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorConfig {
+    /// Which estimator (`krein` or `krein_augmented`).
+    pub kind: EstimatorKind,
+    /// `γ`.
+    pub gamma: f64,
+    /// Riccati horizon (reading 7).
+    pub horizon: Horizon,
+    /// `Π0 = pi0 I` on the integrated state.
+    pub pi0: f64,
+    /// `Π0` on the fault states (augmented only).
+    pub pi0_fault: f64,
+    /// Fault model (augmented only).
+    pub fault: FaultModel,
+    /// Levels of the initial estimate (m, per tank); `None`: the run's initial levels.
+    pub initial_levels: Option<Vec<f64>>,
+    /// Weight `σ_d` of the process disturbance in the estimator's model (1: the thesis).
+    pub process_weight: f64,
+    /// Weight `σ_v` of the measurement noise in the estimator's model (1: the thesis).
+    pub measurement_weight: f64,
+    /// Re-linearise the estimator's model at its estimated levels whenever they have moved
+    /// this far (m) from where it was last linearised; `None`: one model for the run.
+    pub relinearise: Option<f64>,
+}
 
 /// The Krein-space model estimator `e` runs on `model` (the scenario's, or a
 /// re-linearisation of it).
@@ -35,24 +64,24 @@ fn krein_model(model: &Model, e: &EstimatorConfig) -> KreinModel {
     }
 }
 
-/// The centralized estimator `e` of a scenario, ready to run: the filter and the physical
+/// The centralized estimator `e` on plant `p`, ready to run: the filter and the physical
 /// scale of each fault channel (the estimate in m or m^3/s is `scale * f̂`).
-pub fn estimator(s: &Scenario, e: &EstimatorConfig) -> (KreinFilter, Vec<f64>) {
-    let model = krein_model(&s.model, e);
-    let n_bar = s.model.integrated.a[0].nrows();
+pub fn estimator(p: LoopPlant<'_>, e: &EstimatorConfig) -> (KreinFilter, Vec<f64>) {
+    let model = krein_model(p.model, e);
+    let n_bar = p.model.integrated.a[0].nrows();
     let n = model.steps[0].a.nrows();
     let mut pi0 = DMatrix::identity(n, n) * e.pi0;
     for i in n_bar..n {
         pi0[(i, i)] = e.pi0_fault;
     }
-    let x_lin = &s.tanks.x_lin;
-    let levels = e.initial_levels.as_ref().unwrap_or(&s.initial_levels);
+    let x_lin = &p.tanks.x_lin;
+    let levels = e.initial_levels.as_deref().unwrap_or(p.initial_levels);
     let mut z0 = DVector::zeros(n);
-    for (p, entry) in s.model.lifted.layout[0].iter().enumerate() {
-        z0[p] = levels[entry.subsystem] - x_lin[entry.subsystem];
+    for (k, entry) in p.model.lifted.layout[0].iter().enumerate() {
+        z0[k] = levels[entry.subsystem] - x_lin[entry.subsystem];
     }
     let settings = KreinSettings { gamma: e.gamma, pi0, z0, horizon: e.horizon };
-    (KreinFilter::new(model, settings), s.tanks.fault_scales.clone())
+    (KreinFilter::new(model, settings), p.tanks.fault_scales.clone())
 }
 
 /// What one MCU step produces.
@@ -80,14 +109,14 @@ struct Relinearisation {
 }
 
 impl Relinearisation {
-    fn new(s: &Scenario, params: &ThreeTankParams, e: &EstimatorConfig, threshold: f64) -> Self {
-        let layout = &s.model.lifted.layout[0];
-        let (offsets, _) = entry_offsets(layout, |i| s.model.plant.subsystems()[i].n());
+    fn new(model: &Model, params: &ThreeTankParams, e: &EstimatorConfig, threshold: f64) -> Self {
+        let layout = &model.lifted.layout[0];
+        let (offsets, _) = entry_offsets(layout, |i| model.plant.subsystems()[i].n());
         let current = std::array::from_fn(|i| {
             let p = layout.iter().position(|b| b.subsystem == i && b.unit == 0 && !b.previous_period);
             offsets[p.expect("every sub-system is sampled at unit 0 (Definition 1)")]
         });
-        Relinearisation { rule: Relineariser::new(params, &s.model, threshold), current, config: e.clone() }
+        Relinearisation { rule: Relineariser::new(params, model, threshold), current, config: e.clone() }
     }
 
     /// At the start of a period: gives `filter` the model at the estimated levels
@@ -122,28 +151,29 @@ pub struct Mcu {
 }
 
 impl Mcu {
-    /// The MCU running estimator `e` of a scenario; the pumps start at the flows that hold
-    /// the set points, and so does the PI's integrator. (Re-linearisation needs the
-    /// three-tank; the scenario loader refuses it for other plants.)
-    pub fn new(s: &Scenario, e: &EstimatorConfig) -> Self {
-        let (filter, scales) = estimator(s, e);
-        let t = &s.tanks;
+    /// The MCU running estimator `e` on plant `p` with PI loops of settings `controller`;
+    /// the pumps start at the flows that hold the set points, and so does the PI's
+    /// integrator. (Re-linearisation needs the three-tank; the scenario loader refuses it
+    /// for other plants.)
+    pub fn new(p: LoopPlant<'_>, e: &EstimatorConfig, controller: PiSettings) -> Self {
+        let (filter, scales) = estimator(p, e);
+        let t = p.tanks;
         Mcu {
             filter,
             scales,
-            delivered: s.model.scheduler.delivered.clone(),
+            delivered: p.model.scheduler.delivered.clone(),
             x_lin: t.x_lin.clone(),
             u_lin: t.u_lin.clone(),
             pump_tanks: t.network.pumps.iter().map(|p| p.tank).collect(),
-            pi: Pi::of_scenario(s),
-            in_force: s.initial_command().to_vec(),
+            pi: Pi::loops(controller, p),
+            in_force: p.initial_command().to_vec(),
             pending: None,
             last_measured: t.setpoints.clone(),
             u_dev: DVector::zeros(t.pumps()),
             relinearisation: e
                 .relinearise
-                .zip(s.three_tank.as_ref())
-                .map(|(d, params)| Box::new(Relinearisation::new(s, params, e, d))),
+                .zip(p.three_tank)
+                .map(|(d, params)| Box::new(Relinearisation::new(p.model, params, e, d))),
         }
     }
 

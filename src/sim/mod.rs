@@ -13,7 +13,9 @@
 //!   random Bernoulli loss;
 //! * [`faults`]: sensor and actuator faults of the scenario, in physical units;
 //! * [`injection`]: topic-level fault injection (the `fault_injector` node's proxy);
-//! * [`scenario`]: the scenario files under `params/scenarios/`;
+//! * [`scenario`]: one run's plant, estimator, controller, noise and faults, as loaded
+//!   from a scenario file ([`crate::params::load_scenario`]);
+//! * [`loop_plant`]: the plant side every component is built on, beside its own settings;
 //! * [`trace`]: the rows of a run, in memory or streamed to a spill file;
 //! * [`run`]: the loop, producing a [`trace::Trace`] and the [`metrics`] of DESIGN.md
 //!   section 6.
@@ -21,6 +23,7 @@
 pub mod controller;
 pub mod faults;
 pub mod injection;
+pub mod loop_plant;
 pub mod mcu;
 pub mod metrics;
 pub mod network;

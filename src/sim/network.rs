@@ -5,12 +5,21 @@
 //! A packet missing at its unit is delivered as `None`: the estimator then treats that
 //! row by reading 6 for that step only.
 
-use super::scenario::Scenario;
+use crate::model::Model;
 use crate::schedule::scheduler::{output_rows, SchedulerModel};
 use crate::schedule::Schedule;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::VecDeque;
+
+/// Random Bernoulli loss of delivered packets.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RandomLoss {
+    /// Loss probability of every sensor packet.
+    pub probability: f64,
+    /// Seed.
+    pub seed: u64,
+}
 
 /// Counts of what the network did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
@@ -49,16 +58,16 @@ impl Network {
         Network { scheduler, rows, history: VecDeque::new(), loss_probability, rng, stats: NetworkStats::default() }
     }
 
-    /// The network of a scenario: its schedule and scheduler model, the random loss on
-    /// every sub-system and its seed.
-    pub fn for_scenario(s: &Scenario) -> Self {
-        let m: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
+    /// The network to the MCU of `model`: its schedule and scheduler model, the random
+    /// `loss` on every sub-system and its seed.
+    pub fn to_mcu(model: &Model, loss: &RandomLoss) -> Self {
+        let m: Vec<usize> = model.plant.subsystems().iter().map(|x| x.m()).collect();
         Network::new(
-            &s.model.schedule,
-            s.model.scheduler.clone(),
+            &model.schedule,
+            model.scheduler.clone(),
             &m,
-            vec![s.random_loss.probability; m.len()],
-            ChaCha8Rng::seed_from_u64(s.random_loss.seed),
+            vec![loss.probability; m.len()],
+            ChaCha8Rng::seed_from_u64(loss.seed),
         )
     }
 

@@ -47,11 +47,13 @@ impl Control {
     fn of_scenario(s: &Scenario) -> Self {
         match &s.estimator {
             Estimator::Krein(e) => {
-                Control::Centralized { network: Box::new(Network::for_scenario(s)), mcu: Box::new(Mcu::new(s, e)) }
+                let (network, mcu) = (Network::to_mcu(&s.model, &s.random_loss), Mcu::new(s.plant(), e, s.controller));
+                Control::Centralized { network: Box::new(network), mcu: Box::new(mcu) }
             }
             // The loader took the gains from the scenario's own design, so they fit it.
             Estimator::Observer(o) => Control::Decentralized {
-                stations: Station::all(s, o).expect("a loaded scenario's gains fit its design"),
+                stations: Station::all(s.plant(), o, (s.controller, &s.random_loss))
+                    .expect("a loaded scenario's gains fit its design"),
                 pump_tanks: s.tanks.network.pumps.iter().map(|p| p.tank).collect(),
             },
         }
@@ -140,7 +142,7 @@ pub fn simulate_into(s: &Scenario, mut trace: Trace, mut progress: impl FnMut(u6
     let sched = &s.model.schedule;
     let theta = sched.theta();
     let mut control = Control::of_scenario(s);
-    let mut tanks = Tank::all(s);
+    let mut tanks = Tank::all(s.plant(), s.plant_kind, &s.noise, &s.faults);
     let u0 = s.initial_command();
     let mut pumps: Vec<Pump> =
         s.tanks.network.pumps.iter().zip(u0).map(|(p, &u)| Pump::new(p.tank, u, &s.faults)).collect();

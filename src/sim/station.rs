@@ -24,15 +24,35 @@
 //! gains stay those of the design.
 
 use super::controller::Pi;
+use super::controller::PiSettings;
+use super::loop_plant::LoopPlant;
+use super::network::RandomLoss;
 use super::network::{Network, NetworkStats};
 use super::relinearise::Relineariser;
-use super::scenario::{ObserverConfig, Scenario};
 use crate::estimate::design::{DesignError, FaultBufferModel, Gains, Residuals};
+use crate::estimate::design_scenario::{DesignScenario, ObserverGains};
 use crate::estimate::observer::{Broadcast, StationObserver};
 use crate::schedule::scheduler::Delivered;
 use nalgebra::DVector;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+
+/// Settings of the decentralized observer.
+#[derive(Debug, Clone)]
+pub struct ObserverConfig {
+    /// The design section of the scenario file (error model, residual structure, method).
+    pub design: DesignScenario,
+    /// The gains the method gave, with their exact check.
+    pub gains: ObserverGains,
+    /// Where the gains come from: the design's method (`reformulated`, `literal`,
+    /// `printed`), or `printed` when the command line asked for the thesis's gains.
+    pub method: &'static str,
+    /// Levels of the initial estimate (m, per tank); `None`: the run's initial levels.
+    pub initial_levels: Option<Vec<f64>>,
+    /// `δ` (m): each CS re-linearises its observer's model at its estimated levels when
+    /// they have moved more than `δ` ([`crate::sim::station`]); `None`: one model.
+    pub relinearise: Option<f64>,
+}
 
 /// What one [`Station::update`] produces.
 #[derive(Debug, Clone, PartialEq)]
@@ -108,7 +128,8 @@ impl StationRelinearisation {
 }
 
 impl Station {
-    /// CS `i` of a scenario whose estimator is `o`. The initial estimate is the lifted
+    /// CS `i` of plant `p` running observer `o`, with a PI loop of settings `controller` if
+    /// its tank has a pump and the random `loss` on its link. The initial estimate is the lifted
     /// state of the initial levels (or the observer's `initial_levels`); the samples of the
     /// previous period read the same levels, so their residuals start at zero.
     ///
@@ -118,10 +139,15 @@ impl Station {
     ///
     /// # Panics
     /// If `i` is not a sub-system of the plant.
-    pub fn new(s: &Scenario, o: &ObserverConfig, i: usize) -> Result<Self, DesignError> {
-        let x_lin = &s.tanks.x_lin;
-        let levels = o.initial_levels.as_ref().unwrap_or(&s.initial_levels);
-        let layout = &s.model.lifted.layout[0];
+    pub fn new(
+        p: LoopPlant<'_>,
+        o: &ObserverConfig,
+        (controller, loss): (PiSettings, &RandomLoss),
+        i: usize,
+    ) -> Result<Self, DesignError> {
+        let x_lin = &p.tanks.x_lin;
+        let levels = o.initial_levels.as_deref().unwrap_or(p.initial_levels);
+        let layout = &p.model.lifted.layout[0];
         let x0 = DVector::from_iterator(layout.len(), layout.iter().map(|e| levels[e.subsystem] - x_lin[e.subsystem]));
         let fault = &o.design.model;
         let f0 = DVector::zeros(fault.af[0].ncols());
@@ -130,36 +156,36 @@ impl Station {
             .filter(|e| e.subsystem == i && e.previous_period)
             .map(|_| DVector::from_element(1, levels[i] - x_lin[i]))
             .collect();
-        let observer = StationObserver::new(&s.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)?;
-        let plant = &s.model.plant;
+        let observer = StationObserver::new(p.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)?;
+        let plant = &p.model.plant;
         let channels = plant.offsets(|x| x.s());
-        let scales = s.tanks.fault_scales[channels[i]..channels[i + 1]].to_vec();
+        let scales = p.tanks.fault_scales[channels[i]..channels[i + 1]].to_vec();
         let q = plant.offsets(|x| x.q());
-        let pump = s.tanks.network.pump_of(i);
+        let pump = p.tanks.network.pump_of(i);
         let m: Vec<usize> = plant.subsystems().iter().map(|x| x.m()).collect();
-        let mut p = vec![0.0; m.len()];
-        p[i] = s.random_loss.probability;
-        let mut rng = ChaCha8Rng::seed_from_u64(s.random_loss.seed);
+        let mut probability = vec![0.0; m.len()];
+        probability[i] = loss.probability;
+        let mut rng = ChaCha8Rng::seed_from_u64(loss.seed);
         rng.set_stream(i as u64 + 1);
-        let sched = &s.model.schedule;
+        let sched = &p.model.schedule;
         Ok(Station {
             i,
-            network: Network::new(sched, s.model.scheduler.clone(), &m, p, rng),
+            network: Network::new(sched, p.model.scheduler.clone(), &m, probability, rng),
             units: (0..sched.theta())
-                .map(|j| (sched.units[j].subsystems_updated.clone(), s.model.scheduler.delivered[j].clone()))
+                .map(|j| (sched.units[j].subsystems_updated.clone(), p.model.scheduler.delivered[j].clone()))
                 .collect(),
             observer,
             scales,
             x_lin: x_lin[i],
             u: DVector::zeros(q[plant.len()]),
-            pump: pump.map(|p| (q[i], s.tanks.u_lin[p])),
-            pi: pump.map(|p| Pi::of_scenario(s).swap_remove(p)),
-            in_force: pump.map(|p| s.initial_command()[p]),
+            pump: pump.map(|k| (q[i], p.tanks.u_lin[k])),
+            pi: pump.map(|k| Pi::loops(controller, p).swap_remove(k)),
+            in_force: pump.map(|k| p.initial_command()[k]),
             pending: None,
-            last_measured: pump.map_or(levels[i], |p| s.tanks.setpoints[p]),
-            relinearisation: o.relinearise.zip(s.three_tank.as_ref()).map(|(t, params)| {
+            last_measured: pump.map_or(levels[i], |k| p.tanks.setpoints[k]),
+            relinearisation: o.relinearise.zip(p.three_tank).map(|(t, params)| {
                 Box::new(StationRelinearisation {
-                    rule: Relineariser::new(params, &s.model, t),
+                    rule: Relineariser::new(params, p.model, t),
                     x_lin: x_lin.clone(),
                     known: levels.iter().zip(x_lin).map(|(l, x)| l - x).collect(),
                     residuals: fault.residuals,
@@ -169,12 +195,16 @@ impl Station {
         })
     }
 
-    /// The CSs of a scenario, one per tank.
+    /// The CSs of plant `p`, one per tank ([`Station::new`]).
     ///
     /// # Errors
     /// As [`Station::new`].
-    pub fn all(s: &Scenario, o: &ObserverConfig) -> Result<Vec<Station>, DesignError> {
-        (0..s.model.plant.len()).map(|i| Station::new(s, o, i)).collect()
+    pub fn all(
+        p: LoopPlant<'_>,
+        o: &ObserverConfig,
+        (controller, loss): (PiSettings, &RandomLoss),
+    ) -> Result<Vec<Station>, DesignError> {
+        (0..p.model.plant.len()).map(|i| Station::new(p, o, (controller, loss), i)).collect()
     }
 
     /// Whether the CS samples at the current unit.

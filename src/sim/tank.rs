@@ -12,13 +12,25 @@
 //! error from everything else.
 
 use super::faults::{Fault, FaultTarget};
-use super::scenario::{Noise, Scenario};
+use super::loop_plant::LoopPlant;
 use crate::plant::tanks::TankNetwork;
 use crate::plant::CoupledPlant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use std::sync::Arc;
+
+/// Noise levels and seed.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Noise {
+    /// Seed of the generator.
+    pub seed: u64,
+    /// Process noise: random-walk intensity of each level (m/sqrt(s)); each slot adds
+    /// `process_std sqrt(T_slot) N(0,1)`.
+    pub process_std: f64,
+    /// Measurement noise std (m), added to every sample.
+    pub measurement_std: f64,
+}
 
 /// Which physics the tanks run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -118,21 +130,26 @@ impl Tank {
         }
     }
 
-    /// Tank `i` of a scenario at its initial level.
-    pub fn of_scenario(i: usize, s: &Scenario) -> Self {
-        let network = Arc::new(s.tanks.network.clone());
-        Tank::of_network(i, s, &network)
+    /// Tank `i` of plant `p` at its initial level, with `kind` physics, `noise` and the
+    /// faults of its sensor among `faults`.
+    pub fn of_plant(i: usize, p: LoopPlant<'_>, kind: PlantKind, noise: &Noise, faults: &[Fault]) -> Self {
+        Tank::of_network(i, p, &Arc::new(p.tanks.network.clone()), (kind, noise, faults))
     }
 
-    fn of_network(i: usize, s: &Scenario, network: &Arc<TankNetwork>) -> Self {
-        let linear = (s.plant_kind, &s.model.plant, &s.tanks.x_lin[..], &s.tanks.u_lin[..]);
-        Tank::new(i, network, linear, s.initial_levels[i], &s.noise, &s.faults, s.model.schedule.t_slot)
+    fn of_network(
+        i: usize,
+        p: LoopPlant<'_>,
+        network: &Arc<TankNetwork>,
+        (kind, noise, faults): (PlantKind, &Noise, &[Fault]),
+    ) -> Self {
+        let linear = (kind, &p.model.plant, &p.tanks.x_lin[..], &p.tanks.u_lin[..]);
+        Tank::new(i, network, linear, p.initial_levels[i], noise, faults, p.model.schedule.t_slot)
     }
 
-    /// The tanks of a scenario at their initial levels.
-    pub fn all(s: &Scenario) -> Vec<Tank> {
-        let network = Arc::new(s.tanks.network.clone());
-        (0..s.tanks.tanks()).map(|i| Tank::of_network(i, s, &network)).collect()
+    /// Every tank of plant `p` at its initial level ([`Tank::of_plant`]).
+    pub fn all(p: LoopPlant<'_>, kind: PlantKind, noise: &Noise, faults: &[Fault]) -> Vec<Tank> {
+        let network = Arc::new(p.tanks.network.clone());
+        (0..p.tanks.tanks()).map(|i| Tank::of_network(i, p, &network, (kind, noise, faults))).collect()
     }
 
     /// The sensor's reading in period `k`: level + measurement noise + sensor fault (m).

@@ -8,6 +8,7 @@
 
 use super::scenario::Scenario;
 use crate::estimate::krein::Violation;
+use crate::plant::FaultEntry;
 use crate::sim::network::NetworkStats;
 use std::cell::RefCell;
 use std::fs::File;
@@ -106,6 +107,8 @@ impl Spill {
 pub struct Trace {
     /// Estimator fault channels.
     pub channels: Vec<String>,
+    /// Where each channel enters the plant (its units: m for a sensor, m^3/s for a pump).
+    pub entries: Vec<FaultEntry>,
     /// Period length (s).
     pub t_period: f64,
     /// Steps that violated (4.26).
@@ -129,10 +132,11 @@ pub struct Trace {
 }
 
 impl Trace {
-    /// An empty trace of `channels`, rows in memory.
-    pub fn new(channels: Vec<String>, t_period: f64) -> Self {
+    /// An empty trace of `channels` entering the plant at `entries`, rows in memory.
+    pub fn new(channels: Vec<String>, entries: Vec<FaultEntry>, t_period: f64) -> Self {
         Trace {
             channels,
+            entries,
             t_period,
             violations: 0,
             first_violation: None,
@@ -149,7 +153,9 @@ impl Trace {
 
     /// An empty trace of scenario `s`'s estimator channels, rows in memory.
     pub fn of(s: &Scenario) -> Self {
-        Trace { max_gamma_used: s.gamma(), ..Trace::new(s.model.plant.fault_channels(), s.model.schedule.t_period) }
+        let plant = &s.model.plant;
+        let empty = Trace::new(plant.fault_channels(), plant.fault_entries(), s.model.schedule.t_period);
+        Trace { max_gamma_used: s.gamma(), ..empty }
     }
 
     /// As [`Trace::of`], with the rows in an unlinked spill file in `dir` (the run's
@@ -330,7 +336,7 @@ mod tests {
     fn spilled_rows_come_back_bit_for_bit() {
         let dir = tempfile::tempdir().unwrap();
         let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/scenarios/demo.yaml");
-        let s = crate::sim::scenario::load_scenario(&file, Default::default()).unwrap();
+        let s = crate::params::load_scenario(&file, Default::default()).unwrap();
         let mut trace = Trace::spilled(&s, dir.path()).unwrap();
         let n = 3000; // 97-byte records: several 64 KiB blocks
         for i in 0..n {
@@ -353,7 +359,7 @@ mod tests {
     fn rows_pushed_between_reads_are_read() {
         let dir = tempfile::tempdir().unwrap();
         let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/scenarios/demo.yaml");
-        let s = crate::sim::scenario::load_scenario(&file, Default::default()).unwrap();
+        let s = crate::params::load_scenario(&file, Default::default()).unwrap();
         let mut trace = Trace::spilled(&s, dir.path()).unwrap();
         trace.push(row(0));
         assert_eq!(trace.rows().count(), 1);

@@ -7,9 +7,9 @@
 //! plant and schedule files wherever the repository is.
 
 use std::path::{Path, PathBuf};
+use wncs::params::load_faults;
 use wncs::params::load_plant;
-use wncs::sim::injection::load_faults;
-use wncs::sim::scenario::load_scenario;
+use wncs::params::load_scenario;
 use wncs_nodes::launch::{Launch, Overrides};
 
 /// What is fuzzed.

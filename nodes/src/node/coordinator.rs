@@ -18,7 +18,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
     let sched = &s.model.schedule;
-    let mut network = Network::for_scenario(s);
+    let mut network = Network::to_mcu(&s.model, &s.random_loss);
     let mut levels: Vec<In<Measurement>> = Vec::new();
     for i in 0..s.model.plant.len() {
         levels.push(ctx.subscribe(&topic::level(i))?);

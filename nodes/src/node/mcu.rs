@@ -38,7 +38,7 @@ impl McuUnit {
             );
         };
         Ok(McuUnit {
-            mcu: Mcu::new(s, e),
+            mcu: Mcu::new(s.plant(), e, s.controller),
             estimator: e.kind.name().to_string(),
             channels: s.model.plant.fault_channels(),
             rows: s.model.scheduler.delivered.iter().map(Vec::len).collect(),

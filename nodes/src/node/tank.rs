@@ -30,7 +30,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
     let sched = &s.model.schedule;
-    let mut tank = Tank::of_scenario(i, s);
+    let mut tank = Tank::of_plant(i, s.plant(), s.plant_kind, &s.noise, &s.faults);
     let level: Out<Measurement> = ctx.publish(&topic::level(i))?;
     let coupling: Out<Measurement> = ctx.publish(&topic::coupling(i))?;
     let mut neighbours: Vec<(usize, In<Measurement>)> = Vec::new();

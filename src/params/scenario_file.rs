@@ -1,0 +1,413 @@
+//! Scenario files (`params/scenarios/*.yaml`): the `scenario:` section of one closed-loop
+//! run ([`crate::sim::scenario::Scenario`]). Paths inside a scenario are relative to the
+//! scenario file; an `observer` scenario takes its gains from the `design:` section of the
+//! same file ([`super::load_design_scenario`]).
+
+use super::limits::{self, Range};
+use super::{load_design_scenario, load_model, read_yaml, InputError, PlantDescription};
+use crate::estimate::krein::Horizon;
+use crate::estimate::krein_augmented::FaultModel;
+use crate::estimate::EstimatorKind;
+use crate::sim::controller::{IntegralForm, PiSettings};
+use crate::sim::faults::{Fault, FaultTarget, Shape};
+use crate::sim::mcu::EstimatorConfig;
+use crate::sim::network::RandomLoss;
+use crate::sim::scenario::{Estimator, Overrides, Scenario};
+use crate::sim::station::ObserverConfig;
+use crate::sim::tank::{Noise, PlantKind};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    scenario: Spec,
+    /// The observer's design (read by [`load_design_scenario`]).
+    #[serde(default, rename = "design")]
+    _design: Option<serde::de::IgnoredAny>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Spec {
+    #[serde(default)]
+    name: Option<String>,
+    plant: PathBuf,
+    #[serde(default)]
+    schedule: Option<PathBuf>,
+    periods: u64,
+    #[serde(default)]
+    plant_model: PlantModel,
+    #[serde(default)]
+    initial_levels: Option<Vec<f64>>,
+    #[serde(default)]
+    warmup_s: f64,
+    #[serde(default)]
+    controller: Option<ControllerSpec>,
+    /// Which of the two estimator blocks runs.
+    estimator: EstimatorKind,
+    #[serde(default)]
+    krein: Option<EstimatorSpec>,
+    #[serde(default)]
+    krein_augmented: Option<EstimatorSpec>,
+    #[serde(default)]
+    observer: Option<ObserverSpec>,
+    #[serde(default)]
+    estimator_initial_levels: Option<Vec<f64>>,
+    #[serde(default)]
+    noise: Option<NoiseSpec>,
+    #[serde(default)]
+    random_loss: Option<LossSpec>,
+    #[serde(default)]
+    faults: Vec<FaultSpec>,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum PlantModel {
+    #[default]
+    Nonlinear,
+    Linear,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ControllerSpec {
+    kp: f64,
+    ki: f64,
+    #[serde(default)]
+    integral: Integral,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum Integral {
+    #[default]
+    PerSecond,
+    PerUpdate,
+}
+
+#[derive(Deserialize, Default, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum HorizonSpec {
+    #[default]
+    Continuous,
+    ResetPerPeriod,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+#[derive(Deserialize, Clone)]
+#[serde(deny_unknown_fields)]
+struct EstimatorSpec {
+    gamma: f64,
+    #[serde(default)]
+    horizon: HorizonSpec,
+    #[serde(default = "one")]
+    pi0: f64,
+    #[serde(default = "one")]
+    pi0_fault: f64,
+    #[serde(default)]
+    fault_weight: Option<f64>,
+    #[serde(default = "one")]
+    fault_leak: f64,
+    #[serde(default = "one")]
+    process_weight: f64,
+    #[serde(default = "one")]
+    measurement_weight: f64,
+    #[serde(default)]
+    relinearise: Option<f64>,
+}
+
+/// `scenario.observer`: settings of the decentralized observer beyond its design.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct ObserverSpec {
+    #[serde(default)]
+    relinearise: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NoiseSpec {
+    #[serde(default)]
+    seed: u64,
+    #[serde(default)]
+    process_std: f64,
+    #[serde(default)]
+    measurement_std: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LossSpec {
+    probability: f64,
+    #[serde(default)]
+    seed: u64,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum ShapeSpec {
+    Step,
+    Ramp,
+    Intermittent,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultSpec {
+    channel: String,
+    #[serde(default = "step")]
+    shape: ShapeSpec,
+    value: f64,
+    start_period: u64,
+    end_period: u64,
+    #[serde(default)]
+    on_periods: Option<u64>,
+    #[serde(default)]
+    off_periods: Option<u64>,
+}
+
+fn step() -> ShapeSpec {
+    ShapeSpec::Step
+}
+
+fn check(path: &Path, field: &str, ok: bool, message: &str) -> Result<(), InputError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(InputError::new(path, field, message))
+    }
+}
+
+/// The centralized estimator of block `scenario.<kind>`.
+fn centralized(
+    path: &Path,
+    kind: EstimatorKind,
+    e: Option<&EstimatorSpec>,
+    initial_levels: Option<Vec<f64>>,
+) -> Result<EstimatorConfig, InputError> {
+    let block = kind.name();
+    let e = e.ok_or_else(|| {
+        InputError::new(path, format!("scenario.{block}"), "missing: the settings of the chosen estimator")
+    })?;
+    let field = |name: &str| format!("scenario.{block}.{name}");
+    limits::GAMMA.check(path, &field("gamma"), e.gamma)?;
+    limits::PI0.check(path, &field("pi0"), e.pi0)?;
+    limits::PI0.check(path, &field("pi0_fault"), e.pi0_fault)?;
+    limits::FAULT_LEAK.check(path, &field("fault_leak"), e.fault_leak)?;
+    let weight =
+        limits::WEIGHT.check(path, &field("fault_weight"), e.fault_weight.unwrap_or(FaultModel::default().weight))?;
+    limits::WEIGHT.check(path, &field("process_weight"), e.process_weight)?;
+    limits::WEIGHT.check(path, &field("measurement_weight"), e.measurement_weight)?;
+    if let Some(t) = e.relinearise {
+        limits::RELINEARISE.check(path, &field("relinearise"), t)?;
+    }
+    Ok(EstimatorConfig {
+        kind,
+        gamma: e.gamma,
+        horizon: match e.horizon {
+            HorizonSpec::Continuous => Horizon::Continuous,
+            HorizonSpec::ResetPerPeriod => Horizon::ResetPerPeriod,
+        },
+        pi0: e.pi0,
+        pi0_fault: e.pi0_fault,
+        fault: FaultModel { weight, leak: e.fault_leak },
+        initial_levels,
+        process_weight: e.process_weight,
+        measurement_weight: e.measurement_weight,
+        relinearise: e.relinearise,
+    })
+}
+
+/// The observer of the file's `design:` section, on the scenario's plant and schedule.
+fn observer(
+    path: &Path,
+    (plant_file, schedule_file): (&Path, Option<&Path>),
+    printed_gains: bool,
+    initial_levels: Option<Vec<f64>>,
+    spec: Option<&ObserverSpec>,
+) -> Result<ObserverConfig, InputError> {
+    let relinearise = spec.and_then(|o| o.relinearise);
+    if let Some(t) = relinearise {
+        limits::RELINEARISE.check(path, "scenario.observer.relinearise", t)?;
+    }
+    let design = load_design_scenario(path)?;
+    let same = |a: &Path, b: &Path| a == b || a.canonicalize().ok().is_some_and(|a| b.canonicalize().ok() == Some(a));
+    let same_schedule = match (schedule_file, design.schedule_file.as_deref()) {
+        (Some(a), Some(b)) => same(a, b),
+        (a, b) => a.is_none() && b.is_none(),
+    };
+    if !same(plant_file, &design.plant_file) || !same_schedule {
+        return Err(InputError::new(
+            path,
+            "scenario.plant",
+            "the observer runs the design's model: `scenario.plant` and `scenario.schedule` must name the files of \
+             `design.plant` and `design.schedule`",
+        ));
+    }
+    let gains = if printed_gains { design.printed_gains() } else { design.gains() }
+        .map_err(|e| InputError::new(path, "design", format!("no observer gains: {e}")))?;
+    let method = if printed_gains { "printed" } else { design.method.name() };
+    Ok(ObserverConfig { design, gains, method, initial_levels, relinearise })
+}
+
+/// Loads a scenario and builds its models; `overrides` are the command line's choices.
+/// An `observer` scenario solves its design here (seconds for the reformulated LMIs).
+///
+/// # Errors
+/// An [`InputError`] naming the scenario file (or the plant/schedule file it refers to)
+/// and the field, for every invalid entry, a chosen estimator without its block, or an
+/// observer design without gains.
+pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, InputError> {
+    let spec: File = read_yaml(path)?;
+    let s = spec.scenario;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let plant_file = dir.join(&s.plant);
+    let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
+    let (description, model) = load_model(&plant_file, schedule_file.as_deref())?;
+    let (tanks, three_tank) = match &description {
+        PlantDescription::ThreeTank(p) => (p.tank_plant(), Some(p.clone())),
+        PlantDescription::TankChain(c) => (c.tank_plant(), None),
+        PlantDescription::CoupledLti(_) => {
+            return Err(InputError::new(
+                path,
+                "scenario.plant",
+                "the simulator runs tanks (`kind: three_tank` or `kind: tank_chain`), not a `coupled_lti` plant",
+            ))
+        }
+    };
+    limits::check_periods(path, "scenario.periods", s.periods, model.schedule.slots_per_period())?;
+    let kind = overrides.estimator.unwrap_or(s.estimator);
+    let estimator = match kind {
+        EstimatorKind::Krein => {
+            Estimator::Krein(centralized(path, kind, s.krein.as_ref(), s.estimator_initial_levels.clone())?)
+        }
+        EstimatorKind::KreinAugmented => {
+            Estimator::Krein(centralized(path, kind, s.krein_augmented.as_ref(), s.estimator_initial_levels.clone())?)
+        }
+        EstimatorKind::Observer => Estimator::Observer(Box::new(observer(
+            path,
+            (&plant_file, schedule_file.as_deref()),
+            overrides.printed_gains,
+            s.estimator_initial_levels.clone(),
+            s.observer.as_ref(),
+        )?)),
+    };
+    let relinearise = match &estimator {
+        Estimator::Krein(e) => e.relinearise.map(|_| format!("scenario.{}.relinearise", e.kind.name())),
+        Estimator::Observer(o) => o.relinearise.map(|_| "scenario.observer.relinearise".to_string()),
+    };
+    if let (Some(field), None) = (relinearise, &three_tank) {
+        return Err(InputError::new(path, field, "re-linearisation is implemented for the three-tank only"));
+    }
+    let initial_levels = s.initial_levels.unwrap_or_else(|| tanks.rest_levels.clone());
+    for (field, levels) in [
+        ("scenario.initial_levels", Some(&initial_levels)),
+        ("scenario.estimator_initial_levels", s.estimator_initial_levels.as_ref()),
+    ] {
+        if let Some(l) = levels {
+            let n = tanks.tanks();
+            check(path, field, l.len() == n, &format!("needs {n} levels, one per tank; got {}", l.len()))?;
+            limits::LEVEL.check_all(path, field, l)?;
+        }
+    }
+    let noise = s.noise.map_or(Noise { seed: 0, process_std: 0.0, measurement_std: 0.0 }, |n| Noise {
+        seed: n.seed,
+        process_std: n.process_std,
+        measurement_std: n.measurement_std,
+    });
+    limits::PROCESS_STD.check(path, "scenario.noise.process_std", noise.process_std)?;
+    limits::MEASUREMENT_STD.check(path, "scenario.noise.measurement_std", noise.measurement_std)?;
+    let random_loss = s
+        .random_loss
+        .map_or(RandomLoss { probability: 0.0, seed: 0 }, |l| RandomLoss { probability: l.probability, seed: l.seed });
+    limits::LOSS_PROBABILITY.check(path, "scenario.random_loss.probability", random_loss.probability)?;
+    let mut faults = Vec::with_capacity(s.faults.len());
+    for (k, f) in s.faults.iter().enumerate() {
+        let field = |name: &str| format!("scenario.faults[{k}].{name}");
+        let target = FaultTarget::parse(&f.channel, &tanks.network).ok_or_else(|| {
+            let pumped: Vec<String> = tanks.network.pumps.iter().map(|p| format!("tank{}", p.tank + 1)).collect();
+            InputError::new(
+                path,
+                field("channel"),
+                format!(
+                    "unknown channel `{}`; use tank1..{}.sensor or {}.actuator (the tanks with a pump)",
+                    f.channel,
+                    tanks.tanks(),
+                    pumped.join("|")
+                ),
+            )
+        })?;
+        check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
+        check(
+            path,
+            &field("end_period"),
+            f.end_period < s.periods,
+            &format!("the window must end inside the run of {} periods (end_period <= {})", s.periods, s.periods - 1),
+        )?;
+        let values = match target {
+            FaultTarget::Sensor(_) => limits::SENSOR_FAULT,
+            FaultTarget::Actuator(_) => limits::ACTUATOR_FAULT,
+        };
+        values.check(path, &field("value"), f.value)?;
+        let shape = match f.shape {
+            ShapeSpec::Step => Shape::Step,
+            ShapeSpec::Ramp => Shape::Ramp,
+            ShapeSpec::Intermittent => {
+                let periods = |name: &str, v: Option<u64>| match v {
+                    None => Err(InputError::new(path, field(name), "needed for `intermittent`")),
+                    Some(0) => Err(InputError::new(path, field(name), "must be at least 1 period")),
+                    Some(n) => Ok(n),
+                };
+                Shape::Intermittent {
+                    on: periods("on_periods", f.on_periods)?,
+                    off: periods("off_periods", f.off_periods)?,
+                }
+            }
+        };
+        faults.push(Fault {
+            channel: f.channel.clone(),
+            target,
+            shape,
+            value: f.value,
+            start: f.start_period,
+            end: f.end_period,
+        });
+    }
+    let controller = match s.controller {
+        None => PiSettings::default(),
+        Some(c) => PiSettings {
+            kp: limits::PI_GAIN.check(path, "scenario.controller.kp", c.kp)?,
+            ki: limits::PI_GAIN.check(path, "scenario.controller.ki", c.ki)?,
+            integral: match c.integral {
+                Integral::PerSecond => IntegralForm::PerSecond,
+                Integral::PerUpdate => IntegralForm::PerUpdate,
+            },
+        },
+    };
+    let duration = s.periods as f64 * model.schedule.t_period;
+    let warmup = Range::below(0.0, duration, "s (the run's length)").check(path, "scenario.warmup_s", s.warmup_s)?;
+    Ok(Scenario {
+        name: s.name.unwrap_or_else(|| path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
+        file: path.to_path_buf(),
+        tanks,
+        three_tank,
+        model,
+        periods: s.periods,
+        plant_kind: match s.plant_model {
+            PlantModel::Nonlinear => PlantKind::Nonlinear,
+            PlantModel::Linear => PlantKind::Linear,
+        },
+        initial_levels,
+        controller,
+        estimator,
+        noise,
+        random_loss,
+        faults,
+        warmup,
+    })
+}
