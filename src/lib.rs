@@ -9,9 +9,14 @@
 //! * [`periodic`]: the lifted linear-periodic model (3.10)-(3.16) and the integrated
 //!   plant-scheduler model (3.26);
 //! * [`model`]: the whole chain of Chapter 3 from a plant and TDMA settings;
-//! * [`params`]: the YAML files under `params/`, with errors naming file and field;
-//! * [`estimate`]: estimator design; so far [`estimate::lmi`], LMIs solved with clarabel;
-//! * [`report`]: the JSON documents of the CLI.
+//! * [`params`]: every file the tools read (plants, schedules, scenarios, designs, fault
+//!   files), with errors naming file and field and the accepted range;
+//! * [`estimate`]: the estimators: the Krein-space filter of Chapter 4 ([`estimate::krein`],
+//!   [`estimate::krein_augmented`]), the LMIs of Chapter 5 ([`estimate::lmi`],
+//!   [`estimate::design`]), the decentralized observer and the exact l2 gain
+//!   ([`estimate::periodic_norm`]);
+//! * [`sim`]: the closed-loop co-simulation of the components the node suite runs;
+//! * [`report`]: the JSON documents, the trace CSV and the plots of the CLI.
 //!
 //! Units are SI, time in seconds. Units `j` are numbered from 0 as in Section 3.3.
 #![warn(missing_docs)]
@@ -40,8 +45,7 @@ extern "C" {
 /// first), unless the user chose its threads (`OPENBLAS_NUM_THREADS` or `OMP_NUM_THREADS`
 /// set). Clarabel hands BLAS and LAPACK the dense blocks of the decomposed PSD cones, 14 x 14
 /// and smaller in the three-tank designs: too small to share, so OpenBLAS's other threads
-/// only spin and wake. On two cores one thread makes the Theorem 2 designs 15-20 % faster
-/// (BENCHMARKS.md, issue 8).
+/// only spin and wake (the measured difference: BENCHMARKS.md).
 pub(crate) fn one_blas_thread() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {

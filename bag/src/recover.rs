@@ -582,25 +582,13 @@ fn rewrite(path: &Path, contents: &McapContents, info: &BagInfo) -> Result<(u64,
     Ok((written, dropped))
 }
 
-/// Salvages a bag directory with MCAP storage; see the module docs. A healthy bag is left
-/// untouched ([`RecoverStatus::Healthy`]).
+/// The MCAP files of bag `dir`: those its metadata lists (`existing`), or every storage
+/// file of the directory when the metadata is missing or unreadable.
 ///
 /// # Errors
-/// [`BagError::NotFound`] for a missing directory, [`BagError::Unsupported`] for a file or a
-/// sqlite3 bag (sqlite3 is transactional: nothing to salvage), [`BagError::Corrupt`] naming a
-/// file that is not MCAP at all, [`BagError::Io`]/[`BagError::Mcap`] when rewriting fails.
-pub fn recover(dir: &Path) -> Result<RecoverReport, BagError> {
-    if !dir.exists() {
-        return Err(BagError::NotFound(dir.to_path_buf()));
-    }
-    if !dir.is_dir() {
-        return Err(BagError::Unsupported {
-            path: dir.into(),
-            what: "recover of a single file (give the bag directory)".into(),
-        });
-    }
-    let existing = metadata::read_metadata(dir).ok();
-    let paths: Vec<PathBuf> = match &existing {
+/// As [`recover`]: another storage, no file, or a sqlite3 file.
+fn mcap_files(dir: &Path, existing: Option<&BagInfo>) -> Result<Vec<PathBuf>, BagError> {
+    let paths: Vec<PathBuf> = match existing {
         Some(m) if m.storage_identifier != "mcap" => {
             return Err(BagError::Unsupported {
                 path: dir.into(),
@@ -619,27 +607,54 @@ pub fn recover(dir: &Path) -> Result<RecoverReport, BagError> {
             what: "recover of sqlite3 storage (transactional)".into(),
         });
     }
+    Ok(paths)
+}
 
-    // Scan everything first: the rewritten files carry the whole bag's metadata record.
-    let mut scanned = Vec::new();
-    for path in &paths {
-        let buf = std::fs::read(path).map_err(|e| BagError::io(path, "read", e))?;
-        match read_mcap_bytes(path, &buf) {
-            Ok(contents) => scanned.push((path.clone(), contents, None)),
-            Err(strict) => {
-                let mut s = salvage(path, &buf)?;
-                if s.notes.is_empty() {
-                    // The data section is intact; the summary is what failed.
-                    s.notes.push(match strict {
-                        BagError::Corrupt { what, .. } => what,
-                        other => other.to_string(),
-                    });
-                }
-                let contents = std::mem::take(&mut s.contents);
-                scanned.push((path.clone(), contents, Some(s)));
+/// One file's contents: read strictly if it is intact, else salvaged (with the salvage's
+/// record of what was skipped).
+///
+/// # Errors
+/// An unreadable file, or one that is not MCAP at all.
+fn scan(path: &Path) -> Result<(PathBuf, McapContents, Option<Salvage>), BagError> {
+    let buf = std::fs::read(path).map_err(|e| BagError::io(path, "read", e))?;
+    match read_mcap_bytes(path, &buf) {
+        Ok(contents) => Ok((path.to_path_buf(), contents, None)),
+        Err(strict) => {
+            let mut s = salvage(path, &buf)?;
+            if s.notes.is_empty() {
+                // The data section is intact; the summary is what failed.
+                s.notes.push(match strict {
+                    BagError::Corrupt { what, .. } => what,
+                    other => other.to_string(),
+                });
             }
+            let contents = std::mem::take(&mut s.contents);
+            Ok((path.to_path_buf(), contents, Some(s)))
         }
     }
+}
+
+/// Salvages a bag directory with MCAP storage; see the module docs. A healthy bag is left
+/// untouched ([`RecoverStatus::Healthy`]).
+///
+/// # Errors
+/// [`BagError::NotFound`] for a missing directory, [`BagError::Unsupported`] for a file or a
+/// sqlite3 bag (sqlite3 is transactional: nothing to salvage), [`BagError::Corrupt`] naming a
+/// file that is not MCAP at all, [`BagError::Io`]/[`BagError::Mcap`] when rewriting fails.
+pub fn recover(dir: &Path) -> Result<RecoverReport, BagError> {
+    if !dir.exists() {
+        return Err(BagError::NotFound(dir.to_path_buf()));
+    }
+    if !dir.is_dir() {
+        return Err(BagError::Unsupported {
+            path: dir.into(),
+            what: "recover of a single file (give the bag directory)".into(),
+        });
+    }
+    let existing = metadata::read_metadata(dir).ok();
+    let paths = mcap_files(dir, existing.as_ref())?;
+    // Scan everything first: the rewritten files carry the whole bag's metadata record.
+    let scanned = paths.iter().map(|p| scan(p)).collect::<Result<Vec<_>, _>>()?;
     let all_intact = scanned.iter().all(|(_, _, d)| d.is_none());
 
     let mut topics: Vec<TopicInfo> = Vec::new();

@@ -29,7 +29,7 @@ scenario:
     process_weight: 1.0             # sigma_d, sigma_v: sizes of d and v the estimator assumes
     measurement_weight: 1.0         # (1, 1 as in the thesis)
     relinearise: null               # m, e.g. 0.005: re-linearise at the estimated levels when they
-                                    # move this far (README); null: one model, as the thesis
+                                    # move this far (docs/method.md); null: one model, as the thesis
   noise: {seed: 1, process_std: 0.0, measurement_std: 0.0}
   random_loss: {probability: 0.05, seed: 7}
   faults:                           # (6.1), periods inclusive

@@ -28,7 +28,7 @@ scenario:
     process_weight: 1.0             # sigma_d, sigma_v: sizes of d and v the estimator assumes
     measurement_weight: 1.0         # (1, 1 as in the thesis)
     relinearise: null               # m, e.g. 0.005: re-linearise at the estimated levels when they
-                                    # move this far (README); null: one model, as the thesis
+                                    # move this far (docs/method.md); null: one model, as the thesis
   noise: {seed: 1, process_std: 0.0, measurement_std: 0.0}
   faults:                           # (6.1), periods inclusive
     - {channel: tank1.sensor, value: 0.07, start_period: 8969, end_period: 13470}

@@ -30,7 +30,7 @@ scenario:
     process_weight: 1.0             # sigma_d, sigma_v: sizes of d and v the estimator assumes
     measurement_weight: 1.0         # (1, 1 as in the thesis)
     relinearise: 0.005              # m: re-linearise at the estimated levels when they move this
-                                    # far (README); null: one model, as the thesis
+                                    # far (docs/method.md); null: one model, as the thesis
   noise: {seed: 1, process_std: 1.0e-4, measurement_std: 5.0e-4}   # m/sqrt(s), m
   faults:                           # (6.1) with t' = 24 s + (t - 215.3 s) / 2, periods inclusive
     - {channel: tank1.sensor, value: 0.07, start_period: 1000, end_period: 3250}

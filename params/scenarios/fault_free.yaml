@@ -27,6 +27,6 @@ scenario:
     process_weight: 1.0             # sigma_d, sigma_v: sizes of d and v the estimator assumes
     measurement_weight: 1.0         # (1, 1 as in the thesis)
     relinearise: null               # m, e.g. 0.005: re-linearise at the estimated levels when they
-                                    # move this far (README); null: one model, as the thesis
+                                    # move this far (docs/method.md); null: one model, as the thesis
   noise: {seed: 1, process_std: 1.0e-4, measurement_std: 5.0e-4}   # m/sqrt(s), m
   faults: []                        # none: faults come from the fault injector

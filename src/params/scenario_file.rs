@@ -8,6 +8,7 @@ use super::{load_design_scenario, load_model, read_yaml, InputError, PlantDescri
 use crate::estimate::krein::Horizon;
 use crate::estimate::krein_augmented::FaultModel;
 use crate::estimate::EstimatorKind;
+use crate::plant::tanks::TankPlant;
 use crate::sim::controller::{IntegralForm, PiSettings};
 use crate::sim::faults::{Fault, FaultTarget, Shape};
 use crate::sim::mcu::EstimatorConfig;
@@ -255,6 +256,76 @@ fn observer(
     Ok(ObserverConfig { design, gains, method, initial_levels, relinearise })
 }
 
+/// The faults of `scenario.faults`, each on a channel of `tanks` with its window inside a
+/// run of `periods`, its value within the range of its kind and its shape complete.
+fn faults(path: &Path, specs: &[FaultSpec], periods: u64, tanks: &TankPlant) -> Result<Vec<Fault>, InputError> {
+    let mut faults = Vec::with_capacity(specs.len());
+    for (k, f) in specs.iter().enumerate() {
+        let field = |name: &str| format!("scenario.faults[{k}].{name}");
+        let target = FaultTarget::parse(&f.channel, &tanks.network).ok_or_else(|| {
+            let pumped: Vec<String> = tanks.network.pumps.iter().map(|p| format!("tank{}", p.tank + 1)).collect();
+            InputError::new(
+                path,
+                field("channel"),
+                format!(
+                    "unknown channel `{}`; use tank1..{}.sensor or {}.actuator (the tanks with a pump)",
+                    f.channel,
+                    tanks.tanks(),
+                    pumped.join("|")
+                ),
+            )
+        })?;
+        check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
+        check(
+            path,
+            &field("end_period"),
+            f.end_period < periods,
+            &format!("the window must end inside the run of {} periods (end_period <= {})", periods, periods - 1),
+        )?;
+        let values = match target {
+            FaultTarget::Sensor(_) => limits::SENSOR_FAULT,
+            FaultTarget::Actuator(_) => limits::ACTUATOR_FAULT,
+        };
+        values.check(path, &field("value"), f.value)?;
+        let shape = match f.shape {
+            ShapeSpec::Step => Shape::Step,
+            ShapeSpec::Ramp => Shape::Ramp,
+            ShapeSpec::Intermittent => {
+                let periods = |name: &str, v: Option<u64>| match v {
+                    None => Err(InputError::new(path, field(name), "needed for `intermittent`")),
+                    Some(0) => Err(InputError::new(path, field(name), "must be at least 1 period")),
+                    Some(n) => Ok(n),
+                };
+                Shape::Intermittent {
+                    on: periods("on_periods", f.on_periods)?,
+                    off: periods("off_periods", f.off_periods)?,
+                }
+            }
+        };
+        faults.push(Fault {
+            channel: f.channel.clone(),
+            target,
+            shape,
+            value: f.value,
+            start: f.start_period,
+            end: f.end_period,
+        });
+    }
+    Ok(faults)
+}
+
+/// The PI settings of `scenario.controller`.
+fn controller(path: &Path, c: &ControllerSpec) -> Result<PiSettings, InputError> {
+    Ok(PiSettings {
+        kp: limits::PI_GAIN.check(path, "scenario.controller.kp", c.kp)?,
+        ki: limits::PI_GAIN.check(path, "scenario.controller.ki", c.ki)?,
+        integral: match c.integral {
+            Integral::PerSecond => IntegralForm::PerSecond,
+            Integral::PerUpdate => IntegralForm::PerUpdate,
+        },
+    })
+}
+
 /// Loads a scenario and builds its models; `overrides` are the command line's choices.
 /// An `observer` scenario solves its design here (seconds for the reformulated LMIs).
 ///
@@ -326,69 +397,8 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
         .random_loss
         .map_or(RandomLoss { probability: 0.0, seed: 0 }, |l| RandomLoss { probability: l.probability, seed: l.seed });
     limits::LOSS_PROBABILITY.check(path, "scenario.random_loss.probability", random_loss.probability)?;
-    let mut faults = Vec::with_capacity(s.faults.len());
-    for (k, f) in s.faults.iter().enumerate() {
-        let field = |name: &str| format!("scenario.faults[{k}].{name}");
-        let target = FaultTarget::parse(&f.channel, &tanks.network).ok_or_else(|| {
-            let pumped: Vec<String> = tanks.network.pumps.iter().map(|p| format!("tank{}", p.tank + 1)).collect();
-            InputError::new(
-                path,
-                field("channel"),
-                format!(
-                    "unknown channel `{}`; use tank1..{}.sensor or {}.actuator (the tanks with a pump)",
-                    f.channel,
-                    tanks.tanks(),
-                    pumped.join("|")
-                ),
-            )
-        })?;
-        check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
-        check(
-            path,
-            &field("end_period"),
-            f.end_period < s.periods,
-            &format!("the window must end inside the run of {} periods (end_period <= {})", s.periods, s.periods - 1),
-        )?;
-        let values = match target {
-            FaultTarget::Sensor(_) => limits::SENSOR_FAULT,
-            FaultTarget::Actuator(_) => limits::ACTUATOR_FAULT,
-        };
-        values.check(path, &field("value"), f.value)?;
-        let shape = match f.shape {
-            ShapeSpec::Step => Shape::Step,
-            ShapeSpec::Ramp => Shape::Ramp,
-            ShapeSpec::Intermittent => {
-                let periods = |name: &str, v: Option<u64>| match v {
-                    None => Err(InputError::new(path, field(name), "needed for `intermittent`")),
-                    Some(0) => Err(InputError::new(path, field(name), "must be at least 1 period")),
-                    Some(n) => Ok(n),
-                };
-                Shape::Intermittent {
-                    on: periods("on_periods", f.on_periods)?,
-                    off: periods("off_periods", f.off_periods)?,
-                }
-            }
-        };
-        faults.push(Fault {
-            channel: f.channel.clone(),
-            target,
-            shape,
-            value: f.value,
-            start: f.start_period,
-            end: f.end_period,
-        });
-    }
-    let controller = match s.controller {
-        None => PiSettings::default(),
-        Some(c) => PiSettings {
-            kp: limits::PI_GAIN.check(path, "scenario.controller.kp", c.kp)?,
-            ki: limits::PI_GAIN.check(path, "scenario.controller.ki", c.ki)?,
-            integral: match c.integral {
-                Integral::PerSecond => IntegralForm::PerSecond,
-                Integral::PerUpdate => IntegralForm::PerUpdate,
-            },
-        },
-    };
+    let faults = faults(path, &s.faults, s.periods, &tanks)?;
+    let controller = s.controller.map_or(Ok(PiSettings::default()), |c| controller(path, &c))?;
     let duration = s.periods as f64 * model.schedule.t_period;
     let warmup = Range::below(0.0, duration, "s (the run's length)").check(path, "scenario.warmup_s", s.warmup_s)?;
     Ok(Scenario {

@@ -37,7 +37,7 @@
 //! all outputs of the last period in buffer order, is [`LiftedModel::c_invariant`].
 
 use crate::discretize::{expm, held_segment};
-use crate::plant::CoupledPlant;
+use crate::plant::{CoupledPlant, Subsystem};
 use crate::schedule::Schedule;
 use nalgebra::{DMatrix, DVector};
 
@@ -105,6 +105,53 @@ pub fn entry_offsets(layout: &[BufferEntry], size: impl Fn(usize) -> usize) -> (
         })
         .collect();
     (offs, acc)
+}
+
+/// The outputs of one unit of the lifted model ([`unit_outputs`]).
+struct UnitOutputs {
+    /// `(i, r)`: row `r` of sub-system `i`'s output, per row of `c`.
+    rows: Vec<(usize, usize)>,
+    /// `C(j)` (3.16).
+    c: DMatrix<f64>,
+    /// `F_f(j)`.
+    ff: DMatrix<f64>,
+    /// Remark 1's invariant output matrix.
+    c_invariant: DMatrix<f64>,
+}
+
+/// The output matrices of unit `j` of the lifted model: `C(j)`, `F_f(j)` (3.16) on the
+/// newest samples of the sub-systems sampled at `j` (with their rows `(i, r)`), and Remark
+/// 1's invariant output of every sample in the buffer `cur` (entry offsets `x_off`, `n`
+/// states in all; fault channel offsets `f_off`, `s_dim` in all).
+fn unit_outputs(
+    subs: &[Subsystem],
+    schedule: &Schedule,
+    j: usize,
+    (cur, x_off, n): (&[BufferEntry], &[usize], usize),
+    (f_off, s_dim): (&[usize], usize),
+) -> UnitOutputs {
+    let outputs: Vec<(usize, usize)> =
+        schedule.units[j].subsystems_updated.iter().flat_map(|&i| (0..subs[i].m()).map(move |r| (i, r))).collect();
+    let mut c = DMatrix::zeros(outputs.len(), n);
+    let mut ff = DMatrix::zeros(outputs.len(), s_dim);
+    let mut row = 0;
+    for &i in &schedule.units[j].subsystems_updated {
+        let p = cur.iter().position(|e| e.subsystem == i && e.unit == j && !e.previous_period).unwrap();
+        let sub = &subs[i];
+        c.view_mut((row, x_off[p]), sub.c.shape()).copy_from(&sub.c);
+        ff.view_mut((row, f_off[i]), sub.ff.shape()).copy_from(&sub.ff);
+        row += sub.m();
+    }
+    // Remark 1: all outputs in the buffer.
+    let m_inv: usize = cur.iter().map(|e| subs[e.subsystem].m()).sum();
+    let mut c_inv = DMatrix::zeros(m_inv, n);
+    let mut row = 0;
+    for (p, e) in cur.iter().enumerate() {
+        let sub = &subs[e.subsystem];
+        c_inv.view_mut((row, x_off[p]), sub.c.shape()).copy_from(&sub.c);
+        row += sub.m();
+    }
+    UnitOutputs { rows: outputs, c, ff, c_invariant: c_inv }
 }
 
 impl LiftedModel {
@@ -214,40 +261,16 @@ impl LiftedModel {
                     }
                 }
             }
-            // (3.16): outputs of the sub-systems sampled at unit j (newest block).
-            let outputs: Vec<(usize, usize)> = schedule.units[j]
-                .subsystems_updated
-                .iter()
-                .flat_map(|&i| (0..subs[i].m()).map(move |r| (i, r)))
-                .collect();
-            let mut c = DMatrix::zeros(outputs.len(), n);
-            let mut ff = DMatrix::zeros(outputs.len(), s_dim);
-            let mut row = 0;
-            for &i in &schedule.units[j].subsystems_updated {
-                let p = cur.iter().position(|e| e.subsystem == i && e.unit == j && !e.previous_period).unwrap();
-                let sub = &subs[i];
-                c.view_mut((row, x_off[p]), sub.c.shape()).copy_from(&sub.c);
-                ff.view_mut((row, f_off[i]), sub.ff.shape()).copy_from(&sub.ff);
-                row += sub.m();
-            }
-            // Remark 1: all outputs in the buffer.
-            let m_inv: usize = cur.iter().map(|e| subs[e.subsystem].m()).sum();
-            let mut c_inv = DMatrix::zeros(m_inv, n);
-            let mut row = 0;
-            for (p, e) in cur.iter().enumerate() {
-                let sub = &subs[e.subsystem];
-                c_inv.view_mut((row, x_off[p]), sub.c.shape()).copy_from(&sub.c);
-                row += sub.m();
-            }
+            let out = unit_outputs(subs, schedule, j, (cur, &x_off, n), (&f_off, s_dim));
             model.a.push(a);
             model.b.push(b);
             model.bd.push(bd);
             model.ef.push(ef);
             model.affine.push(g);
-            model.c.push(c);
-            model.ff.push(ff);
-            model.c_invariant.push(c_inv);
-            model.outputs.push(outputs);
+            model.c.push(out.c);
+            model.ff.push(out.ff);
+            model.c_invariant.push(out.c_invariant);
+            model.outputs.push(out.rows);
         }
         model
     }

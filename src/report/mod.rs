@@ -1,4 +1,5 @@
-//! Reports: the JSON documents of the CLI contract (DESIGN.md section 6).
+//! Reports: the JSON documents of the CLI contract (DESIGN.md section 6), the trace CSV
+//! and the plots, and the partial results of a run that stopped early.
 
 pub mod design;
 pub mod model;

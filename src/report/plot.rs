@@ -392,7 +392,11 @@ mod tests {
     /// A short synthetic trace plots into three PNG files of the expected size.
     #[test]
     fn writes_three_pngs() {
-        let mut trace = Trace::new(vec!["tank1.sensor".into(), "tank1.actuator".into()], vec![FaultEntry::Sensor, FaultEntry::Actuator], 0.024);
+        let mut trace = Trace::new(
+            vec!["tank1.sensor".into(), "tank1.actuator".into()],
+            vec![FaultEntry::Sensor, FaultEntry::Actuator],
+            0.024,
+        );
         for i in 0..500 {
             trace.push(TraceRow {
                 t: i as f64 * 0.1,

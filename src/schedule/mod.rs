@@ -206,6 +206,13 @@ impl Default for TdmaSettings {
     }
 }
 
+impl TdmaSettings {
+    /// The settings of sub-system `i` (the default where the list has no entry).
+    pub fn subsystem(&self, i: usize) -> SubsystemTdma {
+        self.subsystems.get(i).cloned().unwrap_or_default()
+    }
+}
+
 /// Radio channel of a transmission: the MCU-level channel or a sub-system's local one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -361,6 +368,148 @@ fn gcd(a: u64, b: u64) -> u64 {
     }
 }
 
+/// `T_cyc,i` of sub-system `i` in slots, after its own checks: a whole number of slots
+/// (3.1), at least one sensor, below its critical period `T_cri,i` (3.2), and a slot long
+/// enough for its transmissions.
+fn cycle_slots(names: &[String], t_cyc: &[f64], settings: &TdmaSettings, i: usize) -> Result<u64, ScheduleError> {
+    let t_slot = settings.t_slot;
+    let ratio = t_cyc[i] / t_slot;
+    let r = ratio.round();
+    if !(r >= 1.0 && (ratio - r).abs() <= 1e-9 * ratio.max(1.0)) {
+        return Err(ScheduleError::RateNotMultiple { subsystem: names[i].clone(), t_cyc: t_cyc[i], t_slot });
+    }
+    let s = settings.subsystem(i);
+    if s.sensors == 0 {
+        return Err(ScheduleError::BadEntry {
+            field: format!("schedule.subsystems.{}.sensors", names[i]),
+            message: format!("sub-system `{}`: needs at least one sensor", names[i]),
+        });
+    }
+    if let Some(t_cri) = s.t_cri {
+        if t_cyc[i] > t_cri {
+            return Err(ScheduleError::AboveCritical { subsystem: names[i].clone(), t_cyc: t_cyc[i], t_cri });
+        }
+    }
+    if let Some(tmax) = s.max_transmission_time {
+        if t_slot < tmax {
+            return Err(ScheduleError::SlotTooShort {
+                field: format!("schedule.subsystems.{}.max_transmission_time", names[i]),
+                who: format!("sub-system `{}`", names[i]),
+                t_slot,
+                max_transmission: tmax,
+            });
+        }
+    }
+    Ok(r as u64)
+}
+
+/// `T_cyc,min` in slots (the gcd of the cycles, (3.3)) and the period's multiple `h` of it
+/// (the lcm of the cycles' multiples, (3.4)), the period within [`MAX_PERIOD_SLOTS`].
+fn base_and_multiple(slots: &[u64], t_slot: f64) -> Result<(usize, usize), ScheduleError> {
+    let base = slots.iter().copied().fold(0, gcd);
+    let mut h: u64 = 1;
+    for &s in slots {
+        let l = s / base;
+        h = (h / gcd(h, l)).saturating_mul(l);
+        if h.saturating_mul(base) > MAX_PERIOD_SLOTS {
+            return Err(ScheduleError::PeriodTooLong {
+                t_period: h as f64 * base as f64 * t_slot,
+                slots: h.saturating_mul(base),
+                limit: MAX_PERIOD_SLOTS,
+            });
+        }
+    }
+    Ok((base as usize, h as usize))
+}
+
+/// The rank of each sub-system in the transmission order: the settings' `priority` (a
+/// permutation of the sub-systems), or their own order.
+fn priority_ranks(names: &[String], settings: &TdmaSettings) -> Result<Vec<usize>, ScheduleError> {
+    let n = names.len();
+    let priority = match &settings.priority {
+        None => (0..n).collect::<Vec<_>>(),
+        Some(p) => {
+            let mut seen = vec![false; n];
+            for &i in p {
+                if i >= n || seen[i] {
+                    return Err(ScheduleError::BadPriority {
+                        message: format!("entry {i} is out of range or repeated"),
+                    });
+                }
+                seen[i] = true;
+            }
+            if let Some(missing) = seen.iter().position(|s| !s) {
+                return Err(ScheduleError::BadPriority { message: format!("`{}` is missing", names[missing]) });
+            }
+            p.clone()
+        }
+    };
+    let mut rank = vec![0; n];
+    for (r, &i) in priority.iter().enumerate() {
+        rank[i] = r;
+    }
+    Ok(rank)
+}
+
+/// The transmissions of one arithmetic unit starting at `first_slot`, its members in
+/// priority order, and the slots they need. Flat: every sensor to the MCU in turn, then the
+/// command. Hierarchical: the sensors on their local channels at once, one uplink per
+/// member, the command, and each member's local command slot (the latest over its units)
+/// recorded in `local_command_slot`.
+fn unit_transmissions(
+    architecture: Architecture,
+    by_priority: &[usize],
+    sensors: &[usize],
+    first_slot: usize,
+    local_command_slot: &mut [Option<usize>],
+) -> (Vec<SlotUse>, usize) {
+    let mut tx = Vec::new();
+    let needed = match architecture {
+        Architecture::Flat => {
+            let mut cursor = 0;
+            for &i in by_priority {
+                for k in 0..sensors[i] {
+                    tx.push(SlotUse {
+                        slot: first_slot + cursor,
+                        channel: Channel::Mcu,
+                        what: Transmission::Measurement { subsystem: i, sensor: k },
+                    });
+                    cursor += 1;
+                }
+            }
+            tx.push(SlotUse { slot: first_slot + cursor, channel: Channel::Mcu, what: Transmission::Command });
+            cursor + 1
+        }
+        Architecture::Hierarchical => {
+            let local = by_priority.iter().map(|&i| sensors[i]).max().unwrap_or(0);
+            for &i in by_priority {
+                for k in 0..sensors[i] {
+                    tx.push(SlotUse {
+                        slot: first_slot + k,
+                        channel: Channel::Local(i),
+                        what: Transmission::Measurement { subsystem: i, sensor: k },
+                    });
+                }
+            }
+            for (r, &i) in by_priority.iter().enumerate() {
+                tx.push(SlotUse {
+                    slot: first_slot + local + r,
+                    channel: Channel::Mcu,
+                    what: Transmission::Uplink { subsystem: i },
+                });
+            }
+            let cmd = local + by_priority.len();
+            tx.push(SlotUse { slot: first_slot + cmd, channel: Channel::Mcu, what: Transmission::Command });
+            for &i in by_priority {
+                let c = local_command_slot[i].get_or_insert(cmd + 1);
+                *c = (*c).max(cmd + 1);
+            }
+            cmd + 1
+        }
+    };
+    (tx, needed)
+}
+
 impl Schedule {
     /// Builds the schedule for sub-systems `names` with sampling periods `t_cyc` (s).
     ///
@@ -373,7 +522,6 @@ impl Schedule {
         if !(t_slot.is_finite() && t_slot > 0.0) {
             return Err(ScheduleError::NotPositive { field: "schedule.t_slot".into(), value: t_slot });
         }
-        let sub = |i: usize| settings.subsystems.get(i).cloned().unwrap_or_default();
         if let Some(tmax) = settings.max_transmission_time {
             if t_slot < tmax {
                 return Err(ScheduleError::SlotTooShort {
@@ -384,76 +532,11 @@ impl Schedule {
                 });
             }
         }
-        // T_cyc,i in slots.
-        let mut slots = Vec::with_capacity(n);
-        for i in 0..n {
-            let ratio = t_cyc[i] / t_slot;
-            let r = ratio.round();
-            if !(r >= 1.0 && (ratio - r).abs() <= 1e-9 * ratio.max(1.0)) {
-                return Err(ScheduleError::RateNotMultiple { subsystem: names[i].clone(), t_cyc: t_cyc[i], t_slot });
-            }
-            let s = sub(i);
-            if s.sensors == 0 {
-                return Err(ScheduleError::BadEntry {
-                    field: format!("schedule.subsystems.{}.sensors", names[i]),
-                    message: format!("sub-system `{}`: needs at least one sensor", names[i]),
-                });
-            }
-            if let Some(t_cri) = s.t_cri {
-                if t_cyc[i] > t_cri {
-                    return Err(ScheduleError::AboveCritical { subsystem: names[i].clone(), t_cyc: t_cyc[i], t_cri });
-                }
-            }
-            if let Some(tmax) = s.max_transmission_time {
-                if t_slot < tmax {
-                    return Err(ScheduleError::SlotTooShort {
-                        field: format!("schedule.subsystems.{}.max_transmission_time", names[i]),
-                        who: format!("sub-system `{}`", names[i]),
-                        t_slot,
-                        max_transmission: tmax,
-                    });
-                }
-            }
-            slots.push(r as u64);
-        }
-        let base = slots.iter().copied().fold(0, gcd);
-        let mut h: u64 = 1;
-        for &s in &slots {
-            let l = s / base;
-            h = (h / gcd(h, l)).saturating_mul(l);
-            if h.saturating_mul(base) > MAX_PERIOD_SLOTS {
-                return Err(ScheduleError::PeriodTooLong {
-                    t_period: h as f64 * base as f64 * t_slot,
-                    slots: h.saturating_mul(base),
-                    limit: MAX_PERIOD_SLOTS,
-                });
-            }
-        }
-        let (base, h) = (base as usize, h as usize);
+        let slots = (0..n).map(|i| cycle_slots(names, t_cyc, settings, i)).collect::<Result<Vec<u64>, _>>()?;
+        let (base, h) = base_and_multiple(&slots, t_slot)?;
         let l: Vec<usize> = slots.iter().map(|&s| s as usize / base).collect();
-        let priority = match &settings.priority {
-            None => (0..n).collect::<Vec<_>>(),
-            Some(p) => {
-                let mut seen = vec![false; n];
-                for &i in p {
-                    if i >= n || seen[i] {
-                        return Err(ScheduleError::BadPriority {
-                            message: format!("entry {i} is out of range or repeated"),
-                        });
-                    }
-                    seen[i] = true;
-                }
-                if let Some(missing) = seen.iter().position(|s| !s) {
-                    return Err(ScheduleError::BadPriority { message: format!("`{}` is missing", names[missing]) });
-                }
-                p.clone()
-            }
-        };
-        let mut rank = vec![0; n];
-        for (r, &i) in priority.iter().enumerate() {
-            rank[i] = r;
-        }
-        let sensors: Vec<usize> = (0..n).map(|i| sub(i).sensors).collect();
+        let rank = priority_ranks(names, settings)?;
+        let sensors: Vec<usize> = (0..n).map(|i| settings.subsystem(i).sensors).collect();
 
         // Definition 1: the distinct sampling instants within one period.
         let offsets: Vec<usize> = (0..h).filter(|&o| l.iter().any(|&li| o % li == 0)).collect();
@@ -464,50 +547,8 @@ impl Schedule {
             let mut by_priority = members.clone();
             by_priority.sort_by_key(|&i| rank[i]);
             let first_slot = o * base;
-            let mut tx = Vec::new();
-            let needed = match settings.architecture {
-                Architecture::Flat => {
-                    let mut cursor = 0;
-                    for &i in &by_priority {
-                        for k in 0..sensors[i] {
-                            tx.push(SlotUse {
-                                slot: first_slot + cursor,
-                                channel: Channel::Mcu,
-                                what: Transmission::Measurement { subsystem: i, sensor: k },
-                            });
-                            cursor += 1;
-                        }
-                    }
-                    tx.push(SlotUse { slot: first_slot + cursor, channel: Channel::Mcu, what: Transmission::Command });
-                    cursor + 1
-                }
-                Architecture::Hierarchical => {
-                    let local = by_priority.iter().map(|&i| sensors[i]).max().unwrap_or(0);
-                    for &i in &by_priority {
-                        for k in 0..sensors[i] {
-                            tx.push(SlotUse {
-                                slot: first_slot + k,
-                                channel: Channel::Local(i),
-                                what: Transmission::Measurement { subsystem: i, sensor: k },
-                            });
-                        }
-                    }
-                    for (r, &i) in by_priority.iter().enumerate() {
-                        tx.push(SlotUse {
-                            slot: first_slot + local + r,
-                            channel: Channel::Mcu,
-                            what: Transmission::Uplink { subsystem: i },
-                        });
-                    }
-                    let cmd = local + by_priority.len();
-                    tx.push(SlotUse { slot: first_slot + cmd, channel: Channel::Mcu, what: Transmission::Command });
-                    for &i in &by_priority {
-                        let c = local_command_slot[i].get_or_insert(cmd + 1);
-                        *c = (*c).max(cmd + 1);
-                    }
-                    cmd + 1
-                }
-            };
+            let (transmissions, needed) =
+                unit_transmissions(settings.architecture, &by_priority, &sensors, first_slot, &mut local_command_slot);
             if needed > base {
                 return Err(ScheduleError::UnitOverflow {
                     unit: j,
@@ -523,7 +564,7 @@ impl Schedule {
                 offset: o as f64 * base as f64 * t_slot,
                 first_slot,
                 subsystems_updated: members,
-                transmissions: tx,
+                transmissions,
             });
         }
         // Local relays (hierarchical) at each sub-system's fixed command slot.
@@ -540,31 +581,32 @@ impl Schedule {
                 unit.transmissions.sort_by_key(|t| t.slot);
             }
         }
-        let mut subsystems = Vec::with_capacity(n);
-        for i in 0..n {
-            let cyc = l[i] * base;
-            let needed = match local_command_slot[i] {
-                Some(c) => c + 1,
-                None => sensors[i] + 1,
-            };
-            if needed > cyc {
-                return Err(ScheduleError::CycleTooShort {
-                    subsystem: names[i].clone(),
-                    needed,
-                    available: cyc,
-                    why: format!("{} sensor slots, the uplink phase and its command slot (3.3)", sensors[i]),
-                });
-            }
-            subsystems.push(SubsystemTiming {
-                name: names[i].clone(),
-                t_cyc: cyc as f64 * t_slot,
-                l: l[i],
-                slots: cyc,
-                sensors: sensors[i],
-                reserved: cyc - sensors[i] - 1,
-                priority: rank[i],
-            });
-        }
+        let subsystems = (0..n)
+            .map(|i| {
+                let cyc = l[i] * base;
+                let needed = match local_command_slot[i] {
+                    Some(c) => c + 1,
+                    None => sensors[i] + 1,
+                };
+                if needed > cyc {
+                    return Err(ScheduleError::CycleTooShort {
+                        subsystem: names[i].clone(),
+                        needed,
+                        available: cyc,
+                        why: format!("{} sensor slots, the uplink phase and its command slot (3.3)", sensors[i]),
+                    });
+                }
+                Ok(SubsystemTiming {
+                    name: names[i].clone(),
+                    t_cyc: cyc as f64 * t_slot,
+                    l: l[i],
+                    slots: cyc,
+                    sensors: sensors[i],
+                    reserved: cyc - sensors[i] - 1,
+                    priority: rank[i],
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
         Ok(Schedule {
             t_slot,
             t_cyc_min: base as f64 * t_slot,

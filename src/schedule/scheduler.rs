@@ -29,6 +29,7 @@
 
 use super::{Schedule, ScheduleError};
 use nalgebra::DMatrix;
+use std::collections::HashMap;
 
 /// Layout of the scheduler state `x_s`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -145,6 +146,108 @@ pub fn output_rows(schedule: &Schedule, m: &[usize], j: usize) -> Vec<(usize, us
     schedule.units[j].subsystems_updated.iter().flat_map(|&i| (0..m[i]).map(move |r| (i, r))).collect()
 }
 
+/// The fate of every sampled row `rows[j]` of unit `j` under `spec`: on time unless an
+/// entry of `spec.delays` or `spec.losses` says otherwise (3.23).
+///
+/// # Errors
+/// As [`SchedulerModel::build`].
+fn fates(
+    schedule: &Schedule,
+    m: &[usize],
+    rows: &[Vec<(usize, usize)>],
+    spec: &SchedulerSpec,
+) -> Result<Vec<Vec<Fate>>, ScheduleError> {
+    let theta = schedule.theta();
+    let mut fate: Vec<Vec<Fate>> = rows.iter().map(|r| vec![Fate::OnTime; r.len()]).collect();
+    let mut mark = |field: String, subsystem: usize, unit: usize, row: Option<usize>, f: Fate| {
+        let name = &schedule.subsystems.get(subsystem).map(|s| s.name.clone()).unwrap_or_default();
+        if unit >= theta {
+            return Err(ScheduleError::BadEntry {
+                field,
+                message: format!("unit {unit} does not exist (theta = {theta})"),
+            });
+        }
+        if !schedule.units[unit].subsystems_updated.contains(&subsystem) {
+            return Err(ScheduleError::BadEntry {
+                field,
+                message: format!(
+                    "sub-system `{name}` is not sampled at unit {unit}; its units are {:?}",
+                    schedule.sampling_units(subsystem)
+                ),
+            });
+        }
+        if let Fate::Delayed(tau) = f {
+            if tau == 0 || tau > theta {
+                return Err(ScheduleError::BadEntry {
+                    field,
+                    message: format!("tau = {tau} must be between 1 and theta = {theta}"),
+                });
+            }
+        }
+        let selected: Vec<usize> = match row {
+            Some(r) if r >= m[subsystem] => {
+                return Err(ScheduleError::BadEntry {
+                    field,
+                    message: format!("sub-system `{name}` has {} output rows, row {r} does not exist", m[subsystem]),
+                })
+            }
+            Some(r) => vec![r],
+            None => (0..m[subsystem]).collect(),
+        };
+        for r in selected {
+            let pos = rows[unit].iter().position(|&e| e == (subsystem, r)).expect("sampled entry");
+            if fate[unit][pos] != Fate::OnTime {
+                return Err(ScheduleError::BadEntry {
+                    field,
+                    message: format!("row {r} of `{name}` at unit {unit} is already delayed or lost"),
+                });
+            }
+            fate[unit][pos] = f;
+        }
+        Ok(())
+    };
+    for (k, d) in spec.delays.iter().enumerate() {
+        mark(format!("schedule.scheduler.delays[{k}]"), d.subsystem, d.unit, d.row, Fate::Delayed(d.tau))?;
+    }
+    for (k, l) in spec.losses.iter().enumerate() {
+        mark(format!("schedule.scheduler.losses[{k}]"), l.subsystem, l.unit, l.row, Fate::Lost)?;
+    }
+
+    Ok(fate)
+}
+
+/// The hold rows of the entries delayed by `tau > 1` (Remark 3): an entry sampled at unit
+/// `j0` occupies a hold row at states `j0+2 ..= j0+tau` (mod theta), and entries whose
+/// states do not overlap share one. Returns the number of hold rows and the scheduler-state
+/// row (from `first`) of each `(j0, position)`.
+fn hold_rows(fate: &[Vec<Fate>], theta: usize, first: usize) -> (usize, HashMap<(usize, usize), usize>) {
+    // Hold rows for entries with tau > 1: occupied at states j0+2 ..= j0+tau (mod theta).
+    let mut holds: Vec<Vec<bool>> = Vec::new();
+    let mut hold_of = HashMap::new();
+    for (j0, fates) in fate.iter().enumerate() {
+        for (pos, f) in fates.iter().enumerate() {
+            if let Fate::Delayed(tau) = *f {
+                if tau < 2 {
+                    continue;
+                }
+                let states: Vec<usize> = (2..=tau).map(|s| (j0 + s) % theta).collect();
+                let h = match holds.iter().position(|occ| states.iter().all(|&s| !occ[s])) {
+                    Some(h) => h,
+                    None => {
+                        holds.push(vec![false; theta]);
+                        holds.len() - 1
+                    }
+                };
+                for &s in &states {
+                    holds[h][s] = true;
+                }
+                hold_of.insert((j0, pos), first + h);
+            }
+        }
+    }
+    (holds.len(), hold_of)
+}
+
 impl SchedulerModel {
     /// Builds (3.23) for `schedule`, output sizes `m[i] = m_i`, input size `q`.
     ///
@@ -162,90 +265,9 @@ impl SchedulerModel {
             .collect();
         let n_y = y_off[m.len()];
         let rows: Vec<Vec<(usize, usize)>> = (0..theta).map(|j| output_rows(schedule, m, j)).collect();
-        let mut fate: Vec<Vec<Fate>> = rows.iter().map(|r| vec![Fate::OnTime; r.len()]).collect();
-
-        let mut mark = |field: String, subsystem: usize, unit: usize, row: Option<usize>, f: Fate| {
-            let name = &schedule.subsystems.get(subsystem).map(|s| s.name.clone()).unwrap_or_default();
-            if unit >= theta {
-                return Err(ScheduleError::BadEntry {
-                    field,
-                    message: format!("unit {unit} does not exist (theta = {theta})"),
-                });
-            }
-            if !schedule.units[unit].subsystems_updated.contains(&subsystem) {
-                return Err(ScheduleError::BadEntry {
-                    field,
-                    message: format!(
-                        "sub-system `{name}` is not sampled at unit {unit}; its units are {:?}",
-                        schedule.sampling_units(subsystem)
-                    ),
-                });
-            }
-            if let Fate::Delayed(tau) = f {
-                if tau == 0 || tau > theta {
-                    return Err(ScheduleError::BadEntry {
-                        field,
-                        message: format!("tau = {tau} must be between 1 and theta = {theta}"),
-                    });
-                }
-            }
-            let selected: Vec<usize> = match row {
-                Some(r) if r >= m[subsystem] => {
-                    return Err(ScheduleError::BadEntry {
-                        field,
-                        message: format!(
-                            "sub-system `{name}` has {} output rows, row {r} does not exist",
-                            m[subsystem]
-                        ),
-                    })
-                }
-                Some(r) => vec![r],
-                None => (0..m[subsystem]).collect(),
-            };
-            for r in selected {
-                let pos = rows[unit].iter().position(|&e| e == (subsystem, r)).expect("sampled entry");
-                if fate[unit][pos] != Fate::OnTime {
-                    return Err(ScheduleError::BadEntry {
-                        field,
-                        message: format!("row {r} of `{name}` at unit {unit} is already delayed or lost"),
-                    });
-                }
-                fate[unit][pos] = f;
-            }
-            Ok(())
-        };
-        for (k, d) in spec.delays.iter().enumerate() {
-            mark(format!("schedule.scheduler.delays[{k}]"), d.subsystem, d.unit, d.row, Fate::Delayed(d.tau))?;
-        }
-        for (k, l) in spec.losses.iter().enumerate() {
-            mark(format!("schedule.scheduler.losses[{k}]"), l.subsystem, l.unit, l.row, Fate::Lost)?;
-        }
-
-        // Hold rows for entries with tau > 1: occupied at states j0+2 ..= j0+tau (mod theta).
-        let mut holds: Vec<Vec<bool>> = Vec::new();
-        let mut hold_of = std::collections::HashMap::new();
-        for (j0, fates) in fate.iter().enumerate() {
-            for (pos, f) in fates.iter().enumerate() {
-                if let Fate::Delayed(tau) = *f {
-                    if tau < 2 {
-                        continue;
-                    }
-                    let states: Vec<usize> = (2..=tau).map(|s| (j0 + s) % theta).collect();
-                    let h = match holds.iter().position(|occ| states.iter().all(|&s| !occ[s])) {
-                        Some(h) => h,
-                        None => {
-                            holds.push(vec![false; theta]);
-                            holds.len() - 1
-                        }
-                    };
-                    for &s in &states {
-                        holds[h][s] = true;
-                    }
-                    hold_of.insert((j0, pos), n_y + q + h);
-                }
-            }
-        }
-        let n_full = n_y + q + holds.len();
+        let fate = fates(schedule, m, &rows, spec)?;
+        let (holds, hold_of) = hold_rows(&fate, theta, n_y + q);
+        let n_full = n_y + q + holds;
 
         let mut a_s = vec![DMatrix::zeros(n_full, n_full); theta];
         let mut b_sy: Vec<DMatrix<f64>> = rows.iter().map(|r| DMatrix::zeros(n_full, r.len())).collect();

@@ -197,14 +197,16 @@ fn no_answer(e: &DesignError) -> bool {
     )
 }
 
-/// The reformulated design ([`super`], reading 9): slack `G(j)` block diagonal over the samples, gain pattern kept,
-/// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
+/// The reformulated design ([`super`], reading 9): slack `G(j)` block diagonal over the
+/// samples, gain pattern kept, `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified
+/// by the exact l2 gain.
 ///
-/// `γ` minimised: one solve with `μ = γ²` a decision (the smaller form of docs/design-reformulation.md).
+/// `γ` minimised: one solve with `μ = γ²` a decision (the smaller form of
+/// docs/design-reformulation.md).
 /// Its point is certified by the exact check, not by the LMI layer's eigenvalue check: at
 /// the optimum the LMIs are active, and with `P(j)` spanning about `1e5` (the slow
-/// bias/level mode) clarabel's absolute error exceeds the margin `eps` (measured: the BRL
-/// misses `-eps` by up to `3e-5` while the gains pass the exact check); an exact l2 gain
+/// bias/level mode) clarabel's absolute error can exceed the margin `eps` while the gains
+/// pass the exact check; an exact l2 gain
 /// above clarabel's `γ` by at most `bisection_tol` becomes the design's `γ`
 /// (`certify_minimised`). If the exact check fails beyond that, or clarabel has no answer,
 /// bisection on `log γ` over fixed-`γ` solves (checked by
@@ -299,8 +301,8 @@ pub(super) fn certify(
 /// The exact check of the minimised point, which admits an l2 gain above the LMI's `γ` by
 /// at most the bisection's tolerance `tol` and then makes that gain the design's `γ`. At
 /// the optimum the LMIs are active and clarabel meets them only to its tolerances, so the
-/// exact l2 gain of its gains may exceed its `γ` slightly (measured: by 1.3e-6 relative,
-/// with one OpenBLAS thread instead of two); the bisection could not certify a `γ` closer
+/// exact l2 gain of its gains may exceed its `γ` slightly (by the rounding of BLAS); the
+/// bisection could not certify a `γ` closer
 /// to the optimum than `tol`, so these gains, with their exact l2 gain, are the better
 /// answer.
 ///

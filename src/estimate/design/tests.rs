@@ -29,14 +29,9 @@ fn full_gamma(model: &FaultBufferModel, lmi: &LmiSettings) -> (f64, usize) {
 /// The smaller form is equivalent: on the three-tank with sensor faults (non-shared
 /// residuals) its minimal `γ` equals that of the full form to 2e-5 relative, both
 /// non-strict (`eps = 0`, so that the margin, which acts on different forms, drops out),
-/// with fewer decisions. Measured: 862.47221 against 862.45877, 1.6e-5 apart, with one
-/// OpenBLAS thread (`crate::one_blas_thread`); 862.47162 against 862.46958, 2.4e-6
-/// apart, with two: the accuracy clarabel reaches on the unscaled full form (`P(j)`
-/// spans about 1e5, and its `γ` moves with the rounding of BLAS, whatever the
-/// tolerances: 1e-10 gives the same point), while cvxpy's scaled full form gives
-/// 862.47121 and the exact l2 gain of the gains 862.47117 (BENCHMARKS.md). A reduction that cut the feasible set (a live state
-/// fixed, a row eliminated that is not a copied sample) would raise `γ`, one that widened
-/// it would lower `γ`.
+/// with fewer decisions (the figures measured: docs/design-reformulation.md). A reduction
+/// that cut the feasible set (a live state fixed, a row eliminated that is not a copied
+/// sample) would raise `γ`, one that widened it would lower `γ`.
 ///
 /// The same for pump faults (non-shared residuals). In both cases the eliminated rows
 /// of a copied sample with a fault form a `2 x 2` block of `G(j)` (its level and its

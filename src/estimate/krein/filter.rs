@@ -1,7 +1,7 @@
 //! The running filter: one step (4.15)-(4.25) per unit, with the checks of (4.26).
 
 use super::kernel::{add_to_diagonal, all, gemm, min_eig, UnitWork, PIVOT_TOL};
-use super::{Condition, Horizon, KreinModel, KreinSettings, RiccatiOutcome, StepOutput, Violation};
+use super::{Condition, Horizon, KreinModel, KreinSettings, KreinStep, RiccatiOutcome, StepOutput, Violation};
 use nalgebra::{DMatrix, DVector};
 /// Running Krein-space estimator. Every step works in storage allocated by
 /// [`KreinFilter::new`] (or [`KreinFilter::swap_model`]): a step allocates nothing unless
@@ -116,37 +116,7 @@ impl KreinFilter {
         for (used, v) in w.used.iter_mut().zip(y) {
             *used = v.is_some_and(f64::is_finite);
         }
-        // Θ (4.16) on the rows in use; a Θ that is not positive definite is recorded and
-        // the rows with a non-positive pivot are dropped.
-        loop {
-            w.mask(st);
-            let used = &w.used;
-            w.h.mul(&mut w.hp, 1.0, p, false, |r| used[r]);
-            w.h.mul_transposed(&mut w.theta, 1.0, &w.hp, false, |r| used[r]);
-            w.j.mul_transposed(&mut w.theta, 1.0, &w.jm, true, |r| used[r]);
-            for (r, _) in w.used.iter().enumerate().filter(|(_, u)| !**u) {
-                w.theta[(r, r)] = 1.0;
-            }
-            if w.chol_theta.factor(&w.theta) {
-                break;
-            }
-            self.violations.push(Violation {
-                k: self.k,
-                j,
-                condition: Condition::ThetaPositive,
-                amount: min_eig(&w.theta),
-            });
-            let scale = w.theta.diagonal().amax().max(1.0);
-            let in_use = w.used.iter().filter(|u| **u).count();
-            let mut kept = 0;
-            for (r, used) in w.used.iter_mut().enumerate() {
-                *used = *used && w.theta[(r, r)] > PIVOT_TOL * scale;
-                kept += usize::from(*used);
-            }
-            if kept == in_use {
-                w.used.fill(false);
-            }
-        }
+        factor_theta(w, st, p, &mut self.violations, (self.k, j));
         // Innovation of the unknown-input part (4.10)-(4.11).
         self.z_hat.copy_from(&self.x_u);
         self.z_hat += &self.x_d;
@@ -155,28 +125,7 @@ impl KreinFilter {
         }
         w.innovation.gemv(-1.0, &w.hm, &self.z_hat, 1.0);
 
-        // Fault rows (4.16)-(4.18): S, Ξ = V - Sᵀ Θ⁻¹ S, checked through a Cholesky of -Ξ.
-        w.l.mul_transposed(&mut w.s, 1.0, &w.hp, false, all);
-        w.t.mul_transposed(&mut w.s, 1.0, &w.jm, true, all);
-        w.th_inv_s.copy_from(&w.s);
-        w.chol_theta.solve_mut(&mut w.th_inv_s);
-        w.l.mul(&mut w.lp, 1.0, p, false, all);
-        w.neg_xi.copy_from(&w.ttt);
-        w.l.mul_transposed(&mut w.neg_xi, 1.0, &w.lp, true, all);
-        w.neg_xi.gemm_tr(-1.0, &w.s, &w.th_inv_s, 1.0);
-        w.neg_xi.neg_mut();
-        let mut gamma = self.settings.gamma;
-        add_to_diagonal(&mut w.neg_xi, gamma * gamma);
-        if !w.chol_xi.factor(&w.neg_xi) {
-            let xi_max = -min_eig(&w.neg_xi);
-            self.violations.push(Violation { k: self.k, j, condition: Condition::XiNegative, amount: xi_max });
-            // Smallest γ' with Ξ(γ') <= -δ I: γ'² = γ² + λmax(Ξ(γ)) + δ.
-            let delta = 1e-9 * (gamma * gamma).max(1.0);
-            let g2 = gamma * gamma + xi_max + delta;
-            add_to_diagonal(&mut w.neg_xi, g2 - gamma * gamma);
-            gamma = g2.sqrt();
-            w.chol_xi.factor(&w.neg_xi);
-        }
+        let gamma = factor_xi(w, p, self.settings.gamma, &mut self.violations, (self.k, j));
 
         // Estimate (4.19): ŝ = L x̂ + Sᵀ Θ⁻¹ ỹ.
         w.th_inv_innov.copy_from(&w.innovation);
@@ -206,18 +155,7 @@ impl KreinFilter {
         self.x_next += &st.g;
         std::mem::swap(&mut self.x_u, &mut self.x_next);
 
-        // Riccati (4.24) through the factors of Θ and -Ξ:
-        // P+ = A P Aᵀ + G Gᵀ - K Nᵀ + W (-Ξ)⁻¹ Wᵀ,  W = Q - K S.
-        self.p_next.copy_from(&w.ggt);
-        w.a.mul_transposed(&mut self.p_next, 1.0, &self.ap, true, all);
-        gemm(&mut self.p_next, -1.0, &w.n_mat, &w.kt, 1.0);
-        if w.chol_xi.ok && w.q.ncols() > 0 {
-            w.w.copy_from(&w.q);
-            w.w.gemm_tr(-1.0, &w.kt, &w.s, 1.0);
-            w.wt.tr_copy_from(&w.w);
-            w.chol_xi.solve_mut(&mut w.wt);
-            gemm(&mut self.p_next, 1.0, &w.w, &w.wt, 1.0);
-        }
+        riccati(w, &self.ap, &mut self.p_next);
         let n = self.p.nrows();
         for c in 0..n {
             for r in 0..n {
@@ -282,5 +220,90 @@ impl KreinFilter {
             RiccatiOutcome::Violated(v) => Some(v),
             _ => None,
         }
+    }
+}
+
+/// Θ (4.16) on the rows delivered at this step, factored in `w.chol_theta`. A Θ that is
+/// not positive definite is recorded in `violations` and the rows with a non-positive
+/// pivot are dropped (reading 6), until the factorisation succeeds.
+fn factor_theta(
+    w: &mut UnitWork,
+    st: &KreinStep,
+    p: &DMatrix<f64>,
+    violations: &mut Vec<Violation>,
+    (k, j): (u64, usize),
+) {
+    loop {
+        w.mask(st);
+        let used = &w.used;
+        w.h.mul(&mut w.hp, 1.0, p, false, |r| used[r]);
+        w.h.mul_transposed(&mut w.theta, 1.0, &w.hp, false, |r| used[r]);
+        w.j.mul_transposed(&mut w.theta, 1.0, &w.jm, true, |r| used[r]);
+        for (r, _) in w.used.iter().enumerate().filter(|(_, u)| !**u) {
+            w.theta[(r, r)] = 1.0;
+        }
+        if w.chol_theta.factor(&w.theta) {
+            break;
+        }
+        violations.push(Violation { k, j, condition: Condition::ThetaPositive, amount: min_eig(&w.theta) });
+        let scale = w.theta.diagonal().amax().max(1.0);
+        let in_use = w.used.iter().filter(|u| **u).count();
+        let mut kept = 0;
+        for (r, used) in w.used.iter_mut().enumerate() {
+            *used = *used && w.theta[(r, r)] > PIVOT_TOL * scale;
+            kept += usize::from(*used);
+        }
+        if kept == in_use {
+            w.used.fill(false);
+        }
+    }
+}
+
+/// The fault rows (4.16)-(4.18): `S` and `Ξ = V - Sᵀ Θ⁻¹ S` at `γ`, with `-Ξ` factored in
+/// `w.chol_xi`. A `Ξ` that is not negative definite is recorded in `violations` and `γ`
+/// raised to the smallest `γ'` with `Ξ(γ') <= -δ I` (module docs); returns the `γ` used.
+fn factor_xi(
+    w: &mut UnitWork,
+    p: &DMatrix<f64>,
+    mut gamma: f64,
+    violations: &mut Vec<Violation>,
+    (k, j): (u64, usize),
+) -> f64 {
+    w.l.mul_transposed(&mut w.s, 1.0, &w.hp, false, all);
+    w.t.mul_transposed(&mut w.s, 1.0, &w.jm, true, all);
+    w.th_inv_s.copy_from(&w.s);
+    w.chol_theta.solve_mut(&mut w.th_inv_s);
+    w.l.mul(&mut w.lp, 1.0, p, false, all);
+    w.neg_xi.copy_from(&w.ttt);
+    w.l.mul_transposed(&mut w.neg_xi, 1.0, &w.lp, true, all);
+    w.neg_xi.gemm_tr(-1.0, &w.s, &w.th_inv_s, 1.0);
+    w.neg_xi.neg_mut();
+    add_to_diagonal(&mut w.neg_xi, gamma * gamma);
+    if !w.chol_xi.factor(&w.neg_xi) {
+        let xi_max = -min_eig(&w.neg_xi);
+        violations.push(Violation { k, j, condition: Condition::XiNegative, amount: xi_max });
+        // Smallest γ' with Ξ(γ') <= -δ I: γ'² = γ² + λmax(Ξ(γ)) + δ.
+        let delta = 1e-9 * (gamma * gamma).max(1.0);
+        let g2 = gamma * gamma + xi_max + delta;
+        add_to_diagonal(&mut w.neg_xi, g2 - gamma * gamma);
+        gamma = g2.sqrt();
+        w.chol_xi.factor(&w.neg_xi);
+    }
+    gamma
+}
+
+/// The Riccati step (4.24) into `p_next` (not yet symmetrised), from `ap = A P` and the
+/// factors of Θ and -Ξ.
+fn riccati(w: &mut UnitWork, ap: &DMatrix<f64>, p_next: &mut DMatrix<f64>) {
+    // P+ = A P Aᵀ + G Gᵀ - K Nᵀ + W (-Ξ)⁻¹ Wᵀ,  W = Q - K S.
+    p_next.copy_from(&w.ggt);
+    w.a.mul_transposed(p_next, 1.0, ap, true, all);
+    gemm(p_next, -1.0, &w.n_mat, &w.kt, 1.0);
+    if w.chol_xi.ok && w.q.ncols() > 0 {
+        w.w.copy_from(&w.q);
+        w.w.gemm_tr(-1.0, &w.kt, &w.s, 1.0);
+        w.wt.tr_copy_from(&w.w);
+        w.chol_xi.solve_mut(&mut w.wt);
+        gemm(p_next, 1.0, &w.w, &w.wt, 1.0);
     }
 }

@@ -30,9 +30,8 @@ pub struct LmiSettings {
     /// Threads of clarabel's KKT factorisation (`max_threads`: used by faer's supernodal LDL,
     /// which clarabel picks for the Theorem 2 LMIs, and not by QDLDL); 0 lets clarabel
     /// choose (rayon's global pool: every core unless `RAYON_NUM_THREADS` says otherwise).
-    /// Default 0. On 2 cores one thread solved the three-tank's Theorem 2 LMIs (KKT
-    /// systems of about 1,800 rows) 15 % faster than two (BENCHMARKS.md), so
-    /// [`crate::estimate::design`] sets 1.
+    /// Default 0. [`crate::estimate::design`] sets 1: its KKT systems (about 1,800 rows for
+    /// the three-tank) are too small to share between threads (BENCHMARKS.md).
     pub threads: u32,
     /// Time limit of one solve in seconds. Default `f64::INFINITY` (none).
     pub time_limit: f64,
