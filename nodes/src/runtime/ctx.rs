@@ -1,0 +1,176 @@
+//! [`NodeCtx`]: a node of the suite, its endpoints on the suite's topics with the QoS the
+//! schedule gives them ([`crate::qos`], DESIGN.md section 4), and its wait until they have
+//! matched their peers. Its slot discipline is in `slot.rs`.
+
+use super::endpoint::{when_not_full, Endpoint, In, Out};
+use super::stop::{stop_requested, NotReady, Stopped};
+use crate::intra::IntraProcess;
+use crate::qos;
+use crate::qos::TopicClass;
+use crate::suite::{topic, Role, Suite};
+use anyhow::{anyhow, Context as _, Result};
+use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions};
+use smol::Timer;
+use std::time::{Duration, Instant};
+use wncs_msgs::msg::{SlotAck, SlotTick};
+use wncs_msgs::RosMessage;
+
+/// A node of the suite: its ROS 2 node, the clock's ticks and its acks.
+pub struct NodeCtx<'a> {
+    /// The suite.
+    pub suite: &'a Suite,
+    /// The role.
+    pub role: Role,
+    /// The ROS 2 node.
+    pub node: Node,
+    /// The process's intra-process delivery, if it has one ([`crate::intra`]).
+    pub(super) intra: Option<&'a IntraProcess>,
+    pub(super) ticks: Option<In<SlotTick>>,
+    pub(super) acks: Option<Out<SlotAck>>,
+    pub(super) horizon: u64,
+    pub(super) clock_progress: u64,
+    /// Realtime: the wall-clock start of slot 0, from the first tick.
+    pub(super) slot0_at: Option<Instant>,
+    /// The slot [`NodeCtx::begin`] last allowed.
+    pub(super) current: u64,
+}
+
+impl<'a> NodeCtx<'a> {
+    /// The node of `role` on `context`, with its spinner running on smol's global
+    /// executor (it answers graph queries and parameter services); its suite topics go
+    /// through `intra` between the nodes of the process when given.
+    pub fn new(
+        suite: &'a Suite,
+        role: Role,
+        context: &ros2_client::Context,
+        intra: Option<&'a IntraProcess>,
+    ) -> Result<Self> {
+        let name = role.name();
+        let mut node = context
+            .new_node(
+                NodeName::new("/", &name).map_err(|e| anyhow!("node name {name}: {e:?}"))?,
+                NodeOptions::new().enable_rosout(true),
+            )
+            .with_context(|| format!("creating node {name}"))?;
+        let spinner = node.spinner().with_context(|| format!("{name}: spinner"))?;
+        smol::spawn(async move {
+            let _ = spinner.spin().await;
+        })
+        .detach();
+        let mut ctx = NodeCtx {
+            suite,
+            role,
+            node,
+            intra,
+            ticks: None,
+            acks: None,
+            horizon: 0,
+            clock_progress: 0,
+            slot0_at: None,
+            current: 0,
+        };
+        if role != Role::Clock {
+            ctx.ticks = Some(ctx.subscribe(topic::SLOT)?);
+            ctx.acks = Some(ctx.publish(topic::ACK)?);
+        }
+        Ok(ctx)
+    }
+
+    /// Whether the node's suite topics go through the process's intra-process delivery.
+    pub fn intra_process(&self) -> bool {
+        self.intra.is_some()
+    }
+
+    /// The suite's QoS for topic `name`.
+    fn qos_of(&self, name: &str) -> ros2_client::QosProfile {
+        qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period())
+    }
+
+    fn topic<M: RosMessage>(&self, name: &str) -> Result<ros2_client::dds::rustdds::Topic> {
+        let qos = self.qos_of(name);
+        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
+        self.node
+            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)
+            .with_context(|| format!("{}: topic {name}", self.role.name()))
+    }
+
+    /// A publisher on `name` with the suite's QoS for it (on `<name>_raw` when the fault
+    /// injector proxies `name`).
+    pub fn publish<M: RosMessage>(&mut self, name: &str) -> Result<Out<M>> {
+        let name = &self.suite.published_as(self.role, name);
+        let t = self.topic::<M>(name)?;
+        let publisher = when_not_full(|| self.node.create_publisher(&t, None))
+            .with_context(|| format!("{}: publisher {name}", self.role.name()))?;
+        // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
+        let always_dds = self.suite.class(name) == TopicClass::Alarm;
+        let intra = self.intra.map(|i| i.writer(name, &t, publisher.guid(), always_dds)).transpose()?;
+        Ok(Out::new(publisher, name.to_string(), self.suite.readers(name), intra))
+    }
+
+    /// A subscription on `name` with the suite's QoS for it.
+    pub fn subscribe<M: RosMessage>(&mut self, name: &str) -> Result<In<M>> {
+        let t = self.topic::<M>(name)?;
+        let q = qos::reader(self.qos_of(name));
+        // The queue before the DDS reader: a reader the graph shows has its queue.
+        let depth = match q.history {
+            ros2_client::qos::History::KeepLast { depth } => Some(depth.max(1)),
+            ros2_client::qos::History::KeepAll => None,
+        };
+        let intra = self.intra.map(|i| i.reader(name, depth)).transpose()?;
+        let subscription = when_not_full(|| self.node.create_subscription(&t, Some(q.clone())))
+            .with_context(|| format!("{}: subscription {name}", self.role.name()))?;
+        Ok(In::new(subscription, intra, name.to_string(), self.suite.writers(name)))
+    }
+
+    /// Waits until every endpoint has matched the peers the suite expects (so that no
+    /// lockstep sample is sent before its readers exist), then tells the clock.
+    pub async fn ready(&mut self, endpoints: &[&dyn Endpoint]) -> Result<()> {
+        self.ready_by(endpoints, None).await
+    }
+
+    /// [`Self::ready`], giving up at `deadline` with [`NotReady`] naming the endpoints
+    /// still short of peers (the clock's wait: a node whose participant deadlocked at
+    /// start-up never matches them).
+    pub async fn ready_by(&mut self, endpoints: &[&dyn Endpoint], deadline: Option<Instant>) -> Result<()> {
+        let started = Instant::now();
+        let mut warned = false;
+        loop {
+            let mut own: Vec<&dyn Endpoint> = endpoints.to_vec();
+            if let (Some(t), Some(a)) = (&self.ticks, &self.acks) {
+                own.push(t);
+                own.push(a);
+            }
+            let missing: Vec<String> = own
+                .iter()
+                .map(|e| e.matching(&self.node))
+                .filter(|(_, have, want)| have < want)
+                .map(|(t, have, want)| format!("{t} ({have}/{want})"))
+                .collect();
+            if missing.is_empty() {
+                break;
+            }
+            if stop_requested() {
+                return Err(Stopped.into());
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                return Err(NotReady { after: started.elapsed(), missing }.into());
+            }
+            if !warned && started.elapsed() > Duration::from_secs(10) {
+                let mut line = format!("still waiting for peers: {}", missing.join(", "));
+                if let Some(hint) = crate::context::loopback_multicast_hint() {
+                    line += &format!(" ({hint})");
+                }
+                self.log(&line);
+                warned = true;
+            }
+            Timer::after(Duration::from_millis(10)).await;
+        }
+        self.ack(0)
+    }
+
+    /// Logs to stderr and `/rosout`.
+    pub fn log(&self, message: &str) {
+        eprintln!("[{}] {message}", self.role.name());
+        ros2_client::rosout!(self.node, ros2_client::ros2::LogLevel::Info, "{}", message);
+    }
+}
