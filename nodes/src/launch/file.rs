@@ -1,0 +1,203 @@
+//! The launch file (`launch_scripts/*.yaml`): its schema, and [`Launch::load`], which reads
+//! it with the scenario and fault file it names, applies the command line's [`Overrides`]
+//! and checks every field, naming the file and the field of the first that is wrong.
+
+use crate::node::supervisor::SupervisorSettings;
+use crate::suite::Suite;
+use crate::Mode;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use wncs::params::{limits, read_yaml, InputError};
+use wncs::sim::injection::{load_faults, Kind};
+use wncs::sim::scenario::load_scenario;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LaunchDoc {
+    launch: LaunchSpec,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LaunchSpec {
+    scenario: PathBuf,
+    #[serde(default)]
+    mode: Mode,
+    periods: Option<u64>,
+    #[serde(default)]
+    composed: bool,
+    #[serde(default)]
+    intra_process: bool,
+    #[serde(default)]
+    start_delay_s: f64,
+    realtime_priority: Option<u8>,
+    #[serde(default = "default_ready_timeout_s")]
+    ready_timeout_s: f64,
+    fault_injector: Option<InjectorSpec>,
+    #[serde(default)]
+    supervisor: SupervisorSettings,
+}
+
+fn default_ready_timeout_s() -> f64 {
+    60.0
+}
+
+/// The launch file's `fault_injector:` block.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InjectorSpec {
+    /// Topics to proxy.
+    topics: Vec<String>,
+    /// A fault file (`params/faults/*.yaml`), relative to the launch file.
+    faults: Option<PathBuf>,
+}
+
+/// A loaded launch file, with the command line's overrides applied.
+#[derive(Debug, Clone)]
+pub struct Launch {
+    /// The launch file.
+    pub file: PathBuf,
+    /// The suite it describes.
+    pub suite: Suite,
+    /// Composition.
+    pub composed: bool,
+    /// Composed nodes hand their messages to each other in memory ([`crate::intra`]).
+    pub intra_process: bool,
+    /// Every node process runs under `SCHED_FIFO` at this priority ([`crate::priority`]).
+    pub realtime_priority: Option<u8>,
+    /// Supervisor settings.
+    pub supervisor: SupervisorSettings,
+    /// What the launcher tells the user before it starts (fault windows that the run's
+    /// length cuts off).
+    pub warnings: Vec<String>,
+}
+
+/// Command-line overrides of a launch file.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// Clock mode.
+    pub mode: Option<Mode>,
+    /// Periods to run.
+    pub periods: Option<u64>,
+    /// Compose every node into one process.
+    pub composed: bool,
+    /// Compose, with intra-process delivery between the nodes.
+    pub intra_process: bool,
+    /// Seconds the clock waits before the first slot.
+    pub start_delay_s: Option<f64>,
+    /// `SCHED_FIFO` priority of the node processes.
+    pub realtime_priority: Option<u8>,
+}
+
+impl Launch {
+    /// Loads `file` and the scenario it names.
+    ///
+    /// # Errors
+    /// [`InputError`] naming the file and field.
+    pub fn load(file: &Path, o: &Overrides) -> Result<Launch, InputError> {
+        let doc: LaunchDoc = read_yaml(file)?;
+        let spec = doc.launch;
+        let base = file.parent().unwrap_or(Path::new("."));
+        let scenario_file = base.join(&spec.scenario);
+        let mut scenario = load_scenario(&scenario_file, Default::default())?;
+        let periods = match (o.periods, spec.periods) {
+            (Some(p), _) => Some((p, "--periods")),
+            (None, Some(p)) => Some((p, "launch.periods")),
+            (None, None) => None,
+        };
+        let mut warnings = match periods {
+            Some((p, field)) => scenario.run_for(p, file, field)?,
+            None => Vec::new(),
+        };
+        let periods = scenario.periods;
+        let sup = spec.supervisor;
+        limits::ALARM_THRESHOLD.check(file, "launch.supervisor.sensor_threshold", sup.sensor_threshold)?;
+        limits::ALARM_THRESHOLD.check(file, "launch.supervisor.actuator_threshold", sup.actuator_threshold)?;
+        limits::PERSISTENCE.check(file, "launch.supervisor.persistence_s", sup.persistence_s)?;
+        let delay = match o.start_delay_s {
+            Some(d) => limits::START_DELAY.check(file, "--start-delay", d)?,
+            None => limits::START_DELAY.check(file, "launch.start_delay_s", spec.start_delay_s)?,
+        };
+        let mut suite = Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods);
+        suite.start_delay = std::time::Duration::from_secs_f64(delay);
+        limits::READY_TIMEOUT.check(file, "launch.ready_timeout_s", spec.ready_timeout_s)?;
+        suite.ready_timeout = std::time::Duration::from_secs_f64(spec.ready_timeout_s);
+        if let Some(inj) = spec.fault_injector {
+            let injections = match &inj.faults {
+                Some(f) => load_faults(&base.join(f))?,
+                None => Vec::new(),
+            };
+            for (n, t) in inj.topics.iter().enumerate() {
+                if inj.topics[..n].contains(t) {
+                    return Err(InputError::new(
+                        file,
+                        format!("launch.fault_injector.topics[{n}]"),
+                        format!("`{t}` is listed twice"),
+                    ));
+                }
+                if !suite.proxiable(t) {
+                    return Err(InputError::new(
+                        file,
+                        format!("launch.fault_injector.topics[{n}]"),
+                        format!("`{t}` is not a data topic of the suite"),
+                    ));
+                }
+            }
+            let theta = suite.scenario.model.schedule.theta();
+            if let Some(i) = injections.iter().find(|i| matches!(&i.kind, Kind::DropPattern(p) if p.len() != theta)) {
+                return Err(InputError::new(
+                    file,
+                    "launch.fault_injector.faults",
+                    format!("injection {}: the pattern needs {theta} entries, one per TDMA unit", i.name),
+                ));
+            }
+            let end_slot = suite.end_slot;
+            for i in injections.iter().filter(|i| i.start_slot >= end_slot) {
+                let message = format!(
+                    "injection {} starts at slot {}, after the run's last slot {}",
+                    i.name,
+                    i.start_slot,
+                    end_slot - 1
+                );
+                match o.periods {
+                    Some(_) => warnings.push(format!("{}: --periods cuts off {message}", file.display())),
+                    None => return Err(InputError::new(file, "launch.fault_injector.faults", message)),
+                }
+            }
+            if let Some(i) = injections.iter().find(|i| !inj.topics.contains(&i.topic)) {
+                return Err(InputError::new(
+                    file,
+                    "launch.fault_injector.faults",
+                    format!("injection {} acts on {}, which is not in `topics`", i.name, i.topic),
+                ));
+            }
+            suite = suite.with_injector(inj.topics, injections);
+        }
+        if spec.intra_process && !spec.composed && !o.composed {
+            return Err(InputError::new(
+                file,
+                "launch.intra_process",
+                "needs `composed: true` (nodes of different processes share no memory)",
+            ));
+        }
+        let realtime_priority = o.realtime_priority.or(spec.realtime_priority);
+        if realtime_priority.is_some_and(|p| !crate::priority::PRIORITIES.contains(&p)) {
+            let range = crate::priority::PRIORITIES;
+            return Err(InputError::new(
+                file,
+                "launch.realtime_priority",
+                format!("must be within {range:?} (SCHED_FIFO)"),
+            ));
+        }
+        let intra_process = o.intra_process || spec.intra_process;
+        Ok(Launch {
+            file: file.to_path_buf(),
+            suite,
+            composed: o.composed || spec.composed || intra_process,
+            intra_process,
+            realtime_priority,
+            supervisor: sup,
+            warnings,
+        })
+    }
+}

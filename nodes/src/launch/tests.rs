@@ -1,0 +1,77 @@
+//! The launch file's checks, the composed start-up watchdog and the children's arguments.
+
+use super::compose::watch_start;
+use super::{composed_args, node_args, Launch, Overrides};
+use crate::runtime;
+use crate::suite::Role;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+fn launch_file(name: &str, body: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("wncs-launch-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/noisy_short.yaml");
+    let file = dir.join("launch.yaml");
+    std::fs::write(&file, format!("launch:\n  scenario: {}\n{body}", scenario.display())).unwrap();
+    file
+}
+
+/// The composed start-up watchdog fires when the run neither started nor ended in
+/// time, and not when either came.
+#[test]
+fn the_start_watchdog_fires_only_when_nothing_came() {
+    runtime::set_started(false);
+    let (running, ended) = mpsc::channel::<()>();
+    let t0 = Instant::now();
+    assert!(watch_start(Duration::from_millis(300), &ended));
+    assert!(t0.elapsed() >= Duration::from_millis(300));
+    runtime::set_started(true);
+    assert!(!watch_start(Duration::from_secs(60), &ended));
+    runtime::set_started(false);
+    drop(running);
+    assert!(!watch_start(Duration::from_secs(60), &ended));
+}
+
+/// Intra-process delivery is between nodes of one process: a launch file asking for it
+/// one process per node is refused, naming the field; the command line's
+/// `--intra-process` composes.
+#[test]
+fn intra_process_needs_composition() {
+    let file = launch_file("intra", "  intra_process: true\n");
+    let e = Launch::load(&file, &Overrides::default()).unwrap_err().to_string();
+    assert!(e.contains("launch.intra_process") && e.contains(file.to_str().unwrap()), "{e}");
+    let l = Launch::load(&file, &Overrides { composed: true, ..Default::default() }).unwrap();
+    assert!(l.composed && l.intra_process);
+    let plain = launch_file("plain", "");
+    let l = Launch::load(&plain, &Overrides { intra_process: true, ..Default::default() }).unwrap();
+    assert!(l.composed && l.intra_process);
+    let l = Launch::load(&plain, &Overrides::default()).unwrap();
+    assert!(!l.composed && !l.intra_process);
+}
+
+/// A realtime priority from the file or the command line (which wins) reaches every
+/// process's arguments; one outside SCHED_FIFO's 1..=99 is refused, naming the field.
+#[test]
+fn realtime_priority_is_checked_and_passed_on() {
+    for bad in ["0", "100", "300", "-1"] {
+        let file = launch_file(&format!("prio{bad}"), &format!("  realtime_priority: {bad}\n"));
+        let e = Launch::load(&file, &Overrides::default()).unwrap_err().to_string();
+        assert!(e.contains("realtime_priority") && e.contains(file.to_str().unwrap()), "{bad}: {e}");
+    }
+    let file = launch_file("prio", "  realtime_priority: 20\n");
+    let args = |l: &Launch| {
+        let a: Vec<String> = node_args(l, Role::Mcu, None).iter().map(|a| a.to_string_lossy().into()).collect();
+        let c: Vec<String> = composed_args(l, None).iter().map(|a| a.to_string_lossy().into()).collect();
+        (a.join(" "), c.join(" "))
+    };
+    let l = Launch::load(&file, &Overrides::default()).unwrap();
+    assert_eq!(l.realtime_priority, Some(20));
+    let (node, composed) = args(&l);
+    assert!(node.contains("--realtime-priority 20") && composed.contains("--realtime-priority 20"), "{node}");
+    let l = Launch::load(&file, &Overrides { realtime_priority: Some(5), ..Default::default() }).unwrap();
+    assert!(args(&l).0.contains("--realtime-priority 5"));
+    let l = Launch::load(&launch_file("noprio", ""), &Overrides::default()).unwrap();
+    assert_eq!(l.realtime_priority, None);
+    assert!(!args(&l).0.contains("--realtime-priority") && !args(&l).1.contains("--realtime-priority"));
+}
