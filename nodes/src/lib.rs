@@ -17,10 +17,12 @@
 //! * [`player`]: a bag published on DDS;
 //! * [`replay`]: a recorded run replayed into fresh estimators, compared with the bag;
 //! * [`launch`]: launch files and the built-in launcher (one process per node, or all
-//!   composed in one process on one participant).
+//!   composed in one process on one participant);
+//! * [`error`]: the [`Error`] of the crate's entry points, and the exit code of each kind.
 
 pub mod cdr;
 pub mod context;
+pub mod error;
 pub mod intra;
 pub mod launch;
 pub mod node;
@@ -31,6 +33,8 @@ pub mod recorder;
 pub mod replay;
 pub mod runtime;
 pub mod suite;
+
+pub use error::Error;
 
 /// How the clock paces the slots (DESIGN.md section 3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize, clap::ValueEnum)]

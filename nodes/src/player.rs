@@ -9,12 +9,14 @@
 
 use crate::context;
 use crate::qos::{self, TopicClass};
+use crate::Error;
 use crate::Mode;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Publisher};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use wncs::params::InputError;
 use wncs_bag::Reader;
 use wncs_msgs::{diagnostic_msgs, msg, rosgraph_msgs, RosMessage};
 
@@ -98,10 +100,14 @@ fn stamp(ns: u64) -> wncs_msgs::builtin_interfaces::msg::Time {
 /// until its end or SIGINT/SIGTERM ([`crate::runtime::stop_requested`]).
 ///
 /// # Errors
-/// The bag cannot be read; a payload is not of its topic's type; DDS set-up errors.
-pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport> {
-    anyhow::ensure!(options.rate.is_finite() && options.rate > 0.0, "--rate must be > 0");
-    let bag = Reader::open(path).with_context(|| format!("opening {}", path.display()))?;
+/// [`Error::Input`]: the bag cannot be read, or has no topic to play (of those `--topic`
+/// selects, of a type the player knows); a rate or clock rate that is not > 0.
+/// [`Error::Internal`]: a payload is not of its topic's type; DDS errors.
+pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
+    if !(options.rate.is_finite() && options.rate > 0.0) {
+        return Err(Error::flag("--rate", "must be > 0"));
+    }
+    let bag = Reader::open(path).map_err(|e| InputError::new(path, "(bag)", e))?;
     let context = context::context()?;
     let mut node = context
         .new_node(NodeName::new("/", "player").map_err(|e| anyhow!("node name: {e:?}"))?, NodeOptions::new())
@@ -123,13 +129,16 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport> {
             }
         }
     }
-    anyhow::ensure!(!publishers.is_empty(), "{}: no topic to play", path.display());
+    if publishers.is_empty() {
+        let field = if options.topics.is_empty() { "(bag)" } else { "--topic" };
+        return Err(InputError::new(path, field, "no topic to play").into());
+    }
     let clock = match options.clock {
         Some(hz) if hz.is_finite() && hz > 0.0 => Some((
             Duration::from_secs_f64(1.0 / hz),
             typed_publisher::<rosgraph_msgs::msg::Clock>(&mut node, "/clock")?,
         )),
-        Some(_) => anyhow::bail!("--clock must be > 0 Hz"),
+        Some(_) => return Err(Error::flag("--clock", "must be > 0 Hz")),
         None => None,
     };
     std::thread::sleep(options.delay);

@@ -17,6 +17,7 @@
 use crate::context;
 use crate::qos;
 use crate::suite::{topic, Suite};
+use crate::Error;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::qos::History;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Subscription};
@@ -144,8 +145,9 @@ impl Recorder<'_> {
 /// bag's summary.
 ///
 /// # Errors
-/// The bag directory exists or cannot be written; DDS set-up errors.
-pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> Result<wncs_bag::BagInfo> {
+/// [`Error::Input`]: the bag directory exists or cannot be created (`--out`), no topic of
+/// the suite matches the selection (`--topic`). [`Error::Internal`]: DDS errors, writing.
+pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> Result<wncs_bag::BagInfo, Error> {
     let context = context::context()?;
     let mut node = context
         .new_node(
@@ -154,13 +156,15 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
         )
         .context("creating the recorder node")?;
     let bag = Writer::create(out, WriterOptions::default().max_bag_size(options.max_bag_size))
-        .with_context(|| format!("creating the bag {}", out.display()))?;
+        .map_err(|e| Error::flag("--out", e))?;
     let mut rec = Recorder { node: &mut node, suite, bag, recordings: Vec::new() };
     let selected: Vec<String> = catalogue(suite)
         .into_iter()
         .filter(|t| options.topics.is_empty() || options.topics.iter().any(|r| r.is_match(t)))
         .collect();
-    anyhow::ensure!(!selected.is_empty(), "no topic of the suite matches the selection");
+    if selected.is_empty() {
+        return Err(Error::flag("--topic", "no topic of the suite matches the selection"));
+    }
     for t in &selected {
         rec.add_by_name(t)?;
     }
@@ -173,7 +177,7 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
             total += r.drain(&mut rec.bag)?;
         }
         if last_flush.elapsed() >= FLUSH_EVERY {
-            rec.bag.flush()?;
+            rec.bag.flush().map_err(anyhow::Error::from)?;
             last_flush = Instant::now();
         }
         let over = options.duration.is_some_and(|d| started.elapsed() >= d);
@@ -182,7 +186,7 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
         }
         std::thread::sleep(Duration::from_millis(1));
     }
-    let info = rec.bag.finish()?;
+    let info = rec.bag.finish().map_err(anyhow::Error::from)?;
     eprintln!("[recorder] {total} messages in {}", out.display());
     Ok(info)
 }

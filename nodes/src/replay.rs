@@ -12,6 +12,7 @@
 use crate::node::cs::CsUnit;
 use crate::node::mcu::McuUnit;
 use crate::suite::{topic, Suite};
+use crate::Error;
 use anyhow::Result;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -178,16 +179,17 @@ fn state_values(r: &StateEstimate, m: &StateEstimate) -> (Vec<f64>, Vec<f64>, bo
 /// `/cs{i}/state`, `/fe/cs{i}/estimate` and `/pump{i}/command`.
 ///
 /// # Errors
-/// An [`InputError`] naming the bag (and the topic): the bag cannot be read, lacks the
+/// [`Error::Input`] naming the bag (and the topic): the bag cannot be read, lacks the
 /// estimators' input or output topics, or holds a message that is not of its topic's
 /// type. A difference is not an error: it is in the report.
-pub fn replay_estimate(suite: &Suite, path: &Path) -> Result<ReplayReport> {
+pub fn replay_estimate(suite: &Suite, path: &Path) -> Result<ReplayReport, Error> {
     let reader = Reader::open(path).map_err(|e| InputError::new(path, "(bag)", e))?;
     let bag = Bag { reader, path };
-    match &suite.scenario.estimator {
+    let report = match &suite.scenario.estimator {
         Estimator::Krein(_) => centralized(suite, &bag),
         Estimator::Observer(_) => decentralized(suite, &bag),
-    }
+    };
+    Ok(report?)
 }
 
 /// The last slot with a recorded estimate among `outputs` (one per estimator), which the

@@ -12,21 +12,23 @@
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
 //! wncs-node play BAG [--topic REGEX].. [--remap /from:=/to].. [--rate R] [--clock HZ] [--delay S]
 //! ```
-//! Exit codes (DESIGN.md section 6): 0 ok, 2 bad input (the message names file and
-//! field), 1 a node failed or another internal error.
+//! Exit codes (DESIGN.md section 6), from [`wncs_nodes::Error::exit_code`] only: 0 ok; 1 a
+//! node failed, a replay differs from its recording, or another internal error; 2 bad
+//! input, a flag or a file (the message names the file or `(command line)`, the field or
+//! flag, and what it accepts; clap's own errors are 2 as well); 3 the suite was not ready
+//! (`NotReady::EXIT_CODE`: the launcher starts the suite again, three starts in all); 130
+//! stopped by SIGINT/SIGTERM.
 
-use anyhow::{anyhow, Result};
+use anyhow::anyhow;
 use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-use wncs::params::InputError;
 use wncs_nodes::launch::{
     handle_signals, node_args, run_composed, run_node, run_processes, ChildSpec, Launch, Overrides,
 };
 use wncs_nodes::recorder::RecordOptions;
-use wncs_nodes::runtime::{NotReady, Stopped};
-use wncs_nodes::Mode;
+use wncs_nodes::{Error, Mode};
 
 #[derive(Parser)]
 #[command(name = "wncs-node", version, about = "The wncs ROS 2 node suite over DDS")]
@@ -207,7 +209,7 @@ fn demo_launch_file() -> PathBuf {
     }
 }
 
-fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) -> Result<()> {
+fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) -> Result<(), Error> {
     let l = Launch::load(file, &run.overrides(placement))?;
     for warning in &l.warnings {
         eprintln!("[launch] warning: {warning}");
@@ -240,13 +242,13 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
         match std::fs::remove_file(dir.join("summary.json")) {
             // Nothing there (or no directory yet: the supervisor reports a bad `--out`).
             Err(e) if !matches!(e.kind(), std::io::ErrorKind::NotFound | std::io::ErrorKind::NotADirectory) => {
-                return Err(anyhow!("--out {}: removing the last run's summary.json: {e}", dir.display()))
+                return Err(anyhow!("--out {}: removing the last run's summary.json: {e}", dir.display()).into())
             }
             _ => {}
         }
     }
     let children = if l.composed { ChildSpec::composed(&l, out) } else { ChildSpec::per_node(&l, out) };
-    let failed = run_processes(&std::env::current_exe()?, &children, keep_going)?;
+    let failed = run_processes(&std::env::current_exe().map_err(anyhow::Error::from)?, &children, keep_going)?;
     if let (Some(dir), Some(first)) = (out, failed.first()) {
         let reason = format!("{} died", children.iter().find(|c| c.name == *first).map_or(first.as_str(), |c| &c.what));
         match wncs::report::mark_failed(dir, first, &reason) {
@@ -261,31 +263,31 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
         }
     }
     if !failed.is_empty() {
-        return Err(anyhow!("node(s) failed: {}", failed.join(", ")));
+        return Err(Error::NodesFailed(failed));
     }
     if wncs_nodes::runtime::stop_requested() {
-        return Err(Stopped.into());
+        return Err(Error::Stopped);
     }
     eprintln!("[launch] done in {:.1} s", started.elapsed().as_secs_f64());
     Ok(())
 }
 
 /// `composed`: every node of `file` in this process.
-fn composed(file: &Path, run: &RunArgs, intra_process: bool) -> Result<()> {
+fn composed(file: &Path, run: &RunArgs, intra_process: bool) -> Result<(), Error> {
     let l = Launch::load(file, &run.overrides(Placement { composed: true, intra_process }))?;
     let outcomes = run_composed(&l, run.out.as_deref())?;
     for c in outcomes.into_iter().filter_map(|(_, o)| o.clock) {
         eprintln!("{}", c.describe(l.suite.t_slot()));
     }
     if wncs_nodes::runtime::stop_requested() {
-        return Err(Stopped.into());
+        return Err(Error::Stopped);
     }
     Ok(())
 }
 
 /// `launch FILE --list-nodes`: `{"launch": FILE, "nodes": [{"name", "args"}]}` on stdout,
 /// one entry per node of the suite in start order, `args` as [`node_args`] gives them.
-fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
+fn list_nodes(file: &Path, run: &RunArgs) -> Result<(), Error> {
     let l = Launch::load(file, &run.overrides(Placement::default()))?;
     let nodes = l
         .suite
@@ -294,21 +296,22 @@ fn list_nodes(file: &Path, run: &RunArgs) -> Result<()> {
         .map(|&role| {
             let args = node_args(&l, role, run.out.as_deref())
                 .into_iter()
-                .map(|a| a.into_string().map_err(|a| anyhow!("{}: not UTF-8, cannot be listed as JSON", a.display())))
-                .collect::<Result<Vec<String>>>()?;
+                .map(|a| {
+                    a.into_string().map_err(|a| {
+                        Error::flag("--list-nodes", format!("{}: not UTF-8, cannot be listed as JSON", a.display()))
+                    })
+                })
+                .collect::<Result<Vec<String>, Error>>()?;
             Ok(serde_json::json!({ "name": role.name(), "args": args }))
         })
-        .collect::<Result<Vec<_>>>()?;
+        .collect::<Result<Vec<_>, Error>>()?;
     println!("{}", serde_json::json!({ "launch": file, "nodes": nodes }));
     Ok(())
 }
 
-fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
+fn node(file: &Path, name: &str, run: &RunArgs) -> Result<(), Error> {
     let l = Launch::load(file, &run.overrides(Placement::default()))?;
-    let role = l
-        .suite
-        .role(name)
-        .ok_or_else(|| InputError::new(Path::new("(command line)"), "--node", format!("no node `{name}`")))?;
+    let role = l.suite.role(name).ok_or_else(|| Error::flag("--node", format!("no node `{name}`")))?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {
         eprintln!("{}", c.describe(l.suite.t_slot()));
@@ -317,11 +320,8 @@ fn node(file: &Path, name: &str, run: &RunArgs) -> Result<()> {
 }
 
 /// The `--topic` regular expressions; a bad one is bad input naming the option.
-fn topic_patterns(topics: &[String]) -> Result<Vec<regex::Regex>, InputError> {
-    topics
-        .iter()
-        .map(|t| regex::Regex::new(t).map_err(|e| InputError::new(Path::new("(command line)"), "--topic", e)))
-        .collect()
+fn topic_patterns(topics: &[String]) -> Result<Vec<regex::Regex>, Error> {
+    topics.iter().map(|t| regex::Regex::new(t).map_err(|e| Error::flag("--topic", e))).collect()
 }
 
 fn record(
@@ -331,13 +331,15 @@ fn record(
     duration: Option<f64>,
     max_bag_size: Option<u64>,
     mode: Option<Mode>,
-) -> Result<()> {
-    let cli = |field: &str, e: &dyn std::fmt::Display| InputError::new(Path::new("(command line)"), field, e);
+) -> Result<(), Error> {
     let topics = topic_patterns(topics)?;
     let duration = match duration {
-        Some(d) if !(d.is_finite() && d > 0.0) => return Err(cli("--duration", &"must be > 0 seconds").into()),
+        Some(d) if !(d.is_finite() && d > 0.0) => return Err(Error::flag("--duration", "must be > 0 seconds")),
         d => d.map(std::time::Duration::from_secs_f64),
     };
+    if max_bag_size == Some(0) {
+        return Err(Error::flag("--max-bag-size", "must be > 0 bytes"));
+    }
     let l = Launch::load(file, &Overrides { mode, ..Default::default() })?;
     let options = RecordOptions { topics, max_bag_size, duration };
     let info = wncs_nodes::recorder::record(&l.suite, out, &options)?;
@@ -345,8 +347,14 @@ fn record(
     Ok(())
 }
 
-fn play(bag: &Path, topics: &[String], remap: &[String], rate: f64, clock: Option<f64>, delay: f64) -> Result<()> {
-    let cli = |field: &str, e: &dyn std::fmt::Display| InputError::new(Path::new("(command line)"), field, e);
+fn play(
+    bag: &Path,
+    topics: &[String],
+    remap: &[String],
+    rate: f64,
+    clock: Option<f64>,
+    delay: f64,
+) -> Result<(), Error> {
     let topics = topic_patterns(topics)?;
     let remap = remap
         .iter()
@@ -354,17 +362,17 @@ fn play(bag: &Path, topics: &[String], remap: &[String], rate: f64, clock: Optio
             r.split_once(":=")
                 .filter(|(a, b)| a.starts_with('/') && b.starts_with('/'))
                 .map(|(a, b)| (a.to_string(), b.to_string()))
-                .ok_or_else(|| cli("--remap", &format!("`{r}` is not /from:=/to")))
+                .ok_or_else(|| Error::flag("--remap", format!("`{r}` is not /from:=/to")))
         })
         .collect::<Result<Vec<_>, _>>()?;
     if !(rate.is_finite() && rate > 0.0) {
-        return Err(cli("--rate", &"must be > 0").into());
+        return Err(Error::flag("--rate", "must be > 0"));
     }
     if !(delay.is_finite() && delay >= 0.0) {
-        return Err(cli("--delay", &"must be >= 0 seconds").into());
+        return Err(Error::flag("--delay", "must be >= 0 seconds"));
     }
     if clock.is_some_and(|hz| !(hz.is_finite() && hz > 0.0)) {
-        return Err(cli("--clock", &"must be > 0 Hz").into());
+        return Err(Error::flag("--clock", "must be > 0 Hz"));
     }
     let options = wncs_nodes::player::PlayOptions {
         topics,
@@ -378,17 +386,21 @@ fn play(bag: &Path, topics: &[String], remap: &[String], rate: f64, clock: Optio
         eprintln!("[player] {topic}: {n} messages");
     }
     if wncs_nodes::runtime::stop_requested() {
-        return Err(Stopped.into());
+        return Err(Error::Stopped);
     }
     Ok(())
 }
 
-fn replay(file: &Path, bag: &Path, tolerance: f64) -> Result<()> {
+fn replay(file: &Path, bag: &Path, tolerance: f64) -> Result<(), Error> {
+    // Not NaN (nothing would be within it) and not negative.
+    if tolerance.is_nan() || tolerance < 0.0 {
+        return Err(Error::flag("--tolerance", "must be >= 0 (the largest absolute difference accepted)"));
+    }
     let l = Launch::load(file, &Overrides::default())?;
     let report = wncs_nodes::replay::replay_estimate(&l.suite, bag)?;
     print!("{report}");
     if !report.within(tolerance) {
-        return Err(anyhow!("replay of {} differs from the recording (tolerance {tolerance:e})", bag.display()));
+        return Err(Error::ReplayDiffers { bag: bag.to_path_buf(), tolerance });
     }
     println!("replay of {} reproduces every recorded output (tolerance {tolerance:e})", bag.display());
     Ok(())
@@ -397,8 +409,8 @@ fn replay(file: &Path, bag: &Path, tolerance: f64) -> Result<()> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     if let Err(e) = handle_signals() {
-        eprintln!("wncs-node: {e:#}");
-        return ExitCode::from(1);
+        eprintln!("wncs-node: {e}");
+        return ExitCode::from(e.exit_code());
     }
     let r = match &cli.command {
         Cmd::Launch { file, run, list_nodes: true, .. } => list_nodes(file, run),
@@ -418,21 +430,9 @@ fn main() -> ExitCode {
     };
     match r {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e.downcast_ref::<Stopped>().is_some() => {
-            eprintln!("wncs-node: stopped");
-            ExitCode::from(130)
-        }
-        Err(e) if e.downcast_ref::<NotReady>().is_some() => {
-            eprintln!("wncs-node: {e:#}");
-            ExitCode::from(NotReady::EXIT_CODE)
-        }
         Err(e) => {
-            eprintln!("wncs-node: {e:#}");
-            if e.downcast_ref::<InputError>().is_some() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::from(1)
-            }
+            eprintln!("wncs-node: {e}");
+            ExitCode::from(e.exit_code())
         }
     }
 }

@@ -7,6 +7,7 @@ use crate::intra::IntraProcess;
 use crate::node::Outcome;
 use crate::runtime::NotReady;
 use crate::suite::Role;
+use crate::Error;
 use crate::{context, priority, runtime};
 use anyhow::{anyhow, Result};
 use std::path::Path;
@@ -23,10 +24,10 @@ impl Launch {
 
 /// Runs one node of `launch` in this process on its own participant (under `SCHED_FIFO`
 /// if the launch asks for a realtime priority).
-pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome> {
+pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome, Error> {
     launch.enter_realtime_priority()?;
     let context = context::context()?;
-    smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))
+    Ok(smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))?)
 }
 
 /// Runs every node of `launch` in this process (composition), one run per process at a
@@ -38,7 +39,7 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
 /// after the launch file's `ready_timeout_s` (its wait is then blocked: RustDDS's start-up
 /// deadlock), so that the launcher ([`super::run_processes`] with [`super::ChildSpec::composed`]) can
 /// start it again.
-pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>> {
+pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>, Error> {
     let roles = launch.suite.roles();
     // The start-up watchdog: RustDDS's start-up deadlock would hold this process's one
     // participant, the clock's wait for readiness included, for ever.
@@ -103,14 +104,17 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
         for (role, r) in std::iter::once((Role::Clock, clock)).chain(results) {
             match r {
                 Ok(o) => outcomes.push((role, o)),
-                Err(e) => errors.push(e.context(format!("node {}", role.name()))),
+                Err(e) => errors.push((role, Error::from(e))),
             }
         }
         // A node's failure stops the others, which then end `Stopped`: report the failure.
-        match errors.iter().position(|e| e.downcast_ref::<runtime::Stopped>().is_none()) {
-            Some(k) => Err(errors.swap_remove(k)),
+        match errors.iter().position(|(_, e)| !matches!(e, Error::Stopped)) {
+            Some(k) => {
+                let (role, e) = errors.swap_remove(k);
+                Err(Error::Node { node: role.name(), source: Box::new(e) })
+            }
             None if errors.is_empty() => Ok(outcomes),
-            None => Err(errors.swap_remove(0)),
+            None => Err(Error::Stopped),
         }
     });
     if let Some(d) = &delivery {

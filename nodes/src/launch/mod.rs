@@ -38,12 +38,12 @@ pub use compose::{run_composed, run_node};
 pub use file::{Launch, Overrides};
 pub use supervise::{composed_args, die_with_parent, node_args, run_processes, ChildSpec};
 
-use crate::runtime;
-use anyhow::{Context as _, Result};
+use crate::{runtime, Error};
+use anyhow::Context as _;
 
 /// Installs the SIGINT/SIGTERM handler that asks every node to stop.
-pub fn handle_signals() -> Result<()> {
-    ctrlc::set_handler(runtime::request_stop).context("installing the signal handler")
+pub fn handle_signals() -> Result<(), Error> {
+    Ok(ctrlc::set_handler(runtime::request_stop).context("installing the signal handler")?)
 }
 
 #[cfg(test)]

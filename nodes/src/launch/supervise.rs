@@ -6,6 +6,7 @@ use super::Launch;
 use crate::runtime;
 use crate::runtime::NotReady;
 use crate::suite::Role;
+use crate::Error;
 use anyhow::{Context as _, Result};
 use std::ffi::OsString;
 use std::io::{BufRead, BufReader};
@@ -164,7 +165,7 @@ const START_ATTEMPTS: usize = 3;
 /// clock (or composed process) exits with [`NotReady::EXIT_CODE`] (some node never became
 /// ready, or the composed start-up watchdog fired: nothing has run yet) is stopped and
 /// started again, up to [`START_ATTEMPTS`] times in all.
-pub fn run_processes(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<Vec<String>> {
+pub fn run_processes(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<Vec<String>, Error> {
     let mut attempt = 1;
     loop {
         let (failed, not_ready) = run_processes_once(exe, children, keep_going)?;
