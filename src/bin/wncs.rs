@@ -1,7 +1,12 @@
 //! The `wncs` command line (DESIGN.md section 6).
 //!
-//! Exit codes: 0 ok, 2 bad input (the message names the file and field), 1 internal
-//! error.
+//! Exit codes (DESIGN.md section 6): 0 ok (also when stdout is a closed pipe, as in
+//! `wncs ... | head`); 1 an internal error; 2 bad input (the message names the file and
+//! field; clap's own errors are 2 as well). `wncs launch`, `wncs demo` and `wncs bag
+//! record|play|replay-estimate` become `wncs-node` and exit with its code: 1 also for a
+//! failed node or a replay difference, 3 for a suite that was not ready, 130 for a stop by
+//! SIGINT/SIGTERM (a code outside 0..=255, possible only where `wncs-node` is waited for
+//! rather than exec'd, is 1).
 
 use anyhow::Context;
 use std::io::Write as _;
@@ -200,7 +205,7 @@ fn node_suite(subcommand: &str, args: &[std::ffi::OsString]) -> anyhow::Result<E
     #[cfg(not(unix))]
     {
         let status = command.status().with_context(hint)?;
-        Ok(status.code().map_or(ExitCode::from(1), |c| ExitCode::from(c as u8)))
+        Ok(status.code().and_then(|c| u8::try_from(c).ok()).map_or(ExitCode::from(1), ExitCode::from))
     }
 }
 
