@@ -20,6 +20,7 @@
 //!
 //! ```sh
 //! cargo bench -p wncs_nodes --bench chain [-- --slots 2000 --min-n 3 --max-n 96 --limit 300 --plot FILE]
+//! cargo bench -p wncs_nodes --bench chain -- --help
 //! ```
 //! (as root: it makes its own network namespace).
 
@@ -28,13 +29,14 @@ mod common;
 mod study;
 
 use anyhow::{anyhow, bail, Context as _, Result};
+use clap::Parser;
 use common::{coupling_qos, sample, End};
 use ros2_client::Context;
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, Command, Stdio};
 use std::sync::{mpsc, Arc, Barrier};
 use std::time::{Duration, Instant};
-use study::{Options, Placements};
+use study::{Options, Placements, StudyArgs};
 use wncs::report::peak_rss_mb;
 use wncs_nodes::launch::die_with_parent;
 use wncs_nodes::Mode;
@@ -45,18 +47,34 @@ const IN_NETNS: &str = "WNCS_CHAIN_IN_NETNS";
 /// whole chain composed.
 type Part = Option<(usize, Option<usize>)>;
 
-/// The study's flags and a child's own: `--tanks N` with `--node K` or `--composed`.
+/// The bench's command line: the study's flags, and a child's own.
+#[derive(Parser)]
+#[command(about = "The lockstep coupling exchange of an N-tank chain over DDS, composed and one process per node \
+                   (as root: it makes its own network namespace)")]
+struct Args {
+    /// Slots per run at N = 3 (scaled by 3/N, at least 100).
+    #[arg(long, default_value_t = 2000)]
+    slots: u64,
+    /// Seconds a size may take to match (its whole run twice that) before it ends its column.
+    #[arg(long, value_name = "SECONDS", default_value_t = 300)]
+    limit: u64,
+    #[command(flatten)]
+    study: StudyArgs,
+    /// A child's chain length (with --node or --composed).
+    #[arg(long, value_name = "N", hide = true)]
+    tanks: Option<usize>,
+    /// A child that runs tank K (0-based).
+    #[arg(long, value_name = "K", hide = true)]
+    node: Option<usize>,
+    /// A child that runs the whole chain composed.
+    #[arg(long, hide = true)]
+    composed: bool,
+}
+
+/// The study's options, and a child's part: `--tanks N` with `--node K` or `--composed`.
 fn options() -> Result<(Options, Part)> {
-    let (mut tanks, mut node, mut composed) = (None, None, false);
-    let o = Options::parse(2000, Duration::from_secs(300), |flag, value| {
-        match flag {
-            "--tanks" => tanks = Some(value()? as usize),
-            "--node" => node = Some(value()? as usize),
-            "--composed" => composed = true,
-            _ => return Ok(false),
-        }
-        Ok(true)
-    })?;
+    let Args { slots, limit, study: shared, tanks, node, composed } = Args::parse();
+    let o = Options::new(slots, limit, shared);
     let child = match (tanks, node, composed) {
         (Some(n), Some(k), false) if k < n => Some((n, Some(k))),
         (Some(n), None, true) if n >= 2 => Some((n, None)),

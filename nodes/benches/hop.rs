@@ -12,11 +12,13 @@
 //!
 //! ```sh
 //! cargo bench -p wncs_nodes --bench hop [-- ROUNDS]     # as root: it makes its own network namespace
+//! cargo bench -p wncs_nodes --bench hop -- --help
 //! ```
 
 mod common;
 
-use anyhow::{anyhow, bail, Context as _, Result};
+use anyhow::{anyhow, bail, Result};
+use clap::Parser;
 use common::{coupling_qos, sample, End};
 use ros2_client::QosProfile;
 use std::time::{Duration, Instant};
@@ -28,11 +30,21 @@ const IN_NETNS: &str = "WNCS_HOP_IN_NETNS";
 /// How long one round trip may take before the ping counts as lost and is sent again.
 const LOST_AFTER: Duration = Duration::from_millis(100);
 
+/// The bench's command line.
+#[derive(Parser)]
+#[command(about = "One DDS hop on loopback: two nodes of one process play ping-pong (as root: it makes its own \
+                   network namespace)")]
+struct Args {
+    /// Round trips per configuration (one more warms the path up).
+    #[arg(default_value_t = 5000)]
+    rounds: usize,
+    /// `cargo bench` passes `--bench`.
+    #[arg(long, hide = true)]
+    bench: bool,
+}
+
 fn main() -> Result<()> {
-    let rounds: usize = match std::env::args().skip(1).find(|a| !a.starts_with('-')) {
-        Some(a) => a.parse().with_context(|| format!("ROUNDS: `{a}` is not a count"))?,
-        None => 5000,
-    };
+    let Args { rounds, .. } = Args::parse();
     if std::env::var_os(IN_NETNS).is_none() {
         return common::in_network_namespace("wncs-hop", IN_NETNS);
     }

@@ -16,6 +16,7 @@
 //!
 //! ```sh
 //! cargo bench -p wncs_nodes --bench suite [-- --slots 6000 --min-n 3 --max-n 96 --limit 600 --plot FILE]
+//! cargo bench -p wncs_nodes --bench suite -- --help
 //! ```
 //! (as root: it makes its own network namespace).
 
@@ -25,20 +26,39 @@ mod netns;
 mod study;
 
 use anyhow::{bail, Context as _, Result};
+use clap::Parser;
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-use study::{Options, Placements};
+use study::{Options, Placements, StudyArgs};
 use wncs::plant::chain::TankChainParams;
 use wncs::schedule::TdmaSettings;
 use wncs_nodes::launch::die_with_parent;
 
 /// Set inside the network namespace this bench makes for itself.
 const IN_NETNS: &str = "WNCS_SUITE_IN_NETNS";
+
+/// The bench's command line.
+#[derive(Parser)]
+#[command(about = "The whole node suite of an N-tank chain in lockstep over DDS, one process per node and composed \
+                   (as root: it makes its own network namespace)")]
+struct Args {
+    /// Slots per run, about (whole periods, at least 2).
+    #[arg(long, default_value_t = 6000)]
+    slots: u64,
+    /// Seconds a run may take before it is stopped and ends its column (the clock waits
+    /// up to half of it for the nodes to match).
+    #[arg(long, value_name = "SECONDS", default_value_t = 600)]
+    limit: u64,
+    #[command(flatten)]
+    study: StudyArgs,
+}
+
 fn main() -> Result<()> {
-    let o = Options::parse(6000, Duration::from_secs(600), |_, _| Ok(false))?;
+    let Args { slots, limit, study: shared } = Args::parse();
+    let o = Options::new(slots, limit, shared);
     if std::env::var_os(IN_NETNS).is_none() {
         return netns::in_network_namespace("wncs-suite", IN_NETNS);
     }

@@ -4,9 +4,10 @@
 use anyhow::{bail, Context as _, Result};
 use std::process::Command;
 
-/// Runs this bench again inside a fresh network namespace `{prefix}-{pid}` with only
-/// loopback up (DESIGN.md section 4: no DDS traffic leaves the machine, parallel runs never
-/// meet), with `flag` set in its environment; removes the namespace afterwards.
+/// Runs this bench again, with the same arguments, inside a fresh network namespace
+/// `{prefix}-{pid}` with only loopback up (DESIGN.md section 4: no DDS traffic leaves the
+/// machine, parallel runs never meet), with `flag` set in its environment; removes the
+/// namespace afterwards.
 pub fn in_network_namespace(prefix: &str, flag: &str) -> Result<()> {
     let ns = format!("{prefix}-{}", std::process::id());
     let ip = |args: &[&str]| -> Result<()> {
@@ -22,7 +23,7 @@ pub fn in_network_namespace(prefix: &str, flag: &str) -> Result<()> {
         let s = Command::new("ip")
             .args(["netns", "exec", &ns])
             .arg(exe)
-            .args(std::env::args().skip(1))
+            .args(std::env::args_os().skip(1))
             .env(flag, "1")
             .status()
             .context("ip netns exec")?;

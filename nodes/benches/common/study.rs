@@ -1,15 +1,33 @@
 //! The frame the scale benches over DDS share (`chain.rs`, `suite.rs`): the chain lengths of
-//! the study, their command-line flags, and the two columns (placements) of a table per N
-//! with their log-log slopes and plot.
+//! the study, the command-line flags they share ([`StudyArgs`]), and the two columns
+//! (placements) of a table per N with their log-log slopes and plot.
 
-use anyhow::{bail, Context as _, Result};
+use anyhow::Result;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// The chain lengths of the scale study.
 pub const SIZES: [usize; 6] = [3, 6, 12, 24, 48, 96];
 
-/// The flags every scale bench takes.
+/// The flags every scale bench takes besides `--slots` and `--limit`, whose meaning and
+/// defaults are each bench's own.
+#[derive(clap::Args)]
+pub struct StudyArgs {
+    /// The smallest chain length measured (of 3, 6, 12, 24, 48, 96).
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    min_n: usize,
+    /// The largest chain length measured.
+    #[arg(long, value_name = "N", default_value_t = 96)]
+    max_n: usize,
+    /// Write the log-log plot of the time per slot to FILE (relative to the workspace root).
+    #[arg(long, value_name = "FILE")]
+    plot: Option<PathBuf>,
+    /// `cargo bench` passes `--bench`.
+    #[arg(long, hide = true)]
+    bench: bool,
+}
+
+/// What a scale bench runs.
 pub struct Options {
     /// `--slots`: how long a run is (each bench says in what unit of its runs).
     pub slots: u64,
@@ -23,39 +41,17 @@ pub struct Options {
 }
 
 impl Options {
-    /// The command line's flags over the defaults `slots` and `limit`; a flag none of these
-    /// knows goes to `own(flag, value)` (`value` reads the flag's value), which says
-    /// whether it took it.
-    pub fn parse(
-        slots: u64,
-        limit: Duration,
-        mut own: impl FnMut(&str, &mut dyn FnMut() -> Result<u64>) -> Result<bool>,
-    ) -> Result<Options> {
-        let mut o = Options { slots, min_n: 3, max_n: 96, limit, plot: None };
-        let mut args = std::env::args().skip(1);
-        while let Some(a) = args.next() {
-            let mut text = || args.next().with_context(|| format!("{a}: needs a value"));
-            let mut count = || -> Result<u64> {
-                let v = text()?;
-                v.parse::<u64>().with_context(|| format!("{a}: `{v}` is not a count"))
-            };
-            match a.as_str() {
-                "--slots" => o.slots = count()?.max(1),
-                "--min-n" => o.min_n = count()? as usize,
-                "--max-n" => o.max_n = count()? as usize,
-                "--limit" => o.limit = Duration::from_secs(count()?),
-                // cargo bench runs a bench in its package's directory: a relative path is
-                // the workspace root's, as for the root package's benches.
-                "--plot" => o.plot = Some(Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(text()?)),
-                "--bench" => {} // cargo bench's
-                other => {
-                    if !own(other, &mut count)? {
-                        bail!("unknown argument `{other}` (--slots, --min-n, --max-n, --limit, --plot)");
-                    }
-                }
-            }
+    /// The bench's `--slots` (at least 1) and `--limit` (s) with the shared flags `args`.
+    pub fn new(slots: u64, limit_s: u64, args: StudyArgs) -> Options {
+        Options {
+            slots: slots.max(1),
+            min_n: args.min_n,
+            max_n: args.max_n,
+            limit: Duration::from_secs(limit_s),
+            // cargo bench runs a bench in its package's directory: a relative path is the
+            // workspace root's, as for the root package's benches.
+            plot: args.plot.map(|p| Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(p)),
         }
-        Ok(o)
     }
 
     /// The sizes of [`SIZES`] within `--min-n ..= --max-n`.
