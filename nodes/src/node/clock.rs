@@ -65,16 +65,63 @@ impl ClockReport {
     }
 }
 
-/// Runs the clock.
+/// The clock's two publishers: the slot ticks and `/clock`, sent together.
+struct Ticks {
+    ticks: Out<SlotTick>,
+    clock: Out<Clock>,
+    end: u64,
+    t_slot: f64,
+}
+
+impl Ticks {
+    /// Publishes `/clock` at `slot` and the tick of `slot`, which allows every slot below
+    /// `horizon`.
+    fn send(&self, slot: u64, horizon: u64) -> Result<()> {
+        let header = wncs_msgs::slot_header(slot, self.t_slot, "clock");
+        self.clock.send(Clock { clock: header.stamp.clone() })?;
+        self.ticks.send(SlotTick { header, slot, horizon, end_slot: self.end })
+    }
+}
+
+/// Runs the clock: waits until the suite is ready, keeps the start delay, runs the slots
+/// in the suite's mode and says the end.
 pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
     let suite = ctx.suite;
     let mut acks: In<SlotAck> = ctx.subscribe(topic::ACK)?;
-    let ticks: Out<SlotTick> = ctx.publish(topic::SLOT)?;
-    let clock: Out<Clock> = ctx.publish(topic::CLOCK)?;
-    // Everyone ready within the launch's ready_timeout_s: matched, then reported ready.
+    let ticks = Ticks {
+        ticks: ctx.publish(topic::SLOT)?,
+        clock: ctx.publish(topic::CLOCK)?,
+        end: suite.end_slot,
+        t_slot: suite.t_slot(),
+    };
+    let mut progress = wait_until_ready(ctx, &mut acks, &ticks.ticks).await?;
+    crate::runtime::set_started(true);
+    keep_start_delay(suite.start_delay).await?;
+    let end = suite.end_slot;
+    let t0 = Instant::now();
+    let mut report = ClockReport { slots: end, ..Default::default() };
+    match suite.mode {
+        Mode::Lockstep => run_lockstep(ctx, &mut acks, &mut progress, &ticks, t0).await?,
+        Mode::Realtime => run_realtime(ctx.suite, &mut acks, &ticks, t0, &mut report)?,
+    }
+    report.wall_s = t0.elapsed().as_secs_f64();
+    report.slots_per_s = end as f64 / report.wall_s.max(1e-9);
+    say_the_end(suite.mode, &ticks).await?;
+    Ok(report)
+}
+
+/// Waits until every node is ready within the launch's `ready_timeout_s`: the clock's
+/// endpoints matched, then every node's first acknowledgement; returns each node's
+/// progress so far. [`NotReady`] names what was missing at the deadline.
+async fn wait_until_ready(
+    ctx: &mut NodeCtx<'_>,
+    acks: &mut In<SlotAck>,
+    ticks: &Out<SlotTick>,
+) -> Result<BTreeMap<String, u64>> {
+    let suite = ctx.suite;
     let started = Instant::now();
     let deadline = started + suite.ready_timeout;
-    ctx.ready_by(&[&acks, &ticks], Some(deadline)).await?;
+    ctx.ready_by(&[&*acks, ticks], Some(deadline)).await?;
     let nodes: Vec<String> = suite.roles().iter().skip(1).map(|r| r.name()).collect();
     let mut progress: BTreeMap<String, u64> = BTreeMap::new();
     while progress.len() < nodes.len() {
@@ -92,126 +139,145 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
             return Err(NotReady { after: started.elapsed(), missing }.into());
         }
     }
-    crate::runtime::set_started(true);
-    // The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.
-    let delay_end = Instant::now() + suite.start_delay;
+    Ok(progress)
+}
+
+/// The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.
+async fn keep_start_delay(delay: Duration) -> Result<()> {
+    let delay_end = Instant::now() + delay;
     while Instant::now() < delay_end {
         if stop_requested() {
             return Err(Stopped.into());
         }
         smol::Timer::after(delay_end.saturating_duration_since(Instant::now()).min(Duration::from_millis(100))).await;
     }
-    let end = suite.end_slot;
-    let t_slot = suite.t_slot();
-    let send = |slot: u64, horizon: u64| -> Result<()> {
-        let header = wncs_msgs::slot_header(slot, t_slot, "clock");
-        clock.send(Clock { clock: header.stamp.clone() })?;
-        ticks.send(SlotTick { header, slot, horizon, end_slot: end })
-    };
-    let t0 = Instant::now();
-    let mut report = ClockReport { slots: end, ..Default::default() };
-    match suite.mode {
-        Mode::Lockstep => {
-            let window = 2 * suite.slots_per_period();
-            let mut sent = None;
-            let mut last_move = Instant::now();
-            let mut last_report = Instant::now();
-            loop {
-                let slowest = progress.values().copied().min().unwrap_or(0);
-                if sent != Some(slowest) {
-                    send(slowest, slowest.saturating_add(window).min(end))?;
-                    sent = Some(slowest);
-                    last_move = Instant::now();
-                }
-                if last_report.elapsed() >= Duration::from_secs(2) {
-                    let spp = suite.slots_per_period();
-                    let rate = slowest as f64 * t_slot / t0.elapsed().as_secs_f64();
-                    ctx.log(&format!(
-                        "period {}/{} ({:.0} %), {rate:.1}x real time",
-                        slowest / spp,
-                        end / spp,
-                        100.0 * slowest as f64 / end as f64
-                    ));
-                    last_report = Instant::now();
-                }
-                if slowest >= end {
-                    break;
-                }
-                if stop_requested() {
-                    return Err(Stopped.into());
-                }
-                if let Some(a) = acks.next(Duration::from_millis(100)).await? {
-                    if let Some(p) = progress.get_mut(&a.node) {
-                        *p = (*p).max(a.completed);
-                    }
-                }
-                if last_move.elapsed() > Duration::from_secs(5) {
-                    let behind: Vec<String> =
-                        progress.iter().filter(|(_, &p)| p == slowest).map(|(n, _)| n.clone()).collect();
-                    ctx.log(&format!("no progress for 5 s at slot {slowest}: waiting for {}", behind.join(", ")));
-                    last_move = Instant::now();
-                }
+    Ok(())
+}
+
+/// Lockstep: the suite runs ahead of its slowest node by a window of two periods, each
+/// acknowledgement that moves the slowest node on republishing the tick with the new
+/// horizon, until every node has acknowledged the last slot; progress is logged every
+/// 2 s, and a slowest node that has not moved for 5 s is named.
+async fn run_lockstep(
+    ctx: &NodeCtx<'_>,
+    acks: &mut In<SlotAck>,
+    progress: &mut BTreeMap<String, u64>,
+    ticks: &Ticks,
+    t0: Instant,
+) -> Result<()> {
+    let suite = ctx.suite;
+    let (end, t_slot) = (ticks.end, ticks.t_slot);
+    let window = 2 * suite.slots_per_period();
+    let mut sent = None;
+    let mut last_move = Instant::now();
+    let mut last_report = Instant::now();
+    loop {
+        let slowest = progress.values().copied().min().unwrap_or(0);
+        if sent != Some(slowest) {
+            ticks.send(slowest, slowest.saturating_add(window).min(end))?;
+            sent = Some(slowest);
+            last_move = Instant::now();
+        }
+        if last_report.elapsed() >= Duration::from_secs(2) {
+            let spp = suite.slots_per_period();
+            let rate = slowest as f64 * t_slot / t0.elapsed().as_secs_f64();
+            ctx.log(&format!(
+                "period {}/{} ({:.0} %), {rate:.1}x real time",
+                slowest / spp,
+                end / spp,
+                100.0 * slowest as f64 / end as f64
+            ));
+            last_report = Instant::now();
+        }
+        if slowest >= end {
+            break;
+        }
+        if stop_requested() {
+            return Err(Stopped.into());
+        }
+        if let Some(a) = acks.next(Duration::from_millis(100)).await? {
+            if let Some(p) = progress.get_mut(&a.node) {
+                *p = (*p).max(a.completed);
             }
         }
-        Mode::Realtime => {
-            // Lateness histogram in 1 us bins up to 1 s (the last bin holds the rest):
-            // bounded memory for realtime runs of any length.
-            let mut late = vec![0u64; 1_000_001];
-            let mut worst = 0.0f64;
-            let spp = suite.slots_per_period();
-            for slot in (0..end).step_by(spp as usize) {
-                if stop_requested() {
-                    request_stop();
-                    break;
-                }
-                let due = t0 + Duration::from_secs_f64(slot as f64 * t_slot);
-                if sleep_until(due) {
-                    break;
-                }
-                send(slot, (slot + spp).min(end))?;
-                let lateness = Instant::now().saturating_duration_since(due).as_secs_f64();
-                if lateness > t_slot {
-                    report.deadline_misses += 1;
-                }
-                late[((lateness * 1e6) as usize).min(1_000_000)] += 1;
-                worst = worst.max(lateness * 1e6);
-                acks.drain()?;
-            }
-            // The end is said when the last period is over, not at its beacon.
-            sleep_until(t0 + Duration::from_secs_f64(end as f64 * t_slot));
-            send(end, end)?;
-            let total: u64 = late.iter().sum();
-            let q = |p: f64| {
-                let want = (total as f64 * p).ceil().max(1.0) as u64;
-                let mut seen = 0;
-                late.iter()
-                    .position(|&n| {
-                        seen += n;
-                        seen >= want
-                    })
-                    .unwrap_or(0) as f64
-            };
-            report.jitter_us = Some([q(0.5), q(0.99), worst]);
+        if last_move.elapsed() > Duration::from_secs(5) {
+            let behind: Vec<String> = progress.iter().filter(|(_, &p)| p == slowest).map(|(n, _)| n.clone()).collect();
+            ctx.log(&format!("no progress for 5 s at slot {slowest}: waiting for {}", behind.join(", ")));
+            last_move = Instant::now();
         }
     }
-    report.wall_s = t0.elapsed().as_secs_f64();
-    report.slots_per_s = end as f64 / report.wall_s.max(1e-9);
-    // Give the last tick time to reach every reader before the participant goes. Realtime
-    // ticks are BestEffort (qos.rs): the end is said 30 times over those 300 ms, so that a
-    // node behind a lossy link does not wait for ever for the slot a lost tick would have
-    // allowed.
-    match suite.mode {
+    Ok(())
+}
+
+/// Realtime: a beacon at the start of every period on the wall clock from `t0`, the end
+/// when the last period is over; the beacons' lateness goes into `report`.
+fn run_realtime(
+    suite: &crate::suite::Suite,
+    acks: &mut In<SlotAck>,
+    ticks: &Ticks,
+    t0: Instant,
+    report: &mut ClockReport,
+) -> Result<()> {
+    let (end, t_slot) = (ticks.end, ticks.t_slot);
+    // Lateness histogram in 1 us bins up to 1 s (the last bin holds the rest):
+    // bounded memory for realtime runs of any length.
+    let mut late = vec![0u64; 1_000_001];
+    let mut worst = 0.0f64;
+    let spp = suite.slots_per_period();
+    for slot in (0..end).step_by(spp as usize) {
+        if stop_requested() {
+            request_stop();
+            break;
+        }
+        let due = t0 + Duration::from_secs_f64(slot as f64 * t_slot);
+        if sleep_until(due) {
+            break;
+        }
+        ticks.send(slot, (slot + spp).min(end))?;
+        let lateness = Instant::now().saturating_duration_since(due).as_secs_f64();
+        if lateness > t_slot {
+            report.deadline_misses += 1;
+        }
+        late[((lateness * 1e6) as usize).min(1_000_000)] += 1;
+        worst = worst.max(lateness * 1e6);
+        acks.drain()?;
+    }
+    // The end is said when the last period is over, not at its beacon.
+    sleep_until(t0 + Duration::from_secs_f64(end as f64 * t_slot));
+    ticks.send(end, end)?;
+    let total: u64 = late.iter().sum();
+    let q = |p: f64| {
+        let want = (total as f64 * p).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        late.iter()
+            .position(|&n| {
+                seen += n;
+                seen >= want
+            })
+            .unwrap_or(0) as f64
+    };
+    report.jitter_us = Some([q(0.5), q(0.99), worst]);
+    Ok(())
+}
+
+/// Gives the last tick time to reach every reader before the participant goes. Realtime
+/// ticks are BestEffort (qos.rs): the end is said 30 times over those 300 ms, so that a
+/// node behind a lossy link does not wait for ever for the slot a lost tick would have
+/// allowed.
+async fn say_the_end(mode: Mode, ticks: &Ticks) -> Result<()> {
+    let end = ticks.end;
+    match mode {
         Mode::Lockstep => {
             smol::Timer::after(Duration::from_millis(300)).await;
         }
         Mode::Realtime => {
             for _ in 0..30 {
                 smol::Timer::after(Duration::from_millis(10)).await;
-                send(end, end)?;
+                ticks.send(end, end)?;
             }
         }
     }
-    Ok(report)
+    Ok(())
 }
 
 /// Sleeps until `due` in steps of at most 100 ms (a period can be long), so that a stop
