@@ -25,9 +25,10 @@ use anyhow::{Context as _, Result};
 use std::path::Path;
 use std::time::{Duration, Instant};
 use wncs::report::summary::{
-    score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore, Latencies,
+    score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore, Latencies, Summary,
 };
 use wncs::report::write_outputs;
+use wncs::schedule::ArithmeticUnit;
 use wncs::sim::trace::{any_diverged, Trace, TraceRow, DIVERGED};
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, FaultInjection, Measurement};
@@ -101,374 +102,543 @@ pub async fn run(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Optio
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).with_context(|| format!("--out {}: creating the directory", dir.display()))?;
     }
-    let suite = ctx.suite;
-    let s = &suite.scenario;
-    let sched = &s.model.schedule;
-    let channels = s.model.plant.fault_channels();
-    let mut sources: Vec<Source> = Vec::new();
-    for (name, t) in suite.estimators() {
-        let input = ctx.subscribe(&t)?;
-        sources.push(Source {
-            name,
-            input,
-            last_seen: Instant::now(),
-            stale: false,
-            violated_recently: false,
-            diverged: false,
-            went_stale: false,
-            periods_missed: 0,
-            last_missed_period: None,
-            last: None,
-        });
-    }
-    let mut commands: Vec<In<Command>> = Vec::new();
-    for t in suite.command_topics() {
-        commands.push(ctx.subscribe(&t)?);
-    }
-    let mut levels: Vec<In<Measurement>> = Vec::new();
-    for i in 0..suite.tanks() {
-        levels.push(ctx.subscribe(&topic::level(i))?);
-    }
-    let alarms: Out<FaultAlarm> = ctx.publish(topic::ALARM)?;
-    let diagnostics: Out<DiagnosticArray> = ctx.publish(topic::DIAGNOSTICS)?;
-    let mut events: Option<In<FaultInjection>> =
-        if suite.roles().contains(&Role::Injector) { Some(ctx.subscribe(topic::INJECTION_EVENTS)?) } else { None };
-    let mut endpoints: Vec<&dyn Endpoint> = vec![&alarms, &diagnostics];
-    endpoints.extend(sources.iter().map(|e| &e.input as &dyn Endpoint));
-    endpoints.extend(commands.iter().map(|e| e as &dyn Endpoint));
-    endpoints.extend(levels.iter().map(|e| e as &dyn Endpoint));
-    if let Some(e) = &events {
-        endpoints.push(e);
-    }
-    ctx.ready(&endpoints).await?;
-
-    let threshold: Vec<f64> = channels
-        .iter()
-        .map(|c| if c.ends_with(".sensor") { settings.sensor_threshold } else { settings.actuator_threshold })
-        .collect();
-    let mut state = vec![Alarm::default(); channels.len()];
-    // A run may last days: the rows go to a spill file beside the outputs as they come.
-    let mut trace = match out {
-        Some(dir) => {
-            Trace::spilled(s, dir).with_context(|| format!("--out {}: the trace's spill file", dir.display()))?
-        }
-        None => Trace::of(s),
-    };
-    let lease = crate::qos::lease(sched.t_period);
-    let spp = suite.slots_per_period();
-    let diag_every = (1.0 / sched.t_period).round().max(1.0) as u64;
-    let mut level = s.initial_levels.clone();
-    let mut flow = s.initial_command().to_vec();
-    let mut next_flow: Vec<Option<f64>> = vec![None; flow.len()];
-    let mut latency = Latencies::default();
-    let mut alarm_log: Vec<AlarmRecord> = Vec::new();
-    let mut event_log: Vec<FaultInjection> = Vec::new();
-    let mut units_missed = 0u64;
-    let mut slot = 0;
+    let mut sup = Supervisor::start(ctx, settings, out).await?;
     // The run until the clock ends it, or until it is stopped or fails: then the results
     // so far are written all the same, marked incomplete.
     let ended: Result<()> = async {
+        let mut slot = 0;
         while ctx.begin(slot).await? {
-            let k = slot / spp;
-            let within = (slot % spp) as usize;
-            if within == 0 {
-                for (f, next) in flow.iter_mut().zip(next_flow.iter_mut()) {
-                    if let Some(v) = next.take() {
-                        *f = v;
-                    }
-                }
-            }
-            if let Some(u) = sched.unit_starting_at(within) {
-                for &i in &u.subsystems_updated {
-                    if let Some(v) =
-                        levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value)
-                    {
-                        level[i] = v;
-                    }
-                }
-                // The estimates of this unit, one per estimator; in lockstep a silent
-                // estimator is reported STALE after one lease of wall time, and the wait goes on.
-                let mut got: Vec<Option<FaultEstimate>> = Vec::with_capacity(sources.len());
-                for src in sources.iter_mut() {
-                    let estimate = loop {
-                        let deadline = match suite.mode {
-                            Mode::Lockstep => Instant::now() + lease,
-                            // The end of the chain sensor -> coordinator -> mcu (or sensor -> cs
-                            // -> the other stations -> cs) -> here: one slot after the
-                            // estimator's step is due (the end of the command slot), and not
-                            // before the unit's T_cyc,min.
-                            Mode::Realtime => {
-                                let due = u.command_slot().map_or(0, |t| t + 2 - u.first_slot);
-                                ctx.deadline_slots(due.max(sched.slots_per_base) as u32).unwrap_or_else(Instant::now)
-                            }
-                        };
-                        match src.input.at(slot, Some(deadline)).await? {
-                            Some(e) => break Some(e),
-                            None => {
-                                if !src.stale && src.last_seen.elapsed() >= lease {
-                                    src.stale = true;
-                                    src.went_stale = true;
-                                    ctx.log(&format!("no estimate from {} within its lease: STALE", src.name));
-                                    diagnostics.send(DiagnosticArray {
-                                        header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
-                                        status: vec![status(
-                                            &src.name,
-                                            src.last.as_ref(),
-                                            DiagnosticStatus::STALE,
-                                            "no estimate within the lease",
-                                        )],
-                                    })?;
-                                }
-                                if suite.mode == Mode::Realtime {
-                                    break None;
-                                }
-                            }
-                        }
-                    };
-                    if estimate.is_none() && src.last_missed_period != Some(k) {
-                        src.last_missed_period = Some(k);
-                        src.periods_missed += 1;
-                    }
-                    got.push(estimate);
-                }
-                if suite.mode == Mode::Lockstep && u.j == 0 {
-                    for c in commands.iter_mut() {
-                        if let Some(c) = c.at(slot - within as u64 + spp, None).await? {
-                            set_flows(&mut next_flow, &c);
-                        }
-                    }
-                }
-                if got.iter().all(Option::is_none) {
-                    units_missed += 1;
-                } else {
-                    // Sensor to estimate: the level's source timestamp at its tank to the
-                    // arrival here of the unit's last estimate (one host, one clock).
-                    let sensor =
-                        u.subsystems_updated.first().and_then(|&i| levels[i].stamp(slot)).and_then(|s| s.sent_ns);
-                    let arrived = sources
-                        .iter()
-                        .zip(&got)
-                        .filter(|(_, e)| e.is_some())
-                        .filter_map(|(src, _)| src.input.stamp(slot))
-                        .map(|s| s.arrived_ns)
-                        .max();
-                    if let (Some(sent), Some(got)) = (sensor, arrived) {
-                        latency.record(got.checked_sub(sent).and_then(|ns| u64::try_from(ns).ok()).unwrap_or(0));
-                    }
-                    let t = k as f64 * sched.t_period + u.offset;
-                    // One row: each estimator's channels from its estimate, a channel of an
-                    // estimator that did not report held at its last value (not fresh).
-                    let mut f_hat: Vec<f64> =
-                        trace.last().map_or_else(|| vec![f64::NAN; channels.len()], |r| r.f_hat.clone());
-                    let mut fresh = vec![false; channels.len()];
-                    let mut from: Vec<Option<String>> = vec![None; channels.len()];
-                    let mut violated = false;
-                    for (src, e) in sources.iter_mut().zip(got) {
-                        let Some(e) = e else { continue };
-                        src.last_seen = Instant::now();
-                        src.stale = false;
-                        if !e.conditions_ok {
-                            src.violated_recently = true;
-                            // The observer's flag is its design's verification, not a step's
-                            // condition: the in-process run counts no violating steps for it.
-                            violated |= e.estimator != "observer";
-                        }
-                        if !src.diverged && any_diverged(&e.estimate, &e.fresh) {
-                            src.diverged = true;
-                            ctx.log(&format!(
-                                "the estimate of {} diverged at t = {t:.2} s: {:?}",
-                                src.name, e.estimate
-                            ));
-                        }
-                        trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
-                        for (n, c) in channel_indices(&e, &channels) {
-                            f_hat[c] = e.estimate.get(n).copied().unwrap_or(f64::NAN);
-                            fresh[c] = e.fresh.get(n).copied().unwrap_or(false);
-                            from[c] = Some(e.source.clone());
-                        }
-                        src.last = Some(e);
-                    }
-                    if violated {
-                        trace.violations += 1;
-                    }
-                    for (c, a) in state.iter_mut().enumerate() {
-                        if !fresh[c] || !f_hat[c].is_finite() {
-                            continue;
-                        }
-                        if let Some(raised) = a.update(t, f_hat[c].abs() > threshold[c], settings.persistence_s) {
-                            alarms.send(FaultAlarm {
-                                header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
-                                slot,
-                                source: from[c].clone().unwrap_or_default(),
-                                channel: channels[c].clone(),
-                                state: if raised { FaultAlarm::RAISED } else { FaultAlarm::CLEARED },
-                                estimate: f_hat[c],
-                                threshold: threshold[c],
-                                persistence_s: settings.persistence_s,
-                            })?;
-                            ctx.log(&format!(
-                                "{} {} at t = {t:.2} s ({:.4})",
-                                channels[c],
-                                if raised { "RAISED" } else { "cleared" },
-                                f_hat[c]
-                            ));
-                            alarm_log.push(AlarmRecord { t, channel: channels[c].clone(), raised });
-                        }
-                    }
-                    trace.push(TraceRow {
-                        t,
-                        k,
-                        j: u.j,
-                        levels: level.clone(),
-                        flows: flow.clone(),
-                        f_true: s.true_faults(&channels, k),
-                        f_hat,
-                        fresh,
-                    });
-                }
-            }
-            if suite.mode == Mode::Realtime {
-                for c in commands.iter_mut() {
-                    c.poll()?;
-                    if let Some(c) = c.take_through(slot + spp).pop() {
-                        set_flows(&mut next_flow, &c);
-                    }
-                }
-            }
-            if let Some(e) = events.as_mut() {
-                event_log.extend(e.drain()?);
-            }
-            if within == 0 && k.is_multiple_of(diag_every) {
-                let status: Vec<DiagnosticStatus> = sources
-                    .iter_mut()
-                    .filter(|src| !src.stale)
-                    .map(|src| {
-                        let own = |c: &usize| src.last.as_ref().is_none_or(|e| e.channels.contains(&channels[*c]));
-                        let raised = state.iter().enumerate().any(|(c, a)| a.raised && own(&c));
-                        let diverged_message = format!("the estimate diverged (non-finite or beyond {DIVERGED:e})");
-                        let (level, message) = match (src.violated_recently, raised) {
-                            _ if src.diverged => (DiagnosticStatus::ERROR, diverged_message.as_str()),
-                            (true, _) if suite.decentralized() => (
-                                DiagnosticStatus::ERROR,
-                                "the observer design is not verified (rho >= 1 or l2 gain > gamma)",
-                            ),
-                            (true, _) => (DiagnosticStatus::ERROR, "existence conditions violated in the last second"),
-                            (false, true) => (DiagnosticStatus::WARN, "fault alarm raised"),
-                            (false, false) => (DiagnosticStatus::OK, "estimating"),
-                        };
-                        src.violated_recently = false;
-                        let mut st = status(&src.name, src.last.as_ref(), level, message);
-                        if suite.mode == Mode::Realtime {
-                            // Its estimates that missed their deadline so far.
-                            let misses = src.input.misses.to_string();
-                            st.values.push(KeyValue { key: "deadline_misses".into(), value: misses });
-                        }
-                        st
-                    })
-                    .collect();
-                if !status.is_empty() {
-                    diagnostics.send(DiagnosticArray {
-                        header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
-                        status,
-                    })?;
-                }
-            }
+            sup.slot(ctx, slot).await?;
             ctx.done(slot)?;
             slot += 1;
         }
         Ok(())
     }
     .await;
-    // In lockstep the supervisor's waits are leases for STALE, not deadlines: no misses.
-    let (est_missed, lev_missed) = match suite.mode {
-        Mode::Realtime => (units_missed, levels.iter().map(|l| l.misses).sum()),
-        Mode::Lockstep => (0, 0),
-    };
-    if suite.mode == Mode::Realtime && sources.len() > 1 {
-        let per: Vec<String> = sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
-        ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
+    sup.finish(ctx, out, &ended).await?;
+    ended?;
+    ctx.finish().await
+}
+
+/// The supervisor during a run: its endpoints, the estimators it follows, and what it has
+/// gathered of the run so far.
+struct Supervisor {
+    settings: SupervisorSettings,
+    /// The plant's fault channels, and the alarm threshold and state of each.
+    channels: Vec<String>,
+    threshold: Vec<f64>,
+    state: Vec<Alarm>,
+    sources: Vec<Source>,
+    commands: Vec<In<Command>>,
+    levels: Vec<In<Measurement>>,
+    alarms: Out<FaultAlarm>,
+    diagnostics: Out<DiagnosticArray>,
+    /// The fault injector's activations and deactivations, when the suite has one.
+    events: Option<In<FaultInjection>>,
+    trace: Trace,
+    /// An estimator silent for longer than this (wall time) is STALE.
+    lease: Duration,
+    /// Periods between two diagnostics (one second of sim time).
+    diag_every: u64,
+    /// The plant's levels and the pump flows in force, as the supervisor last heard them,
+    /// and the flows of the next period.
+    level: Vec<f64>,
+    flow: Vec<f64>,
+    next_flow: Vec<Option<f64>>,
+    latency: Latencies,
+    alarm_log: Vec<AlarmRecord>,
+    event_log: Vec<FaultInjection>,
+    /// Units with no estimate from any estimator.
+    units_missed: u64,
+}
+
+impl Supervisor {
+    /// Subscribes the estimates, commands, levels and injection events, publishes alarms and
+    /// diagnostics, waits until they have matched, and starts the trace (spilled beside the
+    /// outputs in `out`).
+    async fn start(ctx: &mut NodeCtx<'_>, settings: SupervisorSettings, out: Option<&Path>) -> Result<Supervisor> {
+        let suite = ctx.suite;
+        let s = &suite.scenario;
+        let sched = &s.model.schedule;
+        let channels = s.model.plant.fault_channels();
+        let mut sources: Vec<Source> = Vec::new();
+        for (name, t) in suite.estimators() {
+            let input = ctx.subscribe(&t)?;
+            sources.push(Source {
+                name,
+                input,
+                last_seen: Instant::now(),
+                stale: false,
+                violated_recently: false,
+                diverged: false,
+                went_stale: false,
+                periods_missed: 0,
+                last_missed_period: None,
+                last: None,
+            });
+        }
+        let mut commands: Vec<In<Command>> = Vec::new();
+        for t in suite.command_topics() {
+            commands.push(ctx.subscribe(&t)?);
+        }
+        let mut levels: Vec<In<Measurement>> = Vec::new();
+        for i in 0..suite.tanks() {
+            levels.push(ctx.subscribe(&topic::level(i))?);
+        }
+        let alarms: Out<FaultAlarm> = ctx.publish(topic::ALARM)?;
+        let diagnostics: Out<DiagnosticArray> = ctx.publish(topic::DIAGNOSTICS)?;
+        let events: Option<In<FaultInjection>> =
+            if suite.roles().contains(&Role::Injector) { Some(ctx.subscribe(topic::INJECTION_EVENTS)?) } else { None };
+        let mut endpoints: Vec<&dyn Endpoint> = vec![&alarms, &diagnostics];
+        endpoints.extend(sources.iter().map(|e| &e.input as &dyn Endpoint));
+        endpoints.extend(commands.iter().map(|e| e as &dyn Endpoint));
+        endpoints.extend(levels.iter().map(|e| e as &dyn Endpoint));
+        if let Some(e) = &events {
+            endpoints.push(e);
+        }
+        ctx.ready(&endpoints).await?;
+
+        let threshold: Vec<f64> = channels
+            .iter()
+            .map(|c| if c.ends_with(".sensor") { settings.sensor_threshold } else { settings.actuator_threshold })
+            .collect();
+        let state = vec![Alarm::default(); channels.len()];
+        // A run may last days: the rows go to a spill file beside the outputs as they come.
+        let trace = match out {
+            Some(dir) => {
+                Trace::spilled(s, dir).with_context(|| format!("--out {}: the trace's spill file", dir.display()))?
+            }
+            None => Trace::of(s),
+        };
+        let flow = s.initial_command().to_vec();
+        Ok(Supervisor {
+            settings,
+            threshold,
+            state,
+            sources,
+            commands,
+            levels,
+            alarms,
+            diagnostics,
+            events,
+            trace,
+            lease: crate::qos::lease(sched.t_period),
+            diag_every: (1.0 / sched.t_period).round().max(1.0) as u64,
+            level: s.initial_levels.clone(),
+            next_flow: vec![None; flow.len()],
+            flow,
+            latency: Latencies::default(),
+            alarm_log: Vec::new(),
+            event_log: Vec::new(),
+            units_missed: 0,
+            channels,
+        })
     }
-    let transport = if ctx.intra_process() { "intra-process" } else { "dds" };
-    let dds = DdsFigures {
-        realtime_priority: crate::priority::realtime_priority(),
-        ..DdsFigures::new(suite.mode.name(), transport, trace.len(), est_missed, lev_missed, &latency)
-    };
-    ctx.log(&dds.line());
-    if let (Some(e), true) = (events.as_mut(), ended.is_ok()) {
-        // The last events may still be on their way.
-        let until = Instant::now() + Duration::from_millis(300);
-        while Instant::now() < until {
-            if let Some(ev) = e.next(Duration::from_millis(50)).await? {
-                event_log.push(ev);
+
+    /// Slot `slot`: the flows of a new period, the unit starting in it, the commands (in
+    /// realtime), the injection events, and the diagnostics at the start of every
+    /// `diag_every`-th period.
+    async fn slot(&mut self, ctx: &mut NodeCtx<'_>, slot: u64) -> Result<()> {
+        let suite = ctx.suite;
+        let spp = suite.slots_per_period();
+        let k = slot / spp;
+        let within = (slot % spp) as usize;
+        if within == 0 {
+            for (f, next) in self.flow.iter_mut().zip(self.next_flow.iter_mut()) {
+                if let Some(v) = next.take() {
+                    *f = v;
+                }
             }
         }
+        if let Some(u) = suite.scenario.model.schedule.unit_starting_at(within) {
+            self.unit(ctx, slot, u).await?;
+        }
+        if suite.mode == Mode::Realtime {
+            for c in self.commands.iter_mut() {
+                c.poll()?;
+                if let Some(c) = c.take_through(slot + spp).pop() {
+                    set_flows(&mut self.next_flow, &c);
+                }
+            }
+        }
+        if let Some(e) = self.events.as_mut() {
+            self.event_log.extend(e.drain()?);
+        }
+        if within == 0 && k.is_multiple_of(self.diag_every) {
+            self.publish_diagnostics(ctx, slot)?;
+        }
+        Ok(())
     }
-    let acted = acted(&event_log, suite.t_slot());
-    if !acted.is_empty() {
-        add_injected_truth(&mut trace, &acted, sched).context("the trace's spill file")?;
+
+    /// Unit `u`, starting at `slot`: the levels it updates, every estimator's estimate of
+    /// it, the next period's commands (lockstep, at the period's first unit), and a trace
+    /// row with the alarms it raises or clears if any estimate came.
+    async fn unit(&mut self, ctx: &mut NodeCtx<'_>, slot: u64, u: &ArithmeticUnit) -> Result<()> {
+        let suite = ctx.suite;
+        let spp = suite.slots_per_period();
+        let within = (slot % spp) as usize;
+        for &i in &u.subsystems_updated {
+            if let Some(v) =
+                self.levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value)
+            {
+                self.level[i] = v;
+            }
+        }
+        let got = self.estimates(ctx, slot, u).await?;
+        if suite.mode == Mode::Lockstep && u.j == 0 {
+            for c in self.commands.iter_mut() {
+                if let Some(c) = c.at(slot - within as u64 + spp, None).await? {
+                    set_flows(&mut self.next_flow, &c);
+                }
+            }
+        }
+        if got.iter().all(Option::is_none) {
+            self.units_missed += 1;
+        } else {
+            self.record_latency(slot, u, &got);
+            self.push_row(ctx, slot, u, got)?;
+        }
+        Ok(())
     }
-    let mut summary = summarise(s, &trace);
-    summary.dds = Some(dds.clone());
-    summary.set_health(
-        sources
+
+    /// The estimates of unit `u`, one per estimator; in lockstep a silent estimator is
+    /// reported STALE after one lease of wall time, and the wait goes on.
+    async fn estimates(
+        &mut self,
+        ctx: &NodeCtx<'_>,
+        slot: u64,
+        u: &ArithmeticUnit,
+    ) -> Result<Vec<Option<FaultEstimate>>> {
+        let suite = ctx.suite;
+        let sched = &suite.scenario.model.schedule;
+        let k = slot / suite.slots_per_period();
+        let lease = self.lease;
+        let mut got: Vec<Option<FaultEstimate>> = Vec::with_capacity(self.sources.len());
+        for src in self.sources.iter_mut() {
+            let estimate = loop {
+                let deadline = match suite.mode {
+                    Mode::Lockstep => Instant::now() + lease,
+                    // The end of the chain sensor -> coordinator -> mcu (or sensor -> cs
+                    // -> the other stations -> cs) -> here: one slot after the
+                    // estimator's step is due (the end of the command slot), and not
+                    // before the unit's T_cyc,min.
+                    Mode::Realtime => {
+                        let due = u.command_slot().map_or(0, |t| t + 2 - u.first_slot);
+                        ctx.deadline_slots(due.max(sched.slots_per_base) as u32).unwrap_or_else(Instant::now)
+                    }
+                };
+                match src.input.at(slot, Some(deadline)).await? {
+                    Some(e) => break Some(e),
+                    None => {
+                        if !src.stale && src.last_seen.elapsed() >= lease {
+                            src.stale = true;
+                            src.went_stale = true;
+                            ctx.log(&format!("no estimate from {} within its lease: STALE", src.name));
+                            self.diagnostics.send(DiagnosticArray {
+                                header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
+                                status: vec![status(
+                                    &src.name,
+                                    src.last.as_ref(),
+                                    DiagnosticStatus::STALE,
+                                    "no estimate within the lease",
+                                )],
+                            })?;
+                        }
+                        if suite.mode == Mode::Realtime {
+                            break None;
+                        }
+                    }
+                }
+            };
+            if estimate.is_none() && src.last_missed_period != Some(k) {
+                src.last_missed_period = Some(k);
+                src.periods_missed += 1;
+            }
+            got.push(estimate);
+        }
+        Ok(got)
+    }
+
+    /// Sensor to estimate: the level's source timestamp at its tank to the arrival here of
+    /// the unit's last estimate (one host, one clock).
+    fn record_latency(&mut self, slot: u64, u: &ArithmeticUnit, got: &[Option<FaultEstimate>]) {
+        let sensor = u.subsystems_updated.first().and_then(|&i| self.levels[i].stamp(slot)).and_then(|s| s.sent_ns);
+        let arrived = self
+            .sources
             .iter()
-            .map(|src| EstimatorHealth {
-                estimator: src.name.clone(),
-                // In lockstep the run waits for every estimate, so a STALE spell that ended
-                // lost nothing (a loaded machine); one that lasted to the end is a dead node.
-                went_stale: match suite.mode {
-                    Mode::Realtime => src.went_stale,
-                    Mode::Lockstep => src.stale,
-                },
-                periods_missed: src.periods_missed,
-                diverged: src.diverged,
+            .zip(got)
+            .filter(|(_, e)| e.is_some())
+            .filter_map(|(src, _)| src.input.stamp(slot))
+            .map(|s| s.arrived_ns)
+            .max();
+        if let (Some(sent), Some(got)) = (sensor, arrived) {
+            self.latency.record(got.checked_sub(sent).and_then(|ns| u64::try_from(ns).ok()).unwrap_or(0));
+        }
+    }
+
+    /// The trace row of unit `u` from the estimates `got`, each estimator's channels from
+    /// its estimate and a channel of an estimator that did not report held at its last
+    /// value (not fresh), and the alarms the row raises or clears.
+    fn push_row(
+        &mut self,
+        ctx: &NodeCtx<'_>,
+        slot: u64,
+        u: &ArithmeticUnit,
+        got: Vec<Option<FaultEstimate>>,
+    ) -> Result<()> {
+        let s = &ctx.suite.scenario;
+        let k = slot / ctx.suite.slots_per_period();
+        let t = k as f64 * s.model.schedule.t_period + u.offset;
+        let channels = &self.channels;
+        let trace = &mut self.trace;
+        let mut f_hat: Vec<f64> = trace.last().map_or_else(|| vec![f64::NAN; channels.len()], |r| r.f_hat.clone());
+        let mut fresh = vec![false; channels.len()];
+        let mut from: Vec<Option<String>> = vec![None; channels.len()];
+        let mut violated = false;
+        for (src, e) in self.sources.iter_mut().zip(got) {
+            let Some(e) = e else { continue };
+            src.last_seen = Instant::now();
+            src.stale = false;
+            if !e.conditions_ok {
+                src.violated_recently = true;
+                // The observer's flag is its design's verification, not a step's
+                // condition: the in-process run counts no violating steps for it.
+                violated |= e.estimator != "observer";
+            }
+            if !src.diverged && any_diverged(&e.estimate, &e.fresh) {
+                src.diverged = true;
+                ctx.log(&format!("the estimate of {} diverged at t = {t:.2} s: {:?}", src.name, e.estimate));
+            }
+            trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
+            for (n, c) in channel_indices(&e, channels) {
+                f_hat[c] = e.estimate.get(n).copied().unwrap_or(f64::NAN);
+                fresh[c] = e.fresh.get(n).copied().unwrap_or(false);
+                from[c] = Some(e.source.clone());
+            }
+            src.last = Some(e);
+        }
+        if violated {
+            trace.violations += 1;
+        }
+        self.raise_and_clear(ctx, slot, t, &f_hat, &fresh, &from)?;
+        self.trace.push(TraceRow {
+            t,
+            k,
+            j: u.j,
+            levels: self.level.clone(),
+            flows: self.flow.clone(),
+            f_true: s.true_faults(&self.channels, k),
+            f_hat,
+            fresh,
+        });
+        Ok(())
+    }
+
+    /// Feeds the fresh finite estimates `f_hat` of time `t` to each channel's alarm, and
+    /// publishes and logs each transition (`from`: the estimator of each channel's value).
+    fn raise_and_clear(
+        &mut self,
+        ctx: &NodeCtx<'_>,
+        slot: u64,
+        t: f64,
+        f_hat: &[f64],
+        fresh: &[bool],
+        from: &[Option<String>],
+    ) -> Result<()> {
+        let persistence_s = self.settings.persistence_s;
+        for (c, a) in self.state.iter_mut().enumerate() {
+            if !fresh[c] || !f_hat[c].is_finite() {
+                continue;
+            }
+            if let Some(raised) = a.update(t, f_hat[c].abs() > self.threshold[c], persistence_s) {
+                self.alarms.send(FaultAlarm {
+                    header: wncs_msgs::slot_header(slot, ctx.suite.t_slot(), "supervisor"),
+                    slot,
+                    source: from[c].clone().unwrap_or_default(),
+                    channel: self.channels[c].clone(),
+                    state: if raised { FaultAlarm::RAISED } else { FaultAlarm::CLEARED },
+                    estimate: f_hat[c],
+                    threshold: self.threshold[c],
+                    persistence_s,
+                })?;
+                ctx.log(&format!(
+                    "{} {} at t = {t:.2} s ({:.4})",
+                    self.channels[c],
+                    if raised { "RAISED" } else { "cleared" },
+                    f_hat[c]
+                ));
+                self.alarm_log.push(AlarmRecord { t, channel: self.channels[c].clone(), raised });
+            }
+        }
+        Ok(())
+    }
+
+    /// One status per estimator that is not STALE on `/diagnostics`: ERROR if its estimate
+    /// diverged or its conditions failed since the last diagnostics, WARN if an alarm is
+    /// raised on one of its channels, else OK; in realtime with its deadline misses.
+    fn publish_diagnostics(&mut self, ctx: &NodeCtx<'_>, slot: u64) -> Result<()> {
+        let suite = ctx.suite;
+        let (channels, state) = (&self.channels, &self.state);
+        let status: Vec<DiagnosticStatus> = self
+            .sources
+            .iter_mut()
+            .filter(|src| !src.stale)
+            .map(|src| {
+                let own = |c: &usize| src.last.as_ref().is_none_or(|e| e.channels.contains(&channels[*c]));
+                let raised = state.iter().enumerate().any(|(c, a)| a.raised && own(&c));
+                let diverged_message = format!("the estimate diverged (non-finite or beyond {DIVERGED:e})");
+                let (level, message) = match (src.violated_recently, raised) {
+                    _ if src.diverged => (DiagnosticStatus::ERROR, diverged_message.as_str()),
+                    (true, _) if suite.decentralized() => {
+                        (DiagnosticStatus::ERROR, "the observer design is not verified (rho >= 1 or l2 gain > gamma)")
+                    }
+                    (true, _) => (DiagnosticStatus::ERROR, "existence conditions violated in the last second"),
+                    (false, true) => (DiagnosticStatus::WARN, "fault alarm raised"),
+                    (false, false) => (DiagnosticStatus::OK, "estimating"),
+                };
+                src.violated_recently = false;
+                let mut st = status(&src.name, src.last.as_ref(), level, message);
+                if suite.mode == Mode::Realtime {
+                    // Its estimates that missed their deadline so far.
+                    let misses = src.input.misses.to_string();
+                    st.values.push(KeyValue { key: "deadline_misses".into(), value: misses });
+                }
+                st
             })
-            .collect(),
-    );
-    if let Err(e) = &ended {
-        summary.set_incomplete(trace.last().map(|r| r.k), format!("{e:#}"));
+            .collect();
+        if !status.is_empty() {
+            self.diagnostics
+                .send(DiagnosticArray { header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"), status })?;
+        }
+        Ok(())
     }
-    if events.is_some() {
-        // An injection still acting at the end acted until the run's end, or, for a run
-        // that ended early, until its last row.
-        let t_end = match (&ended, trace.last()) {
-            (Err(_), Some(last)) => last.t,
-            _ => suite.end_slot as f64 * suite.t_slot(),
+
+    /// After the run (`ended`: how it ended): the DDS figures, the summary with every
+    /// estimator's health and the injections' scores, and, with `out`, `dds.json`,
+    /// `summary.json`, `trace.csv` and the plots.
+    async fn finish(mut self, ctx: &NodeCtx<'_>, out: Option<&Path>, ended: &Result<()>) -> Result<()> {
+        let dds = self.dds_figures(ctx);
+        ctx.log(&dds.line());
+        if let (Some(e), true) = (self.events.as_mut(), ended.is_ok()) {
+            // The last events may still be on their way.
+            let until = Instant::now() + Duration::from_millis(300);
+            while Instant::now() < until {
+                if let Some(ev) = e.next(Duration::from_millis(50)).await? {
+                    self.event_log.push(ev);
+                }
+            }
+        }
+        let summary = self.summary(ctx, &dds, ended)?;
+        if let Some(dir) = out {
+            self.write(ctx, dir, &dds, &summary, ended)?;
+        }
+        Ok(())
+    }
+
+    /// The figures of the run's transport: rows, misses (realtime only: in lockstep the
+    /// supervisor's waits are leases for STALE, not deadlines), sensor-to-estimate latency.
+    fn dds_figures(&self, ctx: &NodeCtx<'_>) -> DdsFigures {
+        let suite = ctx.suite;
+        let (est_missed, lev_missed) = match suite.mode {
+            Mode::Realtime => (self.units_missed, self.levels.iter().map(|l| l.misses).sum()),
+            Mode::Lockstep => (0, 0),
         };
-        let (scores, false_alarms) = score_injections(s, &trace, &acted, &alarm_log, t_end);
-        for sc in &scores {
-            ctx.log(&format!(
-                "injection {}: {} {} on {}, estimated {}, alarm after {}",
-                sc.name,
-                sc.kind,
-                sc.magnitude,
-                sc.topic,
-                sc.figures.as_ref().and_then(|f| f.estimated_amplitude).map_or("-".into(), |v| format!("{v:.5}")),
-                sc.alarm_delay_s.map_or("-".into(), |v| format!("{v:.2} s"))
-            ));
+        if suite.mode == Mode::Realtime && self.sources.len() > 1 {
+            let per: Vec<String> = self.sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
+            ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
         }
-        if ended.is_ok() {
-            diagnostics.send(scores_status(ctx, suite.end_slot, &scores, false_alarms))?;
+        let transport = if ctx.intra_process() { "intra-process" } else { "dds" };
+        DdsFigures {
+            realtime_priority: crate::priority::realtime_priority(),
+            ..DdsFigures::new(suite.mode.name(), transport, self.trace.len(), est_missed, lev_missed, &self.latency)
         }
-        summary.injections = scores;
-        summary.false_alarms = Some(false_alarms);
     }
-    if let Some(dir) = out {
-        std::fs::write(dir.join("dds.json"), serde_json::to_string_pretty(&dds)? + "\n")
+
+    /// The run's summary: the figures of the trace (with the injections' ground truth
+    /// added), the transport's, each estimator's health, incomplete if the run `ended`
+    /// early, and with a fault injector the injections' scores (also on `/diagnostics`
+    /// after a complete run).
+    fn summary(&mut self, ctx: &NodeCtx<'_>, dds: &DdsFigures, ended: &Result<()>) -> Result<Summary> {
+        let suite = ctx.suite;
+        let s = &suite.scenario;
+        let acted = acted(&self.event_log, suite.t_slot());
+        if !acted.is_empty() {
+            add_injected_truth(&mut self.trace, &acted, &s.model.schedule).context("the trace's spill file")?;
+        }
+        let trace = &self.trace;
+        let mut summary = summarise(s, trace);
+        summary.dds = Some(dds.clone());
+        summary.set_health(
+            self.sources
+                .iter()
+                .map(|src| EstimatorHealth {
+                    estimator: src.name.clone(),
+                    // In lockstep the run waits for every estimate, so a STALE spell that ended
+                    // lost nothing (a loaded machine); one that lasted to the end is a dead node.
+                    went_stale: match suite.mode {
+                        Mode::Realtime => src.went_stale,
+                        Mode::Lockstep => src.stale,
+                    },
+                    periods_missed: src.periods_missed,
+                    diverged: src.diverged,
+                })
+                .collect(),
+        );
+        if let Err(e) = ended {
+            summary.set_incomplete(trace.last().map(|r| r.k), format!("{e:#}"));
+        }
+        if self.events.is_some() {
+            // An injection still acting at the end acted until the run's end, or, for a run
+            // that ended early, until its last row.
+            let t_end = match (ended, trace.last()) {
+                (Err(_), Some(last)) => last.t,
+                _ => suite.end_slot as f64 * suite.t_slot(),
+            };
+            let (scores, false_alarms) = score_injections(s, trace, &acted, &self.alarm_log, t_end);
+            for sc in &scores {
+                ctx.log(&format!(
+                    "injection {}: {} {} on {}, estimated {}, alarm after {}",
+                    sc.name,
+                    sc.kind,
+                    sc.magnitude,
+                    sc.topic,
+                    sc.figures.as_ref().and_then(|f| f.estimated_amplitude).map_or("-".into(), |v| format!("{v:.5}")),
+                    sc.alarm_delay_s.map_or("-".into(), |v| format!("{v:.2} s"))
+                ));
+            }
+            if ended.is_ok() {
+                self.diagnostics.send(scores_status(ctx, suite.end_slot, &scores, false_alarms))?;
+            }
+            summary.injections = scores;
+            summary.false_alarms = Some(false_alarms);
+        }
+        Ok(summary)
+    }
+
+    /// Writes `dds.json`, then the summary, trace and plots ([`write_outputs`]) into `dir`,
+    /// prints the summary's table and logs the files written.
+    fn write(
+        &self,
+        ctx: &NodeCtx<'_>,
+        dir: &Path,
+        dds: &DdsFigures,
+        summary: &Summary,
+        ended: &Result<()>,
+    ) -> Result<()> {
+        std::fs::write(dir.join("dds.json"), serde_json::to_string_pretty(dds)? + "\n")
             .with_context(|| format!("writing {}", dir.join("dds.json").display()))?;
-        let files = write_outputs(dir, &summary, &trace)?;
+        let files = write_outputs(dir, summary, &self.trace)?;
         println!("{}", summary.table().trim_end());
         let files = files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ");
-        match &ended {
+        match ended {
             Ok(()) => ctx.log(&format!("wrote {files}")),
             Err(_) => ctx.log(&format!(
                 "the run ended early (after period {}): wrote the results so far, marked incomplete: {files}",
-                trace.last().map_or("none".into(), |r| r.k.to_string())
+                self.trace.last().map_or("none".into(), |r| r.k.to_string())
             )),
         }
+        Ok(())
     }
-    ended?;
-    ctx.finish().await
 }
 
 /// The injection scores of the run as one diagnostic status (published once, at the end).
