@@ -13,8 +13,7 @@
 //! one host at most 12 participants find each other, counting every DDS participant
 //! (rclpy's too): the suite's 9-11 nodes, one participant each, with a recorder and an
 //! rclpy tool can make 13 (a composed suite is one participant), and a node that got id
-//! 12 or above may wait for peers for ever (measured with 24 nodes of `--bench chain`:
-//! ids 0-11 matched, id 12 found one neighbour, ids 13-23 none).
+//! 12 or above may wait for peers for ever (docs/nodes-notes.md).
 //! `ip link set lo multicast on` lifts the limit; the network namespaces of the tests,
 //! benches and scripts set it, and [`loopback_multicast_hint`] says so when a node waits
 //! for peers.

@@ -550,11 +550,7 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     let missed = dds["estimates_missed"].as_u64().unwrap();
     let levels_missed = dds["levels_missed"].as_u64().unwrap();
     assert_eq!(estimates + missed, units, "every unit accounted for: {dds}");
-    // Measured (2026-12-15, 2 cores): 3907 of 4000 units' estimates reached the supervisor
-    // in time on a quiet machine (3013 while the supervisor's deadline was the MCU's own),
-    // 1665 while a build ran beside it. (With Reliable ticks,
-    // before they became BestEffort in realtime, 716: the estimator side stalled at every
-    // lost tick until RustDDS repaired it.)
+    // A quarter, far below what quiet and loaded machines reach (docs/nodes-notes.md).
     assert!(estimates >= units / 4, "the suite kept estimating: {dds}");
     assert!(levels_missed > 0, "10 % loss on the levels' way to the supervisor: {dds}");
     // Sensor (plant side) -> coordinator -> mcu (across the link) -> supervisor.

@@ -106,8 +106,8 @@ fn decentralized_processes_reproduce_simulate() {
 /// Re-linearisation at the estimated levels, the MCU's (`relinearise` in the estimator's
 /// block) and every control station's (`scenario.observer.relinearise`), one process per
 /// node: the nodes rebuild their models at the same periods as the in-process components,
-/// so every estimate still agrees bit for bit. The runs do re-linearise (seen: 15 times for
-/// the MCU, 42 for the three stations together).
+/// so every estimate still agrees bit for bit. The runs do re-linearise, more than 5 times
+/// each (how often: docs/nodes-notes.md).
 #[test]
 fn relinearising_processes_reproduce_simulate() {
     for (launch, scenario) in [

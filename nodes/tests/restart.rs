@@ -138,8 +138,8 @@ fn a_suite_that_never_starts_is_given_up_after_three_starts() {
 }
 
 /// The real clock alone in a network namespace: its peers never match `/tdma/ack` and
-/// `/tdma/slot` (as when their participants deadlock at start-up, or were never found: the
-/// CI failure of 524a3bc), and it gives up after the launch file's `ready_timeout_s` (11 s)
+/// `/tdma/slot` (as when their participants deadlock at start-up, or were never found:
+/// docs/nodes-notes.md), and it gives up after the launch file's `ready_timeout_s` (11 s)
 /// with `NotReady::EXIT_CODE`, naming the topics short of peers. Its `lo` has no MULTICAST
 /// flag (Linux's default), so its "still waiting" line (after 10 s) says what that limits.
 #[test]

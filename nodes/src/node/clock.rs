@@ -8,14 +8,12 @@
 //!   period's start) and the clock ticks once per period, at its first slot: the TDMA
 //!   cycle's beacon. Each node takes slot 0's wall-clock time from the first beacon it
 //!   receives and starts every later slot on its own clock ([`NodeCtx::begin`]), as the
-//!   stations of a TDMA network keep their slots between beacons. A tick (and a `/clock`,
-//!   which ros2-client's spinner of every node subscribes) per slot cost two DDS samples
-//!   to every node every millisecond: measured over 15 s runs of the three-tank suite,
-//!   25 s of CPU against 16 s with beacons one process per node (and a sensor-to-estimate
-//!   p99 of 2.8-4.8 ms against 1.7-2.4 ms), 18 s against 12 s composed (BENCHMARKS.md).
-//!   The nodes' acknowledgements are only watched. The ticks are BestEffort there (a lost
-//!   beacon is made good by the next), so the end, said when the last period is over, is
-//!   repeated.
+//!   stations of a TDMA network keep their slots between beacons: a tick (and a `/clock`,
+//!   which ros2-client's spinner of every node subscribes) per slot would cost two DDS
+//!   samples to every node every millisecond (the CPU and latency saved:
+//!   docs/nodes-notes.md). The nodes' acknowledgements are only watched. The ticks are
+//!   BestEffort there (a lost beacon is made good by the next), so the end, said when the
+//!   last period is over, is repeated.
 //!
 //! Both publish `/clock` (rosgraph_msgs/Clock, sim time `slot * T_slot`) with every tick,
 //! for `use_sim_time` tools: in realtime once per period. The clock's own figures (ticks,

@@ -1,6 +1,7 @@
-//! Typed endpoints on the suite's topics: [`Out`] publishes, [`In`] reads by slot (the
-//! slot watchdog's wait for a sample is [`In::at`] with a deadline), and [`Endpoint`]
-//! says whether each has matched the peers the suite expects.
+//! Typed endpoints on the suite's topics: [`Out`] publishes, [`In`] reads by slot (DESIGN.md
+//! section 3; the slot watchdog's wait for a sample, which enforces the deadline RustDDS
+//! does not, section 4, is [`In::at`] with a deadline), and [`Endpoint`] says whether each
+//! has matched the peers the suite expects.
 
 use super::stop::{stop_requested, Stopped, POLL};
 use crate::intra::{IntraReader, IntraWriter};
@@ -284,13 +285,11 @@ pub fn writers_found<M: 'static>(subscription: &Subscription<M>, node: &Node, to
     subscription.get_publisher_count(node).max(node.publisher_count(topic))
 }
 
-/// `create()` of a DDS endpoint, again while it fails because its participant's event loop
-/// is not taking new endpoints yet. RustDDS 0.15 hands a new reader (writer) to that loop
-/// through a channel of 100 (10) places and fails the creation with "sending on a full
-/// channel" when they are taken: a composed suite of a hundred nodes creating its endpoints
-/// at once while the loop is busy with discovery meets it (seen at 102 nodes). The failed
-/// endpoint is dropped, which removes it from discovery again. Up to 2 s in 10 ms steps,
-/// at start-up only.
+/// `create()` of a DDS endpoint, again while it fails with "sending on a full channel":
+/// its participant's event loop takes new endpoints through a bounded channel, which a
+/// composed suite of a hundred nodes creating its endpoints at once can fill
+/// (docs/nodes-notes.md). The failed endpoint is dropped, which removes it from discovery
+/// again. Up to 2 s in 10 ms steps, at start-up only.
 pub(crate) fn when_not_full<T, E: std::fmt::Display>(mut create: impl FnMut() -> Result<T, E>) -> Result<T, E> {
     for _ in 0..200 {
         match create() {

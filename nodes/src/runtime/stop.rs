@@ -1,5 +1,6 @@
 //! The process's stop and start flags, and the errors a node's waits end with: [`Stopped`]
-//! (SIGINT/SIGTERM) and [`NotReady`] (the suite did not start).
+//! (SIGINT/SIGTERM) and [`NotReady`] (the suite did not start), whose exit codes are 130
+//! and 3 (DESIGN.md section 6, [`crate::Error`]).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
@@ -44,16 +45,14 @@ impl std::error::Error for Stopped {}
 /// `ready_timeout_s`: some node never matched the clock's topics or never reported ready.
 /// The suite did not start, and nothing of the run has happened yet. A node process exits
 /// with [`NotReady::EXIT_CODE`] on it, and the launcher starts the suite again
-/// ([`crate::launch::run_processes`]): RustDDS 0.15.1 (the newest release)
-/// can deadlock while a participant creates its endpoints (its discovery thread holds the discovery
-/// database's lock while it blocks on a full channel to the event loop, which waits for
-/// that lock; fixed upstream in Atostek/RustDDS#440, not released), and such a node never
-/// becomes ready. A node beyond the 12 participants that loopback discovery reaches
-/// without multicast ([`crate::context`]) is not found either. A composed suite shares
-/// one participant, whose deadlock holds the clock as well: there the start-up watchdog of
-/// [`crate::launch::run_composed`] exits the process with this code when the run has not
-/// started `ready_timeout_s` + 10 s after its nodes began to start, and the launcher, which runs the
-/// composed suite as its child (`wncs-node composed`), starts it again.
+/// ([`crate::launch::run_processes`]): a node whose participant deadlocked at start-up
+/// (RustDDS 0.15.1, docs/nodes-notes.md) never becomes ready, nor one beyond the 12
+/// participants that loopback discovery reaches without multicast ([`crate::context`]). A
+/// composed suite shares one participant, whose deadlock holds the clock as well: there
+/// the start-up watchdog of [`crate::launch::run_composed`] exits the process with this
+/// code when the run has not started `ready_timeout_s` + 10 s after its nodes began to
+/// start, and the launcher, which runs the composed suite as its child (`wncs-node
+/// composed`), starts it again.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NotReady {
     /// How long the clock waited.

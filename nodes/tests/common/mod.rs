@@ -39,12 +39,8 @@ impl Netns {
     }
 
     /// Runs a launch of the node suite like [`Self::run`], but one that has not ended after
-    /// `limit` is killed (with every process of the namespace) and run once more. rustdds 0.15.1 (the
-    /// newest release) can deadlock at start-up: its discovery thread holds the
-    /// discovery database's lock while it blocks on a full channel to the participant's
-    /// event loop, which waits for that lock (seen once in a fresh-clone CI on a loaded
-    /// machine: a lockstep run stalled with its nodes' threads in exactly those waits;
-    /// fixed upstream in Atostek/RustDDS#440, not yet released). A second hang fails.
+    /// `limit` is killed (with every process of the namespace) and run once more: RustDDS
+    /// 0.15.1 can deadlock at start-up (docs/nodes-notes.md). A second hang fails.
     #[allow(dead_code)] // not every test binary launches a lockstep suite
     pub fn run_launch(&self, program: &Path, args: &[&str], limit: std::time::Duration) -> Output {
         for attempt in 1..=2 {
