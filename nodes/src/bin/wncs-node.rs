@@ -1,23 +1,24 @@
 //! `wncs-node`: the node suite's executable. `wncs launch` and `wncs demo` run it.
 //!
 //! ```text
-//! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--composed] [--intra-process]
-//!                 [--realtime-priority P] [--keep-going]
+//! wncs-node launch FILE [--mode lockstep|realtime] [--periods N] [--out DIR] [--start-delay S] [--composed]
+//!                 [--intra-process] [--realtime-priority P] [--keep-going] [--list-nodes]
 //! wncs-node node --launch FILE --node NAME [--mode ..] [--periods N] [--start-delay S] [--realtime-priority P]
 //!                 [--out DIR]
 //! wncs-node composed --launch FILE [--mode ..] [--periods N] [--start-delay S] [--realtime-priority P] [--out DIR]
 //!                 [--intra-process]
-//! wncs-node demo [--out DIR] [--periods N] [--composed] [--realtime-priority P]
-//! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES]
+//! wncs-node demo [--out DIR] [--mode ..] [--periods N] [--start-delay S] [--composed] [--realtime-priority P]
+//! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES] [--mode ..]
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
 //! wncs-node play BAG [--topic REGEX].. [--remap /from:=/to].. [--rate R] [--clock HZ] [--delay S]
 //! ```
 //! Exit codes (DESIGN.md section 6), from [`wncs_nodes::Error::exit_code`] only: 0 ok; 1 a
-//! node failed, a replay differs from its recording, or another internal error; 2 bad
-//! input, a flag or a file (the message names the file or `(command line)`, the field or
-//! flag, and what it accepts; clap's own errors are 2 as well); 3 the suite was not ready
-//! (`NotReady::EXIT_CODE`: the launcher starts the suite again, three starts in all); 130
-//! stopped by SIGINT/SIGTERM.
+//! node failed (for the launcher: a child, including a suite that did not start in three
+//! starts), a replay differs from its recording, or another internal error; 2 bad input, a
+//! flag or a file (the message names the file or `(command line)`, the field or flag, and
+//! what it accepts; clap's own errors are 2 as well); 3 the suite was not ready (the clock's
+//! `node` process or `composed`: `NotReady::EXIT_CODE`, on which the launcher starts the
+//! suite again); 130 stopped by SIGINT/SIGTERM.
 
 use anyhow::anyhow;
 use clap::{Args, Parser, Subcommand};

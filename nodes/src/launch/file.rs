@@ -1,6 +1,11 @@
-//! The launch file (`launch_scripts/*.yaml`): its schema, and [`Launch::load`], which reads
-//! it with the scenario and fault file it names, applies the command line's [`Overrides`]
-//! and checks every field, naming the file and the field of the first that is wrong.
+//! The launch file (`launch_scripts/*.yaml`, `wncs launch FILE` of DESIGN.md section 6): its
+//! schema, and [`Launch::load`], which reads it with the scenario and fault file it names,
+//! applies the command line's [`Overrides`] and checks every field, naming the file and the
+//! field of the first that is wrong.
+//!
+//! It stays in the node crate rather than in the library's `params`: the file describes a
+//! [`Suite`], and its fault injector's topics are checked against that suite's topics
+//! ([`Suite::proxiable`]) amid the file's other checks.
 
 use crate::node::supervisor::SupervisorSettings;
 use crate::suite::Suite;

@@ -1,6 +1,7 @@
 //! The launcher's child processes: their command lines ([`node_args`], [`composed_args`]),
 //! and [`run_processes`], which starts them, forwards their logs, stops them all when one
-//! dies or on SIGINT/SIGTERM, and starts a suite that did not start again.
+//! dies or on SIGINT/SIGTERM, and starts a suite that did not start (its clock's exit code
+//! 3, DESIGN.md section 6) again.
 
 use super::Launch;
 use crate::runtime;
@@ -228,7 +229,8 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
                 }
                 // Ended by the stop the user asked for (SIGINT/SIGTERM: 130, or a signal):
                 // not a failure.
-                if runtime::stop_requested() && (status.code() == Some(130) || status.code().is_none()) {
+                let stopped = Some(i32::from(Error::STOPPED_EXIT_CODE));
+                if runtime::stop_requested() && (status.code() == stopped || status.code().is_none()) {
                     continue;
                 }
                 // A child that ends while the launcher stops the others was stopped by it
