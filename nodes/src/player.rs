@@ -14,7 +14,7 @@ use crate::Mode;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Publisher};
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use wncs::params::InputError;
 use wncs_bag::Reader;
@@ -46,17 +46,24 @@ pub struct PlayReport {
 
 /// A typed publisher fed with CDR payloads.
 trait Playing {
+    /// Publishes the payload `data`; a payload not of the topic's type is an [`InputError`]
+    /// naming the bag and its topic.
     fn publish(&self, data: &[u8]) -> Result<()>;
 }
 
 struct Typed<M: RosMessage> {
+    /// The bag and its topic played, for the errors.
+    bag: PathBuf,
+    from: String,
+    /// The topic published.
     topic: String,
     publisher: Publisher<M>,
 }
 
 impl<M: RosMessage> Playing for Typed<M> {
     fn publish(&self, data: &[u8]) -> Result<()> {
-        let m: M = crate::cdr::decode(&self.topic, data)?;
+        let m: M = crate::cdr::decode(&self.topic, data)
+            .map_err(|e| InputError::new(&self.bag, &self.from, format!("{e:#}")))?;
         self.publisher.publish(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
     }
 }
@@ -71,23 +78,37 @@ fn typed_publisher<M: RosMessage>(node: &mut ros2_client::Node, topic: &str) -> 
     node.create_publisher::<M>(&t, None).with_context(|| format!("player: publisher {topic}"))
 }
 
-fn publisher<M: RosMessage>(node: &mut ros2_client::Node, topic: &str) -> Result<Box<dyn Playing>> {
-    Ok(Box::new(Typed { topic: topic.to_string(), publisher: typed_publisher::<M>(node, topic)? }))
+/// Where a topic of a bag is played.
+struct Route<'a> {
+    /// The bag, and the topic of it played.
+    bag: &'a Path,
+    from: &'a str,
+    /// The topic published.
+    to: &'a str,
 }
 
-/// A publisher on `topic` for messages of `type_name`, if the player knows the type.
-fn publisher_for(node: &mut ros2_client::Node, topic: &str, type_name: &str) -> Result<Option<Box<dyn Playing>>> {
+fn publisher<M: RosMessage>(node: &mut ros2_client::Node, route: &Route) -> Result<Box<dyn Playing>> {
+    Ok(Box::new(Typed {
+        bag: route.bag.to_path_buf(),
+        from: route.from.to_string(),
+        topic: route.to.to_string(),
+        publisher: typed_publisher::<M>(node, route.to)?,
+    }))
+}
+
+/// A publisher of `route` for messages of `type_name`, if the player knows the type.
+fn publisher_for(node: &mut ros2_client::Node, route: &Route, type_name: &str) -> Result<Option<Box<dyn Playing>>> {
     Ok(Some(match type_name {
-        "wncs_msgs/msg/Measurement" => publisher::<msg::Measurement>(node, topic)?,
-        "wncs_msgs/msg/Command" => publisher::<msg::Command>(node, topic)?,
-        "wncs_msgs/msg/StateEstimate" => publisher::<msg::StateEstimate>(node, topic)?,
-        "wncs_msgs/msg/FaultEstimate" => publisher::<msg::FaultEstimate>(node, topic)?,
-        "wncs_msgs/msg/FaultAlarm" => publisher::<msg::FaultAlarm>(node, topic)?,
-        "wncs_msgs/msg/FaultInjection" => publisher::<msg::FaultInjection>(node, topic)?,
-        "wncs_msgs/msg/SlotTick" => publisher::<msg::SlotTick>(node, topic)?,
-        "wncs_msgs/msg/SlotAck" => publisher::<msg::SlotAck>(node, topic)?,
-        "rosgraph_msgs/msg/Clock" => publisher::<rosgraph_msgs::msg::Clock>(node, topic)?,
-        "diagnostic_msgs/msg/DiagnosticArray" => publisher::<diagnostic_msgs::msg::DiagnosticArray>(node, topic)?,
+        "wncs_msgs/msg/Measurement" => publisher::<msg::Measurement>(node, route)?,
+        "wncs_msgs/msg/Command" => publisher::<msg::Command>(node, route)?,
+        "wncs_msgs/msg/StateEstimate" => publisher::<msg::StateEstimate>(node, route)?,
+        "wncs_msgs/msg/FaultEstimate" => publisher::<msg::FaultEstimate>(node, route)?,
+        "wncs_msgs/msg/FaultAlarm" => publisher::<msg::FaultAlarm>(node, route)?,
+        "wncs_msgs/msg/FaultInjection" => publisher::<msg::FaultInjection>(node, route)?,
+        "wncs_msgs/msg/SlotTick" => publisher::<msg::SlotTick>(node, route)?,
+        "wncs_msgs/msg/SlotAck" => publisher::<msg::SlotAck>(node, route)?,
+        "rosgraph_msgs/msg/Clock" => publisher::<rosgraph_msgs::msg::Clock>(node, route)?,
+        "diagnostic_msgs/msg/DiagnosticArray" => publisher::<diagnostic_msgs::msg::DiagnosticArray>(node, route)?,
         _ => return Ok(None),
     }))
 }
@@ -102,7 +123,8 @@ fn stamp(ns: u64) -> wncs_msgs::builtin_interfaces::msg::Time {
 /// # Errors
 /// [`Error::Input`]: the bag cannot be read, or has no topic to play (of those `--topic`
 /// selects, of a type the player knows); a rate or clock rate that is not > 0.
-/// [`Error::Internal`]: a payload is not of its topic's type; DDS errors.
+/// A payload that is not of its topic's type is [`Error::Input`] too. [`Error::Internal`]:
+/// DDS errors.
 pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
     if !(options.rate.is_finite() && options.rate > 0.0) {
         return Err(Error::flag("--rate", "must be > 0"));
@@ -119,7 +141,7 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
             continue;
         }
         let name = options.remap.iter().find(|(from, _)| *from == t.name).map_or(t.name.clone(), |(_, to)| to.clone());
-        match publisher_for(&mut node, &name, &t.type_name)? {
+        match publisher_for(&mut node, &Route { bag: path, from: &t.name, to: &name }, &t.type_name)? {
             Some(p) => {
                 publishers.insert(index, (name, p));
             }

@@ -163,4 +163,23 @@ fn bags_and_selections_found_bad_on_dds_exit_2() {
         &["--topic", "no topic of the suite matches"],
     );
     rejects(&ns, &["play", &b, "--topic", "^/nothing$", "--delay", "0"], &["--topic", "no topic to play"]);
+    let damaged = damaged_bag(dir.path());
+    rejects(&ns, &["play", &damaged, "--delay", "0"], &[&damaged, "/tank1/level", "not a wncs_msgs/msg/Measurement"]);
+}
+
+/// A bag in `dir` whose one message on `/tank1/level` is not a Measurement.
+fn damaged_bag(dir: &Path) -> String {
+    let path = dir.join("damaged");
+    let mut bag = wncs_bag::Writer::create(&path, wncs_bag::WriterOptions::default()).unwrap();
+    let spec = wncs_bag::TopicSpec {
+        name: "/tank1/level".into(),
+        type_name: "wncs_msgs/msg/Measurement".into(),
+        schema: String::new(),
+        type_hash: String::new(),
+        offered_qos_profiles: String::new(),
+    };
+    let channel = bag.add_topic(&spec).unwrap();
+    bag.write(channel, 1, 1, &[0, 1, 0, 0, 7]).unwrap();
+    bag.finish().unwrap();
+    path.display().to_string()
 }
