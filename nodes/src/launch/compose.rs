@@ -37,8 +37,8 @@ pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outco
 /// `SCHED_FIFO` if the launch asks for a realtime priority. A watchdog exits the process
 /// with [`NotReady::EXIT_CODE`] if the clock has not started the run [`WATCHDOG_GRACE`]
 /// after the launch file's `ready_timeout_s` (its wait is then blocked: RustDDS's start-up
-/// deadlock), so that the launcher ([`super::run_processes`] with [`super::ChildSpec::composed`]) can
-/// start it again.
+/// deadlock), so that the launcher ([`super::run_processes`] with
+/// [`super::ChildSpec::composed`]) can start it again.
 pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Outcome)>, Error> {
     let roles = launch.suite.roles();
     // The start-up watchdog: RustDDS's start-up deadlock would hold this process's one

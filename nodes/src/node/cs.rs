@@ -10,7 +10,8 @@
 //!    pump's `/pump{p}/command` (`apply_from_slot` = the next period's first slot, as the
 //!    coordinator relays the MCU's command in the centralized suite);
 //! 2. it collects the other stations' `/cs{l}/state` of the same slot (lockstep: waits;
-//!    realtime: until the end of the unit's command slot, as the MCU waits for its packet), [`Station::update`]s and publishes `/fe/cs{i}/estimate`.
+//!    realtime: until the end of the unit's command slot, as the MCU waits for its
+//!    packet), [`Station::update`]s and publishes `/fe/cs{i}/estimate`.
 //!
 //! A state that did not come (realtime) or does not fit the plant (wrong sub-system or
 //! lengths, non-finite values) is not received: each of that station's samples is then

@@ -714,8 +714,8 @@ fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule
 }
 
 /// Takes the pump flows of a command (`/mcu/command`: every pump's, `/pump{p}/command`:
-/// its own, from input `subsystem` on) as the flows in force from the next period, if every value
-/// is finite.
+/// its own, from input `subsystem` on) as the flows in force from the next period, if every
+/// value is finite.
 fn set_flows(next: &mut [Option<f64>], c: &Command) {
     if c.values.iter().all(|v| v.is_finite()) {
         for (n, v) in c.values.iter().enumerate() {
