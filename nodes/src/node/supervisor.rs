@@ -24,6 +24,8 @@ use crate::Mode;
 use anyhow::{Context as _, Result};
 use std::path::Path;
 use std::time::{Duration, Instant};
+use wncs::estimate::EstimatorKind;
+use wncs::plant::FaultEntry;
 use wncs::report::summary::{
     score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore, Latencies, Summary,
 };
@@ -128,6 +130,9 @@ struct Supervisor {
     channels: Vec<String>,
     threshold: Vec<f64>,
     state: Vec<Alarm>,
+    /// Whether an estimate's `conditions_ok: false` is a step violating (4.26), counted in
+    /// the trace (the Krein estimators), or the design's verification (the observer).
+    steps_have_conditions: bool,
     sources: Vec<Source>,
     commands: Vec<In<Command>>,
     levels: Vec<In<Measurement>>,
@@ -198,9 +203,11 @@ impl Supervisor {
         }
         ctx.ready(&endpoints).await?;
 
-        let threshold: Vec<f64> = channels
-            .iter()
-            .map(|c| if c.ends_with(".sensor") { settings.sensor_threshold } else { settings.actuator_threshold })
+        let threshold: Vec<f64> = (s.model.plant.fault_entries().iter())
+            .map(|e| match e {
+                FaultEntry::Sensor => settings.sensor_threshold,
+                FaultEntry::Actuator => settings.actuator_threshold,
+            })
             .collect();
         let state = vec![Alarm::default(); channels.len()];
         // A run may last days: the rows go to a spill file beside the outputs as they come.
@@ -215,6 +222,7 @@ impl Supervisor {
             settings,
             threshold,
             state,
+            steps_have_conditions: s.estimator_kind() != EstimatorKind::Observer,
             sources,
             commands,
             levels,
@@ -403,7 +411,7 @@ impl Supervisor {
                 src.violated_recently = true;
                 // The observer's flag is its design's verification, not a step's
                 // condition: the in-process run counts no violating steps for it.
-                violated |= e.estimator != "observer";
+                violated |= self.steps_have_conditions;
             }
             if !src.diverged && any_diverged(&e.estimate, &e.fresh) {
                 src.diverged = true;
@@ -563,7 +571,8 @@ impl Supervisor {
         let s = &suite.scenario;
         let acted = acted(&self.event_log, suite.t_slot());
         if !acted.is_empty() {
-            add_injected_truth(&mut self.trace, &acted, &s.model.schedule).context("the trace's spill file")?;
+            add_injected_truth(&mut self.trace, &acted, &s.model.schedule, &suite.command_topics())
+                .context("the trace's spill file")?;
         }
         let trace = &self.trace;
         let mut summary = summarise(s, trace);
@@ -694,16 +703,22 @@ fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
 }
 
 /// Adds the additive injections' values to the trace's ground truth (`f_true`), over the
-/// time each acted (activation to deactivation event). An injection on a command topic
-/// acts on the command in force from the period start, so it is evaluated there.
-fn add_injected_truth(trace: &mut Trace, acted: &[Acted], sched: &wncs::schedule::Schedule) -> std::io::Result<()> {
+/// time each acted (activation to deactivation event). An injection on one of the
+/// `command_topics` acts on the command in force from the period start, so it is evaluated
+/// there.
+fn add_injected_truth(
+    trace: &mut Trace,
+    acted: &[Acted],
+    sched: &wncs::schedule::Schedule,
+    command_topics: &[String],
+) -> std::io::Result<()> {
     let spp = sched.slots_per_period() as u64;
     let channels: Vec<Option<usize>> =
         acted.iter().map(|a| trace.channels.iter().position(|n| *n == a.injection.channel)).collect();
     trace.change_rows(|row| {
         let slot = row.k * spp + sched.units[row.j].first_slot as u64;
         for (a, c) in acted.iter().zip(&channels) {
-            let at = if a.injection.topic.ends_with("/command") { row.k * spp } else { slot };
+            let at = if command_topics.contains(&a.injection.topic) { row.k * spp } else { slot };
             let t = at as f64 * sched.t_slot;
             let acting = t >= a.on && a.off.is_none_or(|off| t < off);
             if let (true, Some(c)) = (acting, c) {
