@@ -397,3 +397,17 @@ fn extreme_plant_and_schedule_values_exit_2() {
         "(0, 1] s",
     );
 }
+
+/// An output directory that cannot be created is bad input like any other: exit 2, naming it.
+#[test]
+fn uncreatable_out_dir_exits_2() {
+    let blocker = temp_file("a_file", "not a directory");
+    let out = blocker.join("out");
+    let scenario = "params/scenarios/centralized_sampling.yaml";
+    rejects(
+        &["simulate", "--scenario", scenario, "--periods", "10", "--out", out.to_str().unwrap()],
+        &out,
+        "(--out)",
+        "cannot create it",
+    );
+}

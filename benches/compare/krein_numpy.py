@@ -22,7 +22,7 @@ x_d is estimated from y - H x_u), one step is (4.15)-(4.25):
     P+ = A P A' + G G' - K N' + W (-Xi)^-1 W'                                  (4.24)
 
 on the rows of y delivered at the step (lost rows are dropped for the step, reading 6). The
-conditions (4.26) are handled as src/estimate/krein.rs documents: Theta not positive
+conditions (4.26) are handled as src/estimate/krein/mod.rs documents: Theta not positive
 definite drops the rows with a non-positive pivot for the step; Xi not negative definite
 raises gamma to sqrt(gamma^2 + lambda_max(Xi) + delta), delta = 1e-9 max(1, gamma^2).
 P(k, 0) = Pi0 at every period start with the reset_per_period horizon (reading 7).

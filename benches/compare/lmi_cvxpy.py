@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Theorem 2's decentralized observer design (Chapter 5, the reformulated LMIs of
-src/estimate/design.rs with a block-diagonal slack G(j), gamma minimised) in cvxpy + Clarabel,
+src/estimate/design/ with a block-diagonal slack G(j), gamma minimised) in cvxpy + Clarabel,
 written as a user would write it, against wncs on the same model (issue 8).
 
 Reads DIR/lmi.json from `cargo bench --bench compare -- lmi --out DIR`: per scenario the error
@@ -25,7 +25,7 @@ mu = gamma^2 and P is of order 1 (as printed, P ~ I/gamma ~ 1e-3 and Clarabel st
 
 G(j) and Z(j) = [Z_L; Z_V] with the patterns of the data (a structured variable is a linear
 map of its free entries), mu minimised, Clarabel with wncs's tolerances. This is the full
-problem; wncs solves a smaller equivalent one (the module docs of src/estimate/design.rs:
+problem; wncs solves a smaller equivalent one (docs/design-reformulation.md:
 the output block removed by a Schur complement, inputs and states that reach nothing and the
 rows of copied samples dropped), so the optimal gamma is the same. Strict inequalities are
 `<< -eps I` with `--eps` (default 0, non-strict, as a cvxpy user writes `<< 0`, and as

@@ -184,6 +184,12 @@ impl Suite {
         data && self.readers(name) > 0
     }
 
+    /// Whether `name` carries pump commands (Command): the MCU's or a pump's, which act from
+    /// the start of the period after they are sent.
+    pub fn is_command_topic(&self, name: &str) -> bool {
+        name == topic::COMMAND || (0..self.scenario.tanks.pumps()).any(|i| name == topic::pump_command(i))
+    }
+
     /// The node called `name`, if the suite has one.
     pub fn role(&self, name: &str) -> Option<Role> {
         self.roles.iter().copied().find(|r| r.name() == name)

@@ -315,7 +315,7 @@ fn scenario(path: &Path, periods: Option<u64>, overrides: Overrides) -> Result<S
 }
 
 fn simulate_cmd(s: &Scenario, out: &Path) -> anyhow::Result<()> {
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::create_dir_all(out).map_err(|e| InputError::new(out, "(--out)", format!("cannot create it: {e}")))?;
     let started = std::time::Instant::now();
     let mut bar: Option<indicatif::ProgressBar> = None;
     // The rows go to a spill file beside the outputs: memory stays flat over any run length.

@@ -1,6 +1,6 @@
 //! A design scenario: the error model of Chapter 5 for a plant, schedule and residual
-//! structure, and which design runs: Theorems 1-2 as printed ([`super::design::literal`]),
-//! the reformulation ([`super::design::design`]) or the thesis's printed gains of Section
+//! structure, and which design runs: Theorems 1-2 as printed ([`super::design::literal()`]),
+//! the reformulation ([`super::design::design()`]) or the thesis's printed gains of Section
 //! 6.3 as fixed input. [`crate::params::load_design_scenario`] reads one from the `design:`
 //! section of a scenario file.
 

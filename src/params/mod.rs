@@ -1,5 +1,6 @@
-//! The YAML files under `params/`: plant descriptions (`params/plants/`) and schedules
-//! (`params/schedules/`).
+//! Every file the tools read: plant descriptions (`params/plants/`), schedules
+//! (`params/schedules/`), scenarios and their design sections (`params/scenarios/`) and
+//! fault files (`params/faults/`).
 //!
 //! Loading never panics on user input: every problem is an [`InputError`] naming the
 //! file and the field (`plant.subsystems[1].b`, `schedule.scheduler.delays[0]`), with the

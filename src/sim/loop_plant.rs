@@ -21,11 +21,11 @@ pub struct LoopPlant<'a> {
     pub initial_levels: &'a [f64],
 }
 
-impl LoopPlant<'_> {
+impl<'a> LoopPlant<'a> {
     /// The pump flows in force at the start, per pump ([`TankPlant::rest_flows`]: for the
     /// three-tank those that hold the tanks at the equilibrium of the set points); the PI's
     /// integrators start there too.
-    pub fn initial_command(&self) -> &[f64] {
+    pub fn initial_command(&self) -> &'a [f64] {
         &self.tanks.rest_flows
     }
 }

@@ -55,7 +55,7 @@ impl Scenario {
 
     /// The pump flows in force at the start ([`LoopPlant::initial_command`]).
     pub fn initial_command(&self) -> &[f64] {
-        &self.tanks.rest_flows
+        self.plant().initial_command()
     }
 
     /// Which estimator runs.

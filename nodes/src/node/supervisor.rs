@@ -571,7 +571,7 @@ impl Supervisor {
         let s = &suite.scenario;
         let acted = acted(&self.event_log, suite.t_slot());
         if !acted.is_empty() {
-            add_injected_truth(&mut self.trace, &acted, &s.model.schedule, &suite.command_topics())
+            add_injected_truth(&mut self.trace, &acted, &s.model.schedule, |t| suite.is_command_topic(t))
                 .context("the trace's spill file")?;
         }
         let trace = &self.trace;
@@ -703,14 +703,14 @@ fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
 }
 
 /// Adds the additive injections' values to the trace's ground truth (`f_true`), over the
-/// time each acted (activation to deactivation event). An injection on one of the
-/// `command_topics` acts on the command in force from the period start, so it is evaluated
-/// there.
+/// time each acted (activation to deactivation event). An injection on a topic of pump
+/// commands (`is_command`) acts on the command in force from the period start, so it is
+/// evaluated there.
 fn add_injected_truth(
     trace: &mut Trace,
     acted: &[Acted],
     sched: &wncs::schedule::Schedule,
-    command_topics: &[String],
+    is_command: impl Fn(&str) -> bool,
 ) -> std::io::Result<()> {
     let spp = sched.slots_per_period() as u64;
     let channels: Vec<Option<usize>> =
@@ -718,7 +718,7 @@ fn add_injected_truth(
     trace.change_rows(|row| {
         let slot = row.k * spp + sched.units[row.j].first_slot as u64;
         for (a, c) in acted.iter().zip(&channels) {
-            let at = if command_topics.contains(&a.injection.topic) { row.k * spp } else { slot };
+            let at = if is_command(&a.injection.topic) { row.k * spp } else { slot };
             let t = at as f64 * sched.t_slot;
             let acting = t >= a.on && a.off.is_none_or(|off| t < off);
             if let (true, Some(c)) = (acting, c) {

@@ -341,6 +341,6 @@ impl FaultBufferModel {
 }
 
 /// Length of block `k` of a stacked vector with offsets `off` and total `total`.
-pub(super) fn block_len(off: &[usize], k: usize, total: usize) -> usize {
+fn block_len(off: &[usize], k: usize, total: usize) -> usize {
     off.get(k + 1).copied().unwrap_or(total) - off[k]
 }

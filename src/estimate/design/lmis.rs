@@ -38,7 +38,7 @@ pub(super) fn variables(
 impl Vars {
     /// `S Q(j) M = S [L; V] M` (or `S Z M`) as an expression, `S` a row selection (`S = I`:
     /// every row of `e(k, j+1)`).
-    pub(super) fn q_times(&self, model: &FaultBufferModel, j: usize, s: &DMatrix<f64>, m: &DMatrix<f64>) -> Expr {
+    fn q_times(&self, model: &FaultBufferModel, j: usize, s: &DMatrix<f64>, m: &DMatrix<f64>) -> Expr {
         let (n1, nf1) = model.dims((j + 1) % model.theta());
         Expr::term(&s.columns(0, n1).into_owned(), self.l[j], m)
             + Expr::term(&s.columns(n1, nf1).into_owned(), self.v[j], m)
@@ -46,7 +46,7 @@ impl Vars {
 }
 
 /// `I_n`.
-pub(super) fn eye(n: usize) -> DMatrix<f64> {
+fn eye(n: usize) -> DMatrix<f64> {
     DMatrix::identity(n, n)
 }
 
@@ -109,7 +109,7 @@ pub(super) fn reduced(model: &FaultBufferModel, j: usize, s: f64) -> Reduced {
 }
 
 /// `diag(T(j))` of [`Step`].
-pub(super) fn scaling(model: &FaultBufferModel, j: usize, s: f64) -> Vec<f64> {
+fn scaling(model: &FaultBufferModel, j: usize, s: f64) -> Vec<f64> {
     let (n, nf) = model.dims(j);
     std::iter::repeat_n(1.0, n).chain(std::iter::repeat_n(s, nf)).collect()
 }
@@ -138,7 +138,7 @@ pub(super) enum Gamma {
 }
 
 /// `-γ I_k` of (5.25) (`-I_k` when normalised).
-pub(super) fn minus_gamma(gamma: Gamma, k: usize) -> Expr {
+fn minus_gamma(gamma: Gamma, k: usize) -> Expr {
     match gamma {
         Gamma::Fixed(g) => Expr::constant(&(DMatrix::identity(k, k) * -g)),
         Gamma::Variable(s) => Expr::scalar(s, &-DMatrix::identity(k, k)),
@@ -148,7 +148,7 @@ pub(super) fn minus_gamma(gamma: Gamma, k: usize) -> Expr {
 /// The states `p` of `e(k, j+1)` whose row of the bounded-real LMI of step `j` is
 /// eliminated (docs/design-reformulation.md): dead at step `j+1` (`P(j+1)` fixed to `c_p` there) with no gain
 /// in row `p`, and so is every other row of `p`'s block of `G(j)`: whole blocks only, which
-/// [`solve_reformulated`] relies on when it leaves their entries of `G(j)` out.
+/// [`super::reformulated::solve_reformulated`] relies on when it leaves their entries of `G(j)` out.
 pub(super) fn stored_rows(model: &FaultBufferModel, j: usize, next: &Reduced) -> Vec<usize> {
     let mask = model.slack_mask(j);
     let n1 = model.l_mask[j].nrows();

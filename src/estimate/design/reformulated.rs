@@ -102,7 +102,7 @@ pub struct Design {
 }
 
 /// One solve of the reformulated LMIs (the smaller form of docs/design-reformulation.md) in the coordinates of
-/// [`Step`] with scale `s`: `γ` fixed (checked by the LMI layer) or minimised (clarabel's
+/// [`super::lmis::Step`] with scale `s`: `γ` fixed (checked by the LMI layer) or minimised (clarabel's
 /// point unchecked, for [`design`]'s exact check); returns `γ`, the gains in the original
 /// coordinates and the report.
 pub(super) fn solve_reformulated(

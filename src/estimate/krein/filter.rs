@@ -95,7 +95,7 @@ impl KreinFilter {
         &self.p
     }
 
-    /// One step of Algorithm 1 (generalised, see the module docs) at the current unit.
+    /// One step of Algorithm 1 (generalised: the module docs of [`super`]) at the current unit.
     ///
     /// `y[r]` is row `r` of `y_s(k, j)` (`None` or non-finite: lost), `u` the known
     /// input of this step.
@@ -261,7 +261,7 @@ fn factor_theta(
 
 /// The fault rows (4.16)-(4.18): `S` and `Ξ = V - Sᵀ Θ⁻¹ S` at `γ`, with `-Ξ` factored in
 /// `w.chol_xi`. A `Ξ` that is not negative definite is recorded in `violations` and `γ`
-/// raised to the smallest `γ'` with `Ξ(γ') <= -δ I` (module docs); returns the `γ` used.
+/// raised to the smallest `γ'` with `Ξ(γ') <= -δ I` ([`super`]); returns the `γ` used.
 fn factor_xi(
     w: &mut UnitWork,
     p: &DMatrix<f64>,
