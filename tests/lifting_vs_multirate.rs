@@ -1,21 +1,21 @@
-//! The lifted model (3.12) against a direct multirate simulation of (3.7).
+//! The lifted model (3.12) against the simulator's plant, a direct multirate simulation.
 //!
-//! The reference integrates the hybrid plant exactly on the `T_cyc,min` grid: each
-//! sub-system evolves by its own `e^{A_ii h}` with its input, disturbance and fault held
-//! since its last sample and every neighbour held at that neighbour's last sample
-//! (the assumption of (3.8)). That is (3.7) for each sub-system at its own rate, computed
-//! without any of the lifting's index bookkeeping or coupling-segment integrals. Over
-//! 1000 periods the lifted samples must agree to 1e-12 relative to the largest state.
+//! The reference is `wncs::sim::lti::LtiPlant`, what `wncs simulate` and the `subsystem`
+//! nodes run for a `coupled_lti` plant: each sub-system advances exactly over every TDMA
+//! slot by its own `e^{A_ii T_slot}` with its input, disturbance and fault held since its
+//! last sample and every neighbour held at that neighbour's last sample (the assumption of
+//! (3.8)), without any of the lifting's index bookkeeping or coupling-segment integrals.
+//! Over 1000 periods the lifted samples must agree to 1e-12 relative to the largest state.
 
 mod common;
 
 use common::TestRng;
 use nalgebra::{DMatrix, DVector};
 use proptest::prelude::*;
-use wncs::discretize::zoh;
 use wncs::model::{Model, ModelSettings};
 use wncs::plant::three_tank::ThreeTankParams;
 use wncs::plant::{CoupledPlant, Coupling, Subsystem};
+use wncs::sim::lti::{LtiPlant, SlotInputs};
 
 fn random_plant(rates: &[usize], seed: u64) -> CoupledPlant {
     let mut rng = TestRng::new(seed);
@@ -65,7 +65,6 @@ fn worst_error(plant: CoupledPlant, periods: usize, seed: u64) -> f64 {
     let n_sub = subs.len();
     let h = sched.h;
     let theta = sched.theta();
-    let tmin = sched.t_cyc_min;
     let l: Vec<usize> = sched.subsystems.iter().map(|s| s.l).collect();
     let mut rng = TestRng::new(seed ^ 0x9e37_79b9_7f4a_7c15);
 
@@ -82,35 +81,25 @@ fn worst_error(plant: CoupledPlant, periods: usize, seed: u64) -> f64 {
     let f_per_period: Vec<Vec<DVector<f64>>> =
         (0..=periods).map(|_| subs.iter().map(|s| rng.vector(s.s(), 1.0)).collect()).collect();
 
-    // Reference: exact hybrid integration on the T_cyc,min grid, from t = -h (tick 0).
-    let steps: Vec<_> = subs.iter().map(|s| zoh(&s.a, &DMatrix::identity(s.n(), s.n()), tmin)).collect();
-    let mut x: Vec<DVector<f64>> = subs.iter().map(|s| rng.vector(s.n(), 1.0)).collect();
-    let mut held = x.clone();
+    // Reference: the simulator's plant (sim::lti), exact per slot, from t = -h (slot 0).
+    let base = sched.slots_per_base;
+    let cycle: Vec<usize> = l.iter().map(|&li| li * base).collect();
+    let x0: Vec<DVector<f64>> = subs.iter().map(|s| rng.vector(s.n(), 1.0)).collect();
+    let mut sim = LtiPlant::new(&model, &x0);
     let mut samples: Vec<Vec<DVector<f64>>> = vec![Vec::new(); n_sub]; // samples[i][k] at tick k*l_i
-    for tick in 0..=total {
+    for slot in 0..=total * base {
         for i in 0..n_sub {
-            if tick % l[i] == 0 {
-                held[i] = x[i].clone();
-                samples[i].push(x[i].clone());
+            if slot % cycle[i] == 0 {
+                samples[i].push(sim.subsystems()[i].x.clone());
             }
         }
-        if tick == total {
+        if slot == total * base {
             break;
         }
-        let period = tick / h;
-        let new: Vec<DVector<f64>> = (0..n_sub)
-            .map(|i| {
-                let s = &subs[i];
-                let k = tick / l[i];
-                let mut drive = &s.b * &u_at[i][k] + &s.bd * &d_at[i][k] + &s.ef * &f_per_period[period][i] + &s.affine;
-                for c in plant.couplings().iter().filter(|c| c.to == i) {
-                    drive += &c.a * &held[c.from];
-                }
-                let (phi, gam) = &steps[i];
-                phi * &x[i] + gam * drive
-            })
-            .collect();
-        x = new;
+        let u: Vec<DVector<f64>> = (0..n_sub).map(|i| u_at[i][slot / cycle[i]].clone()).collect();
+        let d: Vec<DVector<f64>> = (0..n_sub).map(|i| d_at[i][slot / cycle[i]].clone()).collect();
+        let f = &f_per_period[slot / (h * base)];
+        sim.slot(slot as u64, SlotInputs { u: &u, d: &d, f });
     }
 
     // Lifted model from the buffer of unit 0 of period 0 (tick h).

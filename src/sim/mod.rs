@@ -5,6 +5,8 @@
 //! * [`tank`]: each tank integrates its own Torricelli ODE over one slot (fixed-step RK4)
 //!   with its neighbours' levels of the last slot held, as a tank node does;
 //! * [`pump`]: a pump's flow from its last command and its actuator faults;
+//! * [`lti`]: the sub-systems of a `coupled_lti` plant (3.6), each advanced exactly per slot
+//!   with its neighbours' last samples held;
 //! * [`mcu`]: the main control unit: the estimator step per unit and the PI per period;
 //! * [`station`]: a decentralized control station: its observer and its PI loop;
 //! * [`relinearise`]: re-linearisation at the estimated levels, for the MCU and the CSs;
@@ -24,6 +26,7 @@ pub mod controller;
 pub mod faults;
 pub mod injection;
 pub mod loop_plant;
+pub mod lti;
 pub mod mcu;
 pub mod metrics;
 pub mod network;
