@@ -148,6 +148,14 @@ impl Recorder<'_> {
 /// [`Error::Input`]: the bag directory exists or cannot be created (`--out`), no topic of
 /// the suite matches the selection (`--topic`). [`Error::Internal`]: DDS errors, writing.
 pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> Result<wncs_bag::BagInfo, Error> {
+    // The selection first: a bad one leaves neither a bag directory nor a participant behind.
+    let selected: Vec<String> = catalogue(suite)
+        .into_iter()
+        .filter(|t| options.topics.is_empty() || options.topics.iter().any(|r| r.is_match(t)))
+        .collect();
+    if selected.is_empty() {
+        return Err(Error::flag("--topic", "no topic of the suite matches the selection"));
+    }
     let context = context::context()?;
     let mut node = context
         .new_node(
@@ -158,13 +166,6 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
     let bag = Writer::create(out, WriterOptions::default().max_bag_size(options.max_bag_size))
         .map_err(|e| Error::flag("--out", e))?;
     let mut rec = Recorder { node: &mut node, suite, bag, recordings: Vec::new() };
-    let selected: Vec<String> = catalogue(suite)
-        .into_iter()
-        .filter(|t| options.topics.is_empty() || options.topics.iter().any(|r| r.is_match(t)))
-        .collect();
-    if selected.is_empty() {
-        return Err(Error::flag("--topic", "no topic of the suite matches the selection"));
-    }
     for t in &selected {
         rec.add_by_name(t)?;
     }

@@ -162,6 +162,7 @@ fn bags_and_selections_found_bad_on_dds_exit_2() {
         &["record", "--launch", &l, "--out", &out, "--topic", "^/nothing$"],
         &["--topic", "no topic of the suite matches"],
     );
+    assert!(!Path::new(&out).exists(), "a refused selection leaves no bag directory behind");
     rejects(&ns, &["play", &b, "--topic", "^/nothing$", "--delay", "0"], &["--topic", "no topic to play"]);
     let damaged = damaged_bag(dir.path());
     rejects(&ns, &["play", &damaged, "--delay", "0"], &[&damaged, "/tank1/level", "not a wncs_msgs/msg/Measurement"]);
