@@ -678,7 +678,9 @@ fn scores_status(ctx: &NodeCtx<'_>, slot: u64, scores: &[InjectionScore], false_
     }
 }
 
-/// The injections that acted, from their activation and deactivation events.
+/// The injections that acted, from their activation and deactivation events, ordered by
+/// activation time and name: the events of one slot arrive in any order, the summary's
+/// `injections` (and the sum of their ground truths) must not depend on it.
 fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
     let mut out: Vec<Acted> = Vec::new();
     for e in events {
@@ -699,6 +701,7 @@ fn acted(events: &[FaultInjection], t_slot: f64) -> Vec<Acted> {
             _ => {}
         }
     }
+    out.sort_by(|a, b| a.on.total_cmp(&b.on).then_with(|| a.injection.name.cmp(&b.injection.name)));
     out
 }
 
