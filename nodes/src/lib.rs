@@ -25,6 +25,7 @@ pub mod context;
 pub mod error;
 pub mod intra;
 pub mod launch;
+pub mod log;
 pub mod node;
 pub mod player;
 pub mod priority;

@@ -12,6 +12,7 @@ use crate::qos::{self, TopicClass};
 use crate::Error;
 use crate::Mode;
 use anyhow::{anyhow, Context as _, Result};
+use ros2_client::ros2::LogLevel;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Publisher};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -132,7 +133,10 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
     let bag = Reader::open(path).map_err(|e| InputError::new(path, "(bag)", e))?;
     let context = context::context()?;
     let mut node = context
-        .new_node(NodeName::new("/", "player").map_err(|e| anyhow!("node name: {e:?}"))?, NodeOptions::new())
+        .new_node(
+            NodeName::new("/", "player").map_err(|e| anyhow!("node name: {e:?}"))?,
+            NodeOptions::new().enable_rosout(true),
+        )
         .context("creating the player node")?;
     let mut report = PlayReport::default();
     let mut publishers: BTreeMap<usize, (String, Box<dyn Playing>)> = BTreeMap::new();
@@ -146,7 +150,8 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
                 publishers.insert(index, (name, p));
             }
             None => {
-                eprintln!("[player] skipping {} of type {}: not a type the player knows", t.name, t.type_name);
+                let m = format!("skipping {} of type {}: not a type the player knows", t.name, t.type_name);
+                crate::log::emit(&node, "player", &Default::default(), LogLevel::Warn, &m);
                 report.skipped.push((t.name.clone(), t.type_name.clone()));
             }
         }

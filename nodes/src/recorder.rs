@@ -20,6 +20,7 @@ use crate::suite::{topic, Suite};
 use crate::Error;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::qos::History;
+use ros2_client::ros2::LogLevel;
 use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Subscription};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use wncs_bag::{ChannelId, QosProfile as BagQos, Reliability, TopicSpec, Writer, WriterOptions};
@@ -169,7 +170,9 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
     for t in &selected {
         rec.add_by_name(t)?;
     }
-    eprintln!("[recorder] recording {} topics into {}", selected.len(), out.display());
+    let say =
+        |node: &ros2_client::Node, m: &str| crate::log::emit(node, "recorder", &suite.log_levels, LogLevel::Info, m);
+    say(rec.node, &format!("recording {} topics into {}", selected.len(), out.display()));
     let started = Instant::now();
     let mut last_flush = Instant::now();
     let mut total = 0;
@@ -188,6 +191,6 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
         std::thread::sleep(Duration::from_millis(1));
     }
     let info = rec.bag.finish().map_err(anyhow::Error::from)?;
-    eprintln!("[recorder] {total} messages in {}", out.display());
+    say(rec.node, &format!("{total} messages in {}", out.display()));
     Ok(info)
 }

@@ -121,6 +121,8 @@ pub struct Suite {
     pub proxied: Vec<String>,
     /// The injections the fault injector starts with.
     pub injections: Vec<wncs::sim::injection::Injection>,
+    /// The nodes' log thresholds ([`crate::log`]).
+    pub log_levels: crate::log::LogLevels,
     roles: Vec<Role>,
 }
 
@@ -149,6 +151,7 @@ impl Suite {
             ready_timeout: std::time::Duration::from_secs(60),
             proxied: Vec::new(),
             injections: Vec::new(),
+            log_levels: Default::default(),
             roles,
         }
     }

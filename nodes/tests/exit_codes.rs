@@ -59,6 +59,14 @@ fn run_flags(ns: &Netns, prefix: &[&str]) {
     rejects(ns, &cat(prefix, &["--periods", "99999999999999"]), &["--periods", "1..=1314000000"]);
     rejects(ns, &cat(prefix, &["--periods", "many"]), &["--periods"]);
     rejects(ns, &cat(prefix, &["--mode", "fast"]), &["--mode", "lockstep, realtime"]);
+    let levels = "debug, info, warn, error or fatal";
+    rejects(ns, &cat(prefix, &["--ros-args", "--log-level", "loud"]), &["--ros-args", levels]);
+    rejects(ns, &cat(prefix, &["--ros-args", "--log-level", "mcu:=loud"]), &["--ros-args", levels]);
+    rejects(
+        ns,
+        &cat(prefix, &["--ros-args", "--params-file", "p.yaml"]),
+        &["--ros-args", "--params-file", "--log-level"],
+    );
 }
 
 #[test]

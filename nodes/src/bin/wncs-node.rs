@@ -12,6 +12,8 @@
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
 //! wncs-node play BAG [--topic REGEX].. [--remap /from:=/to].. [--rate R] [--clock HZ] [--delay S]
 //! ```
+//! `launch`, `node`, `composed` and `demo` also take, last, `--ros-args --log-level
+//! [NODE:=]LEVEL` (repeatable; [`wncs_nodes::log`]), which the launcher hands to its children.
 //! Exit codes (DESIGN.md section 6), from [`wncs_nodes::Error::exit_code`] only: 0 ok; 1 a
 //! node failed (for the launcher: a child, including a suite that did not start in three
 //! starts), a replay differs from its recording, or another internal error; 2 bad input, a
@@ -28,6 +30,7 @@ use std::time::Instant;
 use wncs_nodes::launch::{
     handle_signals, node_args, run_composed, run_node, run_processes, ChildSpec, Launch, Overrides,
 };
+use wncs_nodes::log::LogLevels;
 use wncs_nodes::recorder::RecordOptions;
 use wncs_nodes::{Error, Mode};
 
@@ -56,6 +59,10 @@ struct RunArgs {
     /// as the ROS 2 realtime demos do (needs root or an rtprio limit; for realtime mode).
     #[arg(long, value_name = "PRIORITY", value_parser = realtime_priority)]
     realtime_priority: Option<u8>,
+    /// ROS arguments, last on the line: `--ros-args --log-level [NODE:=]LEVEL` (debug,
+    /// info, warn, error, fatal; repeatable), as rcl takes them.
+    #[arg(long = "ros-args", num_args = 1.., allow_hyphen_values = true, value_name = "ARGS")]
+    ros_args: Vec<String>,
 }
 
 /// `--realtime-priority`: one of [`wncs_nodes::priority::PRIORITIES`].
@@ -67,15 +74,19 @@ fn realtime_priority(v: &str) -> Result<u8, String> {
 impl RunArgs {
     /// What these options override in a launch file; the placement from the launch
     /// command.
-    fn overrides(&self, placement: Placement) -> Overrides {
-        Overrides {
+    ///
+    /// # Errors
+    /// [`Error::Input`] for `--ros-args` other than `--log-level [NODE:=]LEVEL`.
+    fn overrides(&self, placement: Placement) -> Result<Overrides, Error> {
+        Ok(Overrides {
             mode: self.mode,
             periods: self.periods,
             composed: placement.composed,
             intra_process: placement.intra_process,
             start_delay_s: self.start_delay,
             realtime_priority: self.realtime_priority,
-        }
+            log_levels: LogLevels::from_ros_args(&self.ros_args).map_err(|m| Error::flag("--ros-args", m))?,
+        })
     }
 }
 
@@ -211,7 +222,7 @@ fn demo_launch_file() -> PathBuf {
 }
 
 fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) -> Result<(), Error> {
-    let l = Launch::load(file, &run.overrides(placement))?;
+    let l = Launch::load(file, &run.overrides(placement)?)?;
     for warning in &l.warnings {
         eprintln!("[launch] warning: {warning}");
     }
@@ -275,7 +286,7 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
 
 /// `composed`: every node of `file` in this process.
 fn composed(file: &Path, run: &RunArgs, intra_process: bool) -> Result<(), Error> {
-    let l = Launch::load(file, &run.overrides(Placement { composed: true, intra_process }))?;
+    let l = Launch::load(file, &run.overrides(Placement { composed: true, intra_process })?)?;
     let outcomes = run_composed(&l, run.out.as_deref())?;
     for c in outcomes.into_iter().filter_map(|(_, o)| o.clock) {
         eprintln!("{}", c.describe(l.suite.t_slot()));
@@ -289,7 +300,7 @@ fn composed(file: &Path, run: &RunArgs, intra_process: bool) -> Result<(), Error
 /// `launch FILE --list-nodes`: `{"launch": FILE, "nodes": [{"name", "args"}]}` on stdout,
 /// one entry per node of the suite in start order, `args` as [`node_args`] gives them.
 fn list_nodes(file: &Path, run: &RunArgs) -> Result<(), Error> {
-    let l = Launch::load(file, &run.overrides(Placement::default()))?;
+    let l = Launch::load(file, &run.overrides(Placement::default())?)?;
     let nodes = l
         .suite
         .roles()
@@ -311,7 +322,7 @@ fn list_nodes(file: &Path, run: &RunArgs) -> Result<(), Error> {
 }
 
 fn node(file: &Path, name: &str, run: &RunArgs) -> Result<(), Error> {
-    let l = Launch::load(file, &run.overrides(Placement::default()))?;
+    let l = Launch::load(file, &run.overrides(Placement::default())?)?;
     let role = l.suite.role(name).ok_or_else(|| Error::flag("--node", format!("no node `{name}`")))?;
     let outcome = run_node(&l, role, run.out.as_deref())?;
     if let Some(c) = outcome.clock {

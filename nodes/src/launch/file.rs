@@ -92,6 +92,8 @@ pub struct Overrides {
     pub start_delay_s: Option<f64>,
     /// `SCHED_FIFO` priority of the node processes.
     pub realtime_priority: Option<u8>,
+    /// The nodes' log thresholds (`--ros-args --log-level`).
+    pub log_levels: crate::log::LogLevels,
 }
 
 impl Launch {
@@ -125,6 +127,7 @@ impl Launch {
         };
         let mut suite = Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods);
         suite.start_delay = std::time::Duration::from_secs_f64(delay);
+        suite.log_levels = o.log_levels.clone();
         limits::READY_TIMEOUT.check(file, "launch.ready_timeout_s", spec.ready_timeout_s)?;
         suite.ready_timeout = std::time::Duration::from_secs_f64(spec.ready_timeout_s);
         if let Some(inj) = spec.fault_injector {

@@ -99,6 +99,7 @@ pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsStrin
     if let (Some(o), Role::Supervisor) = (out, role) {
         args.extend(["--out".into(), o.as_os_str().to_owned()]);
     }
+    args.extend(launch.suite.log_levels.to_ros_args().into_iter().map(Into::into));
     args
 }
 
@@ -113,6 +114,7 @@ pub fn composed_args(launch: &Launch, out: Option<&Path>) -> Vec<OsString> {
     if launch.intra_process {
         args.push("--intra-process".into());
     }
+    args.extend(launch.suite.log_levels.to_ros_args().into_iter().map(Into::into));
     args
 }
 

@@ -179,7 +179,7 @@ async fn run_lockstep(
         if last_report.elapsed() >= Duration::from_secs(2) {
             let spp = suite.slots_per_period();
             let rate = slowest as f64 * t_slot / t0.elapsed().as_secs_f64();
-            ctx.log(&format!(
+            ctx.info(&format!(
                 "period {}/{} ({:.0} %), {rate:.1}x real time",
                 slowest / spp,
                 end / spp,
@@ -200,7 +200,7 @@ async fn run_lockstep(
         }
         if last_move.elapsed() > Duration::from_secs(5) {
             let behind: Vec<String> = progress.iter().filter(|(_, &p)| p == slowest).map(|(n, _)| n.clone()).collect();
-            ctx.log(&format!("no progress for 5 s at slot {slowest}: waiting for {}", behind.join(", ")));
+            ctx.warn(&format!("no progress for 5 s at slot {slowest}: waiting for {}", behind.join(", ")));
             last_move = Instant::now();
         }
     }

@@ -73,7 +73,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let missed: Vec<String> =
         levels.iter().filter(|l| l.misses > 0).map(|l| format!("{} {}", l.topic(), l.misses)).collect();
     if !missed.is_empty() {
-        ctx.log(&format!("samples that missed their slot's deadline: {}", missed.join(", ")));
+        ctx.warn(&format!("samples that missed their slot's deadline: {}", missed.join(", ")));
     }
     ctx.finish().await
 }

@@ -192,7 +192,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
                 got.push((*l, input.at(slot, deadline).await?));
             }
             let view: Vec<(usize, Option<&StateEstimate>)> = got.iter().map(|(l, m)| (*l, m.as_ref())).collect();
-            estimate.send(cs.update(slot, u.j, &view, |msg| ctx.log(msg)))?;
+            estimate.send(cs.update(slot, u.j, &view, |msg| ctx.warn(msg)))?;
         }
         ctx.done(slot)?;
         slot += 1;
@@ -203,10 +203,10 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
         .map(|(l, input)| format!("{}: {} missed, {} rejected", topic::cs_state(*l), input.misses, cs.rejected[*l]))
         .collect();
     if !missed.is_empty() {
-        ctx.log(&format!("held the states of other stations: {}", missed.join("; ")));
+        ctx.warn(&format!("held the states of other stations: {}", missed.join("; ")));
     }
     if let Some(n) = cs.station.relinearisations() {
-        ctx.log(&format!("re-linearised the observer's model {n} times"));
+        ctx.info(&format!("re-linearised the observer's model {n} times"));
     }
     ctx.finish().await
 }

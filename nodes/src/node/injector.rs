@@ -213,12 +213,12 @@ impl<S: RosService> Service<S> {
                 Ok(Some((id, Wire(request)))) => {
                     any = true;
                     if let Err(e) = self.server.send_response(id, Wire(answer(request))) {
-                        ctx.log(&format!("{}: answering a request: {e:?}", self.name));
+                        ctx.error(&format!("{}: answering a request: {e:?}", self.name));
                     }
                 }
                 Ok(None) => return any,
                 Err(e) => {
-                    ctx.log(&format!("{}: reading a request: {e:?}", self.name));
+                    ctx.error(&format!("{}: reading a request: {e:?}", self.name));
                     return any;
                 }
             }
@@ -249,8 +249,8 @@ impl Services {
         let set = self.set.serve(ctx, |r| {
             let outcome = faults.set(&r.fault);
             match &outcome {
-                Ok(done) => ctx.log(&format!("{}: {done}", self.set.name)),
-                Err(e) => ctx.log(&format!("{}: {e}: rejected", self.set.name)),
+                Ok(done) => ctx.info(&format!("{}: {done}", self.set.name)),
+                Err(e) => ctx.warn(&format!("{}: {e}: rejected", self.set.name)),
             }
             let accepted = outcome.is_ok();
             SetFaultResponse { accepted, message: outcome.unwrap_or_else(|e| e) }
@@ -258,7 +258,7 @@ impl Services {
         let cleared = self.clear.serve(ctx, |r| {
             let n = faults.clear(&r.name);
             let message = cleared_message(&r.name, n);
-            ctx.log(&format!("{}: {message}", self.clear.name));
+            ctx.info(&format!("{}: {message}", self.clear.name));
             ClearFaultResponse { cleared: u32::try_from(n).unwrap_or(u32::MAX), message }
         });
         listed || set || cleared
@@ -416,11 +416,11 @@ pub(crate) fn spec_of(c: &FaultInjection) -> InjectionSpec {
 fn apply_command(ctx: &NodeCtx<'_>, faults: &mut Faults, c: &FaultInjection) {
     match c.action {
         FaultInjection::SET => match faults.set(c) {
-            Ok(done) => ctx.log(&done),
-            Err(e) => ctx.log(&format!("{}: {e}: ignored", topic::INJECTION_COMMAND)),
+            Ok(done) => ctx.info(&done),
+            Err(e) => ctx.warn(&format!("{}: {e}: ignored", topic::INJECTION_COMMAND)),
         },
-        FaultInjection::CLEAR => ctx.log(&cleared_message(&c.name, faults.clear(&c.name))),
-        a => ctx.log(&format!("{}: action {a} is not SET or CLEAR: ignored", topic::INJECTION_COMMAND)),
+        FaultInjection::CLEAR => ctx.info(&cleared_message(&c.name, faults.clear(&c.name))),
+        a => ctx.warn(&format!("{}: action {a} is not SET or CLEAR: ignored", topic::INJECTION_COMMAND)),
     }
 }
 

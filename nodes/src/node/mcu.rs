@@ -116,7 +116,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         if let Some(u) = sched.unit_starting_at((slot % spp) as usize) {
             // Sensor -> coordinator -> here, by the end of the unit's command slot.
             let m = input.at(slot, ctx.step_deadline(u)).await?;
-            let (e, c) = mcu.unit(slot, u.j, m.as_ref(), |msg| ctx.log(msg));
+            let (e, c) = mcu.unit(slot, u.j, m.as_ref(), |msg| ctx.warn(msg));
             estimate.send(e)?;
             if let Some(c) = c {
                 command.send(c)?;
@@ -126,7 +126,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         slot += 1;
     }
     if let Some(n) = mcu.mcu.relinearisations() {
-        ctx.log(&format!("re-linearised the estimator's model {n} times"));
+        ctx.info(&format!("re-linearised the estimator's model {n} times"));
     }
     ctx.finish().await
 }

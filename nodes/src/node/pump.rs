@@ -31,9 +31,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
                 if let Some(c) = command.at(slot, ctx.deadline()).await? {
                     match c.values.first() {
                         Some(v) if v.is_finite() => pump.command = *v,
-                        _ => {
-                            ctx.log(&format!("ignoring a command without a finite value on {}", topic::pump_command(i)))
-                        }
+                        _ => ctx
+                            .warn(&format!("ignoring a command without a finite value on {}", topic::pump_command(i))),
                     }
                 }
             }

@@ -22,6 +22,7 @@ use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::{topic, Role};
 use crate::Mode;
 use anyhow::{Context as _, Result};
+use ros2_client::ros2::LogLevel;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use wncs::estimate::EstimatorKind;
@@ -341,7 +342,7 @@ impl Supervisor {
                         if !src.stale && src.last_seen.elapsed() >= lease {
                             src.stale = true;
                             src.went_stale = true;
-                            ctx.log(&format!("no estimate from {} within its lease: STALE", src.name));
+                            ctx.warn(&format!("no estimate from {} within its lease: STALE", src.name));
                             self.diagnostics.send(DiagnosticArray {
                                 header: wncs_msgs::slot_header(slot, suite.t_slot(), "supervisor"),
                                 status: vec![status(
@@ -415,7 +416,7 @@ impl Supervisor {
             }
             if !src.diverged && any_diverged(&e.estimate, &e.fresh) {
                 src.diverged = true;
-                ctx.log(&format!("the estimate of {} diverged at t = {t:.2} s: {:?}", src.name, e.estimate));
+                ctx.error(&format!("the estimate of {} diverged at t = {t:.2} s: {:?}", src.name, e.estimate));
             }
             trace.max_gamma_used = trace.max_gamma_used.max(e.gamma);
             for (n, c) in channel_indices(&e, channels) {
@@ -469,12 +470,16 @@ impl Supervisor {
                     threshold: self.threshold[c],
                     persistence_s,
                 })?;
-                ctx.log(&format!(
-                    "{} {} at t = {t:.2} s ({:.4})",
-                    self.channels[c],
-                    if raised { "RAISED" } else { "cleared" },
-                    f_hat[c]
-                ));
+                // A raised alarm is the warning the suite exists for; its clearing is news.
+                ctx.log(
+                    if raised { LogLevel::Warn } else { LogLevel::Info },
+                    &format!(
+                        "{} {} at t = {t:.2} s ({:.4})",
+                        self.channels[c],
+                        if raised { "RAISED" } else { "cleared" },
+                        f_hat[c]
+                    ),
+                );
                 self.alarm_log.push(AlarmRecord { t, channel: self.channels[c].clone(), raised });
             }
         }
@@ -526,7 +531,7 @@ impl Supervisor {
     /// `summary.json`, `trace.csv` and the plots.
     async fn finish(mut self, ctx: &NodeCtx<'_>, out: Option<&Path>, ended: &Result<()>) -> Result<()> {
         let dds = self.dds_figures(ctx);
-        ctx.log(&dds.line());
+        ctx.info(&dds.line());
         if let (Some(e), true) = (self.events.as_mut(), ended.is_ok()) {
             // The last events may still be on their way.
             let until = Instant::now() + Duration::from_millis(300);
@@ -553,7 +558,7 @@ impl Supervisor {
         };
         if suite.mode == Mode::Realtime && self.sources.len() > 1 {
             let per: Vec<String> = self.sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
-            ctx.log(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
+            ctx.warn(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
         }
         let transport = if ctx.intra_process() { "intra-process" } else { "dds" };
         DdsFigures {
@@ -605,7 +610,7 @@ impl Supervisor {
             };
             let (scores, false_alarms) = score_injections(s, trace, &acted, &self.alarm_log, t_end);
             for sc in &scores {
-                ctx.log(&format!(
+                ctx.info(&format!(
                     "injection {}: {} {} on {}, estimated {}, alarm after {}",
                     sc.name,
                     sc.kind,
@@ -636,12 +641,13 @@ impl Supervisor {
     ) -> Result<()> {
         std::fs::write(dir.join("dds.json"), serde_json::to_string_pretty(dds)? + "\n")
             .with_context(|| format!("writing {}", dir.join("dds.json").display()))?;
+        ctx.debug(&format!("writing the results of {} trace rows into {}", self.trace.len(), dir.display()));
         let files = write_outputs(dir, summary, &self.trace)?;
         println!("{}", summary.table().trim_end());
         let files = files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ");
         match ended {
-            Ok(()) => ctx.log(&format!("wrote {files}")),
-            Err(_) => ctx.log(&format!(
+            Ok(()) => ctx.info(&format!("wrote {files}")),
+            Err(_) => ctx.error(&format!(
                 "the run ended early (after period {}): wrote the results so far, marked incomplete: {files}",
                 self.trace.last().map_or("none".into(), |r| r.k.to_string())
             )),

@@ -9,6 +9,7 @@ use crate::qos;
 use crate::qos::TopicClass;
 use crate::suite::{topic, Role, Suite};
 use anyhow::{anyhow, Context as _, Result};
+use ros2_client::ros2::LogLevel;
 use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions};
 use smol::Timer;
 use std::time::{Duration, Instant};
@@ -160,17 +161,43 @@ impl<'a> NodeCtx<'a> {
                 if let Some(hint) = crate::context::loopback_multicast_hint() {
                     line += &format!(" ({hint})");
                 }
-                self.log(&line);
+                self.warn(&line);
                 warned = true;
             }
             Timer::after(Duration::from_millis(10)).await;
         }
+        let endpoints = endpoints.len();
+        self.debug(&format!(
+            "ready after {:.2} s: its {endpoints} endpoints matched their peers",
+            started.elapsed().as_secs_f64()
+        ));
         self.ack(0)
     }
 
-    /// Logs to stderr and `/rosout`.
-    pub fn log(&self, message: &str) {
-        eprintln!("[{}] {message}", self.role.name());
-        ros2_client::rosout!(self.node, ros2_client::ros2::LogLevel::Info, "{}", message);
+    /// Logs `message` at `level` to `/rosout` (with the node's name) and to stderr
+    /// (prefixed with it), unless the node's threshold ([`crate::log`]) is above `level`.
+    pub fn log(&self, level: LogLevel, message: &str) {
+        crate::log::emit(&self.node, &self.role.name(), &self.suite.log_levels, level, message);
+    }
+
+    /// [`NodeCtx::log`] at DEBUG.
+    pub fn debug(&self, message: &str) {
+        self.log(LogLevel::Debug, message);
+    }
+
+    /// [`NodeCtx::log`] at INFO.
+    pub fn info(&self, message: &str) {
+        self.log(LogLevel::Info, message);
+    }
+
+    /// [`NodeCtx::log`] at WARN: a sample or a peer the node went without, a request it
+    /// refused.
+    pub fn warn(&self, message: &str) {
+        self.log(LogLevel::Warn, message);
+    }
+
+    /// [`NodeCtx::log`] at ERROR: a failure (a diverged estimate, results not written).
+    pub fn error(&self, message: &str) {
+        self.log(LogLevel::Error, message);
     }
 }
