@@ -125,6 +125,7 @@ fn a_failed_composed_run_names_the_node_that_failed() {
     assert_eq!(run.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("[composed] wncs-node: node supervisor: --out"), "{stderr}");
     assert!(stderr.contains("creating the directory"), "{stderr}");
+    assert!(stderr.contains("[supervisor] ERROR: failed: --out"), "the failure is logged at ERROR: {stderr}");
     assert!(!stderr.contains("node clock"), "{stderr}");
     assert!(stderr.contains("the composed suite died"), "{stderr}");
 }

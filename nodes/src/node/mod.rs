@@ -35,15 +35,26 @@ pub async fn run(
 ) -> Result<Outcome> {
     let mut ctx = NodeCtx::new(suite, role, context, intra)?;
     let mut outcome = Outcome::default();
-    match role {
-        Role::Clock => outcome.clock = Some(clock::run(&mut ctx).await?),
-        Role::Tank(i) => tank::run(&mut ctx, i).await?,
-        Role::Pump(i) => pump::run(&mut ctx, i).await?,
-        Role::Coordinator => coordinator::run(&mut ctx).await?,
-        Role::Mcu => mcu::run(&mut ctx).await?,
-        Role::Cs(i) => cs::run(&mut ctx, i).await?,
-        Role::Supervisor => supervisor::run(&mut ctx, supervisor, out).await?,
-        Role::Injector => injector::run(&mut ctx).await?,
+    let ran: Result<()> = async {
+        match role {
+            Role::Clock => outcome.clock = Some(clock::run(&mut ctx).await?),
+            Role::Tank(i) => tank::run(&mut ctx, i).await?,
+            Role::Pump(i) => pump::run(&mut ctx, i).await?,
+            Role::Coordinator => coordinator::run(&mut ctx).await?,
+            Role::Mcu => mcu::run(&mut ctx).await?,
+            Role::Cs(i) => cs::run(&mut ctx, i).await?,
+            Role::Supervisor => supervisor::run(&mut ctx, supervisor, out).await?,
+            Role::Injector => injector::run(&mut ctx).await?,
+        }
+        Ok(())
     }
-    Ok(outcome)
+    .await;
+    // The failure that ends the node goes to /rosout at ERROR while the node still exists
+    // (a stop asked for by a signal is not a failure).
+    if let Err(e) = &ran {
+        if e.downcast_ref::<crate::runtime::Stopped>().is_none() {
+            ctx.error(&format!("failed: {e:#}"));
+        }
+    }
+    ran.map(|()| outcome)
 }
