@@ -52,8 +52,7 @@ impl Control {
             }
             // The loader took the gains from the scenario's own design, so they fit it.
             Estimator::Observer(o) => Control::Decentralized {
-                stations: Station::all(s.plant(), o, (s.controller, &s.random_loss))
-                    .expect("a loaded scenario's gains fit its design"),
+                stations: s.stations(o).expect("a loaded scenario's gains fit its design"),
                 pump_tanks: s.tanks.network.pumps.iter().map(|p| p.tank).collect(),
             },
         }

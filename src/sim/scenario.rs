@@ -13,8 +13,9 @@ use super::faults::Fault;
 use super::loop_plant::LoopPlant;
 use super::mcu::EstimatorConfig;
 use super::network::RandomLoss;
-use super::station::ObserverConfig;
+use super::station::{ObserverConfig, Station};
 use super::tank::{Noise, PlantKind};
+use crate::estimate::design::DesignError;
 use crate::estimate::EstimatorKind;
 use crate::model::Model;
 use crate::params::limits;
@@ -101,6 +102,15 @@ impl Scenario {
                 )
             }))
             .collect())
+    }
+
+    /// The control stations of observer `o` on this scenario's plant, with its PI settings
+    /// and random loss ([`Station::all`]).
+    ///
+    /// # Errors
+    /// As [`Station::all`].
+    pub fn stations(&self, o: &ObserverConfig) -> Result<Vec<Station>, DesignError> {
+        Station::all(self.plant(), o, (self.controller, &self.random_loss))
     }
 
     /// The `γ` of the estimator (the observer's: its method's, NaN if it has none).

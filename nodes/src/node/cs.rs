@@ -73,8 +73,7 @@ impl CsUnit {
         let offsets = plant.offsets(|x| x.s());
         // The stations of every sub-system: this one runs, the others give the initial
         // estimates a missing broadcast is held at.
-        let mut stations =
-            Station::all(s.plant(), o, (s.controller, &s.random_loss)).map_err(|e| anyhow!("{name}: {e}"))?;
+        let mut stations = s.stations(o).map_err(|e| anyhow!("{name}: {e}"))?;
         let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, None).1).collect();
         let held = Held::new(s, initial)?;
         let station = stations.swap_remove(i);
@@ -375,7 +374,7 @@ mod tests {
         lost: impl Fn(usize, usize, usize) -> bool,
     ) -> Vec<Vec<f64>> {
         let Estimator::Observer(o) = &s.estimator else { panic!("an observer scenario") };
-        let mut stations = Station::all(s.plant(), o, (s.controller, &s.random_loss)).unwrap();
+        let mut stations = s.stations(o).unwrap();
         let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, None).1).collect();
         let mut held: Vec<Held> = (0..3).map(|_| Held::new(s, initial.clone()).unwrap()).collect();
         let theta = s.model.schedule.theta();
@@ -441,11 +440,7 @@ mod tests {
     fn malformed_states_are_rejected() {
         let s = scenario();
         let Estimator::Observer(o) = &s.estimator else { panic!("an observer scenario") };
-        let initial: Vec<Vec<Broadcast>> = Station::all(s.plant(), o, (s.controller, &s.random_loss))
-            .unwrap()
-            .iter_mut()
-            .map(|cs| cs.measure(0, None).1)
-            .collect();
+        let initial: Vec<Vec<Broadcast>> = s.stations(o).unwrap().iter_mut().map(|cs| cs.measure(0, None).1).collect();
         let held = Held::new(&s, initial.clone()).unwrap();
         let good = state_message(Default::default(), 0, 1, 1, &initial[1]);
         assert_eq!(held.parse(&good, 1).unwrap(), initial[1]);
