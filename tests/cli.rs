@@ -353,6 +353,63 @@ fn extreme_scenario_values_exit_2_naming_field_and_range() {
     rejects(&args, &demo, "--periods", "1..=1314000000");
 }
 
+/// A `coupled_lti` scenario's own fields (issue 20): each bad one exits 2 naming the file,
+/// the field and what is accepted. An unstable sub-system needs a PI loop; the file of
+/// the other plant kind's fields is refused.
+#[test]
+fn bad_coupled_lti_scenarios_exit_2_naming_file_and_field() {
+    let params = format!("{}/params/", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string("params/scenarios/example_1_centralized.yaml").unwrap().replace("../", &params);
+    let pi = "{subsystem: s1, pi: {output: 0, setpoint: 1.0, kp: 1.0, ki: 1.0, min: -5.0, max: 5.0}}";
+    let cases: [(&str, &str, &str, &str); 8] = [
+        ("output: 0, setpoint: 1.0", "output: 1, setpoint: 1.0", "scenario.inputs[0].pi.output", "accepted: 0..=0"),
+        ("{subsystem: s1, pi", "{subsystem: s1, input: 1, pi", "scenario.inputs[0].input", "accepted: 0..=0"),
+        ("{subsystem: s1, pi", "{subsystem: s9, pi", "scenario.inputs[0].subsystem", "no sub-system is named `s9`"),
+        ("ki: 1.0, min", "ki: .nan, min", "scenario.inputs[0].pi.ki", "got NaN"),
+        (
+            "{from_period: 0, value: 0.4}",
+            "{from_period: 5, value: 0.4}",
+            "scenario.inputs[1].steps[0].from_period",
+            "period 0",
+        ),
+        ("channel: s1.sensor", "channel: s3.sensor", "scenario.faults[0].channel", "[\"s1.sensor\", \"s2.actuator\"]"),
+        (
+            "  warmup_s: 10",
+            "  controller: {kp: 1.0, ki: 1.0}\n  warmup_s: 10",
+            "scenario.controller",
+            "for a tank plant",
+        ),
+        ("initial_state: {s1: [0.0, 0.0]", "initial_state: {s1: [0.0]", "scenario.initial_state.s1", "needs 2 values"),
+    ];
+    for (from, to, field, phrase) in cases {
+        assert!(text.contains(from), "no `{from}`");
+        let f = temp_file("scenario.yaml", &text.replacen(from, to, 1));
+        rejects(&["simulate", "--scenario", f.to_str().unwrap(), "--out", "/tmp/x"], &f, field, phrase);
+    }
+    // An unstable s1 (A_11 = [[0.1, 0.2], [0, -0.5]]) open loop, then with its PI.
+    let plant = std::fs::read_to_string("params/plants/example_1.yaml").unwrap().replace("[[-1.0, 0.2]", "[[0.1, 0.2]");
+    let plant = temp_file("plant.yaml", &plant);
+    let unstable = text.replace(&format!("{params}plants/example_1.yaml"), plant.to_str().unwrap());
+    let f = temp_file("scenario.yaml", &unstable.replacen(pi, "{subsystem: s1, constant: 0.0}", 1));
+    let args = ["simulate", "--scenario", f.to_str().unwrap(), "--out", "/tmp/x"];
+    rejects(&args, &f, "scenario.inputs", "sub-system `s1` is unstable (A_ii has an eigenvalue with real part 1e-1");
+    let f = temp_file("scenario.yaml", &unstable);
+    let out = wncs(&[
+        "simulate",
+        "--scenario",
+        f.to_str().unwrap(),
+        "--periods",
+        "100",
+        "--out",
+        f.with_extension("").to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // A tank scenario with a `coupled_lti` field.
+    let demo = std::fs::read_to_string("params/scenarios/demo.yaml").unwrap().replace("../", &params);
+    let f = temp_file("scenario.yaml", &demo.replacen("  warmup_s: 20 ", "  inputs: []\n  warmup_s: 20 ", 1));
+    rejects(&["simulate", "--scenario", f.to_str().unwrap(), "--out", "/tmp/x"], &f, "scenario.inputs", "coupled_lti");
+}
+
 /// A `--periods` that cuts a fault window off is a warning naming the fault, not an
 /// error: the shorter run is written.
 #[test]

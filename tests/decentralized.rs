@@ -5,7 +5,7 @@ use std::path::Path;
 use wncs::params::load_scenario;
 use wncs::report::summary::{summarise, Summary};
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{Estimator, Overrides};
+use wncs::sim::scenario::{Estimator, Overrides, Physics};
 use wncs::sim::tank::PlantKind;
 use wncs::sim::trace::Trace;
 
@@ -17,7 +17,9 @@ fn run(file: &str, plant: PlantKind, printed_gains: bool) -> (Trace, Summary) {
 fn run_with(file: &str, plant: PlantKind, printed_gains: bool, relinearise: Option<f64>) -> (Trace, Summary) {
     let overrides = Overrides { printed_gains, ..Default::default() };
     let mut s = load_scenario(Path::new(file), overrides).unwrap();
-    s.plant_kind = plant;
+    if let Physics::Tanks { kind, .. } = &mut s.physics {
+        *kind = plant;
+    }
     if let Estimator::Observer(o) = &mut s.estimator {
         o.relinearise = relinearise;
     }

@@ -9,53 +9,13 @@
 
 mod common;
 
-use common::TestRng;
-use nalgebra::{DMatrix, DVector};
+use common::{random_plant, TestRng};
+use nalgebra::DVector;
 use proptest::prelude::*;
 use wncs::model::{Model, ModelSettings};
 use wncs::plant::three_tank::ThreeTankParams;
-use wncs::plant::{CoupledPlant, Coupling, Subsystem};
+use wncs::plant::CoupledPlant;
 use wncs::sim::lti::{LtiPlant, SlotInputs};
-
-fn random_plant(rates: &[usize], seed: u64) -> CoupledPlant {
-    let mut rng = TestRng::new(seed);
-    let n_sub = rates.len();
-    let subs = rates
-        .iter()
-        .enumerate()
-        .map(|(i, &r)| {
-            let n = 1 + (rng.next().abs() * 2.0) as usize % 2;
-            let q = (rng.next().abs() * 2.0) as usize % 2;
-            let m = 1 + (rng.next().abs() * 2.0) as usize % 2;
-            let s = (rng.next().abs() * 2.0) as usize % 2;
-            let a = rng.matrix(n, n, 1.0) - DMatrix::identity(n, n) * 1.5;
-            Subsystem::new(format!("s{i}"), 0.006 * r as f64, a, rng.matrix(n, q, 1.0), rng.matrix(m, n, 1.0))
-                .with_bd(rng.matrix(n, 1, 0.5))
-                .with_faults(rng.matrix(n, s, 1.0), rng.matrix(m, s, 1.0), (0..s).map(|k| format!("f{i}{k}")).collect())
-                .with_affine(rng.vector(n, 0.1))
-        })
-        .collect::<Vec<_>>();
-    let mut couplings = Vec::new();
-    for to in 0..n_sub {
-        for from in 0..n_sub {
-            if to != from && rng.next() > -0.2 {
-                let a = rng.matrix(subs[to].n(), subs[from].n(), 2.0);
-                couplings.push(Coupling { to, from, a });
-            }
-        }
-    }
-    // Shift the diagonal blocks so the continuous plant is stable with margin 0.5: the
-    // states then stay O(1) over 1000 periods and the relative error is meaningful.
-    let plant = CoupledPlant::new(subs.clone(), couplings.clone()).unwrap();
-    let alpha = plant.continuous().0.complex_eigenvalues().iter().map(|z| z.re).fold(f64::MIN, f64::max);
-    let shift = (alpha + 0.5).max(0.0);
-    let subs = subs.into_iter().map(|mut s| {
-        let n = s.n();
-        s.a -= DMatrix::identity(n, n) * shift;
-        s
-    });
-    CoupledPlant::new(subs.collect(), couplings).unwrap()
-}
 
 /// Runs both simulations for `periods` periods and returns the worst relative error.
 fn worst_error(plant: CoupledPlant, periods: usize, seed: u64) -> f64 {
@@ -99,7 +59,8 @@ fn worst_error(plant: CoupledPlant, periods: usize, seed: u64) -> f64 {
         let u: Vec<DVector<f64>> = (0..n_sub).map(|i| u_at[i][slot / cycle[i]].clone()).collect();
         let d: Vec<DVector<f64>> = (0..n_sub).map(|i| d_at[i][slot / cycle[i]].clone()).collect();
         let f = &f_per_period[slot / (h * base)];
-        sim.slot(slot as u64, SlotInputs { u: &u, d: &d, f });
+        sim.sample(slot as u64, f);
+        sim.step(SlotInputs { u: &u, d: &d, f });
     }
 
     // Lifted model from the buffer of unit 0 of period 0 (tick h).

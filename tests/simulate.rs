@@ -6,7 +6,7 @@ use wncs::estimate::EstimatorKind;
 use wncs::params::load_scenario;
 use wncs::report::summary::summarise;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{Estimator, Overrides};
+use wncs::sim::scenario::{Estimator, Overrides, Physics};
 use wncs::sim::tank::Noise;
 use wncs::sim::tank::PlantKind;
 
@@ -16,7 +16,9 @@ fn amplitudes(file: &str, plant: PlantKind) -> Vec<(f64, f64, f64)> {
         Overrides { estimator: Some(EstimatorKind::KreinAugmented), ..Default::default() },
     )
     .unwrap();
-    s.plant_kind = plant;
+    if let Physics::Tanks { kind, .. } = &mut s.physics {
+        *kind = plant;
+    }
     let trace = simulate(&s, |_| {});
     let summary = summarise(&s, &trace);
     assert!(summary.conditions_ok, "{file}: {:?}", summary.first_violation);
@@ -143,7 +145,10 @@ fn the_tank_chain_runs_the_closed_loop() {
     let rows: Vec<_> = trace.rows().collect();
     let before = &rows[rows.iter().rposition(|r| r.k == 2999).unwrap()];
     let x = &before.levels;
-    assert!((x[0] - s.tanks.setpoints[0]).abs() < 1e-3 && (x[5] - s.tanks.setpoints[1]).abs() < 1e-3, "{x:?}");
+    assert!(
+        (x[0] - s.tanks().unwrap().setpoints[0]).abs() < 1e-3 && (x[5] - s.tanks().unwrap().setpoints[1]).abs() < 1e-3,
+        "{x:?}"
+    );
     assert!(before.f_hat.iter().all(|f| f.abs() < 3e-3), "{:?}", before.f_hat);
 }
 

@@ -15,7 +15,7 @@ use wncs::params::load_design_scenario;
 use wncs::params::load_scenario;
 use wncs::report::summary::summarise;
 use wncs::sim::run::simulate;
-use wncs::sim::scenario::{Estimator, Overrides, Scenario};
+use wncs::sim::scenario::{Estimator, Overrides, Physics, Scenario};
 use wncs::sim::tank::Noise;
 use wncs::sim::tank::PlantKind;
 
@@ -170,7 +170,9 @@ pub fn tradeoff(t: &Tradeoff) -> anyhow::Result<()> {
     let mut s = load_scenario(t.scenario, Overrides::default())?;
     s.noise = Noise { seed: t.seed, process_std: t.process_std, measurement_std: t.measurement_std };
     if t.linear {
-        s.plant_kind = PlantKind::Linear;
+        if let Physics::Tanks { kind, .. } = &mut s.physics {
+            *kind = PlantKind::Linear;
+        }
     }
     let Estimator::Observer(config) = &s.estimator else {
         anyhow::bail!("{}: the trade-off needs `estimator: observer`", t.scenario.display());

@@ -297,7 +297,7 @@ impl Record {
         let m = &s.model.integrated;
         let x0 = filter.settings().z0.rows(0, m.a[0].nrows());
         let theta = m.theta();
-        let scales = s.tanks.fault_scales.clone();
+        let scales = s.point.fault_scales.clone();
         let names = s.model.plant.fault_channels();
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let unit = Normal::new(0.0, 1.0).expect("unit normal");

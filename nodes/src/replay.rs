@@ -243,13 +243,13 @@ fn decentralized(suite: &Suite, bag: &Bag) -> Result<ReplayReport> {
     let (mut states, mut estimates, mut commands) = (Vec::new(), Vec::new(), Vec::new());
     let mut stations = Vec::new();
     for i in 0..n {
-        levels.push(bag.by_slot(&topic::level(i), |m: &Measurement| m.slot)?);
+        levels.push(bag.by_slot(&suite.output_topic(i), |m: &Measurement| m.slot)?);
         received.push(bag.by_slot(&topic::cs_state(i), |m: &StateEstimate| m.slot)?);
         states.push(Output::read(bag, &topic::cs_state(i), |m: &StateEstimate| m.slot)?);
         estimates.push(Output::read(bag, &topic::cs_estimate(i), |m: &FaultEstimate| m.slot)?);
         let cs = CsUnit::new(s, i)?;
-        commands.push(match suite.pump_of(i) {
-            Some(p) => Some(Output::read(bag, &topic::pump_command(p), |m: &Command| m.slot)?),
+        commands.push(match suite.actuator_of(i) {
+            Some(a) => Some(Output::read(bag, &a.topic, |m: &Command| m.slot)?),
             None => None,
         });
         stations.push(cs);

@@ -2,21 +2,28 @@
 //! topic names of DESIGN.md section 4 are the contract), and so how many readers every
 //! publisher must have matched before a lockstep run may start.
 //!
-//! Two architectures, chosen by the scenario's estimator: the centralized suite (a
-//! coordinator and the MCU with a Krein-space estimator) and the decentralized one
-//! (`Estimator::Observer`: one control station `cs{i}` per tank, no coordinator, no MCU).
+//! The plant side is a node per tank and per pump for a tank plant, or a node per
+//! sub-system of a `coupled_lti` plant (named as the plant file names it: topics
+//! `/<name>/output`, `/<name>/coupling`, `/<name>/input`). Two architectures, chosen by the
+//! scenario's estimator: the centralized suite (a coordinator and the MCU with a
+//! Krein-space estimator) and the decentralized one (`Estimator::Observer`: one control
+//! station `cs{i}` per sub-system, no coordinator, no MCU).
 
 use crate::qos::TopicClass;
 use crate::Mode;
-use wncs::sim::scenario::{Estimator, Scenario};
+use std::ops::Range;
+use wncs::sim::scenario::{Estimator, Physics, Scenario};
 
-/// One node of a tank suite.
+/// One node of a suite.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Role {
     /// The TDMA master.
     Clock,
     /// Tank `i` (0-based) with its level sensor.
     Tank(usize),
+    /// Sub-system `i` (0-based) of a `coupled_lti` plant with its sensors and actuators,
+    /// named as the plant file names it.
+    Subsystem(usize),
     /// Pump `p` (0-based, in input order: `u_p`; for the three-tank pump `p` feeds tank
     /// `p`).
     Pump(usize),
@@ -35,11 +42,13 @@ pub enum Role {
 }
 
 impl Role {
-    /// The node name (`tank1`, `pump2`, `coordinator1`, ...).
-    pub fn name(&self) -> String {
+    /// The node name (`tank1`, `pump2`, `coordinator1`, ...) of every role but a
+    /// sub-system's, whose name is its plant's ([`Suite::node_name`]).
+    fn fixed_name(&self) -> String {
         match self {
             Role::Clock => "clock".into(),
             Role::Tank(i) => format!("tank{}", i + 1),
+            Role::Subsystem(i) => format!("subsystem{}", i + 1),
             Role::Pump(i) => format!("pump{}", i + 1),
             Role::Coordinator => "coordinator1".into(),
             Role::Mcu => "mcu".into(),
@@ -67,6 +76,19 @@ pub mod topic {
     /// A pump's command (Command).
     pub fn pump_command(i: usize) -> String {
         format!("/pump{}/command", i + 1)
+    }
+    /// A `coupled_lti` sub-system's sampled outputs (Measurement).
+    pub fn output(name: &str) -> String {
+        format!("/{name}/output")
+    }
+    /// A `coupled_lti` sub-system's state at its sampling instants, for its neighbours
+    /// (Measurement).
+    pub fn state_coupling(name: &str) -> String {
+        format!("/{name}/coupling")
+    }
+    /// A `coupled_lti` sub-system's inputs (Command).
+    pub fn input(name: &str) -> String {
+        format!("/{name}/input")
     }
     /// The coordinator's delivered samples `y_s(k, j)` (Measurement).
     pub const MEASUREMENTS: &str = "/coordinator1/measurements";
@@ -102,6 +124,18 @@ pub mod topic {
     }
 }
 
+/// Where commands reach the plant: a pump, or a sub-system of a `coupled_lti` plant.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Actuator {
+    /// The command topic (`/pump{p}/command`, `/<name>/input`).
+    pub topic: String,
+    /// The sub-system it drives.
+    pub subsystem: usize,
+    /// Its inputs, as indices into the plant's inputs (the `subsystem` field of its
+    /// Command is the first).
+    pub inputs: Range<usize>,
+}
+
 /// A scenario's suite in a mode.
 #[derive(Debug, Clone)]
 pub struct Suite {
@@ -127,15 +161,20 @@ pub struct Suite {
 }
 
 impl Suite {
-    /// The suite of `scenario` for `periods` periods: a node per tank and per pump, and
-    /// centralized (coordinator, MCU) or, for the decentralized observer, one control
-    /// station per tank.
+    /// The suite of `scenario` for `periods` periods: a node per tank and per pump (or
+    /// per sub-system of a `coupled_lti` plant), and centralized (coordinator, MCU) or, for
+    /// the decentralized observer, one control station per sub-system.
     pub fn new(mut scenario: Scenario, mode: Mode, periods: u64) -> Self {
         scenario.periods = periods;
-        let (tanks, pumps) = (scenario.tanks.tanks(), scenario.tanks.pumps());
+        let tanks = scenario.model.plant.len();
         let mut roles = vec![Role::Clock];
-        roles.extend((0..tanks).map(Role::Tank));
-        roles.extend((0..pumps).map(Role::Pump));
+        match &scenario.physics {
+            Physics::Tanks { tanks: t, .. } => {
+                roles.extend((0..tanks).map(Role::Tank));
+                roles.extend((0..t.pumps()).map(Role::Pump));
+            }
+            Physics::Lti => roles.extend((0..tanks).map(Role::Subsystem)),
+        }
         if matches!(scenario.estimator, Estimator::Observer(_)) {
             roles.extend((0..tanks).map(Role::Cs));
         } else {
@@ -180,32 +219,97 @@ impl Suite {
     /// some node of the suite reads.
     pub fn proxiable(&self, name: &str) -> bool {
         let data = name.ends_with("/level")
+            || name.ends_with("/output")
             || name.ends_with("/coupling")
             || name.ends_with("/flow")
             || name.ends_with("/command")
+            || name.ends_with("/input")
             || name == topic::MEASUREMENTS;
         data && self.readers(name) > 0
     }
 
-    /// Whether `name` carries pump commands (Command): the MCU's or a pump's, which act from
+    /// Whether `name` carries commands (Command): the MCU's or an actuator's, which act from
     /// the start of the period after they are sent.
     pub fn is_command_topic(&self, name: &str) -> bool {
-        name == topic::COMMAND || (0..self.scenario.tanks.pumps()).any(|i| name == topic::pump_command(i))
+        name == topic::COMMAND || self.actuators().iter().any(|a| a.topic == name)
+    }
+
+    /// The topic sub-system `i`'s sensors publish their samples on (Measurement):
+    /// `/tank{i}/level`, or `/<name>/output`.
+    pub fn output_topic(&self, i: usize) -> String {
+        match self.scenario.physics {
+            Physics::Tanks { .. } => topic::level(i),
+            Physics::Lti => topic::output(&self.subsystem_name(i)),
+        }
+    }
+
+    /// The topic sub-system `i` gives its neighbours its state on (Measurement).
+    pub fn coupling_topic(&self, i: usize) -> String {
+        match self.scenario.physics {
+            Physics::Tanks { .. } => topic::coupling(i),
+            Physics::Lti => topic::state_coupling(&self.subsystem_name(i)),
+        }
+    }
+
+    /// The actuators, in input order: one per pump, or one per sub-system with inputs.
+    pub fn actuators(&self) -> Vec<Actuator> {
+        match &self.scenario.physics {
+            Physics::Tanks { tanks, .. } => (tanks.network.pumps.iter().enumerate())
+                .map(|(p, spec)| Actuator { topic: topic::pump_command(p), subsystem: spec.tank, inputs: p..p + 1 })
+                .collect(),
+            Physics::Lti => {
+                let p = self.scenario.plant();
+                (0..self.tanks())
+                    .map(|i| (i, p.inputs_of(i)))
+                    .filter(|(_, inputs)| !inputs.is_empty())
+                    .map(|(i, inputs)| Actuator { topic: topic::input(&self.subsystem_name(i)), subsystem: i, inputs })
+                    .collect()
+            }
+        }
+    }
+
+    /// The actuator of sub-system `i`, if it has one (a tank's pump).
+    pub fn actuator_of(&self, i: usize) -> Option<Actuator> {
+        self.actuators().into_iter().find(|a| a.subsystem == i)
+    }
+
+    /// The sub-systems whose state sub-system `i`'s dynamics read: a tank's neighbours, or
+    /// the `from` of every coupling into `i`.
+    pub fn neighbours(&self, i: usize) -> Vec<usize> {
+        match &self.scenario.physics {
+            Physics::Tanks { tanks, .. } => tanks.network.neighbours(i),
+            Physics::Lti => {
+                self.scenario.model.plant.couplings().iter().filter(|c| c.to == i).map(|c| c.from).collect()
+            }
+        }
+    }
+
+    fn subsystem_name(&self, i: usize) -> String {
+        self.scenario.model.plant.subsystems()[i].name.clone()
+    }
+
+    /// The node name of `role`: `tank1`, `pump2`, `coordinator1`, ..., and for a sub-system
+    /// of a `coupled_lti` plant its name in the plant file.
+    pub fn node_name(&self, role: Role) -> String {
+        match role {
+            Role::Subsystem(i) => self.scenario.model.plant.subsystems()[i].name.clone(),
+            _ => role.fixed_name(),
+        }
     }
 
     /// The node called `name`, if the suite has one.
     pub fn role(&self, name: &str) -> Option<Role> {
-        self.roles.iter().copied().find(|r| r.name() == name)
+        self.roles.iter().copied().find(|&r| self.node_name(r) == name)
     }
 
     /// Number of tanks.
     pub fn tanks(&self) -> usize {
-        self.scenario.tanks.tanks()
+        self.scenario.model.plant.len()
     }
 
     /// The pump that feeds tank `i`, if it has one.
     pub fn pump_of(&self, i: usize) -> Option<usize> {
-        self.scenario.tanks.network.pump_of(i)
+        self.scenario.tanks().and_then(|t| t.network.pump_of(i))
     }
 
     /// Whether this is the decentralized suite (control stations, no MCU).
@@ -217,17 +321,17 @@ impl Suite {
     /// fault channels they estimate (`/fe/mcu/estimate`, or `/fe/cs{i}/estimate`).
     pub fn estimators(&self) -> Vec<(String, String)> {
         if self.decentralized() {
-            (0..self.tanks()).map(|i| (Role::Cs(i).name(), topic::cs_estimate(i))).collect()
+            (0..self.tanks()).map(|i| (self.node_name(Role::Cs(i)), topic::cs_estimate(i))).collect()
         } else {
-            vec![(Role::Mcu.name(), topic::ESTIMATE.into())]
+            vec![(self.node_name(Role::Mcu), topic::ESTIMATE.into())]
         }
     }
 
-    /// The command topics the supervisor reads the pump flows from: the MCU's (both
-    /// inputs) or each pump's own.
+    /// The command topics the supervisor reads the inputs from: the MCU's (every input)
+    /// or each actuator's own.
     pub fn command_topics(&self) -> Vec<String> {
         if self.decentralized() {
-            (0..self.scenario.tanks.pumps()).map(topic::pump_command).collect()
+            self.actuators().into_iter().map(|a| a.topic).collect()
         } else {
             vec![topic::COMMAND.into()]
         }
@@ -258,27 +362,31 @@ impl Suite {
         match role {
             Role::Clock => vec![topic::ACK.into()],
             Role::Tank(i) => {
-                let mut t: Vec<String> =
-                    self.scenario.tanks.network.neighbours(i).into_iter().map(topic::coupling).collect();
+                let mut t: Vec<String> = self.neighbours(i).into_iter().map(topic::coupling).collect();
                 t.extend(self.pump_of(i).map(topic::flow));
                 t
             }
             Role::Pump(i) => vec![topic::pump_command(i)],
+            Role::Subsystem(i) => {
+                let mut t: Vec<String> = self.neighbours(i).into_iter().map(|j| self.coupling_topic(j)).collect();
+                t.extend(self.actuator_of(i).map(|a| a.topic));
+                t
+            }
             Role::Coordinator => {
-                let mut t: Vec<String> = (0..self.tanks()).map(topic::level).collect();
+                let mut t: Vec<String> = (0..self.tanks()).map(|i| self.output_topic(i)).collect();
                 t.push(topic::COMMAND.into());
                 t
             }
             Role::Mcu => vec![topic::MEASUREMENTS.into()],
             Role::Cs(i) => {
-                let mut t = vec![topic::level(i)];
+                let mut t = vec![self.output_topic(i)];
                 t.extend((0..self.tanks()).filter(|&l| l != i).map(topic::cs_state));
                 t
             }
             Role::Supervisor => {
                 let mut t: Vec<String> = self.estimators().into_iter().map(|(_, t)| t).collect();
                 t.extend(self.command_topics());
-                t.extend((0..self.tanks()).map(topic::level));
+                t.extend((0..self.tanks()).map(|i| self.output_topic(i)));
                 if self.roles.contains(&Role::Injector) {
                     t.push(topic::INJECTION_EVENTS.into());
                 }
@@ -323,6 +431,12 @@ impl Suite {
         let tank =
             |name: &str| -> Option<usize> { name.strip_prefix("/tank")?.split('/').next()?.parse::<usize>().ok() };
         let topic = topic.strip_suffix("_raw").unwrap_or(topic);
+        // A `coupled_lti` sub-system's samples and state: at its own rate.
+        let sampled = |t: &str| -> Option<usize> {
+            let (name, kind) = t.strip_prefix('/')?.split_once('/')?;
+            let i = self.scenario.model.plant.index_of(name)?;
+            (matches!(self.scenario.physics, Physics::Lti) && (kind == "output" || kind == "coupling")).then_some(i)
+        };
         match topic {
             topic::ALARM | topic::INJECTION_EVENTS => TopicClass::Alarm,
             topic::INJECTION_COMMAND => TopicClass::Estimate,
@@ -332,6 +446,7 @@ impl Suite {
             // Estimates and the stations' state broadcasts: Reliable (qos.rs).
             t if t.starts_with("/fe/") || (t.starts_with("/cs") && t.ends_with("/state")) => TopicClass::Estimate,
             topic::MEASUREMENTS => TopicClass::Periodic { t_cyc: schedule.t_cyc_min },
+            t if sampled(t).is_some() => TopicClass::Periodic { t_cyc: sampled(t).map_or(schedule.t_period, t_cyc_of) },
             t if t.ends_with("/coupling") => TopicClass::Periodic { t_cyc: self.t_slot() },
             t => match tank(t) {
                 Some(i) => TopicClass::Periodic { t_cyc: t_cyc_of(i - 1) },
@@ -355,9 +470,9 @@ mod tests {
     #[test]
     fn the_observer_runs_the_decentralized_suite() {
         let d = suite("decentralized_short.yaml");
-        let names: Vec<String> = d.roles().iter().map(Role::name).collect();
+        let names: Vec<String> = d.roles().iter().map(|&r| d.node_name(r)).collect();
         assert_eq!(names, ["clock", "tank1", "tank2", "tank3", "pump1", "pump2", "cs1", "cs2", "cs3", "supervisor"]);
-        assert!(d.roles().iter().all(|r| d.role(&r.name()) == Some(*r)));
+        assert!(d.roles().iter().all(|&r| d.role(&d.node_name(r)) == Some(r)));
         assert_eq!(d.role("tank4"), None);
         assert_eq!(d.subscriptions(Role::Cs(1)), ["/tank2/level", "/cs1/state", "/cs3/state"]);
         assert_eq!(d.readers("/cs1/state"), 2);

@@ -200,3 +200,28 @@ fn the_chain_suite_reproduces_simulate() {
     assert_eq!(trace.channels.len(), 6);
     assert!(trace.rows().all(|r| r.flows.len() == 2));
 }
+
+/// A `coupled_lti` plant (Example 1) as `subsystem` nodes (s1, s2, s3: exact per-slot
+/// dynamics, their states to their neighbours at their samples, inputs on `/<name>/input`),
+/// centralized, one process per node and composed: every estimate and input the in-process
+/// run's, bit for bit.
+#[test]
+fn the_subsystem_suite_reproduces_simulate() {
+    for extra in [&[][..], &["--composed"]] {
+        let trace = lockstep_equals_simulate("example_1_short_launch.yaml", "example_1_short.yaml", extra);
+        assert_eq!(trace.channels, ["s1.sensor", "s2.actuator"]);
+    }
+}
+
+/// Example 1 decentralized: a control station per sub-system with the designed observer,
+/// one process per node and composed.
+#[test]
+fn the_decentralized_subsystem_suite_reproduces_simulate() {
+    for extra in [&[][..], &["--composed"]] {
+        lockstep_equals_simulate(
+            "example_1_decentralized_short_launch.yaml",
+            "example_1_decentralized_short.yaml",
+            extra,
+        );
+    }
+}

@@ -1,6 +1,7 @@
 # A general coupled plant (3.6) with the rates of Example 1 / Fig. 3.3:
 # T_cyc = 2, 3, 6 T_cyc,min with T_cyc,min = 4 ms, every sub-system coupled to the others.
-# Matrices are row-major lists of rows, SI units.
+# Matrices are row-major lists of rows, SI units. Two fault channels: a sensor fault on s1
+# (F_f only) and an actuator fault on s2 (E_f = B_2: a bias on its input).
 plant:
   kind: coupled_lti
   subsystems:
@@ -19,6 +20,9 @@ plant:
       b: [[0.5]]
       c: [[1.0]]
       bd: [[1.0]]
+      ef: [[0.5]]                     # E_f,2 = B_2: an actuator fault
+      ff: [[0.0]]
+      fault_channels: [s2.actuator]
     - name: s3
       t_cyc: 0.024
       a: [[-0.3]]

@@ -142,6 +142,13 @@ pub const LOSS_PROBABILITY: Range = Range::below(0.0, 1.0, "");
 /// A PI gain (`kp` in m^2/s, `ki` in m^2/s^2 or per update): a pump's flow per metre of
 /// level error.
 pub const PI_GAIN: Range = Range::closed(0.0, 1.0, "");
+/// A gain of a PI loop of a `coupled_lti` plant (input units per output unit; either
+/// sign, as the plant's `B` and `C` may have it).
+pub const LTI_PI_GAIN: Range = Range::closed(-1e6, 1e6, "");
+/// A state, output, set point or input value of a `coupled_lti` plant (its own units).
+pub const LTI_VALUE: Range = Range::closed(-1e6, 1e6, "");
+/// The value of a fault on a channel of a `coupled_lti` plant (the channel's units).
+pub const CHANNEL_FAULT: Range = Range::closed(-10.0, 10.0, "(the channel's units)");
 /// The value of a sensor fault (a level bias).
 pub const SENSOR_FAULT: Range = Range::closed(-10.0, 10.0, "m");
 /// The value of an actuator fault (a flow in m^3/s, or a level rate in m/s).

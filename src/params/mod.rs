@@ -9,6 +9,7 @@
 mod design_file;
 mod fault_file;
 pub mod limits;
+mod lti_scenario;
 mod plant_file;
 mod scenario_file;
 mod schedule_file;

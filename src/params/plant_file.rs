@@ -376,6 +376,17 @@ fn coupled_lti(path: &Path, spec: CoupledLtiSpec) -> Result<CoupledPlant, InputE
     let mut subsystems = Vec::with_capacity(spec.subsystems.len());
     for (k, s) in spec.subsystems.iter().enumerate() {
         let field = |name: &str| format!("plant.subsystems[{k}].{name}");
+        // The name is the sub-system's node and the first part of its topics.
+        let mut chars = s.name.chars();
+        if !(chars.next().is_some_and(|c| c.is_ascii_alphabetic())
+            && chars.all(|c| c.is_ascii_alphanumeric() || c == '_'))
+        {
+            return Err(InputError::new(
+                path,
+                field("name"),
+                format!("`{}` is not a ROS name: a letter, then letters, digits or `_`", s.name),
+            ));
+        }
         limits::SAMPLING_PERIOD.check(path, &field("t_cyc"), s.t_cyc)?;
         let a = matrix(path, &field("a"), &s.a)?;
         let c = matrix(path, &field("c"), &s.c)?;
@@ -458,6 +469,15 @@ mod tests {
         let err = load_str(&TWO.replace("[[-2.0, 0.1], [0.0, -1.0]]", "[[-2.0, 0.1], [0.0]]")).unwrap_err();
         assert_eq!(err.field, "plant.subsystems[1].a");
         assert!(err.message.contains("row 1 has 1 entries"), "{err}");
+    }
+
+    #[test]
+    fn a_name_that_is_not_a_ros_name_is_refused() {
+        for bad in ["1s", "s-1", "s 1", "\"\""] {
+            let e = load_str(&TWO.replacen("name: s1", &format!("name: {bad}"), 1)).unwrap_err();
+            assert_eq!(e.field, "plant.subsystems[0].name", "{bad}");
+            assert!(e.message.contains("not a ROS name"), "{bad}: {}", e.message);
+        }
     }
 
     #[test]

@@ -4,19 +4,24 @@
 //! same file ([`super::load_design_scenario`]).
 
 use super::limits::{self, Range};
+use super::lti_scenario::{self, InputSpec};
 use super::{load_design_scenario, load_model, read_yaml, InputError, PlantDescription};
 use crate::estimate::krein::Horizon;
 use crate::estimate::krein_augmented::FaultModel;
 use crate::estimate::EstimatorKind;
+use crate::model::Model;
+use crate::plant::operating_point::OperatingPoint;
 use crate::plant::tanks::TankPlant;
-use crate::sim::controller::{IntegralForm, PiSettings};
+use crate::sim::controller::{InputLaw, IntegralForm, PiSettings};
 use crate::sim::faults::{Fault, FaultTarget, Shape};
 use crate::sim::mcu::EstimatorConfig;
 use crate::sim::network::RandomLoss;
-use crate::sim::scenario::{Estimator, Overrides, Scenario};
+use crate::sim::scenario::{Estimator, Overrides, Physics, Scenario};
 use crate::sim::station::ObserverConfig;
 use crate::sim::tank::{Noise, PlantKind};
+use nalgebra::DVector;
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 #[derive(Deserialize)]
@@ -38,7 +43,7 @@ struct Spec {
     schedule: Option<PathBuf>,
     periods: u64,
     #[serde(default)]
-    plant_model: PlantModel,
+    plant_model: Option<PlantModel>,
     #[serde(default)]
     initial_levels: Option<Vec<f64>>,
     #[serde(default)]
@@ -55,6 +60,15 @@ struct Spec {
     observer: Option<ObserverSpec>,
     #[serde(default)]
     estimator_initial_levels: Option<Vec<f64>>,
+    /// `coupled_lti`: the state of each sub-system at the start ([`lti_scenario`]).
+    #[serde(default)]
+    initial_state: Option<BTreeMap<String, Vec<f64>>>,
+    /// `coupled_lti`: the estimators' initial state.
+    #[serde(default)]
+    estimator_initial_state: Option<BTreeMap<String, Vec<f64>>>,
+    /// `coupled_lti`: the law of each input.
+    #[serde(default)]
+    inputs: Option<Vec<InputSpec>>,
     #[serde(default)]
     noise: Option<NoiseSpec>,
     #[serde(default)]
@@ -189,7 +203,7 @@ fn centralized(
     path: &Path,
     kind: EstimatorKind,
     e: Option<&EstimatorSpec>,
-    initial_levels: Option<Vec<f64>>,
+    initial_states: Option<Vec<DVector<f64>>>,
 ) -> Result<EstimatorConfig, InputError> {
     let block = kind.name();
     let e = e.ok_or_else(|| {
@@ -217,7 +231,7 @@ fn centralized(
         pi0: e.pi0,
         pi0_fault: e.pi0_fault,
         fault: FaultModel { weight, leak: e.fault_leak },
-        initial_levels,
+        initial_states,
         process_weight: e.process_weight,
         measurement_weight: e.measurement_weight,
         relinearise: e.relinearise,
@@ -229,7 +243,7 @@ fn observer(
     path: &Path,
     (plant_file, schedule_file): (&Path, Option<&Path>),
     printed_gains: bool,
-    initial_levels: Option<Vec<f64>>,
+    initial_states: Option<Vec<DVector<f64>>>,
     spec: Option<&ObserverSpec>,
 ) -> Result<ObserverConfig, InputError> {
     let relinearise = spec.and_then(|o| o.relinearise);
@@ -253,28 +267,44 @@ fn observer(
     let gains = if printed_gains { design.printed_gains() } else { design.gains() }
         .map_err(|e| InputError::new(path, "design", format!("no observer gains: {e}")))?;
     let method = if printed_gains { "printed" } else { design.method.name() };
-    Ok(ObserverConfig { design, gains, method, initial_levels, relinearise })
+    Ok(ObserverConfig { design, gains, method, initial_states, relinearise })
 }
 
-/// The faults of `scenario.faults`, each on a channel of `tanks` with its window inside a
-/// run of `periods`, its value within the range of its kind and its shape complete.
-fn faults(path: &Path, specs: &[FaultSpec], periods: u64, tanks: &TankPlant) -> Result<Vec<Fault>, InputError> {
+/// Where the fault on `channel` acts: a tank's sensor or pump, or a channel of a
+/// `coupled_lti` plant by its name in the plant file.
+fn fault_target(path: &Path, field: String, channel: &str, s: &Scenario) -> Result<FaultTarget, InputError> {
+    let Some(tanks) = s.tanks() else {
+        let channels = s.model.plant.fault_channels();
+        return channels.iter().position(|c| c == channel).map(FaultTarget::Channel).ok_or_else(|| {
+            InputError::new(
+                path,
+                field,
+                format!("unknown channel `{channel}`; the plant's fault channels are {channels:?}"),
+            )
+        });
+    };
+    FaultTarget::parse(channel, &tanks.network).ok_or_else(|| {
+        let pumped: Vec<String> = tanks.network.pumps.iter().map(|p| format!("tank{}", p.tank + 1)).collect();
+        InputError::new(
+            path,
+            field,
+            format!(
+                "unknown channel `{channel}`; use tank1..{}.sensor or {}.actuator (the tanks with a pump)",
+                tanks.tanks(),
+                pumped.join("|")
+            ),
+        )
+    })
+}
+
+/// The faults of `scenario.faults` of scenario `s`, each on one of its channels with its
+/// window inside the run, its value within the range of its kind and its shape complete.
+fn faults(path: &Path, specs: &[FaultSpec], s: &Scenario) -> Result<Vec<Fault>, InputError> {
+    let periods = s.periods;
     let mut faults = Vec::with_capacity(specs.len());
     for (k, f) in specs.iter().enumerate() {
         let field = |name: &str| format!("scenario.faults[{k}].{name}");
-        let target = FaultTarget::parse(&f.channel, &tanks.network).ok_or_else(|| {
-            let pumped: Vec<String> = tanks.network.pumps.iter().map(|p| format!("tank{}", p.tank + 1)).collect();
-            InputError::new(
-                path,
-                field("channel"),
-                format!(
-                    "unknown channel `{}`; use tank1..{}.sensor or {}.actuator (the tanks with a pump)",
-                    f.channel,
-                    tanks.tanks(),
-                    pumped.join("|")
-                ),
-            )
-        })?;
+        let target = fault_target(path, field("channel"), &f.channel, s)?;
         check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
         check(
             path,
@@ -285,6 +315,7 @@ fn faults(path: &Path, specs: &[FaultSpec], periods: u64, tanks: &TankPlant) -> 
         let values = match target {
             FaultTarget::Sensor(_) => limits::SENSOR_FAULT,
             FaultTarget::Actuator(_) => limits::ACTUATOR_FAULT,
+            FaultTarget::Channel(_) => limits::CHANNEL_FAULT,
         };
         values.check(path, &field("value"), f.value)?;
         let shape = match f.shape {
@@ -326,6 +357,105 @@ fn controller(path: &Path, c: &ControllerSpec) -> Result<PiSettings, InputError>
     })
 }
 
+/// What the plant's kind gives a scenario: its physics, operating point, input laws and
+/// initial states, and the estimators' initial states if the file gives them.
+struct PlantSide {
+    physics: Physics,
+    point: OperatingPoint,
+    inputs: Vec<InputLaw>,
+    initial_command: Vec<f64>,
+    initial_states: Vec<DVector<f64>>,
+    estimator_states: Option<Vec<DVector<f64>>>,
+}
+
+/// Refuses the fields of the other plant kind: `fields` are `(name, given)`.
+fn refuse(path: &Path, fields: &[(&str, bool)], why: &str) -> Result<(), InputError> {
+    match fields.iter().find(|(_, given)| *given) {
+        Some((name, _)) => Err(InputError::new(path, format!("scenario.{name}"), why)),
+        None => Ok(()),
+    }
+}
+
+/// A tank plant's side: its levels, its pumps driven by the PI of `scenario.controller`
+/// (or the thesis's) at their operating point.
+fn tank_side(
+    path: &Path,
+    s: &Spec,
+    tanks: TankPlant,
+    three_tank: Option<crate::plant::three_tank::ThreeTankParams>,
+) -> Result<PlantSide, InputError> {
+    refuse(
+        path,
+        &[
+            ("initial_state", s.initial_state.is_some()),
+            ("estimator_initial_state", s.estimator_initial_state.is_some()),
+            ("inputs", s.inputs.is_some()),
+        ],
+        "for a `coupled_lti` plant; a tank plant has `initial_levels`, `estimator_initial_levels` and `controller`",
+    )?;
+    let initial_levels = s.initial_levels.clone().unwrap_or_else(|| tanks.rest_levels.clone());
+    for (field, levels) in [
+        ("scenario.initial_levels", Some(&initial_levels)),
+        ("scenario.estimator_initial_levels", s.estimator_initial_levels.as_ref()),
+    ] {
+        if let Some(l) = levels {
+            let n = tanks.tanks();
+            check(path, field, l.len() == n, &format!("needs {n} levels, one per tank; got {}", l.len()))?;
+            limits::LEVEL.check_all(path, field, l)?;
+        }
+    }
+    let as_states = |l: &[f64]| l.iter().map(|&x| DVector::from_element(1, x)).collect::<Vec<_>>();
+    let settings = s.controller.as_ref().map_or(Ok(PiSettings::default()), |c| controller(path, c))?;
+    Ok(PlantSide {
+        point: tanks.operating_point(),
+        inputs: InputLaw::tank_loops(settings, &tanks),
+        initial_command: tanks.rest_flows.clone(),
+        initial_states: as_states(&initial_levels),
+        estimator_states: s.estimator_initial_levels.as_deref().map(as_states),
+        physics: Physics::Tanks {
+            tanks: Box::new(tanks),
+            three_tank,
+            kind: match s.plant_model.unwrap_or_default() {
+                PlantModel::Nonlinear => PlantKind::Nonlinear,
+                PlantModel::Linear => PlantKind::Linear,
+            },
+        },
+    })
+}
+
+/// A `coupled_lti` plant's side: the plant itself at its zero point, its inputs' laws
+/// and initial states ([`lti_scenario`]).
+fn lti_side(path: &Path, s: &Spec, model: &Model) -> Result<PlantSide, InputError> {
+    refuse(
+        path,
+        &[
+            ("initial_levels", s.initial_levels.is_some()),
+            ("estimator_initial_levels", s.estimator_initial_levels.is_some()),
+            ("controller", s.controller.is_some()),
+            ("plant_model", s.plant_model.is_some()),
+        ],
+        "for a tank plant; a `coupled_lti` plant has `initial_state`, `estimator_initial_state` and `inputs`",
+    )?;
+    let plant = &model.plant;
+    let none = BTreeMap::new();
+    let initial_states =
+        lti_scenario::states(path, "scenario.initial_state", plant, s.initial_state.as_ref().unwrap_or(&none))?;
+    let estimator_states = s
+        .estimator_initial_state
+        .as_ref()
+        .map(|given| lti_scenario::states(path, "scenario.estimator_initial_state", plant, given))
+        .transpose()?;
+    let side = lti_scenario::side(path, plant, s.inputs.as_deref().unwrap_or_default(), initial_states)?;
+    Ok(PlantSide {
+        physics: Physics::Lti,
+        point: OperatingPoint::zero(plant),
+        inputs: side.inputs,
+        initial_command: side.initial_command,
+        initial_states: side.initial_states,
+        estimator_states,
+    })
+}
+
 /// Loads a scenario and builds its models; `overrides` are the command line's choices.
 /// An `observer` scenario solves its design here (seconds for the reformulated LMIs).
 ///
@@ -340,31 +470,25 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
     let plant_file = dir.join(&s.plant);
     let schedule_file = s.schedule.as_ref().map(|f| dir.join(f));
     let (description, model) = load_model(&plant_file, schedule_file.as_deref())?;
-    let (tanks, three_tank) = match &description {
-        PlantDescription::ThreeTank(p) => (p.tank_plant(), Some(p.clone())),
-        PlantDescription::TankChain(c) => (c.tank_plant(), None),
-        PlantDescription::CoupledLti(_) => {
-            return Err(InputError::new(
-                path,
-                "scenario.plant",
-                "the simulator runs tanks (`kind: three_tank` or `kind: tank_chain`), not a `coupled_lti` plant",
-            ))
-        }
-    };
     limits::check_periods(path, "scenario.periods", s.periods, model.schedule.slots_per_period())?;
+    let side = match &description {
+        PlantDescription::ThreeTank(p) => tank_side(path, &s, p.tank_plant(), Some(p.clone()))?,
+        PlantDescription::TankChain(c) => tank_side(path, &s, c.tank_plant(), None)?,
+        PlantDescription::CoupledLti(_) => lti_side(path, &s, &model)?,
+    };
     let kind = overrides.estimator.unwrap_or(s.estimator);
     let estimator = match kind {
         EstimatorKind::Krein => {
-            Estimator::Krein(centralized(path, kind, s.krein.as_ref(), s.estimator_initial_levels.clone())?)
+            Estimator::Krein(centralized(path, kind, s.krein.as_ref(), side.estimator_states.clone())?)
         }
         EstimatorKind::KreinAugmented => {
-            Estimator::Krein(centralized(path, kind, s.krein_augmented.as_ref(), s.estimator_initial_levels.clone())?)
+            Estimator::Krein(centralized(path, kind, s.krein_augmented.as_ref(), side.estimator_states.clone())?)
         }
         EstimatorKind::Observer => Estimator::Observer(Box::new(observer(
             path,
             (&plant_file, schedule_file.as_deref()),
             overrides.printed_gains,
-            s.estimator_initial_levels.clone(),
+            side.estimator_states.clone(),
             s.observer.as_ref(),
         )?)),
     };
@@ -372,21 +496,10 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
         Estimator::Krein(e) => e.relinearise.map(|_| format!("scenario.{}.relinearise", e.kind.name())),
         Estimator::Observer(o) => o.relinearise.map(|_| "scenario.observer.relinearise".to_string()),
     };
-    if let (Some(field), None) = (relinearise, &three_tank) {
+    if let (Some(field), false) = (relinearise, matches!(description, PlantDescription::ThreeTank(_))) {
         return Err(InputError::new(path, field, "re-linearisation is implemented for the three-tank only"));
     }
-    let initial_levels = s.initial_levels.unwrap_or_else(|| tanks.rest_levels.clone());
-    for (field, levels) in [
-        ("scenario.initial_levels", Some(&initial_levels)),
-        ("scenario.estimator_initial_levels", s.estimator_initial_levels.as_ref()),
-    ] {
-        if let Some(l) = levels {
-            let n = tanks.tanks();
-            check(path, field, l.len() == n, &format!("needs {n} levels, one per tank; got {}", l.len()))?;
-            limits::LEVEL.check_all(path, field, l)?;
-        }
-    }
-    let noise = s.noise.map_or(Noise { seed: 0, process_std: 0.0, measurement_std: 0.0 }, |n| Noise {
+    let noise = s.noise.as_ref().map_or(Noise { seed: 0, process_std: 0.0, measurement_std: 0.0 }, |n| Noise {
         seed: n.seed,
         process_std: n.process_std,
         measurement_std: n.measurement_std,
@@ -395,29 +508,30 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
     limits::MEASUREMENT_STD.check(path, "scenario.noise.measurement_std", noise.measurement_std)?;
     let random_loss = s
         .random_loss
+        .as_ref()
         .map_or(RandomLoss { probability: 0.0, seed: 0 }, |l| RandomLoss { probability: l.probability, seed: l.seed });
     limits::LOSS_PROBABILITY.check(path, "scenario.random_loss.probability", random_loss.probability)?;
-    let faults = faults(path, &s.faults, s.periods, &tanks)?;
-    let controller = s.controller.map_or(Ok(PiSettings::default()), |c| controller(path, &c))?;
     let duration = s.periods as f64 * model.schedule.t_period;
     let warmup = Range::below(0.0, duration, "s (the run's length)").check(path, "scenario.warmup_s", s.warmup_s)?;
-    Ok(Scenario {
-        name: s.name.unwrap_or_else(|| path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
+    let mut scenario = Scenario {
+        name: s
+            .name
+            .clone()
+            .unwrap_or_else(|| path.file_stem().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
         file: path.to_path_buf(),
-        tanks,
-        three_tank,
+        physics: side.physics,
         model,
+        point: side.point,
+        inputs: side.inputs,
+        initial_command: side.initial_command,
         periods: s.periods,
-        plant_kind: match s.plant_model {
-            PlantModel::Nonlinear => PlantKind::Nonlinear,
-            PlantModel::Linear => PlantKind::Linear,
-        },
-        initial_levels,
-        controller,
+        initial_states: side.initial_states,
         estimator,
         noise,
         random_loss,
-        faults,
+        faults: Vec::new(),
         warmup,
-    })
+    };
+    scenario.faults = faults(path, &s.faults, &scenario)?;
+    Ok(scenario)
 }

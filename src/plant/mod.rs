@@ -15,6 +15,7 @@
 //! Units are SI, time in seconds.
 
 pub mod chain;
+pub mod operating_point;
 pub mod tanks;
 pub mod three_tank;
 

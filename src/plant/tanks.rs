@@ -17,7 +17,9 @@
 //! every fault channel.
 
 use super::chain::TankChainParams;
+use super::operating_point::OperatingPoint;
 use super::three_tank::{torricelli_flow, ThreeTankParams};
+use nalgebra::DVector;
 
 /// A pipe between two tanks: positive flow runs `from -> to`.
 #[derive(Debug, Clone, PartialEq)]
@@ -142,6 +144,13 @@ impl TankPlant {
     /// Number of pumps.
     pub fn pumps(&self) -> usize {
         self.network.pumps.len()
+    }
+
+    /// The linearisation point as the estimators see it: one level per tank (state and
+    /// output alike), one flow per pump.
+    pub fn operating_point(&self) -> OperatingPoint {
+        let levels: Vec<DVector<f64>> = self.x_lin.iter().map(|&x| DVector::from_element(1, x)).collect();
+        OperatingPoint { x: levels.clone(), y: levels, u: self.u_lin.clone(), fault_scales: self.fault_scales.clone() }
     }
 }
 

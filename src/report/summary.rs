@@ -6,7 +6,7 @@ use crate::plant::three_tank::LinearisationPoint;
 use crate::sim::injection::Injection;
 use crate::sim::metrics::{FaultFigureStream, FaultFigures, Window};
 use crate::sim::network::NetworkStats;
-use crate::sim::scenario::{Estimator, Scenario};
+use crate::sim::scenario::{Estimator, Physics, Scenario};
 use crate::sim::tank::PlantKind;
 use crate::sim::trace::Trace;
 use serde::Serialize;
@@ -408,14 +408,21 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
             Horizon::Continuous => "continuous",
             Horizon::ResetPerPeriod => "reset_per_period",
         }),
-        // A tank chain is linearised at its operating point.
-        linearised_at: match s.three_tank.as_ref().map_or(LinearisationPoint::OperatingPoint, |p| p.linearise_at) {
-            LinearisationPoint::OperatingPoint => "operating_point",
-            LinearisationPoint::Equilibrium => "equilibrium",
+        // A tank chain is linearised at its operating point; a `coupled_lti` plant is its
+        // own model.
+        linearised_at: match &s.physics {
+            Physics::Tanks { three_tank, .. } => {
+                match three_tank.as_ref().map_or(LinearisationPoint::OperatingPoint, |p| p.linearise_at) {
+                    LinearisationPoint::OperatingPoint => "operating_point",
+                    LinearisationPoint::Equilibrium => "equilibrium",
+                }
+            }
+            Physics::Lti => "none",
         },
-        plant_model: match s.plant_kind {
-            PlantKind::Nonlinear => "nonlinear",
-            PlantKind::Linear => "linear",
+        plant_model: match &s.physics {
+            Physics::Tanks { kind: PlantKind::Nonlinear, .. } => "nonlinear",
+            Physics::Tanks { kind: PlantKind::Linear, .. } => "linear",
+            Physics::Lti => "coupled_lti",
         },
         periods: s.periods,
         steps_violating: trace.violations,

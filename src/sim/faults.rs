@@ -1,5 +1,7 @@
-//! Faults of a scenario, in physical units: a sensor fault adds metres to a level
-//! measurement ((6.1)), an actuator fault adds m^3/s to a pump's flow ((6.12)).
+//! Faults of a scenario, in physical units: on the tanks a sensor fault adds metres to a
+//! level measurement ((6.1)), an actuator fault adds m^3/s to a pump's flow ((6.12)); on a
+//! `coupled_lti` plant a fault drives its channel of (3.6) (through `E_f` and `F_f`) in the
+//! channel's own units.
 
 use crate::plant::tanks::TankNetwork;
 
@@ -10,6 +12,8 @@ pub enum FaultTarget {
     Sensor(usize),
     /// The pump of tank `i` (0-based; a tank with a pump): channel `tank{i+1}.actuator`.
     Actuator(usize),
+    /// Fault channel `c` (0-based, in the plant's channel order) of a `coupled_lti` plant.
+    Channel(usize),
 }
 
 impl FaultTarget {

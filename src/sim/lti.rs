@@ -13,14 +13,22 @@
 //! ```
 //!
 //! and sub-system `i` is sampled at the start of every slot that is a multiple of its
-//! `T_cyc,i`: `y_i = C_i x_i + F_f,i f_i` (measurement noise is the caller's). None of the
-//! lifted model's bookkeeping is involved, so a run is an independent check of
-//! (3.10)-(3.16) (`tests/lifting_vs_multirate.rs`).
+//! `T_cyc,i`: `y_i = C_i x_i + F_f,i f_i`. None of the lifted model's bookkeeping is
+//! involved, so a run is an independent check of (3.10)-(3.16)
+//! (`tests/lifting_vs_multirate.rs`).
+//!
+//! [`Signals`] are what a sub-system's surroundings add in a run: its faults, its process
+//! disturbance and its sensor's noise, from its own generator.
 
+use super::faults::{Fault, FaultTarget};
+use super::tank::Noise;
 use crate::discretize::{expm, gamma_times};
 use crate::model::Model;
 use crate::plant::{CoupledPlant, Subsystem};
 use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
 
 /// One sub-system's exact one-slot step.
 #[derive(Debug, Clone)]
@@ -70,6 +78,11 @@ impl LtiSubsystem {
     /// `T_cyc,i`, counted from a period start).
     pub fn samples_at(&self, slot: u64) -> bool {
         slot.is_multiple_of(self.cycle_slots)
+    }
+
+    /// The true output `C_i x_i` of the current state.
+    pub fn true_output(&self) -> DVector<f64> {
+        &self.c * &self.x
     }
 
     /// The output `C_i x_i + F_f,i f` of the current state with fault `f` (3.6).
@@ -132,22 +145,103 @@ impl LtiPlant {
         &self.subsystems
     }
 
-    /// Slot `slot` of the run (0 at the first period's start): the sub-systems that sample
-    /// at its start give their outputs (with fault `inputs.f`) and their states become the
-    /// held samples their neighbours see; then every sub-system advances over the slot.
+    /// The start of slot `slot` of the run (0 at the first period's start): the
+    /// sub-systems that sample there give their outputs with faults `f` (one per
+    /// sub-system), and their states become the held samples their neighbours see.
     /// Returns `(i, y_i)` of the sampled sub-systems, in sub-system order.
-    pub fn slot(&mut self, slot: u64, inputs: SlotInputs<'_>) -> Vec<(usize, DVector<f64>)> {
+    pub fn sample(&mut self, slot: u64, f: &[DVector<f64>]) -> Vec<(usize, DVector<f64>)> {
         let within = slot % self.slots_per_period;
         let mut samples = Vec::new();
         for (i, s) in self.subsystems.iter().enumerate() {
             if s.samples_at(within) {
                 self.held[i].copy_from(&s.x);
-                samples.push((i, s.output(&inputs.f[i])));
+                samples.push((i, s.output(&f[i])));
             }
         }
+        samples
+    }
+
+    /// Every sub-system advances over the slot with `inputs` held.
+    pub fn step(&mut self, inputs: SlotInputs<'_>) {
         for (i, s) in self.subsystems.iter_mut().enumerate() {
             s.step(&inputs.u[i], &inputs.d[i], &inputs.f[i], &self.held);
         }
-        samples
+    }
+}
+
+/// What the run adds to one sub-system: the faults on its channels, its process
+/// disturbance and its sensor's noise, drawn from its own generator (stream `i + 1` of
+/// the scenario's seed, as a tank's), so the in-process run and a `subsystem` node draw
+/// the same numbers.
+///
+/// The disturbance `d_i` is held over each slot: `σ_d / sqrt(T_slot) N(0, I)`, the
+/// zero-order hold of white noise of intensity `σ_d²`, so a state driven through
+/// `B_d,i = I` takes a random walk of `σ_d sqrt(T_slot)` per slot, as a tank's level does.
+/// The sensor adds `σ_v N(0, 1)` to every output row.
+#[derive(Debug, Clone)]
+pub struct Signals {
+    /// `(channel of the sub-system, fault)` for every fault on one of its channels.
+    faults: Vec<(usize, Fault)>,
+    s: usize,
+    p: usize,
+    rng: ChaCha8Rng,
+    disturbance_std: f64,
+    measurement_std: f64,
+}
+
+impl Signals {
+    /// The signals of sub-system `i` of `plant` under `noise` on slots of `t_slot`, with
+    /// the faults among `faults` on its channels.
+    pub fn new(plant: &CoupledPlant, i: usize, t_slot: f64, noise: &Noise, faults: &[Fault]) -> Self {
+        let first = plant.offsets(|s| s.s())[i];
+        let sub = &plant.subsystems()[i];
+        let faults = faults
+            .iter()
+            .filter_map(|f| match f.target {
+                FaultTarget::Channel(c) if (first..first + sub.s()).contains(&c) => Some((c - first, f.clone())),
+                _ => None,
+            })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(noise.seed);
+        rng.set_stream(i as u64 + 1);
+        Signals {
+            faults,
+            s: sub.s(),
+            p: sub.p(),
+            rng,
+            disturbance_std: noise.process_std / t_slot.sqrt(),
+            measurement_std: noise.measurement_std,
+        }
+    }
+
+    /// `f_i` in period `k`: the sum of the faults on each channel.
+    pub fn fault(&self, k: u64) -> DVector<f64> {
+        let mut f = DVector::zeros(self.s);
+        for (c, fault) in &self.faults {
+            f[*c] += fault.at(k);
+        }
+        f
+    }
+
+    /// The disturbance `d_i` held over the next slot (drawn only under process noise).
+    pub fn disturbance(&mut self) -> DVector<f64> {
+        if self.disturbance_std == 0.0 {
+            return DVector::zeros(self.p);
+        }
+        let std = self.disturbance_std;
+        DVector::from_fn(self.p, |_, _| {
+            std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut self.rng)
+        })
+    }
+
+    /// The sensor's reading of output `y` (drawn only under measurement noise).
+    pub fn measure(&mut self, mut y: DVector<f64>) -> DVector<f64> {
+        if self.measurement_std > 0.0 {
+            for v in y.iter_mut() {
+                let e: f64 = StandardNormal.sample(&mut self.rng);
+                *v += self.measurement_std * e;
+            }
+        }
+        y
     }
 }

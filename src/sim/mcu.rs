@@ -1,9 +1,9 @@
 //! The main control unit (centralized architecture, Chapter 4): the component an `mcu`
 //! node runs. At every arithmetic unit it runs one step of the scenario's estimator on
-//! the delivered samples `y_s(k, j)`, taken as deviations from the linearisation point,
-//! with the command in force as known input; at unit 0 it also updates the PI loops from
-//! the levels of the pumped tanks delivered on time (a lost or non-finite one keeps the last
-//! value) and issues the command for the next period.
+//! the delivered samples `y_s(k, j)`, taken as deviations from the operating point, with
+//! the command in force as known input; at unit 0 it also runs the law of every input
+//! ([`Controller`]: the PIs on the outputs delivered on time, a lost or non-finite one
+//! keeping the last value) and issues the command for the next period.
 //!
 //! With `relinearise: δ` in the estimator's settings the MCU re-linearises its model at
 //! the start of every period in which the estimated levels `x* + x̂(k, 0)` have moved more
@@ -13,8 +13,7 @@
 //! bias while the PI holds the measured ones, and the model of the old point then misreads
 //! part of that move as fault (the 1-5 % overestimate and the offset after the fault).
 
-use super::controller::Pi;
-use super::controller::PiSettings;
+use super::controller::Controller;
 use super::loop_plant::LoopPlant;
 use super::relinearise::Relineariser;
 use crate::estimate::krein::{algorithm1_model, Horizon, KreinFilter, KreinModel, KreinSettings, Violation};
@@ -42,8 +41,9 @@ pub struct EstimatorConfig {
     pub pi0_fault: f64,
     /// Fault model (augmented only).
     pub fault: FaultModel,
-    /// Levels of the initial estimate (m, per tank); `None`: the run's initial levels.
-    pub initial_levels: Option<Vec<f64>>,
+    /// States of the initial estimate (per sub-system; a tank's level, m); `None`: the
+    /// run's initial states.
+    pub initial_states: Option<Vec<DVector<f64>>>,
     /// Weight `σ_d` of the process disturbance in the estimator's model (1: the thesis).
     pub process_weight: f64,
     /// Weight `σ_v` of the measurement noise in the estimator's model (1: the thesis).
@@ -74,14 +74,11 @@ pub fn estimator(p: LoopPlant<'_>, e: &EstimatorConfig) -> (KreinFilter, Vec<f64
     for i in n_bar..n {
         pi0[(i, i)] = e.pi0_fault;
     }
-    let x_lin = &p.tanks.x_lin;
-    let levels = e.initial_levels.as_deref().unwrap_or(p.initial_levels);
+    let x0 = p.lifted_deviation(e.initial_states.as_deref().unwrap_or(p.initial_states));
     let mut z0 = DVector::zeros(n);
-    for (k, entry) in p.model.lifted.layout[0].iter().enumerate() {
-        z0[k] = levels[entry.subsystem] - x_lin[entry.subsystem];
-    }
+    z0.rows_mut(0, x0.len()).copy_from(&x0);
     let settings = KreinSettings { gamma: e.gamma, pi0, z0, horizon: e.horizon };
-    (KreinFilter::new(model, settings), p.tanks.fault_scales.clone())
+    (KreinFilter::new(model, settings), p.point.fault_scales.clone())
 }
 
 /// What one MCU step produces.
@@ -95,7 +92,7 @@ pub struct McuStep {
     pub gamma_used: f64,
     /// Violations of (4.26) at this step.
     pub violations: Vec<Violation>,
-    /// At unit 0: the command for the next period (m^3/s, per pump).
+    /// At unit 0: the command for the next period, per input (a pump's: m^3/s).
     pub command: Option<Vec<f64>>,
 }
 
@@ -121,8 +118,8 @@ impl Relinearisation {
 
     /// At the start of a period: gives `filter` the model at the estimated levels
     /// `x_lin + x̂(k, 0)` if the rule says so.
-    fn update(&mut self, filter: &mut KreinFilter, x_lin: &[f64]) {
-        let est: [f64; 3] = std::array::from_fn(|i| x_lin[i] + filter.state_entry(self.current[i]));
+    fn update(&mut self, filter: &mut KreinFilter, x_lin: &[DVector<f64>]) {
+        let est: [f64; 3] = std::array::from_fn(|i| x_lin[i][0] + filter.state_entry(self.current[i]));
         if let Some(model) = self.rule.propose(est) {
             filter.swap_model(krein_model(&model, &self.config));
             self.rule.adopt(est);
@@ -136,40 +133,35 @@ pub struct Mcu {
     filter: KreinFilter,
     scales: Vec<f64>,
     delivered: Vec<Vec<Delivered>>,
-    x_lin: Vec<f64>,
+    /// `x*` (for re-linearisation), `y*` per sub-system and `u*` per input.
+    x_lin: Vec<DVector<f64>>,
+    y_lin: Vec<DVector<f64>>,
     u_lin: Vec<f64>,
-    /// The tank each pump feeds, in input order.
-    pump_tanks: Vec<usize>,
-    pi: Vec<Pi>,
+    controller: Controller,
     in_force: Vec<f64>,
     pending: Option<Vec<f64>>,
-    /// Per pump: its tank's last level delivered on time (m).
-    last_measured: Vec<f64>,
     /// `u(k, j) - u*`, the filter's known input.
     u_dev: DVector<f64>,
     relinearisation: Option<Box<Relinearisation>>,
 }
 
 impl Mcu {
-    /// The MCU running estimator `e` on plant `p` with PI loops of settings `controller`;
-    /// the pumps start at the flows that hold the set points, and so does the PI's
-    /// integrator. (Re-linearisation needs the three-tank; the scenario loader refuses it
-    /// for other plants.)
-    pub fn new(p: LoopPlant<'_>, e: &EstimatorConfig, controller: PiSettings) -> Self {
+    /// The MCU running estimator `e` on plant `p` with the law of every input; the inputs
+    /// start at the initial command, and so do the PIs' integrators. (Re-linearisation
+    /// needs the three-tank; the scenario loader refuses it for other plants.)
+    pub fn new(p: LoopPlant<'_>, e: &EstimatorConfig) -> Self {
         let (filter, scales) = estimator(p, e);
-        let t = p.tanks;
         Mcu {
             filter,
             scales,
             delivered: p.model.scheduler.delivered.clone(),
-            x_lin: t.x_lin.clone(),
-            u_lin: t.u_lin.clone(),
-            pump_tanks: t.network.pumps.iter().map(|p| p.tank).collect(),
-            pi: Pi::loops(controller, p),
-            in_force: p.initial_command().to_vec(),
+            x_lin: p.point.x.clone(),
+            y_lin: p.point.y.clone(),
+            u_lin: p.point.u.clone(),
+            controller: Controller::new(p, 0..p.inputs.len()),
+            in_force: p.initial_command.to_vec(),
             pending: None,
-            last_measured: t.setpoints.clone(),
-            u_dev: DVector::zeros(t.pumps()),
+            u_dev: DVector::zeros(p.inputs.len()),
             relinearisation: e
                 .relinearise
                 .zip(p.three_tank)
@@ -183,13 +175,13 @@ impl Mcu {
     }
 
     /// The command in force (the one applied at the start of the current period), per
-    /// pump.
+    /// input.
     pub fn command_in_force(&self) -> &[f64] {
         &self.in_force
     }
 
-    /// Unit `j` with the delivered rows `ys` of `y_s(k, j)` (`None`: lost).
-    pub fn unit(&mut self, j: usize, ys: &[Option<f64>]) -> McuStep {
+    /// Unit `j` of period `k` with the delivered rows `ys` of `y_s(k, j)` (`None`: lost).
+    pub fn unit(&mut self, k: u64, j: usize, ys: &[Option<f64>]) -> McuStep {
         if j == 0 {
             if let Some(next) = self.pending.take() {
                 self.in_force = next;
@@ -202,7 +194,7 @@ impl Mcu {
         let ys_dev: Vec<Option<f64>> = ys
             .iter()
             .zip(delivered)
-            .map(|(v, d)| v.map(|v| if d.lost { v } else { v - self.x_lin[d.subsystem] }))
+            .map(|(v, d)| v.map(|v| if d.lost { v } else { v - self.y_lin[d.subsystem][d.row] }))
             .collect();
         for (p, u) in self.u_dev.iter_mut().enumerate() {
             *u = self.in_force[p] - self.u_lin[p];
@@ -210,14 +202,13 @@ impl Mcu {
         let out = self.filter.step(&ys_dev, &self.u_dev);
         let command = (j == 0).then(|| {
             for (v, d) in ys.iter().zip(delivered) {
-                let pump = self.pump_tanks.iter().position(|&t| t == d.subsystem);
-                if let (Some(v), false, 0, Some(p)) = (v, d.lost, d.delay, pump) {
+                if let (Some(v), false, 0) = (v, d.lost, d.delay) {
                     if v.is_finite() {
-                        self.last_measured[p] = *v;
+                        self.controller.measured(d.subsystem, d.row, *v);
                     }
                 }
             }
-            let next: Vec<f64> = self.pi.iter_mut().zip(&self.last_measured).map(|(pi, &y)| pi.update(y)).collect();
+            let next = self.controller.command(k);
             self.pending = Some(next.clone());
             next
         });

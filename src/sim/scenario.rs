@@ -2,13 +2,15 @@
 //! closed-loop run, as [`crate::params::load_scenario`] reads it from a scenario file
 //! (`params/scenarios/*.yaml`).
 //!
+//! The plant is a tank network (the three-tank, a chain), simulated with its Torricelli
+//! physics, or a `coupled_lti` plant (3.6), simulated exactly as given ([`super::lti`]).
 //! The estimator is centralized (`krein`, `krein_augmented`: Chapter 4, one MCU) or
-//! decentralized (`observer`: Chapter 5, one control station per tank). An `observer`
+//! decentralized (`observer`: Chapter 5, one control station per sub-system). An `observer`
 //! scenario takes its gains from the `design:` section of the same file
 //! ([`crate::estimate::design_scenario`]), so `wncs design` and `wncs simulate` read one
 //! description of the observer.
 
-use super::controller::PiSettings;
+use super::controller::InputLaw;
 use super::faults::Fault;
 use super::loop_plant::LoopPlant;
 use super::mcu::EstimatorConfig;
@@ -20,9 +22,28 @@ use crate::estimate::EstimatorKind;
 use crate::model::Model;
 use crate::params::limits;
 use crate::params::InputError;
+use crate::plant::operating_point::OperatingPoint;
 use crate::plant::tanks::TankPlant;
 use crate::plant::three_tank::ThreeTankParams;
+use nalgebra::DVector;
 use std::path::{Path, PathBuf};
+
+/// The physics a run simulates.
+#[derive(Debug, Clone)]
+pub enum Physics {
+    /// A tank network.
+    Tanks {
+        /// The tanks, their pumps and the linearisation point.
+        tanks: Box<TankPlant>,
+        /// The three-tank's parameters (`None` for a tank chain): what re-linearisation
+        /// needs.
+        three_tank: Option<ThreeTankParams>,
+        /// Torricelli's law or the linearised model.
+        kind: PlantKind,
+    },
+    /// The `coupled_lti` plant of the model itself (3.6), advanced exactly per slot.
+    Lti,
+}
 
 /// The estimator a scenario runs.
 #[derive(Debug, Clone)]
@@ -48,15 +69,29 @@ impl Scenario {
     pub fn plant(&self) -> LoopPlant<'_> {
         LoopPlant {
             model: &self.model,
-            tanks: &self.tanks,
-            three_tank: self.three_tank.as_ref(),
-            initial_levels: &self.initial_levels,
+            point: &self.point,
+            inputs: &self.inputs,
+            initial_command: &self.initial_command,
+            initial_states: &self.initial_states,
+            three_tank: match &self.physics {
+                Physics::Tanks { three_tank, .. } => three_tank.as_ref(),
+                Physics::Lti => None,
+            },
         }
     }
 
-    /// The pump flows in force at the start ([`LoopPlant::initial_command`]).
-    pub fn initial_command(&self) -> &[f64] {
-        self.plant().initial_command()
+    /// The tanks, for a tank plant.
+    pub fn tanks(&self) -> Option<&TankPlant> {
+        match &self.physics {
+            Physics::Tanks { tanks, .. } => Some(tanks),
+            Physics::Lti => None,
+        }
+    }
+
+    /// The level each tank starts at (m), for a tank plant (whose sub-systems have one
+    /// state each, the level).
+    pub fn initial_levels(&self) -> Vec<f64> {
+        self.initial_states.iter().map(|x| x[0]).collect()
     }
 
     /// Which estimator runs.
@@ -104,13 +139,13 @@ impl Scenario {
             .collect())
     }
 
-    /// The control stations of observer `o` on this scenario's plant, with its PI settings
-    /// and random loss ([`Station::all`]).
+    /// The control stations of observer `o` on this scenario's plant, with its random loss
+    /// ([`Station::all`]).
     ///
     /// # Errors
     /// As [`Station::all`].
     pub fn stations(&self, o: &ObserverConfig) -> Result<Vec<Station>, DesignError> {
-        Station::all(self.plant(), o, (self.controller, &self.random_loss))
+        Station::all(self.plant(), o, &self.random_loss)
     }
 
     /// The `γ` of the estimator (the observer's: its method's, NaN if it has none).
@@ -129,21 +164,20 @@ pub struct Scenario {
     pub name: String,
     /// The scenario file.
     pub file: PathBuf,
-    /// The tanks, their pumps and the linearisation point.
-    pub tanks: TankPlant,
-    /// The three-tank's parameters (`None` for a tank chain): what re-linearisation
-    /// needs.
-    pub three_tank: Option<ThreeTankParams>,
+    /// What is simulated.
+    pub physics: Physics,
     /// Models of Chapter 3 under the scenario's schedule.
     pub model: Model,
+    /// `x*`, `y*`, `u*` and the fault scales of the estimators' model.
+    pub point: OperatingPoint,
+    /// How each input is driven, in input order (a tank plant: a PI per pump).
+    pub inputs: Vec<InputLaw>,
+    /// The command in force at the start, per input.
+    pub initial_command: Vec<f64>,
     /// Periods to run.
     pub periods: u64,
-    /// Physics of the tanks.
-    pub plant_kind: PlantKind,
-    /// Initial levels (m, per tank).
-    pub initial_levels: Vec<f64>,
-    /// PI settings.
-    pub controller: PiSettings,
+    /// The state of each sub-system at the start (a tank's level, m).
+    pub initial_states: Vec<DVector<f64>>,
     /// Estimator.
     pub estimator: Estimator,
     /// Noise.

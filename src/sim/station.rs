@@ -1,6 +1,7 @@
 //! A control station (CS) of the decentralized architecture (Chapter 5, Fig. 5.1): the
 //! component a `cs{i}` node runs. CS `i` receives only its own sensor, runs its own
-//! observer (5.2)/(5.11) ([`StationObserver`]) and, for a tank with a pump, its own PI loop.
+//! observer (5.2)/(5.11) ([`StationObserver`]) and the laws of its own sub-system's inputs
+//! ([`Controller`]: for a tank with a pump, its PI loop).
 //!
 //! The link from the sensor to its CS is the CS's own [`Network`]: delivery at the sample's
 //! unit as the scheduler model says (a sample delayed or lost by schedule is lost for the
@@ -11,20 +12,19 @@
 //! Each arithmetic unit has two phases, as over DDS:
 //! 1. [`Station::measure`]: at a unit where `i` samples, the CS takes its sample (a lost
 //!    one gets a zero residual) and forms its residual (5.3); at unit 0 it also brings the
-//!    command of the last period into force and computes the next one from the level it
+//!    command of the last period into force and computes the next one from the output it
 //!    measured (the last good one if the sample is lost). Then it broadcasts its samples
 //!    and residuals ([`Broadcast`]) to the other CSs.
 //! 2. [`Station::update`]: from the others' broadcasts, the step `j -> j+1` of its observer.
 //!
-//! The observer runs on deviations from the linearisation point of the plant model with
-//! its Taylor constant (reading 2), like the centralized estimators. With
+//! The observer runs on deviations from the operating point of the plant model with its
+//! Taylor constant (reading 2), like the centralized estimators. With
 //! `scenario.observer.relinearise: δ` each CS re-linearises its observer's model
 //! ([`super::relinearise`]) before the first step of a period, at the levels it estimates:
 //! its own newest `x̂_i` and the newest states the other CSs broadcast at that unit. The
 //! gains stay those of the design.
 
-use super::controller::Pi;
-use super::controller::PiSettings;
+use super::controller::Controller;
 use super::loop_plant::LoopPlant;
 use super::network::RandomLoss;
 use super::network::{Network, NetworkStats};
@@ -32,10 +32,13 @@ use super::relinearise::Relineariser;
 use crate::estimate::design::{DesignError, FaultBufferModel, Gains, Residuals};
 use crate::estimate::design_scenario::{DesignScenario, ObserverGains};
 use crate::estimate::observer::{Broadcast, StationObserver};
-use crate::schedule::scheduler::Delivered;
+use crate::schedule::scheduler::{output_rows, Delivered};
 use nalgebra::DVector;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+
+/// A row of `y(k, j)`: `(sub-system, row of its output)`.
+type Row = (usize, usize);
 
 /// Settings of the decentralized observer.
 #[derive(Debug, Clone)]
@@ -47,8 +50,9 @@ pub struct ObserverConfig {
     /// Where the gains come from: the design's method (`reformulated`, `literal`,
     /// `printed`), or `printed` when the command line asked for the thesis's gains.
     pub method: &'static str,
-    /// Levels of the initial estimate (m, per tank); `None`: the run's initial levels.
-    pub initial_levels: Option<Vec<f64>>,
+    /// States of the initial estimate (per sub-system; a tank's level, m); `None`: the
+    /// run's initial states.
+    pub initial_states: Option<Vec<DVector<f64>>>,
     /// `δ` (m): each CS re-linearises its observer's model at its estimated levels when
     /// they have moved more than `δ` ([`crate::sim::station`]); `None`: one model.
     pub relinearise: Option<f64>,
@@ -70,19 +74,21 @@ pub struct Station {
     i: usize,
     observer: StationObserver,
     network: Network,
-    /// Per unit: the sub-systems `I_ς_j` sampled and the rows `y_s(k, j)` delivered.
-    units: Vec<(Vec<usize>, Vec<Delivered>)>,
+    /// Per unit: the rows `(sub-system, row)` of `y(k, j)` sampled and the rows of
+    /// `y_s(k, j)` delivered.
+    units: Vec<(Vec<Row>, Vec<Delivered>)>,
     /// Physical size of one unit of each own fault channel.
     scales: Vec<f64>,
-    x_lin: f64,
+    /// `y*_i`.
+    y_lin: DVector<f64>,
     /// `u(k, j)` as this CS knows it: its own input rows (deviation), zeros elsewhere.
     u: DVector<f64>,
-    /// Own input row in `u(k, j)` and the linearisation flow, for a tank with a pump.
-    pump: Option<(usize, f64)>,
-    pi: Option<Pi>,
-    in_force: Option<f64>,
-    pending: Option<f64>,
-    last_measured: f64,
+    /// Own input rows in `u(k, j)`, and `u*` of them.
+    inputs: std::ops::Range<usize>,
+    u_lin: Vec<f64>,
+    controller: Controller,
+    in_force: Vec<f64>,
+    pending: Option<Vec<f64>>,
     relinearisation: Option<Box<StationRelinearisation>>,
 }
 
@@ -128,10 +134,10 @@ impl StationRelinearisation {
 }
 
 impl Station {
-    /// CS `i` of plant `p` running observer `o`, with a PI loop of settings `controller` if
-    /// its tank has a pump and the random `loss` on its link. The initial estimate is the lifted
-    /// state of the initial levels (or the observer's `initial_levels`); the samples of the
-    /// previous period read the same levels, so their residuals start at zero.
+    /// CS `i` of plant `p` running observer `o`, with the laws of its sub-system's inputs
+    /// and the random `loss` on its link. The initial estimate is the lifted state of the
+    /// initial states (or the observer's `initial_states`); the samples of the previous
+    /// period read the same states, so their residuals start at zero.
     ///
     /// # Errors
     /// [`DesignError::Gain`] if the gains do not fit the design's pattern (a loaded
@@ -139,29 +145,21 @@ impl Station {
     ///
     /// # Panics
     /// If `i` is not a sub-system of the plant.
-    pub fn new(
-        p: LoopPlant<'_>,
-        o: &ObserverConfig,
-        (controller, loss): (PiSettings, &RandomLoss),
-        i: usize,
-    ) -> Result<Self, DesignError> {
-        let x_lin = &p.tanks.x_lin;
-        let levels = o.initial_levels.as_deref().unwrap_or(p.initial_levels);
+    pub fn new(p: LoopPlant<'_>, o: &ObserverConfig, loss: &RandomLoss, i: usize) -> Result<Self, DesignError> {
+        let states = o.initial_states.as_deref().unwrap_or(p.initial_states);
         let layout = &p.model.lifted.layout[0];
-        let x0 = DVector::from_iterator(layout.len(), layout.iter().map(|e| levels[e.subsystem] - x_lin[e.subsystem]));
+        let x0 = p.lifted_deviation(states);
         let fault = &o.design.model;
         let f0 = DVector::zeros(fault.af[0].ncols());
-        let y_prev: Vec<DVector<f64>> = layout
-            .iter()
-            .filter(|e| e.subsystem == i && e.previous_period)
-            .map(|_| DVector::from_element(1, levels[i] - x_lin[i]))
-            .collect();
-        let observer = StationObserver::new(p.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)?;
         let plant = &p.model.plant;
+        let y_lin = p.point.y[i].clone();
+        let y0 = &plant.subsystems()[i].c * &states[i] - &y_lin;
+        let y_prev: Vec<DVector<f64>> =
+            layout.iter().filter(|e| e.subsystem == i && e.previous_period).map(|_| y0.clone()).collect();
+        let observer = StationObserver::new(p.model, fault, &o.gains.gains, i, &x0, &f0, &y_prev)?;
         let channels = plant.offsets(|x| x.s());
-        let scales = p.tanks.fault_scales[channels[i]..channels[i + 1]].to_vec();
-        let q = plant.offsets(|x| x.q());
-        let pump = p.tanks.network.pump_of(i);
+        let scales = p.point.fault_scales[channels[i]..channels[i + 1]].to_vec();
+        let inputs = p.inputs_of(i);
         let m: Vec<usize> = plant.subsystems().iter().map(|x| x.m()).collect();
         let mut probability = vec![0.0; m.len()];
         probability[i] = loss.probability;
@@ -172,22 +170,22 @@ impl Station {
             i,
             network: Network::new(sched, p.model.scheduler.clone(), &m, probability, rng),
             units: (0..sched.theta())
-                .map(|j| (sched.units[j].subsystems_updated.clone(), p.model.scheduler.delivered[j].clone()))
+                .map(|j| (output_rows(sched, &m, j), p.model.scheduler.delivered[j].clone()))
                 .collect(),
             observer,
             scales,
-            x_lin: x_lin[i],
-            u: DVector::zeros(q[plant.len()]),
-            pump: pump.map(|k| (q[i], p.tanks.u_lin[k])),
-            pi: pump.map(|k| Pi::loops(controller, p).swap_remove(k)),
-            in_force: pump.map(|k| p.initial_command()[k]),
+            y_lin,
+            u: DVector::zeros(p.inputs.len()),
+            u_lin: p.point.u[inputs.clone()].to_vec(),
+            controller: Controller::new(p, inputs.clone()),
+            in_force: p.initial_command[inputs.clone()].to_vec(),
+            inputs,
             pending: None,
-            last_measured: pump.map_or(levels[i], |k| p.tanks.setpoints[k]),
             relinearisation: o.relinearise.zip(p.three_tank).map(|(t, params)| {
                 Box::new(StationRelinearisation {
                     rule: Relineariser::new(params, p.model, t),
-                    x_lin: x_lin.clone(),
-                    known: levels.iter().zip(x_lin).map(|(l, x)| l - x).collect(),
+                    x_lin: p.point.x.iter().map(|x| x[0]).collect(),
+                    known: states.iter().zip(&p.point.x).map(|(l, x)| l[0] - x[0]).collect(),
                     residuals: fault.residuals,
                     gains: o.gains.gains.clone(),
                 })
@@ -195,16 +193,12 @@ impl Station {
         })
     }
 
-    /// The CSs of plant `p`, one per tank ([`Station::new`]).
+    /// The CSs of plant `p`, one per sub-system ([`Station::new`]).
     ///
     /// # Errors
     /// As [`Station::new`].
-    pub fn all(
-        p: LoopPlant<'_>,
-        o: &ObserverConfig,
-        (controller, loss): (PiSettings, &RandomLoss),
-    ) -> Result<Vec<Station>, DesignError> {
-        (0..p.model.plant.len()).map(|i| Station::new(p, o, (controller, loss), i)).collect()
+    pub fn all(p: LoopPlant<'_>, o: &ObserverConfig, loss: &RandomLoss) -> Result<Vec<Station>, DesignError> {
+        (0..p.model.plant.len()).map(|i| Station::new(p, o, loss, i)).collect()
     }
 
     /// Whether the CS samples at the current unit.
@@ -212,9 +206,14 @@ impl Station {
         self.observer.samples_now()
     }
 
-    /// The pump command in force (m^3/s), for a tank with a pump.
-    pub fn command_in_force(&self) -> Option<f64> {
-        self.in_force
+    /// The command in force of the sub-system's own inputs (a pump's: m^3/s).
+    pub fn command_in_force(&self) -> &[f64] {
+        &self.in_force
+    }
+
+    /// The sub-system's own inputs, as indices into the plant's inputs.
+    pub fn inputs(&self) -> std::ops::Range<usize> {
+        self.inputs.clone()
     }
 
     /// How often the observer's model was re-linearised (`None`: it is not).
@@ -227,39 +226,45 @@ impl Station {
         self.network.stats
     }
 
-    /// Phase 1 of unit `j`: the own sample `y` (m; `None` if it did not arrive), read
-    /// only if the sensor samples at `j`; it then goes through the CS's link. Returns the
-    /// command for the next period at unit 0 (tanks with a pump) and what the CS
-    /// broadcasts.
-    pub fn measure(&mut self, j: usize, y: Option<f64>) -> (Option<f64>, Vec<Broadcast>) {
-        let (updated, delivered) = &self.units[j];
-        let y = if updated.contains(&self.i) {
-            let rows = updated.iter().map(|&l| if l == self.i { y.unwrap_or(f64::NAN) } else { f64::NAN }).collect();
-            let ys = self.network.deliver(j, rows);
-            delivered
+    /// Phase 1 of unit `j` of period `k`: the own sample `y` (its output rows; `None` if
+    /// it did not arrive), read only if the sensor samples at `j`; it then goes through the
+    /// CS's link (a row lost or not finite there loses the sample). Returns the command
+    /// for the next period of its own inputs at unit 0 (`None` for a sub-system without
+    /// inputs) and what the CS broadcasts.
+    pub fn measure(&mut self, k: u64, j: usize, y: Option<&[f64]>) -> (Option<Vec<f64>>, Vec<Broadcast>) {
+        let (rows, delivered) = &self.units[j];
+        let m = self.y_lin.len();
+        let y = if rows.iter().any(|&(l, _)| l == self.i) {
+            let sample = rows.iter().map(|&(l, r)| if l == self.i { y.and_then(|y| y.get(r).copied()) } else { None });
+            let ys = self.network.deliver(j, sample.map(|v| v.unwrap_or(f64::NAN)).collect());
+            let own: Vec<Option<f64>> = delivered
                 .iter()
                 .zip(ys)
-                .find(|(d, _)| d.subsystem == self.i && d.sampled_unit == j && d.delay == 0 && !d.lost)
-                .and_then(|(_, v)| v)
-                .filter(|v| v.is_finite())
+                .filter(|(d, _)| d.subsystem == self.i && d.sampled_unit == j && d.delay == 0 && !d.lost)
+                .map(|(_, v)| v.filter(|v| v.is_finite()))
+                .collect();
+            (own.len() == m && own.iter().all(Option::is_some))
+                .then(|| DVector::from_iterator(m, own.into_iter().flatten()))
         } else {
             None
         };
         if self.samples_now() {
-            let dev = y.map(|v| DVector::from_element(1, v - self.x_lin));
+            let dev = y.as_ref().map(|v| v - &self.y_lin);
             self.observer.measure(dev.as_ref());
         }
         let mut command = None;
         if j == 0 {
             if let Some(next) = self.pending.take() {
-                self.in_force = Some(next);
+                self.in_force = next;
             }
-            if let Some(v) = y {
-                self.last_measured = v;
+            if let Some(v) = &y {
+                for (r, v) in v.iter().enumerate() {
+                    self.controller.measured(self.i, r, *v);
+                }
             }
-            if let Some(pi) = &mut self.pi {
-                let next = pi.update(self.last_measured);
-                self.pending = Some(next);
+            if !self.inputs.is_empty() {
+                let next = self.controller.command(k);
+                self.pending = Some(next.clone());
                 command = Some(next);
             }
         }
@@ -268,7 +273,7 @@ impl Station {
 
     /// Phase 2: the observer's step `j -> j+1` with the other CSs' broadcasts of this unit.
     pub fn update(&mut self, received: &[Broadcast]) -> StationStep {
-        if let (Some((row, u_lin)), Some(u)) = (self.pump, self.in_force) {
+        for ((row, u), u_lin) in self.inputs.clone().zip(&self.in_force).zip(&self.u_lin) {
             self.u[row] = u - u_lin;
         }
         if let Some(r) = &mut self.relinearisation {

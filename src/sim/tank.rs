@@ -13,7 +13,7 @@
 
 use super::faults::{Fault, FaultTarget};
 use super::loop_plant::LoopPlant;
-use crate::plant::tanks::TankNetwork;
+use crate::plant::tanks::{TankNetwork, TankPlant};
 use crate::plant::CoupledPlant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -130,26 +130,32 @@ impl Tank {
         }
     }
 
-    /// Tank `i` of plant `p` at its initial level, with `kind` physics, `noise` and the
-    /// faults of its sensor among `faults`.
-    pub fn of_plant(i: usize, p: LoopPlant<'_>, kind: PlantKind, noise: &Noise, faults: &[Fault]) -> Self {
-        Tank::of_network(i, p, &Arc::new(p.tanks.network.clone()), (kind, noise, faults))
+    /// Tank `i` of `tanks` in plant `p`, at its initial level, with `kind` physics,
+    /// `noise` and the faults of its sensor among `faults`.
+    pub fn of_plant(
+        i: usize,
+        (tanks, p): (&TankPlant, LoopPlant<'_>),
+        kind: PlantKind,
+        noise: &Noise,
+        faults: &[Fault],
+    ) -> Self {
+        Tank::of_network(i, (tanks, p), &Arc::new(tanks.network.clone()), (kind, noise, faults))
     }
 
     fn of_network(
         i: usize,
-        p: LoopPlant<'_>,
+        (tanks, p): (&TankPlant, LoopPlant<'_>),
         network: &Arc<TankNetwork>,
         (kind, noise, faults): (PlantKind, &Noise, &[Fault]),
     ) -> Self {
-        let linear = (kind, &p.model.plant, &p.tanks.x_lin[..], &p.tanks.u_lin[..]);
-        Tank::new(i, network, linear, p.initial_levels[i], noise, faults, p.model.schedule.t_slot)
+        let linear = (kind, &p.model.plant, &tanks.x_lin[..], &tanks.u_lin[..]);
+        Tank::new(i, network, linear, p.initial_states[i][0], noise, faults, p.model.schedule.t_slot)
     }
 
-    /// Every tank of plant `p` at its initial level ([`Tank::of_plant`]).
-    pub fn all(p: LoopPlant<'_>, kind: PlantKind, noise: &Noise, faults: &[Fault]) -> Vec<Tank> {
-        let network = Arc::new(p.tanks.network.clone());
-        (0..p.tanks.tanks()).map(|i| Tank::of_network(i, p, &network, (kind, noise, faults))).collect()
+    /// Every tank of `tanks` in plant `p` at its initial level ([`Tank::of_plant`]).
+    pub fn all((tanks, p): (&TankPlant, LoopPlant<'_>), kind: PlantKind, noise: &Noise, faults: &[Fault]) -> Vec<Tank> {
+        let network = Arc::new(tanks.network.clone());
+        (0..tanks.tanks()).map(|i| Tank::of_network(i, (tanks, p), &network, (kind, noise, faults))).collect()
     }
 
     /// The sensor's reading in period `k`: level + measurement noise + sensor fault (m).

@@ -45,9 +45,11 @@ def test_launch_file_names_its_yaml(path, tmp_path):
     names = [c.args[0].value for c in calls if getattr(c.func, "id", None) == "generate"]
     assert names == [path.name.replace(".launch.py", ".yaml")]
     assert (LAUNCH / names[0]).is_file()
-    # The listed nodes of that file: what `ros2 launch` would start.
+    # The listed nodes of that file: what `ros2 launch` would start (a `coupled_lti` plant's
+    # nodes are its sub-systems, s1..s3 for Example 1).
     nodes = wncs_launch.node_commands(names[0], exe=str(NODE_EXE))
-    assert {"clock", "supervisor", "tank1", "pump1"} <= {n for n, _ in nodes}
+    plant = {"s1", "s2", "s3"} if names[0] == "example_1.yaml" else {"tank1", "pump1"}
+    assert {"clock", "supervisor"} | plant <= {n for n, _ in nodes}
 
 
 def run_listed(out):

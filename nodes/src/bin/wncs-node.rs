@@ -314,7 +314,7 @@ fn list_nodes(file: &Path, run: &RunArgs) -> Result<(), Error> {
                     })
                 })
                 .collect::<Result<Vec<String>, Error>>()?;
-            Ok(serde_json::json!({ "name": role.name(), "args": args }))
+            Ok(serde_json::json!({ "name": l.suite.node_name(role), "args": args }))
         })
         .collect::<Result<Vec<_>, Error>>()?;
     println!("{}", serde_json::json!({ "launch": file, "nodes": nodes }));

@@ -111,7 +111,7 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
         match errors.iter().position(|(_, e)| !matches!(e, Error::Stopped)) {
             Some(k) => {
                 let (role, e) = errors.swap_remove(k);
-                Err(Error::Node { node: role.name(), source: Box::new(e) })
+                Err(Error::Node { node: launch.suite.node_name(role), source: Box::new(e) })
             }
             None if errors.is_empty() => Ok(outcomes),
             None => Err(Error::Stopped),

@@ -197,6 +197,19 @@ impl Launch {
                 format!("must be within {range:?} (SCHED_FIFO)"),
             ));
         }
+        if let Some(clash) = suite
+            .roles()
+            .iter()
+            .map(|&r| suite.node_name(r))
+            .enumerate()
+            .find_map(|(n, name)| suite.roles()[..n].iter().any(|&r| suite.node_name(r) == name).then_some(name))
+        {
+            return Err(InputError::new(
+                file,
+                "launch.scenario",
+                format!("two nodes of the suite would be called `{clash}`: rename the plant's sub-system `{clash}`"),
+            ));
+        }
         let intra_process = o.intra_process || spec.intra_process;
         Ok(Launch {
             file: file.to_path_buf(),

@@ -41,8 +41,8 @@ impl ChildSpec {
             .roles()
             .iter()
             .map(|&role| ChildSpec {
-                name: role.name(),
-                what: format!("node {}", role.name()),
+                name: launch.suite.node_name(role),
+                what: format!("node {}", launch.suite.node_name(role)),
                 args: node_args(launch, role, out),
                 starts_the_run: role == Role::Clock,
                 writes_results: role == Role::Supervisor,
@@ -94,7 +94,7 @@ fn forward(
 /// supervisor.
 pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsString> {
     let mut args: Vec<OsString> = vec!["node".into(), "--launch".into(), launch.file.clone().into()];
-    args.extend(["--node".into(), role.name().into()]);
+    args.extend(["--node".into(), launch.suite.node_name(role).into()]);
     args.extend(run_args(launch));
     if let (Some(o), Role::Supervisor) = (out, role) {
         args.extend(["--out".into(), o.as_os_str().to_owned()]);

@@ -75,3 +75,30 @@ fn realtime_priority_is_checked_and_passed_on() {
     assert_eq!(l.realtime_priority, None);
     assert!(!args(&l).0.contains("--realtime-priority") && !args(&l).1.contains("--realtime-priority"));
 }
+
+/// A `coupled_lti` plant's sub-systems are nodes named as the plant names them: the
+/// suite of Example 1 runs s1..s3 with their topics, and a sub-system named like another
+/// node of the suite is refused, naming the launch file.
+#[test]
+fn subsystem_nodes_take_the_plants_names() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data");
+    let l = Launch::load(&data.join("example_1_short_launch.yaml"), &Overrides::default()).unwrap();
+    let names: Vec<String> = l.suite.roles().iter().map(|&r| l.suite.node_name(r)).collect();
+    assert_eq!(names, ["clock", "s1", "s2", "s3", "coordinator1", "mcu", "supervisor"]);
+    assert_eq!(l.suite.subscriptions(Role::Subsystem(1)), ["/s1/coupling", "/s3/coupling", "/s2/input"]);
+    assert_eq!(l.suite.subscriptions(Role::Subsystem(2)), ["/s1/coupling", "/s2/coupling"]);
+    assert_eq!(l.suite.readers("/s1/output"), 2); // the coordinator and the supervisor
+    assert!(l.suite.is_command_topic("/s2/input") && !l.suite.is_command_topic("/s3/input"));
+
+    let dir = std::env::temp_dir().join(format!("wncs-launch-clash-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plant = std::fs::read_to_string(data.join("../../../params/plants/example_1.yaml")).unwrap();
+    std::fs::write(dir.join("plant.yaml"), plant.replace("s3", "mcu")).unwrap();
+    let scenario = std::fs::read_to_string(data.join("example_1_short.yaml")).unwrap();
+    std::fs::write(dir.join("scenario.yaml"), scenario.replace("../../../params/plants/example_1.yaml", "plant.yaml"))
+        .unwrap();
+    std::fs::write(dir.join("launch.yaml"), "launch:\n  scenario: scenario.yaml\n").unwrap();
+    let e = Launch::load(&dir.join("launch.yaml"), &Overrides::default()).unwrap_err();
+    assert_eq!(e.field, "launch.scenario", "{e}");
+    assert!(e.message.contains("`mcu`"), "{e}");
+}

@@ -120,7 +120,7 @@ async fn wait_until_ready(
     let started = Instant::now();
     let deadline = started + suite.ready_timeout;
     ctx.ready_by(&[&*acks, ticks], Some(deadline)).await?;
-    let nodes: Vec<String> = suite.roles().iter().skip(1).map(|r| r.name()).collect();
+    let nodes: Vec<String> = suite.roles().iter().skip(1).map(|&r| suite.node_name(r)).collect();
     let mut progress: BTreeMap<String, u64> = BTreeMap::new();
     while progress.len() < nodes.len() {
         if stop_requested() {

@@ -1,7 +1,7 @@
 //! `coordinator1`: the network between the sensors and the MCU. At each arithmetic unit
 //! it collects the samples of `I_ς_j`, delivers `y_s(k, j)` as the scheduler model (3.23)
 //! says, with the scenario's random loss ([`wncs::sim::network::Network`]), and relays the
-//! MCU's command to the pumps.
+//! MCU's command to the actuators (each pump, or each sub-system with inputs).
 //!
 //! A sample that misses its deadline (realtime) goes into the network as not-a-number
 //! and so comes out as a lost row, whenever the schedule delivers it.
@@ -21,12 +21,13 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let mut network = Network::to_mcu(&s.model, &s.random_loss);
     let mut levels: Vec<In<Measurement>> = Vec::new();
     for i in 0..s.model.plant.len() {
-        levels.push(ctx.subscribe(&topic::level(i))?);
+        levels.push(ctx.subscribe(&suite.output_topic(i))?);
     }
     let mut command: In<Command> = ctx.subscribe(topic::COMMAND)?;
     let out: Out<Measurement> = ctx.publish(topic::MEASUREMENTS)?;
-    let pumps: Vec<Out<Command>> =
-        (0..s.tanks.pumps()).map(|p| ctx.publish(&topic::pump_command(p))).collect::<Result<_>>()?;
+    let actuators = suite.actuators();
+    let pumps: Vec<Out<Command>> = actuators.iter().map(|a| ctx.publish(&a.topic)).collect::<Result<_>>()?;
+    let rows: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
     let mut endpoints: Vec<&dyn Endpoint> = levels.iter().map(|e| e as &dyn Endpoint).collect();
     endpoints.extend([&command as &dyn Endpoint, &out]);
     endpoints.extend(pumps.iter().map(|e| e as &dyn Endpoint));
@@ -39,9 +40,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         if let Some(u) = sched.unit_starting_at(within) {
             let mut y = Vec::with_capacity(u.subsystems_updated.len());
             for &i in &u.subsystems_updated {
-                let v =
-                    levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value);
-                y.push(v.unwrap_or(f64::NAN));
+                let m = levels[i].at(slot, ctx.sample_deadline(u, i)).await?;
+                y.extend(crate::node::readings(m.as_ref(), rows[i]).into_iter().map(|v| v.unwrap_or(f64::NAN)));
             }
             let ys = network.deliver(u.j, y);
             out.send(Measurement {
@@ -61,9 +61,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
             relay.extend(command.take_through(u64::MAX));
         }
         for c in relay.drain(..) {
-            for (i, pump) in pumps.iter().enumerate() {
-                if let Some(&v) = c.values.get(i) {
-                    pump.send(Command { subsystem: i as u32, values: vec![v], ..c.clone() })?;
+            for (a, pump) in actuators.iter().zip(&pumps) {
+                if let Some(v) = c.values.get(a.inputs.clone()) {
+                    pump.send(Command { subsystem: a.inputs.start as u32, values: v.to_vec(), ..c.clone() })?;
                 }
             }
         }

@@ -1,14 +1,16 @@
 //! `cs{i}`: control station `i` of the decentralized architecture (Chapter 5, Fig. 5.1),
-//! running the library's [`Station`] (its own sensor link, its observer (5.2)/(5.11) and,
-//! for a tank with a pump, its PI loop), wired as `wncs simulate` wires the stations.
+//! running the library's [`Station`] (its own sensor link, its observer (5.2)/(5.11) and
+//! the laws of its sub-system's inputs: for a tank with a pump, its PI loop), wired as
+//! `wncs simulate` wires the stations.
 //!
 //! At every arithmetic unit `j`:
-//! 1. if sensor `i` samples at `j`, the station reads `/tank{i}/level` (in realtime by the
-//!    end of the sample's TDMA slot, a sample missing then is lost), [`Station::measure`]s it,
-//!    and publishes its samples and residuals ([`Broadcast`]) on `/cs{i}/state`; at unit 0
-//!    a station whose tank has a pump publishes the command for the next period on that
-//!    pump's `/pump{p}/command` (`apply_from_slot` = the next period's first slot, as the
-//!    coordinator relays the MCU's command in the centralized suite);
+//! 1. if sensor `i` samples at `j`, the station reads `/tank{i}/level` (`/<name>/output`
+//!    for a `coupled_lti` sub-system; in realtime by the end of the sample's TDMA slot, a
+//!    sample missing then is lost), [`Station::measure`]s it, and publishes its samples and
+//!    residuals ([`Broadcast`]) on `/cs{i}/state`; at unit 0 a station whose sub-system has
+//!    inputs publishes the command for the next period on its actuator's topic
+//!    (`/pump{p}/command`, `/<name>/input`; `apply_from_slot` = the next period's first
+//!    slot, as the coordinator relays the MCU's command in the centralized suite);
 //! 2. it collects the other stations' `/cs{l}/state` of the same slot (lockstep: waits;
 //!    realtime: until the end of the unit's command slot, as the MCU waits for its
 //!    packet), [`Station::update`]s and publishes `/fe/cs{i}/estimate`.
@@ -24,7 +26,6 @@
 //! summary states it: spectral radius of the error monodromy below 1 and the exact l2
 //! gain within `γ`.
 
-use crate::node::tank::value;
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::{anyhow, bail, Result};
@@ -44,8 +45,10 @@ pub struct CsUnit {
     held: Held,
     channels: Vec<String>,
     outputs: usize,
-    /// The pump of the station's tank, if it has one (its input index).
+    /// The first of the sub-system's inputs (a tank's pump), if it has any.
     pump: Option<usize>,
+    /// Rows of the sub-system's output.
+    rows: usize,
     gamma: f64,
     conditions_ok: bool,
     spp: u64,
@@ -74,14 +77,15 @@ impl CsUnit {
         // The stations of every sub-system: this one runs, the others give the initial
         // estimates a missing broadcast is held at.
         let mut stations = s.stations(o).map_err(|e| anyhow!("{name}: {e}"))?;
-        let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, None).1).collect();
+        let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, 0, None).1).collect();
         let held = Held::new(s, initial)?;
         let station = stations.swap_remove(i);
         let gamma = s.gamma();
         let v = o.gains.verification;
         Ok(CsUnit {
             i,
-            pump: s.tanks.network.pump_of(i),
+            pump: Some(s.plant().inputs_of(i)).filter(|r| !r.is_empty()).map(|r| r.start),
+            rows: plant.subsystems()[i].m(),
             station,
             held,
             channels: plant.fault_channels()[offsets[i]..offsets[i + 1]].to_vec(),
@@ -99,14 +103,15 @@ impl CsUnit {
     /// there, or the sensor does not sample at `j`): its state and, at unit 0 with a
     /// pump, the command for the next period.
     pub fn measure(&mut self, slot: u64, j: usize, level: Option<&Measurement>) -> (StateEstimate, Option<Command>) {
-        let (command, sent) = self.station.measure(j, level.and_then(value));
+        let y: Option<Vec<f64>> = crate::node::readings(level, self.rows).into_iter().collect();
+        let (command, sent) = self.station.measure(slot / self.spp, j, y.as_deref());
         let header = wncs_msgs::slot_header(slot, self.t_slot, &self.name);
         let command = command.zip(self.pump).map(|(c, p)| Command {
             header: header.clone(),
             slot,
             apply_from_slot: slot - slot % self.spp + self.spp,
             subsystem: p as u32,
-            values: vec![c],
+            values: c,
         });
         (state_message(header, slot, self.i, self.outputs, &sent), command)
     }
@@ -157,14 +162,14 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let sched = &s.model.schedule;
     let n = s.model.plant.len();
     let mut cs = CsUnit::new(s, i)?;
-    let mut level: In<Measurement> = ctx.subscribe(&topic::level(i))?;
+    let mut level: In<Measurement> = ctx.subscribe(&suite.output_topic(i))?;
     let mut others: Vec<(usize, In<StateEstimate>)> = Vec::new();
     for l in (0..n).filter(|&l| l != i) {
         others.push((l, ctx.subscribe(&topic::cs_state(l))?));
     }
     let state: Out<StateEstimate> = ctx.publish(&topic::cs_state(i))?;
     let estimate: Out<FaultEstimate> = ctx.publish(&topic::cs_estimate(i))?;
-    let pump: Option<Out<Command>> = suite.pump_of(i).map(|p| ctx.publish(&topic::pump_command(p))).transpose()?;
+    let pump: Option<Out<Command>> = suite.actuator_of(i).map(|a| ctx.publish(&a.topic)).transpose()?;
     let mut endpoints: Vec<&dyn Endpoint> = vec![&level, &state, &estimate];
     endpoints.extend(others.iter().map(|(_, e)| e as &dyn Endpoint));
     if let Some(p) = &pump {
@@ -375,7 +380,7 @@ mod tests {
     ) -> Vec<Vec<f64>> {
         let Estimator::Observer(o) = &s.estimator else { panic!("an observer scenario") };
         let mut stations = s.stations(o).unwrap();
-        let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, None).1).collect();
+        let initial: Vec<Vec<Broadcast>> = stations.iter().map(|cs| cs.clone().measure(0, 0, None).1).collect();
         let mut held: Vec<Held> = (0..3).map(|_| Held::new(s, initial.clone()).unwrap()).collect();
         let theta = s.model.schedule.theta();
         let mut out = Vec::new();
@@ -387,8 +392,8 @@ mod tests {
                 .enumerate()
                 .map(|(i, cs)| {
                     let y = (updated.contains(&i) && step % 11 != 5)
-                        .then(|| s.initial_levels[i] + 0.01 * (step as f64 * 0.1 + i as f64).sin());
-                    cs.measure(j, y).1
+                        .then(|| s.initial_levels()[i] + 0.01 * (step as f64 * 0.1 + i as f64).sin());
+                    cs.measure((step / theta) as u64, j, y.as_ref().map(std::slice::from_ref)).1
                 })
                 .collect();
             let messages: Vec<StateEstimate> =
@@ -440,7 +445,8 @@ mod tests {
     fn malformed_states_are_rejected() {
         let s = scenario();
         let Estimator::Observer(o) = &s.estimator else { panic!("an observer scenario") };
-        let initial: Vec<Vec<Broadcast>> = s.stations(o).unwrap().iter_mut().map(|cs| cs.measure(0, None).1).collect();
+        let initial: Vec<Vec<Broadcast>> =
+            s.stations(o).unwrap().iter_mut().map(|cs| cs.measure(0, 0, None).1).collect();
         let held = Held::new(&s, initial.clone()).unwrap();
         let good = state_message(Default::default(), 0, 1, 1, &initial[1]);
         assert_eq!(held.parse(&good, 1).unwrap(), initial[1]);

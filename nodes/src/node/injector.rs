@@ -188,7 +188,7 @@ impl<S: RosService> Service<S> {
     /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`), with the service
     /// mapping of rmw_fastrtps (DDS-RPC "enhanced").
     fn new(ctx: &mut NodeCtx<'_>, base: &str) -> Result<Self> {
-        let namespace = format!("/{}", ctx.role.name());
+        let namespace = format!("/{}", ctx.name);
         let name = format!("{namespace}/{base}");
         let ros_name = Name::new(&namespace, base).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
         let server = ctx
@@ -200,7 +200,7 @@ impl<S: RosService> Service<S> {
                 SERVICE_QOS,
                 SERVICE_QOS,
             )
-            .with_context(|| format!("{}: service {name}", ctx.role.name()))?;
+            .with_context(|| format!("{}: service {name}", ctx.name))?;
         Ok(Service { server, name })
     }
 

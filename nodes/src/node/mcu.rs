@@ -38,7 +38,7 @@ impl McuUnit {
             );
         };
         Ok(McuUnit {
-            mcu: Mcu::new(s.plant(), e, s.controller),
+            mcu: Mcu::new(s.plant(), e),
             estimator: e.kind.name().to_string(),
             channels: s.model.plant.fault_channels(),
             rows: s.model.scheduler.delivered.iter().map(Vec::len).collect(),
@@ -77,7 +77,7 @@ impl McuUnit {
             }
             None => vec![None; rows],
         };
-        let step = self.mcu.unit(j, &ys);
+        let step = self.mcu.unit(slot / self.spp, j, &ys);
         let header = wncs_msgs::slot_header(slot, self.t_slot, "mcu");
         let command = step.command.map(|c| Command {
             header: header.clone(),

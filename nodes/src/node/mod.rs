@@ -6,6 +6,7 @@ pub mod cs;
 pub mod injector;
 pub mod mcu;
 pub mod pump;
+pub mod subsystem;
 pub mod supervisor;
 pub mod tank;
 
@@ -14,6 +15,18 @@ use crate::runtime::NodeCtx;
 use crate::suite::{Role, Suite};
 use anyhow::Result;
 use std::path::Path;
+
+/// The `rows` values of a sensor's measurement `m`, each `None` where it is missing, not
+/// valid or not finite (all of them if `m` is).
+pub(crate) fn readings(m: Option<&wncs_msgs::msg::Measurement>, rows: usize) -> Vec<Option<f64>> {
+    (0..rows)
+        .map(|r| {
+            let m = m?;
+            let v = *m.values.get(r)?;
+            (m.valid.get(r).copied().unwrap_or(true) && v.is_finite()).then_some(v)
+        })
+        .collect()
+}
 
 /// What a node leaves behind.
 #[derive(Debug, Clone, Default)]
@@ -40,6 +53,7 @@ pub async fn run(
             Role::Clock => outcome.clock = Some(clock::run(&mut ctx).await?),
             Role::Tank(i) => tank::run(&mut ctx, i).await?,
             Role::Pump(i) => pump::run(&mut ctx, i).await?,
+            Role::Subsystem(i) => subsystem::run(&mut ctx, i).await?,
             Role::Coordinator => coordinator::run(&mut ctx).await?,
             Role::Mcu => mcu::run(&mut ctx).await?,
             Role::Cs(i) => cs::run(&mut ctx, i).await?,

@@ -17,8 +17,11 @@ use wncs_msgs::msg::{Command, Measurement};
 pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
-    let tank = s.tanks.network.pumps[i].tank;
-    let mut pump = Pump::new(tank, s.initial_command()[i], &s.faults);
+    let Some(tanks) = s.tanks() else {
+        anyhow::bail!("{}: a pump node runs a tank plant; scenario `{}` has a `coupled_lti` plant", ctx.name, s.name);
+    };
+    let tank = tanks.network.pumps[i].tank;
+    let mut pump = Pump::new(tank, s.initial_command[i], &s.faults);
     let mut command: In<Command> = ctx.subscribe(&topic::pump_command(i))?;
     let flow: Out<Measurement> = ctx.publish(&topic::flow(i))?;
     ctx.ready(&[&command, &flow]).await?;

@@ -189,7 +189,7 @@ impl Supervisor {
         }
         let mut levels: Vec<In<Measurement>> = Vec::new();
         for i in 0..suite.tanks() {
-            levels.push(ctx.subscribe(&topic::level(i))?);
+            levels.push(ctx.subscribe(&suite.output_topic(i))?);
         }
         let alarms: Out<FaultAlarm> = ctx.publish(topic::ALARM)?;
         let diagnostics: Out<DiagnosticArray> = ctx.publish(topic::DIAGNOSTICS)?;
@@ -218,7 +218,7 @@ impl Supervisor {
             }
             None => Trace::of(s),
         };
-        let flow = s.initial_command().to_vec();
+        let flow = s.initial_command.clone();
         Ok(Supervisor {
             settings,
             threshold,
@@ -233,7 +233,9 @@ impl Supervisor {
             trace,
             lease: crate::qos::lease(sched.t_period),
             diag_every: (1.0 / sched.t_period).round().max(1.0) as u64,
-            level: s.initial_levels.clone(),
+            level: (s.model.plant.subsystems().iter().zip(&s.initial_states))
+                .flat_map(|(x, x0)| (&x.c * x0).data.as_vec().clone())
+                .collect(),
             next_flow: vec![None; flow.len()],
             flow,
             latency: Latencies::default(),
@@ -286,11 +288,16 @@ impl Supervisor {
         let suite = ctx.suite;
         let spp = suite.slots_per_period();
         let within = (slot % spp) as usize;
+        let rows = suite.scenario.model.plant.offsets(|x| x.m());
         for &i in &u.subsystems_updated {
-            if let Some(v) =
-                self.levels[i].at(slot, ctx.sample_deadline(u, i)).await?.as_ref().and_then(crate::node::tank::value)
+            let m = self.levels[i].at(slot, ctx.sample_deadline(u, i)).await?;
+            for (level, v) in self.level[rows[i]..rows[i + 1]]
+                .iter_mut()
+                .zip(crate::node::readings(m.as_ref(), rows[i + 1] - rows[i]))
             {
-                self.level[i] = v;
+                if let Some(v) = v {
+                    *level = v;
+                }
             }
         }
         let got = self.estimates(ctx, slot, u).await?;
@@ -751,10 +758,11 @@ fn set_flows(next: &mut [Option<f64>], c: &Command) {
 }
 
 /// Where the channels of estimate `e` go in the supervisor's `channels`: (index in `e`,
-/// index in `channels`), by name; by position for an estimate that names no channels.
+/// index in `channels`), by name; by position for an estimate that names no channels (an
+/// estimate of none, as a station's whose sub-system has no fault channel, goes nowhere).
 fn channel_indices(e: &FaultEstimate, channels: &[String]) -> Vec<(usize, usize)> {
     if e.channels.is_empty() {
-        return (0..channels.len()).map(|c| (c, c)).collect();
+        return (0..channels.len().min(e.estimate.len())).map(|c| (c, c)).collect();
     }
     e.channels
         .iter()

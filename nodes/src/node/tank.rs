@@ -5,6 +5,7 @@
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::Result;
+use wncs::sim::scenario::Physics;
 use wncs::sim::tank::Tank;
 use wncs_msgs::msg::Measurement;
 
@@ -17,7 +18,7 @@ pub(crate) fn value(m: &Measurement) -> Option<f64> {
 /// A one-value measurement of sub-system `i` at `slot`.
 pub(crate) fn measurement(ctx: &NodeCtx<'_>, slot: u64, i: usize, v: f64) -> Measurement {
     Measurement {
-        header: wncs_msgs::slot_header(slot, ctx.suite.t_slot(), &ctx.role.name()),
+        header: wncs_msgs::slot_header(slot, ctx.suite.t_slot(), &ctx.name),
         slot,
         subsystem: i as u32,
         values: vec![v],
@@ -30,14 +31,17 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let suite = ctx.suite;
     let s = &suite.scenario;
     let sched = &s.model.schedule;
-    let mut tank = Tank::of_plant(i, s.plant(), s.plant_kind, &s.noise, &s.faults);
+    let Physics::Tanks { tanks, kind, .. } = &s.physics else {
+        anyhow::bail!("{}: a tank node runs a tank plant; scenario `{}` has a `coupled_lti` plant", ctx.name, s.name);
+    };
+    let mut tank = Tank::of_plant(i, (tanks, s.plant()), *kind, &s.noise, &s.faults);
     let level: Out<Measurement> = ctx.publish(&topic::level(i))?;
     let coupling: Out<Measurement> = ctx.publish(&topic::coupling(i))?;
     let mut neighbours: Vec<(usize, In<Measurement>)> = Vec::new();
-    for n in s.tanks.network.neighbours(i) {
+    for n in tanks.network.neighbours(i) {
         neighbours.push((n, ctx.subscribe(&topic::coupling(n))?));
     }
-    let pump = s.tanks.network.pump_of(i);
+    let pump = tanks.network.pump_of(i);
     let mut flow: Option<In<Measurement>> = pump.map(|p| ctx.subscribe(&topic::flow(p))).transpose()?;
     let mut endpoints: Vec<&dyn Endpoint> = vec![&level, &coupling];
     endpoints.extend(neighbours.iter().map(|(_, e)| e as &dyn Endpoint));
@@ -51,8 +55,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
         .collect();
     // What the tank holds until the first messages arrive (realtime only): the initial
     // levels and the holding flow.
-    let mut held = s.initial_levels.clone();
-    let mut inflow = pump.map_or(0.0, |p| s.initial_command()[p]);
+    let mut held = s.initial_levels();
+    let mut inflow = pump.map_or(0.0, |p| s.initial_command[p]);
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let k = slot / spp;

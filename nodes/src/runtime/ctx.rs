@@ -22,6 +22,8 @@ pub struct NodeCtx<'a> {
     pub suite: &'a Suite,
     /// The role.
     pub role: Role,
+    /// The node name ([`Suite::node_name`]).
+    pub name: String,
     /// The ROS 2 node.
     pub node: Node,
     /// The process's intra-process delivery, if it has one ([`crate::intra`]).
@@ -46,7 +48,7 @@ impl<'a> NodeCtx<'a> {
         context: &ros2_client::Context,
         intra: Option<&'a IntraProcess>,
     ) -> Result<Self> {
-        let name = role.name();
+        let name = suite.node_name(role);
         let mut node = context
             .new_node(
                 NodeName::new("/", &name).map_err(|e| anyhow!("node name {name}: {e:?}"))?,
@@ -61,6 +63,7 @@ impl<'a> NodeCtx<'a> {
         let mut ctx = NodeCtx {
             suite,
             role,
+            name,
             node,
             intra,
             ticks: None,
@@ -92,7 +95,7 @@ impl<'a> NodeCtx<'a> {
         let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
         self.node
             .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)
-            .with_context(|| format!("{}: topic {name}", self.role.name()))
+            .with_context(|| format!("{}: topic {name}", self.name))
     }
 
     /// A publisher on `name` with the suite's QoS for it (on `<name>_raw` when the fault
@@ -101,7 +104,7 @@ impl<'a> NodeCtx<'a> {
         let name = &self.suite.published_as(self.role, name);
         let t = self.topic::<M>(name)?;
         let publisher = when_not_full(|| self.node.create_publisher(&t, None))
-            .with_context(|| format!("{}: publisher {name}", self.role.name()))?;
+            .with_context(|| format!("{}: publisher {name}", self.name))?;
         // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
         let always_dds = self.suite.class(name) == TopicClass::Alarm;
         let intra = self.intra.map(|i| i.writer(name, &t, publisher.guid(), always_dds)).transpose()?;
@@ -119,7 +122,7 @@ impl<'a> NodeCtx<'a> {
         };
         let intra = self.intra.map(|i| i.reader(name, depth)).transpose()?;
         let subscription = when_not_full(|| self.node.create_subscription(&t, Some(q.clone())))
-            .with_context(|| format!("{}: subscription {name}", self.role.name()))?;
+            .with_context(|| format!("{}: subscription {name}", self.name))?;
         Ok(In::new(subscription, intra, name.to_string(), self.suite.writers(name)))
     }
 
@@ -177,7 +180,7 @@ impl<'a> NodeCtx<'a> {
     /// Logs `message` at `level` to `/rosout` (with the node's name) and to stderr
     /// (prefixed with it), unless the node's threshold ([`crate::log`]) is above `level`.
     pub fn log(&self, level: LogLevel, message: &str) {
-        crate::log::emit(&self.node, &self.role.name(), &self.suite.log_levels, level, message);
+        crate::log::emit(&self.node, &self.name, &self.suite.log_levels, level, message);
     }
 
     /// [`NodeCtx::log`] at DEBUG.

@@ -17,8 +17,8 @@ impl NodeCtx<'_> {
     pub fn ack(&self, completed: u64) -> Result<()> {
         match &self.acks {
             Some(a) => a.send(SlotAck {
-                header: wncs_msgs::slot_header(completed, self.suite.t_slot(), &self.role.name()),
-                node: self.role.name(),
+                header: wncs_msgs::slot_header(completed, self.suite.t_slot(), &self.name),
+                node: self.name.clone(),
                 completed,
             }),
             None => Ok(()),

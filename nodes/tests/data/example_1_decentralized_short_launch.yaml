@@ -1,0 +1,3 @@
+launch:
+  scenario: example_1_decentralized_short.yaml
+  mode: lockstep

@@ -1,0 +1,3 @@
+launch:
+  scenario: example_1_short.yaml
+  mode: lockstep
