@@ -1,0 +1,4 @@
+# One dimension of a multi-array's layout.
+string label
+uint32 size
+uint32 stride
