@@ -23,6 +23,7 @@
 pub mod cdr;
 pub mod context;
 pub mod error;
+pub mod external;
 pub mod intra;
 pub mod launch;
 pub mod log;

@@ -39,6 +39,9 @@ pub enum Role {
     Supervisor,
     /// The topic-level fault injector: proxies `<topic>_raw` to `<topic>`.
     Injector,
+    /// The bridge to an external plant ([`crate::external`]): samples the user's sensor
+    /// topics at the TDMA instants, sends the commands to the user's actuator topics.
+    External,
 }
 
 impl Role {
@@ -55,6 +58,7 @@ impl Role {
             Role::Cs(i) => format!("cs{}", i + 1),
             Role::Supervisor => "supervisor".into(),
             Role::Injector => "fault_injector".into(),
+            Role::External => "external_plant".into(),
         }
     }
 }
@@ -157,6 +161,8 @@ pub struct Suite {
     pub injections: Vec<wncs::sim::injection::Injection>,
     /// The nodes' log thresholds ([`crate::log`]).
     pub log_levels: crate::log::LogLevels,
+    /// The plant is not ours: its sensors and actuators are the user's topics.
+    pub external: Option<crate::external::ExternalPlant>,
     roles: Vec<Role>,
 }
 
@@ -191,8 +197,18 @@ impl Suite {
             proxied: Vec::new(),
             injections: Vec::new(),
             log_levels: Default::default(),
+            external: None,
             roles,
         }
+    }
+
+    /// The suite on an external plant: the bridge to the user's topics instead of the
+    /// plant's nodes.
+    pub fn with_external(mut self, plant: crate::external::ExternalPlant) -> Self {
+        self.roles.retain(|r| !matches!(r, Role::Tank(_) | Role::Pump(_) | Role::Subsystem(_)));
+        self.roles.insert(1, Role::External);
+        self.external = Some(plant);
+        self
     }
 
     /// Adds the fault injector, proxying `topics`, starting with `injections`.
@@ -397,6 +413,8 @@ impl Suite {
                 t.push(topic::INJECTION_COMMAND.into());
                 t
             }
+            // The user's topics are not the suite's.
+            Role::External => self.actuators().into_iter().map(|a| a.topic).collect(),
         }
     }
 

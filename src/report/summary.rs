@@ -39,6 +39,10 @@ pub struct Summary {
     pub horizon: Option<&'static str>,
     pub linearised_at: &'static str,
     pub plant_model: &'static str,
+    /// Where the true faults of the trace come from: `simulated` (injected by the run),
+    /// `stated` (a plant that is not ours, its faults as the user states them) or `none`
+    /// (such a plant with no faults stated: the trace's true faults are unknown, NaN).
+    pub ground_truth: &'static str,
     pub periods: u64,
     pub steps_violating: u64,
     pub first_violation: Option<Violation>,
@@ -424,6 +428,7 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
             Physics::Tanks { kind: PlantKind::Linear, .. } => "linear",
             Physics::Lti => "coupled_lti",
         },
+        ground_truth: "simulated",
         periods: s.periods,
         steps_violating: trace.violations,
         first_violation: trace.first_violation,

@@ -7,6 +7,7 @@
 //! [`Suite`], and its fault injector's topics are checked against that suite's topics
 //! ([`Suite::proxiable`]) amid the file's other checks.
 
+use crate::external::PlantSpec;
 use crate::node::supervisor::SupervisorSettings;
 use crate::suite::Suite;
 use crate::Mode;
@@ -41,6 +42,8 @@ struct LaunchSpec {
     fault_injector: Option<InjectorSpec>,
     #[serde(default)]
     supervisor: SupervisorSettings,
+    /// The plant is not ours ([`crate::external`]).
+    plant: Option<PlantSpec>,
 }
 
 fn default_ready_timeout_s() -> f64 {
@@ -125,7 +128,21 @@ impl Launch {
             Some(d) => limits::START_DELAY.check(file, "--start-delay", d)?,
             None => limits::START_DELAY.check(file, "launch.start_delay_s", spec.start_delay_s)?,
         };
-        let mut suite = Suite::new(scenario, o.mode.unwrap_or(spec.mode), periods);
+        let mode = o.mode.unwrap_or(spec.mode);
+        let external = spec.plant.as_ref().map(|p| p.load(file, &scenario.model.plant)).transpose()?;
+        if external.is_some() && mode == crate::Mode::Lockstep {
+            let field = if o.mode.is_some() { "--mode" } else { "launch.mode" };
+            return Err(InputError::new(
+                file,
+                field,
+                "an external plant keeps its own time: it runs in `realtime` mode only (`wncs estimate --bag` for a \
+                 recorded one)",
+            ));
+        }
+        let mut suite = Suite::new(scenario, mode, periods);
+        if let Some(plant) = external {
+            suite = suite.with_external(plant);
+        }
         suite.start_delay = std::time::Duration::from_secs_f64(delay);
         suite.log_levels = o.log_levels.clone();
         limits::READY_TIMEOUT.check(file, "launch.ready_timeout_s", spec.ready_timeout_s)?;

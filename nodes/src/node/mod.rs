@@ -3,6 +3,7 @@
 pub mod clock;
 pub mod coordinator;
 pub mod cs;
+pub mod external;
 pub mod injector;
 pub mod mcu;
 pub mod pump;
@@ -59,6 +60,7 @@ pub async fn run(
             Role::Cs(i) => cs::run(&mut ctx, i).await?,
             Role::Supervisor => supervisor::run(&mut ctx, supervisor, out).await?,
             Role::Injector => injector::run(&mut ctx).await?,
+            Role::External => external::run(&mut ctx).await?,
         }
         Ok(())
     }

@@ -443,7 +443,11 @@ impl Supervisor {
             j: u.j,
             levels: self.level.clone(),
             flows: self.flow.clone(),
-            f_true: s.true_faults(&self.channels, k),
+            // An external plant with no faults stated: the truth is unknown.
+            f_true: match (&ctx.suite.external, s.faults.is_empty()) {
+                (Some(_), true) => vec![f64::NAN; self.channels.len()],
+                _ => s.true_faults(&self.channels, k),
+            },
             f_hat,
             fresh,
         });
@@ -588,6 +592,9 @@ impl Supervisor {
         }
         let trace = &self.trace;
         let mut summary = summarise(s, trace);
+        if suite.external.is_some() {
+            summary.ground_truth = if s.faults.is_empty() { "none" } else { "stated" };
+        }
         summary.dds = Some(dds.clone());
         summary.set_health(
             self.sources

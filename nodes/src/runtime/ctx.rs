@@ -10,7 +10,8 @@ use crate::qos::TopicClass;
 use crate::suite::{topic, Role, Suite};
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::ros2::LogLevel;
-use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions};
+use ros2_client::qos::{History, Reliability, WhenFull};
+use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
 use smol::Timer;
 use std::time::{Duration, Instant};
 use wncs_msgs::msg::{SlotAck, SlotTick};
@@ -124,6 +125,33 @@ impl<'a> NodeCtx<'a> {
         let subscription = when_not_full(|| self.node.create_subscription(&t, Some(q.clone())))
             .with_context(|| format!("{}: subscription {name}", self.name))?;
         Ok(In::new(subscription, intra, name.to_string(), self.suite.writers(name)))
+    }
+
+    /// A reader of `name`, a topic outside the suite (an external plant's), with ROS 2's
+    /// usual QoS but best effort, so that it matches reliable and best-effort writers alike.
+    pub fn subscribe_outside<M: RosMessage>(&mut self, name: &str) -> Result<ros2_client::Subscription<M>> {
+        let qos = QosProfile::publisher_default().reliability(Reliability::BestEffort);
+        let t = self.outside_topic::<M>(name, &qos)?;
+        when_not_full(|| self.node.create_subscription(&t, Some(qos.clone())))
+            .with_context(|| format!("{}: subscription {name}", self.name))
+    }
+
+    /// A writer of `name`, a topic outside the suite (an external plant's), with ROS 2's
+    /// default QoS (reliable, volatile, the last 10), which every usual reader matches.
+    pub fn publish_outside<M: RosMessage>(&mut self, name: &str) -> Result<ros2_client::Publisher<M>> {
+        let qos = QosProfile::publisher_default()
+            .reliability(Reliability::Reliable { when_full: WhenFull::DEFAULT })
+            .history(History::KeepLast { depth: 10 });
+        let t = self.outside_topic::<M>(name, &qos)?;
+        when_not_full(|| self.node.create_publisher(&t, Some(qos.clone())))
+            .with_context(|| format!("{}: publisher {name}", self.name))
+    }
+
+    fn outside_topic<M: RosMessage>(&self, name: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic> {
+        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
+        self.node
+            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
+            .with_context(|| format!("{}: topic {name}", self.name))
     }
 
     /// Waits until every endpoint has matched the peers the suite expects (so that no
