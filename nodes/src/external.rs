@@ -172,7 +172,11 @@ impl PlantSpec {
             };
             let slot = &mut outputs[rows[i] + t.row];
             if slot.is_some() {
-                return Err(InputError::new(file, field("row"), format!("row {} of `{}` is mapped twice", t.row, t.subsystem)));
+                return Err(InputError::new(
+                    file,
+                    field("row"),
+                    format!("row {} of `{}` is mapped twice", t.row, t.subsystem),
+                ));
             }
             *slot = Some(OutputMap { subsystem: i, row: t.row, mapping, max_age_s });
         }
@@ -207,7 +211,11 @@ impl PlantSpec {
             }
             let slot = &mut inputs[cols[i] + t.row];
             if slot.is_some() {
-                return Err(InputError::new(file, field("input"), format!("input {} of `{}` is mapped twice", t.row, t.subsystem)));
+                return Err(InputError::new(
+                    file,
+                    field("input"),
+                    format!("input {} of `{}` is mapped twice", t.row, t.subsystem),
+                ));
             }
             *slot = Some(InputMap { input: cols[i] + t.row, mapping });
         }
@@ -236,7 +244,11 @@ fn topic(
     names: &[String],
 ) -> Result<(usize, Mapping), InputError> {
     let i = names.iter().position(|n| *n == t.subsystem).ok_or_else(|| {
-        InputError::new(file, field("subsystem"), format!("no sub-system is named `{}` (the plant has {names:?})", t.subsystem))
+        InputError::new(
+            file,
+            field("subsystem"),
+            format!("no sub-system is named `{}` (the plant has {names:?})", t.subsystem),
+        )
     })?;
     if ros2_client::Name::parse(&t.topic).is_err() || !t.topic.starts_with('/') {
         return Err(InputError::new(file, field("topic"), format!("`{}` is not an absolute ROS topic name", t.topic)));

@@ -28,6 +28,7 @@ pub mod intra;
 pub mod launch;
 pub mod log;
 pub mod node;
+pub mod offline;
 pub mod player;
 pub mod priority;
 pub mod qos;

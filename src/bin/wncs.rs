@@ -124,6 +124,15 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<std::ffi::OsString>,
     },
+    /// The estimators of an external-plant launch file on a rosbag2 bag of your own topics:
+    /// `wncs estimate --bag BAG --launch FILE [--out DIR] [--truth FILE] [--fault
+    /// CHANNEL=VALUE@START..END]` (runs `wncs-node estimate`).
+    #[command(disable_help_flag = true)]
+    Estimate {
+        /// Arguments of `wncs-node estimate`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
     /// rosbag2 bags (MCAP or sqlite3 storage): record, inspect, recover, play, replay into fresh
     /// estimators.
     #[command(subcommand)]
@@ -256,6 +265,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Launch { args } => return node_suite("launch", &args),
         Command::Demo { args } => return node_suite("demo", &args),
+        Command::Estimate { args } => return node_suite("estimate", &args),
         Command::Bag(c) => return bag_cmd(c),
         Command::Model { params, schedule, json } => model(&params, schedule.as_deref(), json),
         Command::Simulate { scenario: file, out, periods, estimator, printed_gains } => {

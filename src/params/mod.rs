@@ -17,7 +17,7 @@ mod schedule_file;
 pub use design_file::load_design_scenario;
 pub use fault_file::load_faults;
 pub use plant_file::{load_plant, PlantDescription};
-pub use scenario_file::load_scenario;
+pub use scenario_file::{load_scenario, stated_faults, StatedFault};
 pub use schedule_file::load_schedule;
 
 use std::path::{Path, PathBuf};

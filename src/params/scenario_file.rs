@@ -297,13 +297,14 @@ fn fault_target(path: &Path, field: String, channel: &str, s: &Scenario) -> Resu
     })
 }
 
-/// The faults of `scenario.faults` of scenario `s`, each on one of its channels with its
-/// window inside the run, its value within the range of its kind and its shape complete.
-fn faults(path: &Path, specs: &[FaultSpec], s: &Scenario) -> Result<Vec<Fault>, InputError> {
+/// The faults `specs` (`scenario.faults`, or `list` of another file) of scenario `s`,
+/// each on one of its channels with its window inside the run, its value within the range
+/// of its kind and its shape complete.
+fn faults(path: &Path, list: &str, specs: &[FaultSpec], s: &Scenario) -> Result<Vec<Fault>, InputError> {
     let periods = s.periods;
     let mut faults = Vec::with_capacity(specs.len());
     for (k, f) in specs.iter().enumerate() {
-        let field = |name: &str| format!("scenario.faults[{k}].{name}");
+        let field = |name: &str| format!("{list}[{k}].{name}");
         let target = fault_target(path, field("channel"), &f.channel, s)?;
         check(path, &field("end_period"), f.end_period >= f.start_period, "must be >= start_period")?;
         check(
@@ -532,6 +533,51 @@ pub fn load_scenario(path: &Path, overrides: Overrides) -> Result<Scenario, Inpu
         faults: Vec::new(),
         warmup,
     };
-    scenario.faults = faults(path, &s.faults, &scenario)?;
+    scenario.faults = faults(path, "scenario.faults", &s.faults, &scenario)?;
     Ok(scenario)
+}
+
+/// One fault a user states for a plant that is not ours (the ground truth of `wncs
+/// estimate --bag`): a step of `value` on `channel` from `start_s` to `end_s`, seconds
+/// from the run's start.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StatedFault {
+    /// The channel.
+    pub channel: String,
+    /// Its value (the channel's units).
+    pub value: f64,
+    /// Start (s).
+    pub start_s: f64,
+    /// End (s).
+    pub end_s: f64,
+}
+
+/// The faults `stated` (entries of `list` in `source`: a file, or a command-line flag) as
+/// faults of scenario `s`, in whole periods, each checked as a scenario's `faults` are.
+///
+/// # Errors
+/// An [`InputError`] naming `source` and the entry's field.
+pub fn stated_faults(
+    source: &Path,
+    list: &str,
+    s: &Scenario,
+    stated: &[StatedFault],
+) -> Result<Vec<Fault>, InputError> {
+    let t = s.model.schedule.t_period;
+    let mut specs = Vec::with_capacity(stated.len());
+    for (k, f) in stated.iter().enumerate() {
+        let time = |name: &str, v: f64| Range::closed(0.0, 1e9, "s").check(source, &format!("{list}[{k}].{name}"), v);
+        let (start, end) = (time("start_s", f.start_s)?, time("end_s", f.end_s)?);
+        specs.push(FaultSpec {
+            channel: f.channel.clone(),
+            shape: ShapeSpec::Step,
+            value: f.value,
+            start_period: (start / t).round() as u64,
+            end_period: ((end / t).round() as u64).saturating_sub(1),
+            on_periods: None,
+            off_periods: None,
+        });
+    }
+    faults(source, list, &specs, s)
 }

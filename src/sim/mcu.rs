@@ -180,6 +180,13 @@ impl Mcu {
         &self.in_force
     }
 
+    /// The inputs in force from now on are `u`, per input (a plant whose inputs are
+    /// measured, not commanded: this replaces the command computed for this period).
+    pub fn set_inputs(&mut self, u: &[f64]) {
+        self.in_force.copy_from_slice(u);
+        self.pending = None;
+    }
+
     /// Unit `j` of period `k` with the delivered rows `ys` of `y_s(k, j)` (`None`: lost).
     pub fn unit(&mut self, k: u64, j: usize, ys: &[Option<f64>]) -> McuStep {
         if j == 0 {

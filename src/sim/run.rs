@@ -25,6 +25,36 @@ use crate::estimate::observer::Broadcast;
 use crate::schedule::scheduler::output_rows;
 use nalgebra::DVector;
 
+/// Where a run's samples come from, and where its commands go: the simulated plant
+/// ([`simulate`]), or a plant recorded in a bag (`wncs estimate --bag`), whose inputs are
+/// measured rather than commanded.
+pub trait Samples {
+    /// The samples of unit `j` of period `k`, starting at run slot `slot`: the rows of
+    /// `y(k, j)` (3.21) of the sub-systems `I_ς_j` (NaN where a sample is missing).
+    fn sample(&mut self, s: &Scenario, at: (u64, usize, u64)) -> Vec<f64>;
+
+    /// What the trace records of the plant (`x` columns): every tank's level, or every
+    /// output row of the sub-systems.
+    fn outputs(&self) -> Vec<f64>;
+
+    /// One slot of length `dt` in period `k`.
+    fn step(&mut self, k: u64, dt: f64);
+
+    /// The command for the next period, per input, comes into force.
+    fn apply(&mut self, command: Vec<f64>);
+
+    /// The inputs in force in period `k`, for a plant whose inputs are measured (`None`:
+    /// the controllers' commands are).
+    fn measured_inputs(&self, _k: u64) -> Option<Vec<f64>> {
+        None
+    }
+
+    /// The true faults of `channels` in period `k`: the scenario's.
+    fn true_faults(&self, s: &Scenario, channels: &[String], k: u64) -> Vec<f64> {
+        s.true_faults(channels, k)
+    }
+}
+
 /// The simulated plant.
 enum Plant {
     /// The tanks, their pumps, and every slot the levels each tank holds for its
@@ -63,9 +93,10 @@ impl Plant {
             }
         }
     }
+}
 
-    /// The samples of unit `j` of period `k`, starting at run slot `slot`: the rows of
-    /// `y(k, j)` (3.21) of the sub-systems `I_ς_j`, with noise and sensor faults.
+impl Samples for Plant {
+    /// With noise and sensor faults.
     fn sample(&mut self, s: &Scenario, (k, j, slot): (u64, usize, u64)) -> Vec<f64> {
         let updated = &s.model.schedule.units[j].subsystems_updated;
         match self {
@@ -85,8 +116,7 @@ impl Plant {
         }
     }
 
-    /// What the trace records of the plant: every tank's level, or every output row of
-    /// the sub-systems (`C_i x_i`, without noise and faults).
+    /// The true outputs (`C_i x_i`, without noise and faults).
     fn outputs(&self) -> Vec<f64> {
         match self {
             Plant::Tanks { tanks, .. } => levels(tanks),
@@ -96,7 +126,6 @@ impl Plant {
         }
     }
 
-    /// One slot of length `dt` in period `k`.
     fn step(&mut self, k: u64, dt: f64) {
         match self {
             Plant::Tanks { tanks, pumps, held, inflow } => {
@@ -118,7 +147,6 @@ impl Plant {
         }
     }
 
-    /// The command for the next period, per input, comes into force.
     fn apply(&mut self, command: Vec<f64>) {
         match self {
             Plant::Tanks { pumps, .. } => {
@@ -219,6 +247,19 @@ impl Control {
         }
     }
 
+    /// The inputs in force from now on are `u` (a plant whose inputs are measured).
+    fn set_inputs(&mut self, u: &[f64]) {
+        match self {
+            Control::Centralized { mcu, .. } => mcu.set_inputs(u),
+            Control::Decentralized { stations, .. } => {
+                for cs in stations {
+                    let own = cs.inputs();
+                    cs.set_inputs(&u[own]);
+                }
+            }
+        }
+    }
+
     fn command_in_force(&self) -> Vec<f64> {
         match self {
             Control::Centralized { mcu, .. } => mcu.command_in_force().to_vec(),
@@ -258,13 +299,18 @@ pub fn simulate(s: &Scenario, progress: impl FnMut(u64)) -> Trace {
 
 /// Runs the scenario into `trace` (an empty [`Trace::of`] or [`Trace::spilled`] of it);
 /// `progress(k)` is called every 500 periods.
-pub fn simulate_into(s: &Scenario, mut trace: Trace, mut progress: impl FnMut(u64)) -> Trace {
+pub fn simulate_into(s: &Scenario, trace: Trace, progress: impl FnMut(u64)) -> Trace {
+    run_on(s, &mut Plant::of_scenario(s), trace, progress)
+}
+
+/// Runs the estimators and controllers of `s` on the samples of `plant` into `trace`;
+/// `progress(k)` is called every 500 periods.
+pub fn run_on(s: &Scenario, plant: &mut impl Samples, mut trace: Trace, mut progress: impl FnMut(u64)) -> Trace {
     let sched = &s.model.schedule;
     let theta = sched.theta();
     let m: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
     let rows: Vec<Vec<(usize, usize)>> = (0..theta).map(|j| output_rows(sched, &m, j)).collect();
     let mut control = Control::of_scenario(s);
-    let mut plant = Plant::of_scenario(s);
     let dt = sched.t_slot;
     let spp = sched.slots_per_period() as u64;
     for k in 0..s.periods {
@@ -275,6 +321,9 @@ pub fn simulate_into(s: &Scenario, mut trace: Trace, mut progress: impl FnMut(u6
                 let j = unit;
                 let u = &sched.units[j];
                 let y = plant.sample(s, (k, j, k * spp + slot as u64));
+                if let (0, Some(u)) = (j, plant.measured_inputs(k)) {
+                    control.set_inputs(&u);
+                }
                 let step = control.unit((k, j), &rows[j], y);
                 if !step.violations.is_empty() {
                     trace.violations += 1;
@@ -288,7 +337,7 @@ pub fn simulate_into(s: &Scenario, mut trace: Trace, mut progress: impl FnMut(u6
                     j,
                     levels: plant.outputs(),
                     flows: control.command_in_force(),
-                    f_true: s.true_faults(&trace.channels, k),
+                    f_true: plant.true_faults(s, &trace.channels, k),
                     f_hat: step.f_hat,
                     fresh: step.fresh,
                 });

@@ -211,6 +211,13 @@ impl Station {
         &self.in_force
     }
 
+    /// The own inputs in force from now on are `u` (a plant whose inputs are measured, not
+    /// commanded: this replaces the command computed for this period).
+    pub fn set_inputs(&mut self, u: &[f64]) {
+        self.in_force.copy_from_slice(u);
+        self.pending = None;
+    }
+
     /// The sub-system's own inputs, as indices into the plant's inputs.
     pub fn inputs(&self) -> std::ops::Range<usize> {
         self.inputs.clone()

@@ -1,4 +1,4 @@
-"""An external plant: wncs's estimators on a three-tank that is not wncs's (issue 20, deliverable 2).
+"""An external plant: wncs's estimators on a three-tank that is not wncs's (issue 20, deliverables 2-3).
 
 A Python process (three_tank_plant.py: Torricelli's physics in numpy on its own clock, levels
 published as std_msgs/Float64 at each tank's rate, pumps read from std_msgs/Float64) runs next to
@@ -6,6 +6,8 @@ the suite of an external-plant launch file in realtime for 62 s: no tank or pump
 `external_plant` samples the plant's level topics at the TDMA instants and sends the PI's commands
 to its pump topics. The plant adds +5 cm to tank 2's published level from 20 s to 45 s of the run
 (stated in the scenario as the ground truth) and stops publishing tank 3's level from 50 s to 55 s.
+The probe records the plant's five topics as rclpy receives them into rosbag2 bags written by the
+Python `rosbags` package (mcap and sqlite3); `wncs estimate --bag` then finds the same fault in each.
 """
 
 import json
@@ -22,6 +24,9 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
 from three_tank_plant import ThreeTankPlant  # noqa: E402
 from wncs_msgs.msg import FaultAlarm  # noqa: E402
 
@@ -30,6 +35,23 @@ NODE_EXE = ROOT / "target" / "debug" / "wncs-node"
 T_PERIOD = 0.024
 BIAS = ("bias", 1, 20.0, 45.0, 0.05)
 SILENCE = ("silence", 2, 50.0, 55.0, 0.0)
+PLANT_TOPICS = [f"/plant/tank{i}/level" for i in (1, 2, 3)] + ["/plant/pump1", "/plant/pump2"]
+
+
+def write_bag(path, storage, messages, types=None):
+    """`messages` [(topic, t_ns, cdr bytes)] as a rosbag2 bag written by rosbags."""
+    store = get_typestore(Stores.LATEST)
+    with Writer(path, version=9, storage_plugin=storage) as w:
+        conns = {}
+        for topic, t, raw in messages:
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, (types or {}).get(topic, "std_msgs/msg/Float64"), typestore=store)
+            w.write(conns[topic], t, raw)
+
+
+def estimate(bag, launch, out, *extra):
+    return subprocess.run([str(NODE_EXE), "estimate", "--bag", str(bag), "--launch", str(launch), "--out", str(out),
+                           *extra], capture_output=True, text=True, timeout=120)
 
 
 def external_launch(tmp_path):
@@ -57,6 +79,10 @@ def test_estimators_on_an_external_python_plant(tmp_path):
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     probe.create_subscription(FaultAlarm, "/supervisor/alarm", alarms.append, latched)
     probe.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 100)
+    recorded = []
+    for t in PLANT_TOPICS:
+        probe.create_subscription(Float64, t, lambda raw, t=t: recorded.append((t, time.time_ns(), raw)), 100,
+                                  raw=True)
     executor = SingleThreadedExecutor()
     executor.add_node(plant)
     executor.add_node(probe)
@@ -87,6 +113,7 @@ def test_estimators_on_an_external_python_plant(tmp_path):
     assert summary["complete"] is True and summary["ground_truth"] == "stated", summary
     figures = {f["channel"]: f for f in summary["faults"]}
     tank2 = figures["tank2.sensor"]
+    print(f"live: tank2.sensor estimated {tank2['estimated_amplitude']:.5f} of 0.05")
     assert abs(tank2["estimated_amplitude"] - 0.05) < 0.1 * 0.05, tank2
 
     # Alarmed on tank 2 within the bias (and its persistence), nowhere else.
@@ -104,3 +131,42 @@ def test_estimators_on_an_external_python_plant(tmp_path):
     assert lost >= 150, lost  # 5 s at 24 ms
     said = re.search(r"samples lost to stale sensor topics: .*/plant/tank3/level (\d+)", log)
     assert said and int(said.group(1)) >= 150, log[-2000:]
+
+    # The run as rclpy saw the plant's topics, in rosbags' mcap and sqlite3 bags: the same
+    # fault, through wncs estimate --bag. The bag's run starts at its first complete set of
+    # levels, before the suite's first command: the stated window moves by that much.
+    start = max(min(t for topic, t, _ in recorded if topic == level) for level in PLANT_TOPICS[:3])
+    shift = (min(t for topic, t, _ in recorded if topic == "/plant/pump1") - start) * 1e-9
+    for storage in (StoragePlugin.MCAP, StoragePlugin.SQLITE3):
+        bag = tmp_path / f"bag-{storage.name.lower()}"
+        write_bag(bag, storage, recorded)
+        r = estimate(bag, launch, tmp_path / f"est-{storage.name.lower()}",
+                     "--fault", f"tank2.sensor=0.05@{20 + shift:.3f}..{45 + shift:.3f}")
+        assert r.returncode == 0, r.stderr + r.stdout
+        offline = json.loads((tmp_path / f"est-{storage.name.lower()}" / "summary.json").read_text())
+        assert offline["ground_truth"] == "stated", offline
+        tank2 = next(f for f in offline["faults"] if f["channel"] == "tank2.sensor")
+        print(f"{storage.name}: tank2.sensor estimated {tank2['estimated_amplitude']:.5f} of 0.05")
+        assert abs(tank2["estimated_amplitude"] - 0.05) < 0.1 * 0.05, (storage, tank2)
+
+
+def test_a_bag_without_a_mapped_topic_or_with_another_type_exits_2(tmp_path):
+    """A bag that lacks a topic the launch file maps, or has it with another type: exit 2,
+    naming the topic."""
+    launch = external_launch(tmp_path)
+    store = get_typestore(Stores.LATEST)
+    Float = store.types["std_msgs/msg/Float64"]
+    Text = store.types["std_msgs/msg/String"]
+    cdr = {t: bytes(store.serialize_cdr(Float(data=0.2), "std_msgs/msg/Float64")) for t in PLANT_TOPICS}
+    messages = [(t, 10**9 + k * 10**7, cdr[t]) for k in range(300) for t in PLANT_TOPICS]
+    missing = [m for m in messages if m[0] != "/plant/tank3/level"]
+    write_bag(tmp_path / "missing", StoragePlugin.MCAP, missing)
+    r = estimate(tmp_path / "missing", launch, tmp_path / "out1")
+    assert r.returncode == 2, r.stderr
+    assert "/plant/tank3/level" in r.stderr and "no such topic" in r.stderr, r.stderr
+    text = bytes(store.serialize_cdr(Text(data="0.2"), "std_msgs/msg/String"))
+    typed = [(t, at, text if t == "/plant/pump2" else raw) for t, at, raw in messages]
+    write_bag(tmp_path / "typed", StoragePlugin.SQLITE3, typed, {"/plant/pump2": "std_msgs/msg/String"})
+    r = estimate(tmp_path / "typed", launch, tmp_path / "out2")
+    assert r.returncode == 2, r.stderr
+    assert "/plant/pump2" in r.stderr and "std_msgs/msg/String" in r.stderr, r.stderr

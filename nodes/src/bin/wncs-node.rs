@@ -187,6 +187,26 @@ enum Cmd {
         #[arg(long, default_value_t = 1.0)]
         delay: f64,
     },
+    /// The estimators of an external-plant launch file on a rosbag2 bag of the user's own
+    /// topics (no DDS), sampled on the bag's log times: summary.json, trace.csv and plots.
+    Estimate {
+        /// The bag (a directory or one .mcap/.db3 file).
+        #[arg(long)]
+        bag: PathBuf,
+        /// The launch file with the external plant (`plant: external:`).
+        #[arg(long)]
+        launch: PathBuf,
+        /// Write the outputs here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The faults the plant had (YAML `faults: [{channel, value, start_s, end_s}]`,
+        /// seconds from the run's start): the ground truth the summary scores against.
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// A fault the plant had, CHANNEL=VALUE@START..END (seconds; repeatable).
+        #[arg(long = "fault", value_name = "CHANNEL=VALUE@START..END")]
+        faults: Vec<String>,
+    },
     /// Replay a bag's estimator inputs into fresh estimators (no DDS) and compare their
     /// outputs with the recorded ones; exit 1 if any differs by more than the tolerance.
     ReplayEstimate {
@@ -403,6 +423,32 @@ fn play(
     Ok(())
 }
 
+fn estimate(
+    bag: &Path,
+    launch: &Path,
+    out: Option<&Path>,
+    truth: Option<&Path>,
+    faults: &[String],
+) -> Result<(), Error> {
+    let faults = faults.iter().map(|f| wncs_nodes::offline::parse_fault(f)).collect::<Result<Vec<_>, _>>()?;
+    let truth = wncs_nodes::offline::Truth { file: truth, faults };
+    let started = std::time::Instant::now();
+    let (summary, files) = wncs_nodes::offline::estimate(bag, launch, &truth, out)?;
+    println!(
+        "{}: {} periods of {} in {:.2} s, ground truth {}",
+        summary.scenario,
+        summary.periods,
+        bag.display(),
+        started.elapsed().as_secs_f64(),
+        summary.ground_truth
+    );
+    println!("{}", summary.table().trim_end());
+    for f in files {
+        println!("  wrote {}", f.display());
+    }
+    Ok(())
+}
+
 fn replay(file: &Path, bag: &Path, tolerance: f64) -> Result<(), Error> {
     // Not NaN (nothing would be within it) and not negative.
     if tolerance.is_nan() || tolerance < 0.0 {
@@ -433,6 +479,9 @@ fn main() -> ExitCode {
             record(launch, out, topics, *duration, *max_bag_size, *mode)
         }
         Cmd::ReplayEstimate { launch, bag, tolerance } => replay(launch, bag, *tolerance),
+        Cmd::Estimate { bag, launch, out, truth, faults } => {
+            estimate(bag, launch, out.as_deref(), truth.as_deref(), faults)
+        }
         Cmd::Play { bag, topics, remap, rate, clock, delay } => play(bag, topics, remap, *rate, *clock, *delay),
         Cmd::Demo { run, composed } => {
             let mut run = run.clone();

@@ -102,3 +102,52 @@ fn subsystem_nodes_take_the_plants_names() {
     assert_eq!(e.field, "launch.scenario", "{e}");
     assert!(e.message.contains("`mcu`"), "{e}");
 }
+
+/// An external plant's launch file: every bad mapping is refused naming the launch file and
+/// the field (an unsupported type, a scale of 0 or NaN, an index where none applies, an
+/// output or input without a topic, lockstep mode).
+#[test]
+fn bad_external_plants_are_refused_naming_the_field() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let shipped = std::fs::read_to_string(root.join("launch_scripts/external_three_tank.yaml")).unwrap();
+    let text = shipped.replace("../params/", &format!("{}/params/", root.display()));
+    let dir = std::env::temp_dir().join(format!("wncs-launch-external-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let load = |text: &str| {
+        let file = dir.join("launch.yaml");
+        std::fs::write(&file, text).unwrap();
+        Launch::load(&file, &Overrides::default())
+    };
+    let l = load(&text).unwrap();
+    let names: Vec<String> = l.suite.roles().iter().map(|&r| l.suite.node_name(r)).collect();
+    assert_eq!(names, ["clock", "external_plant", "coordinator1", "mcu", "supervisor"]);
+    assert_eq!(l.suite.external.as_ref().unwrap().outputs[2].max_age_s, 0.024);
+    let level2 = "{subsystem: tank2, topic: /plant/tank2/level, type: std_msgs/msg/Float64}";
+    let cases: [(&str, &str, &str, &str); 8] = [
+        (level2, "{subsystem: tank2, topic: /p, type: std_msgs/msg/Int32}", "outputs[1].type", "not supported"),
+        (level2, "{subsystem: tank2, topic: /p, type: std_msgs/msg/Float64, scale: 0}", "outputs[1].scale", "non-zero"),
+        (level2, "{subsystem: tank2, topic: /p, type: std_msgs/msg/Float64, scale: .nan}", "outputs[1].scale", "NaN"),
+        (
+            level2,
+            "{subsystem: tank2, topic: /p, type: sensor_msgs/msg/Range, index: 2}",
+            "outputs[1].index",
+            "only for",
+        ),
+        (level2, "{subsystem: tank2, topic: /p, type: std_msgs/msg/Float64MultiArray}", "outputs[1].index", "needed"),
+        (level2, "{subsystem: tank1, topic: /p, type: std_msgs/msg/Float64}", "outputs[1].row", "mapped twice"),
+        (
+            "        - {subsystem: tank2, topic: /plant/pump2, type: std_msgs/msg/Float64}\n",
+            "",
+            "inputs",
+            "input 0 of `tank2`",
+        ),
+        ("mode: realtime", "mode: lockstep", "launch.mode", "realtime` mode only"),
+    ];
+    for (from, to, field, phrase) in cases {
+        assert!(text.contains(from), "no `{from}`");
+        let e = load(&text.replacen(from, to, 1)).unwrap_err();
+        assert!(e.field.ends_with(field), "{from} -> {to}: {e}");
+        assert!(e.message.contains(phrase), "{from} -> {to}: {e}");
+        assert!(e.file.ends_with("launch.yaml"), "{e}");
+    }
+}

@@ -31,10 +31,11 @@ enum Reader {
 }
 
 /// Takes every message that has arrived on `s`, mapping each to its value.
-fn newest<M: 'static>(s: &Subscription<M>, topic: &str, value: impl Fn(&M) -> Option<f64>) -> Result<Option<f64>>
-where
-    M: serde::de::DeserializeOwned,
-{
+fn newest<M: serde::de::DeserializeOwned + 'static>(
+    s: &Subscription<M>,
+    topic: &str,
+    value: impl Fn(&M) -> Option<f64>,
+) -> Result<Option<f64>> {
     let mut last = None;
     while let Some((m, _)) = s.take().map_err(|e| anyhow!("reading {topic}: {e:?}"))? {
         last = value(&m).or(last);
@@ -163,7 +164,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         }
         if let Some(u) = sched.unit_starting_at((slot % spp) as usize) {
             for &i in &u.subsystems_updated {
-                let readings: Vec<Option<f64>> = sensors[rows[i]..rows[i + 1]].iter_mut().map(|x| x.reading(now)).collect();
+                let readings: Vec<Option<f64>> =
+                    sensors[rows[i]..rows[i + 1]].iter_mut().map(|x| x.reading(now)).collect();
                 outputs[i].send(Measurement {
                     header: wncs_msgs::slot_header(slot, suite.t_slot(), &ctx.name),
                     slot,
