@@ -257,7 +257,14 @@ pub fn estimate(
         initial_command: s.initial_command.clone(),
         truth_stated: !s.faults.is_empty(),
     };
-    let trace = run_on(&s, &mut recorded, Trace::of(&s), |_| {});
+    // A long bag's rows go to a spill file beside the outputs, as the supervisor's do.
+    let trace = match out {
+        Some(dir) => std::fs::create_dir_all(dir)
+            .and_then(|()| Trace::spilled(&s, dir))
+            .map_err(|e| Error::Internal(anyhow::anyhow!("--out {}: the trace's spill file: {e}", dir.display())))?,
+        None => Trace::of(&s),
+    };
+    let trace = run_on(&s, &mut recorded, trace, |_| {});
     let mut summary = wncs::report::summary::summarise(&s, &trace);
     summary.ground_truth = if recorded.truth_stated { "stated" } else { "none" };
     let files = match out {

@@ -192,3 +192,18 @@ fn damaged_bag(dir: &Path) -> String {
     bag.finish().unwrap();
     path.display().to_string()
 }
+
+/// `estimate`: a bad `--fault`, a launch file without an external plant, a bag that is not
+/// there, a fault on a channel the plant does not have: exit 2, naming what is wrong.
+#[test]
+fn estimate_exits_2_on_bad_input() {
+    let ns = Netns::new();
+    let external = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch_scripts/external_three_tank.yaml");
+    let external = external.display().to_string();
+    let base = ["estimate", "--bag", "/nonexistent/bag", "--launch"];
+    rejects(&ns, &cat(&base, &[&external, "--fault", "tank2.sensor=0.05"]), &["--fault", "CHANNEL=VALUE@START..END"]);
+    rejects(&ns, &cat(&base, &[&launch()]), &["launch.plant", "external"]);
+    rejects(&ns, &cat(&base, &[&external]), &["/nonexistent/bag"]);
+    let golden = ["estimate", "--bag", &bag(), "--launch", &external];
+    rejects(&ns, &golden, &["/plant/tank1/level", "no such topic"]);
+}
