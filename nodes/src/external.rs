@@ -15,8 +15,11 @@
 //!       - {subsystem: tank1, topic: /rig/pump1, type: std_msgs/msg/Float64}
 //! ```
 //!
-//! Live (`wncs launch`, realtime) the controllers' commands go out on the input topics; on
-//! a bag (`wncs estimate --bag`) the inputs are read from them, as the estimators' known
+//! Live (`wncs launch`, realtime) the controllers' commands go out on the input topics
+//! (`control: true`, the default); with `control: false` another controller drives the
+//! plant, and the bridge reads the inputs from those topics instead and hands the
+//! estimators the inputs in force at each period's start (`/external_plant/inputs`). On a
+//! bag (`wncs estimate --bag`) the inputs are read from them, as the estimators' known
 //! input.
 //!
 //! A reading is `scale * value + offset` in the model's units (the value: `data`,
@@ -96,6 +99,9 @@ pub struct ExternalPlant {
     pub outputs: Vec<OutputMap>,
     /// Per input of the model, in input order.
     pub inputs: Vec<InputMap>,
+    /// The suite's controllers drive the inputs (else they are read, and the estimators
+    /// take them as their known input).
+    pub control: bool,
 }
 
 /// `launch.plant` of a launch file.
@@ -111,6 +117,12 @@ struct ExternalSpec {
     outputs: Vec<TopicSpec>,
     #[serde(default)]
     inputs: Vec<TopicSpec>,
+    #[serde(default = "yes")]
+    control: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn one() -> f64 {
@@ -232,7 +244,7 @@ impl PlantSpec {
                 ),
             ));
         }
-        Ok(ExternalPlant { outputs, inputs: inputs.into_iter().flatten().collect() })
+        Ok(ExternalPlant { outputs, inputs: inputs.into_iter().flatten().collect(), control: e.control })
     }
 }
 

@@ -98,6 +98,9 @@ pub mod topic {
     pub const MEASUREMENTS: &str = "/coordinator1/measurements";
     /// The MCU's command (Command).
     pub const COMMAND: &str = "/mcu/command";
+    /// An external plant's inputs in force from each period's start, as the bridge read them
+    /// (Command; with `control: false`).
+    pub const MEASURED_INPUTS: &str = "/external_plant/inputs";
     /// The centralized estimate (FaultEstimate).
     pub const ESTIMATE: &str = "/fe/mcu/estimate";
     /// Control station `i`'s broadcast of its samples (StateEstimate).
@@ -346,11 +349,19 @@ impl Suite {
     /// The command topics the supervisor reads the inputs from: the MCU's (every input)
     /// or each actuator's own.
     pub fn command_topics(&self) -> Vec<String> {
-        if self.decentralized() {
+        if self.measured_inputs() {
+            vec![topic::MEASURED_INPUTS.into()]
+        } else if self.decentralized() {
             self.actuators().into_iter().map(|a| a.topic).collect()
         } else {
             vec![topic::COMMAND.into()]
         }
+    }
+
+    /// Whether the plant's inputs are measured (an external plant another controller
+    /// drives): the estimators then take them from [`topic::MEASURED_INPUTS`].
+    pub fn measured_inputs(&self) -> bool {
+        self.external.as_ref().is_some_and(|e| !e.control)
     }
 
     /// Every node, the clock first.
@@ -393,10 +404,15 @@ impl Suite {
                 t.push(topic::COMMAND.into());
                 t
             }
-            Role::Mcu => vec![topic::MEASUREMENTS.into()],
+            Role::Mcu => {
+                let mut t = vec![topic::MEASUREMENTS.to_string()];
+                t.extend(self.measured_inputs().then(|| topic::MEASURED_INPUTS.to_string()));
+                t
+            }
             Role::Cs(i) => {
                 let mut t = vec![self.output_topic(i)];
                 t.extend((0..self.tanks()).filter(|&l| l != i).map(topic::cs_state));
+                t.extend(self.measured_inputs().then(|| topic::MEASURED_INPUTS.to_string()));
                 t
             }
             Role::Supervisor => {
@@ -414,6 +430,7 @@ impl Suite {
                 t
             }
             // The user's topics are not the suite's.
+            Role::External if self.measured_inputs() => Vec::new(),
             Role::External => self.actuators().into_iter().map(|a| a.topic).collect(),
         }
     }

@@ -28,7 +28,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from three_tank_plant import ThreeTankPlant  # noqa: E402
-from wncs_msgs.msg import FaultAlarm  # noqa: E402
+from wncs_msgs.msg import Command, FaultAlarm  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 NODE_EXE = ROOT / "target" / "debug" / "wncs-node"
@@ -54,16 +54,20 @@ def estimate(bag, launch, out, *extra):
                            *extra], capture_output=True, text=True, timeout=120)
 
 
-def external_launch(tmp_path):
-    """The shipped external launch file on a scenario that states the bias as its ground truth."""
+def external_launch(tmp_path, bias=BIAS, periods=2600, control=True):
+    """The shipped external launch file on a scenario of `periods` that states `bias` as its
+    ground truth; `control: false` if not `control`."""
+    _, _, start, end, value = bias
     scenario = (ROOT / "params/scenarios/external_three_tank.yaml").read_text()
     scenario = scenario.replace("../", f"{ROOT}/params/").replace(
         "  faults: []",
-        f"  faults: [{{channel: tank2.sensor, value: 0.05, start_period: {round(20 / T_PERIOD)}, "
-        f"end_period: {round(45 / T_PERIOD) - 1}}}]")
+        f"  faults: [{{channel: tank2.sensor, value: {value}, start_period: {round(start / T_PERIOD)}, "
+        f"end_period: {round(end / T_PERIOD) - 1}}}]").replace("periods: 2600", f"periods: {periods}")
     (tmp_path / "scenario.yaml").write_text(scenario)
     launch = (ROOT / "launch_scripts/external_three_tank.yaml").read_text()
     launch = launch.replace("../params/scenarios/external_three_tank.yaml", str(tmp_path / "scenario.yaml"))
+    if not control:
+        launch = launch.replace("    external:\n", "    external:\n      control: false\n")
     (tmp_path / "launch.yaml").write_text(launch)
     return tmp_path / "launch.yaml"
 
@@ -170,3 +174,63 @@ def test_a_bag_without_a_mapped_topic_or_with_another_type_exits_2(tmp_path):
     r = estimate(tmp_path / "typed", launch, tmp_path / "out2")
     assert r.returncode == 2, r.stderr
     assert "/plant/pump2" in r.stderr and "std_msgs/msg/String" in r.stderr, r.stderr
+
+
+def test_estimators_on_a_python_plant_driven_by_its_own_controller(tmp_path):
+    """`control: false`: the Python plant runs its own PI loops and publishes their commands on
+    its pump topics; the bridge reads them and hands the estimators the inputs in force at each
+    period's start. A +5 cm bias on tank 2's published level from 15 s to 32 s of a 45 s run is
+    estimated within 10 % and alarmed, nothing else alarms."""
+    bias = ("bias", 1, 15.0, 32.0, 0.05)
+    launch = external_launch(tmp_path, bias=bias, periods=round(45 / T_PERIOD), control=False)
+    assert "control: false" in launch.read_text()
+    out = tmp_path / "out"
+    rclpy.init()
+    plant = ThreeTankPlant(faults=[bias], controller=True)
+    probe = rclpy.create_node("wncs_probe_external_inputs")
+    alarms, inputs = [], []
+    latched = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    probe.create_subscription(FaultAlarm, "/supervisor/alarm", alarms.append, latched)
+
+    def measured(m):
+        if not inputs:
+            plant.start()
+        inputs.append(list(m.values))
+    # A sampled topic of the suite: best effort in realtime (DESIGN.md section 4).
+    probe.create_subscription(Command, "/external_plant/inputs", measured,
+                              QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    executor = SingleThreadedExecutor()
+    executor.add_node(plant)
+    executor.add_node(probe)
+    suite = subprocess.Popen([str(NODE_EXE), "launch", str(launch), "--out", str(out), "--start-delay", "3"],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             env={**os.environ, "ROS_DISTRO": "kilted"})
+    try:
+        end = time.monotonic() + 180
+        while suite.poll() is None and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.002)
+        for _ in range(200):
+            executor.spin_once(timeout_sec=0.005)
+    finally:
+        if suite.poll() is None:
+            suite.kill()
+        log = suite.communicate()[0]
+        executor.shutdown()
+        plant.destroy_node()
+        probe.destroy_node()
+        rclpy.shutdown()
+    assert suite.returncode == 0, log[-4000:]
+    # The inputs the estimators took are the Python PI's: they move with the bias (the PI of
+    # tank 2 drains it by 5 cm), unlike the suite's own commands.
+    assert len(inputs) > 1500, len(inputs)
+    early, late = inputs[round(10 / T_PERIOD)][1], inputs[round(30 / T_PERIOD)][1]
+    assert late < early - 1e-6, (early, late)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is True and summary["ground_truth"] == "stated", summary
+    tank2 = next(f for f in summary["faults"] if f["channel"] == "tank2.sensor")
+    print(f"own controller: tank2.sensor estimated {tank2['estimated_amplitude']:.5f} of 0.05")
+    assert abs(tank2["estimated_amplitude"] - 0.05) < 0.1 * 0.05, tank2
+    raised = [a for a in alarms if a.state == FaultAlarm.RAISED]
+    assert [a.channel for a in raised] == ["tank2.sensor"], [(a.channel, a.slot) for a in raised]
+    assert 15 < raised[0].slot * 1e-3 < 32, raised[0].slot

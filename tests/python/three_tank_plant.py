@@ -4,7 +4,10 @@ driven by std_msgs/Float64 commands. What an engineer's own rig looks like to wn
 plant (launch_scripts/external_three_tank.yaml maps these topics).
 
 `faults` changes what the plant publishes, in seconds since its first pump command (the suite's
-first slot): `bias` adds to a tank's published level, `silence` stops a topic.
+first slot): `bias` adds to a tank's published level, `silence` stops a topic. With
+`controller=True` the plant has its own PI loops (Section 6.1's gains, every 24 ms, on its
+published levels of tanks 1 and 2) and publishes their commands on the pump topics instead of
+reading them; its run time then counts from `start()`.
 """
 
 import time
@@ -29,7 +32,7 @@ def rhs(x, u):
 
 
 class ThreeTankPlant(Node):
-    def __init__(self, faults=()):
+    def __init__(self, faults=(), controller=False):
         super().__init__("python_three_tank")
         x3 = (A1 ** 2 * 0.30 + A3 ** 2 * 0.20) / (A1 ** 2 + A3 ** 2)
         self.x = np.array([0.30, 0.20, x3])
@@ -40,8 +43,14 @@ class ThreeTankPlant(Node):
         self.commands = 0
         self.published = [0, 0, 0]
         self.pubs = [self.create_publisher(Float64, f"/plant/tank{i + 1}/level", 10) for i in range(3)]
-        for p in range(2):
-            self.create_subscription(Float64, f"/plant/pump{p + 1}", lambda m, p=p: self.command(p, m.data), 10)
+        self.last = [0.30, 0.20]
+        if controller:
+            self.integrators = list(self.u)
+            self.pumps = [self.create_publisher(Float64, f"/plant/pump{p + 1}", 10) for p in range(2)]
+            self.create_timer(0.024, self.control)
+        else:
+            for p in range(2):
+                self.create_subscription(Float64, f"/plant/pump{p + 1}", lambda m, p=p: self.command(p, m.data), 10)
         for i in range(3):
             self.create_timer(T_CYC[i], lambda i=i: self.publish(i))
 
@@ -64,6 +73,23 @@ class ThreeTankPlant(Node):
         if self.t0 is None:
             self.t0 = time.monotonic()
 
+    def start(self):
+        """The run's time 0 (with its own controller)."""
+        self.t0 = time.monotonic()
+
+    def control(self):
+        """Its own PI loops on the levels it published last: u = sat(u_I + Kp e)."""
+        self.advance()
+        for p, (setpoint, u_max) in enumerate([(0.30, 1.2417e-4), (0.20, 1.2188e-4)]):
+            e = setpoint - self.last[p]
+            raw = self.integrators[p] + 5e-4 * e
+            u = min(max(raw, 0.0), u_max)
+            if raw == u:
+                self.integrators[p] += 0.5e-4 * 0.024 * e
+            self.u[p] = u
+            self.pumps[p].publish(Float64(data=float(u)))
+        self.commands += 1
+
     def run_time(self):
         return None if self.t0 is None else time.monotonic() - self.t0
 
@@ -76,5 +102,7 @@ class ThreeTankPlant(Node):
                 if kind == "silence":
                     return
                 level += value
+        if i < 2:
+            self.last[i] = level
         self.pubs[i].publish(Float64(data=float(level)))
         self.published[i] += 1

@@ -122,6 +122,12 @@ fn bad_external_plants_are_refused_naming_the_field() {
     let names: Vec<String> = l.suite.roles().iter().map(|&r| l.suite.node_name(r)).collect();
     assert_eq!(names, ["clock", "external_plant", "coordinator1", "mcu", "supervisor"]);
     assert_eq!(l.suite.external.as_ref().unwrap().outputs[2].max_age_s, 0.024);
+    assert_eq!(l.suite.subscriptions(Role::External), ["/pump1/command", "/pump2/command"]);
+    // Another controller drives it: the estimators read the inputs the bridge measured.
+    let monitor = load(&text.replace("    external:\n", "    external:\n      control: false\n")).unwrap();
+    assert!(monitor.suite.measured_inputs() && monitor.suite.subscriptions(Role::External).is_empty());
+    assert_eq!(monitor.suite.subscriptions(Role::Mcu), ["/coordinator1/measurements", "/external_plant/inputs"]);
+    assert_eq!(monitor.suite.command_topics(), ["/external_plant/inputs"]);
     let level2 = "{subsystem: tank2, topic: /plant/tank2/level, type: std_msgs/msg/Float64}";
     let cases: [(&str, &str, &str, &str); 8] = [
         (level2, "{subsystem: tank2, topic: /p, type: std_msgs/msg/Int32}", "outputs[1].type", "not supported"),

@@ -170,16 +170,25 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let state: Out<StateEstimate> = ctx.publish(&topic::cs_state(i))?;
     let estimate: Out<FaultEstimate> = ctx.publish(&topic::cs_estimate(i))?;
     let pump: Option<Out<Command>> = suite.actuator_of(i).map(|a| ctx.publish(&a.topic)).transpose()?;
+    let mut measured: Option<In<Command>> =
+        suite.measured_inputs().then(|| ctx.subscribe(topic::MEASURED_INPUTS)).transpose()?;
     let mut endpoints: Vec<&dyn Endpoint> = vec![&level, &state, &estimate];
     endpoints.extend(others.iter().map(|(_, e)| e as &dyn Endpoint));
+    endpoints.extend(measured.iter().map(|e| e as &dyn Endpoint));
     if let Some(p) = &pump {
         endpoints.push(p);
     }
     ctx.ready(&endpoints).await?;
 
     let spp = suite.slots_per_period();
+    let own = s.plant().inputs_of(i);
     let mut slot = 0;
     while ctx.begin(slot).await? {
+        if let (Some(m), 0) = (measured.as_mut(), slot % spp) {
+            if let Some(u) = super::measured_inputs(ctx, m, slot, s.initial_command.len()).await? {
+                cs.station.set_inputs(&u[own.clone()]);
+            }
+        }
         if let Some(u) = sched.unit_starting_at((slot % spp) as usize) {
             let y =
                 if u.subsystems_updated.contains(&i) { level.at(slot, ctx.sample_deadline(u, i)).await? } else { None };

@@ -7,7 +7,10 @@
 //! as a sensor node would: a row whose newest value is older than its `max_age_s` is not
 //! valid, so the coordinator (or the station) loses that sample (reading 6). At the first
 //! slot it writes the initial command to the user's actuator topics, then each command of
-//! the suite's actuator topics from the slot it is in force. Once a second it publishes on
+//! the suite's actuator topics from the slot it is in force; with `control: false` it reads
+//! those topics instead and publishes, at each period's start, the inputs in force (the
+//! newest of each; the initial command before any) on `/external_plant/inputs` for the
+//! estimators. Once a second it publishes on
 //! `/diagnostics` the age of every sensor topic (WARN while one is stale) with the samples
 //! it lost.
 
@@ -43,18 +46,20 @@ fn newest<M: serde::de::DeserializeOwned + 'static>(
     Ok(last)
 }
 
-/// One sensor topic: its reader, its mapping, its newest reading and when it came, and the
-/// samples lost to it being stale.
+/// One topic read: its reader, its mapping, its newest reading and when it came, and the
+/// samples lost to it being stale (a sensor's).
 struct Sensor {
     reader: Reader,
     mapping: Mapping,
     max_age_s: f64,
+    /// An input topic: its value is `scale * u + offset`.
+    command: bool,
     newest: Option<(f64, Instant)>,
     lost: u64,
 }
 
 impl Sensor {
-    fn new(ctx: &mut NodeCtx<'_>, mapping: &Mapping, max_age_s: f64) -> Result<Sensor> {
+    fn new(ctx: &mut NodeCtx<'_>, mapping: &Mapping, max_age_s: f64, command: bool) -> Result<Sensor> {
         let t = &mapping.topic;
         let reader = match mapping.kind {
             TopicType::Float64 => Reader::Float64(ctx.subscribe_outside(t)?),
@@ -62,7 +67,7 @@ impl Sensor {
             TopicType::FluidPressure => Reader::FluidPressure(ctx.subscribe_outside(t)?),
             TopicType::Range => Reader::Range(ctx.subscribe_outside(t)?),
         };
-        Ok(Sensor { reader, mapping: mapping.clone(), max_age_s, newest: None, lost: 0 })
+        Ok(Sensor { reader, mapping: mapping.clone(), max_age_s, command, newest: None, lost: 0 })
     }
 
     /// Takes what arrived: the newest finite value, in the model's units, with its time.
@@ -75,7 +80,9 @@ impl Sensor {
             Reader::Range(s) => newest(s, t, |m| Some(f64::from(m.range)))?,
         };
         if let Some(v) = raw.filter(|v| v.is_finite()) {
-            self.newest = Some((self.mapping.scale * v + self.mapping.offset, now));
+            let (scale, offset) = (self.mapping.scale, self.mapping.offset);
+            let value = if self.command { (v - offset) / scale } else { scale * v + offset };
+            self.newest = Some((value, now));
         }
         Ok(())
     }
@@ -118,7 +125,15 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let sched = &s.model.schedule;
     let rows = s.model.plant.offsets(|x| x.m());
     let mut sensors: Vec<Sensor> =
-        plant.outputs.iter().map(|o| Sensor::new(ctx, &o.mapping, o.max_age_s)).collect::<Result<_>>()?;
+        plant.outputs.iter().map(|o| Sensor::new(ctx, &o.mapping, o.max_age_s, false)).collect::<Result<_>>()?;
+    // Another controller drives the plant: its inputs are read (no age limit: an input holds).
+    let mut read_inputs: Vec<Sensor> = match plant.control {
+        true => Vec::new(),
+        false => {
+            plant.inputs.iter().map(|i| Sensor::new(ctx, &i.mapping, f64::INFINITY, true)).collect::<Result<_>>()?
+        }
+    };
+    let measured: Option<Out<Command>> = (!plant.control).then(|| ctx.publish(topic::MEASURED_INPUTS)).transpose()?;
     let outputs: Vec<Out<Measurement>> =
         (0..s.model.plant.len()).map(|i| ctx.publish(&suite.output_topic(i))).collect::<Result<_>>()?;
     let actuators = suite.actuators();
@@ -126,12 +141,14 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let writers: Vec<(Publisher<Float64>, &Mapping)> = plant
         .inputs
         .iter()
+        .filter(|_| plant.control)
         .map(|m| Ok((ctx.publish_outside::<Float64>(&m.mapping.topic)?, &m.mapping)))
         .collect::<Result<_>>()?;
     let diagnostics: Out<DiagnosticArray> = ctx.publish(topic::DIAGNOSTICS)?;
     let mut endpoints: Vec<&dyn Endpoint> = outputs.iter().map(|e| e as &dyn Endpoint).collect();
     endpoints.extend(commands.iter().map(|e| e as &dyn Endpoint));
     endpoints.push(&diagnostics);
+    endpoints.extend(measured.iter().map(|e| e as &dyn Endpoint));
     ctx.ready(&endpoints).await?;
     let send = |input: usize, u: f64| -> Result<()> {
         let (w, m) = &writers[input];
@@ -143,10 +160,23 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let mut slot = 0;
     while ctx.begin(slot).await? {
         let now = Instant::now();
-        if slot == 0 {
+        if slot == 0 && plant.control {
             for (input, &u) in s.initial_command.iter().enumerate() {
                 send(input, u)?;
             }
+        }
+        if let (Some(out), 0) = (&measured, slot % spp) {
+            for input in read_inputs.iter_mut() {
+                input.poll(now)?;
+            }
+            let values = read_inputs.iter().zip(&s.initial_command).map(|(i, &u0)| i.newest.map_or(u0, |(v, _)| v));
+            out.send(Command {
+                header: wncs_msgs::slot_header(slot, suite.t_slot(), &ctx.name),
+                slot,
+                apply_from_slot: slot,
+                subsystem: 0,
+                values: values.collect(),
+            })?;
         }
         for c in commands.iter_mut() {
             c.poll()?;

@@ -7,7 +7,7 @@
 //! [`McuUnit`] is the node's message-level step without DDS: the node runs it on what
 //! arrives, `wncs bag replay-estimate` on what a bag recorded.
 
-use crate::runtime::{In, NodeCtx, Out};
+use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::Result;
 use wncs::sim::mcu::Mcu;
@@ -109,10 +109,20 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let mut input: In<Measurement> = ctx.subscribe(topic::MEASUREMENTS)?;
     let estimate: Out<FaultEstimate> = ctx.publish(topic::ESTIMATE)?;
     let command: Out<Command> = ctx.publish(topic::COMMAND)?;
-    ctx.ready(&[&input, &estimate, &command]).await?;
+    let mut measured: Option<In<Command>> =
+        suite.measured_inputs().then(|| ctx.subscribe(topic::MEASURED_INPUTS)).transpose()?;
+    let mut endpoints: Vec<&dyn Endpoint> = vec![&input, &estimate, &command];
+    endpoints.extend(measured.iter().map(|e| e as &dyn Endpoint));
+    ctx.ready(&endpoints).await?;
     let spp = suite.slots_per_period();
+    let inputs = suite.scenario.initial_command.len();
     let mut slot = 0;
     while ctx.begin(slot).await? {
+        if let (Some(m), 0) = (measured.as_mut(), slot % spp) {
+            if let Some(u) = super::measured_inputs(ctx, m, slot, inputs).await? {
+                mcu.mcu.set_inputs(&u);
+            }
+        }
         if let Some(u) = sched.unit_starting_at((slot % spp) as usize) {
             // Sensor -> coordinator -> here, by the end of the unit's command slot.
             let m = input.at(slot, ctx.step_deadline(u)).await?;

@@ -29,6 +29,25 @@ pub(crate) fn readings(m: Option<&wncs_msgs::msg::Measurement>, rows: usize) -> 
         .collect()
 }
 
+/// The inputs in force from `slot` (a period's start) of an external plant another
+/// controller drives, from the bridge's [`crate::suite::topic::MEASURED_INPUTS`] (by the
+/// end of the slot in realtime): `None` if none came, or one not of `n` finite values
+/// (said so).
+pub(crate) async fn measured_inputs(
+    ctx: &NodeCtx<'_>,
+    input: &mut crate::runtime::In<wncs_msgs::msg::Command>,
+    slot: u64,
+    n: usize,
+) -> Result<Option<Vec<f64>>> {
+    let Some(c) = input.at(slot, ctx.deadline()).await? else { return Ok(None) };
+    if c.values.len() == n && c.values.iter().all(|v| v.is_finite()) {
+        Ok(Some(c.values))
+    } else {
+        ctx.warn(&format!("{}: ignoring {} values (expected {n}, finite)", input.topic(), c.values.len()));
+        Ok(None)
+    }
+}
+
 /// What a node leaves behind.
 #[derive(Debug, Clone, Default)]
 pub struct Outcome {
