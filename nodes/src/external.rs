@@ -73,23 +73,10 @@ pub struct Mapping {
 /// A measured output row of the model read from a user topic.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OutputMap {
-    /// The sub-system.
-    pub subsystem: usize,
-    /// The row of its output `y_i`.
-    pub row: usize,
     /// The topic.
     pub mapping: Mapping,
     /// A reading older than this (s) at a sampling instant is a lost sample.
     pub max_age_s: f64,
-}
-
-/// An input of the model written to a user topic.
-#[derive(Debug, Clone, PartialEq)]
-pub struct InputMap {
-    /// The input, as an index into the plant's inputs.
-    pub input: usize,
-    /// The topic.
-    pub mapping: Mapping,
 }
 
 /// The external plant of a launch file.
@@ -97,8 +84,8 @@ pub struct InputMap {
 pub struct ExternalPlant {
     /// Per output row of the model, in row order (sub-system by sub-system).
     pub outputs: Vec<OutputMap>,
-    /// Per input of the model, in input order.
-    pub inputs: Vec<InputMap>,
+    /// Per input of the model, in input order: its topic.
+    pub inputs: Vec<Mapping>,
     /// The suite's controllers drive the inputs (else they are read, and the estimators
     /// take them as their known input).
     pub control: bool,
@@ -155,8 +142,8 @@ const TYPES: &str =
 
 impl PlantSpec {
     /// The external plant of `file`'s `launch.plant`, on the model `plant`: every output
-    /// row mapped once, every input once or none, each topic's type supported, its scale
-    /// finite and non-zero.
+    /// row and every input mapped once, each topic's type supported, its scale finite and
+    /// non-zero.
     ///
     /// # Errors
     /// An [`InputError`] naming `file` and the field.
@@ -168,7 +155,7 @@ impl PlantSpec {
         let mut outputs: Vec<Option<OutputMap>> = vec![None; rows[plant.len()]];
         for (k, t) in e.outputs.iter().enumerate() {
             let field = |name: &str| format!("launch.plant.external.outputs[{k}].{name}");
-            let (i, mapping) = topic(file, &field, t, &names)?;
+            let (i, mapping) = topic(file, &field, t, plant)?;
             let m = plant.subsystems()[i].m();
             if t.row >= m {
                 return Err(InputError::new(
@@ -190,7 +177,7 @@ impl PlantSpec {
                     format!("row {} of `{}` is mapped twice", t.row, t.subsystem),
                 ));
             }
-            *slot = Some(OutputMap { subsystem: i, row: t.row, mapping, max_age_s });
+            *slot = Some(OutputMap { mapping, max_age_s });
         }
         let outputs = outputs
             .into_iter()
@@ -206,10 +193,10 @@ impl PlantSpec {
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let mut inputs: Vec<Option<InputMap>> = vec![None; cols[plant.len()]];
+        let mut inputs: Vec<Option<Mapping>> = vec![None; cols[plant.len()]];
         for (k, t) in e.inputs.iter().enumerate() {
             let field = |name: &str| format!("launch.plant.external.inputs[{k}].{name}");
-            let (i, mapping) = topic(file, &field, t, &names)?;
+            let (i, mapping) = topic(file, &field, t, plant)?;
             if mapping.kind != TopicType::Float64 {
                 return Err(InputError::new(file, field("type"), "an input goes out as std_msgs/msg/Float64"));
             }
@@ -218,7 +205,10 @@ impl PlantSpec {
                 return Err(InputError::new(
                     file,
                     field("input"),
-                    format!("`{}` has {q} input(s){}", t.subsystem, if q == 0 { "" } else { ": accepted 0.." }),
+                    match q {
+                        0 => format!("`{}` has no input", t.subsystem),
+                        _ => format!("`{}` has {q} input(s): accepted 0..={}", t.subsystem, q - 1),
+                    },
                 ));
             }
             let slot = &mut inputs[cols[i] + t.row];
@@ -229,7 +219,7 @@ impl PlantSpec {
                     format!("input {} of `{}` is mapped twice", t.row, t.subsystem),
                 ));
             }
-            *slot = Some(InputMap { input: cols[i] + t.row, mapping });
+            *slot = Some(mapping);
         }
         if let Some(missing) = inputs.iter().position(Option::is_none) {
             let i = cols.iter().rposition(|&start| start <= missing).unwrap_or(0);
@@ -253,14 +243,12 @@ fn topic(
     file: &Path,
     field: &dyn Fn(&str) -> String,
     t: &TopicSpec,
-    names: &[String],
+    plant: &CoupledPlant,
 ) -> Result<(usize, Mapping), InputError> {
-    let i = names.iter().position(|n| *n == t.subsystem).ok_or_else(|| {
-        InputError::new(
-            file,
-            field("subsystem"),
-            format!("no sub-system is named `{}` (the plant has {names:?})", t.subsystem),
-        )
+    let i = plant.index_of(&t.subsystem).ok_or_else(|| {
+        let names: Vec<&str> = plant.subsystems().iter().map(|s| s.name.as_str()).collect();
+        let message = format!("no sub-system is named `{}` (the plant has {names:?})", t.subsystem);
+        InputError::new(file, field("subsystem"), message)
     })?;
     if ros2_client::Name::parse(&t.topic).is_err() || !t.topic.starts_with('/') {
         return Err(InputError::new(file, field("topic"), format!("`{}` is not an absolute ROS topic name", t.topic)));

@@ -86,6 +86,8 @@ fn newest(series: &Series, t: u64) -> Option<(u64, f64)> {
 struct Recorded {
     /// Per output row of the model: its values and their maximum age (ns).
     outputs: Vec<(Series, u64)>,
+    /// Per sub-system: the index of its first output row.
+    first_row: Vec<usize>,
     /// Per input: its values.
     inputs: Vec<Series>,
     /// The run's start (ns, log time), and a period and each unit's offset in ns.
@@ -105,21 +107,19 @@ impl Recorded {
 }
 
 impl Samples for Recorded {
-    fn sample(&mut self, s: &Scenario, (k, j, _): (u64, usize, u64)) -> Vec<f64> {
+    fn sample(&mut self, _s: &Scenario, (k, j, _): (u64, usize, u64), rows: &[(usize, usize)]) -> Vec<f64> {
         let t = self.at(k, j);
-        let rows = s.model.plant.offsets(|x| x.m());
-        let mut y = Vec::new();
-        for &i in &s.model.schedule.units[j].subsystems_updated {
-            for r in rows[i]..rows[i + 1] {
-                let (series, max_age) = &self.outputs[r];
+        rows.iter()
+            .map(|&(i, r)| {
+                let row = self.first_row[i] + r;
+                let (series, max_age) = &self.outputs[row];
                 let v = newest(series, t).filter(|(at, _)| t - at <= *max_age).map(|(_, v)| v);
                 if let Some(v) = v {
-                    self.last[r] = v;
+                    self.last[row] = v;
                 }
-                y.push(v.unwrap_or(f64::NAN));
-            }
-        }
-        y
+                v.unwrap_or(f64::NAN)
+            })
+            .collect()
     }
 
     fn outputs(&self) -> Vec<f64> {
@@ -218,8 +218,7 @@ pub fn estimate(
         .iter()
         .map(|o| Ok((series(&bag, bag_path, &o.mapping, false)?, (o.max_age_s * 1e9).round() as u64)))
         .collect::<Result<Vec<_>, InputError>>()?;
-    let inputs =
-        plant.inputs.iter().map(|i| series(&bag, bag_path, &i.mapping, true)).collect::<Result<Vec<_>, _>>()?;
+    let inputs = plant.inputs.iter().map(|m| series(&bag, bag_path, m, true)).collect::<Result<Vec<_>, _>>()?;
     let first = |(series, _): &(Series, u64)| series.first().map(|(t, _)| *t);
     let t0 = outputs.iter().map(first).collect::<Option<Vec<u64>>>().and_then(|t| t.into_iter().max());
     let t_end = outputs.iter().filter_map(|(series, _)| series.last().map(|(t, _)| *t)).max();
@@ -251,9 +250,8 @@ pub fn estimate(
         t0,
         t_period_ns: sched.t_period * 1e9,
         offsets_ns: sched.units.iter().map(|u| u.offset * 1e9).collect(),
-        last: (s.model.plant.subsystems().iter().zip(&s.initial_states))
-            .flat_map(|(x, x0)| (&x.c * x0).data.as_vec().clone())
-            .collect(),
+        first_row: s.model.plant.offsets(|x| x.m()),
+        last: s.initial_outputs(),
         initial_command: s.initial_command.clone(),
         truth_stated: !s.faults.is_empty(),
     };

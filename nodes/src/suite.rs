@@ -44,25 +44,6 @@ pub enum Role {
     External,
 }
 
-impl Role {
-    /// The node name (`tank1`, `pump2`, `coordinator1`, ...) of every role but a
-    /// sub-system's, whose name is its plant's ([`Suite::node_name`]).
-    fn fixed_name(&self) -> String {
-        match self {
-            Role::Clock => "clock".into(),
-            Role::Tank(i) => format!("tank{}", i + 1),
-            Role::Subsystem(i) => format!("subsystem{}", i + 1),
-            Role::Pump(i) => format!("pump{}", i + 1),
-            Role::Coordinator => "coordinator1".into(),
-            Role::Mcu => "mcu".into(),
-            Role::Cs(i) => format!("cs{}", i + 1),
-            Role::Supervisor => "supervisor".into(),
-            Role::Injector => "fault_injector".into(),
-            Role::External => "external_plant".into(),
-        }
-    }
-}
-
 /// Topic names.
 pub mod topic {
     /// A tank's sampled level (Measurement).
@@ -311,8 +292,16 @@ impl Suite {
     /// of a `coupled_lti` plant its name in the plant file.
     pub fn node_name(&self, role: Role) -> String {
         match role {
-            Role::Subsystem(i) => self.scenario.model.plant.subsystems()[i].name.clone(),
-            _ => role.fixed_name(),
+            Role::Clock => "clock".into(),
+            Role::Tank(i) => format!("tank{}", i + 1),
+            Role::Subsystem(i) => self.subsystem_name(i),
+            Role::Pump(i) => format!("pump{}", i + 1),
+            Role::Coordinator => "coordinator1".into(),
+            Role::Mcu => "mcu".into(),
+            Role::Cs(i) => format!("cs{}", i + 1),
+            Role::Supervisor => "supervisor".into(),
+            Role::Injector => "fault_injector".into(),
+            Role::External => "external_plant".into(),
         }
     }
 
@@ -450,11 +439,13 @@ impl Suite {
     }
 
     /// How many nodes of the suite publish `topic` (every node acknowledges to the clock;
-    /// every other topic has one publisher).
+    /// the supervisor and an external plant's bridge report on `/diagnostics`; every other
+    /// topic has one publisher).
     pub fn writers(&self, topic: &str) -> usize {
         match topic {
             topic::ACK => self.roles.len() - 1,
             topic::INJECTION_COMMAND => 0, // outside tools, if any
+            topic::DIAGNOSTICS => 1 + usize::from(self.roles.contains(&Role::External)),
             _ => 1,
         }
     }

@@ -554,7 +554,9 @@ pub struct StatedFault {
 }
 
 /// The faults `stated` (entries of `list` in `source`: a file, or a command-line flag) as
-/// faults of scenario `s`, in whole periods, each checked as a scenario's `faults` are.
+/// faults of scenario `s`: periods `round(start_s / T)` to `round(end_s / T) - 1`, a window
+/// that runs past the run's end cut at its last period; channel and value checked as a
+/// scenario's `faults` are.
 ///
 /// # Errors
 /// An [`InputError`] naming `source` and the entry's field.
@@ -565,19 +567,55 @@ pub fn stated_faults(
     stated: &[StatedFault],
 ) -> Result<Vec<Fault>, InputError> {
     let t = s.model.schedule.t_period;
+    let duration = s.periods as f64 * t;
     let mut specs = Vec::with_capacity(stated.len());
     for (k, f) in stated.iter().enumerate() {
-        let time = |name: &str, v: f64| Range::closed(0.0, 1e9, "s").check(source, &format!("{list}[{k}].{name}"), v);
-        let (start, end) = (time("start_s", f.start_s)?, time("end_s", f.end_s)?);
+        let field = |name: &str| format!("{list}[{k}].{name}");
+        let start = Range::below(0.0, duration, "s (the run's length)").check(source, &field("start_s"), f.start_s)?;
+        let end = Range::above(start, 1e9, "s (after start_s)").check(source, &field("end_s"), f.end_s)?;
+        let start_period = ((start / t).round() as u64).min(s.periods - 1);
+        let end_period = ((end / t).round() as u64).saturating_sub(1).clamp(start_period, s.periods - 1);
         specs.push(FaultSpec {
             channel: f.channel.clone(),
             shape: ShapeSpec::Step,
             value: f.value,
-            start_period: (start / t).round() as u64,
-            end_period: ((end / t).round() as u64).saturating_sub(1),
+            start_period,
+            end_period,
             on_periods: None,
             off_periods: None,
         });
     }
     faults(source, list, &specs, s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stated(channel: &str, start_s: f64, end_s: f64) -> StatedFault {
+        StatedFault { channel: channel.into(), value: 0.05, start_s, end_s }
+    }
+
+    /// A stated fault's seconds become whole periods; one past the run's end is cut at its
+    /// last period; an empty or inverted window, a start after the run and an unknown
+    /// channel are refused naming the field the user wrote.
+    #[test]
+    fn stated_faults_map_seconds_to_periods() {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("params/scenarios/example_1_centralized.yaml");
+        let s = load_scenario(&file, Overrides::default()).unwrap(); // 6000 periods of 24 ms
+        let flag = Path::new("(command line)");
+        let f = stated_faults(flag, "--fault", &s, &[stated("s1.sensor", 24.0, 48.0)]).unwrap();
+        assert_eq!((f[0].start, f[0].end, f[0].value), (1000, 1999, 0.05));
+        let cut = stated_faults(flag, "--fault", &s, &[stated("s2.actuator", 100.0, 1e6)]).unwrap();
+        assert_eq!((cut[0].start, cut[0].end), (4167, 5999));
+        for (bad, field) in [
+            (stated("s1.sensor", 10.0, 10.0), "--fault[0].end_s"),
+            (stated("s1.sensor", 0.0, 0.0), "--fault[0].end_s"),
+            (stated("s1.sensor", 150.0, 160.0), "--fault[0].start_s"),
+            (stated("s9.sensor", 1.0, 2.0), "--fault[0].channel"),
+        ] {
+            let e = stated_faults(flag, "--fault", &s, &[bad]).unwrap_err();
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
 }

@@ -115,19 +115,19 @@ impl InputLaw {
             .map(|(p, &setpoint)| InputLaw::Pi { settings, subsystem: p.tank, row: 0, setpoint, limits: (0.0, p.max) })
             .collect()
     }
+}
 
-    /// A profile's value in period `k` (`None` for a PI).
-    pub fn profile_at(&self, k: u64) -> Option<f64> {
-        let InputLaw::Profile(steps) = self else { return None };
-        steps.iter().take_while(|(from, _)| *from <= k).last().map(|&(_, v)| v)
-    }
+/// The value of `steps` (an [`InputLaw::Profile`]'s) in period `k`: the last step begun
+/// by then (0 before the first, which the loader puts at period 0).
+fn profile_at(steps: &[(u64, f64)], k: u64) -> f64 {
+    steps.iter().take_while(|(from, _)| *from <= k).last().map_or(0.0, |&(_, v)| v)
 }
 
 /// A law as it runs: a PI with the last good measurement of its output, or a profile.
 #[derive(Debug, Clone)]
 enum Law {
     Pi { pi: Pi, subsystem: usize, row: usize, last_measured: f64 },
-    Profile(InputLaw),
+    Profile(Vec<(u64, f64)>),
 }
 
 /// The laws of some of the plant's inputs, in input order: every input for the MCU, the
@@ -152,7 +152,7 @@ impl Controller {
                     row,
                     last_measured: setpoint,
                 },
-                profile => Law::Profile(profile.clone()),
+                InputLaw::Profile(steps) => Law::Profile(steps.clone()),
             })
             .collect();
         Controller { laws }
@@ -176,7 +176,7 @@ impl Controller {
             .iter_mut()
             .map(|law| match law {
                 Law::Pi { pi, last_measured, .. } => pi.update(*last_measured),
-                Law::Profile(p) => p.profile_at(k + 1).unwrap_or(0.0),
+                Law::Profile(steps) => profile_at(steps, k + 1),
             })
             .collect()
     }

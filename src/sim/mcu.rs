@@ -140,6 +140,9 @@ pub struct Mcu {
     controller: Controller,
     in_force: Vec<f64>,
     pending: Option<Vec<f64>>,
+    /// The plant's inputs are measured ([`Self::set_inputs`]): its own commands never come
+    /// into force, and a period without a measurement keeps the last one.
+    measured: bool,
     /// `u(k, j) - u*`, the filter's known input.
     u_dev: DVector<f64>,
     relinearisation: Option<Box<Relinearisation>>,
@@ -161,6 +164,7 @@ impl Mcu {
             controller: Controller::new(p, 0..p.inputs.len()),
             in_force: p.initial_command.to_vec(),
             pending: None,
+            measured: false,
             u_dev: DVector::zeros(p.inputs.len()),
             relinearisation: e
                 .relinearise
@@ -180,17 +184,18 @@ impl Mcu {
         &self.in_force
     }
 
-    /// The inputs in force from now on are `u`, per input (a plant whose inputs are
-    /// measured, not commanded: this replaces the command computed for this period).
+    /// The inputs in force from now on are `u`, per input: the plant's inputs are measured,
+    /// not commanded, and from this call on the MCU's own commands never come into force
+    /// (a period without a measurement keeps the last one).
     pub fn set_inputs(&mut self, u: &[f64]) {
         self.in_force.copy_from_slice(u);
-        self.pending = None;
+        self.measured = true;
     }
 
     /// Unit `j` of period `k` with the delivered rows `ys` of `y_s(k, j)` (`None`: lost).
     pub fn unit(&mut self, k: u64, j: usize, ys: &[Option<f64>]) -> McuStep {
         if j == 0 {
-            if let Some(next) = self.pending.take() {
+            if let Some(next) = self.pending.take().filter(|_| !self.measured) {
                 self.in_force = next;
             }
             if let Some(r) = self.relinearisation.as_mut() {

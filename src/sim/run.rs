@@ -30,8 +30,9 @@ use nalgebra::DVector;
 /// measured rather than commanded.
 pub trait Samples {
     /// The samples of unit `j` of period `k`, starting at run slot `slot`: the rows of
-    /// `y(k, j)` (3.21) of the sub-systems `I_ς_j` (NaN where a sample is missing).
-    fn sample(&mut self, s: &Scenario, at: (u64, usize, u64)) -> Vec<f64>;
+    /// `y(k, j)` (3.21), `(sub-system, row)` each as `rows` lists them (NaN where a sample
+    /// is missing).
+    fn sample(&mut self, s: &Scenario, at: (u64, usize, u64), rows: &[(usize, usize)]) -> Vec<f64>;
 
     /// What the trace records of the plant (`x` columns): every tank's level, or every
     /// output row of the sub-systems.
@@ -97,21 +98,16 @@ impl Plant {
 
 impl Samples for Plant {
     /// With noise and sensor faults.
-    fn sample(&mut self, s: &Scenario, (k, j, slot): (u64, usize, u64)) -> Vec<f64> {
-        let updated = &s.model.schedule.units[j].subsystems_updated;
+    fn sample(&mut self, _s: &Scenario, (k, _, slot): (u64, usize, u64), rows: &[(usize, usize)]) -> Vec<f64> {
         match self {
-            Plant::Tanks { tanks, .. } => updated.iter().map(|&i| tanks[i].sample(k)).collect(),
+            Plant::Tanks { tanks, .. } => rows.iter().map(|&(i, _)| tanks[i].sample(k)).collect(),
             Plant::Lti { plant, signals, .. } => {
                 let f: Vec<DVector<f64>> = signals.iter().map(|g| g.fault(k)).collect();
                 let mut samples: Vec<Option<DVector<f64>>> = vec![None; f.len()];
                 for (i, y) in plant.sample(slot, &f) {
                     samples[i] = Some(signals[i].measure(y));
                 }
-                let m: Vec<usize> = s.model.plant.subsystems().iter().map(|x| x.m()).collect();
-                output_rows(&s.model.schedule, &m, j)
-                    .into_iter()
-                    .map(|(i, r)| samples[i].as_ref().map_or(f64::NAN, |y| y[r]))
-                    .collect()
+                rows.iter().map(|&(i, r)| samples[i].as_ref().map_or(f64::NAN, |y| y[r])).collect()
             }
         }
     }
@@ -320,7 +316,7 @@ pub fn run_on(s: &Scenario, plant: &mut impl Samples, mut trace: Trace, mut prog
             if unit < theta && slot == sched.units[unit].first_slot {
                 let j = unit;
                 let u = &sched.units[j];
-                let y = plant.sample(s, (k, j, k * spp + slot as u64));
+                let y = plant.sample(s, (k, j, k * spp + slot as u64), &rows[j]);
                 if let (0, Some(u)) = (j, plant.measured_inputs(k)) {
                     control.set_inputs(&u);
                 }

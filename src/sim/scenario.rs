@@ -88,6 +88,16 @@ impl Scenario {
         }
     }
 
+    /// Every output row at the start, `C_i x_i(0)` sub-system by sub-system (a tank's: its
+    /// level).
+    pub fn initial_outputs(&self) -> Vec<f64> {
+        let subsystems = self.model.plant.subsystems().iter();
+        subsystems
+            .zip(&self.initial_states)
+            .flat_map(|(x, x0)| (&x.c * x0).iter().copied().collect::<Vec<_>>())
+            .collect()
+    }
+
     /// The level each tank starts at (m), for a tank plant (whose sub-systems have one
     /// state each, the level).
     pub fn initial_levels(&self) -> Vec<f64> {

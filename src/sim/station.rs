@@ -89,6 +89,9 @@ pub struct Station {
     controller: Controller,
     in_force: Vec<f64>,
     pending: Option<Vec<f64>>,
+    /// The plant's inputs are measured ([`Self::set_inputs`]): its own commands never come
+    /// into force, and a period without a measurement keeps the last one.
+    measured: bool,
     relinearisation: Option<Box<StationRelinearisation>>,
 }
 
@@ -181,6 +184,7 @@ impl Station {
             in_force: p.initial_command[inputs.clone()].to_vec(),
             inputs,
             pending: None,
+            measured: false,
             relinearisation: o.relinearise.zip(p.three_tank).map(|(t, params)| {
                 Box::new(StationRelinearisation {
                     rule: Relineariser::new(params, p.model, t),
@@ -211,11 +215,12 @@ impl Station {
         &self.in_force
     }
 
-    /// The own inputs in force from now on are `u` (a plant whose inputs are measured, not
-    /// commanded: this replaces the command computed for this period).
+    /// The own inputs in force from now on are `u`: the plant's inputs are measured, not
+    /// commanded, and from this call on the CS's own commands never come into force (a
+    /// period without a measurement keeps the last one).
     pub fn set_inputs(&mut self, u: &[f64]) {
         self.in_force.copy_from_slice(u);
-        self.pending = None;
+        self.measured = true;
     }
 
     /// The sub-system's own inputs, as indices into the plant's inputs.
@@ -261,7 +266,7 @@ impl Station {
         }
         let mut command = None;
         if j == 0 {
-            if let Some(next) = self.pending.take() {
+            if let Some(next) = self.pending.take().filter(|_| !self.measured) {
                 self.in_force = next;
             }
             if let Some(v) = &y {

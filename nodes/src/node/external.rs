@@ -129,20 +129,21 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     // Another controller drives the plant: its inputs are read (no age limit: an input holds).
     let mut read_inputs: Vec<Sensor> = match plant.control {
         true => Vec::new(),
-        false => {
-            plant.inputs.iter().map(|i| Sensor::new(ctx, &i.mapping, f64::INFINITY, true)).collect::<Result<_>>()?
-        }
+        false => plant.inputs.iter().map(|m| Sensor::new(ctx, m, f64::INFINITY, true)).collect::<Result<_>>()?,
     };
     let measured: Option<Out<Command>> = (!plant.control).then(|| ctx.publish(topic::MEASURED_INPUTS)).transpose()?;
     let outputs: Vec<Out<Measurement>> =
         (0..s.model.plant.len()).map(|i| ctx.publish(&suite.output_topic(i))).collect::<Result<_>>()?;
-    let actuators = suite.actuators();
-    let mut commands: Vec<In<Command>> = actuators.iter().map(|a| ctx.subscribe(&a.topic)).collect::<Result<_>>()?;
+    // The commands to send out (none when another controller drives the plant).
+    let mut commands: Vec<In<Command>> = match plant.control {
+        true => suite.actuators().iter().map(|a| ctx.subscribe(&a.topic)).collect::<Result<_>>()?,
+        false => Vec::new(),
+    };
     let writers: Vec<(Publisher<Float64>, &Mapping)> = plant
         .inputs
         .iter()
         .filter(|_| plant.control)
-        .map(|m| Ok((ctx.publish_outside::<Float64>(&m.mapping.topic)?, &m.mapping)))
+        .map(|m| Ok((ctx.publish_outside::<Float64>(&m.topic)?, m)))
         .collect::<Result<_>>()?;
     let diagnostics: Out<DiagnosticArray> = ctx.publish(topic::DIAGNOSTICS)?;
     let mut endpoints: Vec<&dyn Endpoint> = outputs.iter().map(|e| e as &dyn Endpoint).collect();

@@ -233,9 +233,7 @@ impl Supervisor {
             trace,
             lease: crate::qos::lease(sched.t_period),
             diag_every: (1.0 / sched.t_period).round().max(1.0) as u64,
-            level: (s.model.plant.subsystems().iter().zip(&s.initial_states))
-                .flat_map(|(x, x0)| (&x.c * x0).data.as_vec().clone())
-                .collect(),
+            level: s.initial_outputs(),
             next_flow: vec![None; flow.len()],
             flow,
             latency: Latencies::default(),
@@ -261,10 +259,18 @@ impl Supervisor {
                 }
             }
         }
+        if within == 0 && suite.measured_inputs() {
+            // An external plant another controller drives: the inputs in force from this
+            // period's start, as the bridge measured them (one topic, all inputs).
+            let n = self.flow.len();
+            if let Some(u) = super::measured_inputs(ctx, &mut self.commands[0], slot, n).await? {
+                self.flow = u;
+            }
+        }
         if let Some(u) = suite.scenario.model.schedule.unit_starting_at(within) {
             self.unit(ctx, slot, u).await?;
         }
-        if suite.mode == Mode::Realtime {
+        if suite.mode == Mode::Realtime && !suite.measured_inputs() {
             for c in self.commands.iter_mut() {
                 c.poll()?;
                 if let Some(c) = c.take_through(slot + spp).pop() {
