@@ -141,11 +141,16 @@ def test_estimators_on_an_external_python_plant(tmp_path):
     # levels, before the suite's first command: the stated window moves by that much.
     start = max(min(t for topic, t, _ in recorded if topic == level) for level in PLANT_TOPICS[:3])
     shift = (min(t for topic, t, _ in recorded if topic == "/plant/pump1") - start) * 1e-9
+    # The ground truth once on the command line, once in a file.
+    truth = tmp_path / "truth.yaml"
+    truth.write_text(f"faults: [{{channel: tank2.sensor, value: 0.05, start_s: {20 + shift:.3f}, "
+                     f"end_s: {45 + shift:.3f}}}]\n")
+    stated = {StoragePlugin.MCAP: ["--fault", f"tank2.sensor=0.05@{20 + shift:.3f}..{45 + shift:.3f}"],
+              StoragePlugin.SQLITE3: ["--truth", str(truth)]}
     for storage in (StoragePlugin.MCAP, StoragePlugin.SQLITE3):
         bag = tmp_path / f"bag-{storage.name.lower()}"
         write_bag(bag, storage, recorded)
-        r = estimate(bag, launch, tmp_path / f"est-{storage.name.lower()}",
-                     "--fault", f"tank2.sensor=0.05@{20 + shift:.3f}..{45 + shift:.3f}")
+        r = estimate(bag, launch, tmp_path / f"est-{storage.name.lower()}", *stated[storage])
         assert r.returncode == 0, r.stderr + r.stdout
         offline = json.loads((tmp_path / f"est-{storage.name.lower()}" / "summary.json").read_text())
         assert offline["ground_truth"] == "stated", offline
