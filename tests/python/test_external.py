@@ -72,6 +72,32 @@ def external_launch(tmp_path, bias=BIAS, periods=2600, control=True):
     return tmp_path / "launch.yaml"
 
 
+def run_beside(launch, out, nodes, seconds):
+    """The suite of `launch` (3 s start delay) while `nodes` spin in this process, then the
+    nodes destroyed and rclpy shut down: its exit code and output."""
+    executor = SingleThreadedExecutor()
+    for n in nodes:
+        executor.add_node(n)
+    suite = subprocess.Popen([str(NODE_EXE), "launch", str(launch), "--out", str(out), "--start-delay", "3"],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             env={**os.environ, "ROS_DISTRO": "kilted"})
+    try:
+        end = time.monotonic() + seconds
+        while suite.poll() is None and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.002)
+        for _ in range(200):
+            executor.spin_once(timeout_sec=0.005)
+    finally:
+        if suite.poll() is None:
+            suite.kill()
+        log = suite.communicate()[0]
+        executor.shutdown()
+        for n in nodes:
+            n.destroy_node()
+        rclpy.shutdown()
+    return suite.returncode, log
+
+
 def test_estimators_on_an_external_python_plant(tmp_path):
     launch = external_launch(tmp_path)
     out = tmp_path / "out"
@@ -87,28 +113,9 @@ def test_estimators_on_an_external_python_plant(tmp_path):
     for t in PLANT_TOPICS:
         probe.create_subscription(Float64, t, lambda raw, t=t: recorded.append((t, time.time_ns(), raw)), 100,
                                   raw=True)
-    executor = SingleThreadedExecutor()
-    executor.add_node(plant)
-    executor.add_node(probe)
-    suite = subprocess.Popen([str(NODE_EXE), "launch", str(launch), "--out", str(out), "--start-delay", "3"],
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             env={**os.environ, "ROS_DISTRO": "kilted"})
-    try:
-        end = time.monotonic() + 240
-        while suite.poll() is None and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.002)
-        for _ in range(200):
-            executor.spin_once(timeout_sec=0.005)
-    finally:
-        if suite.poll() is None:
-            suite.kill()
-        log = suite.communicate()[0]
-        published, commands, run_time = plant.published, plant.commands, plant.run_time()
-        executor.shutdown()
-        plant.destroy_node()
-        probe.destroy_node()
-        rclpy.shutdown()
-    assert suite.returncode == 0, log[-4000:]
+    code, log = run_beside(launch, out, [plant, probe], 240)
+    published, commands, run_time = plant.published, plant.commands, plant.run_time()
+    assert code == 0, log[-4000:]
     # The loop was closed through the Python process for the whole run.
     assert run_time is not None and run_time > 60, (run_time, log[-2000:])
     assert commands > 2 * 2500 and min(published) > 2000, (commands, published)
@@ -205,27 +212,8 @@ def test_estimators_on_a_python_plant_driven_by_its_own_controller(tmp_path):
     # A sampled topic of the suite: best effort in realtime (DESIGN.md section 4).
     probe.create_subscription(Command, "/external_plant/inputs", measured,
                               QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
-    executor = SingleThreadedExecutor()
-    executor.add_node(plant)
-    executor.add_node(probe)
-    suite = subprocess.Popen([str(NODE_EXE), "launch", str(launch), "--out", str(out), "--start-delay", "3"],
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             env={**os.environ, "ROS_DISTRO": "kilted"})
-    try:
-        end = time.monotonic() + 180
-        while suite.poll() is None and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.002)
-        for _ in range(200):
-            executor.spin_once(timeout_sec=0.005)
-    finally:
-        if suite.poll() is None:
-            suite.kill()
-        log = suite.communicate()[0]
-        executor.shutdown()
-        plant.destroy_node()
-        probe.destroy_node()
-        rclpy.shutdown()
-    assert suite.returncode == 0, log[-4000:]
+    code, log = run_beside(launch, out, [plant, probe], 180)
+    assert code == 0, log[-4000:]
     # The inputs the estimators took are the Python PI's: they move with the bias (the PI of
     # tank 2 drains it by 5 cm), unlike the suite's own commands.
     assert len(inputs) > 1500, len(inputs)
