@@ -185,7 +185,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
     let mut slot = 0;
     while ctx.begin(slot).await? {
         if let (Some(m), 0) = (measured.as_mut(), slot % spp) {
-            if let Some(u) = super::measured_inputs(ctx, m, slot, s.initial_command.len()).await? {
+            if let Some(u) = super::command_values(ctx, m, slot, s.initial_command.len()).await? {
                 cs.station.set_inputs(&u[own.clone()]);
             }
         }

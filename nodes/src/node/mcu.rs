@@ -119,7 +119,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     let mut slot = 0;
     while ctx.begin(slot).await? {
         if let (Some(m), 0) = (measured.as_mut(), slot % spp) {
-            if let Some(u) = super::measured_inputs(ctx, m, slot, inputs).await? {
+            if let Some(u) = super::command_values(ctx, m, slot, inputs).await? {
                 mcu.mcu.set_inputs(&u);
             }
         }

@@ -29,11 +29,11 @@ pub(crate) fn readings(m: Option<&wncs_msgs::msg::Measurement>, rows: usize) -> 
         .collect()
 }
 
-/// The inputs in force from `slot` (a period's start) of an external plant another
-/// controller drives, from the bridge's [`crate::suite::topic::MEASURED_INPUTS`] (by the
-/// end of the slot in realtime): `None` if none came, or one not of `n` finite values
-/// (said so).
-pub(crate) async fn measured_inputs(
+/// The `n` values of the command on `input` in force from `slot` (a period's start; by the
+/// end of the slot in realtime): a sub-system's inputs, or an external plant's inputs as
+/// the bridge measured them ([`crate::suite::topic::MEASURED_INPUTS`]). `None` if none
+/// came, or one not of `n` finite values (said so).
+pub(crate) async fn command_values(
     ctx: &NodeCtx<'_>,
     input: &mut crate::runtime::In<wncs_msgs::msg::Command>,
     slot: u64,
@@ -43,7 +43,7 @@ pub(crate) async fn measured_inputs(
     if c.values.len() == n && c.values.iter().all(|v| v.is_finite()) {
         Ok(Some(c.values))
     } else {
-        ctx.warn(&format!("{}: ignoring {} values (expected {n}, finite)", input.topic(), c.values.len()));
+        ctx.warn(&format!("{}: ignoring a command of {} values (expected {n}, finite)", input.topic(), c.values.len()));
         Ok(None)
     }
 }

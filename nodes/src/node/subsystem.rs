@@ -67,18 +67,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>, i: usize) -> Result<()> {
         let (k, within) = (slot / spp, slot % spp);
         let deadline = ctx.deadline();
         if let (Some(input), 0, true) = (input.as_mut(), within, k > 0) {
-            if let Some(c) = input.at(slot, deadline).await? {
-                let v = DVector::from_column_slice(&c.values);
-                if v.len() == u.len() && v.iter().all(|x| x.is_finite()) {
-                    u = v;
-                } else {
-                    ctx.warn(&format!(
-                        "{}: ignoring a command of {} values (expected {}, finite)",
-                        input.topic(),
-                        c.values.len(),
-                        u.len()
-                    ));
-                }
+            if let Some(v) = super::command_values(ctx, input, slot, u.len()).await? {
+                u = DVector::from_vec(v);
             }
         }
         let f = signals.fault(k);

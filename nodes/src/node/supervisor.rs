@@ -263,7 +263,7 @@ impl Supervisor {
             // An external plant another controller drives: the inputs in force from this
             // period's start, as the bridge measured them (one topic, all inputs).
             let n = self.flow.len();
-            if let Some(u) = super::measured_inputs(ctx, &mut self.commands[0], slot, n).await? {
+            if let Some(u) = super::command_values(ctx, &mut self.commands[0], slot, n).await? {
                 self.flow = u;
             }
         }
