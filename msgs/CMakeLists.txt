@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FaultInjection.msg"
   "msg/SlotTick.msg"
   "msg/SlotAck.msg"
+  "msg/RunMembers.msg"
   "srv/ListFaults.srv"
   "srv/SetFault.srv"
   "srv/ClearFault.srv"

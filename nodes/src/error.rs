@@ -4,6 +4,7 @@
 //! | kind | exit code |
 //! | --- | --- |
 //! | [`Error::Input`]: a bad flag, launch file, file it names, or bag | 2 |
+//! | [`Error::Refused`]: the clock found writers of another run on the run's topics | 2 |
 //! | [`Error::NotReady`]: the suite did not start (the launcher starts it again) | 3 |
 //! | [`Error::Stopped`]: SIGINT/SIGTERM | 130 |
 //! | [`Error::NodesFailed`], [`Error::ReplayDiffers`], [`Error::Internal`] | 1 |
@@ -14,7 +15,7 @@
 //! turn it into an [`Error`] with [`From<anyhow::Error>`], which gives each of these its
 //! own variant and everything else [`Error::Internal`].
 
-use crate::runtime::{NotReady, Stopped};
+use crate::runtime::{NotReady, Refused, Stopped};
 use std::path::PathBuf;
 use wncs::params::InputError;
 
@@ -26,6 +27,11 @@ pub enum Error {
     /// names, or a bag; the message names the file, the field or flag, and what it accepts.
     #[error(transparent)]
     Input(#[from] InputError),
+    /// The clock did not start the run: writers of another run are on its topics, or
+    /// two nodes of one name report for it ([`Refused`]; the launcher does not start it
+    /// again).
+    #[error(transparent)]
+    Refused(#[from] Refused),
     /// Stopped by SIGINT/SIGTERM ([`Stopped`]).
     #[error("stopped")]
     Stopped,
@@ -71,7 +77,7 @@ impl Error {
     /// suite not ready, 130 stopped, 1 anything else; a composed node's, its error's.
     pub fn exit_code(&self) -> u8 {
         match self {
-            Error::Input(_) => Self::INPUT_EXIT_CODE,
+            Error::Input(_) | Error::Refused(_) => Self::INPUT_EXIT_CODE,
             Error::Stopped => Self::STOPPED_EXIT_CODE,
             Error::NotReady(_) => NotReady::EXIT_CODE,
             Error::Node { source, .. } => source.exit_code(),
@@ -107,6 +113,10 @@ impl From<anyhow::Error> for Error {
             Ok(not_ready) => return Error::NotReady(not_ready),
             Err(e) => e,
         };
+        let e = match e.downcast::<Refused>() {
+            Ok(refused) => return Error::Refused(refused),
+            Err(e) => e,
+        };
         match e.downcast::<InputError>() {
             Ok(input) => Error::Input(input),
             Err(e) => Error::Internal(e),
@@ -126,8 +136,9 @@ mod tests {
     fn kinds_come_back_with_their_exit_codes() {
         let input = InputError::new(Path::new("launch.yaml"), "launch.mode", "unknown variant");
         let not_ready = NotReady { after: Duration::from_secs(11), missing: vec!["/tdma/ack (0/9)".into()] };
-        let cases: [(anyhow::Error, u8); 5] = [
+        let cases: [(anyhow::Error, u8); 6] = [
             (input.clone().into(), 2),
+            (Refused::twin_node("r", "tank1", "01", "02").into(), 2),
             (not_ready.clone().into(), 3),
             (Stopped.into(), 130),
             (anyhow::Error::from(Stopped).context("node mcu"), 130),

@@ -10,8 +10,9 @@
 //!   wall-clock deadlines mean nothing when slots run faster than real time.
 //! * Estimates, state broadcasts and diagnostics are Reliable; alarms are Reliable and
 //!   TransientLocal, so a supervisor dashboard that joins late sees the current alarms.
-//! * The nodes' acks are Reliable and TransientLocal, and so are the clock's ticks in
-//!   `lockstep`: a node that starts after the clock still gets the latest tick.
+//! * The nodes' acks and the clock's roster of the run (`/tdma/run`) are Reliable and
+//!   TransientLocal, and so are the clock's ticks in `lockstep`: a node that starts after
+//!   the clock still gets the latest tick.
 //! * In `realtime` the ticks (one beacon per period) are BestEffort, KeepLast(1): a node
 //!   keeps its slots on its own clock from the earliest beacon it has seen, so the next
 //!   beacon makes good a lost one. A Reliable reader would hold every later beacon until
@@ -40,7 +41,7 @@ pub enum TopicClass {
     Alarm,
     /// The clock's slot ticks (its beacon).
     Tick,
-    /// The nodes' acknowledgements to the clock.
+    /// The nodes' acknowledgements to the clock, and the clock's roster of the run.
     Ack,
 }
 

@@ -100,6 +100,8 @@ pub mod topic {
     pub const SLOT: &str = "/tdma/slot";
     /// Acknowledgements (SlotAck).
     pub const ACK: &str = "/tdma/ack";
+    /// The run's id and members (RunMembers), from the clock before the first slot.
+    pub const RUN: &str = "/tdma/run";
     /// Sim time (rosgraph_msgs/Clock).
     pub const CLOCK: &str = "/clock";
     /// Live fault injections (FaultInjection SET/CLEAR).
@@ -147,6 +149,11 @@ pub struct Suite {
     pub log_levels: crate::log::LogLevels,
     /// The plant is not ours: its sensors and actuators are the user's topics.
     pub external: Option<crate::external::ExternalPlant>,
+    /// The run's id ([`crate::runtime::Members`]): every node of the run has the same.
+    pub run_id: String,
+    /// The clock starts the run even if writers not of the run are on its topics (their
+    /// samples are dropped).
+    pub allow_foreign_writers: bool,
     roles: Vec<Role>,
 }
 
@@ -182,6 +189,8 @@ impl Suite {
             injections: Vec::new(),
             log_levels: Default::default(),
             external: None,
+            run_id: String::new(),
+            allow_foreign_writers: false,
             roles,
         }
     }
@@ -432,10 +441,27 @@ impl Suite {
         if topic == topic::INJECTION_COMMAND {
             n = 0; // written by outside tools, read by the injector
         }
-        if topic == topic::SLOT {
+        if topic == topic::SLOT || topic == topic::RUN {
             n = self.roles.len() - 1;
         }
         n
+    }
+
+    /// Whether the suite's readers of `topic` take samples from writers outside the run:
+    /// only on `/fault_injection/command`, the operators' (every other topic the suite
+    /// reads is written by its own nodes, [`crate::runtime::Members`]).
+    pub fn open_to_outside_writers(&self, topic: &str) -> bool {
+        topic == topic::INJECTION_COMMAND
+    }
+
+    /// The topics the suite's nodes read that only the run's own nodes may write: the
+    /// clock checks them for writers of other runs before it starts.
+    pub fn run_topics(&self) -> std::collections::BTreeSet<String> {
+        let mut t: std::collections::BTreeSet<String> =
+            self.roles.iter().flat_map(|&r| self.subscriptions(r)).collect();
+        t.extend([topic::SLOT.to_string(), topic::RUN.to_string()]);
+        t.retain(|t| !self.open_to_outside_writers(t));
+        t
     }
 
     /// How many nodes of the suite publish `topic` (every node acknowledges to the clock;
@@ -467,7 +493,7 @@ impl Suite {
             topic::ALARM | topic::INJECTION_EVENTS => TopicClass::Alarm,
             topic::INJECTION_COMMAND => TopicClass::Estimate,
             topic::SLOT => TopicClass::Tick,
-            topic::ACK => TopicClass::Ack,
+            topic::ACK | topic::RUN => TopicClass::Ack,
             topic::ESTIMATE | topic::DIAGNOSTICS => TopicClass::Estimate,
             // Estimates and the stations' state broadcasts: Reliable (qos.rs).
             t if t.starts_with("/fe/") || (t.starts_with("/cs") && t.ends_with("/state")) => TopicClass::Estimate,

@@ -237,8 +237,11 @@ def test_diagnostics_and_alarms(run):
 def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
     """SIGKILL the mcu mid-run: the supervisor publishes STALE within the lease (1 s) plus
     a slot of slack, the launcher names the dead node, the other nodes keep running until
-    the launcher is stopped, and then every process is gone."""
-    rclpy.init()
+    the launcher is stopped, and then every process is gone. On a domain of its own: the killed
+    mcu's writers stay in DDS discovery until their lease ends, and a suite started on the domain
+    meanwhile would refuse to start beside them (run isolation)."""
+    domain = 77
+    rclpy.init(domain_id=domain)
     node = rclpy.create_node("wncs_probe_kill")
     diags = []
     node.create_subscription(DiagnosticArray, "/diagnostics",
@@ -247,7 +250,7 @@ def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
     suite = subprocess.Popen(
         [str(NODE_EXE), "launch", str(LAUNCH), "--periods", "100000", "--keep-going", "--start-delay", "2",
          "--out", str(tmp_path / "out")],
-        stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "ROS_DISTRO": "kilted"})
+        stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "ROS_DISTRO": "kilted", "ROS_DOMAIN_ID": str(domain)})
     try:
         def spin_until(cond, seconds):
             end = time.monotonic() + seconds

@@ -59,6 +59,14 @@ struct RunArgs {
     /// as the ROS 2 realtime demos do (needs root or an rtprio limit; for realtime mode).
     #[arg(long, value_name = "PRIORITY", value_parser = realtime_priority)]
     realtime_priority: Option<u8>,
+    /// The run's id (overrides the launch file's `run_id`; random by default): the nodes
+    /// accept samples only from the writers of their own run.
+    #[arg(long, value_name = "ID")]
+    run_id: Option<String>,
+    /// Start even if writers of another run (another suite, a player) are on the run's
+    /// topics: their samples are dropped, counted and logged at WARN.
+    #[arg(long)]
+    allow_foreign_writers: bool,
     /// ROS arguments, last on the line: `--ros-args --log-level [NODE:=]LEVEL` (debug,
     /// info, warn, error, fatal; repeatable), as rcl takes them.
     #[arg(long = "ros-args", num_args = 1.., allow_hyphen_values = true, value_name = "ARGS")]
@@ -85,6 +93,8 @@ impl RunArgs {
             intra_process: placement.intra_process,
             start_delay_s: self.start_delay,
             realtime_priority: self.realtime_priority,
+            run_id: self.run_id.clone(),
+            allow_foreign_writers: self.allow_foreign_writers,
             log_levels: LogLevels::from_ros_args(&self.ros_args).map_err(|m| Error::flag("--ros-args", m))?,
         })
     }
@@ -242,7 +252,8 @@ fn demo_launch_file() -> PathBuf {
 }
 
 fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) -> Result<(), Error> {
-    let l = Launch::load(file, &run.overrides(placement)?)?;
+    let mut l = Launch::load(file, &run.overrides(placement)?)?;
+    l.choose_run_id();
     for warning in &l.warnings {
         eprintln!("[launch] warning: {warning}");
     }
@@ -250,8 +261,9 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
     let started = Instant::now();
     let periods = l.suite.end_slot / l.suite.slots_per_period();
     eprintln!(
-        "[launch] {}: {} nodes, {:?}, {} periods ({:.0} s of plant time), {}",
+        "[launch] {}: run {}, {} nodes, {:?}, {} periods ({:.0} s of plant time), {}",
         file.display(),
+        l.suite.run_id,
         l.suite.roles().len(),
         l.suite.mode,
         periods,
@@ -306,7 +318,8 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
 
 /// `composed`: every node of `file` in this process.
 fn composed(file: &Path, run: &RunArgs, intra_process: bool) -> Result<(), Error> {
-    let l = Launch::load(file, &run.overrides(Placement { composed: true, intra_process })?)?;
+    let mut l = Launch::load(file, &run.overrides(Placement { composed: true, intra_process })?)?;
+    l.choose_run_id();
     let outcomes = run_composed(&l, run.out.as_deref())?;
     for c in outcomes.into_iter().filter_map(|(_, o)| o.clock) {
         eprintln!("{}", c.describe(l.suite.t_slot()));
@@ -320,7 +333,8 @@ fn composed(file: &Path, run: &RunArgs, intra_process: bool) -> Result<(), Error
 /// `launch FILE --list-nodes`: `{"launch": FILE, "nodes": [{"name", "args"}]}` on stdout,
 /// one entry per node of the suite in start order, `args` as [`node_args`] gives them.
 fn list_nodes(file: &Path, run: &RunArgs) -> Result<(), Error> {
-    let l = Launch::load(file, &run.overrides(Placement::default())?)?;
+    let mut l = Launch::load(file, &run.overrides(Placement::default())?)?;
+    l.choose_run_id();
     let nodes = l
         .suite
         .roles()

@@ -44,6 +44,25 @@ struct LaunchSpec {
     supervisor: SupervisorSettings,
     /// The plant is not ours ([`crate::external`]).
     plant: Option<PlantSpec>,
+    /// The run's id (the launcher picks one at random when there is none).
+    run_id: Option<String>,
+    /// Start even if writers of another run are on the run's topics.
+    #[serde(default)]
+    allow_foreign_writers: bool,
+}
+
+/// The longest run id.
+const RUN_ID_MAX: usize = 64;
+
+/// Checks a run id: 1 to [`RUN_ID_MAX`] ASCII letters, digits, `_` or `-`.
+fn check_run_id(file: &Path, field: &str, id: &str) -> Result<String, InputError> {
+    let ok =
+        (1..=RUN_ID_MAX).contains(&id.len()) && id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-');
+    if ok {
+        Ok(id.to_string())
+    } else {
+        Err(InputError::new(file, field, format!("`{id}`: a run id is 1 to {RUN_ID_MAX} letters, digits, `_` or `-`")))
+    }
 }
 
 fn default_ready_timeout_s() -> f64 {
@@ -97,9 +116,22 @@ pub struct Overrides {
     pub realtime_priority: Option<u8>,
     /// The nodes' log thresholds (`--ros-args --log-level`).
     pub log_levels: crate::log::LogLevels,
+    /// The run's id.
+    pub run_id: Option<String>,
+    /// Start even if writers of another run are on the run's topics.
+    pub allow_foreign_writers: bool,
 }
 
 impl Launch {
+    /// Gives the run a random id if neither the command line nor the file gave it one:
+    /// what a process that starts a whole run does (the launcher, `composed`), before it
+    /// hands the id to the nodes it starts.
+    pub fn choose_run_id(&mut self) {
+        if self.suite.run_id.is_empty() {
+            self.suite.run_id = format!("{:016x}", rand::random::<u64>());
+        }
+    }
+
     /// Loads `file` and the scenario it names.
     ///
     /// # Errors
@@ -145,6 +177,12 @@ impl Launch {
         }
         suite.start_delay = std::time::Duration::from_secs_f64(delay);
         suite.log_levels = o.log_levels.clone();
+        suite.run_id = match (&o.run_id, &spec.run_id) {
+            (Some(id), _) => check_run_id(Path::new("(command line)"), "--run-id", id)?,
+            (None, Some(id)) => check_run_id(file, "launch.run_id", id)?,
+            (None, None) => String::new(),
+        };
+        suite.allow_foreign_writers = o.allow_foreign_writers || spec.allow_foreign_writers;
         limits::READY_TIMEOUT.check(file, "launch.ready_timeout_s", spec.ready_timeout_s)?;
         suite.ready_timeout = std::time::Duration::from_secs_f64(spec.ready_timeout_s);
         if let Some(inj) = spec.fault_injector {

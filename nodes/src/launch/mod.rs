@@ -10,6 +10,8 @@
 //!   start_delay_s: 0          # wait before the first slot (for outside tools to attach)
 //!   realtime_priority: 20     # optional: SCHED_FIFO 1..=99 and locked memory ([`crate::priority`])
 //!   ready_timeout_s: 60       # the clock gives up on nodes not ready by then (a restart)
+//!   run_id: bench-7           # optional: the run's id (random by default, runtime::Members)
+//!   allow_foreign_writers: false  # true: start beside writers of other runs (their samples dropped)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
 //!   fault_injector:           # optional: proxy these topics (their producers write <topic>_raw)
 //!     topics: [/tank2/level, /pump1/command]

@@ -118,8 +118,8 @@ pub fn composed_args(launch: &Launch, out: Option<&Path>) -> Vec<OsString> {
     args
 }
 
-/// The clock mode, the periods, the start delay and the realtime priority of `launch`, as
-/// arguments.
+/// The clock mode, the periods, the start delay, the realtime priority, the run id and
+/// whether writers of other runs are allowed, of `launch`, as arguments.
 fn run_args(launch: &Launch) -> Vec<OsString> {
     let periods = launch.suite.end_slot.div_ceil(launch.suite.slots_per_period());
     let delay = launch.suite.start_delay.as_secs_f64().to_string();
@@ -130,8 +130,17 @@ fn run_args(launch: &Launch) -> Vec<OsString> {
     if let Some(p) = launch.realtime_priority {
         args.extend(["--realtime-priority".into(), p.to_string().into()]);
     }
+    if !launch.suite.run_id.is_empty() {
+        args.extend(["--run-id".into(), launch.suite.run_id.clone().into()]);
+    }
+    if launch.suite.allow_foreign_writers {
+        args.push(ALLOW_FOREIGN_WRITERS.into());
+    }
     args
 }
+
+/// The flag that lets the clock start beside writers of other runs.
+const ALLOW_FOREIGN_WRITERS: &str = "--allow-foreign-writers";
 
 /// Makes the process `cmd` starts get SIGTERM when its parent dies, even by SIGKILL
 /// (Linux's `PR_SET_PDEATHSIG`), which stops a node cleanly: no child of a launcher or a
@@ -167,13 +176,21 @@ const START_ATTEMPTS: usize = 3;
 /// `keep_going`: a child's death is reported but does not stop the others. A suite whose
 /// clock (or composed process) exits with [`NotReady::EXIT_CODE`] (some node never became
 /// ready, or the composed start-up watchdog fired: nothing has run yet) is stopped and
-/// started again, up to [`START_ATTEMPTS`] times in all.
+/// started again, up to [`START_ATTEMPTS`] times in all; the clock of a later start allows
+/// writers of other runs, since the processes of the start it replaces, killed, stay in
+/// DDS discovery until their lease ends (their samples, if any, are still dropped). A clock
+/// that refuses to start the run (exit code 2: [`crate::runtime::Refused`]) ends the launch
+/// with [`Error::Refused`].
 pub fn run_processes(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<Vec<String>, Error> {
     let mut attempt = 1;
+    let mut children = children.to_vec();
     loop {
-        let (failed, not_ready) = run_processes_once(exe, children, keep_going)?;
-        if !not_ready || attempt == START_ATTEMPTS || runtime::stop_requested() {
-            return Ok(failed);
+        let ended = run_processes_once(exe, &children, keep_going)?;
+        if let Some(what) = ended.refused {
+            return Err(Error::Refused(crate::runtime::Refused(format!("{what} refused to start the run (above)"))));
+        }
+        if !ended.not_ready || attempt == START_ATTEMPTS || runtime::stop_requested() {
+            return Ok(ended.failed);
         }
         attempt += 1;
         eprintln!(
@@ -181,13 +198,28 @@ pub fn run_processes(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Re
              discovery limit, see runtime::NotReady): starting every node again, attempt {attempt} of \
              {START_ATTEMPTS}"
         );
+        for c in children.iter_mut().filter(|c| c.starts_the_run && !c.args.iter().any(|a| a == ALLOW_FOREIGN_WRITERS))
+        {
+            // Before `--ros-args`, which takes the rest of the line.
+            let at = c.args.iter().position(|a| a == "--ros-args").unwrap_or(c.args.len());
+            c.args.insert(at, ALLOW_FOREIGN_WRITERS.into());
+        }
     }
 }
 
-/// One start of [`run_processes`]: the failed children, and whether the clock (or the
-/// composed suite) exited with [`NotReady::EXIT_CODE`] (then every child is stopped,
-/// `keep_going` or not).
-fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<(Vec<String>, bool)> {
+/// How one start of [`run_processes`] ended.
+struct Ended {
+    /// The children that failed, the first one first.
+    failed: Vec<String>,
+    /// The clock (or the composed suite) exited with [`NotReady::EXIT_CODE`] (then every
+    /// child is stopped, `keep_going` or not).
+    not_ready: bool,
+    /// The clock (or the composed suite) refused to start the run (exit code 2): what it is.
+    refused: Option<String>,
+}
+
+/// One start of [`run_processes`].
+fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> Result<Ended> {
     let (tx, rx) = mpsc::channel::<Line>();
     let mut procs = Vec::new();
     for spec in children {
@@ -209,6 +241,7 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
     drop(tx);
     let mut failed = Vec::new();
     let mut not_ready = false;
+    let mut refused = None;
     let mut stopping: Option<Instant> = None;
     loop {
         while let Ok(line) = rx.recv_timeout(Duration::from_millis(50)) {
@@ -227,6 +260,15 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
                         failed.push(p.spec.name.clone());
                         stopping = Some(Instant::now());
                     }
+                    continue;
+                }
+                if p.spec.starts_the_run
+                    && status.code() == Some(i32::from(Error::INPUT_EXIT_CODE))
+                    && stopping.is_none()
+                {
+                    refused = Some(p.spec.what.clone());
+                    failed.push(p.spec.name.clone());
+                    stopping = Some(Instant::now());
                     continue;
                 }
                 // Ended by the stop the user asked for (SIGINT/SIGTERM: 130, or a signal):
@@ -266,5 +308,5 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
             std::thread::sleep(Duration::from_millis(100));
         }
     }
-    Ok((failed, not_ready))
+    Ok(Ended { failed, not_ready, refused })
 }

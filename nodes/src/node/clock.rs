@@ -19,13 +19,14 @@
 //! for `use_sim_time` tools: in realtime once per period. The clock's own figures (ticks,
 //! wall time, realtime beacon jitter) come back in [`ClockReport`].
 
-use crate::runtime::{request_stop, stop_requested, In, NodeCtx, NotReady, Out, Stopped};
+use crate::runtime::Stopped;
+use crate::runtime::{participant_hex, request_stop, stop_requested, writer_hex, In, NodeCtx, NotReady, Out, Refused};
 use crate::suite::topic;
 use crate::Mode;
 use anyhow::Result;
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
-use wncs_msgs::msg::{SlotAck, SlotTick};
+use wncs_msgs::msg::{RunMembers, SlotAck, SlotTick};
 use wncs_msgs::rosgraph_msgs::msg::Clock;
 
 /// What the clock measured.
@@ -92,7 +93,8 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
         end: suite.end_slot,
         t_slot: suite.t_slot(),
     };
-    let mut progress = wait_until_ready(ctx, &mut acks, &ticks.ticks).await?;
+    let roster: Out<RunMembers> = ctx.publish(topic::RUN)?;
+    let mut progress = wait_until_ready(ctx, &mut acks, &ticks.ticks, &roster).await?;
     crate::runtime::set_started(true);
     keep_start_delay(suite.start_delay).await?;
     let end = suite.end_slot;
@@ -109,25 +111,36 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
 }
 
 /// Waits until every node is ready within the launch's `ready_timeout_s`: the clock's
-/// endpoints matched, then every node's first acknowledgement; returns each node's
-/// progress so far. [`NotReady`] names what was missing at the deadline.
+/// endpoints matched, then every node's first acknowledgement with the run's id; then
+/// publishes the run's roster (the participant of each node, [`crate::runtime::Members`])
+/// and checks the run's topics for writers of other participants. Returns each node's
+/// progress so far. [`NotReady`] names what was missing at the deadline; [`Refused`] the
+/// foreign writers (unless the launch allows them) or a node reported twice.
 async fn wait_until_ready(
     ctx: &mut NodeCtx<'_>,
     acks: &mut In<SlotAck>,
     ticks: &Out<SlotTick>,
+    roster: &Out<RunMembers>,
 ) -> Result<BTreeMap<String, u64>> {
     let suite = ctx.suite;
     let started = Instant::now();
     let deadline = started + suite.ready_timeout;
-    ctx.ready_by(&[&*acks, ticks], Some(deadline)).await?;
+    ctx.ready_by(&[&*acks, ticks, roster], Some(deadline)).await?;
+    let own = ctx.participant();
     let nodes: Vec<String> = suite.roles().iter().skip(1).map(|&r| suite.node_name(r)).collect();
     let mut progress: BTreeMap<String, u64> = BTreeMap::new();
+    let mut participants: BTreeMap<String, String> = BTreeMap::new();
     while progress.len() < nodes.len() {
         if stop_requested() {
             return Err(Stopped.into());
         }
-        if let Some(a) = acks.next(Duration::from_millis(100)).await? {
-            if nodes.contains(&a.node) {
+        if let Some((a, writer)) = acks.next_from(Duration::from_millis(100)).await? {
+            if a.run_id == suite.run_id && nodes.contains(&a.node) {
+                let p = writer.map_or_else(|| own.clone(), participant_hex);
+                match participants.get(&a.node) {
+                    Some(q) if *q != p => return Err(Refused::twin_node(&suite.run_id, &a.node, q, &p).into()),
+                    _ => participants.insert(a.node.clone(), p),
+                };
                 let p = progress.entry(a.node).or_insert(0);
                 *p = (*p).max(a.completed);
             }
@@ -137,7 +150,44 @@ async fn wait_until_ready(
             return Err(NotReady { after: started.elapsed(), missing }.into());
         }
     }
+    let members: Vec<String> = std::iter::once(own).chain(nodes.iter().map(|n| participants[n].clone())).collect();
+    ctx.members.set(members.iter().cloned());
+    roster.send(RunMembers {
+        header: wncs_msgs::slot_header(0, suite.t_slot(), "clock"),
+        run_id: suite.run_id.clone(),
+        nodes: std::iter::once(ctx.name.clone()).chain(nodes).collect(),
+        participants: members,
+    })?;
+    let foreign = foreign_writers(ctx);
+    if !foreign.is_empty() {
+        if !suite.allow_foreign_writers {
+            return Err(Refused::foreign_writers(&suite.run_id, &foreign).into());
+        }
+        for (topic, writer) in &foreign {
+            ctx.warn(&format!("{topic} has writer {writer}, not of run `{}`: its samples are dropped", suite.run_id));
+        }
+    }
     Ok(progress)
+}
+
+/// The writers `(topic, writer)` on the run's topics ([`crate::suite::Suite::run_topics`])
+/// that DDS discovery knows and whose participant is not of the run.
+fn foreign_writers(ctx: &NodeCtx<'_>) -> Vec<(String, String)> {
+    let topics = ctx.suite.run_topics();
+    let members = &ctx.members;
+    let mut found: Vec<(String, String)> = ctx
+        .context
+        .domain_participant()
+        .discovered_writers()
+        .iter()
+        .filter_map(|w| {
+            let topic = w.publication_topic_data.topic_name.strip_prefix("rt")?;
+            let writer = w.writer_proxy.remote_writer_guid;
+            (topics.contains(topic) && !members.includes(writer)).then(|| (topic.to_string(), writer_hex(writer)))
+        })
+        .collect();
+    found.sort();
+    found
 }
 
 /// The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.

@@ -84,6 +84,8 @@ pub async fn run(
         Ok(())
     }
     .await;
+    ctx.report_foreign_writers();
+    ctx.report_dropped();
     // The failure that ends the node goes to /rosout at ERROR while the node still exists
     // (a stop asked for by a signal is not a failure).
     if let Err(e) = &ran {

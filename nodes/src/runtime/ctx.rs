@@ -3,18 +3,21 @@
 //! matched their peers. Its slot discipline is in `slot.rs`.
 
 use super::endpoint::{when_not_full, Endpoint, In, Out};
+use super::members::{participant_hex, Members};
 use super::stop::{stop_requested, NotReady, Stopped};
 use crate::intra::IntraProcess;
 use crate::qos;
 use crate::qos::TopicClass;
 use crate::suite::{topic, Role, Suite};
 use anyhow::{anyhow, Context as _, Result};
+use ros2_client::dds::rustdds::RTPSEntity;
 use ros2_client::qos::{History, Reliability, WhenFull};
 use ros2_client::ros2::LogLevel;
 use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
 use smol::Timer;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
-use wncs_msgs::msg::{SlotAck, SlotTick};
+use wncs_msgs::msg::{RunMembers, SlotAck, SlotTick};
 use wncs_msgs::RosMessage;
 
 /// A node of the suite: its ROS 2 node, the clock's ticks and its acks.
@@ -27,8 +30,14 @@ pub struct NodeCtx<'a> {
     pub name: String,
     /// The ROS 2 node.
     pub node: Node,
+    /// Its context (the process's DDS participant).
+    pub context: ros2_client::Context,
+    /// The run's members, whose writers alone the node's readers admit.
+    pub members: Arc<Members>,
     /// The process's intra-process delivery, if it has one ([`crate::intra`]).
     pub(super) intra: Option<&'a IntraProcess>,
+    /// The clock's roster of the run (every node but the clock).
+    roster: Option<In<RunMembers>>,
     pub(super) ticks: Option<In<SlotTick>>,
     pub(super) acks: Option<Out<SlotAck>>,
     pub(super) horizon: u64,
@@ -66,7 +75,10 @@ impl<'a> NodeCtx<'a> {
             role,
             name,
             node,
+            context: context.clone(),
+            members: Arc::default(),
             intra,
+            roster: None,
             ticks: None,
             acks: None,
             horizon: 0,
@@ -75,10 +87,16 @@ impl<'a> NodeCtx<'a> {
             current: 0,
         };
         if role != Role::Clock {
+            ctx.roster = Some(ctx.subscribe(topic::RUN)?);
             ctx.ticks = Some(ctx.subscribe(topic::SLOT)?);
             ctx.acks = Some(ctx.publish(topic::ACK)?);
         }
         Ok(ctx)
+    }
+
+    /// The node's DDS participant as the roster names it ([`participant_hex`]).
+    pub fn participant(&self) -> String {
+        participant_hex(self.context.domain_participant().guid())
     }
 
     /// Whether the node's suite topics go through the process's intra-process delivery.
@@ -124,7 +142,10 @@ impl<'a> NodeCtx<'a> {
         let intra = self.intra.map(|i| i.reader(name, depth)).transpose()?;
         let subscription = when_not_full(|| self.node.create_subscription(&t, Some(q.clone())))
             .with_context(|| format!("{}: subscription {name}", self.name))?;
-        Ok(In::new(subscription, intra, name.to_string(), self.suite.writers(name)))
+        // The roster is taken by its run id; the operators' topic is open to them.
+        let members =
+            (name != topic::RUN && !self.suite.open_to_outside_writers(name)).then(|| Arc::clone(&self.members));
+        Ok(In::new(subscription, intra, name.to_string(), self.suite.writers(name), members))
     }
 
     /// A reader of `name`, a topic outside the suite (an external plant's), with ROS 2's
@@ -168,9 +189,8 @@ impl<'a> NodeCtx<'a> {
         let mut warned = false;
         loop {
             let mut own: Vec<&dyn Endpoint> = endpoints.to_vec();
-            if let (Some(t), Some(a)) = (&self.ticks, &self.acks) {
-                own.push(t);
-                own.push(a);
+            if let (Some(r), Some(t), Some(a)) = (&self.roster, &self.ticks, &self.acks) {
+                own.extend([r as &dyn Endpoint, t, a]);
             }
             let missing: Vec<String> = own
                 .iter()
@@ -202,7 +222,54 @@ impl<'a> NodeCtx<'a> {
             "ready after {:.2} s: its {endpoints} endpoints matched their peers",
             started.elapsed().as_secs_f64()
         ));
-        self.ack(0)
+        self.ack(0)?;
+        self.await_roster().await
+    }
+
+    /// Waits for the clock's roster of this run (of the run id of the suite) and admits
+    /// from then on only its participants' writers ([`Members`]); the clock has none to wait
+    /// for. Rosters of other runs are skipped.
+    async fn await_roster(&mut self) -> Result<()> {
+        let Some(mut roster) = self.roster.take() else { return Ok(()) };
+        let started = Instant::now();
+        let mut warned = false;
+        while !self.members.known() {
+            if stop_requested() {
+                return Err(Stopped.into());
+            }
+            if let Some(r) = roster.next(Duration::from_millis(100)).await? {
+                if r.run_id == self.suite.run_id {
+                    self.members.set(r.participants);
+                }
+            }
+            if !warned && started.elapsed() > Duration::from_secs(10) {
+                self.warn(&format!("still waiting for the clock's roster of run `{}`", self.suite.run_id));
+                warned = true;
+            }
+        }
+        self.roster = Some(roster);
+        Ok(())
+    }
+
+    /// Logs at WARN each writer not of the run a reader of this node has dropped samples
+    /// from since the last call, naming topic and writer ([`Members::first_drops`]).
+    pub fn report_foreign_writers(&self) {
+        for (topic, writer) in self.members.first_drops() {
+            self.warn(&format!(
+                "dropping samples on {topic} from writer {writer}: not a writer of run `{}`",
+                self.suite.run_id
+            ));
+        }
+    }
+
+    /// Logs at WARN how many samples the node dropped from writers not of the run, per
+    /// topic and writer (at the end of its run; nothing if none).
+    pub fn report_dropped(&self) {
+        let dropped = self.members.dropped();
+        if !dropped.is_empty() {
+            let list: Vec<String> = dropped.iter().map(|((t, w), n)| format!("{n} on {t} from {w}")).collect();
+            self.warn(&format!("dropped samples of writers not of run `{}`: {}", self.suite.run_id, list.join(", ")));
+        }
     }
 
     /// Logs `message` at `level` to `/rosout` (with the node's name) and to stderr

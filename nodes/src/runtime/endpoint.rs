@@ -3,13 +3,16 @@
 //! does not, section 4, is [`In::at`] with a deadline), and [`Endpoint`] says whether each
 //! has matched the peers the suite expects.
 
+use super::members::Members;
 use super::stop::{stop_requested, Stopped, POLL};
 use crate::intra::{IntraReader, IntraWriter};
 use anyhow::{anyhow, Result};
+use ros2_client::dds::rustdds::GUID;
 use ros2_client::{Node, Publisher, Subscription};
 use serde::Serialize;
 use smol::Timer;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use wncs_msgs::msg::{Command, FaultEstimate, Measurement, SlotAck, SlotTick, StateEstimate};
 use wncs_msgs::RosMessage;
@@ -36,6 +39,13 @@ impl Slotted for Command {
 impl Slotted for wncs_msgs::msg::FaultInjection {
     fn belongs_to(&self) -> u64 {
         self.start_slot
+    }
+}
+
+/// The run's roster comes before its first slot.
+impl Slotted for wncs_msgs::msg::RunMembers {
+    fn belongs_to(&self) -> u64 {
+        0
     }
 }
 
@@ -72,7 +82,21 @@ impl<M: RosMessage> Out<M> {
             },
             None => m,
         };
-        self.publisher.publish(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
+        self.publish_held(m)
+    }
+
+    /// Publishes `m` on DDS, again for as long as a Reliable reader holds the writer (its
+    /// history full of samples that reader has not acknowledged: RustDDS's `WouldBlock`
+    /// after each blocking time): a slow reader, of this run or of another one on the
+    /// domain, slows the run but never loses a sample. A stop request ends the wait.
+    fn publish_held(&self, mut m: M) -> Result<()> {
+        loop {
+            match self.publisher.publish(m) {
+                Ok(()) => return Ok(()),
+                Err(ros2_client::WriteError::WouldBlock { data }) if !stop_requested() => m = data,
+                Err(e) => return Err(anyhow!("publishing on {}: {e:?}", self.topic)),
+            }
+        }
     }
 }
 
@@ -102,6 +126,9 @@ pub struct In<M> {
     intra: Option<IntraReader<M>>,
     topic: String,
     writers: usize,
+    /// The run's members, whose writers alone are admitted (none: a topic open to outside
+    /// writers, or one whose messages are checked by their run id).
+    members: Option<Arc<Members>>,
     pending: BTreeMap<u64, M>,
     stamps: BTreeMap<u64, Stamp>,
     /// Messages [`In::at`] gave up on at their deadline (the slot watchdog's count).
@@ -109,14 +136,25 @@ pub struct In<M> {
 }
 
 impl<M> In<M> {
-    /// A subscription on `topic` that the suite gives `writers` writers, nothing buffered.
+    /// A subscription on `topic` that the suite gives `writers` writers, admitting only the
+    /// writers of `members` if given, nothing buffered.
     pub(super) fn new(
         subscription: Subscription<M>,
         intra: Option<IntraReader<M>>,
         topic: String,
         writers: usize,
+        members: Option<Arc<Members>>,
     ) -> Self {
-        In { subscription, intra, topic, writers, pending: BTreeMap::new(), stamps: BTreeMap::new(), misses: 0 }
+        In {
+            subscription,
+            intra,
+            topic,
+            writers,
+            members,
+            pending: BTreeMap::new(),
+            stamps: BTreeMap::new(),
+            misses: 0,
+        }
     }
 }
 
@@ -126,10 +164,17 @@ impl<M: RosMessage + Slotted> In<M> {
         if let Some((_, m)) = self.pending.pop_first() {
             return Ok(Some(m));
         }
+        Ok(self.receive(timeout).await?.map(|(m, _)| m))
+    }
+
+    /// The next message as it arrives with its writer (`None`: handed over in the
+    /// process), or `None` after `timeout`; for a reader that buffers nothing by slot (the
+    /// clock's acknowledgements).
+    pub async fn next_from(&mut self, timeout: Duration) -> Result<Option<(M, Option<GUID>)>> {
         self.receive(timeout).await
     }
 
-    async fn receive(&mut self, timeout: Duration) -> Result<Option<M>> {
+    async fn receive(&mut self, timeout: Duration) -> Result<Option<(M, Option<GUID>)>> {
         enum Got<M> {
             Dds(ros2_client::ReadResult<(M, ros2_client::MessageInfo)>),
             Handed(crate::intra::Handed<M>),
@@ -154,11 +199,11 @@ impl<M: RosMessage + Slotted> In<M> {
             match smol::future::or(handed, smol::future::or(take, timer)).await {
                 Got::Handed((m, sent_ns)) => {
                     self.record(&m, Some(sent_ns));
-                    return Ok(Some(m));
+                    return Ok(Some((m, None)));
                 }
                 Got::Dds(Ok((m, info))) => {
                     if let Some(m) = self.accept_dds(m, &info) {
-                        return Ok(Some(m));
+                        return Ok(Some((m, Some(GUID::from(info.publisher_gid())))));
                     }
                 }
                 Got::Dds(Err(e)) => return Err(anyhow!("reading {}: {e:?}", self.topic)),
@@ -168,9 +213,13 @@ impl<M: RosMessage + Slotted> In<M> {
     }
 
     /// A sample taken from DDS, recorded; `None` for the DDS copy of a sample the
-    /// intra-process queue has delivered.
+    /// intra-process queue has delivered, and for one by a writer not of the run (counted
+    /// by [`Members::admits`]).
     fn accept_dds(&mut self, m: M, info: &ros2_client::MessageInfo) -> Option<M> {
         if self.intra.as_ref().is_some_and(|r| r.is_own(info)) {
+            return None;
+        }
+        if self.members.as_ref().is_some_and(|v| !v.admits(&self.topic, GUID::from(info.publisher_gid()))) {
             return None;
         }
         self.record(&m, info.source_timestamp().map(|t| t.to_nanos()));
@@ -254,7 +303,7 @@ impl<M: RosMessage + Slotted> In<M> {
                 },
                 None => POLL,
             };
-            if let Some(m) = self.receive(wait).await? {
+            if let Some((m, _)) = self.receive(wait).await? {
                 let s = m.belongs_to();
                 if s >= slot {
                     self.pending.insert(s, m);

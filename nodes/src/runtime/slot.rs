@@ -19,6 +19,7 @@ impl NodeCtx<'_> {
             Some(a) => a.send(SlotAck {
                 header: wncs_msgs::slot_header(completed, self.suite.t_slot(), &self.name),
                 node: self.name.clone(),
+                run_id: self.suite.run_id.clone(),
                 completed,
             }),
             None => Ok(()),
@@ -27,6 +28,7 @@ impl NodeCtx<'_> {
 
     /// Waits until the clock allows slot `s`. Returns `false` when the run is over.
     pub async fn begin(&mut self, s: u64) -> Result<bool> {
+        self.report_foreign_writers();
         if s >= self.suite.end_slot {
             return Ok(false);
         }

@@ -15,14 +15,24 @@ pub struct Netns {
 impl Netns {
     pub fn new() -> Netns {
         let name = format!("wncs-t{}-{}", std::process::id(), NEXT.fetch_add(1, Ordering::SeqCst));
-        let ok = |args: &[&str]| {
-            let s = Command::new("ip").args(args).status().expect("ip(8) runs (iproute2, as root)");
-            assert!(s.success(), "ip {args:?} failed");
-        };
-        ok(&["netns", "add", &name]);
+        ip(&["netns", "add", &name]);
         let ns = Netns { name }; // deleted on drop from here on, even if the next step fails
-        ok(&["-n", &ns.name, "link", "set", "lo", "up", "multicast", "on"]); // see wncs_nodes::context
+        ns.loopback_up();
         ns
+    }
+
+    /// `lo` up, with the MULTICAST flag (see wncs_nodes::context).
+    fn loopback_up(&self) {
+        ip(&["-n", &self.name, "link", "set", "lo", "up", "multicast", "on"]);
+    }
+
+    /// The namespace made anew, empty: the DDS participants of processes killed in it
+    /// would stay in the discovery of the next run until their lease ends, and a suite
+    /// refuses to start beside writers that are not of its run.
+    fn renew(&self) {
+        ip(&["netns", "del", &self.name]);
+        ip(&["netns", "add", &self.name]);
+        self.loopback_up();
     }
 
     /// `program` to run inside the namespace, as the kilted distribution.
@@ -39,14 +49,18 @@ impl Netns {
     }
 
     /// Runs a launch of the node suite like [`Self::run`], but one that has not ended after
-    /// `limit` is killed (with every process of the namespace) and run once more: RustDDS
-    /// 0.15.1 can deadlock at start-up (docs/nodes-notes.md). A second hang fails.
+    /// `limit` is killed (with every process of the namespace) and run once more in the
+    /// namespace made anew: RustDDS 0.15.1 can deadlock at start-up (docs/nodes-notes.md). A
+    /// second hang fails.
     #[allow(dead_code)] // not every test binary launches a lockstep suite
     pub fn run_launch(&self, program: &Path, args: &[&str], limit: std::time::Duration) -> Output {
         for attempt in 1..=2 {
             match self.run_within(program, args, limit) {
                 Some(out) => return out,
-                None => eprintln!("launch {args:?} still running after {limit:?} (attempt {attempt}): killed"),
+                None => {
+                    eprintln!("launch {args:?} still running after {limit:?} (attempt {attempt}): killed");
+                    self.renew();
+                }
             }
         }
         panic!("launch {args:?} hung twice (see Netns::run_launch)");
@@ -79,6 +93,12 @@ impl Netns {
             }
         }
     }
+}
+
+/// Runs `ip args`, which must succeed.
+fn ip(args: &[&str]) {
+    let s = Command::new("ip").args(args).status().expect("ip(8) runs (iproute2, as root)");
+    assert!(s.success(), "ip {args:?} failed");
 }
 
 impl Drop for Netns {

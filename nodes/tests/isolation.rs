@@ -1,0 +1,203 @@
+//! Run isolation (DESIGN.md section 3, `wncs_nodes::runtime::Members`): a run's nodes take
+//! samples only from the writers of their own run. Two suites on one domain run as if
+//! alone, or the second refuses to start naming the foreign writer; forged samples played
+//! from a bag beside a run are dropped and counted, and the run's trace is unchanged.
+
+mod common;
+
+use common::{data, Netns};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Output, Stdio};
+use std::time::Duration;
+use wncs_msgs::msg::Measurement;
+
+fn exe() -> &'static Path {
+    Path::new(env!("CARGO_BIN_EXE_wncs-node"))
+}
+
+/// A launch file in `dir` for the scenario `scenario` of nodes/tests/data whose clock gives
+/// up on nodes not ready after 5 s: a start caught by RustDDS's start-up deadlock
+/// (docs/nodes-notes.md) is then started again within seconds, while the other suite still
+/// runs.
+fn launch_file(dir: &Path, scenario: &str) -> PathBuf {
+    let file = dir.join(format!("{scenario}.launch.yaml"));
+    let text = format!("launch:\n  scenario: {}\n  mode: lockstep\n  ready_timeout_s: 5\n", data(scenario).display());
+    std::fs::write(&file, text).unwrap();
+    file
+}
+
+/// `wncs-node SUBCOMMAND FILE --out DIR ARGS` in `ns`, started (its stderr piped).
+fn start(ns: &Netns, command: &[&str], file: &Path, out: &Path, args: &[&str]) -> Child {
+    ns.command(exe())
+        .args(command)
+        .args([file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("ip netns exec runs")
+}
+
+const LAUNCH: &[&str] = &["launch"];
+const COMPOSED: &[&str] = &["composed", "--launch"];
+
+/// Waits for `child` (at most `limit`; killed after that and the test fails).
+fn wait(child: Child, limit: Duration) -> Output {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let pid = child.id();
+    std::thread::spawn(move || tx.send(child.wait_with_output().expect("the launch's output")));
+    rx.recv_timeout(limit).unwrap_or_else(|_| {
+        let _ = std::process::Command::new("kill").args(["-KILL", &pid.to_string()]).status();
+        panic!("a launch still running after {limit:?}")
+    })
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// The trace of the run that wrote `out`.
+fn trace(out: &Path) -> Vec<u8> {
+    std::fs::read(out.join("trace.csv")).unwrap_or_else(|e| panic!("{}: {e}", out.display()))
+}
+
+/// The trace of `scenario` run alone (launched, with `args`) in a namespace of its own.
+fn solo(scenario: &str, args: &[&str]) -> Vec<u8> {
+    let ns = Netns::new();
+    let dir = tempfile::tempdir().unwrap();
+    let file = launch_file(dir.path(), scenario);
+    let run = wait(start(&ns, LAUNCH, &file, &dir.path().join("out"), args), Duration::from_secs(300));
+    assert!(run.status.success(), "{scenario} alone: {}", stderr(&run));
+    trace(&dir.path().join("out"))
+}
+
+/// Long enough (7 s alone in lockstep here, more beside another suite) for the two suites
+/// to overlap.
+const PERIODS: &[&str] = &["--periods", "1500"];
+
+/// The centralized suite (one process per node) and the decentralized one (composed) at
+/// once on one domain, both allowing foreign writers: each drops the other's samples,
+/// counts and names them, and writes the trace it writes alone.
+#[test]
+fn two_suites_on_one_domain_run_as_if_alone() {
+    let a_alone = std::thread::spawn(|| solo("noisy_short.yaml", PERIODS));
+    let b_alone = solo("decentralized_short.yaml", &[PERIODS, &["--composed"]].concat());
+    let a_alone = a_alone.join().unwrap();
+
+    let ns = Netns::new();
+    let dir = tempfile::tempdir().unwrap();
+    let (a_file, b_file) =
+        (launch_file(dir.path(), "noisy_short.yaml"), launch_file(dir.path(), "decentralized_short.yaml"));
+    let (a_out, b_out) = (dir.path().join("a"), dir.path().join("b"));
+    let allow = ["--allow-foreign-writers"];
+    let a = start(&ns, LAUNCH, &a_file, &a_out, &[PERIODS, &allow].concat());
+    let b = start(&ns, LAUNCH, &b_file, &b_out, &[PERIODS, &allow, &["--composed"]].concat());
+    let (a, b) = (wait(a, Duration::from_secs(600)), wait(b, Duration::from_secs(600)));
+    let (a_log, b_log) = (stderr(&a), stderr(&b));
+    assert!(a.status.success(), "{a_log}");
+    assert!(b.status.success(), "{b_log}");
+    assert!(trace(&a_out) == a_alone, "the centralized trace changed beside the decentralized suite");
+    assert!(trace(&b_out) == b_alone, "the decentralized trace changed beside the centralized suite");
+    // Both suites' nodes read /tank1/level: each dropped the other's, named and counted.
+    for log in [&a_log, &b_log] {
+        assert!(log.contains("dropping samples on /tank1/level from writer "), "{log}");
+        assert!(log.contains("dropped samples of writers not of run `"), "{log}");
+    }
+}
+
+/// A suite started while another one runs on the domain refuses to start (exit 2), naming
+/// a topic and the foreign writer; the first runs on and writes the trace it writes alone.
+#[test]
+fn a_second_suite_is_refused_while_the_first_runs() {
+    let alone = std::thread::spawn(|| solo("noisy_short.yaml", PERIODS));
+    let ns = Netns::new();
+    let dir = tempfile::tempdir().unwrap();
+    let (first_file, second_file) =
+        (launch_file(dir.path(), "noisy_short.yaml"), launch_file(dir.path(), "decentralized_short.yaml"));
+    let first = start(&ns, LAUNCH, &first_file, &dir.path().join("first"), PERIODS);
+    std::thread::sleep(Duration::from_secs(5));
+    // The composed suite straight (no launcher that would start it again), started once
+    // more if RustDDS's start-up deadlock holds it (exit 3).
+    let mut second = None;
+    for _ in 0..3 {
+        let run = wait(start(&ns, COMPOSED, &second_file, &dir.path().join("second"), &[]), Duration::from_secs(120));
+        if run.status.code() != Some(3) {
+            second = Some(run);
+            break;
+        }
+    }
+    let second = second.expect("the second suite got past its start-up in three tries");
+    let log = stderr(&second);
+    assert_eq!(second.status.code(), Some(2), "{log}");
+    assert!(log.contains("not started: its topics have writers that are not of this run"), "{log}");
+    assert!(log.contains(" (writer 01"), "the foreign writer is named: {log}");
+    assert!(log.contains("--allow-foreign-writers"), "{log}");
+    let first = wait(first, Duration::from_secs(300));
+    assert!(first.status.success(), "{}", stderr(&first));
+    assert!(trace(&dir.path().join("first")) == alone.join().unwrap(), "the first suite's trace changed");
+}
+
+/// A bag of forged /tank1/level samples, 0.3 m above the level, for every slot of `slots`,
+/// logged 1 ms apart.
+fn forged_bag(dir: &Path, slots: u64) -> PathBuf {
+    let bag = dir.join("forged");
+    let mut w = wncs_bag::Writer::create(&bag, wncs_bag::WriterOptions::default()).unwrap();
+    let spec = wncs_bag::TopicSpec {
+        name: "/tank1/level".into(),
+        type_name: "wncs_msgs/msg/Measurement".into(),
+        schema: wncs_msgs::ros2msg_schema("wncs_msgs/msg/Measurement").unwrap(),
+        type_hash: wncs_msgs::type_hash("wncs_msgs/msg/Measurement").unwrap().into(),
+        offered_qos_profiles: String::new(),
+    };
+    let channel = w.add_topic(&spec).unwrap();
+    for slot in 0..slots {
+        let m = Measurement {
+            header: wncs_msgs::slot_header(slot, 0.001, "tank1"),
+            slot,
+            subsystem: 0,
+            values: vec![0.3 + 0.15],
+            valid: vec![true],
+        };
+        let data = wncs_nodes::cdr::encode("/tank1/level", &m).unwrap();
+        let t = 1_000_000 * (slot + 1);
+        w.write(channel, t, t, &data).unwrap();
+    }
+    w.finish().unwrap();
+    bag
+}
+
+/// Forged sensor samples played from a bag beside a lockstep run (the player starts first
+/// and plays through the run) are dropped, named and counted: the trace is the trace of
+/// the run without the player.
+#[test]
+fn forged_samples_from_a_bag_are_dropped_and_the_run_is_unchanged() {
+    let alone = solo("noisy_short.yaml", &[]);
+    let ns = Netns::new();
+    let dir = tempfile::tempdir().unwrap();
+    let file = launch_file(dir.path(), "noisy_short.yaml");
+    let bag = forged_bag(dir.path(), 60_000);
+    let mut player = ns
+        .command(exe())
+        .args(["play", bag.to_str().unwrap(), "--delay", "0.5"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("ip netns exec runs");
+    std::thread::sleep(Duration::from_secs(1));
+    let out = dir.path().join("out");
+    let run = wait(start(&ns, LAUNCH, &file, &out, &["--allow-foreign-writers"]), Duration::from_secs(300));
+    let still_playing = player.try_wait().unwrap().is_none();
+    let _ = player.kill();
+    let _ = player.wait();
+    let log = stderr(&run);
+    assert!(run.status.success(), "{log}");
+    assert!(still_playing, "the player played through the run");
+    assert!(trace(&out) == alone, "the forged samples changed the trace");
+    assert!(log.contains("dropping samples on /tank1/level from writer "), "{log}");
+    let counted = log
+        .lines()
+        .filter(|l| l.contains("dropped samples of writers not of run `"))
+        .filter_map(|l| l.split(": ").last()?.split(" on /tank1/level").next()?.parse::<u64>().ok())
+        .max();
+    assert!(counted.is_some_and(|n| n > 0), "a count of dropped /tank1/level samples: {log}");
+}
