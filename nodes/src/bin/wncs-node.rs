@@ -12,13 +12,15 @@
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
 //! wncs-node play BAG [--topic REGEX].. [--remap /from:=/to].. [--rate R] [--clock HZ] [--delay S]
 //! ```
-//! `launch`, `node`, `composed` and `demo` also take, last, `--ros-args --log-level
+//! `launch`, `node`, `composed` and `demo` also take `--run-id ID` and `--allow-foreign-writers`
+//! (run isolation, [`wncs_nodes::runtime::Members`]) and, last, `--ros-args --log-level
 //! [NODE:=]LEVEL` (repeatable; [`wncs_nodes::log`]), which the launcher hands to its children.
 //! Exit codes (DESIGN.md section 6), from [`wncs_nodes::Error::exit_code`] only: 0 ok; 1 a
 //! node failed (for the launcher: a child, including a suite that did not start in three
 //! starts), a replay differs from its recording, or another internal error; 2 bad input, a
 //! flag or a file (the message names the file or `(command line)`, the field or flag, and
-//! what it accepts; clap's own errors are 2 as well); 3 the suite was not ready (the clock's
+//! what it accepts; clap's own errors are 2 as well), or a run the clock refused to start
+//! beside writers of another run; 3 the suite was not ready (the clock's
 //! `node` process or `composed`: `NotReady::EXIT_CODE`, on which the launcher starts the
 //! suite again); 130 stopped by SIGINT/SIGTERM.
 
