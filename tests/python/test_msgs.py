@@ -67,7 +67,7 @@ def msg_class(path):
 
 def test_every_msg_file_is_built():
     listed = re.findall(r'"msg/(\w+)\.msg"', (ROOT / "msgs" / "CMakeLists.txt").read_text())
-    assert sorted(listed) == [p.stem for p in MSG_FILES] and len(MSG_FILES) == 8
+    assert sorted(listed) == [p.stem for p in MSG_FILES] and len(MSG_FILES) == 9
 
 
 @pytest.mark.parametrize("path", MSG_FILES, ids=lambda p: p.stem)
