@@ -112,8 +112,9 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
 
 /// Waits until every node is ready within the launch's `ready_timeout_s`: the clock's
 /// endpoints matched, then every node's first acknowledgement with the run's id; then
-/// publishes the run's roster (the participant of each node, [`crate::runtime::Members`])
-/// and checks the run's topics for writers of other participants. Returns each node's
+/// publishes the run's roster (the participant of each node, [`crate::runtime::Members`]),
+/// checks the run's topics for writers of other participants and waits for every node's
+/// second acknowledgement of slot 0, which says it holds the roster. Returns each node's
 /// progress so far. [`NotReady`] names what was missing at the deadline; [`Refused`] the
 /// foreign writers (unless the launch allows them) or a node reported twice.
 async fn wait_until_ready(
@@ -165,6 +166,24 @@ async fn wait_until_ready(
         }
         for (topic, writer) in &foreign {
             ctx.warn(&format!("{topic} has writer {writer}, not of run `{}`: its samples are dropped", suite.run_id));
+        }
+    }
+    // Every node reports slot 0 a second time once it holds the roster (its first report
+    // came before the roster was sent; writers not of the run are dropped from here on).
+    let mut holding = std::collections::BTreeSet::new();
+    while holding.len() < progress.len() {
+        if stop_requested() {
+            return Err(Stopped.into());
+        }
+        if let Some(a) = acks.next(Duration::from_millis(100)).await? {
+            if a.run_id == suite.run_id && progress.contains_key(&a.node) {
+                holding.insert(a.node);
+            }
+        }
+        if Instant::now() >= deadline {
+            let missing =
+                progress.keys().filter(|n| !holding.contains(*n)).map(|n| format!("{n} (the run's roster)")).collect();
+            return Err(NotReady { after: started.elapsed(), missing }.into());
         }
     }
     Ok(progress)

@@ -223,7 +223,13 @@ impl<'a> NodeCtx<'a> {
             started.elapsed().as_secs_f64()
         ));
         self.ack(0)?;
-        self.await_roster().await
+        if self.roster.is_some() {
+            self.await_roster().await?;
+            // A second report of slot 0: this node holds the roster (the clock waits for it,
+            // so that no node of a realtime run starts late).
+            self.ack(0)?;
+        }
+        Ok(())
     }
 
     /// Waits for the clock's roster of this run (of the run id of the suite) and admits

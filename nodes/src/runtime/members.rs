@@ -28,6 +28,25 @@ pub fn writer_hex(writer: GUID) -> String {
     format!("{}.{}", hex(&bytes[..12]), hex(&bytes[12..]))
 }
 
+/// The GUID prefix of the entity `guid`: its participant's.
+fn prefix(guid: GUID) -> [u8; 12] {
+    let mut p = [0; 12];
+    p.copy_from_slice(&guid.to_bytes()[..12]);
+    p
+}
+
+/// The prefix [`participant_hex`] wrote as `hex`.
+fn prefix_of_hex(hex: &str) -> Option<[u8; 12]> {
+    let mut p = [0; 12];
+    if hex.len() != 24 || !hex.is_ascii() {
+        return None;
+    }
+    for (b, pair) in p.iter_mut().zip(hex.as_bytes().chunks(2)) {
+        *b = u8::from_str_radix(std::str::from_utf8(pair).ok()?, 16).ok()?;
+    }
+    Some(p)
+}
+
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -35,8 +54,8 @@ fn hex(bytes: &[u8]) -> String {
 /// The participants of a run and what a node dropped from writers outside them.
 #[derive(Debug, Default)]
 pub struct Members {
-    /// The run's participants (hex GUID prefixes), once the roster has come.
-    roster: OnceLock<BTreeSet<String>>,
+    /// The run's participants (GUID prefixes), once the roster has come.
+    roster: OnceLock<BTreeSet<[u8; 12]>>,
     /// Samples dropped per (topic, writer).
     dropped: Mutex<BTreeMap<(String, String), u64>>,
     /// Whether a writer was dropped from for the first time since [`Members::first_drops`].
@@ -46,9 +65,10 @@ pub struct Members {
 }
 
 impl Members {
-    /// Sets the run's participants (the first roster counts; later ones are ignored).
+    /// Sets the run's participants, as [`participant_hex`] writes them (the first roster
+    /// counts, later ones are ignored; an entry that is not 24 hex digits names no one).
     pub fn set(&self, participants: impl IntoIterator<Item = String>) {
-        let _ = self.roster.set(participants.into_iter().collect());
+        let _ = self.roster.set(participants.into_iter().filter_map(|p| prefix_of_hex(&p)).collect());
     }
 
     /// Whether the roster has come.
@@ -58,7 +78,7 @@ impl Members {
 
     /// Whether `writer` belongs to one of the run's participants (`false` before the roster).
     pub fn includes(&self, writer: GUID) -> bool {
-        self.roster.get().is_some_and(|r| r.contains(&participant_hex(writer)))
+        self.roster.get().is_some_and(|r| r.contains(&prefix(writer)))
     }
 
     /// Whether a sample on `topic` by `writer` is admitted: always before the roster has
@@ -141,7 +161,7 @@ mod tests {
         let m = Members::default();
         assert!(m.admits("/tank1/level", writer(9, 1)));
         assert!(m.dropped().is_empty());
-        m.set([participant_hex(writer(1, 0))]);
+        m.set([participant_hex(writer(1, 0)), "not a participant".into()]);
         assert!(m.known());
         assert!(m.admits("/tank1/level", writer(1, 3)));
         assert!(!m.admits("/tank1/level", writer(9, 1)));
