@@ -112,11 +112,10 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<ClockReport> {
 
 /// Waits until every node is ready within the launch's `ready_timeout_s`: the clock's
 /// endpoints matched, then every node's first acknowledgement with the run's id; then
-/// publishes the run's roster (the participant of each node, [`crate::runtime::Members`]),
-/// checks the run's topics for writers of other participants and waits for every node's
-/// second acknowledgement of slot 0, which says it holds the roster. Returns each node's
-/// progress so far. [`NotReady`] names what was missing at the deadline; [`Refused`] the
-/// foreign writers (unless the launch allows them) or a node reported twice.
+/// publishes the run's roster ([`publish_roster`]) and waits for every node's second
+/// acknowledgement of slot 0, which says it holds the roster. Returns each node's progress
+/// so far. [`NotReady`] names what was missing at the deadline; [`Refused`] the foreign
+/// writers (unless the launch allows them) or a node reported by two participants.
 async fn wait_until_ready(
     ctx: &mut NodeCtx<'_>,
     acks: &mut In<SlotAck>,
@@ -130,10 +129,29 @@ async fn wait_until_ready(
     let own = ctx.participant();
     let nodes: Vec<String> = suite.roles().iter().skip(1).map(|&r| suite.node_name(r)).collect();
     let mut progress: BTreeMap<String, u64> = BTreeMap::new();
+    // Acknowledgements of the run per node (two once it holds the roster), and each node's
+    // participant.
+    let mut reports: BTreeMap<String, usize> = BTreeMap::new();
     let mut participants: BTreeMap<String, String> = BTreeMap::new();
-    while progress.len() < nodes.len() {
+    let mut roster_sent = false;
+    loop {
+        let wanted = if roster_sent { 2 } else { 1 };
+        let short: Vec<&String> = nodes.iter().filter(|n| reports.get(*n).copied().unwrap_or(0) < wanted).collect();
+        if short.is_empty() && roster_sent {
+            return Ok(progress);
+        }
+        if short.is_empty() {
+            publish_roster(ctx, roster, &own, &nodes, &participants)?;
+            roster_sent = true;
+            continue;
+        }
         if stop_requested() {
             return Err(Stopped.into());
+        }
+        if Instant::now() >= deadline {
+            let what = if roster_sent { " (the run's roster)" } else { "" };
+            let missing = short.iter().map(|n| format!("{n}{what}")).collect();
+            return Err(NotReady { after: started.elapsed(), missing }.into());
         }
         if let Some((a, writer)) = acks.next_from(Duration::from_millis(100)).await? {
             if a.run_id == suite.run_id && nodes.contains(&a.node) {
@@ -142,51 +160,43 @@ async fn wait_until_ready(
                     Some(q) if *q != p => return Err(Refused::twin_node(&suite.run_id, &a.node, q, &p).into()),
                     _ => participants.insert(a.node.clone(), p),
                 };
+                *reports.entry(a.node.clone()).or_insert(0) += 1;
                 let p = progress.entry(a.node).or_insert(0);
                 *p = (*p).max(a.completed);
             }
         }
-        if Instant::now() >= deadline {
-            let missing = nodes.iter().filter(|n| !progress.contains_key(*n)).cloned().collect();
-            return Err(NotReady { after: started.elapsed(), missing }.into());
-        }
     }
-    let members: Vec<String> = std::iter::once(own).chain(nodes.iter().map(|n| participants[n].clone())).collect();
+}
+
+/// Admits from now on only the run's participants (the clock's `own` and each node's) and
+/// publishes them on `/tdma/run`; then checks the run's topics for writers of other
+/// participants ([`foreign_writers`]): [`Refused`] unless the launch allows them, then each
+/// is logged at WARN.
+fn publish_roster(
+    ctx: &NodeCtx<'_>,
+    roster: &Out<RunMembers>,
+    own: &str,
+    nodes: &[String],
+    participants: &BTreeMap<String, String>,
+) -> Result<()> {
+    let suite = ctx.suite;
+    let members: Vec<String> =
+        std::iter::once(own.to_string()).chain(nodes.iter().map(|n| participants[n].clone())).collect();
     ctx.members.set(members.iter().cloned());
     roster.send(RunMembers {
         header: wncs_msgs::slot_header(0, suite.t_slot(), "clock"),
         run_id: suite.run_id.clone(),
-        nodes: std::iter::once(ctx.name.clone()).chain(nodes).collect(),
+        nodes: std::iter::once(ctx.name.clone()).chain(nodes.iter().cloned()).collect(),
         participants: members,
     })?;
     let foreign = foreign_writers(ctx);
-    if !foreign.is_empty() {
-        if !suite.allow_foreign_writers {
-            return Err(Refused::foreign_writers(&suite.run_id, &foreign).into());
-        }
-        for (topic, writer) in &foreign {
-            ctx.warn(&format!("{topic} has writer {writer}, not of run `{}`: its samples are dropped", suite.run_id));
-        }
+    if !foreign.is_empty() && !suite.allow_foreign_writers {
+        return Err(Refused::foreign_writers(&suite.run_id, &foreign).into());
     }
-    // Every node reports slot 0 a second time once it holds the roster (its first report
-    // came before the roster was sent; writers not of the run are dropped from here on).
-    let mut holding = std::collections::BTreeSet::new();
-    while holding.len() < progress.len() {
-        if stop_requested() {
-            return Err(Stopped.into());
-        }
-        if let Some(a) = acks.next(Duration::from_millis(100)).await? {
-            if a.run_id == suite.run_id && progress.contains_key(&a.node) {
-                holding.insert(a.node);
-            }
-        }
-        if Instant::now() >= deadline {
-            let missing =
-                progress.keys().filter(|n| !holding.contains(*n)).map(|n| format!("{n} (the run's roster)")).collect();
-            return Err(NotReady { after: started.elapsed(), missing }.into());
-        }
+    for (topic, writer) in &foreign {
+        ctx.warn(&format!("{topic} has writer {writer}, not of run `{}`: its samples are dropped", suite.run_id));
     }
-    Ok(progress)
+    Ok(())
 }
 
 /// The writers `(topic, writer)` on the run's topics ([`crate::suite::Suite::run_topics`])

@@ -56,12 +56,18 @@ fn hex(bytes: &[u8]) -> String {
 pub struct Members {
     /// The run's participants (GUID prefixes), once the roster has come.
     roster: OnceLock<BTreeSet<[u8; 12]>>,
-    /// Samples dropped per (topic, writer).
-    dropped: Mutex<BTreeMap<(String, String), u64>>,
+    /// Samples dropped per writer (its GUID) and topic.
+    dropped: Mutex<BTreeMap<[u8; 16], BTreeMap<String, Drops>>>,
     /// Whether a writer was dropped from for the first time since [`Members::first_drops`].
     news: AtomicBool,
-    /// The (topic, writer) pairs [`Members::first_drops`] has already reported.
-    reported: Mutex<BTreeSet<(String, String)>>,
+}
+
+/// The samples of one writer dropped on one topic.
+#[derive(Debug, Default)]
+struct Drops {
+    count: u64,
+    /// Whether [`Members::first_drops`] has named the pair.
+    reported: bool,
 }
 
 impl Members {
@@ -89,11 +95,14 @@ impl Members {
             return true;
         }
         let mut dropped = self.dropped.lock().unwrap_or_else(|e| e.into_inner());
-        let n = dropped.entry((topic.to_string(), writer_hex(writer))).or_insert(0);
-        if *n == 0 {
-            self.news.store(true, Ordering::Release);
+        let topics = dropped.entry(writer.to_bytes()).or_default();
+        match topics.get_mut(topic) {
+            Some(d) => d.count += 1,
+            None => {
+                topics.insert(topic.to_string(), Drops { count: 1, reported: false });
+                self.news.store(true, Ordering::Release);
+            }
         }
-        *n += 1;
         false
     }
 
@@ -103,15 +112,29 @@ impl Members {
         if !self.news.swap(false, Ordering::AcqRel) {
             return Vec::new();
         }
-        let dropped = self.dropped.lock().unwrap_or_else(|e| e.into_inner());
-        let mut reported = self.reported.lock().unwrap_or_else(|e| e.into_inner());
-        dropped.keys().filter(|k| reported.insert((*k).clone())).cloned().collect()
+        let mut dropped = self.dropped.lock().unwrap_or_else(|e| e.into_inner());
+        let mut firsts = Vec::new();
+        for (writer, topics) in dropped.iter_mut() {
+            for (topic, d) in topics.iter_mut().filter(|(_, d)| !d.reported) {
+                d.reported = true;
+                firsts.push((topic.clone(), writer_hex(GUID::from_bytes(*writer))));
+            }
+        }
+        firsts.sort();
+        firsts
     }
 
     /// Every (topic, writer) dropped from, with the number of samples.
     pub fn dropped(&self) -> Vec<((String, String), u64)> {
         let dropped = self.dropped.lock().unwrap_or_else(|e| e.into_inner());
-        dropped.iter().map(|(k, &n)| (k.clone(), n)).collect()
+        let mut all: Vec<((String, String), u64)> = dropped
+            .iter()
+            .flat_map(|(writer, topics)| {
+                topics.iter().map(|(topic, d)| ((topic.clone(), writer_hex(GUID::from_bytes(*writer))), d.count))
+            })
+            .collect();
+        all.sort();
+        all
     }
 }
 
