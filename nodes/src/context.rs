@@ -49,6 +49,19 @@ pub fn from_env() -> Result<(u16, DiscoveryRange)> {
     Ok((domain, range))
 }
 
+/// How long after its start a participant has sent its first SPDP announcement:
+/// RustDDS 0.15.1 sends it 100 ms after the discovery thread starts, and this leaves
+/// 200 ms for a busy host.
+///
+/// Endpoints created earlier are announced (SEDP) to peers that do not know the
+/// participant yet. Fast DDS 3.2 (rclpy's, in the pip wheels) acknowledges those
+/// announcements and then drops them, so an rclpy process that is already running when
+/// a node starts never sees that node's first writers: its `ros_discovery_info` writer,
+/// hence its name in `get_node_names()`, its `/rosout` and its `/parameter_events`.
+/// Seen in 3 of 3 suite starts without the wait (3-5 of 10 nodes missing), in none of
+/// 6 with it (docs/nodes-notes.md, "Node graph").
+const FIRST_ANNOUNCEMENT: std::time::Duration = std::time::Duration::from_millis(300);
+
 /// A ros2-client context on its own participant, scoped by the environment.
 pub fn context() -> Result<Context> {
     let (domain, range) = from_env()?;
@@ -57,6 +70,9 @@ pub fn context() -> Result<Context> {
         builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
     }
     let participant = builder.build().with_context(|| format!("creating the DDS participant in domain {domain}"))?;
+    // ros2-client creates its first writers (ros_discovery_info, /parameter_events,
+    // /rosout) with the context: wait until the participant has announced itself.
+    std::thread::sleep(FIRST_ANNOUNCEMENT);
     Context::from_domain_participant(participant).context("creating the ROS 2 context")
 }
 

@@ -14,7 +14,6 @@ import csv
 import json
 import os
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -64,36 +63,13 @@ def in_private_netns():
 @pytest.fixture(scope="module", params=["processes", "composed", "intra_process"])
 def run(request, tmp_path_factory):
     """Starts the suite (one process per node, composed, or composed intra-process), probes it with rclpy while it
-    runs; returns what the probe saw. A run in which Fast DDS never discovered some writer of the suite (seen once
-    in CI on 2026-12-20, one process per node: a topic without writers in the probe's graph and no alarm, while the
-    supervisor's /diagnostics arrived, so most likely its alarm writer) is run again, saying so, up to three runs
-    in all (CI on 2026-12-21 missed a writer in two runs in a row, /supervisor/alarm and then
-    /coordinator1/measurements: the miss picks a random writer); the checks below then hold for the last run."""
+    runs; returns what the probe saw. (Until the suite's participants waited for their first announcement,
+    nodes/src/context.rs, Fast DDS now and then never discovered one of their first writers, and this ran the
+    suite up to three times.)"""
     if not in_private_netns():
         pytest.fail("run through scripts/pytest: DDS tests need a private network namespace")
     assert NODE_EXE.exists(), f"{NODE_EXE} missing: build with cargo test --workspace first"
-    def missing(seen):
-        return [t for t in TOPICS if t != "/tdma/ack" and not seen["graph"].get("qos", {}).get(t)]
-
-    return until_discovered(lambda: probe(request.param, tmp_path_factory.mktemp("suite")), missing)
-
-
-#: Runs of a probed suite before a writer Fast DDS never discovered counts as a failure.
-ATTEMPTS = 3
-
-
-def until_discovered(run, missing):
-    """``run()`` until ``missing(result)`` (the writers the probe never discovered) is empty, at most
-    :data:`ATTEMPTS` times, saying so on stderr before each new run; the last result. Between Fast DDS and
-    RustDDS 0.15 a writer is now and then never discovered in a run (a random one), which a new run does not
-    repeat."""
-    for attempt in range(1, ATTEMPTS + 1):
-        result = run()
-        gone = missing(result)
-        if not gone or attempt == ATTEMPTS:
-            return result
-        print(f"attempt {attempt}: the probe never discovered a writer of {gone}: running the suite again",
-              file=sys.stderr)
+    return probe(request.param, tmp_path_factory.mktemp("suite"))
 
 
 def probe(mode, out):
@@ -168,14 +144,7 @@ def test_the_placement_carries_the_suite(run):
     assert handed > published >= len(run["estimates"]) + run["levels"] > 0, lines[-1]
 
 
-def test_every_node_name(run, request):
-    # Composed, one participant announces all nine nodes, and rclpy lists them all.
-    if run["mode"] == "processes":
-        request.applymarker(pytest.mark.xfail(
-            strict=False, reason="known: rclpy's node list misses some RustDDS nodes of separate "
-            "participants: ros2-client publishes ros_discovery_info (TransientLocal) before Fast DDS "
-            "matches and RustDDS 0.15 does not replay it (5-8 of 9 nodes seen; re-announcing did "
-            "not help)"))
+def test_every_node_name(run):
     assert set(NODES) <= run["graph"]["names"], run["graph"]["names"]
 
 
@@ -299,12 +268,8 @@ def test_a_killed_estimator_goes_stale_and_is_reported(tmp_path):
 def test_realtime_qos_offered_to_rclpy():
     """In realtime the sensor topics are offered BestEffort, KeepLast(1), with deadline and
     lifespan = the sensor's T_cyc (DESIGN.md section 4), so an rclpy subscriber with
-    qos_profile_sensor_data receives them, and rclpy sees the deadline the schedule gives. A run
-    in which Fast DDS never discovered one of the three writers (seen in CI, last on 2026-12-20:
-    the mcu's estimate writer, after a 15 s delay and the 9.6 s run) is run again
-    (:func:`until_discovered`)."""
-    code, log, profiles, got = until_discovered(realtime_probe,
-                                                lambda r: [t for t in REALTIME_WRITERS if t not in r[2]])
+    qos_profile_sensor_data receives them, and rclpy sees the deadline the schedule gives."""
+    code, log, profiles, got = realtime_probe()
     assert code == 0, log
     assert len(profiles) == 3, f"the probe saw the writers of {sorted(profiles)} only"
     level = profiles["/tank1/level"]
