@@ -18,11 +18,10 @@
 //! and the run stays deterministic (the event says from which slot it acted). The services
 //! are answered from the same loop without waiting, in both clock modes.
 
-use crate::runtime::{Endpoint, In, NodeCtx, Out};
+use crate::runtime::{Endpoint, In, NodeCtx, Out, SERVICE_QOS};
 use crate::suite::topic;
 use anyhow::{anyhow, Context as _, Result};
-use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::{Name, QosProfile, Server, ServiceMapping, ServiceTypeName};
+use ros2_client::{Name, Server, ServiceMapping, ServiceTypeName};
 use std::time::{Duration, Instant};
 use wncs::sim::injection::{Injection, InjectionSpec, Packet, Proxy};
 use wncs_msgs::msg::{Command, FaultInjection, Measurement};
@@ -170,12 +169,6 @@ fn cleared_message(name: &str, n: usize) -> String {
 struct Wire<T>(T);
 
 impl<T: serde::Serialize + serde::de::DeserializeOwned> ros2_client::Message for Wire<T> {}
-
-/// The QoS of the services: rmw's services default (reliable, volatile, keep last 10).
-const SERVICE_QOS: QosProfile = QosProfile::publisher_default()
-    .reliability_reliable(WhenFull::DEFAULT)
-    .durability(Durability::Volatile)
-    .history(History::KeepLast { depth: 10 });
 
 /// A service of the injector, answered from its loop without waiting.
 struct Service<S: RosService> {

@@ -12,7 +12,7 @@ pub mod supervisor;
 pub mod tank;
 
 use crate::intra::IntraProcess;
-use crate::runtime::NodeCtx;
+use crate::runtime::{NodeCtx, Params, Value};
 use crate::suite::{Role, Suite};
 use anyhow::Result;
 use std::path::Path;
@@ -48,6 +48,40 @@ pub(crate) async fn command_values(
     }
 }
 
+/// The ROS 2 parameters of the node of `role`: its settings, fixed for the run, and the
+/// supervisor's thresholds, which may be set while it runs.
+fn parameters(suite: &Suite, role: Role, supervisor: &supervisor::SupervisorSettings) -> Params {
+    let p = Params::default();
+    p.fixed("run_id", Value::Text(suite.run_id.clone()), "The run's id: the node admits samples of its run only");
+    p.fixed("use_sim_time", Value::Bool(false), "The suite's time is its TDMA slots; the clock node publishes /clock");
+    let s = &suite.scenario;
+    match role {
+        Role::Clock => {
+            p.fixed("mode", Value::Text(suite.mode.name().into()), "Clock mode: lockstep or realtime");
+            p.fixed("periods", Value::Integer(i64::try_from(s.periods).unwrap_or(i64::MAX)), "Periods of the run");
+            p.fixed("t_slot_s", Value::Double(suite.t_slot()), "TDMA slot length (s)");
+            p.fixed("t_period_s", Value::Double(suite.t_period()), "TDMA period length (s)");
+            p.fixed("start_delay_s", Value::Double(suite.start_delay.as_secs_f64()), "Wait before the first slot (s)");
+            p.fixed("ready_timeout_s", Value::Double(suite.ready_timeout.as_secs_f64()), "Wait for every node (s)");
+        }
+        Role::Tank(_) | Role::Subsystem(_) => {
+            let seed =
+                i64::try_from(s.noise.seed).map_or_else(|_| Value::Text(s.noise.seed.to_string()), Value::Integer);
+            p.fixed("noise.seed", seed, "Seed of the noise generator");
+            p.fixed("noise.process_std", Value::Double(s.noise.process_std), "Process noise intensity (m/sqrt(s))");
+            p.fixed("noise.measurement_std", Value::Double(s.noise.measurement_std), "Measurement noise std (m)");
+        }
+        Role::Mcu | Role::Cs(_) => {
+            p.fixed("estimator", Value::Text(s.estimator_kind().name().into()), "The fault estimator that runs");
+            p.fixed("gamma", Value::Double(s.gamma()), "The estimator's H-infinity level (NaN: none)");
+        }
+        Role::Supervisor => supervisor.declare(&p),
+        Role::Injector => p.fixed("topics", Value::Texts(suite.proxied.clone()), "The topics the injector proxies"),
+        Role::Pump(_) | Role::Coordinator | Role::External => {}
+    }
+    p
+}
+
 /// What a node leaves behind.
 #[derive(Debug, Clone, Default)]
 pub struct Outcome {
@@ -66,7 +100,7 @@ pub async fn run(
     supervisor: supervisor::SupervisorSettings,
     out: Option<&Path>,
 ) -> Result<Outcome> {
-    let mut ctx = NodeCtx::new(suite, role, context, intra)?;
+    let mut ctx = NodeCtx::new(suite, role, context, intra, parameters(suite, role, &supervisor))?;
     let mut outcome = Outcome::default();
     let ran: Result<()> = async {
         match role {

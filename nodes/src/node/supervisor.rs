@@ -18,7 +18,7 @@
 //!   liveliness lease of wall time; each estimator has its own); its values are the last
 //!   estimate per channel, `gamma`, `slot` and, in realtime, `deadline_misses` so far.
 
-use crate::runtime::{Endpoint, In, NodeCtx, Out};
+use crate::runtime::{Endpoint, In, NodeCtx, Out, Params, Value};
 use crate::suite::{topic, Role};
 use crate::Mode;
 use anyhow::{Context as _, Result};
@@ -32,6 +32,7 @@ use wncs::report::summary::{
 };
 use wncs::report::write_outputs;
 use wncs::schedule::ArithmeticUnit;
+use wncs::sim::scenario::Scenario;
 use wncs::sim::trace::{any_diverged, Trace, TraceRow, DIVERGED};
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use wncs_msgs::msg::{Command, FaultAlarm, FaultEstimate, FaultInjection, Measurement};
@@ -52,6 +53,33 @@ impl Default for SupervisorSettings {
     fn default() -> Self {
         SupervisorSettings { sensor_threshold: 0.02, actuator_threshold: 1e-5, persistence_s: 2.0 }
     }
+}
+
+impl SupervisorSettings {
+    /// Declares the settings as the supervisor's parameters, writable while it runs.
+    pub fn declare(&self, params: &Params) {
+        let positive = Some((0.0, f64::MAX));
+        let declare = |name: &str, v: f64, description: &str| {
+            params.declare(name, Value::Double(v), description, positive, false)
+        };
+        declare("sensor_threshold", self.sensor_threshold, "Alarm threshold on a sensor fault estimate (m)");
+        declare("actuator_threshold", self.actuator_threshold, "Alarm threshold on an actuator fault estimate (m^3/s)");
+        declare(
+            "persistence_s",
+            self.persistence_s,
+            "Time beyond (or back within) the threshold before an alarm is raised (cleared), s of plant time",
+        );
+    }
+}
+
+/// The alarm threshold of each fault channel of scenario `s` under `settings`.
+fn thresholds(s: &Scenario, settings: &SupervisorSettings) -> Vec<f64> {
+    (s.model.plant.fault_entries().iter())
+        .map(|e| match e {
+            FaultEntry::Sensor => settings.sensor_threshold,
+            FaultEntry::Actuator => settings.actuator_threshold,
+        })
+        .collect()
 }
 
 /// One channel's alarm state.
@@ -204,12 +232,7 @@ impl Supervisor {
         }
         ctx.ready(&endpoints).await?;
 
-        let threshold: Vec<f64> = (s.model.plant.fault_entries().iter())
-            .map(|e| match e {
-                FaultEntry::Sensor => settings.sensor_threshold,
-                FaultEntry::Actuator => settings.actuator_threshold,
-            })
-            .collect();
+        let threshold = thresholds(s, &settings);
         let state = vec![Alarm::default(); channels.len()];
         // A run may last days: the rows go to a spill file beside the outputs as they come.
         let trace = match out {
@@ -248,6 +271,7 @@ impl Supervisor {
     /// realtime), the injection events, and the diagnostics at the start of every
     /// `diag_every`-th period.
     async fn slot(&mut self, ctx: &mut NodeCtx<'_>, slot: u64) -> Result<()> {
+        self.take_parameters(ctx, slot);
         let suite = ctx.suite;
         let spp = suite.slots_per_period();
         let k = slot / spp;
@@ -458,6 +482,26 @@ impl Supervisor {
             fresh,
         });
         Ok(())
+    }
+
+    /// Takes the thresholds and persistence set through the parameter services since the
+    /// last slot: they apply from this slot's estimates on, and are logged.
+    fn take_parameters(&mut self, ctx: &NodeCtx<'_>, slot: u64) {
+        let changes = ctx.params.take_changes();
+        if changes.is_empty() {
+            return;
+        }
+        for (name, value) in changes {
+            let Value::Double(v) = value else { continue };
+            match name.as_str() {
+                "sensor_threshold" => self.settings.sensor_threshold = v,
+                "actuator_threshold" => self.settings.actuator_threshold = v,
+                "persistence_s" => self.settings.persistence_s = v,
+                _ => continue,
+            }
+            ctx.info(&format!("parameter {name} = {v} from slot {slot} on"));
+        }
+        self.threshold = thresholds(&ctx.suite.scenario, &self.settings);
     }
 
     /// Feeds the fresh finite estimates `f_hat` of time `t` to each channel's alarm, and

@@ -4,6 +4,7 @@
 
 use super::endpoint::{when_not_full, Endpoint, In, Out};
 use super::members::{participant_hex, Members};
+use super::params::Params;
 use super::stop::{stop_requested, NotReady, Stopped};
 use crate::intra::IntraProcess;
 use crate::qos;
@@ -34,6 +35,8 @@ pub struct NodeCtx<'a> {
     pub context: ros2_client::Context,
     /// The run's members, whose writers alone the node's readers admit.
     pub members: Arc<Members>,
+    /// The node's ROS 2 parameters, served under its name.
+    pub params: Arc<Params>,
     /// The process's intra-process delivery, if it has one ([`crate::intra`]).
     pub(super) intra: Option<&'a IntraProcess>,
     /// The clock's roster of the run (every node but the clock).
@@ -50,21 +53,24 @@ pub struct NodeCtx<'a> {
 
 impl<'a> NodeCtx<'a> {
     /// The node of `role` on `context`, with its spinner running on smol's global
-    /// executor (it answers graph queries and parameter services); its suite topics go
-    /// through `intra` between the nodes of the process when given.
+    /// executor (it answers graph queries) and its parameters `params` served; its suite
+    /// topics go through `intra` between the nodes of the process when given.
     pub fn new(
         suite: &'a Suite,
         role: Role,
         context: &ros2_client::Context,
         intra: Option<&'a IntraProcess>,
+        params: Params,
     ) -> Result<Self> {
         let name = suite.node_name(role);
         let mut node = context
             .new_node(
                 NodeName::new("/", &name).map_err(|e| anyhow!("node name {name}: {e:?}"))?,
-                NodeOptions::new().enable_rosout(true),
+                NodeOptions::new().enable_rosout(true).start_parameter_services(false),
             )
             .with_context(|| format!("creating node {name}"))?;
+        let params = Arc::new(params);
+        params.serve(&mut node, &context.domain_participant(), &name)?;
         let spinner = node.spinner().with_context(|| format!("{name}: spinner"))?;
         smol::spawn(async move {
             let _ = spinner.spin().await;
@@ -77,6 +83,7 @@ impl<'a> NodeCtx<'a> {
             node,
             context: context.clone(),
             members: Arc::default(),
+            params,
             intra,
             roster: None,
             ticks: None,

@@ -14,12 +14,14 @@
 //! * `stop.rs`: the process's stop and start flags, [`Stopped`] and [`NotReady`];
 //! * `endpoint.rs`: [`Out`], [`In`] (read by slot) and [`Endpoint`] (matching);
 //! * `members.rs`: run isolation, [`Members`]: the writers a node of the run admits;
+//! * `params.rs`: a node's ROS 2 parameters, [`Params`], and their six services;
 //! * `ctx.rs`: [`NodeCtx`], a node with its endpoints, and its wait for its peers;
 //! * `slot.rs`: the slot discipline of [`NodeCtx`] and the watchdog's deadlines.
 
 mod ctx;
 mod endpoint;
 mod members;
+mod params;
 mod slot;
 mod stop;
 
@@ -27,5 +29,6 @@ pub use ctx::NodeCtx;
 pub use endpoint::{readers_found, writers_found, Endpoint, In, Out, Slotted, Stamp};
 pub(crate) use endpoint::{wall_clock_ns, when_not_full};
 pub use members::{participant_hex, writer_hex, Members, Refused};
+pub use params::{Params, Value, SERVICE_QOS};
 pub(crate) use stop::set_started;
 pub use stop::{request_stop, started, stop_requested, NotReady, Stopped};

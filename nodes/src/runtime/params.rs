@@ -1,0 +1,479 @@
+//! A node's ROS 2 parameters: declared with their descriptors (type, description, range,
+//! read-only) and served on the six `rcl_interfaces` parameter services under the node's
+//! name (`/<node>/list_parameters`, `get_parameters`, `get_parameter_types`,
+//! `describe_parameters`, `set_parameters`, `set_parameters_atomically`), as rclcpp and
+//! rclpy serve them, so `ros2 param` and rclpy's `AsyncParameterClient` work on every node.
+//!
+//! ros2-client's own services describe no range and no read-only flag, so the node starts
+//! without them and serves these instead. A set is checked against the declaration
+//! (declared, writable, of the declared type, within the range) and refused with the
+//! reason in `SetParametersResult`; an accepted value is stored at once and taken by the
+//! node at its next step ([`Params::take_changes`]), which logs it.
+
+use anyhow::{anyhow, Context as _, Result};
+use ros2_client::dds::rustdds::{DomainParticipant, GUID};
+use ros2_client::parameters::raw::{
+    FloatingPointRange, IntegerRange, Parameter, ParameterDescriptor, ParameterType, ParameterValue,
+    SetParametersResult,
+};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::rcl_interfaces::{
+    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest, GetParameterTypesResponse,
+    GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
+    SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
+};
+use ros2_client::{Message, Name, Node, QosProfile, Server, ServiceMapping, ServiceTypeName};
+use smol::Timer;
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The QoS of a node's services: rmw's services default (reliable, volatile, keep last 10).
+pub const SERVICE_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .durability(Durability::Volatile)
+    .history(History::KeepLast { depth: 10 });
+
+/// A parameter's value, of one of the types the suite declares.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    Bool(bool),
+    Integer(i64),
+    Double(f64),
+    Text(String),
+    Texts(Vec<String>),
+}
+
+impl Value {
+    /// The `rcl_interfaces/ParameterType` code.
+    fn type_code(&self) -> u8 {
+        match self {
+            Value::Bool(_) => ParameterType::BOOL,
+            Value::Integer(_) => ParameterType::INTEGER,
+            Value::Double(_) => ParameterType::DOUBLE,
+            Value::Text(_) => ParameterType::STRING,
+            Value::Texts(_) => ParameterType::STRING_ARRAY,
+        }
+    }
+
+    /// The value as the services send it.
+    fn to_raw(&self) -> ParameterValue {
+        let mut raw = ParameterValue {
+            ptype: self.type_code(),
+            boolean_value: false,
+            int_value: 0,
+            double_value: 0.0,
+            string_value: String::new(),
+            byte_array: Vec::new(),
+            bool_array: Vec::new(),
+            int_array: Vec::new(),
+            double_array: Vec::new(),
+            string_array: Vec::new(),
+        };
+        match self {
+            Value::Bool(b) => raw.boolean_value = *b,
+            Value::Integer(i) => raw.int_value = *i,
+            Value::Double(d) => raw.double_value = *d,
+            Value::Text(s) => raw.string_value = s.clone(),
+            Value::Texts(v) => raw.string_array = v.clone(),
+        }
+        raw
+    }
+
+    /// `raw` as a value of the same type as `self`, or the reason it is not one.
+    fn like(&self, raw: &ParameterValue) -> Result<Value, String> {
+        if raw.ptype != self.type_code() {
+            return Err(format!("is of type {}, not {}", type_name(self.type_code()), type_name(raw.ptype)));
+        }
+        Ok(match self {
+            Value::Bool(_) => Value::Bool(raw.boolean_value),
+            Value::Integer(_) => Value::Integer(raw.int_value),
+            Value::Double(_) => Value::Double(raw.double_value),
+            Value::Text(_) => Value::Text(raw.string_value.clone()),
+            Value::Texts(_) => Value::Texts(raw.string_array.clone()),
+        })
+    }
+}
+
+impl fmt::Display for Value {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Value::Bool(b) => write!(f, "{b}"),
+            Value::Integer(i) => write!(f, "{i}"),
+            Value::Double(d) => write!(f, "{d}"),
+            Value::Text(s) => write!(f, "{s:?}"),
+            Value::Texts(v) => write!(f, "{v:?}"),
+        }
+    }
+}
+
+/// The name ROS 2 gives a `ParameterType` code.
+fn type_name(code: u8) -> &'static str {
+    match code {
+        ParameterType::NOT_SET => "not set",
+        ParameterType::BOOL => "bool",
+        ParameterType::INTEGER => "integer",
+        ParameterType::DOUBLE => "double",
+        ParameterType::STRING => "string",
+        ParameterType::BYTE_ARRAY => "byte array",
+        ParameterType::BOOL_ARRAY => "bool array",
+        ParameterType::INTEGER_ARRAY => "integer array",
+        ParameterType::DOUBLE_ARRAY => "double array",
+        ParameterType::STRING_ARRAY => "string array",
+        _ => "unknown",
+    }
+}
+
+/// A declared parameter.
+#[derive(Debug, Clone)]
+struct Declared {
+    value: Value,
+    description: String,
+    /// Inclusive bounds of a number.
+    range: Option<(f64, f64)>,
+    read_only: bool,
+}
+
+impl Declared {
+    /// Its descriptor, named `name`.
+    fn descriptor(&self, name: &str) -> ParameterDescriptor {
+        let (floating_point_range, integer_range) = match (&self.value, self.range) {
+            (Value::Double(_), Some((lo, hi))) => {
+                (vec![FloatingPointRange { from_value: lo, to_value: hi, step: 0.0 }], vec![])
+            }
+            // Integer bounds are declared as whole numbers.
+            (Value::Integer(_), Some((lo, hi))) => {
+                (vec![], vec![IntegerRange { from_value: lo as i64, to_value: hi as i64, step: 0 }])
+            }
+            _ => (vec![], vec![]),
+        };
+        ParameterDescriptor {
+            name: name.to_string(),
+            r#type: self.value.type_code(),
+            description: self.description.clone(),
+            additional_constraints: String::new(),
+            read_only: self.read_only,
+            dynamic_typing: false,
+            floating_point_range,
+            integer_range,
+        }
+    }
+
+    /// `raw` as this parameter's new value, or why it cannot be (for `name`).
+    fn accept(&self, name: &str, raw: &ParameterValue) -> Result<Value, String> {
+        if self.read_only {
+            return Err(format!("parameter '{name}' is read-only (fixed for the run)"));
+        }
+        let value = self.value.like(raw).map_err(|e| format!("parameter '{name}' {e}"))?;
+        let number = match value {
+            Value::Double(d) => Some(d),
+            Value::Integer(i) => Some(i as f64),
+            _ => None,
+        };
+        if let (Some(v), Some((lo, hi))) = (number, self.range) {
+            if !(lo..=hi).contains(&v) {
+                return Err(format!("parameter '{name}' must be in [{lo}, {hi}], not {v}"));
+            }
+        }
+        Ok(value)
+    }
+}
+
+/// A node's parameters: what it declared, their values, and the changes it has not taken.
+#[derive(Debug, Default)]
+pub struct Params {
+    declared: Mutex<BTreeMap<String, Declared>>,
+    /// Accepted sets, in order, not yet taken by the node.
+    changes: Mutex<Vec<(String, Value)>>,
+}
+
+impl Params {
+    /// Declares `name` with `value`; `range` bounds a number (inclusive), `read_only`
+    /// fixes it for the run.
+    pub fn declare(&self, name: &str, value: Value, description: &str, range: Option<(f64, f64)>, read_only: bool) {
+        let d = Declared { value, description: description.to_string(), range, read_only };
+        self.declared.lock().expect("parameters").insert(name.to_string(), d);
+    }
+
+    /// Declares a read-only parameter (a setting fixed for the run).
+    pub fn fixed(&self, name: &str, value: Value, description: &str) {
+        self.declare(name, value, description, None, true);
+    }
+
+    /// The value of `name`, if declared.
+    pub fn get(&self, name: &str) -> Option<Value> {
+        self.declared.lock().expect("parameters").get(name).map(|d| d.value.clone())
+    }
+
+    /// The sets accepted since the last call, in order (`(name, new value)`).
+    pub fn take_changes(&self) -> Vec<(String, Value)> {
+        std::mem::take(&mut *self.changes.lock().expect("parameters"))
+    }
+
+    /// Sets every parameter of `params`, or none if one is refused (then the reason).
+    fn set_all(&self, params: &[Parameter]) -> Result<(), String> {
+        let mut declared = self.declared.lock().expect("parameters");
+        let mut accepted = Vec::with_capacity(params.len());
+        for p in params {
+            let d = declared.get(&p.name).ok_or_else(|| format!("parameter '{}' is not declared", p.name))?;
+            accepted.push((p.name.clone(), d.accept(&p.name, &p.value)?));
+        }
+        let mut changes = self.changes.lock().expect("parameters");
+        for (name, value) in accepted {
+            if let Some(d) = declared.get_mut(&name) {
+                d.value = value.clone();
+            }
+            changes.push((name, value));
+        }
+        Ok(())
+    }
+
+    /// The `ListParameters` answer: names equal to a prefix or under `prefix.`, every name
+    /// if none is given; `depth` (0: any) bounds the dots below the prefix.
+    fn list(&self, request: &ListParametersRequest) -> ListParametersResult {
+        let declared = self.declared.lock().expect("parameters");
+        let within = |rest: &str| request.depth == 0 || (rest.matches('.').count() as u64) < request.depth;
+        let names: Vec<String> = declared
+            .keys()
+            .filter(|name| {
+                if request.prefixes.is_empty() {
+                    return within(name);
+                }
+                request.prefixes.iter().any(|p| {
+                    *name == p || name.strip_prefix(p.as_str()).and_then(|r| r.strip_prefix('.')).is_some_and(within)
+                })
+            })
+            .cloned()
+            .collect();
+        let prefixes: BTreeSet<String> =
+            names.iter().filter_map(|n| n.rsplit_once('.').map(|(p, _)| p.to_string())).collect();
+        ListParametersResult { names, prefixes: prefixes.into_iter().collect() }
+    }
+
+    /// Serves the six parameter services of node `node_name` on `node` of `participant`,
+    /// each on its own task of smol's global executor for as long as the process runs.
+    pub fn serve(self: &Arc<Self>, node: &mut Node, participant: &DomainParticipant, node_name: &str) -> Result<()> {
+        let p = Arc::clone(self);
+        spawn(
+            node,
+            participant.clone(),
+            node_name,
+            "list_parameters",
+            "ListParameters",
+            move |r: ListParametersRequest| ListParametersResponse { result: p.list(&r) },
+        )?;
+        let p = Arc::clone(self);
+        spawn(
+            node,
+            participant.clone(),
+            node_name,
+            "get_parameters",
+            "GetParameters",
+            move |r: GetParametersRequest| {
+                let declared = p.declared.lock().expect("parameters");
+                let not_set = ParameterValue { ptype: ParameterType::NOT_SET, ..Value::Bool(false).to_raw() };
+                let values =
+                    r.names.iter().map(|n| declared.get(n).map_or_else(|| not_set.clone(), |d| d.value.to_raw()));
+                GetParametersResponse { values: values.collect() }
+            },
+        )?;
+        let p = Arc::clone(self);
+        spawn(
+            node,
+            participant.clone(),
+            node_name,
+            "get_parameter_types",
+            "GetParameterTypes",
+            move |r: GetParameterTypesRequest| {
+                let declared = p.declared.lock().expect("parameters");
+                let types =
+                    r.names.iter().map(|n| declared.get(n).map_or(ParameterType::NOT_SET, |d| d.value.type_code()));
+                GetParameterTypesResponse { values: types.collect() }
+            },
+        )?;
+        let p = Arc::clone(self);
+        spawn(
+            node,
+            participant.clone(),
+            node_name,
+            "describe_parameters",
+            "DescribeParameters",
+            move |r: DescribeParametersRequest| {
+                let declared = p.declared.lock().expect("parameters");
+                let described = r.names.iter().filter_map(|n| declared.get(n).map(|d| d.descriptor(n)));
+                DescribeParametersResponse { values: described.collect() }
+            },
+        )?;
+        let p = Arc::clone(self);
+        spawn(
+            node,
+            participant.clone(),
+            node_name,
+            "set_parameters",
+            "SetParameters",
+            move |r: SetParametersRequest| {
+                let results = r.parameter.iter().map(|one| outcome(p.set_all(std::slice::from_ref(one))));
+                SetParametersResponse { results: results.collect() }
+            },
+        )?;
+        let p = Arc::clone(self);
+        spawn(
+            node,
+            participant.clone(),
+            node_name,
+            "set_parameters_atomically",
+            "SetParametersAtomically",
+            move |r: SetParametersRequest| SetParametersAtomicallyResponse { result: outcome(p.set_all(&r.parameter)) },
+        )
+    }
+}
+
+/// A set's outcome as `SetParametersResult`.
+fn outcome(set: Result<(), String>) -> SetParametersResult {
+    match set {
+        Ok(()) => SetParametersResult { successful: true, reason: String::new() },
+        Err(reason) => SetParametersResult { successful: false, reason },
+    }
+}
+
+/// Serves `rcl_interfaces/<ty>` as `/<node_name>/<base>` (rmw_fastrtps's DDS-RPC mapping)
+/// on `node` of `participant`, answering each request with `answer`, on a task of its own. A request that cannot be
+/// read or answered is dropped (the client times out).
+fn spawn<Req, Resp>(
+    node: &mut Node,
+    participant: DomainParticipant,
+    node_name: &str,
+    base: &str,
+    ty: &str,
+    answer: impl Fn(Req) -> Resp + Send + 'static,
+) -> Result<()>
+where
+    Req: Message + Clone + Send + Sync + 'static,
+    Resp: Message + Send + Sync + 'static,
+{
+    let namespace = format!("/{node_name}");
+    let name = Name::new(&namespace, base).map_err(|e| anyhow!("service {namespace}/{base}: {e:?}"))?;
+    let server: Server<Req, Resp> = node
+        .create_server(
+            ServiceMapping::Enhanced,
+            &name,
+            &ServiceTypeName::new("rcl_interfaces", ty),
+            SERVICE_QOS,
+            SERVICE_QOS,
+        )
+        .with_context(|| format!("{node_name}: service {namespace}/{base}"))?;
+    let reply = format!("rr{namespace}/{base}Reply");
+    smol::spawn(async move {
+        loop {
+            if let Ok((id, request)) = server.async_receive_request().await {
+                let response = answer(request);
+                until_reader_of(&participant, &reply, GUID::from(id.writer_gid)).await;
+                let _ = server.async_send_response(id, response).await;
+            }
+        }
+    })
+    .detach();
+    Ok(())
+}
+
+/// Waits (up to 2 s) until `participant` has discovered a reader of `topic` in the
+/// participant of `client` (the request's writer): a client that has just found the service may send its request
+/// before the server has met its response reader, and a response sent then is lost (the
+/// reply topic is volatile). rmw_fastrtps's servers wait the same way. A reader found only
+/// after waiting gets 20 ms more, for its writer to match it.
+async fn until_reader_of(participant: &DomainParticipant, topic: &str, client: GUID) {
+    let found = || {
+        participant.discovered_readers().iter().any(|r| {
+            r.subscription_topic_data.topic_name == topic && r.reader_proxy.remote_reader_guid.prefix == client.prefix
+        })
+    };
+    if found() {
+        return;
+    }
+    let end = Instant::now() + Duration::from_secs(2);
+    while !found() && Instant::now() < end {
+        Timer::after(Duration::from_millis(10)).await;
+    }
+    Timer::after(Duration::from_millis(20)).await;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(v: Value) -> ParameterValue {
+        v.to_raw()
+    }
+
+    fn supervisor() -> Params {
+        let p = Params::default();
+        p.declare("sensor_threshold", Value::Double(0.02), "m", Some((0.0, f64::MAX)), false);
+        p.fixed("topics", Value::Texts(vec!["/tank1/level".into()]), "proxied");
+        p
+    }
+
+    fn set(p: &Params, name: &str, v: Value) -> Result<(), String> {
+        p.set_all(&[Parameter { name: name.into(), value: raw(v) }])
+    }
+
+    #[test]
+    fn a_valid_set_is_stored_and_handed_to_the_node_once() {
+        let p = supervisor();
+        set(&p, "sensor_threshold", Value::Double(0.005)).unwrap();
+        assert_eq!(p.get("sensor_threshold"), Some(Value::Double(0.005)));
+        assert_eq!(p.take_changes(), vec![("sensor_threshold".to_string(), Value::Double(0.005))]);
+        assert!(p.take_changes().is_empty());
+    }
+
+    #[test]
+    fn refusals_say_why_and_change_nothing() {
+        let p = supervisor();
+        let e = set(&p, "sensor_threshold", Value::Double(-1.0)).unwrap_err();
+        assert!(e.contains("must be in [0,") && e.contains("-1"), "{e}");
+        let e = set(&p, "sensor_threshold", Value::Text("low".into())).unwrap_err();
+        assert!(e.contains("is of type double, not string"), "{e}");
+        let e = set(&p, "sensor_threshold", Value::Integer(0)).unwrap_err();
+        assert!(e.contains("not integer"), "{e}");
+        let e = set(&p, "topics", Value::Texts(vec![])).unwrap_err();
+        assert!(e.contains("read-only"), "{e}");
+        let e = set(&p, "nope", Value::Bool(true)).unwrap_err();
+        assert!(e.contains("not declared"), "{e}");
+        assert_eq!(p.get("sensor_threshold"), Some(Value::Double(0.02)));
+        assert!(p.take_changes().is_empty());
+    }
+
+    #[test]
+    fn an_atomic_set_is_all_or_nothing() {
+        let p = supervisor();
+        let both = [
+            Parameter { name: "sensor_threshold".into(), value: raw(Value::Double(0.01)) },
+            Parameter { name: "topics".into(), value: raw(Value::Texts(vec![])) },
+        ];
+        assert!(p.set_all(&both).is_err());
+        assert_eq!(p.get("sensor_threshold"), Some(Value::Double(0.02)));
+    }
+
+    #[test]
+    fn descriptors_carry_range_and_read_only() {
+        let p = supervisor();
+        let d = p.declared.lock().unwrap();
+        let s = d["sensor_threshold"].descriptor("sensor_threshold");
+        assert_eq!((s.r#type, s.read_only, s.floating_point_range.len()), (ParameterType::DOUBLE, false, 1));
+        assert!(d["topics"].descriptor("topics").read_only);
+    }
+
+    #[test]
+    fn listing_follows_prefix_and_depth() {
+        let p = Params::default();
+        for n in ["a", "noise.seed", "noise.std.process"] {
+            p.fixed(n, Value::Integer(1), "");
+        }
+        let all = p.list(&ListParametersRequest { prefixes: vec![], depth: 0 });
+        assert_eq!(all.names, ["a", "noise.seed", "noise.std.process"]);
+        let top = p.list(&ListParametersRequest { prefixes: vec![], depth: 1 });
+        assert_eq!(top.names, ["a"]);
+        let noise = p.list(&ListParametersRequest { prefixes: vec!["noise".into()], depth: 1 });
+        assert_eq!(noise.names, ["noise.seed"]);
+    }
+}
