@@ -64,13 +64,17 @@ impl LogLevels {
     ///
     /// # Errors
     /// What is wrong, naming the argument and what is accepted: an unknown level, a
-    /// `--log-level` without its value, or another ROS argument (not supported here).
+    /// `--log-level` without its value, or another ROS argument (parameter arguments are
+    /// taken out before, [`crate::launch::ros_params::RosParams::from_ros_args`]).
     pub fn from_ros_args(args: &[String]) -> Result<Self, String> {
         let mut levels = LogLevels::default();
         let mut it = args.iter();
         while let Some(a) = it.next() {
             if a != "--log-level" {
-                return Err(format!("`{a}` is not supported; the ROS arguments taken are --log-level [NODE:=]LEVEL"));
+                return Err(format!(
+                    "`{a}` is not supported; the ROS arguments taken are --log-level [NODE:=]LEVEL, \
+                     --params-file FILE and -p [NODE:]NAME:=VALUE"
+                ));
             }
             let v = it.next().ok_or("--log-level needs a value: [NODE:=]LEVEL")?;
             let (node, level) = match v.split_once(":=") {
@@ -146,7 +150,7 @@ mod tests {
         let e = LogLevels::from_ros_args(&args("--log-level loud")).unwrap_err();
         assert!(e.contains("debug, info, warn, error or fatal"), "{e}");
         assert!(LogLevels::from_ros_args(&args("--log-level")).unwrap_err().contains("needs a value"));
-        let e = LogLevels::from_ros_args(&args("--params-file p.yaml")).unwrap_err();
-        assert!(e.contains("--params-file") && e.contains("--log-level"), "{e}");
+        let e = LogLevels::from_ros_args(&args("--remap a:=b")).unwrap_err();
+        assert!(e.contains("--remap") && e.contains("--log-level") && e.contains("-p [NODE:]"), "{e}");
     }
 }

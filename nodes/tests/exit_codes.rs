@@ -62,11 +62,9 @@ fn run_flags(ns: &Netns, prefix: &[&str]) {
     let levels = "debug, info, warn, error or fatal";
     rejects(ns, &cat(prefix, &["--ros-args", "--log-level", "loud"]), &["--ros-args", levels]);
     rejects(ns, &cat(prefix, &["--ros-args", "--log-level", "mcu:=loud"]), &["--ros-args", levels]);
-    rejects(
-        ns,
-        &cat(prefix, &["--ros-args", "--params-file", "p.yaml"]),
-        &["--ros-args", "--params-file", "--log-level"],
-    );
+    rejects(ns, &cat(prefix, &["--ros-args", "--remap", "a:=b"]), &["--ros-args", "--remap", "--params-file"]);
+    rejects(ns, &cat(prefix, &["--ros-args", "--params-file", "no_such_params.yaml"]), &["no_such_params.yaml"]);
+    rejects(ns, &cat(prefix, &["--ros-args", "-p"]), &["--ros-args", "-p needs"]);
 }
 
 #[test]

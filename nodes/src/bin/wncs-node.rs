@@ -29,6 +29,7 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
+use wncs_nodes::launch::ros_params::RosParams;
 use wncs_nodes::launch::{
     handle_signals, node_args, run_composed, run_node, run_processes, ChildSpec, Launch, Overrides,
 };
@@ -69,8 +70,9 @@ struct RunArgs {
     /// topics: their samples are dropped, counted and logged at WARN.
     #[arg(long)]
     allow_foreign_writers: bool,
-    /// ROS arguments, last on the line: `--ros-args --log-level [NODE:=]LEVEL` (debug,
-    /// info, warn, error, fatal; repeatable), as rcl takes them.
+    /// ROS arguments, last on the line, as rcl takes them: `--log-level [NODE:=]LEVEL`
+    /// (debug, info, warn, error, fatal), `--params-file FILE` (`ros__parameters`) and
+    /// `-p [NODE:]NAME:=VALUE`, each repeatable; `-p` wins over the files.
     #[arg(long = "ros-args", num_args = 1.., allow_hyphen_values = true, value_name = "ARGS")]
     ros_args: Vec<String>,
 }
@@ -86,8 +88,9 @@ impl RunArgs {
     /// command.
     ///
     /// # Errors
-    /// [`Error::Input`] for `--ros-args` other than `--log-level [NODE:=]LEVEL`.
+    /// [`Error::Input`] for `--ros-args` other than `--log-level`, `--params-file` and `-p`.
     fn overrides(&self, placement: Placement) -> Result<Overrides, Error> {
+        let (ros_params, rest) = RosParams::from_ros_args(&self.ros_args).map_err(|m| Error::flag("--ros-args", m))?;
         Ok(Overrides {
             mode: self.mode,
             periods: self.periods,
@@ -97,7 +100,8 @@ impl RunArgs {
             realtime_priority: self.realtime_priority,
             run_id: self.run_id.clone(),
             allow_foreign_writers: self.allow_foreign_writers,
-            log_levels: LogLevels::from_ros_args(&self.ros_args).map_err(|m| Error::flag("--ros-args", m))?,
+            log_levels: LogLevels::from_ros_args(&rest).map_err(|m| Error::flag("--ros-args", m))?,
+            ros_params,
         })
     }
 }

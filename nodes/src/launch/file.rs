@@ -8,8 +8,9 @@
 //! ([`Suite::proxiable`]) amid the file's other checks.
 
 use crate::external::PlantSpec;
+use crate::launch::ros_params::{Override, RosParams};
 use crate::node::supervisor::SupervisorSettings;
-use crate::suite::Suite;
+use crate::suite::{Role, Suite};
 use crate::Mode;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -49,6 +50,8 @@ struct LaunchSpec {
     /// Start even if writers of another run are on the run's topics.
     #[serde(default)]
     allow_foreign_writers: bool,
+    /// A ROS 2 parameter file (`ros__parameters` layout), relative to the launch file.
+    parameters: Option<PathBuf>,
 }
 
 /// The longest run id.
@@ -92,8 +95,10 @@ pub struct Launch {
     pub intra_process: bool,
     /// Every node process runs under `SCHED_FIFO` at this priority ([`crate::priority`]).
     pub realtime_priority: Option<u8>,
-    /// Supervisor settings.
+    /// Supervisor settings (the launch file's, with the parameter overrides applied).
     pub supervisor: SupervisorSettings,
+    /// The command line's parameter files and `-p` (for the launcher's children).
+    pub ros_params: RosParams,
     /// What the launcher tells the user before it starts (fault windows that the run's
     /// length cuts off).
     pub warnings: Vec<String>,
@@ -120,6 +125,8 @@ pub struct Overrides {
     pub run_id: Option<String>,
     /// Start even if writers of another run are on the run's topics.
     pub allow_foreign_writers: bool,
+    /// Parameter files and `-p` (`--ros-args --params-file`, `-p`).
+    pub ros_params: RosParams,
 }
 
 impl Launch {
@@ -266,14 +273,60 @@ impl Launch {
             ));
         }
         let intra_process = o.intra_process || spec.intra_process;
+        let overrides = o.ros_params.overrides(spec.parameters.map(|p| base.join(p)).as_deref())?;
+        let supervisor = apply_parameters(&suite, sup, &overrides)?;
         Ok(Launch {
             file: file.to_path_buf(),
             suite,
             composed: o.composed || spec.composed || intra_process,
             intra_process,
             realtime_priority,
-            supervisor: sup,
+            supervisor,
+            ros_params: o.ros_params.clone(),
             warnings,
         })
+    }
+}
+
+/// Applies `overrides` ([`crate::launch::ros_params`]) to the declared parameters of every
+/// node of `suite` ([`crate::node::parameters`], the supervisor's from `supervisor`); the
+/// supervisor's settings they give.
+///
+/// # Errors
+/// [`InputError`] naming the override's file and key: a node not in the suite, a name no
+/// node it is for declares, or a value the parameter refuses.
+fn apply_parameters(
+    suite: &Suite,
+    supervisor: SupervisorSettings,
+    overrides: &[Override],
+) -> Result<SupervisorSettings, InputError> {
+    let names: Vec<String> = suite.roles().iter().map(|&r| suite.node_name(r)).collect();
+    if let Some(o) = overrides.iter().find(|o| o.node.as_ref().is_some_and(|n| !names.contains(n))) {
+        return Err(o.error(format!(
+            "the suite has no node `{}` (its nodes: {})",
+            o.node.as_deref().unwrap_or(""),
+            names.join(", ")
+        )));
+    }
+    let mut applied = vec![false; overrides.len()];
+    let mut settings = supervisor;
+    for &role in suite.roles() {
+        let name = suite.node_name(role);
+        let params = crate::node::parameters(suite, role, &supervisor);
+        for (o, applied) in overrides.iter().zip(applied.iter_mut()).filter(|(o, _)| o.is_for(&name)) {
+            // `/**` is for the nodes that declare the name.
+            if o.node.is_none() && params.get(&o.name).is_none() {
+                continue;
+            }
+            params.override_with(&o.name, &o.value).map_err(|m| o.error(format!("{name}: {m}")))?;
+            *applied = true;
+        }
+        if role == Role::Supervisor {
+            settings = SupervisorSettings::from_params(&params);
+        }
+    }
+    match overrides.iter().zip(&applied).find(|(_, a)| !**a) {
+        Some((o, _)) => Err(o.error(format!("no node of the suite declares parameter '{}'", o.name))),
+        None => Ok(settings),
     }
 }

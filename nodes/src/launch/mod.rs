@@ -13,6 +13,7 @@
 //!   run_id: bench-7           # optional: the run's id (random by default, runtime::Members)
 //!   allow_foreign_writers: false  # true: start beside writers of other runs (their samples dropped)
 //!   supervisor: {sensor_threshold: 0.02, actuator_threshold: 1.0e-5, persistence_s: 2.0}
+//!   parameters: ../params/ros/centralized.yaml   # optional: ROS 2 parameter file (ros_params.rs)
 //!   fault_injector:           # optional: proxy these topics (their producers write <topic>_raw)
 //!     topics: [/tank2/level, /pump1/command]
 //!     faults: ../params/faults/thesis_sensor.yaml   # optional: injections from the start
@@ -34,6 +35,7 @@
 
 mod compose;
 mod file;
+pub mod ros_params;
 mod supervise;
 
 pub use compose::{run_composed, run_node};

@@ -99,8 +99,18 @@ pub fn node_args(launch: &Launch, role: Role, out: Option<&Path>) -> Vec<OsStrin
     if let (Some(o), Role::Supervisor) = (out, role) {
         args.extend(["--out".into(), o.as_os_str().to_owned()]);
     }
-    args.extend(launch.suite.log_levels.to_ros_args().into_iter().map(Into::into));
+    args.extend(ros_args(launch));
     args
+}
+
+/// The `--ros-args` a child of `launch` gets: the log thresholds, parameter files and `-p`.
+fn ros_args(launch: &Launch) -> Vec<OsString> {
+    let mut args = launch.suite.log_levels.to_ros_args();
+    args.extend(launch.ros_params.to_ros_args());
+    if !args.is_empty() && args[0] != "--ros-args" {
+        args.insert(0, "--ros-args".into());
+    }
+    args.into_iter().map(Into::into).collect()
 }
 
 /// The arguments of the process that runs every node of `launch` composed
@@ -114,7 +124,7 @@ pub fn composed_args(launch: &Launch, out: Option<&Path>) -> Vec<OsString> {
     if launch.intra_process {
         args.push("--intra-process".into());
     }
-    args.extend(launch.suite.log_levels.to_ros_args().into_iter().map(Into::into));
+    args.extend(ros_args(launch));
     args
 }
 

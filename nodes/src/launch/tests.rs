@@ -157,3 +157,38 @@ fn bad_external_plants_are_refused_naming_the_field() {
         assert!(e.file.ends_with("launch.yaml"), "{e}");
     }
 }
+
+/// The shipped ROS 2 parameter files hold the values of the launch files they name, so a run
+/// given both has the launch file's supervisor settings, and its children get the files.
+#[test]
+fn the_shipped_parameter_files_agree_with_their_launch_files() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    for (launch, params) in [
+        ("centralized", "centralized"),
+        ("decentralized", "centralized"),
+        ("demo", "centralized"),
+        ("injection", "centralized"),
+        ("tank_chain", "centralized"),
+        ("example_1", "example_1"),
+    ] {
+        let file = root.join(format!("launch_scripts/{launch}.yaml"));
+        let plain = Launch::load(&file, &Overrides::default()).unwrap();
+        let ros_params = super::ros_params::RosParams {
+            files: vec![root.join(format!("params/ros/{params}.yaml"))],
+            params: vec![],
+        };
+        let given = Launch::load(&file, &Overrides { ros_params, ..Overrides::default() }).unwrap();
+        assert_eq!(plain.supervisor, given.supervisor, "{launch}");
+        // Applied, not ignored: a `-p` after the file changes the setting.
+        let mut ros_params = given.ros_params.clone();
+        ros_params.params.push("supervisor:persistence_s:=7.5".into());
+        let changed = Launch::load(&file, &Overrides { ros_params, ..Overrides::default() }).unwrap();
+        assert_eq!(changed.supervisor.persistence_s, 7.5, "{launch}");
+        let args: Vec<String> =
+            node_args(&given, Role::Supervisor, None).iter().map(|a| a.to_string_lossy().into()).collect();
+        assert!(
+            args.windows(2).any(|w| w[0] == "--params-file" && w[1].ends_with(&format!("{params}.yaml"))),
+            "{args:?}"
+        );
+    }
+}

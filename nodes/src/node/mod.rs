@@ -50,7 +50,7 @@ pub(crate) async fn command_values(
 
 /// The ROS 2 parameters of the node of `role`: its settings, fixed for the run, and the
 /// supervisor's thresholds, which may be set while it runs.
-fn parameters(suite: &Suite, role: Role, supervisor: &supervisor::SupervisorSettings) -> Params {
+pub(crate) fn parameters(suite: &Suite, role: Role, supervisor: &supervisor::SupervisorSettings) -> Params {
     let p = Params::default();
     p.fixed("run_id", Value::Text(suite.run_id.clone()), "The run's id: the node admits samples of its run only");
     p.fixed("use_sim_time", Value::Bool(false), "The suite's time is its TDMA slots; the clock node publishes /clock");

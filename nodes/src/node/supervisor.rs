@@ -26,6 +26,7 @@ use ros2_client::ros2::LogLevel;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use wncs::estimate::EstimatorKind;
+use wncs::params::limits;
 use wncs::plant::FaultEntry;
 use wncs::report::summary::{
     score_injections, summarise, Acted, AlarmRecord, DdsFigures, EstimatorHealth, InjectionScore, Latencies, Summary,
@@ -56,19 +57,41 @@ impl Default for SupervisorSettings {
 }
 
 impl SupervisorSettings {
-    /// Declares the settings as the supervisor's parameters, writable while it runs.
+    /// Declares the settings as the supervisor's parameters, writable while it runs,
+    /// within the launch file's ranges (`limits::ALARM_THRESHOLD`, `limits::PERSISTENCE`).
     pub fn declare(&self, params: &Params) {
-        let positive = Some((0.0, f64::MAX));
-        let declare = |name: &str, v: f64, description: &str| {
-            params.declare(name, Value::Double(v), description, positive, false)
+        let declare = |name: &str, v: f64, hi: f64, description: &str| {
+            params.declare(name, Value::Double(v), description, Some((0.0, hi)), false)
         };
-        declare("sensor_threshold", self.sensor_threshold, "Alarm threshold on a sensor fault estimate (m)");
-        declare("actuator_threshold", self.actuator_threshold, "Alarm threshold on an actuator fault estimate (m^3/s)");
+        let (threshold, persistence) = (limits::ALARM_THRESHOLD.max, limits::PERSISTENCE.max);
+        declare("sensor_threshold", self.sensor_threshold, threshold, "Alarm threshold on a sensor fault estimate (m)");
+        declare(
+            "actuator_threshold",
+            self.actuator_threshold,
+            threshold,
+            "Alarm threshold on an actuator fault estimate (m^3/s)",
+        );
         declare(
             "persistence_s",
             self.persistence_s,
+            persistence,
             "Time beyond (or back within) the threshold before an alarm is raised (cleared), s of plant time",
         );
+    }
+
+    /// The settings as the supervisor's parameters `params` hold them.
+    pub fn from_params(params: &Params) -> Self {
+        let mut s = SupervisorSettings::default();
+        for (name, field) in [
+            ("sensor_threshold", &mut s.sensor_threshold),
+            ("actuator_threshold", &mut s.actuator_threshold),
+            ("persistence_s", &mut s.persistence_s),
+        ] {
+            if let Some(Value::Double(v)) = params.get(name) {
+                *field = v;
+            }
+        }
+        s
     }
 }
 

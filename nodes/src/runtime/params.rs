@@ -206,6 +206,26 @@ impl Params {
         self.declared.lock().expect("parameters").get(name).map(|d| d.value.clone())
     }
 
+    /// Sets `name` to `value` before the node starts (a parameter file's or a `-p`'s
+    /// override): as a set, except that a read-only parameter takes a value equal to the
+    /// one it has (the run fixes it elsewhere: the scenario, the launch file).
+    ///
+    /// # Errors
+    /// Why not: not declared, of another type, out of range, read-only with another value.
+    pub fn override_with(&self, name: &str, value: &Value) -> Result<(), String> {
+        let mut declared = self.declared.lock().expect("parameters");
+        let d = declared.get_mut(name).ok_or_else(|| format!("parameter '{name}' is not declared"))?;
+        if d.read_only {
+            return if d.value.type_code() == value.type_code() && d.value == *value {
+                Ok(())
+            } else {
+                Err(format!("parameter '{name}' is read-only: the run fixes it to {}", d.value))
+            };
+        }
+        d.value = Declared { read_only: false, ..d.clone() }.accept(name, &value.to_raw())?;
+        Ok(())
+    }
+
     /// The sets accepted since the last call, in order (`(name, new value)`).
     pub fn take_changes(&self) -> Vec<(String, Value)> {
         std::mem::take(&mut *self.changes.lock().expect("parameters"))
