@@ -1,6 +1,6 @@
 //! `summary.json` and `trace.csv` of a closed-loop run (DESIGN.md section 6).
 
-use crate::estimate::krein::{Horizon, Violation};
+use crate::estimate::krein::Violation;
 use crate::estimate::EstimatorKind;
 use crate::plant::three_tank::LinearisationPoint;
 use crate::sim::injection::Injection;
@@ -408,10 +408,7 @@ pub fn summarise(s: &Scenario, trace: &Trace) -> Summary {
             },
         diverged_at_s: trace.diverged_at,
         faults,
-        horizon: krein.map(|e| match e.horizon {
-            Horizon::Continuous => "continuous",
-            Horizon::ResetPerPeriod => "reset_per_period",
-        }),
+        horizon: krein.map(|e| e.horizon.name()),
         // A tank chain is linearised at its operating point; a `coupled_lti` plant is its
         // own model.
         linearised_at: match &s.physics {

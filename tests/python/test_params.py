@@ -19,7 +19,7 @@ import rclpy  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rcl_interfaces.msg import ParameterType  # noqa: E402
+from rcl_interfaces.msg import ParameterEvent, ParameterType  # noqa: E402
 
 from wncs_msgs.msg import FaultAlarm  # noqa: E402
 
@@ -107,14 +107,34 @@ def test_list_get_describe_and_set_the_supervisors_parameters(tmp_path):
             r = wait(node, sup.set_parameters([p])).results[0]
             assert not r.successful and reason in r.reason, (p.name, r.reason)
         # Accepted: from the first slot on, the supervisor alarms at 5 mm.
+        events = []
+        node.create_subscription(ParameterEvent, "/parameter_events", events.append, 100)
+        # The supervisor's event writer (volatile; ros2-client's own is latched) is matched.
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not any(
+                i.node_name == "supervisor" and i.qos_profile.durability == DurabilityPolicy.VOLATILE
+                for i in node.get_publishers_info_by_topic("/parameter_events")):
+            rclpy.spin_once(node, timeout_sec=0.05)
         r = wait(node, sup.set_parameters([Parameter("sensor_threshold", value=0.005)])).results[0]
         assert r.successful, r.reason
+        # Announced on /parameter_events, as rclcpp's nodes announce a set.
+        end = time.monotonic() + 10
+        while time.monotonic() < end and not any(e.node == "/supervisor" for e in events):
+            rclpy.spin_once(node, timeout_sec=0.05)
+        changed = [(p.name, p.value.double_value) for e in events if e.node == "/supervisor"
+                   for p in e.changed_parameters]
+        assert changed == [("sensor_threshold", 0.005)], changed
         assert wait(node, sup.get_parameters(["sensor_threshold"])).values[0].double_value == 0.005
         # Every other node declares its settings, read-only.
         clock = AsyncParameterClient(node, "clock")
         assert clock.wait_for_services(timeout_sec=20)
         mode = wait(node, clock.get_parameters(["mode", "periods"])).values
         assert (mode[0].string_value, mode[1].integer_value) == ("lockstep", 600)
+        mcu = AsyncParameterClient(node, "mcu")
+        assert mcu.wait_for_services(timeout_sec=20)
+        names = wait(node, mcu.list_parameters()).result.names
+        assert {"estimator", "gamma", "estimator.process_weight", "estimator.horizon"} <= set(names), names
+        assert all(d.read_only for d in wait(node, mcu.describe_parameters(names)).descriptors)
         seen["probed"] = True
 
     alarms, log, trace = run(tmp_path, 0.02, probe)

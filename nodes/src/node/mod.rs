@@ -16,6 +16,7 @@ use crate::runtime::{NodeCtx, Params, Value};
 use crate::suite::{Role, Suite};
 use anyhow::Result;
 use std::path::Path;
+use wncs::sim::scenario::Estimator;
 
 /// The `rows` values of a sensor's measurement `m`, each `None` where it is missing, not
 /// valid or not finite (all of them if `m` is).
@@ -74,12 +75,35 @@ pub(crate) fn parameters(suite: &Suite, role: Role, supervisor: &supervisor::Sup
         Role::Mcu | Role::Cs(_) => {
             p.fixed("estimator", Value::Text(s.estimator_kind().name().into()), "The fault estimator that runs");
             p.fixed("gamma", Value::Double(s.gamma()), "The estimator's H-infinity level (NaN: none)");
+            declare_estimator(&p, &s.estimator);
         }
         Role::Supervisor => supervisor.declare(&p),
         Role::Injector => p.fixed("topics", Value::Texts(suite.proxied.clone()), "The topics the injector proxies"),
         Role::Pump(_) | Role::Coordinator | Role::External => {}
     }
     p
+}
+
+/// The estimator's weights and options as read-only parameters (`estimator.*`): the
+/// Krein-space estimator's (Algorithm 1 and its fault-augmented form) or the observer's.
+fn declare_estimator(p: &Params, e: &Estimator) {
+    let relinearise = |r: Option<f64>| Value::Double(r.unwrap_or(f64::NAN));
+    match e {
+        Estimator::Krein(c) => {
+            p.fixed("estimator.horizon", Value::Text(c.horizon.name().into()), "Riccati horizon (reading 7)");
+            p.fixed("estimator.pi0", Value::Double(c.pi0), "Pi_0 on the integrated state");
+            p.fixed("estimator.pi0_fault", Value::Double(c.pi0_fault), "Pi_0 on the fault states (augmented)");
+            p.fixed("estimator.fault_weight", Value::Double(c.fault.weight), "W_f of the fault increment (augmented)");
+            p.fixed("estimator.fault_leak", Value::Double(c.fault.leak), "Leak rho of the fault model (augmented)");
+            p.fixed("estimator.process_weight", Value::Double(c.process_weight), "sigma_d of the process disturbance");
+            p.fixed("estimator.measurement_weight", Value::Double(c.measurement_weight), "sigma_v of the noise");
+            p.fixed("estimator.relinearise_m", relinearise(c.relinearise), "Re-linearisation step (m; NaN: none)");
+        }
+        Estimator::Observer(o) => {
+            p.fixed("estimator.method", Value::Text(o.method.into()), "Where the observer gains come from");
+            p.fixed("estimator.relinearise_m", relinearise(o.relinearise), "Re-linearisation step (m; NaN: none)");
+        }
+    }
 }
 
 /// What a node leaves behind.

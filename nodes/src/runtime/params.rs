@@ -11,9 +11,10 @@
 //! node at its next step ([`Params::take_changes`]), which logs it.
 
 use anyhow::{anyhow, Context as _, Result};
+use ros2_client::builtin_interfaces::Time;
 use ros2_client::dds::rustdds::{DomainParticipant, GUID};
 use ros2_client::parameters::raw::{
-    FloatingPointRange, IntegerRange, Parameter, ParameterDescriptor, ParameterType, ParameterValue,
+    FloatingPointRange, IntegerRange, Parameter, ParameterDescriptor, ParameterEvent, ParameterType, ParameterValue,
     SetParametersResult,
 };
 use ros2_client::qos::{Durability, History, WhenFull};
@@ -22,7 +23,9 @@ use ros2_client::rcl_interfaces::{
     GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
     SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
 };
-use ros2_client::{Message, Name, Node, QosProfile, Server, ServiceMapping, ServiceTypeName};
+use ros2_client::{
+    Message, MessageTypeName, Name, Node, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName,
+};
 use smol::Timer;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
@@ -325,6 +328,8 @@ impl Params {
                 DescribeParametersResponse { values: described.collect() }
             },
         )?;
+        let events = Arc::new(Events::new(node, node_name)?);
+        let atomic_events = Arc::clone(&events);
         let p = Arc::clone(self);
         spawn(
             node,
@@ -333,7 +338,9 @@ impl Params {
             "set_parameters",
             "SetParameters",
             move |r: SetParametersRequest| {
-                let results = r.parameter.iter().map(|one| outcome(p.set_all(std::slice::from_ref(one))));
+                let results = r.parameter.iter().map(|one| {
+                    outcome(events.announce(p.set_all(std::slice::from_ref(one)), std::slice::from_ref(one)))
+                });
                 SetParametersResponse { results: results.collect() }
             },
         )?;
@@ -344,10 +351,58 @@ impl Params {
             node_name,
             "set_parameters_atomically",
             "SetParametersAtomically",
-            move |r: SetParametersRequest| SetParametersAtomicallyResponse { result: outcome(p.set_all(&r.parameter)) },
+            move |r: SetParametersRequest| SetParametersAtomicallyResponse {
+                result: outcome(atomic_events.announce(p.set_all(&r.parameter), &r.parameter)),
+            },
         )
     }
 }
+
+/// The node's `/parameter_events` writer: every accepted set goes out as a
+/// `rcl_interfaces/ParameterEvent` naming the node, as rclcpp's nodes announce theirs.
+struct Events {
+    writer: Publisher<ParameterEvent>,
+    /// The node's fully qualified name.
+    node: String,
+}
+
+impl Events {
+    fn new(node: &mut Node, node_name: &str) -> Result<Self> {
+        let topic = node
+            .create_topic(
+                &Name::new("/", "parameter_events").map_err(|e| anyhow!("/parameter_events: {e:?}"))?,
+                MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
+                &PARAMETER_EVENTS_QOS,
+            )
+            .with_context(|| format!("{node_name}: topic /parameter_events"))?;
+        let writer = node
+            .create_publisher(&topic, None)
+            .with_context(|| format!("{node_name}: publishing /parameter_events"))?;
+        Ok(Events { writer, node: format!("/{node_name}") })
+    }
+
+    /// Announces `params` as changed if `set` accepted them; `set` itself.
+    fn announce(&self, set: Result<(), String>, params: &[Parameter]) -> Result<(), String> {
+        if set.is_ok() {
+            let event = ParameterEvent {
+                stamp: Time::now(),
+                node: self.node.clone(),
+                new_parameters: Vec::new(),
+                changed_parameters: params.to_vec(),
+                deleted_parameters: Vec::new(),
+            };
+            // An event that cannot go out loses nothing the node needs.
+            let _ = self.writer.publish(event);
+        }
+        set
+    }
+}
+
+/// The QoS of `/parameter_events`: rmw's (reliable, volatile, keep last 1000).
+const PARAMETER_EVENTS_QOS: QosProfile = QosProfile::publisher_default()
+    .reliability_reliable(WhenFull::DEFAULT)
+    .durability(Durability::Volatile)
+    .history(History::KeepLast { depth: 1000 });
 
 /// A set's outcome as `SetParametersResult`.
 fn outcome(set: Result<(), String>) -> SetParametersResult {

@@ -83,6 +83,16 @@ pub enum Horizon {
     ResetPerPeriod,
 }
 
+impl Horizon {
+    /// The name used in scenario files and summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Horizon::Continuous => "continuous",
+            Horizon::ResetPerPeriod => "reset_per_period",
+        }
+    }
+}
+
 /// Settings of the filter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KreinSettings {
