@@ -328,33 +328,45 @@ impl Params {
                 DescribeParametersResponse { values: described.collect() }
             },
         )?;
-        let events = Arc::new(Events::new(node, node_name)?);
-        let atomic_events = Arc::clone(&events);
-        let p = Arc::clone(self);
+        let setter = Arc::new(Setter { params: Arc::clone(self), events: Events::new(node, node_name)? });
+        let each = Arc::clone(&setter);
         spawn(
             node,
             participant.clone(),
             node_name,
             "set_parameters",
             "SetParameters",
-            move |r: SetParametersRequest| {
-                let results = r.parameter.iter().map(|one| {
-                    outcome(events.announce(p.set_all(std::slice::from_ref(one)), std::slice::from_ref(one)))
-                });
-                SetParametersResponse { results: results.collect() }
+            move |r: SetParametersRequest| SetParametersResponse {
+                results: r.parameter.iter().map(|one| each.set(std::slice::from_ref(one))).collect(),
             },
         )?;
-        let p = Arc::clone(self);
         spawn(
             node,
             participant.clone(),
             node_name,
             "set_parameters_atomically",
             "SetParametersAtomically",
-            move |r: SetParametersRequest| SetParametersAtomicallyResponse {
-                result: outcome(atomic_events.announce(p.set_all(&r.parameter), &r.parameter)),
-            },
+            move |r: SetParametersRequest| SetParametersAtomicallyResponse { result: setter.set(&r.parameter) },
         )
+    }
+}
+
+/// What both set services do with a request's parameters.
+struct Setter {
+    params: Arc<Params>,
+    events: Events,
+}
+
+impl Setter {
+    /// Sets `params` all or none ([`Params::set_all`]), announcing them if accepted.
+    fn set(&self, params: &[Parameter]) -> SetParametersResult {
+        match self.params.set_all(params) {
+            Ok(()) => {
+                self.events.announce(params);
+                SetParametersResult { successful: true, reason: String::new() }
+            }
+            Err(reason) => SetParametersResult { successful: false, reason },
+        }
     }
 }
 
@@ -381,20 +393,17 @@ impl Events {
         Ok(Events { writer, node: format!("/{node_name}") })
     }
 
-    /// Announces `params` as changed if `set` accepted them; `set` itself.
-    fn announce(&self, set: Result<(), String>, params: &[Parameter]) -> Result<(), String> {
-        if set.is_ok() {
-            let event = ParameterEvent {
-                stamp: Time::now(),
-                node: self.node.clone(),
-                new_parameters: Vec::new(),
-                changed_parameters: params.to_vec(),
-                deleted_parameters: Vec::new(),
-            };
-            // An event that cannot go out loses nothing the node needs.
-            let _ = self.writer.publish(event);
-        }
-        set
+    /// Announces `params` as changed.
+    fn announce(&self, params: &[Parameter]) {
+        let event = ParameterEvent {
+            stamp: Time::now(),
+            node: self.node.clone(),
+            new_parameters: Vec::new(),
+            changed_parameters: params.to_vec(),
+            deleted_parameters: Vec::new(),
+        };
+        // An event that cannot go out loses nothing the node needs.
+        let _ = self.writer.publish(event);
     }
 }
 
@@ -404,17 +413,9 @@ const PARAMETER_EVENTS_QOS: QosProfile = QosProfile::publisher_default()
     .durability(Durability::Volatile)
     .history(History::KeepLast { depth: 1000 });
 
-/// A set's outcome as `SetParametersResult`.
-fn outcome(set: Result<(), String>) -> SetParametersResult {
-    match set {
-        Ok(()) => SetParametersResult { successful: true, reason: String::new() },
-        Err(reason) => SetParametersResult { successful: false, reason },
-    }
-}
-
 /// Serves `rcl_interfaces/<ty>` as `/<node_name>/<base>` (rmw_fastrtps's DDS-RPC mapping)
-/// on `node` of `participant`, answering each request with `answer`, on a task of its own. A request that cannot be
-/// read or answered is dropped (the client times out).
+/// on `node` of `participant`, answering each request with `answer`, on a task of its
+/// own. A request that cannot be read or answered is dropped (the client times out).
 fn spawn<Req, Resp>(
     node: &mut Node,
     participant: DomainParticipant,
