@@ -18,10 +18,10 @@
 //! and the run stays deterministic (the event says from which slot it acted). The services
 //! are answered from the same loop without waiting, in both clock modes.
 
-use crate::runtime::{Endpoint, In, NodeCtx, Out, SERVICE_QOS};
+use crate::runtime::{node_service, Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
-use anyhow::{anyhow, Context as _, Result};
-use ros2_client::{Name, Server, ServiceMapping, ServiceTypeName};
+use anyhow::Result;
+use ros2_client::Server;
 use std::time::{Duration, Instant};
 use wncs::sim::injection::{Injection, InjectionSpec, Packet, Proxy};
 use wncs_msgs::msg::{Command, FaultInjection, Measurement};
@@ -178,23 +178,10 @@ struct Service<S: RosService> {
 }
 
 impl<S: RosService> Service<S> {
-    /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`), with the service
-    /// mapping of rmw_fastrtps (DDS-RPC "enhanced").
+    /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`, [`node_service`]).
     fn new(ctx: &mut NodeCtx<'_>, base: &str) -> Result<Self> {
-        let namespace = format!("/{}", ctx.name);
-        let name = format!("{namespace}/{base}");
-        let ros_name = Name::new(&namespace, base).map_err(|e| anyhow!("service name {name}: {e:?}"))?;
-        let server = ctx
-            .node
-            .create_server(
-                ServiceMapping::Enhanced,
-                &ros_name,
-                &ServiceTypeName::new(S::PACKAGE, S::NAME),
-                SERVICE_QOS,
-                SERVICE_QOS,
-            )
-            .with_context(|| format!("{}: service {name}", ctx.name))?;
-        Ok(Service { server, name })
+        let server = node_service(&mut ctx.node, &ctx.name, base, S::PACKAGE, S::NAME)?;
+        Ok(Service { server, name: format!("/{}/{base}", ctx.name) })
     }
 
     /// Answers every request that has arrived with `answer`; returns whether there was

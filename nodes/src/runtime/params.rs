@@ -413,6 +413,25 @@ const PARAMETER_EVENTS_QOS: QosProfile = QosProfile::publisher_default()
     .durability(Durability::Volatile)
     .history(History::KeepLast { depth: 1000 });
 
+/// The server of service `<package>/<ty>` as `/<node_name>/<base>` on `node`, with the
+/// DDS-RPC mapping of rmw_fastrtps ("enhanced") and [`SERVICE_QOS`].
+pub fn node_service<Req, Resp>(
+    node: &mut Node,
+    node_name: &str,
+    base: &str,
+    package: &str,
+    ty: &str,
+) -> Result<Server<Req, Resp>>
+where
+    Req: Message + Clone + 'static,
+    Resp: Message + 'static,
+{
+    let namespace = format!("/{node_name}");
+    let name = Name::new(&namespace, base).map_err(|e| anyhow!("service {namespace}/{base}: {e:?}"))?;
+    node.create_server(ServiceMapping::Enhanced, &name, &ServiceTypeName::new(package, ty), SERVICE_QOS, SERVICE_QOS)
+        .with_context(|| format!("{node_name}: service {namespace}/{base}"))
+}
+
 /// Serves `rcl_interfaces/<ty>` as `/<node_name>/<base>` (rmw_fastrtps's DDS-RPC mapping)
 /// on `node` of `participant`, answering each request with `answer`, on a task of its
 /// own. A request that cannot be read or answered is dropped (the client times out).
@@ -428,18 +447,8 @@ where
     Req: Message + Clone + Send + Sync + 'static,
     Resp: Message + Send + Sync + 'static,
 {
-    let namespace = format!("/{node_name}");
-    let name = Name::new(&namespace, base).map_err(|e| anyhow!("service {namespace}/{base}: {e:?}"))?;
-    let server: Server<Req, Resp> = node
-        .create_server(
-            ServiceMapping::Enhanced,
-            &name,
-            &ServiceTypeName::new("rcl_interfaces", ty),
-            SERVICE_QOS,
-            SERVICE_QOS,
-        )
-        .with_context(|| format!("{node_name}: service {namespace}/{base}"))?;
-    let reply = format!("rr{namespace}/{base}Reply");
+    let server: Server<Req, Resp> = node_service(node, node_name, base, "rcl_interfaces", ty)?;
+    let reply = format!("rr/{node_name}/{base}Reply");
     smol::spawn(async move {
         loop {
             if let Ok((id, request)) = server.async_receive_request().await {
