@@ -18,6 +18,7 @@
 //! benches and scripts set it, and [`loopback_multicast_hint`] says so when a node waits
 //! for peers.
 
+use crate::security::{self, Security};
 use anyhow::{bail, Context as _, Result};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::Context;
@@ -62,12 +63,24 @@ pub fn from_env() -> Result<(u16, DiscoveryRange)> {
 /// 6 with it (docs/nodes-notes.md, "Node graph").
 const FIRST_ANNOUNCEMENT: std::time::Duration = std::time::Duration::from_millis(300);
 
-/// A ros2-client context on its own participant, scoped by the environment.
+/// A ros2-client context on its own participant, scoped by the environment, without
+/// security.
 pub fn context() -> Result<Context> {
+    secured_context(None, "/")
+}
+
+/// A ros2-client context on its own participant, scoped by the environment, secured
+/// with the credentials of its enclave when `security` is given ([`security::configure`];
+/// `enclave` is its own, which `ROS_SECURITY_ENCLAVE_OVERRIDE` overrides).
+pub fn secured_context(security: Option<&Security>, enclave: &str) -> Result<Context> {
     let (domain, range) = from_env()?;
     let mut builder = DomainParticipantBuilder::new(domain);
     if range == DiscoveryRange::Localhost {
         builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+    }
+    if let Some(s) = security {
+        let enclave = s.enclave(enclave);
+        builder = security::configure(builder, s, enclave)?;
     }
     let participant = builder.build().with_context(|| format!("creating the DDS participant in domain {domain}"))?;
     // ros2-client creates its first writers (ros_discovery_info, /parameter_events,

@@ -35,6 +35,7 @@ pub mod qos;
 pub mod recorder;
 pub mod replay;
 pub mod runtime;
+pub mod security;
 pub mod suite;
 
 pub use error::Error;

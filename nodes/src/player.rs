@@ -131,7 +131,8 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
         return Err(Error::flag("--rate", "must be > 0"));
     }
     let bag = Reader::open(path).map_err(|e| InputError::new(path, "(bag)", e))?;
-    let context = context::context()?;
+    let security = crate::security::Security::resolve(None)?;
+    let context = context::secured_context(security.as_ref(), crate::security::OPERATOR)?;
     let mut node = context
         .new_node(
             NodeName::new("/", "player").map_err(|e| anyhow!("node name: {e:?}"))?,

@@ -157,7 +157,7 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
     if selected.is_empty() {
         return Err(Error::flag("--topic", "no topic of the suite matches the selection"));
     }
-    let context = context::context()?;
+    let context = context::secured_context(suite.security.as_ref(), crate::security::RECORDER)?;
     let mut node = context
         .new_node(
             NodeName::new("/", "recorder").map_err(|e| anyhow!("node name: {e:?}"))?,

@@ -154,6 +154,8 @@ pub struct Suite {
     /// The clock starts the run even if writers not of the run are on its topics (their
     /// samples are dropped).
     pub allow_foreign_writers: bool,
+    /// DDS Security of the run's participants ([`crate::security`]), if secured.
+    pub security: Option<crate::security::Security>,
     roles: Vec<Role>,
 }
 
@@ -191,6 +193,7 @@ impl Suite {
             external: None,
             run_id: String::new(),
             allow_foreign_writers: false,
+            security: None,
             roles,
         }
     }
@@ -433,6 +436,46 @@ impl Suite {
         }
     }
 
+    /// The suite topics `role` publishes (before the fault injector's remapping,
+    /// [`Suite::published_as`]): the inverse of [`Suite::subscriptions`], from which the DDS
+    /// Security permissions are written ([`crate::security`]). Every node but the clock
+    /// also acknowledges its slots on [`topic::ACK`].
+    pub fn publications(&self, role: Role) -> Vec<String> {
+        let mut t: Vec<String> = match role {
+            Role::Clock => vec![topic::SLOT.into(), topic::RUN.into(), topic::CLOCK.into()],
+            Role::Tank(i) => vec![topic::level(i), topic::coupling(i)],
+            Role::Pump(p) => vec![topic::flow(p)],
+            Role::Subsystem(i) => vec![self.output_topic(i), self.coupling_topic(i)],
+            Role::Coordinator => {
+                let mut t = vec![topic::MEASUREMENTS.to_string()];
+                t.extend(self.actuators().into_iter().map(|a| a.topic));
+                t
+            }
+            Role::Mcu => vec![topic::ESTIMATE.into(), topic::COMMAND.into()],
+            Role::Cs(i) => {
+                let mut t = vec![topic::cs_state(i), topic::cs_estimate(i)];
+                t.extend(self.actuator_of(i).map(|a| a.topic));
+                t
+            }
+            Role::Supervisor => vec![topic::ALARM.into(), topic::DIAGNOSTICS.into()],
+            Role::Injector => {
+                let mut t = self.proxied.clone();
+                t.push(topic::INJECTION_EVENTS.into());
+                t
+            }
+            Role::External => {
+                let mut t: Vec<String> = (0..self.tanks()).map(|i| self.output_topic(i)).collect();
+                t.extend(self.measured_inputs().then(|| topic::MEASURED_INPUTS.to_string()));
+                t.push(topic::DIAGNOSTICS.into());
+                t
+            }
+        };
+        if role != Role::Clock {
+            t.push(topic::ACK.into());
+        }
+        t
+    }
+
     /// How many nodes of the suite read `topic`: a publisher waits for that many matched
     /// readers before it reports ready, so no lockstep sample goes to a reader that is
     /// not there yet.
@@ -517,6 +560,41 @@ mod tests {
     fn suite(file: &str) -> Suite {
         let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data").join(file);
         Suite::new(load_scenario(&file, Default::default()).unwrap(), Mode::Lockstep, 10)
+    }
+
+    /// Every topic a node reads has as many writers in [`Suite::publications`] as
+    /// [`Suite::writers`] says (the injector's `_raw` inputs included), and every topic a
+    /// node writes has a reader or is one the suite publishes for outside tools.
+    #[test]
+    fn publications_are_the_inverse_of_subscriptions() {
+        let outside = [topic::CLOCK, topic::ALARM, topic::DIAGNOSTICS, topic::INJECTION_EVENTS];
+        for file in ["decentralized_short.yaml", "noisy_short.yaml"] {
+            for injected in [false, true] {
+                let mut s = suite(file);
+                if injected {
+                    let proxied = vec![s.output_topic(0), s.coupling_topic(1)];
+                    s = s.with_injector(proxied, Vec::new());
+                }
+                let s = &s;
+                let written: Vec<String> = (s.roles().iter())
+                    .flat_map(|&r| s.publications(r).into_iter().map(move |t| s.published_as(r, &t)))
+                    .collect();
+                for &r in s.roles() {
+                    for t in s.subscriptions(r).iter().filter(|t| *t != topic::INJECTION_COMMAND) {
+                        let n = written.iter().filter(|w| *w == t).count();
+                        let expected = if t.ends_with("_raw") { 1 } else { s.writers(t) };
+                        assert_eq!(n, expected, "{file}: {t}, read by {}", s.node_name(r));
+                    }
+                }
+                for t in &written {
+                    let read = s.roles().iter().any(|&r| s.subscriptions(r).contains(t));
+                    assert!(
+                        read || outside.contains(&t.as_str()) || *t == topic::SLOT || *t == topic::RUN,
+                        "{file}: {t}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

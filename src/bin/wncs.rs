@@ -137,6 +137,14 @@ enum Command {
     /// estimators.
     #[command(subcommand)]
     Bag(BagCommand),
+    /// DDS Security keystores: `wncs security create-keystore DIR`, `wncs security
+    /// create-enclaves DIR --launch FILE [--days N]` (runs `wncs-node security`).
+    #[command(disable_help_flag = true)]
+    Security {
+        /// Arguments of `wncs-node security`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
     /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
     /// in lockstep, into out/demo (runs `wncs-node demo`).
     #[command(disable_help_flag = true)]
@@ -265,6 +273,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Launch { args } => return node_suite("launch", &args),
         Command::Demo { args } => return node_suite("demo", &args),
+        Command::Security { args } => return node_suite("security", &args),
         Command::Estimate { args } => return node_suite("estimate", &args),
         Command::Bag(c) => return bag_cmd(c),
         Command::Model { params, schedule, json } => model(&params, schedule.as_deref(), json),

@@ -11,6 +11,8 @@
 //! wncs-node record --launch FILE --out BAG [--topic REGEX].. [--duration S] [--max-bag-size BYTES] [--mode ..]
 //! wncs-node replay-estimate --launch FILE BAG [--tolerance T]
 //! wncs-node play BAG [--topic REGEX].. [--remap /from:=/to].. [--rate R] [--clock HZ] [--delay S]
+//! wncs-node security create-keystore DIR
+//! wncs-node security create-enclaves DIR --launch FILE [--days N]
 //! ```
 //! `launch`, `node`, `composed` and `demo` also take `--run-id ID` and `--allow-foreign-writers`
 //! (run isolation, [`wncs_nodes::runtime::Members`]) and, last, `--ros-args --log-level
@@ -235,6 +237,10 @@ enum Cmd {
         #[arg(long, default_value_t = 0.0)]
         tolerance: f64,
     },
+    /// DDS Security: a keystore in SROS2's layout and the enclaves of a suite
+    /// (docs/security.md).
+    #[command(subcommand)]
+    Security(SecurityCmd),
     /// The main job: the centralized three-tank with the thesis's sensor faults over DDS
     /// in lockstep (launch_scripts/demo.yaml); writes out/demo.
     Demo {
@@ -244,6 +250,58 @@ enum Cmd {
         #[arg(long)]
         composed: bool,
     },
+}
+
+#[derive(Subcommand)]
+enum SecurityCmd {
+    /// Create a keystore: a CA (identity and permissions CA alike) and the governance,
+    /// signed.
+    CreateKeystore {
+        /// The keystore directory (created; must not be a keystore already).
+        dir: PathBuf,
+    },
+    /// Create, in a keystore, the enclaves of a launch file's suite: one per node
+    /// (`/<node>`), `/composed`, `/operator` and `/recorder`, with permissions from the
+    /// suite's topic table (existing ones are replaced).
+    CreateEnclaves {
+        /// The keystore directory.
+        dir: PathBuf,
+        /// The launch file.
+        #[arg(long)]
+        launch: PathBuf,
+        /// Days the certificates and permissions are valid.
+        #[arg(long, default_value_t = 365)]
+        days: u32,
+    },
+}
+
+#[cfg(feature = "security")]
+fn security(c: &SecurityCmd) -> Result<(), Error> {
+    use wncs_nodes::security::keystore::{Keystore, Validity};
+    use wncs_nodes::security::policy::Grant;
+    match c {
+        SecurityCmd::CreateKeystore { dir } => {
+            Keystore::create(dir).map_err(|e| Error::flag("DIR", format!("{e:#}")))?;
+            println!("created keystore {}", dir.display());
+        }
+        SecurityCmd::CreateEnclaves { dir, launch, days } => {
+            if *days == 0 {
+                return Err(Error::flag("--days", "must be at least 1"));
+            }
+            let l = Launch::load(launch, &Overrides::default())?;
+            let keystore = Keystore::open(dir).map_err(|e| Error::flag("DIR", format!("{e:#}")))?;
+            for grant in Grant::all(&l.suite) {
+                let at = keystore.create_enclave(&grant, Validity::days(*days))?;
+                println!("created enclave {} in {}", grant.enclave, at.display());
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "security"))]
+fn security(_: &SecurityCmd) -> Result<(), Error> {
+    Err(Error::flag("security", "this wncs-node was built without the `security` feature"))
 }
 
 /// The demo's launch file: next to the sources this binary was built from, else in the
@@ -485,6 +543,7 @@ fn replay(file: &Path, bag: &Path, tolerance: f64) -> Result<(), Error> {
 }
 
 fn main() -> ExitCode {
+    env_logger::init();
     let cli = Cli::parse();
     if let Err(e) = handle_signals() {
         eprintln!("wncs-node: {e}");
@@ -503,6 +562,7 @@ fn main() -> ExitCode {
             estimate(bag, launch, out.as_deref(), truth.as_deref(), faults)
         }
         Cmd::Play { bag, topics, remap, rate, clock, delay } => play(bag, topics, remap, *rate, *clock, *delay),
+        Cmd::Security(c) => security(c),
         Cmd::Demo { run, composed } => {
             let mut run = run.clone();
             run.out.get_or_insert_with(|| PathBuf::from("out/demo"));

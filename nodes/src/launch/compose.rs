@@ -8,7 +8,7 @@ use crate::node::Outcome;
 use crate::runtime::NotReady;
 use crate::suite::Role;
 use crate::Error;
-use crate::{context, priority, runtime};
+use crate::{context, priority, runtime, security};
 use anyhow::{anyhow, Result};
 use std::path::Path;
 use std::sync::mpsc;
@@ -26,7 +26,8 @@ impl Launch {
 /// if the launch asks for a realtime priority).
 pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome, Error> {
     launch.enter_realtime_priority()?;
-    let context = context::context()?;
+    let enclave = security::node_enclave(&launch.suite.node_name(role));
+    let context = context::secured_context(launch.suite.security.as_ref(), &enclave)?;
     Ok(smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))?)
 }
 
@@ -58,7 +59,7 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
         }
     });
     launch.enter_realtime_priority()?;
-    let context = context::context()?;
+    let context = context::secured_context(launch.suite.security.as_ref(), security::COMPOSED)?;
     let delivery = launch.intra_process.then(|| IntraProcess::new(&context));
     let intra = delivery.as_ref();
     let outcomes = std::thread::scope(|scope| {

@@ -10,6 +10,7 @@
 use crate::external::PlantSpec;
 use crate::launch::ros_params::{Override, RosParams};
 use crate::node::supervisor::SupervisorSettings;
+use crate::security::{LaunchSecurity, Security};
 use crate::suite::{Role, Suite};
 use crate::Mode;
 use serde::Deserialize;
@@ -52,6 +53,8 @@ struct LaunchSpec {
     allow_foreign_writers: bool,
     /// A ROS 2 parameter file (`ros__parameters` layout), relative to the launch file.
     parameters: Option<PathBuf>,
+    /// DDS Security: the keystore (relative to the launch file) and the strategy.
+    security: Option<LaunchSecurity>,
 }
 
 /// The longest run id.
@@ -190,6 +193,8 @@ impl Launch {
             (None, None) => String::new(),
         };
         suite.allow_foreign_writers = o.allow_foreign_writers || spec.allow_foreign_writers;
+        let security = spec.security.map(|s| LaunchSecurity { keystore: base.join(&s.keystore), ..s });
+        suite.security = Security::resolve(security.as_ref())?;
         limits::READY_TIMEOUT.check(file, "launch.ready_timeout_s", spec.ready_timeout_s)?;
         suite.ready_timeout = std::time::Duration::from_secs_f64(spec.ready_timeout_s);
         if let Some(inj) = spec.fault_injector {
@@ -273,12 +278,23 @@ impl Launch {
             ));
         }
         let intra_process = o.intra_process || spec.intra_process;
+        let composed = o.composed || spec.composed || intra_process;
+        if composed && !intra_process && suite.security.is_some() {
+            let field = if o.composed { "--composed" } else { "launch.composed" };
+            return Err(InputError::new(
+                file,
+                field,
+                "a composed suite under DDS Security needs intra-process delivery (`--intra-process`, \
+                 `intra_process: true`): RustDDS 0.15.1 never delivers between the secured endpoints of one \
+                 participant (docs/security.md)",
+            ));
+        }
         let overrides = o.ros_params.overrides(spec.parameters.map(|p| base.join(p)).as_deref())?;
         let supervisor = apply_parameters(&suite, sup, &overrides)?;
         Ok(Launch {
             file: file.to_path_buf(),
             suite,
-            composed: o.composed || spec.composed || intra_process,
+            composed,
             intra_process,
             realtime_priority,
             supervisor,
