@@ -5,11 +5,10 @@
 
 mod common;
 
-use common::{data, Netns};
+use common::{data, forged_bag, Netns};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Output, Stdio};
 use std::time::Duration;
-use wncs_msgs::msg::Measurement;
 
 fn exe() -> &'static Path {
     Path::new(env!("CARGO_BIN_EXE_wncs-node"))
@@ -135,35 +134,6 @@ fn a_second_suite_is_refused_while_the_first_runs() {
     let first = wait(first, Duration::from_secs(300));
     assert!(first.status.success(), "{}", stderr(&first));
     assert!(trace(&dir.path().join("first")) == alone.join().unwrap(), "the first suite's trace changed");
-}
-
-/// A bag of forged /tank1/level samples, 0.3 m above the level, for every slot of `slots`,
-/// logged 1 ms apart.
-fn forged_bag(dir: &Path, slots: u64) -> PathBuf {
-    let bag = dir.join("forged");
-    let mut w = wncs_bag::Writer::create(&bag, wncs_bag::WriterOptions::default()).unwrap();
-    let spec = wncs_bag::TopicSpec {
-        name: "/tank1/level".into(),
-        type_name: "wncs_msgs/msg/Measurement".into(),
-        schema: wncs_msgs::ros2msg_schema("wncs_msgs/msg/Measurement").unwrap(),
-        type_hash: wncs_msgs::type_hash("wncs_msgs/msg/Measurement").unwrap().into(),
-        offered_qos_profiles: String::new(),
-    };
-    let channel = w.add_topic(&spec).unwrap();
-    for slot in 0..slots {
-        let m = Measurement {
-            header: wncs_msgs::slot_header(slot, 0.001, "tank1"),
-            slot,
-            subsystem: 0,
-            values: vec![0.3 + 0.15],
-            valid: vec![true],
-        };
-        let data = wncs_nodes::cdr::encode("/tank1/level", &m).unwrap();
-        let t = 1_000_000 * (slot + 1);
-        w.write(channel, t, t, &data).unwrap();
-    }
-    w.finish().unwrap();
-    bag
 }
 
 /// Forged sensor samples played from a bag beside a lockstep run (the player starts first

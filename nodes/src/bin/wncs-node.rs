@@ -543,7 +543,9 @@ fn replay(file: &Path, bag: &Path, tolerance: f64) -> Result<(), Error> {
 }
 
 fn main() -> ExitCode {
-    env_logger::init();
+    // RustDDS's and ros2-client's own log (RUST_LOG=rustdds=info, docs/security.md), off
+    // unless asked for: ros2-client logs errors the suite expects while it waits for peers.
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("off")).init();
     let cli = Cli::parse();
     if let Err(e) = handle_signals() {
         eprintln!("wncs-node: {e}");

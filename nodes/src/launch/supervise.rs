@@ -254,11 +254,15 @@ fn run_processes_once(exe: &Path, children: &[ChildSpec], keep_going: bool) -> R
     let mut refused = None;
     let mut stopping: Option<Instant> = None;
     loop {
-        while let Ok(line) = rx.recv_timeout(Duration::from_millis(50)) {
-            match line {
-                Line::Out(l) => println!("{l}"),
-                Line::Err(_, l) if l.starts_with('[') => eprintln!("{l}"),
-                Line::Err(name, l) => eprintln!("[{name}] {l}"),
+        // The children's lines for at most 50 ms: a child that never stops talking must not
+        // keep the others' exits from being seen.
+        let until = Instant::now() + Duration::from_millis(50);
+        while let Some(left) = until.checked_duration_since(Instant::now()) {
+            match rx.recv_timeout(left) {
+                Ok(Line::Out(l)) => println!("{l}"),
+                Ok(Line::Err(_, l)) if l.starts_with('[') => eprintln!("{l}"),
+                Ok(Line::Err(name, l)) => eprintln!("[{name}] {l}"),
+                Err(_) => break,
             }
         }
         for p in procs.iter_mut().filter(|p| p.status.is_none()) {

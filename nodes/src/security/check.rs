@@ -25,7 +25,11 @@ fn certificate(file: &Path) -> Result<X509, InputError> {
 }
 
 fn subject(cert: &X509) -> String {
-    (cert.subject_name().entries()).map(|e| e.data().to_string().unwrap_or_default()).collect::<Vec<_>>().join(",")
+    let entry = |e: &openssl::x509::X509NameEntryRef| {
+        let key = e.object().nid().short_name().unwrap_or("?");
+        format!("{key}={}", e.data().to_string().unwrap_or_default())
+    };
+    cert.subject_name().entries().map(entry).collect::<Vec<_>>().join(",")
 }
 
 /// Checks the enclave at `dir`: `cert.pem` is signed by `identity_ca.cert.pem`'s CA and

@@ -212,3 +212,73 @@ pub fn governance_xml() -> String {
 "#
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Mode;
+    use std::path::Path;
+    use wncs::params::load_scenario;
+
+    fn suite() -> Suite {
+        let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/noisy_short.yaml");
+        let s = Suite::new(load_scenario(&file, Default::default()).unwrap(), Mode::Lockstep, 10);
+        s.with_injector(vec!["/tank1/level".into()], Vec::new())
+    }
+
+    /// A proxied topic: its producer may write only `<topic>_raw`, the injector alone the
+    /// topic; nobody else writes either, and the readers of the topic may read it.
+    #[test]
+    fn the_injector_alone_writes_a_proxied_topic() {
+        let s = suite();
+        let grants: Vec<Grant> = s.roles().iter().map(|&r| Grant::node(&s, r)).collect();
+        let writers =
+            |t: &str| grants.iter().filter(|g| g.publish.contains(t)).map(|g| g.enclave.as_str()).collect::<Vec<_>>();
+        assert_eq!(writers("rt/tank1/level"), ["/fault_injector"]);
+        assert_eq!(writers("rt/tank1/level_raw"), ["/tank1"]);
+        assert_eq!(writers("rt/pump1/command"), ["/coordinator1"]);
+        assert_eq!(writers("rt/fault_injection/command"), Vec::<&str>::new());
+        let tank1 = &grants[1];
+        assert_eq!(tank1.enclave, "/tank1");
+        assert!(tank1.subscribe.contains("rt/tank2/coupling") && tank1.subscribe.contains("rt/pump1/flow"));
+        assert!(!tank1.subscribe.contains("rt/tank3/coupling"), "tank 3 is not tank 1's neighbour");
+        assert!(tank1.subscribe.contains("rq/tank1/*") && tank1.publish.contains("rr/tank1/*"));
+        let injector = grants.iter().find(|g| g.enclave == "/fault_injector").unwrap();
+        assert!(
+            injector.subscribe.contains("rt/fault_injection/command")
+                && injector.subscribe.contains("rt/tank1/level_raw")
+        );
+    }
+
+    #[test]
+    fn operator_and_recorder() {
+        let (o, r) = (Grant::operator(), Grant::recorder());
+        assert!(o.publish.contains("rt/fault_injection/command") && o.publish.contains("rq/*"));
+        assert!(!o.publish.iter().any(|t| t.contains("level")));
+        assert!(r.subscribe.contains("rt/*"));
+        assert_eq!(r.publish, Grant::new(RECORDER).publish, "the recorder writes nothing but the plumbing");
+        let all = Grant::all(&suite());
+        assert_eq!(all.len(), suite().roles().len() + 3);
+        let composed = all.iter().find(|g| g.enclave == COMPOSED).unwrap();
+        assert!(all
+            .iter()
+            .all(|g| g.enclave == OPERATOR || g.enclave == RECORDER || g.publish.is_subset(&composed.publish)));
+    }
+
+    /// The monitoring rules come first (the first matching rule applies) and leave reading
+    /// open; the catch-all protects everything else.
+    #[test]
+    fn governance_opens_monitoring_only() {
+        let g = governance_xml();
+        let catch_all = g.find("<topic_expression>*</topic_expression>").unwrap();
+        for t in MONITORING {
+            let at = g.find(&format!("<topic_expression>{t}</topic_expression>")).unwrap();
+            assert!(at < catch_all, "{t}");
+        }
+        let tail = &g[catch_all..];
+        assert!(
+            tail.contains("<enable_read_access_control>true") && tail.contains("<metadata_protection_kind>ENCRYPT")
+        );
+        assert_eq!(g.matches("<enable_write_access_control>true").count(), MONITORING.len() + 1);
+    }
+}

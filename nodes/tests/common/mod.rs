@@ -121,3 +121,33 @@ pub fn read_trace(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let rows = lines.map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect()).collect();
     (header, rows)
 }
+
+/// A bag of forged /tank1/level samples, 0.3 m above the level, for every slot of `slots`,
+/// logged 1 ms apart.
+#[allow(dead_code)] // for the isolation and security tests
+pub fn forged_bag(dir: &Path, slots: u64) -> PathBuf {
+    let bag = dir.join("forged");
+    let mut w = wncs_bag::Writer::create(&bag, wncs_bag::WriterOptions::default()).unwrap();
+    let spec = wncs_bag::TopicSpec {
+        name: "/tank1/level".into(),
+        type_name: "wncs_msgs/msg/Measurement".into(),
+        schema: wncs_msgs::ros2msg_schema("wncs_msgs/msg/Measurement").unwrap(),
+        type_hash: wncs_msgs::type_hash("wncs_msgs/msg/Measurement").unwrap().into(),
+        offered_qos_profiles: String::new(),
+    };
+    let channel = w.add_topic(&spec).unwrap();
+    for slot in 0..slots {
+        let m = wncs_msgs::msg::Measurement {
+            header: wncs_msgs::slot_header(slot, 0.001, "tank1"),
+            slot,
+            subsystem: 0,
+            values: vec![0.3 + 0.15],
+            valid: vec![true],
+        };
+        let data = wncs_nodes::cdr::encode("/tank1/level", &m).unwrap();
+        let t = 1_000_000 * (slot + 1);
+        w.write(channel, t, t, &data).unwrap();
+    }
+    w.finish().unwrap();
+    bag
+}
