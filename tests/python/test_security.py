@@ -1,10 +1,13 @@
 """DDS Security seen from outside (issue 22; docs/security.md): a plain rclpy process, which has no
 credentials (and whose Fast DDS from the pip wheels has no security plugins), still receives the
-monitoring topics of a secured suite (/diagnostics, /fe/mcu/estimate, /supervisor/alarm) but never
-/tank1/level; and a raw capture of the namespace's loopback during the secured run holds none of a
-protected topic's plaintext: neither the name `tank1/level` nor the bytes of the levels the tanks
-exchanged (the trace's x1..x3, sent on /tank{i}/coupling), while the estimates' bytes are there in
-the clear. The same capture of the unsecured run finds both: the search works.
+monitoring topics of a secured suite (/diagnostics, /fe/mcu/estimate, /supervisor/alarm; from the
+nodes' unsecured copies, wncs_nodes::security::mirrored) but never /tank1/level; and a raw capture
+of the namespace's loopback during the secured run holds none of the bytes of the levels the tanks
+exchanged (the trace's x1..x3, sent on /tank{i}/coupling) in what our participants sent, while the
+estimates' bytes are there in the clear; a protected topic's name appears only where DDS Security
+1.1 and RustDDS 0.15.1 put it in plaintext (the handshakes' permissions documents, the DCPSTopic
+announcements), never in a sample or an endpoint's announcement. The same capture of the unsecured
+run finds the names and the levels: the search works.
 
 scripts/pytest runs this in a private network namespace with only loopback (the capture's `lo`).
 """
@@ -58,10 +61,25 @@ class Capture:
                 pass
 
     def stop(self):
+        """The frames sent by RustDDS participants (ours): the probe's own Fast DDS participant
+        (RTPS vendor id 01.0f) announces its /tank1/level reader in plaintext."""
         self.running = False
         self.thread.join()
         self.sock.close()
-        return b"".join(self.frames)
+        return [f for f in self.frames if rtps_vendor(f) != FAST_DDS]
+
+
+#: RTPS vendor ids (the two bytes after "RTPS" and the protocol version).
+FAST_DDS = b"\x01\x0f"
+#: The writers whose messages name protected topics in plaintext, by design or by RustDDS
+#: 0.15.1 (docs/security.md, "Limits"): the authentication handshake's (its permissions
+#: document lists the topics, signed, not encrypted) and the builtin DCPSTopic announcements.
+NAMING_WRITERS = (b"\x00\x02\x01\xc3", b"\x00\x00\x02\xc2")
+
+
+def rtps_vendor(frame):
+    at = frame.find(b"RTPS")
+    return frame[at + 6:at + 8] if at >= 0 else None
 
 
 def keystore(tmp):
@@ -131,7 +149,8 @@ def runs(tmp_path_factory):
 
 
 def test_the_search_finds_plaintext_in_an_unsecured_run(runs):
-    got, wire, trace, _ = runs["plain"]
+    got, frames, trace, _ = runs["plain"]
+    wire = b"".join(frames)
     assert got["levels"], "the unsecured run's /tank1/level reached rclpy"
     assert b"tank1/level" in wire
     found = [b for b in doubles(trace, LEVELS) if b in wire]
@@ -148,11 +167,17 @@ def test_unauthenticated_rclpy_gets_the_monitoring_topics_only(runs):
 
 
 def test_no_protected_plaintext_on_the_wire(runs):
-    _, wire, trace, _ = runs["secured"]
+    _, frames, trace, _ = runs["secured"]
+    wire = b"".join(frames)
     assert len(wire) > 1_000_000, len(wire)
     # The open estimates are in the clear in this very capture: it saw the run.
     assert len([b for b in doubles(trace, ESTIMATES) if b in wire]) > 20
-    for name in (b"tank1/level", b"tank2/coupling", b"pump1/command", b"tdma/slot", b"fault_injection"):
-        assert name not in wire, name
     leaked = [b.hex() for b in doubles(trace, LEVELS) if b in wire]
     assert not leaked, f"{len(leaked)} level values in plaintext: {leaked[:5]}"
+    # Names: only in the handshakes and the DCPSTopic announcements, never in a sample, an
+    # endpoint's announcement or anything else.
+    named = [f for f in frames if b"tank1/level" in f]
+    assert named, "the names are in the handshakes' permissions documents"
+    rest = b"".join(f for f in frames if not any(w in f for w in NAMING_WRITERS))
+    for name in (b"tank1/level", b"tank2/coupling", b"pump1/command", b"tdma/slot", b"fault_injection"):
+        assert name not in rest, name

@@ -39,6 +39,9 @@ pub struct NodeCtx<'a> {
     pub params: Arc<Params>,
     /// The process's intra-process delivery, if it has one ([`crate::intra`]).
     pub(super) intra: Option<&'a IntraProcess>,
+    /// The node again on an unsecured participant of its own, in a secured suite, for
+    /// the monitoring topics it publishes ([`crate::security::mirrored`]).
+    mirror: Option<Node>,
     /// The clock's roster of the run (every node but the clock).
     roster: Option<In<RunMembers>>,
     pub(super) ticks: Option<In<SlotTick>>,
@@ -85,6 +88,7 @@ impl<'a> NodeCtx<'a> {
             members: Arc::default(),
             params,
             intra,
+            mirror: None,
             roster: None,
             ticks: None,
             acks: None,
@@ -134,7 +138,32 @@ impl<'a> NodeCtx<'a> {
         // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
         let always_dds = self.suite.class(name) == TopicClass::Alarm;
         let intra = self.intra.map(|i| i.writer(name, &t, publisher.guid(), always_dds)).transpose()?;
-        Ok(Out::new(publisher, name.to_string(), self.suite.readers(name), intra))
+        let mirror = match self.suite.security.is_some() && crate::security::mirrored(name) {
+            true => Some(self.mirror_publisher::<M>(name)?),
+            false => None,
+        };
+        Ok(Out::new(publisher, name.to_string(), self.suite.readers(name), intra).mirrored_on(mirror))
+    }
+
+    /// A publisher on `name`, with the suite's QoS for it, on the node's unsecured
+    /// participant (made with the first one).
+    fn mirror_publisher<M: RosMessage>(&mut self, name: &str) -> Result<ros2_client::Publisher<M>> {
+        if self.mirror.is_none() {
+            let context = crate::context::context()?;
+            let node = context
+                .new_node(
+                    NodeName::new("/", &self.name).map_err(|e| anyhow!("node name {}: {e:?}", self.name))?,
+                    NodeOptions::new().start_parameter_services(false),
+                )
+                .with_context(|| format!("creating node {} on its unsecured participant", self.name))?;
+            self.mirror = Some(node);
+        }
+        let node = self.mirror.as_mut().expect("made above");
+        let qos = qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period());
+        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
+        let t = node.create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)?;
+        when_not_full(|| node.create_publisher(&t, None))
+            .with_context(|| format!("{}: unsecured publisher {name}", self.name))
     }
 
     /// A subscription on `name` with the suite's QoS for it.

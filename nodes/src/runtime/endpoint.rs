@@ -62,12 +62,20 @@ pub struct Out<M: Serialize> {
     readers: usize,
     /// Intra-process delivery ([`crate::intra`]), when the process has it.
     intra: Option<IntraWriter<M>>,
+    /// The same topic on the node's unsecured participant, for the unauthenticated
+    /// readers of a monitoring topic in a secured suite ([`crate::security::mirrored`]).
+    mirror: Option<Publisher<M>>,
 }
 
 impl<M: Serialize> Out<M> {
     /// A publisher on `topic` that the suite gives `readers` readers.
     pub(super) fn new(publisher: Publisher<M>, topic: String, readers: usize, intra: Option<IntraWriter<M>>) -> Self {
-        Out { publisher, topic, readers, intra }
+        Out { publisher, topic, readers, intra, mirror: None }
+    }
+
+    /// Also publishes every message on `mirror`.
+    pub(super) fn mirrored_on(self, mirror: Option<Publisher<M>>) -> Self {
+        Out { mirror, ..self }
     }
 }
 
@@ -75,6 +83,9 @@ impl<M: RosMessage> Out<M> {
     /// Publishes `m`: on DDS, or with intra-process delivery to the process's
     /// subscriptions and on DDS only when an outside reader needs it.
     pub fn send(&self, m: M) -> Result<()> {
+        if let Some(mirror) = &self.mirror {
+            self.publish_held(mirror, m.clone())?;
+        }
         let m = match &self.intra {
             Some(w) => match w.hand(m) {
                 Some(m) => m,
@@ -82,16 +93,16 @@ impl<M: RosMessage> Out<M> {
             },
             None => m,
         };
-        self.publish_held(m)
+        self.publish_held(&self.publisher, m)
     }
 
     /// Publishes `m` on DDS, again for as long as a Reliable reader holds the writer (its
     /// history full of samples that reader has not acknowledged: RustDDS's `WouldBlock`
     /// after each blocking time): a slow reader, of this run or of another one on the
     /// domain, slows the run but never loses a sample. A stop request ends the wait.
-    fn publish_held(&self, mut m: M) -> Result<()> {
+    fn publish_held(&self, publisher: &Publisher<M>, mut m: M) -> Result<()> {
         loop {
-            match self.publisher.publish(m) {
+            match publisher.publish(m) {
                 Ok(()) => return Ok(()),
                 Err(ros2_client::WriteError::WouldBlock { data }) if !stop_requested() => m = data,
                 Err(e) => return Err(anyhow!("publishing on {}: {e:?}", self.topic)),

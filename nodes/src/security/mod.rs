@@ -131,6 +131,19 @@ impl Security {
     }
 }
 
+/// Whether a secured suite also publishes the suite topic `name` on an unsecured
+/// participant: the monitoring topics its nodes write (`/diagnostics`, `/supervisor/alarm`,
+/// `/fe/*/estimate`). The governance leaves them readable by unauthenticated participants,
+/// but RustDDS 0.15.1 never matches an unauthenticated reader: it looks the topic's
+/// security attributes up under the remote participant's permissions, which an
+/// unauthenticated participant has none of ("Could not find a PermissionsHandle"), and
+/// denies. The copies reach plain tools such as rclpy; the suite's own readers take only
+/// the secured writers (an unauthenticated writer of a write-protected topic is denied).
+pub fn mirrored(name: &str) -> bool {
+    use crate::suite::topic;
+    name == topic::DIAGNOSTICS || name == topic::ALARM || (name.starts_with("/fe/") && name.ends_with("/estimate"))
+}
+
 /// The files of an enclave, as RustDDS's `with_ros_default_names` reads them.
 pub const ENCLAVE_FILES: [&str; 6] =
     ["cert.pem", "key.pem", "identity_ca.cert.pem", "permissions_ca.cert.pem", "governance.p7s", "permissions.p7s"];
