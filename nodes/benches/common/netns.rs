@@ -1,5 +1,5 @@
-//! A bench's own network namespace (the suite bench includes only this part of
-//! `common`).
+//! A bench's own network namespace (the suite and security benches include only this part
+//! of `common`, and `launcher.rs`).
 
 use anyhow::{bail, Context as _, Result};
 use std::process::Command;
