@@ -171,6 +171,13 @@ fn bad_credentials_are_refused_naming_the_file() {
     std::fs::write(&permissions, text).unwrap();
     std::fs::remove_file(enclave("mcu").join("key.pem")).unwrap();
 
+    use std::os::unix::fs::PermissionsExt as _;
+    let mode = |p: PathBuf| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode(enclave("clock").join("key.pem")), 0o600, "a private key is its owner's only");
+    assert_eq!(mode(enclave("tank2").join("key.pem")), 0o600, "also when its enclave is made again");
+    assert_eq!(mode(ks.join("private/ca.key.pem")), 0o600);
+    assert_eq!(mode(ks.join("private")), 0o700);
+
     let ns = Netns::new();
     refused(&ns, &file, "tank1", &["enclaves/tank1/cert.pem", "is not signed by the identity CA", "another CA"]);
     refused(&ns, &file, "tank2", &["enclaves/tank2/cert.pem", "CN=/tank2 expired on"]);

@@ -67,6 +67,21 @@ fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::write(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
+/// Writes a private key, readable by its owner only (mode 0600).
+fn write_key(path: &Path, key: &PKey<Private>) -> Result<()> {
+    use std::io::Write as _;
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let pem = key.private_key_to_pem_pkcs8()?;
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o600)
+        .open(path)
+        .and_then(|mut f| f.write_all(&pem))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 fn read(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).with_context(|| format!("reading {}", path.display()))
 }
@@ -128,10 +143,14 @@ impl Keystore {
         for sub in ["public", "private", "enclaves"] {
             std::fs::create_dir_all(dir.join(sub)).with_context(|| format!("creating {}", dir.join(sub).display()))?;
         }
+        use std::os::unix::fs::PermissionsExt as _;
+        let private = dir.join("private");
+        std::fs::set_permissions(&private, std::fs::Permissions::from_mode(0o700))
+            .with_context(|| format!("making {} its owner's only", private.display()))?;
         let ca_key = new_key()?;
         let ca = certificate("wncs CA", &ca_key, None, Validity::days(CA_DAYS))?;
         write(&dir.join("public/ca.cert.pem"), &ca.to_pem()?)?;
-        write(&dir.join("private/ca.key.pem"), &ca_key.private_key_to_pem_pkcs8()?)?;
+        write_key(&dir.join("private/ca.key.pem"), &ca_key)?;
         for role in ["identity_ca", "permissions_ca"] {
             link("ca.cert.pem", &dir.join(format!("public/{role}.cert.pem")))?;
             link("ca.key.pem", &dir.join(format!("private/{role}.key.pem")))?;
@@ -174,7 +193,9 @@ impl Keystore {
         std::fs::create_dir_all(&at).with_context(|| format!("creating {}", at.display()))?;
         let key = new_key()?;
         let cert = certificate(&grant.enclave, &key, Some((&self.ca, &self.ca_key)), validity)?;
-        write(&at.join("key.pem"), &key.private_key_to_pem_pkcs8()?)?;
+        // An enclave made again: the old key goes, so the new one is created with its mode.
+        let _ = std::fs::remove_file(at.join("key.pem"));
+        write_key(&at.join("key.pem"), &key)?;
         write(&at.join("cert.pem"), &cert.to_pem()?)?;
         let ca = self.ca.to_pem()?;
         write(&at.join("identity_ca.cert.pem"), &ca)?;
