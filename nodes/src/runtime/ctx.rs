@@ -121,10 +121,15 @@ impl<'a> NodeCtx<'a> {
     }
 
     fn topic<M: RosMessage>(&self, name: &str) -> Result<ros2_client::dds::rustdds::Topic> {
+        self.topic_on::<M>(&self.node, name)
+    }
+
+    /// Topic `name` with the suite's QoS for it, on `node` (this node, or its copy on an
+    /// unsecured participant).
+    fn topic_on<M: RosMessage>(&self, node: &Node, name: &str) -> Result<ros2_client::dds::rustdds::Topic> {
         let qos = self.qos_of(name);
         let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
-        self.node
-            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)
+        node.create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)
             .with_context(|| format!("{}: topic {name}", self.name))
     }
 
@@ -148,22 +153,21 @@ impl<'a> NodeCtx<'a> {
     /// A publisher on `name`, with the suite's QoS for it, on the node's unsecured
     /// participant (made with the first one).
     fn mirror_publisher<M: RosMessage>(&mut self, name: &str) -> Result<ros2_client::Publisher<M>> {
-        if self.mirror.is_none() {
-            let context = crate::context::context()?;
-            let node = context
+        let mut node = match self.mirror.take() {
+            Some(node) => node,
+            None => crate::context::context()?
                 .new_node(
                     NodeName::new("/", &self.name).map_err(|e| anyhow!("node name {}: {e:?}", self.name))?,
                     NodeOptions::new().start_parameter_services(false),
                 )
-                .with_context(|| format!("creating node {} on its unsecured participant", self.name))?;
-            self.mirror = Some(node);
-        }
-        let node = self.mirror.as_mut().expect("made above");
-        let qos = qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period());
-        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
-        let t = node.create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)?;
-        when_not_full(|| node.create_publisher(&t, None))
-            .with_context(|| format!("{}: unsecured publisher {name}", self.name))
+                .with_context(|| format!("creating node {} on its unsecured participant", self.name))?,
+        };
+        let publisher = self.topic_on::<M>(&node, name).and_then(|t| {
+            when_not_full(|| node.create_publisher(&t, None))
+                .with_context(|| format!("{}: unsecured publisher {name}", self.name))
+        });
+        self.mirror = Some(node);
+        publisher
     }
 
     /// A subscription on `name` with the suite's QoS for it.
