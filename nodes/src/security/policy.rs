@@ -240,8 +240,12 @@ mod tests {
         assert_eq!(writers("rt/fault_injection/command"), Vec::<&str>::new());
         let tank1 = &grants[1];
         assert_eq!(tank1.enclave, "/tank1");
-        assert!(tank1.subscribe.contains("rt/tank2/coupling") && tank1.subscribe.contains("rt/pump1/flow"));
-        assert!(!tank1.subscribe.contains("rt/tank3/coupling"), "tank 3 is not tank 1's neighbour");
+        // The thesis's three tanks in a row 1-3-2: tank 1's one neighbour is tank 3.
+        assert!(
+            tank1.subscribe.contains("rt/tank3/coupling") && tank1.subscribe.contains("rt/pump1/flow"),
+            "{tank1:?}"
+        );
+        assert!(!tank1.subscribe.contains("rt/tank2/coupling"), "tank 2 is not tank 1's neighbour");
         assert!(tank1.subscribe.contains("rq/tank1/*") && tank1.publish.contains("rr/tank1/*"));
         let injector = grants.iter().find(|g| g.enclave == "/fault_injector").unwrap();
         assert!(
