@@ -101,10 +101,11 @@ fn forged_samples_never_reach_a_secured_run() {
     let ns = Netns::new();
     let (alone, _) = run(&ns, &file, &dir.path().join("alone"), &[]);
 
-    // No credentials: the player's participant is unauthenticated.
+    // No credentials: the player's participant is unauthenticated. At a fifth of the bag's
+    // pace (300 s) it outlasts a secured start-up on a loaded machine.
     let mut player = ns
         .command(exe())
-        .args(["play", bag.to_str().unwrap(), "--delay", "0.5"])
+        .args(["play", bag.to_str().unwrap(), "--delay", "0.5", "--rate", "0.2"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
