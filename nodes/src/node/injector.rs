@@ -170,18 +170,37 @@ struct Wire<T>(T);
 
 impl<T: serde::Serialize + serde::de::DeserializeOwned> ros2_client::Message for Wire<T> {}
 
-/// A service of the injector, answered from its loop without waiting.
+/// A service of the injector, answered from its loop.
 struct Service<S: RosService> {
     server: Server<Wire<S::Request>, Wire<S::Response>>,
     /// The service's name, for the log.
     name: String,
+    /// Its reply topic on DDS (`rr/<node>/<base>Reply`).
+    reply: String,
 }
 
 impl<S: RosService> Service<S> {
     /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`, [`node_service`]).
     fn new(ctx: &mut NodeCtx<'_>, base: &str) -> Result<Self> {
         let server = node_service(&mut ctx.node, &ctx.name, base, S::PACKAGE, S::NAME)?;
-        Ok(Service { server, name: format!("/{}/{base}", ctx.name) })
+        Ok(Service { server, name: format!("/{}/{base}", ctx.name), reply: format!("rr/{}/{base}Reply", ctx.name) })
+    }
+
+    /// Waits (up to 2 s, blocking the loop) until the client of `id` has a response reader
+    /// this node's participant knows: a response sent before is lost, as the parameter
+    /// services' `until_reader_of` says. Only a client's first request ever waits.
+    fn until_client_reads(&self, ctx: &NodeCtx<'_>, id: &ros2_client::RmwRequestId) {
+        let participant = ctx.context.domain_participant();
+        let client = ros2_client::dds::rustdds::GUID::from(id.writer_gid);
+        let found = || crate::runtime::reader_found(&participant, &self.reply, client);
+        if found() {
+            return;
+        }
+        let end = std::time::Instant::now() + std::time::Duration::from_secs(2);
+        while !found() && std::time::Instant::now() < end {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
 
     /// Answers every request that has arrived with `answer`; returns whether there was
@@ -192,7 +211,9 @@ impl<S: RosService> Service<S> {
             match self.server.receive_request() {
                 Ok(Some((id, Wire(request)))) => {
                     any = true;
-                    if let Err(e) = self.server.send_response(id, Wire(answer(request))) {
+                    let response = Wire(answer(request));
+                    self.until_client_reads(ctx, &id);
+                    if let Err(e) = self.server.send_response(id, response) {
                         ctx.error(&format!("{}: answering a request: {e:?}", self.name));
                     }
                 }

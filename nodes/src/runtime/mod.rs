@@ -29,6 +29,7 @@ pub use ctx::NodeCtx;
 pub use endpoint::{readers_found, writers_found, Endpoint, In, Out, Slotted, Stamp};
 pub(crate) use endpoint::{wall_clock_ns, when_not_full};
 pub use members::{participant_hex, writer_hex, Members, Refused};
+pub(crate) use params::reader_found;
 pub use params::{node_service, Params, Value, SERVICE_QOS};
 pub(crate) use stop::set_started;
 pub use stop::{request_stop, started, stop_requested, NotReady, Stopped};

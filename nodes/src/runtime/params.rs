@@ -468,11 +468,7 @@ where
 /// reply topic is volatile). rmw_fastrtps's servers wait the same way. A reader found only
 /// after waiting gets 20 ms more, for its writer to match it.
 async fn until_reader_of(participant: &DomainParticipant, topic: &str, client: GUID) {
-    let found = || {
-        participant.discovered_readers().iter().any(|r| {
-            r.subscription_topic_data.topic_name == topic && r.reader_proxy.remote_reader_guid.prefix == client.prefix
-        })
-    };
+    let found = || reader_found(participant, topic, client);
     if found() {
         return;
     }
@@ -481,6 +477,14 @@ async fn until_reader_of(participant: &DomainParticipant, topic: &str, client: G
         Timer::after(Duration::from_millis(10)).await;
     }
     Timer::after(Duration::from_millis(20)).await;
+}
+
+/// Whether `participant` has discovered a reader of `topic` in the participant of `client`
+/// (a service client's request writer): its response reader ([`until_reader_of`]).
+pub(crate) fn reader_found(participant: &DomainParticipant, topic: &str, client: GUID) -> bool {
+    participant.discovered_readers().iter().any(|r| {
+        r.subscription_topic_data.topic_name == topic && r.reader_proxy.remote_reader_guid.prefix == client.prefix
+    })
 }
 
 #[cfg(test)]
