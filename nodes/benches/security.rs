@@ -300,30 +300,10 @@ fn measure(a: &Args) -> Result<()> {
             ratio,
         ));
         rows.push(row(name, "lockstep peak RSS MB (sum)", &m, lock(|r| r.peak_rss_mb), |v| format!("{v:.0}"), ratio));
-        rows.push(row(
-            name,
-            "realtime sensor to estimate p50 us",
-            &m,
-            rt(|r| r.latency_us[0]),
-            |v| format!("{v:.0}"),
-            ratio,
-        ));
-        rows.push(row(
-            name,
-            "realtime sensor to estimate p99 us",
-            &m,
-            rt(|r| r.latency_us[1]),
-            |v| format!("{v:.0}"),
-            ratio,
-        ));
-        rows.push(row(
-            name,
-            "realtime sensor to estimate max us",
-            &m,
-            rt(|r| r.latency_us[2]),
-            |v| format!("{v:.0}"),
-            ratio,
-        ));
+        for (i, q) in ["p50", "p99", "max"].into_iter().enumerate() {
+            let figure = format!("realtime sensor to estimate {q} us");
+            rows.push(row(name, &figure, &m, rt(move |r| r.latency_us[i]), |v| format!("{v:.0}"), ratio));
+        }
         rows.push(row(
             name,
             "realtime estimates: missed their deadline / on time (latency samples)",
