@@ -26,6 +26,7 @@ use wncs::estimate::krein::{gamma_min, gamma_stationary, KreinFilter, KreinSetti
 /// Relative change of P(k, 0) per period below which the Riccati recursion counts as
 /// stationary.
 const STATIONARY_TOL: f64 = 1e-10;
+use wncs::estimate::design::GammaTrial;
 use wncs::estimate::design_scenario::DesignScenario;
 use wncs::estimate::EstimatorKind;
 use wncs::params::load_design_scenario;
@@ -114,6 +115,10 @@ enum Command {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// Also print the orders of the PSD cones clarabel solved (the cliques of its
+        /// chordal decomposition).
+        #[arg(long)]
+        verbose: bool,
     },
     /// The node suite over DDS: `wncs launch FILE [--mode lockstep|realtime] [--periods N]
     /// [--out DIR] [--composed] [--intra-process] [--realtime-priority P] [--keep-going]
@@ -292,13 +297,21 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             };
             gamma_min_cmd(&s, e, stationary, json)
         }
-        Command::Design { scenario: file, json } => design_cmd(&load_design_scenario(&file)?, json),
+        Command::Design { scenario: file, json, verbose } => design_cmd(&load_design_scenario(&file)?, json, verbose),
     }?;
     Ok(ExitCode::SUCCESS)
 }
 
-fn design_cmd(s: &DesignScenario, json: bool) -> anyhow::Result<()> {
-    let r = DesignReport::run(s).with_context(|| format!("design of {}", s.name))?;
+fn design_cmd(s: &DesignScenario, json: bool, verbose: bool) -> anyhow::Result<()> {
+    // One progress line per solve of a search (seconds to minutes each at N = 24 and more).
+    let mut solves = 0;
+    let mut progress = |t: &GammaTrial| {
+        solves += 1;
+        let what = if t.gamma.is_nan() { "minimise".to_string() } else { format!("gamma {:.4e}", t.gamma) };
+        let outcome = t.outcome.as_ref().map_or_else(|e| e.clone(), |m| format!("feasible, worst margin {m:.3e}"));
+        eprintln!("wncs design: solve {solves}: {what}: {outcome} ({:.1} s)", t.seconds);
+    };
+    let r = DesignReport::run(s, &mut progress).with_context(|| format!("design of {}", s.name))?;
     if json {
         say!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());
@@ -312,11 +325,33 @@ fn design_cmd(s: &DesignScenario, json: bool) -> anyhow::Result<()> {
         opt(r.l2_gain),
         opt(r.spectral_radius)
     );
-    say!("  worst margin {}, feasp t {}, {:.2} s", opt(r.worst_margin), opt(r.feasp_t), r.solve_seconds);
+    say!(
+        "  worst margin {}, feasp t {}, {} solve(s), {:.2} s",
+        opt(r.worst_margin),
+        opt(r.feasp_t),
+        r.solves,
+        r.solve_seconds
+    );
+    if let (true, Some(cones)) = (verbose, &r.psd_cones) {
+        say!("  PSD cones: {}", cone_orders(cones));
+    }
     if let Some(e) = &r.error {
         say!("  solver: {e}");
     }
     Ok(())
+}
+
+/// `841 of orders 18 (x40), 17 (x120), ..`: the PSD cones of a solve by order, largest first.
+fn cone_orders(cones: &[usize]) -> String {
+    let mut orders: Vec<(usize, usize)> = Vec::new();
+    for &m in cones {
+        match orders.last_mut() {
+            Some((order, count)) if *order == m => *count += 1,
+            _ => orders.push((m, 1)),
+        }
+    }
+    let list: Vec<String> = orders.iter().map(|(m, k)| format!("{m} (x{k})")).collect();
+    format!("{} of orders {}", cones.len(), list.join(", "))
 }
 
 fn overrides(estimator: Option<EstimatorArg>, printed_gains: bool) -> Overrides {

@@ -13,7 +13,8 @@ use std::path::PathBuf;
 /// Which design a scenario runs.
 #[derive(Debug, Clone, PartialEq)]
 pub enum DesignMethod {
-    /// The reformulation (reading 9).
+    /// The reformulation (reading 9), with `P(j)` full (`reformulated`) or structured along
+    /// the sub-systems (`structured`, [`DesignSettings::structure`]).
     Reformulated(DesignSettings),
     /// Theorems 1-2 as printed, with feasp.
     Literal(LiteralSettings),
@@ -22,10 +23,10 @@ pub enum DesignMethod {
 }
 
 impl DesignMethod {
-    /// `reformulated`, `literal` or `printed`.
+    /// `reformulated`, `structured`, `literal` or `printed`.
     pub fn name(&self) -> &'static str {
         match self {
-            DesignMethod::Reformulated(_) => "reformulated",
+            DesignMethod::Reformulated(settings) => settings.structure.method(),
             DesignMethod::Literal(_) => "literal",
             DesignMethod::Printed(_) => "printed",
         }

@@ -5,10 +5,12 @@
 //! * [`lmi`]: a small LMI modelling layer over clarabel's semidefinite cone;
 //! * [`design`], [`design_scenario`]: the decentralized observer gains of Theorems 1-2 and
 //!   their reformulation (reading 9); [`periodic_norm`]: the exact l2 gain that verifies them;
-//! * [`observer`]: the decentralized observer run per control station (5.2)/(5.11).
+//! * [`observer`]: the decentralized observer run per control station (5.2)/(5.11);
+//! * [`eigen`]: dense eigenvalues by LAPACK.
 
 pub mod design;
 pub mod design_scenario;
+pub mod eigen;
 pub mod krein;
 pub mod krein_augmented;
 pub mod lmi;

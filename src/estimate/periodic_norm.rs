@@ -57,6 +57,7 @@
 //! response, where the frequency sweep with local refinement it replaced took 600 and
 //! bounded nothing between its points.
 
+use super::eigen::{eigenvalues, EigenError};
 use nalgebra::{Complex, DMatrix};
 
 /// Errors of [`PeriodicSystem::new`] and [`PeriodicSystem::l2_gain`].
@@ -118,6 +119,12 @@ pub enum NormError {
         /// The lower bound reached (a value of the response).
         lower: f64,
     },
+}
+
+impl From<EigenError> for NormError {
+    fn from(e: EigenError) -> Self {
+        NormError::Eigenvalues { n: e.n, info: e.info }
+    }
 }
 
 /// Settings of the level-set iteration of the module docs. Build them with
@@ -371,6 +378,22 @@ impl PeriodicSystem {
     }
 }
 
+/// Intervals of the starting grid of [`LiftedSystem::hinf_norm`] on `[0, π]`.
+const START_GRID: usize = 16;
+
+/// Eigenvalues of `Φ` whose angles start [`LiftedSystem::hinf_norm`].
+const START_POLES: usize = 16;
+
+/// `k` uniform intervals of `[0, π]` (their `k + 1` ends) and `angles`, sorted, without
+/// repeats.
+fn grid(k: usize, angles: impl Iterator<Item = f64>) -> Vec<f64> {
+    let pi = std::f64::consts::PI;
+    let mut points: Vec<f64> = (0..=k).map(|i| pi * i as f64 / k as f64).chain(angles).collect();
+    points.sort_by(f64::total_cmp);
+    points.dedup();
+    points
+}
+
 impl LiftedSystem {
     /// `σ_max(C (e^{iω} I - A)^{-1} B + D)`.
     ///
@@ -420,10 +443,14 @@ impl LiftedSystem {
     /// iteration of the module docs (the response of a real system is
     /// conjugate-symmetric, so `[0, π]` suffices).
     ///
-    /// The starting points include a uniform grid of `⌈(n+1)/2⌉` intervals: with their
+    /// The iteration converges to the maximum from any lower bound; it starts from the
+    /// response on a grid of [`START_GRID`] intervals and at the angles of the
+    /// [`START_POLES`] eigenvalues of `Φ` of largest modulus (a few evaluations, where a
+    /// start from every eigenvalue's angle took most of the time at `n = 350`). Where all
+    /// of those are zero, a uniform grid of `⌈(n+1)/2⌉` intervals decides: with their
     /// conjugates they are `n + 1` distinct points of the unit circle, where the
     /// numerator `C adj(zI - Φ) B + D det(zI - Φ)` (degree `<= n`) cannot vanish unless it
-    /// is zero, so a zero start means a zero response.
+    /// is zero, so a zero start there means a zero response.
     ///
     /// # Errors
     /// [`NormError::Unstable`] if `ρ(A) >= 1` (or not a number); [`NormError::Settings`];
@@ -437,11 +464,6 @@ impl LiftedSystem {
             return Err(NormError::Unstable { spectral_radius: rho });
         }
         let pi = std::f64::consts::PI;
-        let intervals = (self.a.nrows() + 2) / 2;
-        let mut start: Vec<f64> = (0..=intervals).map(|k| pi * k as f64 / intervals as f64).collect();
-        start.extend(eig.iter().filter(|l| l.norm() > 0.0).map(|l| l.arg().abs()));
-        start.sort_by(f64::total_cmp);
-        start.dedup();
         let sys = self.compressed();
         let peak = |points: &[f64]| {
             let values = evaluate(points, &|w| sys.gain_at(w));
@@ -450,8 +472,20 @@ impl LiftedSystem {
                 .zip(points.iter().copied())
                 .fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
         };
+        // The first lower bound: a grid of `START_GRID` intervals and the angles of the
+        // `START_POLES` eigenvalues of largest modulus (where lightly damped modes peak).
+        let mut by_modulus: Vec<&Complex<f64>> = eig.iter().filter(|l| l.norm() > 0.0).collect();
+        by_modulus.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
+        let poles = by_modulus.iter().take(START_POLES).map(|l| l.arg().abs());
+        let start = grid(START_GRID, poles);
         let (mut gain, mut frequency) = peak(&start);
         let mut evaluations = start.len();
+        if gain == 0.0 {
+            // Zero there: decide on the full grid and every angle.
+            let full = grid((self.a.nrows() + 2) / 2, by_modulus.iter().map(|l| l.arg().abs()));
+            (gain, frequency) = peak(&full);
+            evaluations += full.len();
+        }
         let result = |gain, frequency, evaluations| Ok(L2Gain { gain, frequency, spectral_radius: rho, evaluations });
         if gain == 0.0 {
             return result(0.0, 0.0, evaluations);
@@ -525,65 +559,6 @@ impl LiftedSystem {
     }
 }
 
-/// The eigenvalues of a real square matrix by LAPACK's `dgeev` (balancing, Hessenberg
-/// reduction, and the multishift QR of `dhseqr` with its exceptional shifts and aggressive
-/// early deflation): the module's one eigenvalue routine (Hamiltonians, `Φ`, `ρ`).
-/// nalgebra's Schur iteration, which has no iteration limit in `complex_eigenvalues`, ran
-/// for minutes without converging on the Hamiltonians of the thesis's printed gains;
-/// LAPACK takes milliseconds on them.
-///
-/// # Errors
-/// [`NormError::Eigenvalues`] if the QR iteration fails (`dgeev`'s `info > 0`).
-fn eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<Complex<f64>>, NormError> {
-    let n = m.nrows();
-    assert_eq!(n, m.ncols(), "eigenvalues of a square matrix");
-    if n == 0 {
-        return Ok(Vec::new());
-    }
-    let order = i32::try_from(n).expect("a matrix of fewer than 2^31 rows");
-    crate::one_blas_thread();
-    let (mut re, mut im) = (vec![0.0; n], vec![0.0; n]);
-    let (mut unused_left, mut unused_right) = ([0.0], [0.0]);
-    let mut info = 0;
-    // `lwork = -1` asks for the optimal workspace size, returned in `work[0]`.
-    let mut call = |work: &mut [f64], lwork: i32, info: &mut i32| {
-        // SAFETY: `m` is column-major `n x n` with leading dimension `n`, `re` and `im`
-        // hold `n` values, no eigenvectors are asked for (`'N'`), so the one-element
-        // `vl`/`vr` with leading dimension 1 are never touched, and `work` holds
-        // `max(1, lwork)` values.
-        unsafe {
-            lapack::dgeev(
-                b'N',
-                b'N',
-                order,
-                m.as_mut_slice(),
-                order,
-                &mut re,
-                &mut im,
-                &mut unused_left,
-                1,
-                &mut unused_right,
-                1,
-                work,
-                lwork,
-                info,
-            );
-        }
-    };
-    let mut query = [0.0];
-    call(&mut query, -1, &mut info);
-    if info != 0 {
-        return Err(NormError::Eigenvalues { n, info });
-    }
-    let mut work = vec![0.0; (query[0] as usize).max(3 * n)];
-    let lwork = i32::try_from(work.len()).unwrap_or(i32::MAX);
-    call(&mut work, lwork, &mut info);
-    if info != 0 {
-        return Err(NormError::Eigenvalues { n, info });
-    }
-    Ok(re.into_iter().zip(im).map(|(re, im)| Complex::new(re, im)).collect())
-}
-
 /// `σ_max(G) = sqrt(λ_max(G^H G))` of `G = re + i im`, from the Hermitian Gram matrix of
 /// `G`'s smaller side, formed in real arithmetic (`G^H G = re^T re + im^T im + i (re^T im -
 /// im^T re)`; 0 for an empty matrix). Its largest eigenvalue has a relative error of order
@@ -594,12 +569,25 @@ fn sigma_max(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
         return 0.0;
     }
     let (h_re, h_im) = if re.nrows() >= re.ncols() {
-        (re.tr_mul(re) + im.tr_mul(im), re.tr_mul(im) - im.tr_mul(re))
+        // `X^T Y` as `(X^T) Y`: nalgebra's blocked product, where `tr_mul` takes dot products.
+        let (re_t, im_t) = (re.transpose(), im.transpose());
+        (&re_t * re + &im_t * im, &re_t * im - &im_t * re)
     } else {
         (re * re.transpose() + im * im.transpose(), im * re.transpose() - re * im.transpose())
     };
-    let gram = h_re.zip_map(&h_im, Complex::new);
-    gram.symmetric_eigenvalues().max().max(0.0).sqrt()
+    // `λ_max` of the Hermitian `H_re + i H_im` as that of the real symmetric
+    // `[H_re -H_im; H_im H_re]` ([`super::eigen`]); nalgebra's eigenvalues where LAPACK
+    // does not converge.
+    let k = h_re.nrows();
+    let embedded = DMatrix::from_fn(2 * k, 2 * k, |r, c| match (r < k, c < k) {
+        (true, true) => h_re[(r, c)],
+        (false, false) => h_re[(r - k, c - k)],
+        (true, false) => -h_im[(r, c - k)],
+        (false, true) => h_im[(r - k, c)],
+    });
+    let top = super::eigen::symmetric_eigenvalues(embedded)
+        .map_or_else(|_| h_re.zip_map(&h_im, Complex::new).symmetric_eigenvalues().max(), |w| w[2 * k - 1]);
+    top.max(0.0).sqrt()
 }
 
 /// `Σ_r V_r^T` of the SVD `m = U Σ V^T` (`r` the numerical rank: singular values above

@@ -11,15 +11,18 @@
 //!   plant: ../plants/three_tank.yaml
 //!   schedule: ../schedules/sampling.yaml   # optional
 //!   residuals: non_shared                  # non_shared (5.2) | shared (5.11)
-//!   method: reformulated                   # reformulated | literal | printed
-//!   gamma: null                            # null: minimise (reformulated, literal); a number: fixed
-//!   spectral_radius: null                  # reformulated: bound on rho of the error monodromy
-//!   fault_scale: null                      # reformulated: scale of the fault coordinates
+//!   method: reformulated                   # reformulated | structured | literal | printed
+//!   lyapunov: block_diagonal               # structured: block_diagonal | coupled (P(j) blocks)
+//!   gamma: null                            # null: minimise (reformulated, structured, literal); a number: fixed
+//!   spectral_radius: null                  # reformulated, structured: bound on rho of the error monodromy
+//!   fault_scale: null                      # reformulated, structured: scale of the fault coordinates
 //!   region: {alpha: 0.0, tau: 1.0}         # literal: D(alpha, tau) of (5.24); null leaves it out
 //! ```
 
 use super::{limits, load_model, read_yaml, InputError, PlantDescription};
-use crate::estimate::design::{DesignSettings, FaultBufferModel, LiteralSettings, Residuals, ThesisCase};
+use crate::estimate::design::{
+    DesignSettings, FaultBufferModel, LiteralSettings, LyapunovStructure, Residuals, ThesisCase,
+};
 use crate::estimate::design_scenario::{DesignMethod, DesignScenario};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -43,6 +46,8 @@ struct Spec {
     residuals: ResidualsSpec,
     method: MethodSpec,
     #[serde(default)]
+    lyapunov: Option<LyapunovSpec>,
+    #[serde(default)]
     gamma: Option<f64>,
     #[serde(default)]
     spectral_radius: Option<f64>,
@@ -63,8 +68,16 @@ enum ResidualsSpec {
 #[serde(rename_all = "snake_case")]
 enum MethodSpec {
     Reformulated,
+    Structured,
     Literal,
     Printed,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+enum LyapunovSpec {
+    BlockDiagonal,
+    Coupled,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -121,11 +134,21 @@ pub fn load_design_scenario(path: &Path) -> Result<DesignScenario, InputError> {
         limits::REGION_TAU.check(path, "design.region.tau", r.tau)?;
         limits::REGION_ALPHA.check(path, "design.region.alpha", r.alpha)?;
     }
+    let structure = match (s.method, s.lyapunov) {
+        (MethodSpec::Reformulated, None) => LyapunovStructure::Full,
+        (MethodSpec::Structured, None | Some(LyapunovSpec::BlockDiagonal)) => LyapunovStructure::BlockDiagonal,
+        (MethodSpec::Structured, Some(LyapunovSpec::Coupled)) => LyapunovStructure::Coupled,
+        (_, Some(_)) => {
+            return Err(InputError::new(path, "design.lyapunov", "only `method: structured` takes it"));
+        }
+        (MethodSpec::Literal | MethodSpec::Printed, None) => LyapunovStructure::Full,
+    };
     let method = match s.method {
-        MethodSpec::Reformulated => DesignMethod::Reformulated(DesignSettings {
+        MethodSpec::Reformulated | MethodSpec::Structured => DesignMethod::Reformulated(DesignSettings {
             gamma: s.gamma,
             spectral_radius: s.spectral_radius,
             fault_scale: s.fault_scale,
+            structure,
             ..DesignSettings::default()
         }),
         MethodSpec::Literal => DesignMethod::Literal(LiteralSettings {

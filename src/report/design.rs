@@ -1,14 +1,18 @@
 //! `wncs design --json`: the LMI design of a decentralized fault estimator (Chapter 5) as one
 //! JSON document.
 //!
-//! Keys (stable, snake_case): `scenario`, `method` (`reformulated`, `literal`, `printed`),
+//! Keys (stable, snake_case): `scenario`, `method` (`reformulated`, `structured`, `literal`,
+//! `printed`),
 //! `case` (the thesis's case of Section 6.3 or null), `residuals`, `status`, `gamma` (the
 //! certified `γ`; the printed `γ` for `literal` and `printed`), `claimed_gamma` (the thesis's,
 //! or null), `search` (how `γ` was found), `l` and `v` (arrays over `j` of row-major gain
 //! matrices `L(j)`, `V(j)` of (5.19); null without gains), `spectral_radius` (of the error
 //! monodromy matrix), `l2_gain` (exact, of the period-lifted error system; null if infinite),
 //! `worst_margin` (largest `lambda_max` over the LMIs, negative form), `feasp_t` (`literal`
-//! only), `solve_seconds`, `error` (the solver's message when there is no design).
+//! only), `psd_cones` (the orders of the PSD cones clarabel solved in the solve that gave the
+//! gains, largest first: the cliques of its chordal decomposition; null without a solve),
+//! `solves` (the solves of the search), `solve_seconds`, `error` (the solver's message when
+//! there is no design).
 //!
 //! `status`: `feasible` (the reformulation, verified: `l2_gain <= gamma`, `spectral_radius <
 //! 1`), `infeasible` (an infeasibility certificate), `no_answer` (the solver stopped without
@@ -16,7 +20,7 @@
 //! evaluated).
 
 use super::periodic;
-use crate::estimate::design::{design, literal, DesignError, Gains, ThesisCase, Verification};
+use crate::estimate::design::{design_observed, literal, DesignError, Gains, GammaTrial, ThesisCase, Verification};
 use crate::estimate::design_scenario::{DesignMethod, DesignScenario};
 use crate::estimate::lmi::LmiError;
 use serde::Serialize;
@@ -41,6 +45,8 @@ pub struct DesignReport {
     pub l2_gain: Option<f64>,
     pub worst_margin: Option<f64>,
     pub feasp_t: Option<f64>,
+    pub psd_cones: Option<Vec<usize>>,
+    pub solves: usize,
     pub solve_seconds: f64,
     pub error: Option<String>,
 }
@@ -66,6 +72,8 @@ impl DesignReport {
             l2_gain: None,
             worst_margin: None,
             feasp_t: None,
+            psd_cones: None,
+            solves: 0,
             solve_seconds: 0.0,
             error: None,
         }
@@ -79,21 +87,24 @@ impl DesignReport {
         self
     }
 
-    /// Runs the scenario's design and reports it.
+    /// Runs the scenario's design and reports it; `on_trial` sees every solve of a `γ`
+    /// search but the last ([`design_observed`]).
     ///
     /// # Errors
     /// [`DesignError`]s that are not an answer of the solver (bad settings, gains that do
     /// not fit, a failing l2-gain computation); solver outcomes (infeasible, no answer, not
     /// verified) are reported in `status` and `error`.
-    pub fn run(s: &DesignScenario) -> Result<Self, DesignError> {
+    pub fn run(s: &DesignScenario, on_trial: &mut dyn FnMut(&GammaTrial)) -> Result<Self, DesignError> {
         let start = std::time::Instant::now();
         let mut r = match &s.method {
-            DesignMethod::Reformulated(settings) => match design(&s.model, settings) {
+            DesignMethod::Reformulated(settings) => match design_observed(&s.model, settings, on_trial) {
                 Ok(d) => {
                     let mut r = Self::empty(s, "feasible").with_gains(&d.gains, &d.verification);
                     r.gamma = Some(d.gamma);
                     r.search = Some(d.search.to_string());
                     r.worst_margin = Some(d.report.worst_margin);
+                    r.psd_cones = Some(d.report.cones);
+                    r.solves = d.trials.len() + 1;
                     r
                 }
                 Err(e) => {
@@ -117,8 +128,10 @@ impl DesignReport {
                     Err(_) => "no_answer",
                 };
                 let mut r = Self::empty(s, status).with_gains(&out.gains, &out.verification);
+                r.solves = 1;
                 if let Ok(rep) = &out.solve {
                     r.worst_margin = Some(rep.worst_margin);
+                    r.psd_cones = Some(rep.cones.clone());
                     // The printed LMIs certify gamma only through the exact check.
                     if out.verification.l2_gain <= settings.gamma.unwrap_or(f64::INFINITY) {
                         r.status = "feasible".to_string();

@@ -230,6 +230,45 @@ impl FaultBufferModel {
         mask
     }
 
+    /// The sub-system of every row of `e(k, j) = [x(k, j); f(k, j)]`: the sub-system of
+    /// the buffer entry (3.10) the row belongs to.
+    pub fn row_subsystems(&self, j: usize) -> Vec<usize> {
+        let (n, nf) = self.dims(j);
+        let mut rows = vec![0; n + nf];
+        for (k, e) in self.layout[j].iter().enumerate() {
+            let x = self.x_off[j][k]..self.x_off[j][k] + block_len(&self.x_off[j], k, n);
+            let f = self.f_off[j][k]..self.f_off[j][k] + block_len(&self.f_off[j], k, nf);
+            x.chain(f.map(|r| n + r)).for_each(|r| rows[r] = e.subsystem);
+        }
+        rows
+    }
+
+    /// Number of sub-systems.
+    pub fn subsystems(&self) -> usize {
+        self.layout.iter().flatten().map(|e| e.subsystem + 1).max().unwrap_or(0)
+    }
+
+    /// `coupled[(i, i')]`: the plant couples sub-systems `i != i'`, that is some `A(j)` maps a
+    /// sample of one into a sample of the other (the held neighbour samples of
+    /// (3.8)-(3.9)); symmetric, false on the diagonal.
+    pub fn coupling(&self) -> DMatrix<bool> {
+        let ns = self.subsystems();
+        let mut coupled = DMatrix::from_element(ns, ns, false);
+        for j in 0..self.theta() {
+            let (rows, cols) = (self.row_subsystems((j + 1) % self.theta()), self.row_subsystems(j));
+            for (c, col) in self.a[j].column_iter().enumerate() {
+                for (r, _) in col.iter().enumerate().filter(|(_, &v)| v != 0.0) {
+                    let (i, k) = (rows[r], cols[c]);
+                    if i != k {
+                        coupled[(i, k)] = true;
+                        coupled[(k, i)] = true;
+                    }
+                }
+            }
+        }
+        coupled
+    }
+
     /// Checks that `gains` fit the model: sizes and the pattern.
     ///
     /// # Errors

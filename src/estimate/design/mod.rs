@@ -73,19 +73,21 @@
 //!
 //! # Modules
 //! `fault_buffer` builds the error model, `lmis` the LMI blocks both designs share,
-//! `literal` runs the Theorems as printed, `reformulated` the design, `printed` holds
-//! Section 6.3's gains.
+//! `literal` runs the Theorems as printed, `reformulated` the design, `structure` the
+//! block structure of `P(j)` of the structured design, `printed` holds Section 6.3's gains.
 
 mod fault_buffer;
 mod literal;
 mod lmis;
 mod printed;
 mod reformulated;
+mod structure;
 
 pub use fault_buffer::FaultBufferModel;
 pub use literal::{literal, LiteralOutcome, LiteralSettings};
 pub use printed::ThesisCase;
-pub use reformulated::{design, Design, DesignSettings, GammaSearch, GammaTrial};
+pub use reformulated::{design, design_observed, Design, DesignSettings, GammaSearch, GammaTrial};
+pub use structure::LyapunovStructure;
 
 use super::lmi::LmiError;
 use super::periodic_norm::NormError;

@@ -2,8 +2,8 @@
 //! (docs/design-reformulation.md), `γ` minimised or bisected, and verified.
 
 use super::lmis::{brl_reduced, reduced, region, stored_rows, variables, Gamma, Reduced};
-use super::{DesignError, FaultBufferModel, Gains, Verification};
-use crate::estimate::lmi::{Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
+use super::{DesignError, FaultBufferModel, Gains, LyapunovStructure, Verification};
+use crate::estimate::lmi::{ChordalMerge, Expr, LmiError, LmiSettings, MatrixVar, Objective, Problem, Report, Sense};
 use crate::estimate::periodic_norm::NormSettings;
 use nalgebra::DMatrix;
 use std::time::Instant;
@@ -21,6 +21,9 @@ pub struct DesignSettings {
     /// coordinates); `None`: 1. [`FaultBufferModel::fault_scale`] (the largest `|E_d,f|`
     /// or `|F_d,f|`) is the natural choice; the three-tank's four cases solve with 1.
     pub fault_scale: Option<f64>,
+    /// Which entries of `P(j)` are decisions: full (`method: reformulated`) or blocks along
+    /// the sub-systems (`method: structured`, [`LyapunovStructure`]). Default full.
+    pub structure: LyapunovStructure,
     /// Relative width at which the bisection on `γ` stops (`γ_hi / γ_lo <= 1 + tol`).
     /// Default `0.02`.
     pub bisection_tol: f64,
@@ -32,16 +35,23 @@ impl Default for DesignSettings {
     /// `γ` minimised, no bound on `ρ(Φ_e)`, fault scale 1, bisection to 2 %, default LMI
     /// settings without clarabel's iterative refinement (every answer of [`design`] is
     /// checked, by the exact l2 gain and at a fixed `γ` by the LMI layer's eigenvalues, and
-    /// refinement is about 40 % of the Theorem 2 solve) and with one factorisation thread
+    /// refinement is about 40 % of the Theorem 2 solve), with one factorisation thread
     /// (the three-tank's KKT systems, about 1,800 rows, gain nothing from a second core;
-    /// BENCHMARKS.md).
+    /// BENCHMARKS.md) and clarabel's parent-child merge of cliques (its clique-graph merge
+    /// ran for over five minutes on the three-tank chain with a block-diagonal `P(j)`).
     fn default() -> Self {
         DesignSettings {
             gamma: None,
             spectral_radius: None,
             fault_scale: None,
+            structure: LyapunovStructure::Full,
             bisection_tol: 0.02,
-            lmi: LmiSettings { iterative_refinement: false, threads: 1, ..LmiSettings::default() },
+            lmi: LmiSettings {
+                iterative_refinement: false,
+                threads: 1,
+                chordal_merge: ChordalMerge::ParentChild,
+                ..LmiSettings::default()
+            },
         }
     }
 }
@@ -68,13 +78,15 @@ impl std::fmt::Display for GammaSearch {
     }
 }
 
-/// One fixed-`γ` solve of a search, and what came of it.
+/// One solve of a search that did not end it, and what came of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GammaTrial {
-    /// The `γ` tried.
+    /// The `γ` tried (NaN for a minimisation).
     pub gamma: f64,
     /// `Ok(worst margin)` or the solver's error as text.
     pub outcome: Result<f64, String>,
+    /// Wall-clock time of the solve and its check, seconds.
+    pub seconds: f64,
 }
 
 /// A verified design of the reformulation.
@@ -86,8 +98,8 @@ pub struct Design {
     pub gamma: f64,
     /// How `γ` was found.
     pub search: GammaSearch,
-    /// Every solve of the search in order (empty for [`GammaSearch::Fixed`]): the minimisation
-    /// attempt as `γ = NaN`, then the fixed-`γ` solves.
+    /// Every solve of the search in order but the one that gave the gains (empty for
+    /// [`GammaSearch::Fixed`]): minimisations as `γ = NaN`, fixed-`γ` solves.
     pub trials: Vec<GammaTrial>,
     /// The fault scale `s` used.
     pub fault_scale: f64,
@@ -101,30 +113,46 @@ pub struct Design {
     pub solve_seconds: f64,
 }
 
+/// How `γ` enters one solve of [`solve_reformulated`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum Level {
+    /// `γ` given: the inputs scaled by `1/γ`, the LMI layer checks the point.
+    Fixed(f64),
+    /// `γ` minimised, with the inputs scaled by `1/γ_0` and `μ = (γ/γ_0)²` the decision:
+    /// a `γ_0` near the optimum keeps `μ` of order 1 where `γ` is large (the chain's `γ`
+    /// grows with N, and `μ = γ²` of order `1e7` stalls clarabel).
+    Minimised(f64),
+}
+
 /// One solve of the reformulated LMIs (the smaller form of docs/design-reformulation.md) in the coordinates of
-/// [`super::lmis::Step`] with scale `s`: `γ` fixed (checked by the LMI layer) or minimised (clarabel's
+/// [`super::lmis::Step`] with scale `s` and `P(j)`, `P_r(j)` restricted to `structure`: `γ` fixed (checked by the LMI layer) or minimised (clarabel's
 /// point unchecked, for [`design`]'s exact check); returns `γ`, the gains in the original
 /// coordinates and the report.
 pub(super) fn solve_reformulated(
     model: &FaultBufferModel,
     s: f64,
-    gamma: Option<f64>,
+    level: Level,
     rho: Option<f64>,
+    structure: LyapunovStructure,
     lmi: &LmiSettings,
-) -> Result<(f64, Gains, Report), DesignError> {
+) -> Result<Found, DesignError> {
     let theta = model.theta();
     let steps: Vec<Reduced> = (0..theta).map(|j| reduced(model, j, s)).collect();
-    let p_masks: Vec<DMatrix<bool>> = steps.iter().map(|r| r.p_mask.clone()).collect();
+    let p_masks: Vec<DMatrix<bool>> = steps
+        .iter()
+        .enumerate()
+        .map(|(j, r)| match structure.mask(model, j) {
+            Some(m) => r.p_mask.zip_map(&m, |live, free| live && free),
+            None => r.p_mask.clone(),
+        })
+        .collect();
     let mut problem = Problem::new();
     let vars = variables(&mut problem, model, "Z", Some(&p_masks))?;
-    // `γ` given (inputs scaled by 1/γ, last block -I) or `μ = γ²` a decision.
-    let level = match gamma {
-        Some(g) => Gamma::Fixed(g),
-        None => Gamma::Variable(problem.scalar("gamma^2")),
-    };
+    // `γ` given (inputs scaled by 1/γ, last block -I) or, inputs scaled by `1/γ_0`,
+    // `μ = (γ/γ_0)²` a decision.
     let (last, input_scale) = match level {
-        Gamma::Fixed(g) => (Gamma::Fixed(1.0), 1.0 / g),
-        mu => (mu, 1.0),
+        Level::Fixed(g) => (Gamma::Fixed(1.0), 1.0 / g),
+        Level::Minimised(g0) => (Gamma::Variable(problem.scalar("gamma^2")), 1.0 / g0),
     };
     // Rows of each BRL eliminated with their entry of G (none with a bound: G is shared).
     let stored: Vec<Vec<usize>> = (0..theta)
@@ -158,14 +186,14 @@ pub(super) fn solve_reformulated(
             problem.constrain(&format!("rho j={j}"), f, Sense::NegativeDefinite)?;
         }
     }
-    let (solution, gamma) = match level {
-        Gamma::Fixed(g) => (problem.solve(lmi)?, g),
-        Gamma::Variable(mu) => {
+    let (solution, gamma) = match (level, last) {
+        (Level::Minimised(g0), Gamma::Variable(mu)) => {
             problem.minimize(&Objective::new().scalar(mu, 1.0))?;
-            let solution = problem.solve_unchecked(lmi)?;
-            let gamma = solution.scalar(mu).max(0.0).sqrt();
+            let solution = problem.solve_last_iterate(lmi)?;
+            let gamma = g0 * solution.scalar(mu).max(0.0).sqrt();
             (solution, gamma)
         }
+        (_, _) => (problem.solve(lmi)?, 1.0 / input_scale),
     };
     let mut gains = Gains { l: Vec::with_capacity(theta), v: Vec::with_capacity(theta) };
     for (j, &g) in slack.iter().enumerate() {
@@ -198,20 +226,22 @@ fn no_answer(e: &DesignError) -> bool {
 }
 
 /// The reformulated design ([`super`], reading 9): slack `G(j)` block diagonal over the
-/// samples, gain pattern kept, `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified
-/// by the exact l2 gain.
+/// samples, gain pattern kept, `P(j)` full or structured ([`DesignSettings::structure`]),
+/// `γ` fixed or minimised, optional bound on `ρ(Φ_e)`; verified by the exact l2 gain.
 ///
 /// `γ` minimised: one solve with `μ = γ²` a decision (the smaller form of
 /// docs/design-reformulation.md).
 /// Its point is certified by the exact check, not by the LMI layer's eigenvalue check: at
 /// the optimum the LMIs are active, and with `P(j)` spanning about `1e5` (the slow
 /// bias/level mode) clarabel's absolute error can exceed the margin `eps` while the gains
-/// pass the exact check; an exact l2 gain
-/// above clarabel's `γ` by at most `bisection_tol` becomes the design's `γ`
-/// (`certify_minimised`). If the exact check fails beyond that, or clarabel has no answer,
-/// bisection on `log γ` over fixed-`γ` solves (checked by
-/// the LMI layer): the upper end starts at 10 and grows tenfold to `1e8` until a solve is
-/// verified, then the bracket is halved until `γ_hi / γ_lo <= 1 + bisection_tol`. A
+/// pass the exact check; clarabel's last iterate is taken where it stalls short of its
+/// tolerances ([`Problem::solve_last_iterate`]), and an exact l2 gain above clarabel's `γ`
+/// by at most `bisection_tol` becomes the design's `γ` (`certify_minimised`). If the exact
+/// check fails beyond that, or clarabel has no answer, the bracket of a bisection on
+/// `log γ` over fixed-`γ` solves (checked by the LMI layer): the upper end starts at 10 and
+/// grows tenfold to `1e8` until a solve is verified. Then the minimisation again with the
+/// inputs scaled by `1/γ_hi` ([`Level::Minimised`]), taken if it is verified below `γ_hi`;
+/// else the bracket is halved until `γ_hi / γ_lo <= 1 + bisection_tol`. A
 /// fixed-`γ` solve that fails for any reason counts as "not feasible" there, so the
 /// bisection's `γ` is an upper bound of the LMI's optimum to that tolerance where the
 /// solver is reliable ([`Design::trials`] lists them).
@@ -222,6 +252,19 @@ fn no_answer(e: &DesignError) -> bool {
 /// [`DesignError::NotVerified`] if the exact l2 gain of the gains exceeds `γ` or `ρ(Φ_e)`
 /// exceeds the bound (or 1).
 pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Design, DesignError> {
+    design_observed(model, settings, &mut |_| {})
+}
+
+/// [`design`], calling `on_trial` after every solve of the search that does not end it
+/// (the progress of a long search).
+///
+/// # Errors
+/// As [`design`].
+pub fn design_observed(
+    model: &FaultBufferModel,
+    settings: &DesignSettings,
+    on_trial: &mut dyn FnMut(&GammaTrial),
+) -> Result<Design, DesignError> {
     if let Some(g) = settings.gamma.filter(|g| !(g.is_finite() && *g > 0.0)) {
         return Err(DesignError::Settings { field: "gamma", message: format!("must be > 0, got {g}") });
     }
@@ -236,40 +279,153 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
         return Err(DesignError::Settings { field: "bisection_tol", message });
     }
     let start = Instant::now();
-    let s = settings.fault_scale.unwrap_or(1.0);
-    let rho = settings.spectral_radius;
-    let mut trials = Vec::new();
-    let (search, (gamma, gains, report), verification) = match settings.gamma {
+    let mut search = Search {
+        model,
+        settings,
+        s: settings.fault_scale.unwrap_or(1.0),
+        rho: settings.spectral_radius,
+        trials: Vec::new(),
+        on_trial,
+        since: start,
+    };
+    let (how, (gamma, gains, report), verification) = match settings.gamma {
         Some(g) => {
-            let found = solve_reformulated(model, s, Some(g), rho, &settings.lmi)?;
-            let verification = certify(model, &found, rho, 0.0)?;
+            let found = search.solve(Level::Fixed(g))?;
+            let verification = certify(model, &found, search.rho, 0.0)?;
             (GammaSearch::Fixed, found, verification)
         }
-        None => {
-            let minimised = solve_reformulated(model, s, None, rho, &settings.lmi)
-                .and_then(|found| certify_minimised(model, found, rho, settings.bisection_tol));
-            match minimised {
-                Ok((found, verification)) => (GammaSearch::Minimised, found, verification),
-                Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
-                    trials.push(GammaTrial { gamma: f64::NAN, outcome: Err(e.to_string()) });
-                    let found = bisect(model, s, rho, settings, &mut trials)?;
-                    let verification = certify(model, &found, rho, 0.0)?;
-                    (GammaSearch::Bisection, found, verification)
-                }
-                Err(e) => return Err(e),
-            }
-        }
+        None => search.minimise()?,
     };
     Ok(Design {
         gamma,
-        search,
-        trials,
-        fault_scale: s,
+        search: how,
+        trials: search.trials,
+        fault_scale: search.s,
         gains,
         verification,
         report,
         solve_seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// A solve's `γ`, gains and report.
+type Found = (f64, Gains, Report);
+
+/// The search of [`design`] for `γ` minimised, and its record of trials.
+struct Search<'a> {
+    model: &'a FaultBufferModel,
+    settings: &'a DesignSettings,
+    /// The fault scale.
+    s: f64,
+    /// The bound on `ρ(Φ_e)`.
+    rho: Option<f64>,
+    trials: Vec<GammaTrial>,
+    on_trial: &'a mut dyn FnMut(&GammaTrial),
+    /// The end of the last trial (or the start).
+    since: Instant,
+}
+
+impl Search<'_> {
+    fn solve(&self, level: Level) -> Result<Found, DesignError> {
+        let (m, st) = (self.model, self.settings);
+        solve_reformulated(m, self.s, level, self.rho, st.structure, &st.lmi)
+    }
+
+    fn record(&mut self, gamma: f64, outcome: Result<f64, String>) {
+        let trial = GammaTrial { gamma, outcome, seconds: self.since.elapsed().as_secs_f64() };
+        (self.on_trial)(&trial);
+        self.trials.push(trial);
+        self.since = Instant::now();
+    }
+
+    /// `γ` minimised: at scale 1; failing that, the bracket, the minimisation at the
+    /// scale `γ_hi` (taken below `γ_hi`: a stalled point can be far from the optimum), and
+    /// failing that too, the bisection of the bracket.
+    fn minimise(&mut self) -> Result<(GammaSearch, Found, Verification), DesignError> {
+        if let Some((found, verification)) = self.minimised(1.0)? {
+            return Ok((GammaSearch::Minimised, found, verification));
+        }
+        let (lo, hi, best) = self.bracket()?;
+        match self.minimised(hi)? {
+            Some((found, verification)) if found.0 <= hi => {
+                return Ok((GammaSearch::Minimised, found, verification));
+            }
+            Some((found, _)) => {
+                let status = &found.2.status;
+                self.record(f64::NAN, Err(format!("gamma {:.4e} above the bracket's {hi:.4e} ({status})", found.0)));
+            }
+            None => {}
+        }
+        let found = self.halve(lo, hi, best)?;
+        let verification = certify(self.model, &found, self.rho, 0.0)?;
+        Ok((GammaSearch::Bisection, found, verification))
+    }
+
+    /// One minimisation at scale `g0`, exactly checked; `None` (recorded) where it has no
+    /// verified answer.
+    fn minimised(&mut self, g0: f64) -> Result<Option<(Found, Verification)>, DesignError> {
+        let tol = self.settings.bisection_tol;
+        let found = self.solve(Level::Minimised(g0)).and_then(|f| certify_minimised(self.model, f, self.rho, tol));
+        match found {
+            Ok(found) => Ok(Some(found)),
+            Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
+                self.record(f64::NAN, Err(e.to_string()));
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// One fixed-`γ` solve, recorded: `None` where it has no verified answer.
+    fn attempt(&mut self, g: f64) -> Result<Option<Found>, DesignError> {
+        match self.solve(Level::Fixed(g)) {
+            Ok(found) => {
+                self.record(g, Ok(found.2.worst_margin));
+                Ok(Some(found))
+            }
+            Err(e) if no_answer(&e) => {
+                self.record(g, Err(e.to_string()));
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The bracket: `γ_hi = 10, 100, ..` up to `1e8` until a fixed-`γ` solve is verified,
+    /// `γ_lo = γ_hi / 10` (1 at first); returns `(γ_lo, γ_hi, the solve at γ_hi)`.
+    fn bracket(&mut self) -> Result<(f64, f64, Found), DesignError> {
+        let (mut lo, mut hi) = (1.0, 10.0);
+        loop {
+            if let Some(found) = self.attempt(hi)? {
+                return Ok((lo, hi, found));
+            }
+            if hi >= 1e8 {
+                let status = self.trials.last().and_then(|t| t.outcome.clone().err()).unwrap_or_default();
+                return Err(DesignError::Lmi(LmiError::Unknown {
+                    status: format!("no verified solve for gamma in [10, 1e8]; last: {status}"),
+                    iterations: 0,
+                }));
+            }
+            lo = hi;
+            hi *= 10.0;
+        }
+    }
+
+    /// The bisection on `log γ` of `[lo, hi]` until `γ_hi / γ_lo <= 1 + bisection_tol`;
+    /// returns the solve at the last `γ_hi`.
+    fn halve(&mut self, mut lo: f64, mut hi: f64, mut best: Found) -> Result<Found, DesignError> {
+        while hi / lo > 1.0 + self.settings.bisection_tol {
+            let mid = (lo * hi).sqrt();
+            match self.attempt(mid)? {
+                Some(found) => {
+                    hi = mid;
+                    best = found;
+                }
+                None => lo = mid,
+            }
+        }
+        Ok(best)
+    }
 }
 
 /// The exact check of [`design`]: the error system of the gains has `l2 gain <= γ`,
@@ -281,7 +437,7 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
 /// [`FaultBufferModel::verify`].
 pub(super) fn certify(
     model: &FaultBufferModel,
-    (gamma, gains, _): &(f64, Gains, Report),
+    (gamma, gains, _): &Found,
     rho: Option<f64>,
     slack: f64,
 ) -> Result<Verification, DesignError> {
@@ -310,62 +466,13 @@ pub(super) fn certify(
 /// As [`certify`].
 pub(super) fn certify_minimised(
     model: &FaultBufferModel,
-    found: (f64, Gains, Report),
+    found: Found,
     rho: Option<f64>,
     tol: f64,
-) -> Result<((f64, Gains, Report), Verification), DesignError> {
+) -> Result<(Found, Verification), DesignError> {
     let verification = certify(model, &found, rho, tol)?;
     let (gamma, gains, report) = found;
     Ok(((gamma.max(verification.l2_gain), gains, report), verification))
-}
-
-/// The bisection of [`design`] on `log γ`.
-fn bisect(
-    model: &FaultBufferModel,
-    s: f64,
-    rho: Option<f64>,
-    settings: &DesignSettings,
-    trials: &mut Vec<GammaTrial>,
-) -> Result<(f64, Gains, Report), DesignError> {
-    let attempt = |g: f64, trials: &mut Vec<GammaTrial>| -> Result<Option<(f64, Gains, Report)>, DesignError> {
-        match solve_reformulated(model, s, Some(g), rho, &settings.lmi) {
-            Ok(found) => {
-                trials.push(GammaTrial { gamma: g, outcome: Ok(found.2.worst_margin) });
-                Ok(Some(found))
-            }
-            Err(e) if no_answer(&e) => {
-                trials.push(GammaTrial { gamma: g, outcome: Err(e.to_string()) });
-                Ok(None)
-            }
-            Err(e) => Err(e),
-        }
-    };
-    let (mut lo, mut hi) = (1.0, 10.0);
-    let mut best = loop {
-        if let Some(found) = attempt(hi, trials)? {
-            break found;
-        }
-        if hi >= 1e8 {
-            let status = trials.last().and_then(|t| t.outcome.clone().err()).unwrap_or_default();
-            return Err(DesignError::Lmi(LmiError::Unknown {
-                status: format!("no verified solve for gamma in [10, 1e8]; last: {status}"),
-                iterations: 0,
-            }));
-        }
-        lo = hi;
-        hi *= 10.0;
-    };
-    while hi / lo > 1.0 + settings.bisection_tol {
-        let mid = (lo * hi).sqrt();
-        match attempt(mid, trials)? {
-            Some(found) => {
-                hi = mid;
-                best = found;
-            }
-            None => lo = mid,
-        }
-    }
-    Ok(best)
 }
 
 /// `G M`: the slack times a constant of the error model.

@@ -1,5 +1,5 @@
 use super::lmis::{brl, step, variables, Gamma};
-use super::reformulated::{certify, certify_minimised, gm, solve_reformulated};
+use super::reformulated::{certify, certify_minimised, gm, solve_reformulated, Level};
 use super::*;
 use crate::estimate::lmi::{BlockMatrix, Expr, LmiSettings, Objective, Problem, Sense};
 use crate::model::{Model, ModelSettings};
@@ -49,7 +49,8 @@ fn smaller_form_has_the_full_forms_gamma() {
         let model = FaultBufferModel::build(&model, Residuals::NonShared).unwrap();
         let lmi = LmiSettings { eps: 0.0, ..LmiSettings::default() };
         let (full, full_decisions) = full_gamma(&model, &lmi);
-        let (small, _, report) = solve_reformulated(&model, 1.0, None, None, &lmi).unwrap();
+        let (small, _, report) =
+            solve_reformulated(&model, 1.0, Level::Minimised(1.0), None, LyapunovStructure::Full, &lmi).unwrap();
         eprintln!("gamma: smaller form {small} ({} decisions), full form {full} ({full_decisions})", report.decisions);
         assert!((small - full).abs() <= 2e-5 * full, "gamma: smaller form {small}, full form {full}");
         assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);

@@ -64,7 +64,7 @@ mod svec;
 
 pub use expr::{Expr, MatrixVar, ScalarVar};
 pub use problem::{BlockMatrix, Objective, Problem, Sense};
-pub use settings::{LmiSettings, LmiSettingsBuilder};
+pub use settings::{ChordalMerge, LmiSettings, LmiSettingsBuilder};
 pub use solve::{Feasp, LmiCheck, Report, Solution};
 
 /// Errors of building or solving an LMI problem. Build errors name the LMI (and its block);

@@ -37,6 +37,9 @@ pub struct LmiSettings {
     pub time_limit: f64,
     /// clarabel's progress table on stdout. Default `false`.
     pub verbose: bool,
+    /// How clarabel merges the cliques of its chordal decomposition of a PSD cone
+    /// (`chordal_decomposition_merge_method`). Default [`ChordalMerge::CliqueGraph`].
+    pub chordal_merge: ChordalMerge,
     /// Relative tolerance of the check of non-strict LMIs at the solution:
     /// `lambda_max(G(x)) <= check_tol max(1, ||G(x)||_2)`; in feasp also of
     /// `G_k(x) <= t I`. Default `1e-6`.
@@ -112,6 +115,7 @@ impl Default for LmiSettingsBuilder {
                 threads: 0,
                 time_limit: f64::INFINITY,
                 verbose: false,
+                chordal_merge: ChordalMerge::CliqueGraph,
                 check_tol: 1e-6,
                 feasp_radius: 1e6,
             },
@@ -174,6 +178,12 @@ impl LmiSettingsBuilder {
         self
     }
 
+    /// Sets [`LmiSettings::chordal_merge`].
+    pub fn chordal_merge(mut self, merge: ChordalMerge) -> Self {
+        self.settings.chordal_merge = merge;
+        self
+    }
+
     /// Sets [`LmiSettings::check_tol`].
     pub fn check_tol(mut self, tol: f64) -> Self {
         self.settings.check_tol = tol;
@@ -193,5 +203,28 @@ impl LmiSettingsBuilder {
     pub fn build(self) -> Result<LmiSettings, LmiError> {
         self.settings.validate()?;
         Ok(self.settings)
+    }
+}
+
+/// clarabel's strategies for merging the cliques of a chordal decomposition: fewer, larger
+/// cones against more, smaller ones with more overlap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ChordalMerge {
+    /// Merge along the clique graph where the estimated cost falls (clarabel's default).
+    CliqueGraph,
+    /// Merge a clique into its parent in the clique tree where they overlap much.
+    ParentChild,
+    /// Keep every clique of the chordal extension.
+    None,
+}
+
+impl ChordalMerge {
+    /// clarabel's name of the strategy.
+    pub fn clarabel_name(self) -> &'static str {
+        match self {
+            ChordalMerge::CliqueGraph => "clique_graph",
+            ChordalMerge::ParentChild => "parent_child",
+            ChordalMerge::None => "none",
+        }
     }
 }

@@ -4,9 +4,10 @@ use super::expr::{MatrixVar, ScalarVar, Term};
 use super::problem::{offsets, Lmi, Problem, Sense};
 use super::svec;
 use super::{Certificate, LmiError, LmiSettings};
+use crate::estimate::eigen::symmetric_eigenvalues;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
-use nalgebra::{DMatrix, SymmetricEigen};
+use nalgebra::DMatrix;
 use std::time::Instant;
 
 /// The result of checking one LMI at a solution, in the negative form `G(x) <= 0`.
@@ -48,6 +49,10 @@ pub struct Report {
     pub decisions: usize,
     /// One check per LMI, in the order of [`Problem::constrain`].
     pub checks: Vec<LmiCheck>,
+    /// The orders of the PSD cones clarabel solved, largest first: those of the LMIs
+    /// (`m > 1`) where it kept them whole, the cliques of its chordal decomposition (after
+    /// merging) where their aggregate sparsity let it split them.
+    pub cones: Vec<usize>,
 }
 
 /// A verified solution: the value of every variable, the LMI multipliers and the
@@ -224,8 +229,25 @@ impl Problem {
     /// # Errors
     /// As [`Problem::solve`], except [`LmiError::Verification`].
     pub fn solve_unchecked(&self, settings: &LmiSettings) -> Result<Solution, LmiError> {
+        self.unchecked(settings, false)
+    }
+
+    /// [`Problem::solve_unchecked`] that also returns clarabel's last iterate where it
+    /// stopped short of its tolerances (`InsufficientProgress`, `NumericalError`,
+    /// `MaxIterations`, `MaxTime`; [`Report::status`] says which), for a caller whose own
+    /// check decides: near an optimum where the LMIs are nearly singular, clarabel's steps
+    /// stall short of `tol_gap` at a point whose gains can be as good as any.
+    ///
+    /// # Errors
+    /// As [`Problem::solve_unchecked`], with [`LmiError::Unknown`] only for a non-finite
+    /// point or one of clarabel's other statuses.
+    pub fn solve_last_iterate(&self, settings: &LmiSettings) -> Result<Solution, LmiError> {
+        self.unchecked(settings, true)
+    }
+
+    fn unchecked(&self, settings: &LmiSettings, stalled: bool) -> Result<Solution, LmiError> {
         let start = Instant::now();
-        let raw = self.run(settings, false)?;
+        let raw = self.run(settings, false, stalled)?;
         let checks = self.checks(&raw, None, settings.check_tol);
         Ok(raw.into_solution(self.id, checks, start))
     }
@@ -244,7 +266,7 @@ impl Problem {
             return Err(LmiError::NoStrictLmi);
         }
         let start = Instant::now();
-        let raw = self.run(settings, true)?;
+        let raw = self.run(settings, true, false)?;
         let checks = self.checks(&raw, Some(raw.t), settings.check_tol);
         verdict(&checks, &raw.status)?;
         let strict = checks.iter().filter(|c| c.sense.strict());
@@ -264,9 +286,9 @@ impl Problem {
             .collect()
     }
 
-    /// Builds the conic data, runs clarabel, maps its status, and evaluates every LMI at
-    /// the point.
-    fn run(&self, settings: &LmiSettings, feasp: bool) -> Result<Raw, LmiError> {
+    /// Builds the conic data, runs clarabel, maps its status (a stalled solve's point kept
+    /// with `stalled`), and evaluates every LMI at the point.
+    fn run(&self, settings: &LmiSettings, feasp: bool, stalled: bool) -> Result<Raw, LmiError> {
         settings.validate()?;
         crate::one_blas_thread();
         let data = self.conic(settings, feasp);
@@ -277,6 +299,7 @@ impl Problem {
             .max_threads(settings.threads)
             .time_limit(settings.time_limit)
             .verbose(settings.verbose)
+            .chordal_decomposition_merge_method(settings.chordal_merge.clarabel_name().to_string())
             .tol_gap_abs(settings.tol_gap)
             .tol_gap_rel(settings.tol_gap)
             .tol_feas(settings.tol_feas)
@@ -288,10 +311,25 @@ impl Problem {
         let mut solver = DefaultSolver::new(&p, &data.c, &data.a, &data.b, &data.cones, clarabel_settings)
             .map_err(|e| LmiError::Solver(e.to_string()))?;
         solver.solve();
+        let mut cones: Vec<usize> = solver
+            .data
+            .cones
+            .iter()
+            .filter_map(|c| match c {
+                SupportedConeT::PSDTriangleConeT(m) => Some(*m),
+                _ => None,
+            })
+            .collect();
+        cones.sort_unstable_by(|a, b| b.cmp(a));
         let sol = &solver.solution;
         let status = sol.status.to_string();
         match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            SolverStatus::InsufficientProgress
+            | SolverStatus::NumericalError
+            | SolverStatus::MaxIterations
+            | SolverStatus::MaxTime
+                if stalled => {}
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                 return Err(LmiError::Infeasible { certificate: Certificate::Primal, status });
             }
@@ -312,8 +350,10 @@ impl Problem {
             .lmis
             .iter()
             .map(|lmi| {
-                let eig = SymmetricEigen::new(self.evaluate(lmi, &values)).eigenvalues;
-                (eig.max(), eig.amax())
+                // Ascending; NaN, which fails every check, where LAPACK does not converge.
+                symmetric_eigenvalues(self.evaluate(lmi, &values)).map_or((f64::NAN, f64::NAN), |eig| {
+                    (eig[eig.len() - 1], eig[0].abs().max(eig[eig.len() - 1].abs()))
+                })
             })
             .collect();
         let multipliers = self
@@ -336,6 +376,7 @@ impl Problem {
             status,
             iterations: sol.iterations,
             solve_time: sol.solve_time,
+            cones,
         })
     }
 }
@@ -353,6 +394,7 @@ struct Raw {
     status: String,
     iterations: u32,
     solve_time: f64,
+    cones: Vec<usize>,
 }
 
 impl Raw {
@@ -373,6 +415,7 @@ impl Raw {
                 worst_margin,
                 decisions,
                 checks,
+                cones: self.cones,
             },
         }
     }
