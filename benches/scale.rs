@@ -9,9 +9,12 @@
 //! * CS step: `measure` + `broadcast` + `step` of the `StationObserver` of one rate-1 tank
 //!   in the middle of the chain (shared residuals, sensor faults; every station runs, each
 //!   receiving its chain neighbours' broadcasts), median over many units;
-//! * design: `design()` on the fault buffer model (shared residuals, sensor faults), one
-//!   fixed-gamma solve by default, in a child process with a wall-clock and an
-//!   address-space limit; once a design exceeds either, larger N are skipped;
+//! * design: `design()` on the fault buffer model (sensor faults, shared residuals by
+//!   default), `method: structured` (block-diagonal `P(j)` by default) with gamma
+//!   minimised, and the full `reformulated` form beside it up to `--full-max-n`, each in a
+//!   child process with a wall-clock and an address-space limit; once a design exceeds
+//!   either, larger N are skipped; per design: gamma, exact l2 gain, spectral radius,
+//!   solves, the PSD cones clarabel solved (largest order and count), time and peak RSS;
 //! * peak RSS: `VmHWM` of the child process that measured the N (the design's own child
 //!   separately).
 //!
@@ -22,8 +25,9 @@
 //! Last, a log-log plot of the four times against N (`--plot FILE`, default
 //! `scale.png` in cargo's bench scratch directory).
 //!
-//! `cargo bench --bench scale -- [--max-n N] [--design-max-n N] [--design-timeout S]
-//! [--plot FILE]`; results in BENCHMARKS.md.
+//! `cargo bench --bench scale -- [--max-n N] [--design-max-n N] [--full-max-n N]
+//! [--structure block-diagonal|coupled] [--residuals shared|non-shared] [--design-gamma G]
+//! [--design-timeout S] [--plot FILE]`; results in BENCHMARKS.md.
 
 use anyhow::{bail, Context};
 use clap::Parser;
@@ -32,7 +36,7 @@ use serde::{Deserialize, Serialize};
 use std::hint::black_box;
 use std::process::{Command, ExitCode, Stdio};
 use std::time::{Duration, Instant};
-use wncs::estimate::design::{design, DesignSettings, FaultBufferModel, Gains, Residuals};
+use wncs::estimate::design::{design, DesignSettings, FaultBufferModel, Gains, LyapunovStructure, Residuals};
 use wncs::estimate::krein::{algorithm1_model, Horizon, KreinFilter, KreinSettings};
 use wncs::estimate::lmi::LmiSettings;
 use wncs::estimate::observer::{Broadcast, StationObserver};
@@ -66,13 +70,19 @@ struct Args {
     /// Address-space limit of the design's process, GiB.
     #[arg(long, default_value_t = 8.0)]
     design_mem_gib: f64,
-    /// Fixed gamma of the design (one solve; the minimised gamma of N = 3 is about 1.06e3).
-    #[arg(long, default_value_t = 1e4)]
-    design_gamma: f64,
-    /// Minimise gamma instead (one solve, then a bisection over fixed-gamma solves if that
-    /// has no verified answer).
+    /// Largest chain length whose full (`reformulated`) design runs beside the structured
+    /// one (the price of the structure: the ratio of their gammas).
+    #[arg(long, default_value_t = 6)]
+    full_max_n: usize,
+    /// The structure of P(j) of the structured design.
+    #[arg(long, value_enum, default_value_t = StructureArg::BlockDiagonal)]
+    structure: StructureArg,
+    /// The residuals of the observer.
+    #[arg(long, value_enum, default_value_t = ResidualsArg::Shared)]
+    residuals: ResidualsArg,
+    /// A fixed gamma (one solve) instead of gamma minimised.
     #[arg(long)]
-    design_minimise: bool,
+    design_gamma: Option<f64>,
     /// The log-log plot of the times against N.
     #[arg(long, default_value = concat!(env!("CARGO_TARGET_TMPDIR"), "/scale.png"))]
     plot: std::path::PathBuf,
@@ -85,6 +95,9 @@ struct Args {
     /// Internal: design for this N in this process and print JSON.
     #[arg(long, hide = true)]
     child_design: Option<usize>,
+    /// Internal: the child designs the full form.
+    #[arg(long, hide = true)]
+    full: bool,
     /// Passed by `cargo bench`; ignored.
     #[arg(long, hide = true)]
     bench: bool,
@@ -110,10 +123,31 @@ struct Measured {
     peak_rss_mb: f64,
 }
 
+/// The structure of P(j) of `--structure`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum StructureArg {
+    BlockDiagonal,
+    Coupled,
+}
+
+/// The residuals of `--residuals`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum ResidualsArg {
+    Shared,
+    NonShared,
+}
+
+/// The command-line spelling of a value of `--structure` or `--residuals`.
+fn value_name(v: impl clap::ValueEnum) -> String {
+    v.to_possible_value().map_or_else(String::new, |p| p.get_name().to_string())
+}
+
 /// What the design child reports.
 #[derive(Debug, Serialize, Deserialize)]
 struct Designed {
     seconds: f64,
+    /// `(gamma, exact l2 gain)` of a verified design.
+    gamma: Option<(f64, f64)>,
     outcome: String,
     peak_rss_mb: f64,
 }
@@ -321,12 +355,22 @@ fn measure(n: usize, budget: f64) -> anyhow::Result<Measured> {
     })
 }
 
-/// One design for N (the design child's work).
+/// One design for N (the design child's work): structured, or full with `--full`.
 fn design_once(n: usize, args: &Args) -> anyhow::Result<Designed> {
     let model = chain_model(n)?;
-    let fault = FaultBufferModel::build(&model, Residuals::Shared)?;
+    let residuals = match args.residuals {
+        ResidualsArg::Shared => Residuals::Shared,
+        ResidualsArg::NonShared => Residuals::NonShared,
+    };
+    let fault = FaultBufferModel::build(&model, residuals)?;
+    let structure = match (args.full, args.structure) {
+        (true, _) => LyapunovStructure::Full,
+        (false, StructureArg::BlockDiagonal) => LyapunovStructure::BlockDiagonal,
+        (false, StructureArg::Coupled) => LyapunovStructure::Coupled,
+    };
     let settings = DesignSettings {
-        gamma: (!args.design_minimise).then_some(args.design_gamma),
+        gamma: args.design_gamma,
+        structure,
         // clarabel picks its threads (as when BENCHMARKS.md's figures were measured): the
         // three-tank's one thread is measured on KKT systems far smaller than these.
         lmi: LmiSettings { time_limit: args.design_timeout, threads: 0, ..DesignSettings::default().lmi },
@@ -335,20 +379,29 @@ fn design_once(n: usize, args: &Args) -> anyhow::Result<Designed> {
     let start = Instant::now();
     let result = design(&fault, &settings);
     let seconds = start.elapsed().as_secs_f64();
-    let outcome = match result {
-        Ok(d) => format!(
-            "gamma {:.4e} ({}), l2 gain {:.4e}, rho {:.6}; last solve {} iterations, clarabel {:.1} s of {:.1} s",
-            d.gamma,
-            d.search,
-            d.verification.l2_gain,
-            d.verification.spectral_radius,
-            d.report.iterations,
-            d.report.solve_time,
-            d.report.total_time
-        ),
-        Err(e) => format!("error: {e}"),
+    let (gamma, outcome) = match result {
+        Ok(d) => {
+            let cones = &d.report.cones;
+            let outcome = format!(
+                "{}: gamma {:.4e} ({}, {} solves), l2 gain {:.4e}, rho {:.6}; last solve {} iterations, \
+                 clarabel {:.1} s of {:.1} s, {} PSD cones of order <= {}",
+                structure.method(),
+                d.gamma,
+                d.search,
+                d.trials.len() + 1,
+                d.verification.l2_gain,
+                d.verification.spectral_radius,
+                d.report.iterations,
+                d.report.solve_time,
+                d.report.total_time,
+                cones.len(),
+                cones.first().copied().unwrap_or(0)
+            );
+            (Some((d.gamma, d.verification.l2_gain)), outcome)
+        }
+        Err(e) => (None, format!("{}: error: {e}", structure.method())),
     };
-    Ok(Designed { seconds, outcome, peak_rss_mb: peak_rss_mb("self") })
+    Ok(Designed { seconds, gamma, outcome, peak_rss_mb: peak_rss_mb("self") })
 }
 
 /// Runs this binary with `flag n`; kills it after `timeout` (returning `Err(reason)`).
@@ -356,7 +409,7 @@ fn child<T: serde::de::DeserializeOwned>(
     flag: &str,
     n: usize,
     args: &Args,
-    timeout: Option<f64>,
+    (timeout, full): (Option<f64>, bool),
 ) -> anyhow::Result<Result<T, String>> {
     let exe = std::env::current_exe()?;
     let mut cmd = Command::new(exe);
@@ -364,12 +417,16 @@ fn child<T: serde::de::DeserializeOwned>(
     for (name, value) in [
         ("--design-timeout", args.design_timeout.to_string()),
         ("--design-mem-gib", args.design_mem_gib.to_string()),
-        ("--design-gamma", args.design_gamma.to_string()),
+        ("--structure", value_name(args.structure)),
+        ("--residuals", value_name(args.residuals)),
     ] {
         cmd.arg(name).arg(value);
     }
-    if args.design_minimise {
-        cmd.arg("--design-minimise");
+    if let Some(g) = args.design_gamma {
+        cmd.arg("--design-gamma").arg(g.to_string());
+    }
+    if full {
+        cmd.arg("--full");
     }
     let mut proc = cmd.env("RUST_BACKTRACE", "0").stdout(Stdio::piped()).stderr(Stdio::piped()).spawn()?;
     let pid = proc.id().to_string();
@@ -400,6 +457,22 @@ fn child<T: serde::de::DeserializeOwned>(
     Ok(Ok(serde_json::from_str(line).with_context(|| format!("child output `{line}`"))?))
 }
 
+/// One design child (structured, or full with `full`) within `--design-timeout`: the
+/// design, or why it stopped.
+fn design_child(n: usize, args: &Args, full: bool) -> anyhow::Result<Result<Designed, String>> {
+    let what = if full { "full design" } else { "design" };
+    let result = match child::<Designed>("--child-design", n, args, (Some(args.design_timeout + 60.0), full))? {
+        Ok(d) if d.seconds <= args.design_timeout => Ok(d),
+        Ok(d) => Err(format!("{:.0} s, over --design-timeout: {}", d.seconds, d.outcome)),
+        Err(reason) => Err(reason),
+    };
+    match &result {
+        Ok(d) => eprintln!("N = {n}: {what} {:.1} s, {:.0} MB: {}", d.seconds, d.peak_rss_mb, d.outcome),
+        Err(why) => eprintln!("N = {n}: {what} stopped: {why}"),
+    }
+    Ok(result)
+}
+
 fn fmt_slope(s: Option<f64>) -> String {
     s.map_or("-".into(), |s| format!("{s:.2}"))
 }
@@ -411,9 +484,10 @@ fn parent(args: &Args) -> anyhow::Result<()> {
         bail!("--max-n: {} is below the smallest chain ({})", args.max_n, SIZES[0]);
     }
     let mut rows: Vec<(Measured, DesignRow)> = Vec::new();
+    let mut fulls: Vec<Option<Designed>> = Vec::new();
     let mut stopped: Option<String> = None;
     for &n in &sizes {
-        let m = match child::<Measured>("--child", n, args, None)? {
+        let m = match child::<Measured>("--child", n, args, (None, false))? {
             Ok(m) => m,
             Err(reason) => bail!("N = {n}: {reason}"),
         };
@@ -423,26 +497,27 @@ fn parent(args: &Args) -> anyhow::Result<()> {
         } else if let Some(why) = &stopped {
             DesignRow::Skipped(why.clone())
         } else {
-            let why = match child::<Designed>("--child-design", n, args, Some(args.design_timeout + 60.0))? {
-                Ok(d) if d.seconds <= args.design_timeout => Ok(d),
-                Ok(d) => Err(format!("{:.0} s, over --design-timeout: {}", d.seconds, d.outcome)),
-                Err(reason) => Err(reason),
-            };
-            match why {
-                Ok(d) => {
-                    eprintln!("N = {n}: design {:.1} s: {}", d.seconds, d.outcome);
-                    DesignRow::Done(d)
-                }
+            match design_child(n, args, false)? {
+                Ok(d) => DesignRow::Done(d),
                 Err(why) => {
-                    eprintln!("N = {n}: design stopped: {why}");
                     stopped = Some(format!("stopped at N = {n}"));
                     DesignRow::Stopped(why)
                 }
             }
         };
+        let full = match (&d, n <= args.full_max_n) {
+            (DesignRow::Done(_), true) => design_child(n, args, true)?.ok(),
+            _ => None,
+        };
+        if let (DesignRow::Done(Designed { gamma: Some((g, _)), .. }), Some(Designed { gamma: Some((f, _)), .. })) =
+            (&d, &full)
+        {
+            eprintln!("N = {n}: price of the structure: gamma ratio {:.6}", g / f);
+        }
+        fulls.push(full);
         rows.push((m, d));
     }
-    print_table(&rows);
+    print_table(&rows, &fulls);
     plot(&rows, &args.plot)?;
     println!("\ntotal run time {:.0} s", start.elapsed().as_secs_f64());
     Ok(())
@@ -457,7 +532,7 @@ fn plot(rows: &[(Measured, DesignRow)], file: &std::path::Path) -> anyhow::Resul
         series("build (schedule + lifted + integrated model)", &|m, _| Some(m.build_ms * 1e-3)),
         series("central step (Algorithm 1)", &|m, _| Some(m.central_step_us * 1e-6)),
         series("CS step (one station observer)", &|m, _| Some(m.cs_step_us * 1e-6)),
-        series("LMI design (one fixed-gamma solve)", &|_, d| match d {
+        series("LMI design (structured, gamma minimised)", &|_, d| match d {
             DesignRow::Done(d) => Some(d.seconds),
             DesignRow::Stopped(_) | DesignRow::Skipped(_) => None,
         }),
@@ -469,7 +544,7 @@ fn plot(rows: &[(Measured, DesignRow)], file: &std::path::Path) -> anyhow::Resul
     Ok(())
 }
 
-fn print_table(rows: &[(Measured, DesignRow)]) {
+fn print_table(rows: &[(Measured, DesignRow)], fulls: &[Option<Designed>]) {
     println!(
         "| N | n lifted | n integrated | theta | T_period s | build ms | central step us | CS step us | design s | peak RSS MB | design RSS MB |"
     );
@@ -506,11 +581,14 @@ fn print_table(rows: &[(Measured, DesignRow)]) {
             m.fixed_gains_rho
         );
     }
-    for (m, d) in rows {
+    for ((m, d), full) in rows.iter().zip(fulls) {
         match d {
             DesignRow::Done(d) => println!("  design N = {}: {}", m.n_tanks, d.outcome),
             DesignRow::Stopped(why) => println!("  design N = {}: stopped: {why}", m.n_tanks),
             DesignRow::Skipped(_) => {}
+        }
+        if let Some(f) = full {
+            println!("  full design N = {}: {} ({:.1} s, {:.0} MB)", m.n_tanks, f.outcome, f.seconds, f.peak_rss_mb);
         }
     }
     // Per figure, the points (N, n integrated, value) of the rows that have it.

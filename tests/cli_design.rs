@@ -76,3 +76,42 @@ fn design_bad_scenario_exits_2_naming_the_field() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("design.residuals"));
 }
+
+/// `method: structured` through the CLI on a chain of three tanks (sensor faults, shared
+/// residuals): exit 0, `method` structured, status feasible with the exact l2 gain at most
+/// gamma, and PSD cones split by the chordal decomposition (more than the six LMIs, none
+/// larger than 18 rows); `--verbose` prints their orders. `lyapunov` without `structured`
+/// exits 2 naming the field.
+#[test]
+fn design_structured_on_a_chain() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("cli_design");
+    std::fs::create_dir_all(&dir).unwrap();
+    let plant = dir.join("chain3.yaml");
+    std::fs::write(&plant, "plant:\n  kind: tank_chain\n  tanks: 3\n  faults:\n    sensor: {gain: 2.5}\n").unwrap();
+    let file = |name: &str, method: &str| {
+        let path = dir.join(format!("{name}.yaml"));
+        let text = format!("design:\n  plant: {}\n  residuals: shared\n{method}", plant.display());
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let path = file("structured", "  method: structured\n  lyapunov: block_diagonal\n");
+    let out = wncs(&["design", "--scenario", path.to_str().unwrap(), "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((&v["method"], &v["status"]), (&Value::from("structured"), &Value::from("feasible")), "{v}");
+    let (gamma, l2) = (v["gamma"].as_f64().unwrap(), v["l2_gain"].as_f64().unwrap());
+    assert!(l2 <= gamma && v["spectral_radius"].as_f64().unwrap() < 1.0, "{v}");
+    let cones: Vec<u64> = v["psd_cones"].as_array().unwrap().iter().map(|c| c.as_u64().unwrap()).collect();
+    assert!(cones.len() > 6 && cones[0] <= 18, "{cones:?}");
+    let out = wncs(&["design", "--scenario", path.to_str().unwrap(), "--verbose"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("structured design") && text.contains("PSD cones: "), "{text}");
+    let bad = file("lyapunov_without_structured", "  method: reformulated\n  lyapunov: coupled\n");
+    let out = wncs(&["design", "--scenario", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("design.lyapunov"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

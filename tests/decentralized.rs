@@ -150,3 +150,31 @@ fn stations_run_on_a_tank_chain() {
     let during = &rows[rows.iter().rposition(|r| r.k == 2400).unwrap()].f_hat;
     assert!(during[0].abs() < 1e-3 && during[2].abs() < 1e-3, "{during:?}");
 }
+
+/// The structured design (`method: structured`, block-diagonal `P(j)`, γ minimised) on a
+/// chain of six tanks closes the loop: the shared-residual stations estimate the fault of
+/// tank 3's sensor (no pump) within 1 % by the end of its window, and the summary reports
+/// the design as structured with its exact l2 gain at most its γ. (The shipped N = 24
+/// scenario, params/scenarios/tank_chain_decentralized.yaml, estimated 5.0036 of 5 cm.)
+#[test]
+fn structured_design_runs_on_a_six_tank_chain() {
+    let dir = std::env::temp_dir().join(format!("wncs-chain-structured-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("plant.yaml"),
+        "plant:\n  kind: tank_chain\n  tanks: 6\n  faults:\n    sensor: {gain: 2.5}\n",
+    )
+    .unwrap();
+    let scenario = "design:\n  plant: plant.yaml\n  residuals: shared\n  method: structured\n\
+                    scenario:\n  plant: plant.yaml\n  periods: 3000\n  warmup_s: 10\n  estimator: observer\n  \
+                    faults:\n    - {channel: tank3.sensor, value: 0.05, start_period: 1000, end_period: 2500}\n";
+    std::fs::write(dir.join("scenario.yaml"), scenario).unwrap();
+    let (_, summary) = run(dir.join("scenario.yaml").to_str().unwrap(), PlantKind::Nonlinear, false);
+    std::fs::remove_dir_all(&dir).unwrap();
+    let estimated = summary.faults[0].estimated_amplitude.unwrap();
+    assert!((estimated - 0.05).abs() < 5e-4, "{estimated}");
+    let observer = summary.observer.as_ref().unwrap();
+    assert_eq!(observer.method, "structured");
+    let l2 = observer.l2_gain.unwrap();
+    assert!(l2 <= summary.gamma, "l2 gain {l2}, gamma {}", summary.gamma);
+}

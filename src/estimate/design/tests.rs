@@ -76,3 +76,67 @@ fn minimised_point_is_certified_by_its_exact_l2_gain() {
     assert!(matches!(err, DesignError::NotVerified { gamma, .. } if gamma == g * 0.97), "{err}");
     assert!(certify(&model, &found(g * (1.0 - 1e-6)), None, 0.0).is_err(), "no slack: refused");
 }
+
+/// The three-tank chain of N = 3 (sensor faults, shared residuals) as the structured design
+/// sees it.
+fn chain3() -> FaultBufferModel {
+    let plant = crate::plant::chain::TankChainParams::new(3).plant().unwrap();
+    let model = Model::build(plant, &ModelSettings::default()).unwrap();
+    FaultBufferModel::build(&model, Residuals::Shared).unwrap()
+}
+
+/// The sparse assembly changes no number: the structured LMIs of the N = 3 chain, split by
+/// clarabel's chordal decomposition into cliques of at most 16 rows, have the minimal `γ` of
+/// the same problem solved as six dense cones, to 1e-6 relative.
+#[test]
+fn structured_gamma_is_that_of_the_dense_assembly() {
+    let model = chain3();
+    let solve = |chordal: bool| {
+        // Non-strict, with refinement, as in the test of the smaller form: each solve to
+        // clarabel's full accuracy.
+        let lmi = LmiSettings {
+            chordal_decomposition: chordal,
+            eps: 0.0,
+            chordal_merge: crate::estimate::lmi::ChordalMerge::ParentChild,
+            ..LmiSettings::default()
+        };
+        solve_reformulated(&model, 1.0, Level::Minimised(1.0), None, LyapunovStructure::BlockDiagonal, &lmi).unwrap()
+    };
+    let ((sparse, _, split), (dense, _, whole)) = (solve(true), solve(false));
+    eprintln!(
+        "gamma: sparse {sparse} ({} cones, {}), dense {dense} ({:?}, {})",
+        split.cones.len(),
+        split.status,
+        whole.cones,
+        whole.status
+    );
+    assert!((sparse - dense).abs() <= 1e-6 * dense, "gamma: sparse {sparse}, dense {dense}");
+    assert!(split.cones.len() > 6 && split.cones[0] < whole.cones[0], "{:?} vs {:?}", split.cones, whole.cones);
+}
+
+/// A structure error in the assembly is caught by the exact check: gains designed on the
+/// N = 3 chain without its coupling of tanks 1 and 2 (the blocks of `A(j)` between their
+/// samples zeroed), whose LMIs certify a `γ` for the wrong plant, fail the exact check of
+/// the true error system.
+#[test]
+fn a_missing_coupling_block_fails_the_exact_check() {
+    let model = chain3();
+    let mut wrong = model.clone();
+    for j in 0..wrong.theta() {
+        let (rows, cols) = (wrong.row_subsystems((j + 1) % wrong.theta()), wrong.row_subsystems(j));
+        let a = &mut wrong.a[j];
+        for r in 0..a.nrows() {
+            for c in 0..a.ncols() {
+                if matches!((rows[r], cols[c]), (0, 1) | (1, 0)) {
+                    a[(r, c)] = 0.0;
+                }
+            }
+        }
+    }
+    assert_ne!(wrong.coupling(), model.coupling(), "the coupling of tanks 1 and 2 is gone");
+    let settings = DesignSettings { structure: LyapunovStructure::BlockDiagonal, ..DesignSettings::default() };
+    let d = design(&wrong, &settings).unwrap();
+    let err = certify(&model, &(d.gamma, d.gains.clone(), d.report.clone()), None, 0.0).unwrap_err();
+    assert!(matches!(err, DesignError::NotVerified { .. }), "{err}");
+    eprintln!("designed on the wrong plant: gamma {}; on the true one: {err}", d.gamma);
+}

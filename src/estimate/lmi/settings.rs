@@ -37,6 +37,10 @@ pub struct LmiSettings {
     pub time_limit: f64,
     /// clarabel's progress table on stdout. Default `false`.
     pub verbose: bool,
+    /// clarabel's chordal decomposition of PSD cones with sparse aggregate sparsity
+    /// (`chordal_decomposition_enable`). Default `true`; `false` solves every LMI as one
+    /// dense cone (the same problem, assembled densely).
+    pub chordal_decomposition: bool,
     /// How clarabel merges the cliques of its chordal decomposition of a PSD cone
     /// (`chordal_decomposition_merge_method`). Default [`ChordalMerge::CliqueGraph`].
     pub chordal_merge: ChordalMerge,
@@ -115,6 +119,7 @@ impl Default for LmiSettingsBuilder {
                 threads: 0,
                 time_limit: f64::INFINITY,
                 verbose: false,
+                chordal_decomposition: true,
                 chordal_merge: ChordalMerge::CliqueGraph,
                 check_tol: 1e-6,
                 feasp_radius: 1e6,
@@ -175,6 +180,12 @@ impl LmiSettingsBuilder {
     /// Sets [`LmiSettings::verbose`].
     pub fn verbose(mut self, verbose: bool) -> Self {
         self.settings.verbose = verbose;
+        self
+    }
+
+    /// Sets [`LmiSettings::chordal_decomposition`].
+    pub fn chordal_decomposition(mut self, on: bool) -> Self {
+        self.settings.chordal_decomposition = on;
         self
     }
 

@@ -299,6 +299,7 @@ impl Problem {
             .max_threads(settings.threads)
             .time_limit(settings.time_limit)
             .verbose(settings.verbose)
+            .chordal_decomposition_enable(settings.chordal_decomposition)
             .chordal_decomposition_merge_method(settings.chordal_merge.clarabel_name().to_string())
             .tol_gap_abs(settings.tol_gap)
             .tol_gap_rel(settings.tol_gap)
