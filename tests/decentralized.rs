@@ -28,6 +28,21 @@ fn run_with(file: &str, plant: PlantKind, printed_gains: bool, relinearise: Opti
     (trace, summary)
 }
 
+/// A closed loop of 3000 periods on a chain of `tanks` tanks with sensor faults (nonlinear
+/// plant, shared residuals): the design section's `method` lines and the scenario's lines
+/// after its `periods`, in a scenario file of a fresh directory.
+fn run_chain(tanks: usize, method: &str, scenario: &str) -> (Trace, Summary) {
+    let dir = tempfile::tempdir().unwrap();
+    let plant = format!("plant:\n  kind: tank_chain\n  tanks: {tanks}\n  faults:\n    sensor: {{gain: 2.5}}\n");
+    std::fs::write(dir.path().join("plant.yaml"), plant).unwrap();
+    let text = format!(
+        "design:\n  plant: plant.yaml\n  residuals: shared\n  {method}\n\
+         scenario:\n  plant: plant.yaml\n  periods: 3000\n  {scenario}\n"
+    );
+    std::fs::write(dir.path().join("scenario.yaml"), text).unwrap();
+    run(dir.path().join("scenario.yaml").to_str().unwrap(), PlantKind::Nonlinear, false)
+}
+
 /// The thesis's printed gains (Section 6.3.2), linear plant: at the onset of the 7 cm
 /// fault of sensor 1 (period 8969) the first update of CS 1's estimate jumps by 85 % of it
 /// (the thesis's Fig. 6.15: 5.93 of 7 cm, 84.7 %; seen 5.950 cm), and the rest closes only
@@ -128,19 +143,11 @@ fn relinearising_stations_remove_the_linearisation_error() {
 /// estimates below 1 mm.
 #[test]
 fn stations_run_on_a_tank_chain() {
-    let dir = std::env::temp_dir().join(format!("wncs-chain-observer-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(
-        dir.join("plant.yaml"),
-        "plant:\n  kind: tank_chain\n  tanks: 3\n  faults:\n    sensor: {gain: 2.5}\n",
-    )
-    .unwrap();
-    let scenario = "design:\n  plant: plant.yaml\n  residuals: shared\n  method: reformulated\n  gamma: 10000.0\n\
-                    scenario:\n  plant: plant.yaml\n  periods: 3000\n  warmup_s: 5\n  estimator: observer\n  \
-                    faults:\n    - {channel: tank2.sensor, value: 0.05, start_period: 1000, end_period: 2500}\n";
-    std::fs::write(dir.join("scenario.yaml"), scenario).unwrap();
-    let (trace, summary) = run(dir.join("scenario.yaml").to_str().unwrap(), PlantKind::Nonlinear, false);
-    std::fs::remove_dir_all(&dir).unwrap();
+    let (trace, summary) = run_chain(
+        3,
+        "method: reformulated\n  gamma: 10000.0",
+        "warmup_s: 5\n  estimator: observer\n  faults:\n    - {channel: tank2.sensor, value: 0.05, start_period: 1000, end_period: 2500}",
+    );
     assert_eq!(trace.channels, ["tank1.sensor", "tank2.sensor", "tank3.sensor"]);
     let rows: Vec<_> = trace.rows().collect();
     assert!(rows.iter().all(|r| r.flows.len() == 2 && r.flows.iter().all(|&u| u > 0.0)));
@@ -158,19 +165,11 @@ fn stations_run_on_a_tank_chain() {
 /// scenario, params/scenarios/tank_chain_decentralized.yaml, estimated 5.0036 of 5 cm.)
 #[test]
 fn structured_design_runs_on_a_six_tank_chain() {
-    let dir = std::env::temp_dir().join(format!("wncs-chain-structured-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(
-        dir.join("plant.yaml"),
-        "plant:\n  kind: tank_chain\n  tanks: 6\n  faults:\n    sensor: {gain: 2.5}\n",
-    )
-    .unwrap();
-    let scenario = "design:\n  plant: plant.yaml\n  residuals: shared\n  method: structured\n\
-                    scenario:\n  plant: plant.yaml\n  periods: 3000\n  warmup_s: 10\n  estimator: observer\n  \
-                    faults:\n    - {channel: tank3.sensor, value: 0.05, start_period: 1000, end_period: 2500}\n";
-    std::fs::write(dir.join("scenario.yaml"), scenario).unwrap();
-    let (_, summary) = run(dir.join("scenario.yaml").to_str().unwrap(), PlantKind::Nonlinear, false);
-    std::fs::remove_dir_all(&dir).unwrap();
+    let (_, summary) = run_chain(
+        6,
+        "method: structured",
+        "warmup_s: 10\n  estimator: observer\n  faults:\n    - {channel: tank3.sensor, value: 0.05, start_period: 1000, end_period: 2500}",
+    );
     let estimated = summary.faults[0].estimated_amplitude.unwrap();
     assert!((estimated - 0.05).abs() < 5e-4, "{estimated}");
     let observer = summary.observer.as_ref().unwrap();
