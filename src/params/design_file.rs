@@ -135,13 +135,12 @@ pub fn load_design_scenario(path: &Path) -> Result<DesignScenario, InputError> {
         limits::REGION_ALPHA.check(path, "design.region.alpha", r.alpha)?;
     }
     let structure = match (s.method, s.lyapunov) {
-        (MethodSpec::Reformulated, None) => LyapunovStructure::Full,
         (MethodSpec::Structured, None | Some(LyapunovSpec::BlockDiagonal)) => LyapunovStructure::BlockDiagonal,
         (MethodSpec::Structured, Some(LyapunovSpec::Coupled)) => LyapunovStructure::Coupled,
         (_, Some(_)) => {
             return Err(InputError::new(path, "design.lyapunov", "only `method: structured` takes it"));
         }
-        (MethodSpec::Literal | MethodSpec::Printed, None) => LyapunovStructure::Full,
+        (_, None) => LyapunovStructure::Full,
     };
     let method = match s.method {
         MethodSpec::Reformulated | MethodSpec::Structured => DesignMethod::Reformulated(DesignSettings {

@@ -218,9 +218,7 @@ impl FaultBufferModel {
         let (n, nf) = self.dims(jn);
         let mut mask = DMatrix::from_element(n + nf, n + nf, false);
         for k in 0..self.layout[jn].len() {
-            let rows: Vec<usize> = (self.x_off[jn][k]..self.x_off[jn][k] + block_len(&self.x_off[jn], k, n))
-                .chain((self.f_off[jn][k]..self.f_off[jn][k] + block_len(&self.f_off[jn], k, nf)).map(|r| n + r))
-                .collect();
+            let rows: Vec<usize> = self.entry_rows(jn, k).collect();
             for &r in &rows {
                 for &c in &rows {
                     mask[(r, c)] = true;
@@ -236,11 +234,18 @@ impl FaultBufferModel {
         let (n, nf) = self.dims(j);
         let mut rows = vec![0; n + nf];
         for (k, e) in self.layout[j].iter().enumerate() {
-            let x = self.x_off[j][k]..self.x_off[j][k] + block_len(&self.x_off[j], k, n);
-            let f = self.f_off[j][k]..self.f_off[j][k] + block_len(&self.f_off[j], k, nf);
-            x.chain(f.map(|r| n + r)).for_each(|r| rows[r] = e.subsystem);
+            self.entry_rows(j, k).for_each(|r| rows[r] = e.subsystem);
         }
         rows
+    }
+
+    /// The rows of buffer entry `k` in `e(k, j) = [x(k, j); f(k, j)]`: its state rows, then
+    /// its fault rows.
+    fn entry_rows(&self, j: usize, k: usize) -> impl Iterator<Item = usize> {
+        let (n, nf) = self.dims(j);
+        let x = self.x_off[j][k]..self.x_off[j][k] + block_len(&self.x_off[j], k, n);
+        let f = self.f_off[j][k]..self.f_off[j][k] + block_len(&self.f_off[j], k, nf);
+        x.chain(f.map(move |r| n + r))
     }
 
     /// Number of sub-systems.

@@ -150,10 +150,11 @@ pub(super) fn solve_reformulated(
     let vars = variables(&mut problem, model, "Z", Some(&p_masks))?;
     // `γ` given (inputs scaled by 1/γ, last block -I) or, inputs scaled by `1/γ_0`,
     // `μ = (γ/γ_0)²` a decision.
-    let (last, input_scale) = match level {
-        Level::Fixed(g) => (Gamma::Fixed(1.0), 1.0 / g),
-        Level::Minimised(g0) => (Gamma::Variable(problem.scalar("gamma^2")), 1.0 / g0),
+    let (mu, scale) = match level {
+        Level::Fixed(g) => (None, g),
+        Level::Minimised(g0) => (Some(problem.scalar("gamma^2")), g0),
     };
+    let (last, input_scale) = (mu.map_or(Gamma::Fixed(1.0), Gamma::Variable), 1.0 / scale);
     // Rows of each BRL eliminated with their entry of G (none with a bound: G is shared).
     let stored: Vec<Vec<usize>> = (0..theta)
         .map(|j| if rho.is_some() { Vec::new() } else { stored_rows(model, j, &steps[(j + 1) % theta]) })
@@ -186,14 +187,14 @@ pub(super) fn solve_reformulated(
             problem.constrain(&format!("rho j={j}"), f, Sense::NegativeDefinite)?;
         }
     }
-    let (solution, gamma) = match (level, last) {
-        (Level::Minimised(g0), Gamma::Variable(mu)) => {
+    let (solution, gamma) = match mu {
+        Some(mu) => {
             problem.minimize(&Objective::new().scalar(mu, 1.0))?;
             let solution = problem.solve_last_iterate(lmi)?;
-            let gamma = g0 * solution.scalar(mu).max(0.0).sqrt();
+            let gamma = scale * solution.scalar(mu).max(0.0).sqrt();
             (solution, gamma)
         }
-        (_, _) => (problem.solve(lmi)?, 1.0 / input_scale),
+        None => (problem.solve(lmi)?, scale),
     };
     let mut gains = Gains { l: Vec::with_capacity(theta), v: Vec::with_capacity(theta) };
     for (j, &g) in slack.iter().enumerate() {
