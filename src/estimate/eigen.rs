@@ -1,5 +1,6 @@
-//! Dense eigenvalues by LAPACK: general real matrices (`dgeev`) and real symmetric ones
-//! (`dsyev`), eigenvalues only.
+//! Dense eigenvalues and singular values by LAPACK: general real matrices (`dgeev`), real
+//! symmetric ones (`dsyev`), eigenvalues only, and the singular values with the right
+//! singular vectors (`dgesvd`).
 //!
 //! nalgebra's Schur iteration, which has no iteration limit in `complex_eigenvalues`, ran
 //! for minutes without converging on the Hamiltonians of the thesis's printed gains, where
@@ -9,15 +10,18 @@
 //! on the BLAS. A complex Hermitian `H = A + iB` goes to `dsyev` as the real symmetric
 //! `[A -B; B A]`, whose eigenvalues are those of `H`, each twice: the system's OpenBLAS
 //! (0.3.21) crashed in `zheev` on matrices of order 400 and more when called from a thread
-//! other than the main one.
+//! other than the main one. nalgebra's SVD, one Householder reflection at a time, took 40 %
+//! of a design at N = 48 (the rank compression of the exact l2 gain).
 
 use nalgebra::{Complex, DMatrix};
 
-/// LAPACK's QR iteration failed on an `n x n` matrix.
+/// LAPACK's QR iteration failed on a matrix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("LAPACK's eigenvalue routine failed on a {n}x{n} matrix (info {info})")]
+#[error("LAPACK's {routine} did not converge on a matrix of order {n} (info {info})")]
 pub struct EigenError {
-    /// The order of the matrix.
+    /// The routine: `dgeev`, `dsyev` or `dgesvd`.
+    pub routine: &'static str,
+    /// The order of the matrix (of a rectangular one, its smaller side).
     pub n: usize,
     /// The routine's `info`: if `> 0`, that many eigenvalues (or off-diagonal elements of
     /// the tridiagonal form) did not converge; `< 0` would be an argument this module got
@@ -34,7 +38,7 @@ fn order(rows: usize, cols: usize) -> i32 {
 /// Runs a LAPACK routine twice: with `lwork = -1` for the optimal workspace (returned in
 /// `work[0]`), then with that workspace (at least `min_work`).
 fn with_workspace<W: Copy + Default>(
-    n: usize,
+    (routine, n): (&'static str, usize),
     min_work: usize,
     size: impl Fn(W) -> usize,
     mut call: impl FnMut(&mut [W], i32, &mut i32),
@@ -43,13 +47,13 @@ fn with_workspace<W: Copy + Default>(
     let mut query = [W::default()];
     call(&mut query, -1, &mut info);
     if info != 0 {
-        return Err(EigenError { n, info });
+        return Err(EigenError { routine, n, info });
     }
     let mut work = vec![W::default(); size(query[0]).max(min_work)];
     let lwork = i32::try_from(work.len()).unwrap_or(i32::MAX);
     call(&mut work, lwork, &mut info);
     if info != 0 {
-        return Err(EigenError { n, info });
+        return Err(EigenError { routine, n, info });
     }
     Ok(())
 }
@@ -70,7 +74,7 @@ pub fn eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<Complex<f64>>, EigenError>
     let (mut re, mut im) = (vec![0.0; n], vec![0.0; n]);
     let (mut unused_left, mut unused_right) = ([0.0], [0.0]);
     with_workspace(
-        n,
+        ("dgeev", n),
         3 * n,
         |w: f64| w as usize,
         |work, lwork, info| {
@@ -115,7 +119,7 @@ pub fn symmetric_eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<f64>, EigenError
     crate::one_blas_thread();
     let mut w = vec![0.0; n];
     with_workspace(
-        n,
+        ("dsyev", n),
         (3 * n).max(1),
         |v: f64| v as usize,
         |work, lwork, info| {
@@ -125,6 +129,55 @@ pub fn symmetric_eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<f64>, EigenError
         },
     )?;
     Ok(w)
+}
+
+/// The singular values `σ_1 >= .. >= σ_k` of an `m x n` matrix (`k = min(m, n)`) and the
+/// `k x n` matrix `V_k^T` of its right singular vectors, by `dgesvd` (Householder
+/// bidiagonalisation on the BLAS, then the implicit-shift QR; no left vectors).
+///
+/// # Errors
+/// [`EigenError`] if the QR iteration of the bidiagonal form fails.
+pub fn singular_values_and_rows(mut m: DMatrix<f64>) -> Result<(Vec<f64>, DMatrix<f64>), EigenError> {
+    let (rows, cols) = m.shape();
+    let k = rows.min(cols);
+    if k == 0 {
+        return Ok((Vec::new(), DMatrix::zeros(0, cols)));
+    }
+    crate::one_blas_thread();
+    let lda = i32::try_from(rows).expect("a matrix of fewer than 2^31 rows");
+    let (n, ldvt) = (i32::try_from(cols).expect("a matrix of fewer than 2^31 columns"), k as i32);
+    let (mut sigma, mut v_t, mut unused_u) = (vec![0.0; k], DMatrix::zeros(k, cols), [0.0]);
+    with_workspace(
+        ("dgesvd", k),
+        (3 * k + rows.max(cols)).max(5 * k),
+        |w: f64| w as usize,
+        |work, lwork, info| {
+            // SAFETY: `m` is column-major `rows x cols` with leading dimension `rows`,
+            // `sigma` holds `k` values, `v_t` is column-major `k x cols` with leading
+            // dimension `k` (`jobvt = 'S'`), no left vectors are asked for (`'N'`), so the
+            // one-element `u` with leading dimension 1 is never touched, and `work` holds
+            // `max(1, lwork)` values.
+            unsafe {
+                lapack::dgesvd(
+                    b'N',
+                    b'S',
+                    lda,
+                    n,
+                    m.as_mut_slice(),
+                    lda,
+                    &mut sigma,
+                    &mut unused_u,
+                    1,
+                    v_t.as_mut_slice(),
+                    ldvt,
+                    work,
+                    lwork,
+                    info,
+                );
+            }
+        },
+    )?;
+    Ok((sigma, v_t))
 }
 
 #[cfg(test)]

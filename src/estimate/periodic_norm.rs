@@ -57,7 +57,7 @@
 //! response, where the frequency sweep with local refinement it replaced took 600 and
 //! bounded nothing between its points.
 
-use super::eigen::{eigenvalues, EigenError};
+use super::eigen::{eigenvalues, singular_values_and_rows, EigenError};
 use nalgebra::{Complex, DMatrix};
 
 /// Errors of [`PeriodicSystem::new`] and [`PeriodicSystem::l2_gain`].
@@ -95,13 +95,16 @@ pub enum NormError {
         /// Why.
         message: String,
     },
-    /// LAPACK's eigenvalue routine failed on the `n x n` Hamiltonian (its `info`).
-    #[error("the eigenvalues of a {n} x {n} Hamiltonian did not converge (LAPACK dgeev info {info})")]
-    Eigenvalues {
-        /// The order of the matrix.
+    /// A LAPACK routine did not converge: the eigenvalues of `Φ` or of a Hamiltonian
+    /// (`dgeev`), of a Gram matrix (`dsyev`), or the SVD of the rank compression (`dgesvd`).
+    #[error("LAPACK {routine} did not converge on a matrix of order {n} (info {info})")]
+    Lapack {
+        /// The routine.
+        routine: &'static str,
+        /// The order of the matrix (of a rectangular one, its smaller side).
         n: usize,
-        /// `dgeev`'s `info`: if `> 0`, eigenvalues `info+1 ..` converged and the others did
-        /// not; `< 0` would be an argument the wrapper got wrong.
+        /// The routine's `info`: `> 0` counts what did not converge; `< 0` would be an
+        /// argument the wrapper got wrong.
         info: i32,
     },
     /// A level of the iteration is not above `σ_max(D)` of the Cayley transform in
@@ -123,7 +126,7 @@ pub enum NormError {
 
 impl From<EigenError> for NormError {
     fn from(e: EigenError) -> Self {
-        NormError::Eigenvalues { n: e.n, info: e.info }
+        NormError::Lapack { routine: e.routine, n: e.n, info: e.info }
     }
 }
 
@@ -420,23 +423,26 @@ impl LiftedSystem {
     /// the three-tank design has 48 outputs of rank 33 (copies of buffer samples) and 60
     /// inputs of rank 30, and every frequency point costs a `30 x 30` Gram matrix instead of
     /// a `48 x 48` one.
-    fn compressed(&self) -> LiftedSystem {
+    ///
+    /// # Errors
+    /// [`EigenError`] where an SVD does not converge.
+    fn compressed(&self) -> Result<LiftedSystem, EigenError> {
         let (n, nw) = (self.a.nrows(), self.b.ncols());
         let mut out = DMatrix::zeros(self.c.nrows(), n + nw);
         out.columns_mut(0, n).copy_from(&self.c);
         out.columns_mut(n, nw).copy_from(&self.d);
-        let out = row_space(out);
+        let out = row_space(out)?;
         let r = out.nrows();
         let mut inp = DMatrix::zeros(n + r, nw);
         inp.rows_mut(0, n).copy_from(&self.b);
         inp.rows_mut(n, r).copy_from(&out.columns(n, nw));
-        let inp = row_space(inp.transpose()).transpose();
-        LiftedSystem {
+        let inp = row_space(inp.transpose())?.transpose();
+        Ok(LiftedSystem {
             a: self.a.clone(),
             b: inp.rows(0, n).into_owned(),
             c: out.columns(0, n).into_owned(),
             d: inp.rows(n, r).into_owned(),
-        }
+        })
     }
 
     /// The H-infinity norm `max_{ω in [0, π]} σ_max(G(e^{iω}))` by the level-set
@@ -454,7 +460,7 @@ impl LiftedSystem {
     ///
     /// # Errors
     /// [`NormError::Unstable`] if `ρ(A) >= 1` (or not a number); [`NormError::Settings`];
-    /// [`NormError::Eigenvalues`], [`NormError::Feedthrough`] and
+    /// [`NormError::Lapack`], [`NormError::Feedthrough`] and
     /// [`NormError::NoConvergence`] when rounding defeats the iteration.
     pub fn hinf_norm(&self, settings: &NormSettings) -> Result<L2Gain, NormError> {
         settings.validate()?;
@@ -464,7 +470,7 @@ impl LiftedSystem {
             return Err(NormError::Unstable { spectral_radius: rho });
         }
         let pi = std::f64::consts::PI;
-        let sys = self.compressed();
+        let sys = self.compressed()?;
         let peak = |points: &[f64]| {
             let values = evaluate(points, &|w| sys.gain_at(w));
             values
@@ -537,7 +543,7 @@ impl LiftedSystem {
     /// whose value decides. The caller's levels lie above `σ_max(D)`, so `H` exists.
     ///
     /// # Errors
-    /// [`NormError::Eigenvalues`] if LAPACK's QR iteration fails on `H`;
+    /// [`NormError::Lapack`] if LAPACK's QR iteration fails on `H`;
     /// [`NormError::Feedthrough`] for a level at or below `σ_max(D)` in rounding.
     fn crossings(&self, level: f64) -> Result<Vec<f64>, NormError> {
         let n = self.a.nrows();
@@ -593,17 +599,15 @@ fn sigma_max(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
 /// `Σ_r V_r^T` of the SVD `m = U Σ V^T` (`r` the numerical rank: singular values above
 /// `max(rows, cols) ε σ_max`): a matrix with `m`'s row space and `(Σ_r V_r^T)^T Σ_r V_r^T =
 /// m^T m`; `0 x cols` for a zero or empty `m`.
-fn row_space(m: DMatrix<f64>) -> DMatrix<f64> {
-    let cols = m.ncols();
-    if m.is_empty() {
-        return DMatrix::zeros(0, cols);
-    }
-    let tol = m.nrows().max(cols) as f64 * f64::EPSILON;
-    let svd = m.svd(false, true);
-    let v_t = svd.v_t.expect("the SVD was asked for V^T");
-    let top = svd.singular_values.max();
-    let keep: Vec<usize> = (0..svd.singular_values.len()).filter(|&k| svd.singular_values[k] > tol * top).collect();
-    DMatrix::from_fn(keep.len(), cols, |r, c| svd.singular_values[keep[r]] * v_t[(keep[r], c)])
+///
+/// # Errors
+/// [`EigenError`] where `dgesvd` does not converge.
+fn row_space(m: DMatrix<f64>) -> Result<DMatrix<f64>, EigenError> {
+    let tol = m.nrows().max(m.ncols()) as f64 * f64::EPSILON;
+    let (sigma, v_t) = singular_values_and_rows(m)?;
+    let top = sigma.first().copied().unwrap_or(0.0);
+    let rank = sigma.iter().take_while(|&&s| s > tol * top).count();
+    Ok(DMatrix::from_fn(rank, v_t.ncols(), |r, c| sigma[r] * v_t[(r, c)]))
 }
 
 /// `f` at every point of `grid`, in order, on up to `available_parallelism` threads (the
@@ -763,14 +767,14 @@ mod tests {
                 &[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2, 0.0, 0.0, 0.3, 0.0],
             ),
         };
-        let t = sys.compressed();
+        let t = sys.compressed().unwrap();
         assert_eq!((t.b.ncols(), t.c.nrows()), (2, 2), "rank 2 on both sides");
         for w in [0.0, 0.7, 3.0] {
             let (g, h) = (sys.gain_at(w), t.gain_at(w));
             assert!((g - h).abs() <= 1e-14 * g, "omega {w}: {g} against {h}");
         }
         let none = LiftedSystem { d: DMatrix::zeros(0, 4), c: DMatrix::zeros(0, 2), ..sys };
-        assert_eq!(none.compressed().gain_at(0.3), 0.0, "no output");
+        assert_eq!(none.compressed().unwrap().gain_at(0.3), 0.0, "no output");
     }
 
     #[test]
