@@ -388,7 +388,7 @@ fn design_once(n: usize, args: &Args) -> anyhow::Result<Designed> {
                 structure.method(),
                 d.gamma,
                 d.search,
-                d.trials.len() + 1,
+                d.solves(),
                 d.verification.l2_gain,
                 d.verification.spectral_radius,
                 d.report.iterations,

@@ -308,7 +308,10 @@ fn design_cmd(s: &DesignScenario, json: bool, verbose: bool) -> anyhow::Result<(
     let mut progress = |t: &GammaTrial| {
         solves += 1;
         let what = if t.gamma.is_nan() { "minimise".to_string() } else { format!("gamma {:.4e}", t.gamma) };
-        let outcome = t.outcome.as_ref().map_or_else(|e| e.clone(), |m| format!("feasible, worst margin {m:.3e}"));
+        let outcome = t.outcome.as_ref().map_or_else(
+            |e| e.clone(),
+            |(margin, l2)| format!("verified, worst margin {margin:.3e}, l2 gain {l2:.4e}"),
+        );
         eprintln!("wncs design: solve {solves}: {what}: {outcome} ({:.1} s)", t.seconds);
     };
     let r = DesignReport::run(s, &mut progress).with_context(|| format!("design of {}", s.name))?;

@@ -88,7 +88,7 @@ impl DesignReport {
     }
 
     /// Runs the scenario's design and reports it; `on_trial` sees every solve of a `γ`
-    /// search but the last ([`design_observed`]).
+    /// search ([`design_observed`]).
     ///
     /// # Errors
     /// [`DesignError`]s that are not an answer of the solver (bad settings, gains that do
@@ -103,8 +103,8 @@ impl DesignReport {
                     r.gamma = Some(d.gamma);
                     r.search = Some(d.search.to_string());
                     r.worst_margin = Some(d.report.worst_margin);
+                    r.solves = d.solves();
                     r.psd_cones = Some(d.report.cones);
-                    r.solves = d.trials.len() + 1;
                     r
                 }
                 Err(e) => {

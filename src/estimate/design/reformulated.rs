@@ -78,13 +78,14 @@ impl std::fmt::Display for GammaSearch {
     }
 }
 
-/// One solve of a search that did not end it, and what came of it.
+/// One solve of a search, and what came of it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GammaTrial {
     /// The `γ` tried (NaN for a minimisation).
     pub gamma: f64,
-    /// `Ok(worst margin)` or the solver's error as text.
-    pub outcome: Result<f64, String>,
+    /// `Ok((worst margin, exact l2 gain))` where the gains passed the LMI layer's and the
+    /// exact check, or the solver's or the check's error as text.
+    pub outcome: Result<(f64, f64), String>,
     /// Wall-clock time of the solve and its check, seconds.
     pub seconds: f64,
 }
@@ -92,13 +93,14 @@ pub struct GammaTrial {
 /// A verified design of the reformulation.
 #[derive(Debug, Clone)]
 pub struct Design {
-    /// The `γ` the LMIs certify (given, minimised or the bisection's upper end); minimised,
-    /// the exact l2 gain of the gains (the level-set iteration's value) wherever that exceeds
-    /// clarabel's `γ`, by at most [`DesignSettings::bisection_tol`] relative.
+    /// The `γ` the LMIs certify (given, minimised, or the level of the bisection's solve
+    /// whose gains have the least exact l2 gain); minimised, the exact l2 gain of the gains
+    /// (the level-set iteration's value) wherever that exceeds clarabel's `γ`, by at most
+    /// [`DesignSettings::bisection_tol`] relative.
     pub gamma: f64,
     /// How `γ` was found.
     pub search: GammaSearch,
-    /// Every solve of the search in order but the one that gave the gains (empty for
+    /// Every solve of the search in order, the one that gave the gains included (empty for
     /// [`GammaSearch::Fixed`]): minimisations as `γ = NaN`, fixed-`γ` solves.
     pub trials: Vec<GammaTrial>,
     /// The fault scale `s` used.
@@ -113,15 +115,21 @@ pub struct Design {
     pub solve_seconds: f64,
 }
 
+impl Design {
+    /// The number of LMI solves: those of the search, or the one at a fixed `γ`.
+    pub fn solves(&self) -> usize {
+        self.trials.len().max(1)
+    }
+}
+
 /// How `γ` enters one solve of [`solve_reformulated`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Level {
     /// `γ` given: the inputs scaled by `1/γ`, the LMI layer checks the point.
     Fixed(f64),
-    /// `γ` minimised, with the inputs scaled by `1/γ_0` and `μ = (γ/γ_0)²` the decision:
-    /// a `γ_0` near the optimum keeps `μ` of order 1 where `γ` is large (the chain's `γ`
-    /// grows with N, and `μ = γ²` of order `1e7` stalls clarabel).
-    Minimised(f64),
+    /// `μ = γ²` a decision, minimised: clarabel's point unchecked, for [`design`]'s exact
+    /// check.
+    Minimised,
 }
 
 /// One solve of the reformulated LMIs (the smaller form of docs/design-reformulation.md) in the coordinates of
@@ -148,11 +156,10 @@ pub(super) fn solve_reformulated(
         .collect();
     let mut problem = Problem::new();
     let vars = variables(&mut problem, model, "Z", Some(&p_masks))?;
-    // `γ` given (inputs scaled by 1/γ, last block -I) or, inputs scaled by `1/γ_0`,
-    // `μ = (γ/γ_0)²` a decision.
+    // `γ` given (inputs scaled by 1/γ, last block -I) or `μ = γ²` a decision.
     let (mu, scale) = match level {
         Level::Fixed(g) => (None, g),
-        Level::Minimised(g0) => (Some(problem.scalar("gamma^2")), g0),
+        Level::Minimised => (Some(problem.scalar("gamma^2")), 1.0),
     };
     let (last, input_scale) = (mu.map_or(Gamma::Fixed(1.0), Gamma::Variable), 1.0 / scale);
     // Rows of each BRL eliminated with their entry of G (none with a bound: G is shared).
@@ -191,7 +198,7 @@ pub(super) fn solve_reformulated(
         Some(mu) => {
             problem.minimize(&Objective::new().scalar(mu, 1.0))?;
             let solution = problem.solve_last_iterate(lmi)?;
-            let gamma = scale * solution.scalar(mu).max(0.0).sqrt();
+            let gamma = solution.scalar(mu).max(0.0).sqrt();
             (solution, gamma)
         }
         None => (problem.solve(lmi)?, scale),
@@ -238,14 +245,14 @@ fn no_answer(e: &DesignError) -> bool {
 /// pass the exact check; clarabel's last iterate is taken where it stalls short of its
 /// tolerances ([`Problem::solve_last_iterate`]), and an exact l2 gain above clarabel's `γ`
 /// by at most `bisection_tol` becomes the design's `γ` (`certify_minimised`). If the exact
-/// check fails beyond that, or clarabel has no answer, the bracket of a bisection on
-/// `log γ` over fixed-`γ` solves (checked by the LMI layer): the upper end starts at 10 and
-/// grows tenfold to `1e8` until a solve is verified. Then the minimisation again with the
-/// inputs scaled by `1/γ_hi` ([`Level::Minimised`]), taken if it is verified below `γ_hi`;
-/// else the bracket is halved until `γ_hi / γ_lo <= 1 + bisection_tol`. A
-/// fixed-`γ` solve that fails for any reason counts as "not feasible" there, so the
-/// bisection's `γ` is an upper bound of the LMI's optimum to that tolerance where the
-/// solver is reliable ([`Design::trials`] lists them).
+/// check fails beyond that, or clarabel has no answer, a bisection on `log γ` over fixed-`γ`
+/// solves, each checked by the LMI layer and then exactly: the upper end starts at 10 and
+/// grows tenfold to `1e8` until a solve is verified; from then on the upper end is the least
+/// exact l2 gain of the gains found, which can lie far below the level they were solved at,
+/// and the search stops at `γ_hi / γ_lo <= 1 + bisection_tol` (`Search::descend`). A
+/// fixed-`γ` solve that fails for any reason counts as "not feasible" there, so the design's
+/// l2 gain is within that tolerance of the LMI's optimum where the solver is reliable
+/// ([`Design::trials`] lists the solves).
 ///
 /// # Errors
 /// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0`, a
@@ -256,7 +263,7 @@ pub fn design(model: &FaultBufferModel, settings: &DesignSettings) -> Result<Des
     design_observed(model, settings, &mut |_| {})
 }
 
-/// [`design`], calling `on_trial` after every solve of the search that does not end it
+/// [`design`], calling `on_trial` after every solve of the search
 /// (the progress of a long search).
 ///
 /// # Errors
@@ -332,73 +339,61 @@ impl Search<'_> {
         solve_reformulated(m, self.s, level, self.rho, st.structure, &st.lmi)
     }
 
-    fn record(&mut self, gamma: f64, outcome: Result<f64, String>) {
+    fn record(&mut self, gamma: f64, outcome: Result<(f64, f64), String>) {
         let trial = GammaTrial { gamma, outcome, seconds: self.since.elapsed().as_secs_f64() };
         (self.on_trial)(&trial);
         self.trials.push(trial);
         self.since = Instant::now();
     }
 
-    /// `γ` minimised: at scale 1; failing that, the bracket, the minimisation at the
-    /// scale `γ_hi` (taken below `γ_hi`: a stalled point can be far from the optimum), and
-    /// failing that too, the bisection of the bracket.
+    /// Records a checked solve at `gamma` (NaN: the minimisation): `Some` where it passed,
+    /// `None` where the solver or the exact check had no answer.
+    fn checked(
+        &mut self,
+        gamma: f64,
+        result: Result<(Found, Verification), DesignError>,
+    ) -> Result<Option<(Found, Verification)>, DesignError> {
+        match result {
+            Ok(found) => {
+                self.record(gamma, Ok((found.0 .2.worst_margin, found.1.l2_gain)));
+                Ok(Some(found))
+            }
+            Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
+                self.record(gamma, Err(e.to_string()));
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    /// `γ` minimised: at scale 1; failing that, the bracket and the bisection.
     fn minimise(&mut self) -> Result<(GammaSearch, Found, Verification), DesignError> {
-        if let Some((found, verification)) = self.minimised(1.0)? {
+        let tol = self.settings.bisection_tol;
+        let minimised = self.solve(Level::Minimised).and_then(|f| certify_minimised(self.model, f, self.rho, tol));
+        if let Some((found, verification)) = self.checked(f64::NAN, minimised)? {
             return Ok((GammaSearch::Minimised, found, verification));
         }
-        let (lo, hi, best) = self.bracket()?;
-        match self.minimised(hi)? {
-            Some((found, verification)) if found.0 <= hi => {
-                return Ok((GammaSearch::Minimised, found, verification));
-            }
-            Some((found, _)) => {
-                let status = &found.2.status;
-                self.record(f64::NAN, Err(format!("gamma {:.4e} above the bracket's {hi:.4e} ({status})", found.0)));
-            }
-            None => {}
-        }
-        let found = self.halve(lo, hi, best)?;
-        let verification = certify(self.model, &found, self.rho, 0.0)?;
+        let (lo, best) = self.bracket()?;
+        let (found, verification) = self.descend(lo, best)?;
         Ok((GammaSearch::Bisection, found, verification))
     }
 
-    /// One minimisation at scale `g0`, exactly checked; `None` (recorded) where it has no
-    /// verified answer.
-    fn minimised(&mut self, g0: f64) -> Result<Option<(Found, Verification)>, DesignError> {
-        let tol = self.settings.bisection_tol;
-        let found = self.solve(Level::Minimised(g0)).and_then(|f| certify_minimised(self.model, f, self.rho, tol));
-        match found {
-            Ok(found) => Ok(Some(found)),
-            Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
-                self.record(f64::NAN, Err(e.to_string()));
-                Ok(None)
-            }
-            Err(e) => Err(e),
-        }
+    /// One fixed-`γ` solve, checked by the LMI layer and exactly, recorded.
+    fn attempt(&mut self, g: f64) -> Result<Option<(Found, Verification)>, DesignError> {
+        let result = self.solve(Level::Fixed(g)).and_then(|found| {
+            let verification = certify(self.model, &found, self.rho, 0.0)?;
+            Ok((found, verification))
+        });
+        self.checked(g, result)
     }
 
-    /// One fixed-`γ` solve, recorded: `None` where it has no verified answer.
-    fn attempt(&mut self, g: f64) -> Result<Option<Found>, DesignError> {
-        match self.solve(Level::Fixed(g)) {
-            Ok(found) => {
-                self.record(g, Ok(found.2.worst_margin));
-                Ok(Some(found))
-            }
-            Err(e) if no_answer(&e) => {
-                self.record(g, Err(e.to_string()));
-                Ok(None)
-            }
-            Err(e) => Err(e),
-        }
-    }
-
-    /// The bracket: `γ_hi = 10, 100, ..` up to `1e8` until a fixed-`γ` solve is verified,
-    /// `γ_lo = γ_hi / 10` (1 at first); returns `(γ_lo, γ_hi, the solve at γ_hi)`.
-    fn bracket(&mut self) -> Result<(f64, f64, Found), DesignError> {
+    /// The bracket: `γ_hi = 10, 100, ..` up to `1e8` until a fixed-`γ` solve is verified;
+    /// returns `γ_lo = γ_hi / 10` (1 at first) and that solve.
+    fn bracket(&mut self) -> Result<(f64, (Found, Verification)), DesignError> {
         let (mut lo, mut hi) = (1.0, 10.0);
         loop {
             if let Some(found) = self.attempt(hi)? {
-                return Ok((lo, hi, found));
+                return Ok((lo, found));
             }
             if hi >= 1e8 {
                 let status = self.trials.last().and_then(|t| t.outcome.clone().err()).unwrap_or_default();
@@ -412,17 +407,30 @@ impl Search<'_> {
         }
     }
 
-    /// The bisection on `log γ` of `[lo, hi]` until `γ_hi / γ_lo <= 1 + bisection_tol`;
-    /// returns the solve at the last `γ_hi`.
-    fn halve(&mut self, mut lo: f64, mut hi: f64, mut best: Found) -> Result<Found, DesignError> {
-        while hi / lo > 1.0 + self.settings.bisection_tol {
-            let mid = (lo * hi).sqrt();
-            match self.attempt(mid)? {
+    /// The bisection on `log γ` between `γ_lo`, a level without a verified solve, and
+    /// `γ_hi`, the least exact l2 gain of the verified solves so far, until `γ_hi / γ_lo <=
+    /// 1 + tol`; returns the solve of `γ_hi`. Where the last verified solve's gains beat its
+    /// level by more than `tol` (the LMIs are loose there: on the N = 24 chain, gains solved
+    /// at `γ = 1e5` have l2 gain `1.98e4`), the next level is just below `γ_hi`,
+    /// `γ_hi / (1 + tol)`, which either lowers `γ_hi` again or ends the search; otherwise
+    /// the midpoint.
+    fn descend(&mut self, mut lo: f64, mut best: (Found, Verification)) -> Result<(Found, Verification), DesignError> {
+        let tol = self.settings.bisection_tol;
+        let beats = |level: f64, found: &(Found, Verification)| found.1.l2_gain * (1.0 + tol) <= level;
+        let mut hi = best.1.l2_gain;
+        let mut below = beats(best.0 .0, &best);
+        while hi / lo > 1.0 + tol {
+            let level = if below { hi / (1.0 + tol) } else { (lo * hi).sqrt() };
+            match self.attempt(level)? {
                 Some(found) => {
-                    hi = mid;
+                    below = beats(level, &found);
+                    hi = found.1.l2_gain;
                     best = found;
                 }
-                None => lo = mid,
+                None => {
+                    lo = level;
+                    below = false;
+                }
             }
         }
         Ok(best)

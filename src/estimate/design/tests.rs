@@ -50,7 +50,7 @@ fn smaller_form_has_the_full_forms_gamma() {
         let lmi = LmiSettings { eps: 0.0, ..LmiSettings::default() };
         let (full, full_decisions) = full_gamma(&model, &lmi);
         let (small, _, report) =
-            solve_reformulated(&model, 1.0, Level::Minimised(1.0), None, LyapunovStructure::Full, &lmi).unwrap();
+            solve_reformulated(&model, 1.0, Level::Minimised, None, LyapunovStructure::Full, &lmi).unwrap();
         eprintln!("gamma: smaller form {small} ({} decisions), full form {full} ({full_decisions})", report.decisions);
         assert!((small - full).abs() <= 2e-5 * full, "gamma: smaller form {small}, full form {full}");
         assert!(report.decisions < full_decisions, "decisions {} vs {full_decisions}", report.decisions);
@@ -100,7 +100,7 @@ fn structured_gamma_is_that_of_the_dense_assembly() {
             chordal_merge: crate::estimate::lmi::ChordalMerge::ParentChild,
             ..LmiSettings::default()
         };
-        solve_reformulated(&model, 1.0, Level::Minimised(1.0), None, LyapunovStructure::BlockDiagonal, &lmi).unwrap()
+        solve_reformulated(&model, 1.0, Level::Minimised, None, LyapunovStructure::BlockDiagonal, &lmi).unwrap()
     };
     let ((sparse, _, split), (dense, _, whole)) = (solve(true), solve(false));
     eprintln!(
