@@ -1,6 +1,6 @@
 //! Dense eigenvalues and singular values by LAPACK: general real matrices (`dgeev`), real
 //! symmetric ones (`dsyev`), eigenvalues only, and the singular values with the right
-//! singular vectors (`dgesvd`).
+//! singular vectors (`dgesdd`).
 //!
 //! nalgebra's Schur iteration, which has no iteration limit in `complex_eigenvalues`, ran
 //! for minutes without converging on the Hamiltonians of the thesis's printed gains, where
@@ -19,7 +19,7 @@ use nalgebra::{Complex, DMatrix};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("LAPACK's {routine} did not converge on a matrix of order {n} (info {info})")]
 pub struct EigenError {
-    /// The routine: `dgeev`, `dsyev` or `dgesvd`.
+    /// The routine: `dgeev`, `dsyev` or `dgesdd`.
     pub routine: &'static str,
     /// The order of the matrix (of a rectangular one, its smaller side).
     pub n: usize,
@@ -132,11 +132,12 @@ pub fn symmetric_eigenvalues(mut m: DMatrix<f64>) -> Result<Vec<f64>, EigenError
 }
 
 /// The singular values `σ_1 >= .. >= σ_k` of an `m x n` matrix (`k = min(m, n)`) and the
-/// `k x n` matrix `V_k^T` of its right singular vectors, by `dgesvd` (Householder
-/// bidiagonalisation on the BLAS, then the implicit-shift QR; no left vectors).
+/// `k x n` matrix `V_k^T` of its right singular vectors, by `dgesdd` (Householder
+/// bidiagonalisation on the BLAS, then divide and conquer; `dgesvd`'s QR iteration spent
+/// 4 minutes applying its rotations to `V^T` at order 4224 x 5787).
 ///
 /// # Errors
-/// [`EigenError`] if the QR iteration of the bidiagonal form fails.
+/// [`EigenError`] if the divide and conquer fails to converge.
 pub fn singular_values_and_rows(mut m: DMatrix<f64>) -> Result<(Vec<f64>, DMatrix<f64>), EigenError> {
     let (rows, cols) = m.shape();
     let k = rows.min(cols);
@@ -144,34 +145,34 @@ pub fn singular_values_and_rows(mut m: DMatrix<f64>) -> Result<(Vec<f64>, DMatri
         return Ok((Vec::new(), DMatrix::zeros(0, cols)));
     }
     crate::one_blas_thread();
-    let lda = i32::try_from(rows).expect("a matrix of fewer than 2^31 rows");
-    let (n, ldvt) = (i32::try_from(cols).expect("a matrix of fewer than 2^31 columns"), k as i32);
-    let (mut sigma, mut v_t, mut unused_u) = (vec![0.0; k], DMatrix::zeros(k, cols), [0.0]);
+    let int = |v: usize| i32::try_from(v).expect("a matrix of fewer than 2^31 rows and columns");
+    let (lda, n, ldvt) = (int(rows), int(cols), int(k));
+    let (mut sigma, mut u, mut v_t) = (vec![0.0; k], DMatrix::zeros(rows, k), DMatrix::zeros(k, cols));
+    let mut iwork = vec![0; 8 * k];
     with_workspace(
-        ("dgesvd", k),
-        (3 * k + rows.max(cols)).max(5 * k),
+        ("dgesdd", k),
+        3 * k * k + 4 * k + rows.max(cols),
         |w: f64| w as usize,
         |work, lwork, info| {
             // SAFETY: `m` is column-major `rows x cols` with leading dimension `rows`,
-            // `sigma` holds `k` values, `v_t` is column-major `k x cols` with leading
-            // dimension `k` (`jobvt = 'S'`), no left vectors are asked for (`'N'`), so the
-            // one-element `u` with leading dimension 1 is never touched, and `work` holds
-            // `max(1, lwork)` values.
+            // `sigma` holds `k` values, `u` is column-major `rows x k` and `v_t` `k x cols`
+            // with leading dimensions `rows` and `k` (`jobz = 'S'`), `iwork` holds `8 k`
+            // integers and `work` `max(1, lwork)` values.
             unsafe {
-                lapack::dgesvd(
-                    b'N',
+                lapack::dgesdd(
                     b'S',
                     lda,
                     n,
                     m.as_mut_slice(),
                     lda,
                     &mut sigma,
-                    &mut unused_u,
-                    1,
+                    u.as_mut_slice(),
+                    lda,
                     v_t.as_mut_slice(),
                     ldvt,
                     work,
                     lwork,
+                    &mut iwork,
                     info,
                 );
             }
@@ -205,5 +206,21 @@ mod tests {
         let mut eig: Vec<f64> = eigenvalues(m).unwrap().iter().map(|l| l.re).collect();
         eig.sort_by(f64::total_cmp);
         eig.iter().enumerate().for_each(|(i, l)| assert!((l - (i + 1) as f64).abs() < 1e-9, "{l}"));
+    }
+
+    /// `dgesdd`'s singular values are nalgebra's, and `Σ V^T` keeps `m^T m`, for a wide and
+    /// a tall matrix.
+    #[test]
+    fn lapack_singular_values_match_nalgebra() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for (rows, cols) in [(5, 9), (9, 5)] {
+            let m = DMatrix::from_fn(rows, cols, |_, _| rng.gen_range(-1.0..1.0));
+            let (sigma, v_t) = singular_values_and_rows(m.clone()).unwrap();
+            let theirs = m.singular_values();
+            assert_eq!((sigma.len(), v_t.shape()), (5, (5, cols)));
+            sigma.iter().zip(theirs.iter()).for_each(|(a, b)| assert!((a - b).abs() < 1e-12, "{a} vs {b}"));
+            let s_vt = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&sigma)) * &v_t;
+            assert!((s_vt.tr_mul(&s_vt) - m.tr_mul(&m)).amax() < 1e-12);
+        }
     }
 }

@@ -96,7 +96,7 @@ pub enum NormError {
         message: String,
     },
     /// A LAPACK routine did not converge: the eigenvalues of `Φ` or of a Hamiltonian
-    /// (`dgeev`), of a Gram matrix (`dsyev`), or the SVD of the rank compression (`dgesvd`).
+    /// (`dgeev`), of a Gram matrix (`dsyev`), or the SVD of the rank compression (`dgesdd`).
     #[error("LAPACK {routine} did not converge on a matrix of order {n} (info {info})")]
     Lapack {
         /// The routine.
@@ -601,7 +601,7 @@ fn sigma_max(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
 /// m^T m`; `0 x cols` for a zero or empty `m`.
 ///
 /// # Errors
-/// [`EigenError`] where `dgesvd` does not converge.
+/// [`EigenError`] where `dgesdd` does not converge.
 fn row_space(m: DMatrix<f64>) -> Result<DMatrix<f64>, EigenError> {
     let tol = m.nrows().max(m.ncols()) as f64 * f64::EPSILON;
     let (sigma, v_t) = singular_values_and_rows(m)?;
