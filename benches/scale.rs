@@ -383,7 +383,7 @@ fn design_once(n: usize, args: &Args) -> anyhow::Result<Designed> {
         Ok(d) => {
             let cones = &d.report.cones;
             let outcome = format!(
-                "{}: gamma {:.4e} ({}, {} solves), l2 gain {:.4e}, rho {:.6}; last solve {} iterations, \
+                "{}: gamma {:.4e} ({}, {} solves), l2 gain {:.4e}, rho {:.6}; the gains' solve {} iterations, \
                  clarabel {:.1} s of {:.1} s, {} PSD cones of order <= {}",
                 structure.method(),
                 d.gamma,

@@ -4,7 +4,9 @@
 //! verified exactly, and the reformulated design.
 
 use nalgebra::DMatrix;
-use wncs::estimate::design::{design, literal, DesignSettings, FaultBufferModel, LiteralSettings, ThesisCase};
+use wncs::estimate::design::{
+    design, literal, DesignSettings, FaultBufferModel, GammaSearch, LiteralSettings, ThesisCase,
+};
 use wncs::estimate::lmi::{LmiError, LmiSettings};
 use wncs::estimate::periodic_norm::NormSettings;
 use wncs::model::{Model, ModelSettings};
@@ -214,4 +216,27 @@ fn reformulated_design_at_a_fixed_gamma() {
         let v = d.verification;
         assert!(v.l2_gain <= gamma && v.spectral_radius < 1.0, "{case:?}: {v:?}");
     }
+}
+
+/// A bound on the spectral radius (0.9999, sensor faults, shared residuals), where the
+/// minimisation has no verified answer: the search brackets and bisects with every verified
+/// solve checked exactly. The gains returned have the least exact l2 gain of all verified
+/// solves, and a level within the tolerance below it, or above it, had no verified solve.
+#[test]
+fn the_bisection_keeps_the_least_exact_gain_and_stops_within_its_tolerance() {
+    let m = fault_model(ThesisCase::SensorShared);
+    let settings = DesignSettings { spectral_radius: Some(0.9999), ..Default::default() };
+    let d = design(&m, &settings).unwrap();
+    for t in &d.trials {
+        eprintln!("gamma {:e}: {:?}", t.gamma, t.outcome);
+    }
+    assert_eq!(d.search, GammaSearch::Bisection);
+    assert_eq!(d.solves(), d.trials.len());
+    let v = d.verification;
+    assert!(v.l2_gain <= d.gamma && v.spectral_radius <= 0.9999, "{v:?}, gamma {}", d.gamma);
+    let verified: Vec<f64> = d.trials.iter().filter_map(|t| t.outcome.as_ref().ok().map(|o| o.1)).collect();
+    assert!(verified.contains(&v.l2_gain), "the gains are one verified solve's: {verified:?}");
+    assert!(verified.iter().all(|&g| g >= v.l2_gain), "{verified:?} against {}", v.l2_gain);
+    let lo = d.trials.iter().filter(|t| t.outcome.is_err() && t.gamma.is_finite()).map(|t| t.gamma).fold(0.0, f64::max);
+    assert!(v.l2_gain / lo <= 1.0 + settings.bisection_tol, "l2 gain {} against the failed level {lo}", v.l2_gain);
 }

@@ -46,9 +46,9 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
         assert!(handed > 10 * rows.len() as u64 && published == 0, "{handed} / {published}: {log}");
     }
     assert_eq!(worst, 0.0, "largest estimate difference DDS vs in process");
-    // The faults really moved the estimate: the comparison is not between two zeros.
-    let peak = trace.rows().map(|r| r.f_hat[0].abs()).fold(0.0, f64::max);
-    assert!(peak > 0.03, "peak tank1 estimate {peak}");
+    // The faults really moved the estimates: the comparison is not between two zeros.
+    let peak = trace.rows().flat_map(|r| r.f_hat).fold(0.0, |m: f64, f| m.max(f.abs()));
+    assert!(peak > 0.03, "peak estimate {peak}");
     assert!(trace.network.random_losses > 0);
 
     let summary: serde_json::Value =
@@ -199,6 +199,28 @@ fn the_chain_suite_reproduces_simulate() {
     let trace = lockstep_equals_simulate("chain_short_launch.yaml", "chain_short.yaml", &["--composed"]);
     assert_eq!(trace.channels.len(), 6);
     assert!(trace.rows().all(|r| r.flows.len() == 2));
+}
+
+/// The 24-tank chain decentralized (issue 21): the structured design, a control station
+/// per tank exchanging states with every other, a sensor fault on tank 12, composed: every
+/// estimate and command the in-process run's, bit for bit.
+#[test]
+fn the_24_tank_decentralized_chain_reproduces_simulate() {
+    let trace = lockstep_equals_simulate(
+        "chain24_decentralized_short_launch.yaml",
+        "chain24_decentralized_short.yaml",
+        &["--composed"],
+    );
+    assert_eq!(trace.channels.len(), 24);
+    let middle = trace.channels.iter().position(|c| c == "tank12.sensor").unwrap();
+    let last = trace.rows().last().unwrap();
+    let window_end = trace.rows().filter(|r| r.f_true[middle] != 0.0).last().unwrap();
+    assert!(
+        (window_end.f_hat[middle] - 0.05).abs() < 0.0025,
+        "tank12 at the window's end: {}",
+        window_end.f_hat[middle]
+    );
+    assert!(last.f_hat.iter().all(|f| f.abs() < 0.02), "after the window: {:?}", last.f_hat);
 }
 
 /// A `coupled_lti` plant (Example 1) as `subsystem` nodes (s1, s2, s3: exact per-slot

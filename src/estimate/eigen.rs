@@ -15,9 +15,10 @@
 
 use nalgebra::{Complex, DMatrix};
 
-/// LAPACK's QR iteration failed on a matrix.
+/// A LAPACK routine failed on a matrix: its QR iteration or divide and conquer did not
+/// converge (`info > 0`), or it refused an argument (`info < 0`: NaN entries for `dgesdd`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-#[error("LAPACK's {routine} did not converge on a matrix of order {n} (info {info})")]
+#[error("LAPACK's {routine} failed on a matrix of order {n} (info {info})")]
 pub struct EigenError {
     /// The routine: `dgeev`, `dsyev` or `dgesdd`.
     pub routine: &'static str,
@@ -151,7 +152,7 @@ pub fn singular_values_and_rows(mut m: DMatrix<f64>) -> Result<(Vec<f64>, DMatri
     let mut iwork = vec![0; 8 * k];
     with_workspace(
         ("dgesdd", k),
-        3 * k * k + 4 * k + rows.max(cols),
+        3 * k * k + (4 * k * k + 4 * k).max(rows.max(cols)),
         |w: f64| w as usize,
         |work, lwork, info| {
             // SAFETY: `m` is column-major `rows x cols` with leading dimension `rows`,

@@ -97,7 +97,7 @@ pub enum NormError {
     },
     /// A LAPACK routine did not converge: the eigenvalues of `Φ` or of a Hamiltonian
     /// (`dgeev`), of a Gram matrix (`dsyev`), or the SVD of the rank compression (`dgesdd`).
-    #[error("LAPACK {routine} did not converge on a matrix of order {n} (info {info})")]
+    #[error("LAPACK {routine} failed on a matrix of order {n} (info {info})")]
     Lapack {
         /// The routine.
         routine: &'static str,

@@ -316,6 +316,10 @@ pub fn design_observed(
     })
 }
 
+/// Verified levels just below the best gain in a row before [`Search::descend`] bisects: each
+/// lowers the bracket's upper end by at least `(1 + tol)²`, a bisection step halves its log.
+const DESCENT_STEPS: usize = 2;
+
 /// A solve's `γ`, gains and report.
 type Found = (f64, Gains, Report);
 
@@ -358,7 +362,9 @@ impl Search<'_> {
                 self.record(gamma, Ok((found.0 .2.worst_margin, found.1.l2_gain)));
                 Ok(Some(found))
             }
-            Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. }) => {
+            // The exact check failing on one solve's gains (rounding defeating the level-set
+            // iteration) says nothing of the other levels.
+            Err(e) if no_answer(&e) || matches!(e, DesignError::NotVerified { .. } | DesignError::Norm(_)) => {
                 self.record(gamma, Err(e.to_string()));
                 Ok(None)
             }
@@ -412,17 +418,23 @@ impl Search<'_> {
     /// 1 + tol`; returns the solve of `γ_hi`. Where the last verified solve's gains beat its
     /// level by more than `tol` (the LMIs are loose there: on the N = 24 chain, gains solved
     /// at `γ = 1e5` have l2 gain `1.98e4`), the next level is just below `γ_hi`,
-    /// `γ_hi / (1 + tol)`, which either lowers `γ_hi` again or ends the search; otherwise
-    /// the midpoint.
+    /// `γ_hi / (1 + tol)`, which either lowers `γ_hi` again or ends the search; otherwise,
+    /// and after [`DESCENT_STEPS`] such levels in a row were verified, the midpoint. Since
+    /// the LMIs' feasibility is monotone in `γ`, no level below `γ_lo` is feasible, so a
+    /// `γ_hi` that falls below `γ_lo` (gains better than any level the LMIs certify) ends
+    /// the search too.
     fn descend(&mut self, mut lo: f64, mut best: (Found, Verification)) -> Result<(Found, Verification), DesignError> {
         let tol = self.settings.bisection_tol;
         let beats = |level: f64, found: &(Found, Verification)| found.1.l2_gain * (1.0 + tol) <= level;
         let mut hi = best.1.l2_gain;
-        let mut below = beats(best.0 .0, &best);
+        // Verified levels just below `γ_hi` in a row, and whether the last gains beat theirs.
+        let (mut streak, mut below) = (0, beats(best.0 .0, &best));
         while hi / lo > 1.0 + tol {
-            let level = if below { hi / (1.0 + tol) } else { (lo * hi).sqrt() };
+            let descend = below && streak < DESCENT_STEPS;
+            let level = if descend { hi / (1.0 + tol) } else { (lo * hi).sqrt() };
             match self.attempt(level)? {
                 Some(found) => {
+                    streak = if descend { streak + 1 } else { 0 };
                     below = beats(level, &found);
                     hi = found.1.l2_gain;
                     best = found;

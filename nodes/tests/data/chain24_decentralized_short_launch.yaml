@@ -1,0 +1,3 @@
+launch:
+  scenario: chain24_decentralized_short.yaml
+  mode: lockstep
