@@ -93,10 +93,11 @@ pub struct GammaTrial {
 /// A verified design of the reformulation.
 #[derive(Debug, Clone)]
 pub struct Design {
-    /// The `γ` the LMIs certify (given, minimised, or the level of the bisection's solve
-    /// whose gains have the least exact l2 gain); minimised, the exact l2 gain of the gains
-    /// (the level-set iteration's value) wherever that exceeds clarabel's `γ`, by at most
-    /// [`DesignSettings::bisection_tol`] relative.
+    /// The certified bound on the l2 gain: the LMIs' `γ`, given or minimised (minimised,
+    /// the exact l2 gain of the gains wherever that exceeds clarabel's `γ`, by at most
+    /// [`DesignSettings::bisection_tol`] relative); after a bisection, the least exact l2
+    /// gain of its verified solves (their LMI levels lie above it, and no level within the
+    /// tolerance below it had a verified solve).
     pub gamma: f64,
     /// How `γ` was found.
     pub search: GammaSearch,
@@ -247,12 +248,12 @@ fn no_answer(e: &DesignError) -> bool {
 /// by at most `bisection_tol` becomes the design's `γ` (`certify_minimised`). If the exact
 /// check fails beyond that, or clarabel has no answer, a bisection on `log γ` over fixed-`γ`
 /// solves, each checked by the LMI layer and then exactly: the upper end starts at 10 and
-/// grows tenfold to `1e8` until a solve is verified; from then on the upper end is the least
+/// grows a hundredfold to `1e9` until a solve is verified; from then on the upper end is the least
 /// exact l2 gain of the gains found, which can lie far below the level they were solved at,
-/// and the search stops at `γ_hi / γ_lo <= 1 + bisection_tol` (`Search::descend`). A
-/// fixed-`γ` solve that fails for any reason counts as "not feasible" there, so the design's
-/// l2 gain is within that tolerance of the LMI's optimum where the solver is reliable
-/// ([`Design::trials`] lists the solves).
+/// and the search stops at `γ_hi / γ_lo <= 1 + bisection_tol` (`Search::descend`), `γ_hi`
+/// the design's `γ`. A fixed-`γ` solve that fails for any reason counts as "not feasible"
+/// there, so the design's l2 gain is at most `1 + bisection_tol` times the LMI's optimum
+/// where the solver is reliable ([`Design::trials`] lists the solves).
 ///
 /// # Errors
 /// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0`, a
@@ -380,8 +381,8 @@ impl Search<'_> {
             return Ok((GammaSearch::Minimised, found, verification));
         }
         let (lo, best) = self.bracket()?;
-        let (found, verification) = self.descend(lo, best)?;
-        Ok((GammaSearch::Bisection, found, verification))
+        let ((_, gains, report), verification) = self.descend(lo, best)?;
+        Ok((GammaSearch::Bisection, (verification.l2_gain, gains, report), verification))
     }
 
     /// One fixed-`γ` solve, checked by the LMI layer and exactly, recorded.
@@ -393,23 +394,24 @@ impl Search<'_> {
         self.checked(g, result)
     }
 
-    /// The bracket: `γ_hi = 10, 100, ..` up to `1e8` until a fixed-`γ` solve is verified;
-    /// returns `γ_lo = γ_hi / 10` (1 at first) and that solve.
+    /// The bracket: `γ_hi = 10, 1e3, ..` (two decades a step: the gains of a verified
+    /// level are often far better than it, [`Self::descend`]) up to `1e9` until a fixed-`γ`
+    /// solve is verified; returns `γ_lo = γ_hi / 100` (1 at first) and that solve.
     fn bracket(&mut self) -> Result<(f64, (Found, Verification)), DesignError> {
         let (mut lo, mut hi) = (1.0, 10.0);
         loop {
             if let Some(found) = self.attempt(hi)? {
                 return Ok((lo, found));
             }
-            if hi >= 1e8 {
+            if hi >= 1e9 {
                 let status = self.trials.last().and_then(|t| t.outcome.clone().err()).unwrap_or_default();
                 return Err(DesignError::Lmi(LmiError::Unknown {
-                    status: format!("no verified solve for gamma in [10, 1e8]; last: {status}"),
+                    status: format!("no verified solve for gamma in [10, 1e9]; last: {status}"),
                     iterations: 0,
                 }));
             }
             lo = hi;
-            hi *= 10.0;
+            hi *= 100.0;
         }
     }
 
