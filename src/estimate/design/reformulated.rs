@@ -248,12 +248,13 @@ fn no_answer(e: &DesignError) -> bool {
 /// by at most `bisection_tol` becomes the design's `γ` (`certify_minimised`). If the exact
 /// check fails beyond that, or clarabel has no answer, a bisection on `log γ` over fixed-`γ`
 /// solves, each checked by the LMI layer and then exactly: the upper end starts at 10 and
-/// grows a hundredfold to `1e9` until a solve is verified; from then on the upper end is the least
-/// exact l2 gain of the gains found, which can lie far below the level they were solved at,
-/// and the search stops at `γ_hi / γ_lo <= 1 + bisection_tol` (`Search::descend`), `γ_hi`
-/// the design's `γ`. A fixed-`γ` solve that fails for any reason counts as "not feasible"
-/// there, so the design's l2 gain is at most `1 + bisection_tol` times the LMI's optimum
-/// where the solver is reliable ([`Design::trials`] lists the solves).
+/// grows a hundredfold to `1e9` until a solve is verified; from then on the upper end is the
+/// least exact l2 gain of the gains found, which can lie far below the level they were
+/// solved at, and the search stops at `γ_hi / γ_lo <= 1 + bisection_tol`
+/// (`Search::descend`), `γ_hi` the design's `γ`. A fixed-`γ` solve that fails for any
+/// reason counts as "not feasible" there, so the design's l2 gain is at most
+/// `1 + bisection_tol` times the LMI's optimum where the solver is reliable
+/// ([`Design::trials`] lists the solves).
 ///
 /// # Errors
 /// [`DesignError::Lmi`] (infeasible, no answer); [`DesignError::Settings`] for `γ <= 0`, a
@@ -373,7 +374,7 @@ impl Search<'_> {
         }
     }
 
-    /// `γ` minimised: at scale 1; failing that, the bracket and the bisection.
+    /// `γ` minimised in one solve; failing that, the bracket and the bisection.
     fn minimise(&mut self) -> Result<(GammaSearch, Found, Verification), DesignError> {
         let tol = self.settings.bisection_tol;
         let minimised = self.solve(Level::Minimised).and_then(|f| certify_minimised(self.model, f, self.rho, tol));
