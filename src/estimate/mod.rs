@@ -6,13 +6,15 @@
 //! * [`design`], [`design_scenario`]: the decentralized observer gains of Theorems 1-2 and
 //!   their reformulation (reading 9); [`periodic_norm`]: the exact l2 gain that verifies them;
 //! * [`observer`]: the decentralized observer run per control station (5.2)/(5.11);
-//! * [`eigen`]: dense eigenvalues by LAPACK.
+//! * [`dense`]: dense eigenvalues, LU and Cholesky solves by LAPACK; [`lanczos`]: the
+//!   largest eigenvalue of an operator given by its products.
 
+pub mod dense;
 pub mod design;
 pub mod design_scenario;
-pub mod eigen;
 pub mod krein;
 pub mod krein_augmented;
+pub mod lanczos;
 pub mod lmi;
 pub mod observer;
 pub mod periodic_norm;

@@ -51,14 +51,23 @@
 //! from a lower bound `γ_lb` (the response at `ω = 0`, `π`, every eigenvalue angle of `Φ`
 //! and a uniform grid, and `σ_max(D_c)`), tests the level `(1 + 2ε) γ_lb`, raises `γ_lb`
 //! to the largest midpoint value and stops when no midpoint reaches the level: then, up to
-//! rounding, `γ_lb <= ||G||_∞ <= (1 + 2ε) γ_lb` ([`NormSettings`]). The iteration
-//! converges quadratically; on the three-tank
-//! design's error system it takes two or three levels and about ten evaluations of the
-//! response, where the frequency sweep with local refinement it replaced took 600 and
-//! bounded nothing between its points.
+//! rounding and the Lanczos residual of each value, `γ_lb <= ||G||_∞ <= (1 + 2ε) γ_lb`
+//! ([`NormSettings`]). The iteration converges quadratically; on the three-tank design's
+//! error system it takes two or three levels and about ten evaluations of the response,
+//! where the frequency sweep with local refinement it replaced took 600 and bounded nothing
+//! between its points.
+//!
+//! At scale (the lifted error system of a 96-tank chain has 704 states, 4224 outputs and
+//! 5083 inputs) three things keep it fast: equal outputs and inputs merged exactly
+//! ([`LiftedSystem::gain_at`]'s system is compressed first), `σ_max` by the Lanczos
+//! iteration on the response applied to vectors ([`super::lanczos`]) instead of a dense
+//! Gram matrix, and the Hamiltonian on the smaller side (the dual system where there are
+//! fewer outputs) through blocked LAPACK factorizations (docs/design-structured.md).
 
-use super::eigen::{eigenvalues, singular_values_and_rows, EigenError};
-use nalgebra::{Complex, DMatrix};
+use super::dense::{cholesky_whiten, eigenvalues, LapackError, Lu};
+use super::lanczos::largest_eigenvalue;
+use nalgebra::{Complex, DMatrix, DVector};
+use std::collections::HashMap;
 
 /// Errors of [`PeriodicSystem::new`] and [`PeriodicSystem::l2_gain`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -95,13 +104,13 @@ pub enum NormError {
         /// Why.
         message: String,
     },
-    /// A LAPACK routine did not converge: the eigenvalues of `Φ` or of a Hamiltonian
-    /// (`dgeev`), of a Gram matrix (`dsyev`), or the SVD of the rank compression (`dgesdd`).
+    /// A LAPACK routine failed: the eigenvalues of `Φ` or of a Hamiltonian (`dgeev`) did
+    /// not converge, or a factorization refused its argument.
     #[error("LAPACK {routine} failed on a matrix of order {n} (info {info})")]
     Lapack {
         /// The routine.
         routine: &'static str,
-        /// The order of the matrix (of a rectangular one, its smaller side).
+        /// The order of the matrix.
         n: usize,
         /// The routine's `info`: `> 0` counts what did not converge; `< 0` would be an
         /// argument the wrapper got wrong.
@@ -124,8 +133,8 @@ pub enum NormError {
     },
 }
 
-impl From<EigenError> for NormError {
-    fn from(e: EigenError) -> Self {
+impl From<LapackError> for NormError {
+    fn from(e: LapackError) -> Self {
         NormError::Lapack { routine: e.routine, n: e.n, info: e.info }
     }
 }
@@ -398,51 +407,78 @@ fn grid(k: usize, angles: impl Iterator<Item = f64>) -> Vec<f64> {
 }
 
 impl LiftedSystem {
-    /// `σ_max(C (e^{iω} I - A)^{-1} B + D)`.
+    /// `σ_max(C (e^{iω} I - A)^{-1} B + D)`: `√λ_max` of `Gᴴ G` (or of `G Gᴴ`, the smaller
+    /// side) by [`largest_eigenvalue`], the response applied to vectors by [`Response`].
+    /// A lower bound of the singular value, equal to it up to the Lanczos residual
+    /// ([`super::lanczos`]); the `k x k` Gram matrix and its eigenvalues this replaced took
+    /// 8.6 s a frequency at `k = 2464` (N = 96), the Lanczos products a fraction of that.
     ///
     /// # Panics
     /// If `e^{iω}` is an eigenvalue of `A` (never for `ρ(A) < 1`).
     pub fn gain_at(&self, omega: f64) -> f64 {
-        let n = self.a.nrows();
-        let z = Complex::new(omega.cos(), omega.sin());
-        let resolvent = DMatrix::<Complex<f64>>::identity(n, n) * z - self.a.map(Complex::from);
-        let x = resolvent
-            .lu()
-            .solve(&self.b.map(Complex::from))
-            .expect("e^{i omega} is an eigenvalue of the monodromy matrix");
-        // G = C X + D with real C, D: Re G = C Re X + D, Im G = C Im X.
-        let (re, im) = (&self.c * x.map(|v| v.re) + &self.d, &self.c * x.map(|v| v.im));
-        sigma_max(&re, &im)
+        let g = Response::new(self, omega).expect("e^{i omega} is an eigenvalue of the monodromy matrix");
+        let (p, m) = (self.c.nrows(), self.b.ncols());
+        let top = if m <= p {
+            largest_eigenvalue(m, &|v| g.adjoint(&g.apply(v)))
+        } else {
+            largest_eigenvalue(p, &|u| g.apply(&g.adjoint(u)))
+        };
+        top.sqrt()
     }
 
-    /// The same response up to isometries on both sides: `[C D]` replaced by `Σ_r V_r^T`
-    /// of its SVD (`U_r^T [C D]`, the output space it reaches), then `[B; D']` by `U_r Σ_r`
-    /// (`[B; D'] V_r`, the input directions it reads). `G^H G` keeps its value through the
-    /// first, `G G^H` through the second, so the singular values of the response are the
-    /// same at every `ω`, up to the numerical rank's threshold. The lifted error system of
-    /// the three-tank design has 48 outputs of rank 33 (copies of buffer samples) and 60
-    /// inputs of rank 30, and every frequency point costs a `30 x 30` Gram matrix instead of
-    /// a `48 x 48` one.
-    ///
-    /// # Errors
-    /// [`EigenError`] where an SVD does not converge.
-    fn compressed(&self) -> Result<LiftedSystem, EigenError> {
+    /// The same response with fewer outputs and inputs, exactly: the zero rows of `[C D]`
+    /// dropped and each set of `k` equal rows kept once, times `√k` (the output space the
+    /// response reaches, `Gᴴ G` unchanged); then the same for the columns of `[B; D']`
+    /// (`G Gᴴ` unchanged). The singular values of the response are the same at every `ω`.
+    /// The lifted error system's output is its state at every unit, and a sample kept in
+    /// its buffer is the same output row at each unit it stays: at N = 96, 2720 of 4224
+    /// outputs are distinct, and 3323 of 5083 inputs nonzero and distinct (an SVD found
+    /// ranks 2720 and 2464, in 69 s, where this takes a fraction of a second).
+    fn compressed(&self) -> LiftedSystem {
         let (n, nw) = (self.a.nrows(), self.b.ncols());
-        let mut out = DMatrix::zeros(self.c.nrows(), n + nw);
-        out.columns_mut(0, n).copy_from(&self.c);
-        out.columns_mut(n, nw).copy_from(&self.d);
-        let out = row_space(out)?;
+        let mut out = DMatrix::zeros(n + nw, self.c.nrows());
+        out.rows_mut(0, n).copy_from(&self.c.transpose());
+        out.rows_mut(n, nw).copy_from(&self.d.transpose());
+        let out = merge_columns(&out).transpose();
         let r = out.nrows();
         let mut inp = DMatrix::zeros(n + r, nw);
         inp.rows_mut(0, n).copy_from(&self.b);
         inp.rows_mut(n, r).copy_from(&out.columns(n, nw));
-        let inp = row_space(inp.transpose())?.transpose();
-        Ok(LiftedSystem {
+        let inp = merge_columns(&inp);
+        LiftedSystem {
             a: self.a.clone(),
             b: inp.rows(0, n).into_owned(),
             c: out.columns(0, n).into_owned(),
             d: inp.rows(n, r).into_owned(),
-        })
+        }
+    }
+
+    /// The continuous-time system of the Cayley transform (module docs): the same response
+    /// at `s = iν` as `self` at `z = e^{iω}`, `ω = 2 atan ν`, with `(I + A)^{-1}` applied
+    /// by LU solves. Needs `ρ(A) < 1`.
+    ///
+    /// # Errors
+    /// [`NormError::Lapack`] where `I + A` is singular in rounding (`dgetrf`'s zero pivot).
+    fn cayley(&self) -> Result<LiftedSystem, NormError> {
+        let n = self.a.nrows();
+        let eye = DMatrix::<f64>::identity(n, n);
+        let singular = || NormError::Lapack { routine: "dgetrf", n, info: 1 };
+        let lu = Lu::new(&eye + &self.a)?.ok_or_else(singular)?;
+        let solve = |mut rhs: DMatrix<f64>, transpose: bool| {
+            lu.solve_in_place(&mut rhs, transpose);
+            rhs
+        };
+        let root2 = std::f64::consts::SQRT_2;
+        let m_b = solve(self.b.clone(), false);
+        let c_c = solve(self.c.transpose(), true).transpose() * root2;
+        let d = &self.d - &self.c * &m_b;
+        Ok(LiftedSystem { a: solve(&self.a - &eye, false), b: m_b * root2, c: c_c, d })
+    }
+
+    /// The dual system `(Aᵀ, Cᵀ, Bᵀ, Dᵀ)`, whose response is the transpose of this one's,
+    /// with the same singular values at every `ω`.
+    fn dual(&self) -> LiftedSystem {
+        LiftedSystem { a: self.a.transpose(), b: self.c.transpose(), c: self.b.transpose(), d: self.d.transpose() }
     }
 
     /// The H-infinity norm `max_{ω in [0, π]} σ_max(G(e^{iω}))` by the level-set
@@ -470,7 +506,10 @@ impl LiftedSystem {
             return Err(NormError::Unstable { spectral_radius: rho });
         }
         let pi = std::f64::consts::PI;
-        let sys = self.compressed()?;
+        let sys = self.compressed();
+        // The level test's `R` has the order of the inputs: the dual where the outputs are
+        // fewer.
+        let sys = if sys.b.ncols() > sys.c.nrows() { sys.dual() } else { sys };
         let peak = |points: &[f64]| {
             let values = evaluate(points, &|w| sys.gain_at(w));
             values
@@ -496,16 +535,16 @@ impl LiftedSystem {
         if gain == 0.0 {
             return result(0.0, 0.0, evaluations);
         }
-        let continuous = sys.cayley();
+        let test = LevelTest::new(sys.cayley()?);
         // `D_c` is the response at `ω = π`, computed another way: the levels must lie above
         // both values for `R` to be positive definite.
-        let feedthrough = sigma_max(&continuous.d, &DMatrix::zeros(continuous.d.nrows(), continuous.d.ncols()));
+        let feedthrough = test.feedthrough();
         if feedthrough > gain {
             (gain, frequency) = (feedthrough, pi);
         }
         for _ in 0..settings.max_iterations {
             let level = (1.0 + 2.0 * settings.tolerance) * gain;
-            let crossings = continuous.crossings(level)?;
+            let crossings = test.crossings(level)?;
             let midpoints: Vec<f64> = crossings.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
             evaluations += midpoints.len();
             let (top, at) = peak(&midpoints);
@@ -518,44 +557,123 @@ impl LiftedSystem {
         }
         Err(NormError::NoConvergence { iterations: settings.max_iterations, lower: gain })
     }
+}
 
-    /// The continuous-time system of the Cayley transform (module docs): the same response
-    /// at `s = iν` as `self` at `z = e^{iω}`, `ω = 2 atan ν`, with `(I + A)^{-1}` applied
-    /// by LU solves. Needs `ρ(A) < 1`.
-    fn cayley(&self) -> LiftedSystem {
-        let n = self.a.nrows();
-        let eye = DMatrix::<f64>::identity(n, n);
-        let solve = |lu: &nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>, rhs: DMatrix<f64>| {
-            lu.solve(&rhs).expect("I + A is invertible for rho(A) < 1")
-        };
-        let (lu, lu_t) = ((&eye + &self.a).lu(), (&eye + self.a.transpose()).lu());
-        let m_b = solve(&lu, self.b.clone());
-        let c_m = solve(&lu_t, self.c.transpose()).transpose();
-        let root2 = std::f64::consts::SQRT_2;
-        LiftedSystem { a: solve(&lu, &self.a - &eye), b: &m_b * root2, c: c_m * root2, d: &self.d - &self.c * &m_b }
+/// The response `G(z) = C (zI - A)^{-1} B + D` of a [`LiftedSystem`] at one `z = e^{iω}`,
+/// applied to vectors: `(zI - A)^{-1}` through the LU factors of its real form `[cI - A,
+/// -sI; sI, cI - A]` on `[Re x; Im x]` (`z = c + is`), whose transpose is the real form of
+/// `(zI - A)ᴴ`.
+struct Response<'a> {
+    sys: &'a LiftedSystem,
+    lu: Lu,
+}
+
+impl<'a> Response<'a> {
+    /// The factors at `ω`; `None` where `e^{iω}` is an eigenvalue of `A` (or LAPACK fails).
+    fn new(sys: &'a LiftedSystem, omega: f64) -> Option<Self> {
+        let n = sys.a.nrows();
+        let (c, s) = (omega.cos(), omega.sin());
+        let shifted = DMatrix::identity(n, n) * c - &sys.a;
+        let mut real = DMatrix::zeros(2 * n, 2 * n);
+        real.view_mut((0, 0), (n, n)).copy_from(&shifted);
+        real.view_mut((n, n), (n, n)).copy_from(&shifted);
+        real.view_mut((0, n), (n, n)).fill_diagonal(-s);
+        real.view_mut((n, 0), (n, n)).fill_diagonal(s);
+        Lu::new(real).ok().flatten().map(|lu| Response { sys, lu })
+    }
+
+    /// `(zI - A)^{-1} x` (`(zI - A)^{-H} x` for `adjoint`) of `x` as `[Re x, Im x]`.
+    fn resolvent(&self, x: DMatrix<f64>, adjoint: bool) -> DMatrix<f64> {
+        let n = x.nrows();
+        let mut stacked = DMatrix::from_column_slice(2 * n, 1, x.as_slice());
+        self.lu.solve_in_place(&mut stacked, adjoint);
+        DMatrix::from_column_slice(n, 2, stacked.as_slice())
+    }
+
+    /// `G v`.
+    fn apply(&self, v: &DVector<Complex<f64>>) -> DVector<Complex<f64>> {
+        let v = split(v);
+        let x = self.resolvent(&self.sys.b * &v, false);
+        join(&(&self.sys.c * x + &self.sys.d * v))
+    }
+
+    /// `Gᴴ u = Bᵀ (zI - A)^{-H} Cᵀ u + Dᵀ u`.
+    fn adjoint(&self, u: &DVector<Complex<f64>>) -> DVector<Complex<f64>> {
+        let u = split(u);
+        let y = self.resolvent(self.sys.c.tr_mul(&u), true);
+        join(&(self.sys.b.tr_mul(&y) + self.sys.d.tr_mul(&u)))
+    }
+}
+
+/// A complex vector as the real matrix `[Re v, Im v]`.
+fn split(v: &DVector<Complex<f64>>) -> DMatrix<f64> {
+    DMatrix::from_fn(v.len(), 2, |r, c| if c == 0 { v[r].re } else { v[r].im })
+}
+
+/// The complex vector of `[Re v, Im v]`.
+fn join(m: &DMatrix<f64>) -> DVector<Complex<f64>> {
+    DVector::from_fn(m.nrows(), |r, _| Complex::new(m[(r, 0)], m[(r, 1)]))
+}
+
+/// The level test of the module docs on the Cayley transform `(A_c, B_c, C_c, D_c)` of a
+/// system, with the parts of `H(γ)` that do not depend on `γ` formed once: with
+/// `R = γ² I - D_cᵀ D_c = L Lᵀ` and `[Y_b Y_c] = L⁻¹ [B_cᵀ  D_cᵀ C_c]`,
+///
+/// ```text
+///   H(γ) = [ A_c + Y_bᵀ Y_c            Y_bᵀ Y_b                 ]
+///          [ -(C_cᵀ C_c + Y_cᵀ Y_c)    -(A_c + Y_bᵀ Y_c)ᵀ       ] ,
+/// ```
+///
+/// one Cholesky factorization, one triangular solve and one Gram product a level.
+struct LevelTest {
+    /// `A_c`.
+    a: DMatrix<f64>,
+    /// `[B_cᵀ  D_cᵀ C_c]`, `m x 2n`.
+    x: DMatrix<f64>,
+    /// `C_cᵀ C_c`.
+    ctc: DMatrix<f64>,
+    /// `D_cᵀ D_c`.
+    dtd: DMatrix<f64>,
+}
+
+impl LevelTest {
+    /// The products above of the Cayley transform `cont` ([`LiftedSystem::cayley`]).
+    fn new(cont: LiftedSystem) -> LevelTest {
+        let n = cont.a.nrows();
+        // `Xᵀ Y` as `(Xᵀ) Y`: nalgebra's blocked product, where `tr_mul` takes dot products.
+        let d_t = cont.d.transpose();
+        let mut x = DMatrix::zeros(cont.b.ncols(), 2 * n);
+        x.columns_mut(0, n).copy_from(&cont.b.transpose());
+        x.columns_mut(n, n).copy_from(&(&d_t * &cont.c));
+        LevelTest { x, ctc: cont.c.transpose() * &cont.c, dtd: d_t * cont.d, a: cont.a }
+    }
+
+    /// `σ_max(D_c)`, by [`largest_eigenvalue`] of `D_cᵀ D_c`.
+    fn feedthrough(&self) -> f64 {
+        largest_eigenvalue(self.dtd.nrows(), &|v| join(&(&self.dtd * split(v)))).sqrt()
     }
 
     /// The frequencies `ω = 2 atan ν` in `[0, π)`, ascending, of the imaginary eigenvalues
-    /// `iν` of the Hamiltonian `H(level)` of this continuous-time system (module docs):
-    /// where some singular value of the response equals `level`. An eigenvalue counts as
-    /// imaginary within `1e-6 ||H||` of the axis, well above the `√ε ||H||` by which
-    /// rounding can move a nearly double pair off it: a false one only adds a midpoint,
-    /// whose value decides. The caller's levels lie above `σ_max(D)`, so `H` exists.
+    /// `iν` of `H(level)`: where some singular value of the response equals `level`. An
+    /// eigenvalue counts as imaginary within `1e-6 ||H||` of the axis, well above the
+    /// `√ε ||H||` by which rounding can move a nearly double pair off it: a false one only
+    /// adds a midpoint, whose value decides. The caller's levels lie above `σ_max(D_c)`, so
+    /// `H` exists.
     ///
     /// # Errors
     /// [`NormError::Lapack`] if LAPACK's QR iteration fails on `H`;
-    /// [`NormError::Feedthrough`] for a level at or below `σ_max(D)` in rounding.
+    /// [`NormError::Feedthrough`] for a level at or below `σ_max(D_c)` in rounding.
     fn crossings(&self, level: f64) -> Result<Vec<f64>, NormError> {
         let n = self.a.nrows();
-        let m = self.b.ncols();
-        let r = DMatrix::<f64>::identity(m, m) * (level * level) - self.d.tr_mul(&self.d);
-        let Some(r) = r.cholesky() else { return Err(NormError::Feedthrough { level }) };
-        let dt_c = self.d.tr_mul(&self.c);
-        let f = &self.a + &self.b * r.solve(&dt_c);
+        let m = self.dtd.nrows();
+        let r = DMatrix::<f64>::identity(m, m) * (level * level) - &self.dtd;
+        let Some(y) = cholesky_whiten(r, self.x.clone())? else { return Err(NormError::Feedthrough { level }) };
+        let yty = y.transpose() * &y;
+        let f = &self.a + yty.view((0, n), (n, n));
         let mut h = DMatrix::zeros(2 * n, 2 * n);
         h.view_mut((0, 0), (n, n)).copy_from(&f);
-        h.view_mut((0, n), (n, n)).copy_from(&(&self.b * r.solve(&self.b.transpose())));
-        h.view_mut((n, 0), (n, n)).copy_from(&-(self.c.tr_mul(&self.c) + dt_c.tr_mul(&r.solve(&dt_c))));
+        h.view_mut((0, n), (n, n)).copy_from(&yty.view((0, 0), (n, n)));
+        h.view_mut((n, 0), (n, n)).copy_from(&-(&self.ctc + yty.view((n, n), (n, n))));
         h.view_mut((n, n), (n, n)).copy_from(&-f.transpose());
         let tol = 1e-6 * h.norm();
         let mut omega: Vec<f64> =
@@ -565,49 +683,33 @@ impl LiftedSystem {
     }
 }
 
-/// `σ_max(G) = sqrt(λ_max(G^H G))` of `G = re + i im`, from the Hermitian Gram matrix of
-/// `G`'s smaller side, formed in real arithmetic (`G^H G = re^T re + im^T im + i (re^T im -
-/// im^T re)`; 0 for an empty matrix). Its largest eigenvalue has a relative error of order
-/// the machine epsilon (Weyl: the error is at most `ε ||G||²`), so `σ_max` has too; the
-/// symmetric eigenvalues of a `k x k` matrix cost a fraction of the SVD of `G`.
-fn sigma_max(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
-    if re.is_empty() {
-        return 0.0;
+/// `m`'s columns without the zero ones, each set of `k` equal columns kept once (where it
+/// first appears) and scaled by `√k`: `M Mᵀ` unchanged. Columns are compared entry by
+/// entry, after a hash of their bits (`-0` counts as `0`).
+fn merge_columns(m: &DMatrix<f64>) -> DMatrix<f64> {
+    use std::hash::{DefaultHasher, Hash, Hasher};
+    let rows = m.nrows();
+    let column = |c: usize| &m.as_slice()[c * rows..(c + 1) * rows];
+    let mut by_hash: HashMap<u64, Vec<usize>> = HashMap::new();
+    // (column, count) of the columns kept.
+    let mut kept: Vec<(usize, usize)> = Vec::new();
+    for c in 0..m.ncols() {
+        let col = column(c);
+        if col.iter().all(|v| *v == 0.0) {
+            continue;
+        }
+        let mut hasher = DefaultHasher::new();
+        col.iter().for_each(|v| (v + 0.0).to_bits().hash(&mut hasher));
+        let same = by_hash.entry(hasher.finish()).or_default();
+        match same.iter().find(|&&k| column(kept[k].0) == col) {
+            Some(&k) => kept[k].1 += 1,
+            None => {
+                same.push(kept.len());
+                kept.push((c, 1));
+            }
+        }
     }
-    let (h_re, h_im) = if re.nrows() >= re.ncols() {
-        // `X^T Y` as `(X^T) Y`: nalgebra's blocked product, where `tr_mul` takes dot products.
-        let (re_t, im_t) = (re.transpose(), im.transpose());
-        (&re_t * re + &im_t * im, &re_t * im - &im_t * re)
-    } else {
-        (re * re.transpose() + im * im.transpose(), im * re.transpose() - re * im.transpose())
-    };
-    // `λ_max` of the Hermitian `H_re + i H_im` as that of the real symmetric
-    // `[H_re -H_im; H_im H_re]` ([`super::eigen`]); nalgebra's eigenvalues where LAPACK
-    // does not converge.
-    let k = h_re.nrows();
-    let embedded = DMatrix::from_fn(2 * k, 2 * k, |r, c| match (r < k, c < k) {
-        (true, true) => h_re[(r, c)],
-        (false, false) => h_re[(r - k, c - k)],
-        (true, false) => -h_im[(r, c - k)],
-        (false, true) => h_im[(r - k, c)],
-    });
-    let top = super::eigen::symmetric_eigenvalues(embedded)
-        .map_or_else(|_| h_re.zip_map(&h_im, Complex::new).symmetric_eigenvalues().max(), |w| w[2 * k - 1]);
-    top.max(0.0).sqrt()
-}
-
-/// `Σ_r V_r^T` of the SVD `m = U Σ V^T` (`r` the numerical rank: singular values above
-/// `max(rows, cols) ε σ_max`): a matrix with `m`'s row space and `(Σ_r V_r^T)^T Σ_r V_r^T =
-/// m^T m`; `0 x cols` for a zero or empty `m`.
-///
-/// # Errors
-/// [`EigenError`] where `dgesdd` does not converge.
-fn row_space(m: DMatrix<f64>) -> Result<DMatrix<f64>, EigenError> {
-    let tol = m.nrows().max(m.ncols()) as f64 * f64::EPSILON;
-    let (sigma, v_t) = singular_values_and_rows(m)?;
-    let top = sigma.first().copied().unwrap_or(0.0);
-    let rank = sigma.iter().take_while(|&&s| s > tol * top).count();
-    Ok(DMatrix::from_fn(rank, v_t.ncols(), |r, c| sigma[r] * v_t[(r, c)]))
+    DMatrix::from_fn(rows, kept.len(), |r, k| m[(r, kept[k].0)] * (kept[k].1 as f64).sqrt())
 }
 
 /// `f` at every point of `grid`, in order, on up to `available_parallelism` threads (the
@@ -651,25 +753,6 @@ fn offsets(sizes: impl Iterator<Item = usize>) -> Vec<usize> {
 mod tests {
     use super::*;
 
-    /// `σ_max` from the Gram matrix equals the largest singular value of the SVD, for tall,
-    /// wide and rank-one complex matrices.
-    #[test]
-    fn sigma_max_equals_the_largest_singular_value() {
-        use rand::{Rng, SeedableRng};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x5eed);
-        let mut next = move || rng.gen_range(-1.0..1.0);
-        let parts = |g: &DMatrix<Complex<f64>>| sigma_max(&g.map(|v| v.re), &g.map(|v| v.im));
-        for (r, c) in [(7, 3), (3, 7), (5, 5), (1, 4)] {
-            let g = DMatrix::from_fn(r, c, |_, _| Complex::new(next(), next()));
-            let svd = g.singular_values().max();
-            assert!((parts(&g) - svd).abs() <= 1e-14 * svd, "{r}x{c}: {} vs {svd}", parts(&g));
-        }
-        let u = DMatrix::from_fn(6, 1, |_, _| Complex::new(next(), next()));
-        let rank_one = &u * u.adjoint();
-        let svd = rank_one.singular_values().max();
-        assert!((parts(&rank_one) - svd).abs() <= 1e-14 * svd);
-    }
-
     /// A stable random LTI system: `n` states, `m` inputs, `p` outputs, `ρ(A) = 0.9`.
     fn random_system(n: usize, m: usize, p: usize, seed: u64) -> LiftedSystem {
         use rand::{Rng, SeedableRng};
@@ -692,12 +775,26 @@ mod tests {
         sys.c.map(Complex::from) * resolvent.lu().solve(&sys.b.map(Complex::from)).unwrap() + sys.d.map(Complex::from)
     }
 
+    /// The response's largest singular value by Lanczos equals the SVD's, for systems with
+    /// more outputs than inputs, fewer, and as many.
+    #[test]
+    fn gain_at_equals_the_largest_singular_value() {
+        for (m, p, seed) in [(2, 5, 1), (6, 3, 2), (4, 4, 3)] {
+            let sys = random_system(7, m, p, seed);
+            for omega in [0.0, 0.4, 2.0, std::f64::consts::PI] {
+                let svd = response(&sys, Complex::new(omega.cos(), omega.sin())).singular_values().max();
+                let got = sys.gain_at(omega);
+                assert!((got - svd).abs() <= 1e-13 * svd, "{m} inputs, {p} outputs, omega {omega}: {got} vs {svd}");
+            }
+        }
+    }
+
     /// The Cayley transform keeps the response, entry by entry: `G_c(iν) = G(e^{iω})`
     /// with `ω = 2 atan ν` (a wrong sign or factor in one of the four formulas breaks it).
     #[test]
     fn cayley_transform_keeps_the_response() {
         let sys = random_system(5, 2, 3, 11);
-        let cont = sys.cayley();
+        let cont = sys.cayley().unwrap();
         for nu in [0.0, 0.3, 1.0, 4.0, 50.0] {
             let omega = 2.0 * f64::atan(nu);
             let g = response(&sys, Complex::new(omega.cos(), omega.sin()));
@@ -712,9 +809,9 @@ mod tests {
     #[test]
     fn hamiltonian_crossings_are_where_a_singular_value_meets_the_level() {
         let sys = random_system(6, 2, 2, 5);
-        let cont = sys.cayley();
+        let test = LevelTest::new(sys.cayley().unwrap());
         let level = 0.5 * (sys.gain_at(0.0) + sys.gain_at(1.0));
-        let crossings = cont.crossings(level).unwrap();
+        let crossings = test.crossings(level).unwrap();
         assert!(!crossings.is_empty(), "no crossing for a level between two values");
         for w in crossings {
             let g = response(&sys, Complex::new(w.cos(), w.sin()));
@@ -753,28 +850,28 @@ mod tests {
         assert!(evaluate(&[], &|w| w).is_empty());
     }
 
-    /// Compression drops the zero input and output, the copy of output 0 and the input
-    /// that only repeats input 0, and keeps the response's singular values.
+    /// Compression drops the zero input and output, the copy of output 0 and the copy of
+    /// input 0, and keeps the response's singular values; so does the dual.
     #[test]
     fn compression_keeps_the_response() {
         let sys = LiftedSystem {
             a: DMatrix::from_row_slice(2, 2, &[0.5, 0.1, 0.0, -0.3]),
-            b: DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 2.0, 0.5, 0.0, 0.0, 1.0]),
+            b: DMatrix::from_row_slice(2, 4, &[1.0, 0.0, 0.0, 1.0, 0.5, 0.0, 0.0, 0.5]),
             c: DMatrix::from_row_slice(4, 2, &[1.0, 0.0, 0.0, 0.0, 0.2, 1.0, 1.0, 0.0]),
             d: DMatrix::from_row_slice(
                 4,
                 4,
-                &[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.2, 0.0, 0.0, 0.3, 0.0],
+                &[0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.1, 0.0, 0.0, 0.3, 0.0],
             ),
         };
-        let t = sys.compressed().unwrap();
-        assert_eq!((t.b.ncols(), t.c.nrows()), (2, 2), "rank 2 on both sides");
+        let t = sys.compressed();
+        assert_eq!((t.b.ncols(), t.c.nrows()), (2, 2), "two distinct inputs and outputs");
         for w in [0.0, 0.7, 3.0] {
-            let (g, h) = (sys.gain_at(w), t.gain_at(w));
-            assert!((g - h).abs() <= 1e-14 * g, "omega {w}: {g} against {h}");
+            let (g, h, k) = (sys.gain_at(w), t.gain_at(w), t.dual().gain_at(w));
+            assert!((g - h).abs() <= 1e-14 * g && (g - k).abs() <= 1e-14 * g, "omega {w}: {g} against {h}, {k}");
         }
         let none = LiftedSystem { d: DMatrix::zeros(0, 4), c: DMatrix::zeros(0, 2), ..sys };
-        assert_eq!(none.compressed().unwrap().gain_at(0.3), 0.0, "no output");
+        assert_eq!(none.compressed().gain_at(0.3), 0.0, "no output");
     }
 
     #[test]

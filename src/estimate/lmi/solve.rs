@@ -4,7 +4,7 @@ use super::expr::{MatrixVar, ScalarVar, Term};
 use super::problem::{offsets, Lmi, Problem, Sense};
 use super::svec;
 use super::{Certificate, LmiError, LmiSettings};
-use crate::estimate::eigen::symmetric_eigenvalues;
+use crate::estimate::dense::symmetric_eigenvalues;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::DMatrix;
