@@ -26,25 +26,34 @@ pub type CVector = DVector<Complex<f64>>;
 /// the next eigenvalue.
 pub const RELATIVE_RESIDUAL: f64 = 1e-12;
 
-/// Steps after which [`largest_eigenvalue`] stops in any case (its value is then still a
-/// lower bound).
-const MAX_STEPS: usize = 300;
+/// Steps after which the callers of [`largest_eigenvalue`] stop in any case.
+pub const MAX_STEPS: usize = 300;
+
+/// What [`largest_eigenvalue`] found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ritz {
+    /// The largest Ritz value: a lower bound of `λ_max`, and `λ_max` where converged.
+    pub value: f64,
+    /// Whether the residual bound met [`RELATIVE_RESIDUAL`] (or the Krylov space became
+    /// invariant or filled the space) within the steps allowed.
+    pub converged: bool,
+}
 
 /// The largest eigenvalue of the `dim x dim` Hermitian positive semidefinite operator
-/// `apply` (`v -> M v`), by the Lanczos iteration of the module docs from a fixed
-/// pseudo-random start (so the result does not depend on the caller's thread); 0 for
-/// `dim = 0` or `M = 0`.
-pub fn largest_eigenvalue(dim: usize, apply: &dyn Fn(&CVector) -> CVector) -> f64 {
+/// `apply` (`v -> M v`), by at most `max_steps` steps of the Lanczos iteration of the
+/// module docs from a fixed pseudo-random start (so the result does not depend on the
+/// caller's thread); 0 for `dim = 0` or `M = 0`.
+pub fn largest_eigenvalue(dim: usize, max_steps: usize, apply: &dyn Fn(&CVector) -> CVector) -> Ritz {
     use rand::{Rng, SeedableRng};
     if dim == 0 {
-        return 0.0;
+        return Ritz { value: 0.0, converged: true };
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x01a9_c205);
     let start = DVector::from_fn(dim, |_, _| Complex::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)));
     let mut basis: Vec<CVector> = vec![start.normalize()];
     let (mut alpha, mut beta): (Vec<f64>, Vec<f64>) = (Vec::new(), Vec::new());
     let mut top = 0.0;
-    for k in 0..MAX_STEPS.min(dim) {
+    for k in 0..max_steps.min(dim) {
         let q = &basis[k];
         let mut w = apply(q);
         alpha.push(q.dotc(&w).re);
@@ -57,16 +66,16 @@ pub fn largest_eigenvalue(dim: usize, apply: &dyn Fn(&CVector) -> CVector) -> f6
         let next = w.norm();
         let (theta, last) = ritz(&alpha, &beta);
         top = theta;
-        if theta <= 0.0 && next == 0.0 {
-            return 0.0;
+        if (theta <= 0.0 && next == 0.0) || k + 1 == dim {
+            return Ritz { value: theta.max(0.0), converged: true };
         }
         if next * last.abs() <= RELATIVE_RESIDUAL * theta || next <= f64::EPSILON * theta {
-            break;
+            return Ritz { value: theta, converged: true };
         }
         beta.push(next);
         basis.push(w.unscale(next));
     }
-    top.max(0.0)
+    Ritz { value: top.max(0.0), converged: false }
 }
 
 /// The largest eigenvalue of the tridiagonal `T` (diagonal `alpha`, off-diagonal `beta`)
@@ -95,21 +104,25 @@ mod tests {
     fn lanczos_finds_the_largest_eigenvalue() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let mut next = move || Complex::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
-        let gram = |g: DMatrix<Complex<f64>>| move |v: &DVector<Complex<f64>>| g.adjoint() * (&g * v);
+        let gram = |g: DMatrix<Complex<f64>>| move |v: &CVector| g.adjoint() * (&g * v);
         for (r, c) in [(40, 25), (25, 40), (120, 90), (1, 6)] {
             let g = DMatrix::from_fn(r, c, |_, _| next());
             let svd = g.singular_values().max();
-            let top = largest_eigenvalue(c, &gram(g));
-            assert!((top.sqrt() - svd).abs() <= 1e-12 * svd, "{r}x{c}: {} vs {svd}", top.sqrt());
+            let top = largest_eigenvalue(c, MAX_STEPS, &gram(g));
+            assert!(top.converged && (top.value.sqrt() - svd).abs() <= 1e-12 * svd, "{r}x{c}: {top:?} vs {svd}");
         }
         let u = DMatrix::from_fn(30, 1, |_, _| next());
         let rank_one = &u * u.adjoint();
         let svd = rank_one.singular_values().max();
-        assert!((largest_eigenvalue(30, &gram(rank_one)).sqrt() - svd).abs() <= 1e-12 * svd);
+        assert!((largest_eigenvalue(30, MAX_STEPS, &gram(rank_one)).value.sqrt() - svd).abs() <= 1e-12 * svd);
         let double = DVector::from_fn(50, |i, _| if i < 2 { 4.0 } else { 1.0 / (1.0 + i as f64) });
-        let diag = move |v: &DVector<Complex<f64>>| v.zip_map(&double, |x, d| x * d);
-        assert!((largest_eigenvalue(50, &diag) - 4.0).abs() <= 1e-12);
-        assert_eq!(largest_eigenvalue(8, &|v: &DVector<Complex<f64>>| v * Complex::new(0.0, 0.0)), 0.0);
-        assert_eq!(largest_eigenvalue(0, &|v: &DVector<Complex<f64>>| v.clone()), 0.0);
+        let diag = move |v: &CVector| v.zip_map(&double, |x, d| x * d);
+        assert!((largest_eigenvalue(50, MAX_STEPS, &diag).value - 4.0).abs() <= 1e-12);
+        // Two steps on a spread spectrum: not converged, and below the top.
+        let short = largest_eigenvalue(50, 2, &diag);
+        assert!(!short.converged && short.value < 4.0, "{short:?}");
+        let zero = Ritz { value: 0.0, converged: true };
+        assert_eq!(largest_eigenvalue(8, MAX_STEPS, &|v: &CVector| v * Complex::new(0.0, 0.0)), zero);
+        assert_eq!(largest_eigenvalue(0, MAX_STEPS, &|v: &CVector| v.clone()), zero);
     }
 }

@@ -65,7 +65,7 @@
 //! fewer outputs) through blocked LAPACK factorizations (docs/design-structured.md).
 
 use super::dense::{cholesky_whiten, eigenvalues, LapackError, Lu};
-use super::lanczos::largest_eigenvalue;
+use super::lanczos::{largest_eigenvalue, Ritz, MAX_STEPS};
 use nalgebra::{Complex, DMatrix, DVector};
 use std::collections::HashMap;
 
@@ -122,6 +122,15 @@ pub enum NormError {
     Feedthrough {
         /// The level tested.
         level: f64,
+    },
+    /// The Lanczos iteration for the response's `σ_max` at a frequency did not meet its
+    /// residual bound ([`super::lanczos`]): the value there is only a lower bound.
+    #[error("the response's largest singular value at omega {frequency} did not converge in {steps} Lanczos steps")]
+    Lanczos {
+        /// The frequency `ω`.
+        frequency: f64,
+        /// The steps taken.
+        steps: usize,
     },
     /// The level-set iteration did not meet its tolerance within `max_iterations`.
     #[error("the l2 gain did not converge in {iterations} levels: at least {lower}")]
@@ -416,14 +425,18 @@ impl LiftedSystem {
     /// # Panics
     /// If `e^{iω}` is an eigenvalue of `A` (never for `ρ(A) < 1`).
     pub fn gain_at(&self, omega: f64) -> f64 {
+        self.peak_at(omega).value.sqrt()
+    }
+
+    /// `λ_max` of `Gᴴ G` at `ω` as [`Self::gain_at`] finds it, with its convergence.
+    fn peak_at(&self, omega: f64) -> Ritz {
         let g = Response::new(self, omega).expect("e^{i omega} is an eigenvalue of the monodromy matrix");
         let (p, m) = (self.c.nrows(), self.b.ncols());
-        let top = if m <= p {
-            largest_eigenvalue(m, &|v| g.adjoint(&g.apply(v)))
+        if m <= p {
+            largest_eigenvalue(m, MAX_STEPS, &|v| g.adjoint(&g.apply(v)))
         } else {
-            largest_eigenvalue(p, &|u| g.apply(&g.adjoint(u)))
-        };
-        top.sqrt()
+            largest_eigenvalue(p, MAX_STEPS, &|u| g.apply(&g.adjoint(u)))
+        }
     }
 
     /// The same response with fewer outputs and inputs, exactly: the zero rows of `[C D]`
@@ -496,7 +509,7 @@ impl LiftedSystem {
     ///
     /// # Errors
     /// [`NormError::Unstable`] if `ρ(A) >= 1` (or not a number); [`NormError::Settings`];
-    /// [`NormError::Lapack`], [`NormError::Feedthrough`] and
+    /// [`NormError::Lapack`], [`NormError::Feedthrough`], [`NormError::Lanczos`] and
     /// [`NormError::NoConvergence`] when rounding defeats the iteration.
     pub fn hinf_norm(&self, settings: &NormSettings) -> Result<L2Gain, NormError> {
         settings.validate()?;
@@ -510,12 +523,19 @@ impl LiftedSystem {
         // The level test's `R` has the order of the inputs: the dual where the outputs are
         // fewer.
         let sys = if sys.b.ncols() > sys.c.nrows() { sys.dual() } else { sys };
-        let peak = |points: &[f64]| {
-            let values = evaluate(points, &|w| sys.gain_at(w));
-            values
-                .into_iter()
-                .zip(points.iter().copied())
-                .fold((f64::NEG_INFINITY, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        // The largest response of `points` and its frequency; a value short of its Lanczos
+        // residual would only be a lower bound, and a midpoint's must be exact.
+        let peak = |points: &[f64]| -> Result<(f64, f64), NormError> {
+            let mut top = (f64::NEG_INFINITY, 0.0);
+            for (ritz, &w) in evaluate(points, &|w| sys.peak_at(w)).iter().zip(points) {
+                if !ritz.converged {
+                    return Err(NormError::Lanczos { frequency: w, steps: MAX_STEPS });
+                }
+                if ritz.value.sqrt() > top.0 {
+                    top = (ritz.value.sqrt(), w);
+                }
+            }
+            Ok(top)
         };
         // The first lower bound: a grid of `START_GRID` intervals and the angles of the
         // `START_POLES` eigenvalues of largest modulus (where lightly damped modes peak).
@@ -523,12 +543,12 @@ impl LiftedSystem {
         by_modulus.sort_by(|a, b| b.norm().total_cmp(&a.norm()));
         let poles = by_modulus.iter().take(START_POLES).map(|l| l.arg().abs());
         let start = grid(START_GRID, poles);
-        let (mut gain, mut frequency) = peak(&start);
+        let (mut gain, mut frequency) = peak(&start)?;
         let mut evaluations = start.len();
         if gain == 0.0 {
             // Zero there: decide on the full grid and every angle.
             let full = grid((self.a.nrows() + 2) / 2, by_modulus.iter().map(|l| l.arg().abs()));
-            (gain, frequency) = peak(&full);
+            (gain, frequency) = peak(&full)?;
             evaluations += full.len();
         }
         let result = |gain, frequency, evaluations| Ok(L2Gain { gain, frequency, spectral_radius: rho, evaluations });
@@ -547,7 +567,7 @@ impl LiftedSystem {
             let crossings = test.crossings(level)?;
             let midpoints: Vec<f64> = crossings.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
             evaluations += midpoints.len();
-            let (top, at) = peak(&midpoints);
+            let (top, at) = peak(&midpoints)?;
             if top > gain {
                 (gain, frequency) = (top, at);
             }
@@ -650,7 +670,7 @@ impl LevelTest {
 
     /// `σ_max(D_c)`, by [`largest_eigenvalue`] of `D_cᵀ D_c`.
     fn feedthrough(&self) -> f64 {
-        largest_eigenvalue(self.dtd.nrows(), &|v| join(&(&self.dtd * split(v)))).sqrt()
+        largest_eigenvalue(self.dtd.nrows(), MAX_STEPS, &|v| join(&(&self.dtd * split(v)))).value.sqrt()
     }
 
     /// The frequencies `ω = 2 atan ν` in `[0, π)`, ascending, of the imaginary eigenvalues
@@ -714,7 +734,7 @@ fn merge_columns(m: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// `f` at every point of `grid`, in order, on up to `available_parallelism` threads (the
 /// values do not depend on the split).
-fn evaluate(grid: &[f64], f: &(dyn Fn(f64) -> f64 + Sync)) -> Vec<f64> {
+fn evaluate<T: Send>(grid: &[f64], f: &(dyn Fn(f64) -> T + Sync)) -> Vec<T> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(grid.len().max(1));
     let chunk = grid.len().div_ceil(threads).max(1);
     std::thread::scope(|scope| {
