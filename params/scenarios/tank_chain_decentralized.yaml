@@ -4,7 +4,7 @@
 # verified by the exact l2 gain; then the closed loop with one sensor fault in the middle
 # of the chain. Paths are relative to this file.
 # Design: wncs design --scenario params/scenarios/tank_chain_decentralized.yaml --verbose
-# (about 40 s here, 6 solves: one progress line per solve of the gamma search)
+# (about 30 s here, 6 solves: one progress line per solve of the gamma search)
 # Closed loop: wncs simulate --scenario params/scenarios/tank_chain_decentralized.yaml --out out/chain24
 design:
   plant: ../plants/tank_chain_24.yaml
