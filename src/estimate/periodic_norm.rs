@@ -419,8 +419,7 @@ impl LiftedSystem {
     /// `σ_max(C (e^{iω} I - A)^{-1} B + D)`: `√λ_max` of `Gᴴ G` (or of `G Gᴴ`, the smaller
     /// side) by [`largest_eigenvalue`], the response applied to vectors by [`Response`].
     /// A lower bound of the singular value, equal to it up to the Lanczos residual
-    /// ([`super::lanczos`]); the `k x k` Gram matrix and its eigenvalues this replaced took
-    /// 8.6 s a frequency at `k = 2464` (N = 96), the Lanczos products a fraction of that.
+    /// ([`super::lanczos`]): no Gram matrix is formed.
     ///
     /// # Panics
     /// If `e^{iω}` is an eigenvalue of `A` (never for `ρ(A) < 1`).
@@ -444,9 +443,8 @@ impl LiftedSystem {
     /// response reaches, `Gᴴ G` unchanged); then the same for the columns of `[B; D']`
     /// (`G Gᴴ` unchanged). The singular values of the response are the same at every `ω`.
     /// The lifted error system's output is its state at every unit, and a sample kept in
-    /// its buffer is the same output row at each unit it stays: at N = 96, 2720 of 4224
-    /// outputs are distinct, and 3323 of 5083 inputs nonzero and distinct (an SVD found
-    /// ranks 2720 and 2464, in 69 s, where this takes a fraction of a second).
+    /// its buffer is the same output row at each unit it stays (docs/design-structured.md
+    /// compares this with the SVD's ranks).
     fn compressed(&self) -> LiftedSystem {
         let (n, nw) = (self.a.nrows(), self.b.ncols());
         let mut out = DMatrix::zeros(n + nw, self.c.nrows());
