@@ -5,13 +5,11 @@
 //! nalgebra's Schur iteration, which has no iteration limit in `complex_eigenvalues`, ran
 //! for minutes without converging on the Hamiltonians of the thesis's printed gains, where
 //! LAPACK takes milliseconds; its symmetric eigensolver reduces to tridiagonal form one
-//! column at a time, and took most of a design's time at N = 24 (the checks of the LMIs
-//! and the frequency response of the exact l2 gain), where LAPACK's blocked reduction runs
-//! on the BLAS. A complex Hermitian `H = A + iB` goes to `dsyev` as the real symmetric
-//! `[A -B; B A]`, whose eigenvalues are those of `H`, each twice: the system's OpenBLAS
-//! (0.3.21) crashed in `zheev` on matrices of order 400 and more when called from a thread
-//! other than the main one. nalgebra's LU and Cholesky solves go one column at a time; the
-//! blocked LAPACK ones assemble the Hamiltonian of the exact l2 gain at N = 96 in seconds.
+//! column at a time, where LAPACK's blocked reduction runs on the BLAS (the eigenvalue
+//! checks of the LMIs); its LU and Cholesky solves also go one column at a time, where the
+//! blocked LAPACK ones assemble the Hamiltonian of the exact l2 gain. Everything here is
+//! real: the system's OpenBLAS (0.3.21) crashed in the complex `zheev` on matrices of
+//! order 400 and more when called from a thread other than the main one.
 
 use nalgebra::{Complex, DMatrix};
 

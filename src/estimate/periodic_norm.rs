@@ -65,8 +65,8 @@
 //! fewer outputs) through blocked LAPACK factorizations (docs/design-structured.md).
 
 use super::dense::{cholesky_whiten, eigenvalues, LapackError, Lu};
-use super::lanczos::{largest_eigenvalue, Ritz, MAX_STEPS};
-use nalgebra::{Complex, DMatrix, DVector};
+use super::lanczos::{largest_eigenvalue, CVector, Ritz, MAX_STEPS};
+use nalgebra::{Complex, DMatrix};
 use std::collections::HashMap;
 
 /// Errors of [`PeriodicSystem::new`] and [`PeriodicSystem::l2_gain`].
@@ -563,7 +563,10 @@ impl LiftedSystem {
         for _ in 0..settings.max_iterations {
             let level = (1.0 + 2.0 * settings.tolerance) * gain;
             let crossings = test.crossings(level)?;
-            let midpoints: Vec<f64> = crossings.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+            let mut midpoints: Vec<f64> = crossings.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect();
+            // Crossings repeat where real eigenvalues of `H` count as on the axis (`ω = 0`):
+            // each distinct midpoint once.
+            midpoints.dedup();
             evaluations += midpoints.len();
             let (top, at) = peak(&midpoints)?;
             if top > gain {
@@ -609,14 +612,14 @@ impl<'a> Response<'a> {
     }
 
     /// `G v`.
-    fn apply(&self, v: &DVector<Complex<f64>>) -> DVector<Complex<f64>> {
+    fn apply(&self, v: &CVector) -> CVector {
         let v = split(v);
         let x = self.resolvent(&self.sys.b * &v, false);
         join(&(&self.sys.c * x + &self.sys.d * v))
     }
 
     /// `Gᴴ u = Bᵀ (zI - A)^{-H} Cᵀ u + Dᵀ u`.
-    fn adjoint(&self, u: &DVector<Complex<f64>>) -> DVector<Complex<f64>> {
+    fn adjoint(&self, u: &CVector) -> CVector {
         let u = split(u);
         let y = self.resolvent(self.sys.c.tr_mul(&u), true);
         join(&(self.sys.b.tr_mul(&y) + self.sys.d.tr_mul(&u)))
@@ -624,13 +627,13 @@ impl<'a> Response<'a> {
 }
 
 /// A complex vector as the real matrix `[Re v, Im v]`.
-fn split(v: &DVector<Complex<f64>>) -> DMatrix<f64> {
+fn split(v: &CVector) -> DMatrix<f64> {
     DMatrix::from_fn(v.len(), 2, |r, c| if c == 0 { v[r].re } else { v[r].im })
 }
 
 /// The complex vector of `[Re v, Im v]`.
-fn join(m: &DMatrix<f64>) -> DVector<Complex<f64>> {
-    DVector::from_fn(m.nrows(), |r, _| Complex::new(m[(r, 0)], m[(r, 1)]))
+fn join(m: &DMatrix<f64>) -> CVector {
+    CVector::from_fn(m.nrows(), |r, _| Complex::new(m[(r, 0)], m[(r, 1)]))
 }
 
 /// The level test of the module docs on the Cayley transform `(A_c, B_c, C_c, D_c)` of a
@@ -666,7 +669,9 @@ impl LevelTest {
         LevelTest { x, ctc: cont.c.transpose() * &cont.c, dtd: d_t * cont.d, a: cont.a }
     }
 
-    /// `σ_max(D_c)`, by [`largest_eigenvalue`] of `D_cᵀ D_c`.
+    /// `σ_max(D_c)`, by [`largest_eigenvalue`] of `D_cᵀ D_c`: a lower bound where the
+    /// Lanczos iteration falls short, and the Cholesky factor of `R` at each level is the
+    /// test that the level lies above it ([`NormError::Feedthrough`]).
     fn feedthrough(&self) -> f64 {
         largest_eigenvalue(self.dtd.nrows(), MAX_STEPS, &|v| join(&(&self.dtd * split(v)))).value.sqrt()
     }
