@@ -118,7 +118,10 @@ def test_estimators_on_an_external_python_plant(tmp_path):
     assert code == 0, log[-4000:]
     # The loop was closed through the Python process for the whole run.
     assert run_time is not None and run_time > 60, (run_time, log[-2000:])
-    assert commands > 2 * 2500 and min(published) > 2000, (commands, published)
+    # A loaded machine may drop a sample from rclpy's depth-10 queue; no gap of a second may
+    # open, and most of the 2 x 2600 commands arrive.
+    assert plant.longest_gap < 1.0, (plant.longest_gap, commands)
+    assert commands > 0.8 * 2 * 2600 and min(published) > 2000, (commands, published)
 
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is True and summary["ground_truth"] == "stated", summary

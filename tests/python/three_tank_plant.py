@@ -41,6 +41,8 @@ class ThreeTankPlant(Node):
         self.t = time.monotonic()
         self.t0 = None
         self.commands = 0
+        self.last_command = None
+        self.longest_gap = 0.0
         self.published = [0, 0, 0]
         self.pubs = [self.create_publisher(Float64, f"/plant/tank{i + 1}/level", 10) for i in range(3)]
         self.last = [0.30, 0.20]
@@ -70,8 +72,12 @@ class ThreeTankPlant(Node):
         self.advance()
         self.u[p] = max(value, 0.0)
         self.commands += 1
+        now = time.monotonic()
         if self.t0 is None:
-            self.t0 = time.monotonic()
+            self.t0 = now
+        else:
+            self.longest_gap = max(self.longest_gap, now - self.last_command)
+        self.last_command = now
 
     def start(self):
         """The run's time 0 (with its own controller)."""
