@@ -31,7 +31,6 @@ mod study;
 use anyhow::{anyhow, bail, Context as _, Result};
 use clap::Parser;
 use common::{coupling_qos, sample, End};
-use ros2_client::Context;
 use std::io::{BufRead, BufReader, Write};
 use std::process::{Child, Command, Stdio};
 use std::sync::{mpsc, Arc, Barrier};
@@ -39,6 +38,7 @@ use std::time::{Duration, Instant};
 use study::{Options, Placements, StudyArgs};
 use wncs::report::peak_rss_mb;
 use wncs_nodes::launch::die_with_parent;
+use wncs_nodes::middleware::Context;
 use wncs_nodes::Mode;
 
 /// Set inside the network namespace this bench makes for itself.
@@ -146,7 +146,7 @@ fn parent_says() -> Result<()> {
 /// participant until a second line (its last samples may not be acknowledged yet: a
 /// participant that leaves at once can take them with it).
 fn node_process(n: usize, k: usize, slots: u64, limit: Duration) -> Result<()> {
-    let (end, readers) = tank(&wncs_nodes::context::context()?, n, k)?;
+    let (end, readers) = tank(&Context::Dds(wncs_nodes::context::context()?), n, k)?;
     end.matched(readers, limit)?;
     println!("matched");
     parent_says()?;
@@ -161,7 +161,7 @@ fn node_process(n: usize, k: usize, slots: u64, limit: Duration) -> Result<()> {
 /// slowest tank's, from a common start).
 fn composed_process(n: usize, slots: u64, limit: Duration) -> Result<()> {
     let t0 = Instant::now();
-    let context = wncs_nodes::context::context()?;
+    let context = Context::Dds(wncs_nodes::context::context()?);
     let ends = (0..n).map(|k| tank(&context, n, k)).collect::<Result<Vec<_>>>()?;
     for (end, readers) in &ends {
         end.matched(*readers, limit.saturating_sub(t0.elapsed()))?;

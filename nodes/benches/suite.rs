@@ -21,6 +21,7 @@
 //! ```sh
 //! cargo bench -p wncs_nodes --bench suite [-- --slots 6000 --min-n 3 --max-n 96 --limit 600 --plot FILE]
 //! cargo bench -p wncs_nodes --bench suite -- --estimator decentralized --max-n 24
+//! cargo bench -p wncs_nodes --bench suite -- --middleware zenoh    # the same over Zenoh (issue 26)
 //! cargo bench -p wncs_nodes --bench suite -- --help
 //! ```
 //! (as root: it makes its own network namespace).
@@ -40,6 +41,7 @@ use std::time::Duration;
 use study::{Options, Placements, StudyArgs};
 use wncs::plant::chain::TankChainParams;
 use wncs::schedule::TdmaSettings;
+use wncs_nodes::middleware::Middleware;
 
 /// Set inside the network namespace this bench makes for itself.
 const IN_NETNS: &str = "WNCS_SUITE_IN_NETNS";
@@ -63,6 +65,9 @@ struct Args {
     /// study: at N = 96 its gains have l2 gain 3.2e5).
     #[arg(long, default_value_t = 1.0e6)]
     design_gamma: f64,
+    /// The middleware of the suite (issue 26).
+    #[arg(long, value_enum, default_value_t = Middleware::Dds)]
+    middleware: Middleware,
     #[command(flatten)]
     study: StudyArgs,
 }
@@ -77,12 +82,12 @@ enum Estimator {
 }
 
 fn main() -> Result<()> {
-    let Args { slots, limit, estimator, design_gamma, study: shared } = Args::parse();
+    let Args { slots, limit, estimator, design_gamma, middleware, study: shared } = Args::parse();
     let o = Options::new(slots, limit, shared);
     if std::env::var_os(IN_NETNS).is_none() {
         return netns::in_network_namespace("wncs-suite", IN_NETNS);
     }
-    study(&o, estimator, design_gamma)
+    study(&o, estimator, design_gamma, middleware)
 }
 
 /// Writes the plant, scenario and launch files of the `n`-tank suite for about `slots`
@@ -134,7 +139,7 @@ fn suite_files(
     Ok((launch, periods))
 }
 
-fn study(o: &Options, estimator: Estimator, design_gamma: f64) -> Result<()> {
+fn study(o: &Options, estimator: Estimator, design_gamma: f64, middleware: Middleware) -> Result<()> {
     let dir = std::env::temp_dir().join(format!("wncs-suite-bench-{}", std::process::id()));
     let (what, names, flags): (_, _, [&[&str]; 2]) = match estimator {
         Estimator::Centralized => {
@@ -147,8 +152,10 @@ fn study(o: &Options, estimator: Estimator, design_gamma: f64) -> Result<()> {
         ),
     };
     println!(
-        "lockstep whole suite of an N-tank chain over DDS ({what}), about {} slots per run, limit {:?}",
-        o.slots, o.limit
+        "lockstep whole suite of an N-tank chain over {} ({what}), about {} slots per run, limit {:?}",
+        middleware.name(),
+        o.slots,
+        o.limit
     );
     let [a, b] = names;
     println!(
@@ -165,7 +172,8 @@ fn study(o: &Options, estimator: Estimator, design_gamma: f64) -> Result<()> {
             .enumerate()
             .map(|(m, flags)| {
                 placements.cells(m, n, || {
-                    let (r, _) = run(&launch, periods, flags, o.limit)?;
+                    let flags = [flags, &["--middleware", middleware.name()]].concat();
+                    let (r, _) = run(&launch, periods, &flags, o.limit)?;
                     let cells = format!(
                         "{:.0} | {:.2} | {:.1} | {:.0} MB",
                         r.slots_per_s, r.real_time, r.wall_s, r.peak_rss_mb
@@ -178,7 +186,7 @@ fn study(o: &Options, estimator: Estimator, design_gamma: f64) -> Result<()> {
         let nodes = if estimator == Estimator::Centralized { n + 6 } else { 2 * n + 4 };
         println!("| {n} | {nodes} | {periods} | {} |", cells.join(" | "));
     }
-    placements.finish("Lockstep node suite over DDS: time per slot", o.plot.as_deref())?;
+    placements.finish(&format!("Lockstep node suite over {}: time per slot", middleware.name()), o.plot.as_deref())?;
     let _ = std::fs::remove_dir_all(&dir);
     Ok(())
 }

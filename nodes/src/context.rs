@@ -21,7 +21,7 @@
 use crate::security::{self, Security};
 use anyhow::{bail, Context as _, Result};
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
-use ros2_client::Context;
+use ros2_client::dds::Context;
 use std::net::{IpAddr, Ipv4Addr};
 
 /// Discovery scope of `ROS_AUTOMATIC_DISCOVERY_RANGE`.

@@ -30,8 +30,9 @@
 //! reports ready, and the clock starts the run only when every node has.
 
 use anyhow::{anyhow, Result};
-use ros2_client::dds::rustdds::{DomainParticipant, RTPSEntity, TopicDescription, GUID};
-use ros2_client::{Context, MessageInfo};
+use ros2_client::dds::rustdds::{DomainParticipant, RTPSEntity, GUID};
+use ros2_client::dds::Context;
+use ros2_client::{Gid, MessageInfo};
 use smol::channel::{Receiver, Sender, TrySendError};
 use std::any::Any;
 use std::collections::{HashMap, HashSet};
@@ -191,18 +192,13 @@ impl IntraProcess {
         &self.counts
     }
 
-    /// The end of the DDS writer `writer` on `topic` (`dds`: its DDS topic), `always_dds`
-    /// for topics whose DDS history late joiners need.
-    pub fn writer<M: Send + 'static>(
-        &self,
-        topic: &str,
-        dds: &ros2_client::dds::rustdds::Topic,
-        writer: GUID,
-        always_dds: bool,
-    ) -> Result<IntraWriter<M>> {
+    /// The end of the DDS writer `writer` on `topic` (a ROS 2 name, `rt<topic>` on DDS),
+    /// `always_dds` for topics whose DDS history late joiners need.
+    pub fn writer<M: Send + 'static>(&self, topic: &str, writer: Gid, always_dds: bool) -> Result<IntraWriter<M>> {
         let (shared, queues) = self.topics.queues(topic)?;
-        shared.dds_name.get_or_init(|| dds.name());
-        shared.writers.write().map_err(|_| anyhow!("{topic}: intra-process topic: lock poisoned"))?.push(writer);
+        shared.dds_name.get_or_init(|| format!("rt{topic}"));
+        let poisoned = || anyhow!("{topic}: intra-process topic: lock poisoned");
+        shared.writers.write().map_err(|_| poisoned())?.push(GUID::from(writer));
         Ok(IntraWriter { queues, shared, counts: self.counts.clone(), always_dds })
     }
 

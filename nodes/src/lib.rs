@@ -27,6 +27,7 @@ pub mod external;
 pub mod intra;
 pub mod launch;
 pub mod log;
+pub mod middleware;
 pub mod node;
 pub mod offline;
 pub mod player;

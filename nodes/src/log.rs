@@ -4,8 +4,8 @@
 //! `--ros-args --log-level [NODE:=]LEVEL` (rcl's syntax: a bare level for every node, the
 //! last one given for a node winning), default INFO.
 
+use crate::middleware::Node;
 use ros2_client::ros2::LogLevel;
-use ros2_client::Node;
 use std::collections::BTreeMap;
 
 /// A threshold per node, and one for the nodes not named.
@@ -44,7 +44,7 @@ pub fn emit(node: &Node, name: &str, levels: &LogLevels, level: LogLevel, messag
         LogLevel::Info => eprintln!("[{name}] {message}"),
         other => eprintln!("[{name}] {}: {message}", level_name(other).to_ascii_uppercase()),
     }
-    ros2_client::rosout!(*node, level, "{}", message);
+    node.rosout(level, message);
 }
 
 /// rcl's name of `level`.

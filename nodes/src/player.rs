@@ -7,13 +7,13 @@
 //! can be played (the payload is decoded and published typed); a topic of another type is
 //! skipped with a warning. Publishers are Reliable, volatile, with a deep history.
 
-use crate::context;
+use crate::middleware::{self, Middleware, Node, Publisher};
 use crate::qos::{self, TopicClass};
 use crate::Error;
 use crate::Mode;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::ros2::LogLevel;
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Publisher};
+use ros2_client::{MessageTypeName, NodeOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -34,6 +34,8 @@ pub struct PlayOptions {
     pub clock: Option<f64>,
     /// Wait this long after creating the publishers (discovery) before the first message.
     pub delay: Duration,
+    /// The middleware to play on.
+    pub middleware: Middleware,
 }
 
 /// What a play did.
@@ -70,13 +72,10 @@ impl<M: RosMessage> Playing for Typed<M> {
 }
 
 /// A Reliable, volatile, deep publisher of `M` on `topic`.
-fn typed_publisher<M: RosMessage>(node: &mut ros2_client::Node, topic: &str) -> Result<Publisher<M>> {
+fn typed_publisher<M: RosMessage>(node: &mut Node, topic: &str) -> Result<Publisher<M>> {
     let q = qos::qos(TopicClass::Estimate, Mode::Lockstep, 1.0);
-    let name = Name::parse(topic).map_err(|e| anyhow!("topic name {topic}: {e:?}"))?;
-    let t = node
-        .create_topic(&name, MessageTypeName::new(M::PACKAGE, M::NAME), &q)
-        .with_context(|| format!("player: topic {topic}"))?;
-    node.create_publisher::<M>(&t, None).with_context(|| format!("player: publisher {topic}"))
+    node.create_publisher::<M>(topic, MessageTypeName::new(M::PACKAGE, M::NAME), &q)
+        .with_context(|| format!("player: publisher {topic}"))
 }
 
 /// Where a topic of a bag is played.
@@ -88,7 +87,7 @@ struct Route<'a> {
     to: &'a str,
 }
 
-fn publisher<M: RosMessage>(node: &mut ros2_client::Node, route: &Route) -> Result<Box<dyn Playing>> {
+fn publisher<M: RosMessage>(node: &mut Node, route: &Route) -> Result<Box<dyn Playing>> {
     Ok(Box::new(Typed {
         bag: route.bag.to_path_buf(),
         from: route.from.to_string(),
@@ -98,7 +97,7 @@ fn publisher<M: RosMessage>(node: &mut ros2_client::Node, route: &Route) -> Resu
 }
 
 /// A publisher of `route` for messages of `type_name`, if the player knows the type.
-fn publisher_for(node: &mut ros2_client::Node, route: &Route, type_name: &str) -> Result<Option<Box<dyn Playing>>> {
+fn publisher_for(node: &mut Node, route: &Route, type_name: &str) -> Result<Option<Box<dyn Playing>>> {
     Ok(Some(match type_name {
         "wncs_msgs/msg/Measurement" => publisher::<msg::Measurement>(node, route)?,
         "wncs_msgs/msg/Command" => publisher::<msg::Command>(node, route)?,
@@ -132,13 +131,9 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
     }
     let bag = Reader::open(path).map_err(|e| InputError::new(path, "(bag)", e))?;
     let security = crate::security::Security::resolve(None)?;
-    let context = context::secured_context(security.as_ref(), crate::security::OPERATOR)?;
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "player").map_err(|e| anyhow!("node name: {e:?}"))?,
-            NodeOptions::new().enable_rosout(true),
-        )
-        .context("creating the player node")?;
+    let context = middleware::context(options.middleware, security.as_ref(), crate::security::OPERATOR)?;
+    let mut node =
+        context.new_node("player", NodeOptions::new().enable_rosout(true)).context("creating the player node")?;
     let mut report = PlayReport::default();
     let mut publishers: BTreeMap<usize, (String, Box<dyn Playing>)> = BTreeMap::new();
     for (index, t) in bag.topics().iter().enumerate() {

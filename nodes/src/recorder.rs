@@ -14,14 +14,14 @@
 //! loses less than the last 100 ms (`wncs bag recover` salvages the rest; measured in
 //! tests/python/test_bag.py); SIGINT/SIGTERM close it cleanly.
 
-use crate::context;
+use crate::middleware::{self, Node, Subscription};
 use crate::qos;
 use crate::suite::{topic, Suite};
 use crate::Error;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::qos::History;
 use ros2_client::ros2::LogLevel;
-use ros2_client::{MessageTypeName, Name, NodeName, NodeOptions, Subscription};
+use ros2_client::{MessageTypeName, NodeOptions};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use wncs_bag::{ChannelId, QosProfile as BagQos, Reliability, TopicSpec, Writer, WriterOptions};
 use wncs_msgs::{msg, RosMessage};
@@ -90,7 +90,7 @@ fn bag_qos(reliable: bool, depth: u64) -> String {
 }
 
 struct Recorder<'a> {
-    node: &'a mut ros2_client::Node,
+    node: &'a mut Node,
     suite: &'a Suite,
     bag: Writer,
     recordings: Vec<Box<dyn Recording>>,
@@ -99,16 +99,13 @@ struct Recorder<'a> {
 impl Recorder<'_> {
     fn add<M: RosMessage>(&mut self, name: &str) -> Result<()> {
         let q = qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period());
-        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
-        let t = self
-            .node
-            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &q)
-            .with_context(|| format!("recorder: topic {name}"))?;
         // The reader keeps what it receives until the recorder takes it, whatever history
         // the writers keep (realtime samples and ticks are KeepLast(1)).
         let deep = qos::reader(q.clone()).history(History::KeepLast { depth: qos::LOCKSTEP_DEPTH });
-        let subscription = crate::runtime::when_not_full(|| self.node.create_subscription::<M>(&t, Some(deep.clone())))
-            .with_context(|| format!("recorder: subscription {name}"))?;
+        let subscription = crate::runtime::when_not_full(|| {
+            self.node.create_subscription::<M>(name, MessageTypeName::new(M::PACKAGE, M::NAME), &deep)
+        })
+        .with_context(|| format!("recorder: subscription {name}"))?;
         let reliable = matches!(q.reliability, ros2_client::qos::Reliability::Reliable { .. });
         let type_name = M::ros_type_name();
         let spec = TopicSpec {
@@ -157,21 +154,16 @@ pub fn record(suite: &Suite, out: &std::path::Path, options: &RecordOptions) -> 
     if selected.is_empty() {
         return Err(Error::flag("--topic", "no topic of the suite matches the selection"));
     }
-    let context = context::secured_context(suite.security.as_ref(), crate::security::RECORDER)?;
-    let mut node = context
-        .new_node(
-            NodeName::new("/", "recorder").map_err(|e| anyhow!("node name: {e:?}"))?,
-            NodeOptions::new().enable_rosout(true),
-        )
-        .context("creating the recorder node")?;
+    let context = middleware::context(suite.middleware, suite.security.as_ref(), crate::security::RECORDER)?;
+    let mut node =
+        context.new_node("recorder", NodeOptions::new().enable_rosout(true)).context("creating the recorder node")?;
     let bag = Writer::create(out, WriterOptions::default().max_bag_size(options.max_bag_size))
         .map_err(|e| Error::flag("--out", e))?;
     let mut rec = Recorder { node: &mut node, suite, bag, recordings: Vec::new() };
     for t in &selected {
         rec.add_by_name(t)?;
     }
-    let say =
-        |node: &ros2_client::Node, m: &str| crate::log::emit(node, "recorder", &suite.log_levels, LogLevel::Info, m);
+    let say = |node: &Node, m: &str| crate::log::emit(node, "recorder", &suite.log_levels, LogLevel::Info, m);
     say(rec.node, &format!("recording {} topics into {}", selected.len(), out.display()));
     let started = Instant::now();
     let mut last_flush = Instant::now();

@@ -156,6 +156,8 @@ pub struct Suite {
     pub allow_foreign_writers: bool,
     /// DDS Security of the run's participants ([`crate::security`]), if secured.
     pub security: Option<crate::security::Security>,
+    /// The middleware of the run's nodes ([`crate::middleware`]).
+    pub middleware: crate::middleware::Middleware,
     roles: Vec<Role>,
 }
 
@@ -194,6 +196,7 @@ impl Suite {
             run_id: String::new(),
             allow_foreign_writers: false,
             security: None,
+            middleware: crate::middleware::Middleware::Dds,
             roles,
         }
     }

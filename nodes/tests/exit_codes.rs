@@ -15,8 +15,14 @@ use std::time::Duration;
 /// Runs `wncs-node args` in `ns` and checks exit code 2 and that stderr holds each of
 /// `names` (the flag or file, and the accepted range where there is one).
 fn rejects(ns: &Netns, args: &[&str], names: &[&str]) {
-    let exe = Path::new(env!("CARGO_BIN_EXE_wncs-node"));
-    let out = ns.run_within(exe, args, Duration::from_secs(120)).unwrap_or_else(|| panic!("{args:?} hung"));
+    rejects_in(ns, &[], args, names);
+}
+
+/// [`rejects`] with the environment variables `vars` (`NAME=VALUE`) set.
+fn rejects_in(ns: &Netns, vars: &[&str], args: &[&str], names: &[&str]) {
+    let line = cat(&cat(vars, &[env!("CARGO_BIN_EXE_wncs-node")]), args);
+    let out =
+        ns.run_within(Path::new("env"), &line, Duration::from_secs(120)).unwrap_or_else(|| panic!("{line:?} hung"));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
     for name in names {
@@ -91,6 +97,32 @@ fn node_and_composed_reject_bad_flags_and_files() {
     let g = garbage(dir.path());
     rejects(&ns, &["node", "--launch", &g, "--node", "clock"], &[&g]);
     rejects(&ns, &["composed", "--launch", "/nonexistent/launch.yaml"], &["/nonexistent/launch.yaml", "(file)"]);
+}
+
+/// The middleware's inputs: an `RMW_IMPLEMENTATION` that names none, Zenoh with
+/// intra-process delivery, Zenoh configurations the sessions or the router cannot take.
+#[test]
+fn middleware_choices_and_zenoh_configurations_found_bad_exit_2() {
+    let ns = Netns::new();
+    let l = launch();
+    let zenoh = ["launch", &l, "--middleware", "zenoh"];
+    rejects_in(
+        &ns,
+        &["RMW_IMPLEMENTATION=rmw_foo"],
+        &["launch", &l],
+        &["RMW_IMPLEMENTATION", "rmw_foo", "rmw_zenoh_cpp"],
+    );
+    rejects_in(&ns, &["RMW_IMPLEMENTATION=rmw_foo"], &["play", &bag()], &["RMW_IMPLEMENTATION", "rmw_foo"]);
+    rejects(&ns, &cat(&zenoh, &["--intra-process"]), &["launch.intra_process", "zenoh"]);
+    rejects_in(&ns, &["ZENOH_CONFIG_OVERRIDE=nonsense"], &zenoh, &["ZENOH_CONFIG_OVERRIDE", "key=value"]);
+    rejects_in(&ns, &["ZENOH_CONFIG_OVERRIDE=mode=nonsense"], &zenoh, &["ZENOH_CONFIG_OVERRIDE", "mode"]);
+    rejects_in(
+        &ns,
+        &["ZENOH_SESSION_CONFIG_URI=/nonexistent.json5"],
+        &zenoh,
+        &["ZENOH_SESSION_CONFIG_URI", "/nonexistent.json5"],
+    );
+    rejects(&ns, &["router", "--listen", "bogus"], &["--listen", "bogus"]);
 }
 
 #[test]

@@ -9,6 +9,9 @@
 //! the supervisor's watchdog counts the losses, the sensor-to-estimate latency shows the
 //! delay, and the fault estimates stay finite and near the injected faults.
 //!
+//! Over Zenoh the same run goes through a router on each side, the two connected over TCP
+//! across the link, whose TCP packets are lost and delayed instead.
+//!
 //! Every address lives inside the two namespaces the test creates; dropping [`Link`]
 //! removes the rules, the namespaces and with them the veth pair, also when the test fails.
 
@@ -19,7 +22,7 @@ use std::collections::VecDeque;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -56,8 +59,10 @@ struct Link {
 impl Link {
     fn new() -> Link {
         let (a, b) = (Netns::new(), Netns::new());
+        static LINKS: AtomicU32 = AtomicU32::new(0);
         let id = std::process::id() % 1_000_000;
-        let (veth_a, veth_b) = (format!("wi{id}a"), format!("wi{id}b"));
+        let n = LINKS.fetch_add(1, Ordering::Relaxed) % 10;
+        let (veth_a, veth_b) = (format!("wi{id}{n}a"), format!("wi{id}{n}b"));
         let (na, nb) = (a.name.as_str(), b.name.as_str());
         run("ip", &["link", "add", &veth_a, "netns", na, "type", "veth", "peer", "name", &veth_b, "netns", nb]);
         run("ip", &["-n", na, "addr", "add", "10.123.0.1/24", "dev", &veth_a]);
@@ -73,13 +78,14 @@ impl Link {
         run("ip", &all)
     }
 
-    /// Both directions, on the plant side's end of the link (UDP only: every DDS packet):
-    /// first the random drop, then the queue to the delayer.
-    fn impair(&self) {
+    /// Both directions, on the plant side's end of the link, packets of `protocol` (`udp`:
+    /// every DDS packet; `tcp`: every Zenoh one): first the random drop, then the queue to
+    /// the delayer.
+    fn impair(&self, protocol: &str) {
         let p = format!("{LOSS}");
         let q = QUEUE.to_string();
         for (chain, dir) in [("OUTPUT", "-o"), ("INPUT", "-i")] {
-            let base = ["-A", chain, dir, &self.veth_a, "-p", "udp"];
+            let base = ["-A", chain, dir, &self.veth_a, "-p", protocol];
             let mut drop = base.to_vec();
             drop.extend(["-m", "statistic", "--mode", "random", "--probability", &p, "-j", "DROP"]);
             self.iptables(&drop);
@@ -87,6 +93,36 @@ impl Link {
             queue.extend(["-j", "NFQUEUE", "--queue-num", &q]);
             self.iptables(&queue);
         }
+    }
+
+    /// Waits (up to 60 s) until the estimator side's router has its TCP connection to the
+    /// plant side's (`ss` in the estimator side's namespace).
+    fn wait_for_the_routers(&self) {
+        let end = Instant::now() + Duration::from_secs(60);
+        let linked = || {
+            let ss = ["netns", "exec", &self.b.name, "ss", "-Htn", "state", "established", "dst", "10.123.0.1:7447"];
+            !run("ip", &ss).trim().is_empty()
+        };
+        while !linked() {
+            assert!(Instant::now() < end, "the routers did not connect across the link within 60 s");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// Both chains' [`Link::counters`] once a second has passed without a packet on the
+    /// link (up to 30 s).
+    fn quiet_counters(&self) -> ((u64, u64), (u64, u64)) {
+        let read = || (self.counters("OUTPUT"), self.counters("INPUT"));
+        let mut last = read();
+        for _ in 0..30 {
+            std::thread::sleep(Duration::from_secs(1));
+            let now = read();
+            if now == last {
+                break;
+            }
+            last = now;
+        }
+        last
     }
 
     /// Packets (dropped, queued) of `chain` by the rules' counters.
@@ -107,15 +143,20 @@ impl Link {
 
 /// `program args` inside namespace `ns`, discovery scoped to the subnet, stderr to `log`.
 fn spawn(ns: &Netns, program: &Path, args: &[&str], log: &Path) -> Child {
-    ns.command(program)
+    spawn_command(ns, program, args, log).spawn().expect("ip netns exec runs")
+}
+
+/// The command [`spawn`] runs.
+fn spawn_command(ns: &Netns, program: &Path, args: &[&str], log: &Path) -> Command {
+    let mut command = ns.command(program);
+    command
         .args(args)
         .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
         .env_remove("ROS_DOMAIN_ID")
         .stdin(Stdio::null())
         .stdout(File::create(log.with_extension("out")).unwrap())
-        .stderr(File::create(log).unwrap())
-        .spawn()
-        .expect("ip netns exec runs")
+        .stderr(File::create(log).unwrap());
+    command
 }
 
 /// Kills the node processes still running when dropped (a failed assertion).
@@ -421,7 +462,7 @@ mod delayer {
 
 fn logs(dir: &Path) -> String {
     let mut s = String::new();
-    for n in PLANT_SIDE.iter().chain(&ESTIMATOR_SIDE) {
+    for n in PLANT_SIDE.iter().chain(&ESTIMATOR_SIDE).chain(&["router_a", "router_b"]) {
         let text = std::fs::read_to_string(dir.join(format!("{n}.log"))).unwrap_or_default();
         let tail: Vec<&str> = text.lines().rev().take(15).collect();
         s += &format!("--- {n}\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n"));
@@ -429,12 +470,28 @@ fn logs(dir: &Path) -> String {
     s
 }
 
-/// Two namespaces, 10 % loss and 5 ms delay each way between them, realtime: the suite
-/// keeps estimating and reports what the network did to it.
+/// Two namespaces, 10 % loss and 5 ms delay each way between them, realtime, over DDS:
+/// the suite keeps estimating and reports what the network did to it.
 #[test]
 fn two_namespaces_with_loss_and_delay_keep_estimating() {
+    keeps_estimating_across_an_impaired_link("dds");
+}
+
+/// The same over Zenoh (issue 26, deliverable 4): each side's nodes clients of their own
+/// router, the plant side's router listening on the link and the estimator side's
+/// connected to it over TCP, whose packets the link loses and delays.
+#[test]
+fn two_namespaces_with_loss_and_delay_keep_estimating_over_zenoh_routers() {
+    keeps_estimating_across_an_impaired_link("zenoh");
+}
+
+/// The impairment run over `middleware` (`dds` or `zenoh`), one at a time: two realtime
+/// suites at once would share the machine's two cores.
+fn keeps_estimating_across_an_impaired_link(middleware: &str) {
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     let started = Instant::now();
-    let dir = std::env::temp_dir().join(format!("wncs-impairment-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("wncs-impairment-{middleware}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("out");
@@ -446,7 +503,16 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     // listener drops), then the rules go in, then the nodes start: discovery runs over
     // the impaired link too.
     let delayer = delayer::Delayer::start(&link.a.name);
-    link.impair();
+    link.impair(if middleware == "zenoh" { "tcp" } else { "udp" });
+    // Zenoh: a router per side, on every interface of its namespace (discovery range
+    // SUBNET), linked before the nodes start, as a deployment's routers run before its nodes.
+    let mut routers = Nodes(Vec::new());
+    if middleware == "zenoh" {
+        routers.0.push(("router_a".into(), spawn(&link.a, exe, &["router"], &dir.join("router_a.log"))));
+        let to_a = ["router", "--connect", "tcp/10.123.0.1:7447"];
+        routers.0.push(("router_b".into(), spawn(&link.b, exe, &to_a, &dir.join("router_b.log"))));
+        link.wait_for_the_routers();
+    }
 
     let periods = PERIODS.to_string();
     // A suite whose clock found nodes not ready (it exits with NotReady's code: RustDDS's
@@ -460,10 +526,18 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
             for &name in names {
                 let l = launch.to_str().unwrap();
                 let mut args = vec!["node", "--launch", l, "--node", name, "--mode", "realtime", "--periods", &periods];
+                args.extend(["--middleware", middleware]);
                 if name == "supervisor" {
                     args.extend(["--out", out.to_str().unwrap()]);
                 }
-                let child = spawn(ns, exe, &args, &dir.join(format!("{name}.log")));
+                let mut command = spawn_command(ns, exe, &args, &dir.join(format!("{name}.log")));
+                // Clients of their side's router: as peers, the estimator side's two nodes did
+                // not see each other's endpoints on the first start in 3 of 3 runs (their second
+                // start did; docs/zenoh.md).
+                if middleware == "zenoh" {
+                    command.env("ZENOH_CONFIG_OVERRIDE", r#"mode="client";listen/endpoints=[]"#);
+                }
+                let child = command.spawn().expect("ip netns exec runs");
                 nodes.0.push((name.to_string(), child));
             }
         }
@@ -501,8 +575,10 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
         run_started = Instant::now();
     };
     let wall = started.elapsed();
-    let (out_drop, out_queue) = link.counters("OUTPUT");
-    let (in_drop, in_queue) = link.counters("INPUT");
+    // No traffic on the link from here on: the routers stopped (they would keep their
+    // session alive), and the kernel done closing their connections.
+    drop(routers);
+    let ((out_drop, out_queue), (in_drop, in_queue)) = link.quiet_counters();
     let report = delayer.finish();
     assert!(failed.is_empty(), "node(s) failed: {}\n{}", failed.join(", "), logs(&dir));
 
@@ -511,7 +587,7 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
         [("plant -> estimator", out_drop, out_queue), ("estimator -> plant", in_drop, in_queue)]
     {
         let p = dropped as f64 / (dropped + queued) as f64;
-        eprintln!("{what}: {dropped} UDP packets dropped, {queued} delayed ({:.1} % loss)", 100.0 * p);
+        eprintln!("{what}: {dropped} packets dropped, {queued} delayed ({:.1} % loss)", 100.0 * p);
         assert!(queued > 1000 && (0.07..0.13).contains(&p), "{what}: {dropped} dropped, {queued} queued");
     }
     assert!(!report.held_us.is_empty(), "the delayer held no packet");
@@ -528,8 +604,13 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     // Every queued packet went through the delayer, unless the kernel could not hand it over
     // (receive-buffer overruns drop packets).
     let through = (report.packets + report.released_at_stop) as u64;
-    if report.overruns == 0 {
-        assert_eq!(through, out_queue + in_queue, "every queued packet went through the delayer");
+    let queued = out_queue + in_queue;
+    if report.overruns == 0 && middleware == "dds" {
+        assert_eq!(through, queued, "every queued packet went through the delayer");
+    } else if report.overruns == 0 {
+        // Over TCP the delayer holds up to 0.3 % more packets than the rules counted (seen
+        // in 3 of 3 runs; why is not known), never fewer.
+        assert!(through >= queued && through <= queued + queued / 100, "{through} held of {queued} queued");
     } else {
         assert!(through <= out_queue + in_queue && through > 0, "{through} of {} queued", out_queue + in_queue);
     }
@@ -545,6 +626,7 @@ fn two_namespaces_with_loss_and_delay_keep_estimating() {
     assert_eq!(dds, &dds_json, "summary.json's dds is dds.json");
     eprintln!("summary.json dds: {dds}");
     assert_eq!(dds["mode"], "realtime");
+    assert_eq!(dds["transport"], middleware);
     let units = PERIODS * UNITS_PER_PERIOD;
     let estimates = dds["estimates"].as_u64().unwrap();
     let missed = dds["estimates_missed"].as_u64().unwrap();

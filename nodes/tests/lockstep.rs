@@ -23,6 +23,8 @@ fn lockstep_equals_simulate(launch: &str, scenario: &str, extra: &[&str]) -> wnc
     let run = ns.run_launch(Path::new(env!("CARGO_BIN_EXE_wncs-node")), &args, Duration::from_secs(240));
     let log = String::from_utf8_lossy(&run.stderr);
     assert!(run.status.success(), "launch failed: {log}");
+    let middleware = extra.iter().position(|a| *a == "--middleware").map_or("dds", |i| extra[i + 1]);
+    assert!(log.contains(&format!("over {middleware}")), "{log}");
 
     let s = load_scenario(&data(scenario), Default::default()).unwrap();
     let trace = simulate(&s, |_| {});
@@ -132,6 +134,19 @@ fn decentralized_intra_process_reproduces_simulate() {
     lockstep_equals_simulate("decentralized_short_launch.yaml", "decentralized_short.yaml", &["--intra-process"]);
 }
 
+/// Over Zenoh (rmw_zenoh's protocol, the nodes peers of the launcher's router), one
+/// process per node and composed, centralized and decentralized: the same runs, bit for bit.
+#[test]
+fn zenoh_reproduces_simulate() {
+    for (launch, scenario) in [
+        ("noisy_short_launch.yaml", "noisy_short.yaml"),
+        ("decentralized_short_launch.yaml", "decentralized_short.yaml"),
+    ] {
+        lockstep_equals_simulate(launch, scenario, &["--middleware", "zenoh"]);
+        lockstep_equals_simulate(launch, scenario, &["--composed", "--middleware", "zenoh"]);
+    }
+}
+
 /// Realtime mode runs the same suite on 1 ms wall-clock slots: no determinism to compare,
 /// but the run must finish, estimate, and report what the watchdog and the latency
 /// measurement saw (dds.json). Timing on a loaded machine varies, so the bounds are loose.
@@ -182,6 +197,14 @@ fn realtime_runs_and_reports_its_transport() {
 fn realtime_priority_reaches_every_thread() {
     realtime_runs_and_reports(&["--composed", "--realtime-priority", "10"], "dds", Some(10));
     realtime_runs_and_reports(&["--realtime-priority", "11"], "dds", Some(11));
+}
+
+/// Realtime over Zenoh, one process per node and composed: the watchdog and the latency
+/// (from the writers' attachment timestamps) reported as over DDS, the transport named.
+#[test]
+fn realtime_over_zenoh_runs_and_reports_its_transport() {
+    realtime_runs_and_reports(&["--middleware", "zenoh"], "zenoh", None);
+    realtime_runs_and_reports(&["--composed", "--middleware", "zenoh"], "zenoh", None);
 }
 
 /// Composed with intra-process delivery, realtime: the queues carry the sensor samples

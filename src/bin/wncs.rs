@@ -2,8 +2,8 @@
 //!
 //! Exit codes (DESIGN.md section 6): 0 ok (also when stdout is a closed pipe, as in
 //! `wncs ... | head`); 1 an internal error; 2 bad input (the message names the file and
-//! field; clap's own errors are 2 as well). `wncs launch`, `wncs demo` and `wncs bag
-//! record|play|replay-estimate` become `wncs-node` and exit with its code: 1 also for a
+//! field; clap's own errors are 2 as well). `wncs launch`, `wncs demo`, `wncs router` and
+//! `wncs bag record|play|replay-estimate` become `wncs-node` and exit with its code: 1 also for a
 //! failed node or a replay difference, 3 for a suite that was not ready, 130 for a stop by
 //! SIGINT/SIGTERM (a code outside 0..=255, possible only where `wncs-node` is waited for
 //! rather than exec'd, is 1).
@@ -120,9 +120,9 @@ enum Command {
         #[arg(long)]
         verbose: bool,
     },
-    /// The node suite over DDS: `wncs launch FILE [--mode lockstep|realtime] [--periods N]
-    /// [--out DIR] [--composed] [--intra-process] [--realtime-priority P] [--keep-going]
-    /// [--list-nodes]` (runs `wncs-node launch`).
+    /// The node suite over DDS or Zenoh: `wncs launch FILE [--mode lockstep|realtime]
+    /// [--periods N] [--out DIR] [--composed] [--intra-process] [--realtime-priority P]
+    /// [--middleware dds|zenoh] [--keep-going] [--list-nodes]` (runs `wncs-node launch`).
     #[command(disable_help_flag = true)]
     Launch {
         /// Arguments of `wncs-node launch`.
@@ -147,6 +147,14 @@ enum Command {
     #[command(disable_help_flag = true)]
     Security {
         /// Arguments of `wncs-node security`.
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<std::ffi::OsString>,
+    },
+    /// A Zenoh router for `--middleware zenoh` runs: `wncs router [--listen ENDPOINT]...
+    /// [--connect ENDPOINT]...` (runs `wncs-node router`).
+    #[command(disable_help_flag = true)]
+    Router {
+        /// Arguments of `wncs-node router`.
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<std::ffi::OsString>,
     },
@@ -279,6 +287,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Launch { args } => return node_suite("launch", &args),
         Command::Demo { args } => return node_suite("demo", &args),
         Command::Security { args } => return node_suite("security", &args),
+        Command::Router { args } => return node_suite("router", &args),
         Command::Estimate { args } => return node_suite("estimate", &args),
         Command::Bag(c) => return bag_cmd(c),
         Command::Model { params, schedule, json } => model(&params, schedule.as_deref(), json),

@@ -5,13 +5,13 @@ mod netns;
 
 pub use netns::in_network_namespace;
 
-use anyhow::{anyhow, bail, Context as _, Result};
-use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Subscription};
+use anyhow::{bail, Context as _, Result};
+use ros2_client::{MessageTypeName, NodeOptions, QosProfile};
 use std::time::{Duration, Instant};
 use wncs_msgs::msg::Measurement;
 use wncs_msgs::RosMessage;
+use wncs_nodes::middleware::{Context, Node, Publisher, Subscription};
 use wncs_nodes::qos::{self, TopicClass};
-use wncs_nodes::runtime;
 use wncs_nodes::Mode;
 
 /// The three-tank's period (s), for the QoS functions.
@@ -36,43 +36,33 @@ pub struct End {
 
 impl End {
     pub fn new(context: &Context, name: &str, out: &str, inputs: &[String], q: &QosProfile) -> Result<End> {
-        let mut node = context
-            .new_node(NodeName::new("/", name).map_err(|e| anyhow!("{name}: {e:?}"))?, NodeOptions::new())
-            .with_context(|| format!("creating node {name}"))?;
-        // The spinner keeps the node's view of matched peers current.
-        let spinner = node.spinner().with_context(|| format!("{name}: spinner"))?;
-        smol::spawn(async move {
-            let _ = spinner.spin().await;
-        })
-        .detach();
-        let type_name = MessageTypeName::new(Measurement::PACKAGE, Measurement::NAME);
-        let topic = |t: &str| {
-            let n = Name::parse(t).map_err(|e| anyhow!("{t}: {e:?}"))?;
-            node.create_topic(&n, type_name.clone(), q).with_context(|| format!("topic {t}"))
-        };
-        let out_topic = topic(out)?;
-        let in_topics = inputs.iter().map(|t| topic(t)).collect::<Result<Vec<_>>>()?;
-        let publisher = node.create_publisher(&out_topic, None).with_context(|| format!("{name}: publisher"))?;
-        let subscriptions = in_topics
+        let mut node = context.new_node(name, NodeOptions::new()).with_context(|| format!("creating node {name}"))?;
+        // On DDS the spinner keeps the node's view of matched peers current.
+        if let Some(dds) = node.dds_mut() {
+            let spinner = dds.spinner().with_context(|| format!("{name}: spinner"))?;
+            smol::spawn(async move {
+                let _ = spinner.spin().await;
+            })
+            .detach();
+        }
+        let type_name = || MessageTypeName::new(Measurement::PACKAGE, Measurement::NAME);
+        let publisher = node.create_publisher(out, type_name(), q).with_context(|| format!("{name}: publisher"))?;
+        let subscriptions = inputs
             .iter()
-            .map(|t| node.create_subscription(t, Some(qos::reader(q.clone()))))
-            .collect::<Result<Vec<_>, _>>()
+            .map(|t| node.create_subscription(t, type_name(), &qos::reader(q.clone())))
+            .collect::<Result<Vec<_>>>()
             .with_context(|| format!("{name}: subscription"))?;
         Ok(End { node, publisher, subscriptions, out: out.to_string(), inputs: inputs.to_vec() })
     }
 
     /// The readers the publisher has found and the writers each subscription has found, as
-    /// the suite counts them ([`runtime::readers_found`]; for nodes that share a participant
+    /// the suite counts them ([`Publisher::readers_found`]; for nodes that share a participant
     /// these are discovered endpoints, which the writer's event loop adds to its matched
     /// readers a moment later).
     fn found(&self) -> (usize, Vec<usize>) {
-        let readers = runtime::readers_found(&self.publisher, &self.node, &self.out);
-        let writers = self
-            .subscriptions
-            .iter()
-            .zip(&self.inputs)
-            .map(|(s, t)| runtime::writers_found(s, &self.node, t))
-            .collect();
+        let readers = self.publisher.readers_found(&self.node, &self.out);
+        let writers =
+            self.subscriptions.iter().zip(&self.inputs).map(|(s, t)| s.writers_found(&self.node, t)).collect();
         (readers, writers)
     }
 

@@ -36,6 +36,7 @@ use wncs_nodes::launch::{
     handle_signals, node_args, run_composed, run_node, run_processes, ChildSpec, Launch, Overrides,
 };
 use wncs_nodes::log::LogLevels;
+use wncs_nodes::middleware::Middleware;
 use wncs_nodes::recorder::RecordOptions;
 use wncs_nodes::{Error, Mode};
 
@@ -72,6 +73,10 @@ struct RunArgs {
     /// topics: their samples are dropped, counted and logged at WARN.
     #[arg(long)]
     allow_foreign_writers: bool,
+    /// The middleware (overrides RMW_IMPLEMENTATION and the launch file's `middleware`):
+    /// dds (the default) or zenoh (rmw_zenoh's protocol; peers of the host's router).
+    #[arg(long, value_enum)]
+    middleware: Option<Middleware>,
     /// ROS arguments, last on the line, as rcl takes them: `--log-level [NODE:=]LEVEL`
     /// (debug, info, warn, error, fatal), `--params-file FILE` (`ros__parameters`) and
     /// `-p [NODE:]NAME:=VALUE`, each repeatable; `-p` wins over the files.
@@ -102,6 +107,7 @@ impl RunArgs {
             realtime_priority: self.realtime_priority,
             run_id: self.run_id.clone(),
             allow_foreign_writers: self.allow_foreign_writers,
+            middleware: self.middleware,
             log_levels: LogLevels::from_ros_args(&rest).map_err(|m| Error::flag("--ros-args", m))?,
             ros_params,
         })
@@ -204,6 +210,20 @@ enum Cmd {
         /// Seconds to wait after creating the publishers (discovery), before the first message.
         #[arg(long, default_value_t = 1.0)]
         delay: f64,
+        /// The middleware (default: RMW_IMPLEMENTATION's, else dds).
+        #[arg(long, value_enum)]
+        middleware: Option<Middleware>,
+    },
+    /// A Zenoh router, as rmw_zenoh's `rmw_zenohd`: the host's nodes find each other
+    /// through it, and routers connected to each other join hosts. Runs until SIGINT.
+    Router {
+        /// Endpoints to listen on (repeatable; default tcp/127.0.0.1:7447, every interface
+        /// with ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET; ZENOH_ROUTER_CONFIG_URI's file instead).
+        #[arg(long, value_name = "ENDPOINT")]
+        listen: Vec<String>,
+        /// Routers to connect to (repeatable), e.g. tcp/192.168.1.2:7447.
+        #[arg(long, value_name = "ENDPOINT")]
+        connect: Vec<String>,
     },
     /// The estimators of an external-plant launch file on a rosbag2 bag of the user's own
     /// topics (no DDS), sampled on the bag's log times: summary.json, trace.csv and plots.
@@ -325,7 +345,7 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
     let started = Instant::now();
     let periods = l.suite.end_slot / l.suite.slots_per_period();
     eprintln!(
-        "[launch] {}: run {}, {} nodes, {:?}, {} periods ({:.0} s of plant time), {}",
+        "[launch] {}: run {}, {} nodes, {:?}, {} periods ({:.0} s of plant time), {}, over {}",
         file.display(),
         l.suite.run_id,
         l.suite.roles().len(),
@@ -336,8 +356,10 @@ fn launch(file: &Path, run: &RunArgs, placement: Placement, keep_going: bool) ->
             (true, true) => "composed in one process on one participant, intra-process delivery",
             (true, false) => "composed in one process on one participant",
             _ => "one process per node",
-        }
+        },
+        l.suite.middleware.name(),
     );
+    let _router = launch_router(&l)?;
     if let Some(p) = l.realtime_priority {
         let note = match l.suite.mode {
             Mode::Realtime => "",
@@ -457,6 +479,52 @@ fn record(
     Ok(())
 }
 
+/// The router a Zenoh run's nodes find each other through, started in this process unless
+/// one answers on the host's router address ([`wncs_nodes::middleware::zenoh::ensure_router`]);
+/// kept until the run is over.
+#[cfg(feature = "zenoh")]
+fn launch_router(l: &Launch) -> Result<Option<zenoh::Session>, Error> {
+    use wncs_nodes::middleware::zenoh::{ensure_router, ROUTER};
+    if l.suite.middleware != Middleware::Zenoh {
+        return Ok(None);
+    }
+    // A configuration the nodes' sessions cannot take exits 2 here, not in every node.
+    wncs_nodes::middleware::zenoh::session_config()?;
+    let router = ensure_router()?;
+    match &router {
+        Some(r) => eprintln!("[launch] Zenoh router {} started on tcp/{ROUTER} for the run", r.zid()),
+        None => eprintln!(
+            "[launch] the nodes' Zenoh sessions use the router already on tcp/{ROUTER} or their own configuration"
+        ),
+    }
+    Ok(router)
+}
+
+/// No router without Zenoh.
+#[cfg(not(feature = "zenoh"))]
+fn launch_router(_: &Launch) -> Result<Option<()>, Error> {
+    Ok(None)
+}
+
+/// `wncs-node router`: a Zenoh router until SIGINT/SIGTERM.
+#[cfg(feature = "zenoh")]
+fn router(listen: &[String], connect: &[String]) -> Result<(), Error> {
+    use wncs_nodes::middleware::zenoh;
+    let config = zenoh::router_config(listen, connect)?;
+    let router = zenoh::open_router(config)?;
+    eprintln!("[router] Zenoh router {} running; SIGINT stops it", router.zid());
+    while !wncs_nodes::runtime::stop_requested() {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    Ok(())
+}
+
+/// `wncs-node router` in a build without Zenoh.
+#[cfg(not(feature = "zenoh"))]
+fn router(_: &[String], _: &[String]) -> Result<(), Error> {
+    Err(Error::flag("router", "this wncs-node was built without the `zenoh` cargo feature"))
+}
+
 fn play(
     bag: &Path,
     topics: &[String],
@@ -464,7 +532,9 @@ fn play(
     rate: f64,
     clock: Option<f64>,
     delay: f64,
+    middleware: Option<Middleware>,
 ) -> Result<(), Error> {
+    let middleware = Middleware::given_or_from_env(middleware).map_err(|e| Error::flag("RMW_IMPLEMENTATION", e))?;
     let topics = topic_patterns(topics)?;
     let remap = remap
         .iter()
@@ -490,6 +560,7 @@ fn play(
         rate,
         clock,
         delay: std::time::Duration::from_secs_f64(delay),
+        middleware,
     };
     let report = wncs_nodes::player::play(bag, &options)?;
     for (topic, n) in &report.published {
@@ -563,7 +634,10 @@ fn main() -> ExitCode {
         Cmd::Estimate { bag, launch, out, truth, faults } => {
             estimate(bag, launch, out.as_deref(), truth.as_deref(), faults)
         }
-        Cmd::Play { bag, topics, remap, rate, clock, delay } => play(bag, topics, remap, *rate, *clock, *delay),
+        Cmd::Play { bag, topics, remap, rate, clock, delay, middleware } => {
+            play(bag, topics, remap, *rate, *clock, *delay, *middleware)
+        }
+        Cmd::Router { listen, connect } => router(listen, connect),
         Cmd::Security(c) => security(c),
         Cmd::Demo { run, composed } => {
             let mut run = run.clone();

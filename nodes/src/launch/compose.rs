@@ -8,7 +8,7 @@ use crate::node::Outcome;
 use crate::runtime::NotReady;
 use crate::suite::Role;
 use crate::Error;
-use crate::{context, priority, runtime, security};
+use crate::{middleware, priority, runtime, security};
 use anyhow::{anyhow, Result};
 use std::path::Path;
 use std::sync::mpsc;
@@ -27,7 +27,7 @@ impl Launch {
 pub fn run_node(launch: &Launch, role: Role, out: Option<&Path>) -> Result<Outcome, Error> {
     launch.enter_realtime_priority()?;
     let enclave = security::node_enclave(&launch.suite.node_name(role));
-    let context = context::secured_context(launch.suite.security.as_ref(), &enclave)?;
+    let context = middleware::context(launch.suite.middleware, launch.suite.security.as_ref(), &enclave)?;
     Ok(smol::block_on(crate::node::run(&launch.suite, role, &context, None, launch.supervisor, out))?)
 }
 
@@ -59,8 +59,9 @@ pub fn run_composed(launch: &Launch, out: Option<&Path>) -> Result<Vec<(Role, Ou
         }
     });
     launch.enter_realtime_priority()?;
-    let context = context::secured_context(launch.suite.security.as_ref(), security::COMPOSED)?;
-    let delivery = launch.intra_process.then(|| IntraProcess::new(&context));
+    let context = middleware::context(launch.suite.middleware, launch.suite.security.as_ref(), security::COMPOSED)?;
+    // Intra-process delivery is on DDS only (the launch file refuses it with Zenoh).
+    let delivery = context.dds().filter(|_| launch.intra_process).map(IntraProcess::new);
     let intra = delivery.as_ref();
     let outcomes = std::thread::scope(|scope| {
         let clock = scope.spawn(|| {

@@ -9,6 +9,7 @@
 
 use crate::external::PlantSpec;
 use crate::launch::ros_params::{Override, RosParams};
+use crate::middleware::Middleware;
 use crate::node::supervisor::SupervisorSettings;
 use crate::security::{LaunchSecurity, Security};
 use crate::suite::{Role, Suite};
@@ -55,6 +56,8 @@ struct LaunchSpec {
     parameters: Option<PathBuf>,
     /// DDS Security: the keystore (relative to the launch file) and the strategy.
     security: Option<LaunchSecurity>,
+    /// The middleware: `dds` (the default) or `zenoh` ([`crate::middleware`]).
+    middleware: Option<Middleware>,
 }
 
 /// The longest run id.
@@ -130,6 +133,8 @@ pub struct Overrides {
     pub allow_foreign_writers: bool,
     /// Parameter files and `-p` (`--ros-args --params-file`, `-p`).
     pub ros_params: RosParams,
+    /// The middleware (`--middleware`).
+    pub middleware: Option<Middleware>,
 }
 
 impl Launch {
@@ -289,6 +294,17 @@ impl Launch {
                  participant (docs/security.md)",
             ));
         }
+        suite.middleware = choose_middleware(file, o.middleware, spec.middleware)?;
+        if suite.middleware == Middleware::Zenoh {
+            let refused = match (suite.security.is_some(), intra_process) {
+                (true, _) => Some(("launch.security", "DDS Security secures DDS only: run a secured suite on `dds`")),
+                (_, true) => Some(("launch.intra_process", "intra-process delivery is built on DDS here: use `dds`")),
+                _ => None,
+            };
+            if let Some((field, why)) = refused {
+                return Err(InputError::new(file, field, format!("with middleware zenoh: {why}")));
+            }
+        }
         let overrides = o.ros_params.overrides(spec.parameters.map(|p| base.join(p)).as_deref())?;
         let supervisor = apply_parameters(&suite, sup, &overrides)?;
         Ok(Launch {
@@ -302,6 +318,39 @@ impl Launch {
             warnings,
         })
     }
+}
+
+/// The run's middleware: `flag` (`--middleware`) if given, else `RMW_IMPLEMENTATION` if
+/// set and not empty ([`Middleware::from_rmw_implementation`]), else the launch file's
+/// `middleware` (`in_file`), else DDS.
+///
+/// # Errors
+/// [`InputError`] naming where the choice came from: an `RMW_IMPLEMENTATION` that names no
+/// middleware, or Zenoh in a build without the `zenoh` feature.
+fn choose_middleware(
+    file: &Path,
+    flag: Option<Middleware>,
+    in_file: Option<Middleware>,
+) -> Result<Middleware, InputError> {
+    let env = std::env::var("RMW_IMPLEMENTATION").ok().filter(|v| !v.trim().is_empty());
+    let environment = Path::new("(environment)");
+    let (chosen, source, field) = match (flag, env, in_file) {
+        (Some(m), _, _) => (m, Path::new("(command line)"), "--middleware"),
+        (None, Some(v), _) => {
+            let m = Middleware::from_rmw_implementation(&v)
+                .map_err(|e| InputError::new(environment, "RMW_IMPLEMENTATION", e))?;
+            (m, environment, "RMW_IMPLEMENTATION")
+        }
+        (None, None, m) => (m.unwrap_or_default(), file, "launch.middleware"),
+    };
+    if chosen == Middleware::Zenoh && !cfg!(feature = "zenoh") {
+        return Err(InputError::new(
+            source,
+            field,
+            "zenoh: this wncs-node was built without the `zenoh` cargo feature",
+        ));
+    }
+    Ok(chosen)
 }
 
 /// Applies `overrides` ([`crate::launch::ros_params`]) to the declared parameters of every

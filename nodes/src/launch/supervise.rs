@@ -128,8 +128,8 @@ pub fn composed_args(launch: &Launch, out: Option<&Path>) -> Vec<OsString> {
     args
 }
 
-/// The clock mode, the periods, the start delay, the realtime priority, the run id and
-/// whether writers of other runs are allowed, of `launch`, as arguments.
+/// The clock mode, the periods, the start delay, the realtime priority, the run id,
+/// whether writers of other runs are allowed and the middleware, of `launch`, as arguments.
 fn run_args(launch: &Launch) -> Vec<OsString> {
     let periods = launch.suite.end_slot.div_ceil(launch.suite.slots_per_period());
     let delay = launch.suite.start_delay.as_secs_f64().to_string();
@@ -146,6 +146,7 @@ fn run_args(launch: &Launch) -> Vec<OsString> {
     if launch.suite.allow_foreign_writers {
         args.push(ALLOW_FOREIGN_WRITERS.into());
     }
+    args.extend(["--middleware".into(), launch.suite.middleware.name().into()]);
     args
 }
 

@@ -200,12 +200,13 @@ fn publish_roster(
 }
 
 /// The writers `(topic, writer)` on the run's topics ([`crate::suite::Suite::run_topics`])
-/// that DDS discovery knows and whose participant is not of the run.
+/// that DDS discovery knows and whose participant is not of the run (none on Zenoh).
 fn foreign_writers(ctx: &NodeCtx<'_>) -> Vec<(String, String)> {
     let topics = ctx.suite.run_topics();
     let members = &ctx.members;
-    let mut found: Vec<(String, String)> = ctx
-        .context
+    // Zenoh's writer ids do not say whose session they are on: the check is DDS's.
+    let Some(dds) = ctx.context.dds() else { return Vec::new() };
+    let mut found: Vec<(String, String)> = dds
         .domain_participant()
         .discovered_writers()
         .iter()

@@ -15,10 +15,10 @@
 //! it lost.
 
 use crate::external::{ExternalPlant, Mapping, TopicType};
+use crate::middleware::{Publisher, Subscription};
 use crate::runtime::{Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::{anyhow, Result};
-use ros2_client::{Publisher, Subscription};
 use std::time::Instant;
 use wncs_msgs::diagnostic_msgs::msg::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use wncs_msgs::msg::{Command, Measurement};

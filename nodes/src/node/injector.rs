@@ -20,8 +20,9 @@
 
 use crate::runtime::{node_service, Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
+use anyhow::anyhow;
 use anyhow::Result;
-use ros2_client::Server;
+use ros2_client::dds::Server;
 use std::time::{Duration, Instant};
 use wncs::sim::injection::{Injection, InjectionSpec, Packet, Proxy};
 use wncs_msgs::msg::{Command, FaultInjection, Measurement};
@@ -182,7 +183,8 @@ struct Service<S: RosService> {
 impl<S: RosService> Service<S> {
     /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`, [`node_service`]).
     fn new(ctx: &mut NodeCtx<'_>, base: &str) -> Result<Self> {
-        let server = node_service(&mut ctx.node, &ctx.name, base, S::PACKAGE, S::NAME)?;
+        let node = ctx.node.dds_mut().ok_or_else(|| anyhow!("{}: services are served on DDS only", ctx.name))?;
+        let server = node_service(node, &ctx.name, base, S::PACKAGE, S::NAME)?;
         Ok(Service { server, name: format!("/{}/{base}", ctx.name), reply: format!("rr/{}/{base}Reply", ctx.name) })
     }
 
@@ -190,7 +192,7 @@ impl<S: RosService> Service<S> {
     /// this node's participant knows: a response sent before is lost, as the parameter
     /// services' `until_reader_of` says. Only a client's first request ever waits.
     fn until_client_reads(&self, ctx: &NodeCtx<'_>, id: &ros2_client::RmwRequestId) {
-        let participant = ctx.context.domain_participant();
+        let Some(participant) = ctx.context.dds().map(|c| c.domain_participant()) else { return };
         let client = ros2_client::dds::rustdds::GUID::from(id.writer_gid);
         let found = || crate::runtime::reader_found(&participant, &self.reply, client);
         if found() {
@@ -366,7 +368,14 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     }
     let mut control: In<FaultInjection> = ctx.subscribe(topic::INJECTION_COMMAND)?;
     let events: Out<FaultInjection> = ctx.publish(topic::INJECTION_EVENTS)?;
-    let services = Services::new(ctx)?;
+    // The services are on DDS only so far; over Zenoh the command topic is the way in.
+    let services = match ctx.context.dds() {
+        Some(_) => Some(Services::new(ctx)?),
+        None => {
+            ctx.info("its services are offered on DDS only: over Zenoh use /fault_injection/command");
+            None
+        }
+    };
     let mut endpoints: Vec<&dyn Endpoint> = vec![&control, &events];
     for l in &measurements {
         endpoints.extend([&l.input as &dyn Endpoint, &l.output]);
@@ -381,7 +390,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         for c in control.drain()? {
             apply_command(ctx, &mut faults, &c);
         }
-        let mut busy = services.serve(ctx, &mut faults);
+        let mut busy = services.as_ref().is_some_and(|s| s.serve(ctx, &mut faults));
         for l in &mut measurements {
             busy |= l.pump(ctx, &mut faults.live, &events)?;
         }

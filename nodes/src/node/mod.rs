@@ -119,7 +119,7 @@ pub struct Outcome {
 pub async fn run(
     suite: &Suite,
     role: Role,
-    context: &ros2_client::Context,
+    context: &crate::middleware::Context,
     intra: Option<&IntraProcess>,
     supervisor: supervisor::SupervisorSettings,
     out: Option<&Path>,

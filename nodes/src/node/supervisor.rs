@@ -644,7 +644,7 @@ impl Supervisor {
             let per: Vec<String> = self.sources.iter().map(|s| format!("{} {}", s.name, s.input.misses)).collect();
             ctx.warn(&format!("estimates that missed their deadline per estimator: {}", per.join(", ")));
         }
-        let transport = if ctx.intra_process() { "intra-process" } else { "dds" };
+        let transport = if ctx.intra_process() { "intra-process" } else { ctx.context.middleware().name() };
         DdsFigures {
             realtime_priority: crate::priority::realtime_priority(),
             ..DdsFigures::new(suite.mode.name(), transport, self.trace.len(), est_missed, lev_missed, &self.latency)

@@ -3,23 +3,40 @@
 //! matched their peers. Its slot discipline is in `slot.rs`.
 
 use super::endpoint::{when_not_full, Endpoint, In, Out};
-use super::members::{participant_hex, Members};
+use super::members::Members;
 use super::params::Params;
 use super::stop::{stop_requested, NotReady, Stopped};
 use crate::intra::IntraProcess;
+use crate::middleware::{Context, Middleware, Node, Publisher, Subscription};
 use crate::qos;
 use crate::qos::TopicClass;
 use crate::suite::{topic, Role, Suite};
 use anyhow::{anyhow, Context as _, Result};
-use ros2_client::dds::rustdds::RTPSEntity;
 use ros2_client::qos::{History, Reliability, WhenFull};
 use ros2_client::ros2::LogLevel;
-use ros2_client::{MessageTypeName, Name, Node, NodeName, NodeOptions, QosProfile};
+use ros2_client::{MessageTypeName, NodeOptions, QosProfile};
 use smol::Timer;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use wncs_msgs::msg::{RunMembers, SlotAck, SlotTick};
 use wncs_msgs::RosMessage;
+
+/// A publisher of `M` on `name` with `qos`, on `node` (of the suite's node `owner`).
+fn publisher_of<M: RosMessage>(node: &mut Node, owner: &str, name: &str, qos: &QosProfile) -> Result<Publisher<M>> {
+    when_not_full(|| node.create_publisher(name, MessageTypeName::new(M::PACKAGE, M::NAME), qos))
+        .with_context(|| format!("{owner}: publisher {name}"))
+}
+
+/// A subscription of `M` on `name` with `qos`, on `node` (of the suite's node `owner`).
+fn subscription_of<M: RosMessage>(
+    node: &mut Node,
+    owner: &str,
+    name: &str,
+    qos: &QosProfile,
+) -> Result<Subscription<M>> {
+    when_not_full(|| node.create_subscription(name, MessageTypeName::new(M::PACKAGE, M::NAME), qos))
+        .with_context(|| format!("{owner}: subscription {name}"))
+}
 
 /// A node of the suite: its ROS 2 node, the clock's ticks and its acks.
 pub struct NodeCtx<'a> {
@@ -31,8 +48,8 @@ pub struct NodeCtx<'a> {
     pub name: String,
     /// The ROS 2 node.
     pub node: Node,
-    /// Its context (the process's DDS participant).
-    pub context: ros2_client::Context,
+    /// Its context (the process's DDS participant or Zenoh session).
+    pub context: Context,
     /// The run's members, whose writers alone the node's readers admit.
     pub members: Arc<Members>,
     /// The node's ROS 2 parameters, served under its name.
@@ -55,30 +72,29 @@ pub struct NodeCtx<'a> {
 }
 
 impl<'a> NodeCtx<'a> {
-    /// The node of `role` on `context`, with its spinner running on smol's global
-    /// executor (it answers graph queries) and its parameters `params` served; its suite
-    /// topics go through `intra` between the nodes of the process when given.
+    /// The node of `role` on `context`; on DDS with its spinner running on smol's global
+    /// executor (it answers graph queries) and its parameters `params` served (on Zenoh
+    /// they are not served yet); its suite topics go through `intra` between the nodes of
+    /// the process when given.
     pub fn new(
         suite: &'a Suite,
         role: Role,
-        context: &ros2_client::Context,
+        context: &Context,
         intra: Option<&'a IntraProcess>,
         params: Params,
     ) -> Result<Self> {
         let name = suite.node_name(role);
-        let mut node = context
-            .new_node(
-                NodeName::new("/", &name).map_err(|e| anyhow!("node name {name}: {e:?}"))?,
-                NodeOptions::new().enable_rosout(true).start_parameter_services(false),
-            )
-            .with_context(|| format!("creating node {name}"))?;
+        let options = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
+        let mut node = context.new_node(&name, options).with_context(|| format!("creating node {name}"))?;
         let params = Arc::new(params);
-        params.serve(&mut node, &context.domain_participant(), &name)?;
-        let spinner = node.spinner().with_context(|| format!("{name}: spinner"))?;
-        smol::spawn(async move {
-            let _ = spinner.spin().await;
-        })
-        .detach();
+        if let (Some(dds_node), Some(dds)) = (node.dds_mut(), context.dds()) {
+            params.serve(dds_node, &dds.domain_participant(), &name)?;
+            let spinner = dds_node.spinner().with_context(|| format!("{name}: spinner"))?;
+            smol::spawn(async move {
+                let _ = spinner.spin().await;
+            })
+            .detach();
+        }
         let mut ctx = NodeCtx {
             suite,
             role,
@@ -105,9 +121,9 @@ impl<'a> NodeCtx<'a> {
         Ok(ctx)
     }
 
-    /// The node's DDS participant as the roster names it ([`participant_hex`]).
+    /// The node's participant as the roster names it ([`Context::participant`]).
     pub fn participant(&self) -> String {
-        participant_hex(self.context.domain_participant().guid())
+        self.context.participant()
     }
 
     /// Whether the node's suite topics go through the process's intra-process delivery.
@@ -116,33 +132,19 @@ impl<'a> NodeCtx<'a> {
     }
 
     /// The suite's QoS for topic `name`.
-    fn qos_of(&self, name: &str) -> ros2_client::QosProfile {
+    fn qos_of(&self, name: &str) -> QosProfile {
         qos::qos(self.suite.class(name), self.suite.mode, self.suite.t_period())
-    }
-
-    fn topic<M: RosMessage>(&self, name: &str) -> Result<ros2_client::dds::rustdds::Topic> {
-        self.topic_on::<M>(&self.node, name)
-    }
-
-    /// Topic `name` with the suite's QoS for it, on `node` (this node, or its copy on an
-    /// unsecured participant).
-    fn topic_on<M: RosMessage>(&self, node: &Node, name: &str) -> Result<ros2_client::dds::rustdds::Topic> {
-        let qos = self.qos_of(name);
-        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
-        node.create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), &qos)
-            .with_context(|| format!("{}: topic {name}", self.name))
     }
 
     /// A publisher on `name` with the suite's QoS for it (on `<name>_raw` when the fault
     /// injector proxies `name`).
     pub fn publish<M: RosMessage>(&mut self, name: &str) -> Result<Out<M>> {
         let name = &self.suite.published_as(self.role, name);
-        let t = self.topic::<M>(name)?;
-        let publisher = when_not_full(|| self.node.create_publisher(&t, None))
-            .with_context(|| format!("{}: publisher {name}", self.name))?;
+        let qos = self.qos_of(name);
+        let publisher = publisher_of::<M>(&mut self.node, &self.name, name, &qos)?;
         // Alarms' history is for late joiners (TransientLocal): always on DDS as well.
         let always_dds = self.suite.class(name) == TopicClass::Alarm;
-        let intra = self.intra.map(|i| i.writer(name, &t, publisher.guid(), always_dds)).transpose()?;
+        let intra = self.intra.map(|i| i.writer(name, publisher.gid(), always_dds)).transpose()?;
         let mirror = match self.suite.security.is_some() && crate::security::mirrored(name) {
             true => Some(self.mirror_publisher::<M>(name)?),
             false => None,
@@ -152,27 +154,21 @@ impl<'a> NodeCtx<'a> {
 
     /// A publisher on `name`, with the suite's QoS for it, on the node's unsecured
     /// participant (made with the first one).
-    fn mirror_publisher<M: RosMessage>(&mut self, name: &str) -> Result<ros2_client::Publisher<M>> {
-        let mut node = match self.mirror.take() {
-            Some(node) => node,
-            None => crate::context::context()?
-                .new_node(
-                    NodeName::new("/", &self.name).map_err(|e| anyhow!("node name {}: {e:?}", self.name))?,
-                    NodeOptions::new().start_parameter_services(false),
-                )
-                .with_context(|| format!("creating node {} on its unsecured participant", self.name))?,
-        };
-        let publisher = self.topic_on::<M>(&node, name).and_then(|t| {
-            when_not_full(|| node.create_publisher(&t, None))
-                .with_context(|| format!("{}: unsecured publisher {name}", self.name))
-        });
-        self.mirror = Some(node);
-        publisher
+    fn mirror_publisher<M: RosMessage>(&mut self, name: &str) -> Result<Publisher<M>> {
+        if self.mirror.is_none() {
+            let options = NodeOptions::new().start_parameter_services(false);
+            let node = Context::Dds(crate::context::context()?)
+                .new_node(&self.name, options)
+                .with_context(|| format!("creating node {} on its unsecured participant", self.name))?;
+            self.mirror = Some(node);
+        }
+        let qos = self.qos_of(name);
+        let node = self.mirror.as_mut().ok_or_else(|| anyhow!("{}: no unsecured participant", self.name))?;
+        publisher_of::<M>(node, &self.name, name, &qos).context("on the unsecured participant")
     }
 
     /// A subscription on `name` with the suite's QoS for it.
     pub fn subscribe<M: RosMessage>(&mut self, name: &str) -> Result<In<M>> {
-        let t = self.topic::<M>(name)?;
         let q = qos::reader(self.qos_of(name));
         // The queue before the DDS reader: a reader the graph shows has its queue.
         let depth = match q.history {
@@ -180,39 +176,30 @@ impl<'a> NodeCtx<'a> {
             ros2_client::qos::History::KeepAll => None,
         };
         let intra = self.intra.map(|i| i.reader(name, depth)).transpose()?;
-        let subscription = when_not_full(|| self.node.create_subscription(&t, Some(q.clone())))
-            .with_context(|| format!("{}: subscription {name}", self.name))?;
-        // The roster is taken by its run id; the operators' topic is open to them.
-        let members =
-            (name != topic::RUN && !self.suite.open_to_outside_writers(name)).then(|| Arc::clone(&self.members));
+        let subscription = subscription_of::<M>(&mut self.node, &self.name, name, &q)?;
+        // The roster is taken by its run id; the operators' topic is open to them. A Zenoh
+        // writer's id does not say whose session it is on, so only DDS admits by member.
+        let by_member = name != topic::RUN
+            && !self.suite.open_to_outside_writers(name)
+            && self.context.middleware() == Middleware::Dds;
+        let members = by_member.then(|| Arc::clone(&self.members));
         Ok(In::new(subscription, intra, name.to_string(), self.suite.writers(name), members))
     }
 
     /// A reader of `name`, a topic outside the suite (an external plant's), with ROS 2's
     /// usual QoS but best effort, so that it matches reliable and best-effort writers alike.
-    pub fn subscribe_outside<M: RosMessage>(&mut self, name: &str) -> Result<ros2_client::Subscription<M>> {
+    pub fn subscribe_outside<M: RosMessage>(&mut self, name: &str) -> Result<Subscription<M>> {
         let qos = QosProfile::publisher_default().reliability(Reliability::BestEffort);
-        let t = self.outside_topic::<M>(name, &qos)?;
-        when_not_full(|| self.node.create_subscription(&t, Some(qos.clone())))
-            .with_context(|| format!("{}: subscription {name}", self.name))
+        subscription_of::<M>(&mut self.node, &self.name, name, &qos)
     }
 
     /// A writer of `name`, a topic outside the suite (an external plant's), with ROS 2's
     /// default QoS (reliable, volatile, the last 10), which every usual reader matches.
-    pub fn publish_outside<M: RosMessage>(&mut self, name: &str) -> Result<ros2_client::Publisher<M>> {
+    pub fn publish_outside<M: RosMessage>(&mut self, name: &str) -> Result<Publisher<M>> {
         let qos = QosProfile::publisher_default()
             .reliability(Reliability::Reliable { when_full: WhenFull::DEFAULT })
             .history(History::KeepLast { depth: 10 });
-        let t = self.outside_topic::<M>(name, &qos)?;
-        when_not_full(|| self.node.create_publisher(&t, Some(qos.clone())))
-            .with_context(|| format!("{}: publisher {name}", self.name))
-    }
-
-    fn outside_topic<M: RosMessage>(&self, name: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic> {
-        let ros_name = Name::parse(name).map_err(|e| anyhow!("topic name {name}: {e:?}"))?;
-        self.node
-            .create_topic(&ros_name, MessageTypeName::new(M::PACKAGE, M::NAME), qos)
-            .with_context(|| format!("{}: topic {name}", self.name))
+        publisher_of::<M>(&mut self.node, &self.name, name, &qos)
     }
 
     /// Waits until every endpoint has matched the peers the suite expects (so that no

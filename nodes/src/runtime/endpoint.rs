@@ -6,9 +6,9 @@
 use super::members::Members;
 use super::stop::{stop_requested, Stopped, POLL};
 use crate::intra::{IntraReader, IntraWriter};
+use crate::middleware::{Node, Publisher, Subscription};
 use anyhow::{anyhow, Result};
 use ros2_client::dds::rustdds::GUID;
-use ros2_client::{Node, Publisher, Subscription};
 use serde::Serialize;
 use smol::Timer;
 use std::collections::BTreeMap;
@@ -330,21 +330,6 @@ pub trait Endpoint: Sync {
     fn matching(&self, node: &Node) -> (&str, usize, usize);
 }
 
-/// The readers `publisher` of `node` on `topic` has found: the larger of ros2-client's
-/// match count and the ROS graph's count of the topic's readers. The match count is exact
-/// for peers of other participants; for nodes that share a participant (`--composed`) it
-/// is not kept (the participant's status events go to whichever node's spinner takes them
-/// first), and only the graph's count, which holds every endpoint discovered, sees them.
-pub fn readers_found<M: Serialize>(publisher: &Publisher<M>, node: &Node, topic: &str) -> usize {
-    publisher.get_subscription_count(node).max(node.subscription_count(topic))
-}
-
-/// The writers `subscription` of `node` on `topic` has found, counted as
-/// [`readers_found`] counts readers.
-pub fn writers_found<M: 'static>(subscription: &Subscription<M>, node: &Node, topic: &str) -> usize {
-    subscription.get_publisher_count(node).max(node.publisher_count(topic))
-}
-
 /// `create()` of a DDS endpoint, again while it fails with "sending on a full channel":
 /// its participant's event loop takes new endpoints through a bounded channel, which a
 /// composed suite of a hundred nodes creating its endpoints at once can fill
@@ -362,13 +347,13 @@ pub(crate) fn when_not_full<T, E: std::fmt::Display>(mut create: impl FnMut() ->
 
 impl<M: Serialize + Send + Sync> Endpoint for Out<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
-        (&self.topic, readers_found(&self.publisher, node, &self.topic), self.readers)
+        (&self.topic, self.publisher.readers_found(node, &self.topic), self.readers)
     }
 }
 
-impl<M: Send + Sync + 'static> Endpoint for In<M> {
+impl<M: serde::de::DeserializeOwned + Send + Sync + 'static> Endpoint for In<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
-        (&self.topic, writers_found(&self.subscription, node, &self.topic), self.writers)
+        (&self.topic, self.subscription.writers_found(node, &self.topic), self.writers)
     }
 }
 

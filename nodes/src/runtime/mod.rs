@@ -26,8 +26,8 @@ mod slot;
 mod stop;
 
 pub use ctx::NodeCtx;
-pub use endpoint::{readers_found, writers_found, Endpoint, In, Out, Slotted, Stamp};
 pub(crate) use endpoint::{wall_clock_ns, when_not_full};
+pub use endpoint::{Endpoint, In, Out, Slotted, Stamp};
 pub use members::{participant_hex, writer_hex, Members, Refused};
 pub(crate) use params::reader_found;
 pub use params::{node_service, Params, Value, SERVICE_QOS};

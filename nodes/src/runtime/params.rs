@@ -13,6 +13,7 @@
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::dds::rustdds::{DomainParticipant, GUID};
+use ros2_client::dds::{Node, Publisher, Server, ServiceMapping};
 use ros2_client::parameters::raw::{
     FloatingPointRange, IntegerRange, Parameter, ParameterDescriptor, ParameterEvent, ParameterType, ParameterValue,
     SetParametersResult,
@@ -23,9 +24,7 @@ use ros2_client::rcl_interfaces::{
     GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
     SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
 };
-use ros2_client::{
-    Message, MessageTypeName, Name, Node, Publisher, QosProfile, Server, ServiceMapping, ServiceTypeName,
-};
+use ros2_client::{Message, MessageTypeName, Name, QosProfile, ServiceTypeName};
 use smol::Timer;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;

@@ -1,0 +1,345 @@
+//! The middleware under the suite's nodes (DESIGN.md section 4, issue 26): DDS through
+//! RustDDS, the default, or Zenoh with rmw_zenoh's wire protocol (key expressions
+//! `<domain>/<topic>/<type>/<hash>`, an attachment of sequence number, source timestamp and
+//! writer id on every sample, liveliness tokens for the graph), both through ros2-client.
+//!
+//! [`Middleware`] is chosen per run ([`Middleware::select`]); [`Context`], [`Node`],
+//! [`Publisher`] and [`Subscription`] hold ros2-client's entities of either backend and
+//! offer the operations the suite's nodes use. What only DDS has here (DDS Security, the
+//! intra-process delivery, the parameter and injector services, the check for writers of
+//! another run) is reached through [`Context::dds`] and [`Node::dds_mut`].
+
+#[cfg(feature = "zenoh")]
+pub mod zenoh;
+
+use anyhow::{bail, Result};
+use ros2_client::dds;
+use ros2_client::ros2::LogLevel;
+use ros2_client::{Gid, MessageInfo, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
+use ros2_client::{ReadResult, WriteResult};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// The middleware of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Middleware {
+    /// DDS (RTPS over UDP, RustDDS): what rclpy and the rosbag2 tools speak by default.
+    #[default]
+    Dds,
+    /// Zenoh, as rmw_zenoh speaks it: peers, and routers for anything past one host.
+    Zenoh,
+}
+
+impl Middleware {
+    /// Its name, as `--middleware` and the launch file's `middleware` key take it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Middleware::Dds => "dds",
+            Middleware::Zenoh => "zenoh",
+        }
+    }
+
+    /// The middleware a ROS 2 user asks for with `RMW_IMPLEMENTATION`: `rmw_zenoh_cpp` is
+    /// Zenoh, the DDS implementations (Fast DDS, Cyclone DDS, Connext, GurumDDS) are DDS.
+    ///
+    /// # Errors
+    /// Any other value, named with the ones accepted.
+    pub fn from_rmw_implementation(value: &str) -> Result<Self> {
+        match value.trim() {
+            "rmw_zenoh_cpp" => Ok(Middleware::Zenoh),
+            "rmw_fastrtps_cpp"
+            | "rmw_fastrtps_dynamic_cpp"
+            | "rmw_cyclonedds_cpp"
+            | "rmw_connextdds"
+            | "rmw_gurumdds_cpp" => Ok(Middleware::Dds),
+            other => bail!(
+                "RMW_IMPLEMENTATION: `{other}` is not one of rmw_zenoh_cpp (Zenoh) or rmw_fastrtps_cpp, \
+                 rmw_fastrtps_dynamic_cpp, rmw_cyclonedds_cpp, rmw_connextdds, rmw_gurumdds_cpp (DDS)"
+            ),
+        }
+    }
+
+    /// `flag` if given, else `RMW_IMPLEMENTATION`'s if set and not empty, else DDS: the
+    /// middleware of a tool that has no launch file (the player).
+    ///
+    /// # Errors
+    /// An `RMW_IMPLEMENTATION` that names no middleware.
+    pub fn given_or_from_env(flag: Option<Middleware>) -> Result<Self> {
+        match (flag, std::env::var("RMW_IMPLEMENTATION")) {
+            (Some(m), _) => Ok(m),
+            (None, Ok(v)) if !v.trim().is_empty() => Self::from_rmw_implementation(&v),
+            _ => Ok(Middleware::Dds),
+        }
+    }
+}
+
+/// The process's context on `middleware`: a DDS participant, secured with the credentials
+/// of `enclave` when `security` is given ([`crate::context::secured_context`]), or a
+/// Zenoh session ([`zenoh::context`]).
+///
+/// # Errors
+/// A secured Zenoh context (DDS Security secures DDS only), or the context's failure.
+pub fn context(middleware: Middleware, security: Option<&crate::security::Security>, enclave: &str) -> Result<Context> {
+    match middleware {
+        Middleware::Dds => Ok(Context::Dds(crate::context::secured_context(security, enclave)?)),
+        Middleware::Zenoh if security.is_some() => bail!("DDS Security secures DDS only, not middleware zenoh"),
+        #[cfg(feature = "zenoh")]
+        Middleware::Zenoh => zenoh::context(),
+        #[cfg(not(feature = "zenoh"))]
+        Middleware::Zenoh => bail!("middleware zenoh: this wncs-node was built without the `zenoh` cargo feature"),
+    }
+}
+
+/// A ROS 2 context: a DDS participant, or a Zenoh session.
+#[derive(Clone)]
+pub enum Context {
+    /// On a DDS participant.
+    Dds(dds::Context),
+    /// On a Zenoh session.
+    #[cfg(feature = "zenoh")]
+    Zenoh(ros2_client::zenoh::Context),
+}
+
+impl Context {
+    /// The middleware it is on.
+    pub fn middleware(&self) -> Middleware {
+        match self {
+            Context::Dds(_) => Middleware::Dds,
+            #[cfg(feature = "zenoh")]
+            Context::Zenoh(_) => Middleware::Zenoh,
+        }
+    }
+
+    /// The DDS context, if it is one.
+    pub fn dds(&self) -> Option<&dds::Context> {
+        match self {
+            Context::Dds(c) => Some(c),
+            #[cfg(feature = "zenoh")]
+            Context::Zenoh(_) => None,
+        }
+    }
+
+    /// The node `/name` on this context, with `options`.
+    pub fn new_node(&self, name: &str, options: NodeOptions) -> Result<Node> {
+        let node_name = NodeName::new("/", name).map_err(|e| anyhow::anyhow!("node name {name}: {e:?}"))?;
+        Ok(match self {
+            Context::Dds(c) => Node::Dds(Box::new(c.new_node(node_name, options)?)),
+            #[cfg(feature = "zenoh")]
+            Context::Zenoh(c) => Node::Zenoh(Box::new(c.new_node(node_name, options)?)),
+        })
+    }
+
+    /// Who the context is in the run's roster: the DDS participant's GUID prefix, or the
+    /// Zenoh session's id, in hex.
+    pub fn participant(&self) -> String {
+        match self {
+            Context::Dds(c) => {
+                use ros2_client::dds::rustdds::RTPSEntity;
+                crate::runtime::participant_hex(c.domain_participant().guid())
+            }
+            #[cfg(feature = "zenoh")]
+            Context::Zenoh(c) => c.session().zid().to_string(),
+        }
+    }
+}
+
+/// A ROS 2 node of either middleware.
+pub enum Node {
+    /// On DDS.
+    Dds(Box<dds::Node>),
+    /// On Zenoh.
+    #[cfg(feature = "zenoh")]
+    Zenoh(Box<ros2_client::zenoh::Node>),
+}
+
+/// `name` as a ROS 2 name, or an error naming it.
+fn ros_name(name: &str) -> Result<Name> {
+    Name::parse(name).map_err(|e| anyhow::anyhow!("topic name {name}: {e:?}"))
+}
+
+impl Node {
+    /// The DDS node, if it is one.
+    pub fn dds_mut(&mut self) -> Option<&mut dds::Node> {
+        match self {
+            Node::Dds(n) => Some(n.as_mut()),
+            #[cfg(feature = "zenoh")]
+            Node::Zenoh(_) => None,
+        }
+    }
+
+    /// A publisher of `M` (type `type_name`) on topic `name` with `qos`.
+    pub fn create_publisher<M: Serialize>(
+        &mut self,
+        name: &str,
+        type_name: MessageTypeName,
+        qos: &QosProfile,
+    ) -> Result<Publisher<M>> {
+        let ros_name = ros_name(name)?;
+        Ok(match self {
+            Node::Dds(n) => {
+                let topic = n.create_topic(&ros_name, type_name, qos)?;
+                Publisher::Dds(n.create_publisher(&topic, Some(qos.clone()))?)
+            }
+            #[cfg(feature = "zenoh")]
+            Node::Zenoh(n) => {
+                let topic = n.create_topic(&ros_name, type_name, qos);
+                Publisher::Zenoh(n.create_publisher(&topic, Some(qos.clone()))?)
+            }
+        })
+    }
+
+    /// A subscription of `M` (type `type_name`) on topic `name` with `qos`.
+    pub fn create_subscription<M: DeserializeOwned + 'static>(
+        &mut self,
+        name: &str,
+        type_name: MessageTypeName,
+        qos: &QosProfile,
+    ) -> Result<Subscription<M>> {
+        let ros_name = ros_name(name)?;
+        Ok(match self {
+            Node::Dds(n) => {
+                let topic = n.create_topic(&ros_name, type_name, qos)?;
+                Subscription::Dds(Box::new(n.create_subscription(&topic, Some(qos.clone()))?))
+            }
+            #[cfg(feature = "zenoh")]
+            Node::Zenoh(n) => {
+                let topic = n.create_topic(&ros_name, type_name, qos);
+                Subscription::Zenoh(n.create_subscription(&topic, Some(qos.clone()))?)
+            }
+        })
+    }
+
+    /// The writers of topic `name` (a ROS 2 name) the graph knows, this node's own among them.
+    pub fn publisher_count(&self, name: &str) -> usize {
+        match self {
+            Node::Dds(n) => n.publisher_count(name),
+            #[cfg(feature = "zenoh")]
+            Node::Zenoh(n) => n.publisher_count(name),
+        }
+    }
+
+    /// The readers of topic `name` the graph knows, this node's own among them.
+    pub fn subscription_count(&self, name: &str) -> usize {
+        match self {
+            Node::Dds(n) => n.subscription_count(name),
+            #[cfg(feature = "zenoh")]
+            Node::Zenoh(n) => n.subscription_count(name),
+        }
+    }
+
+    /// Logs `message` at `level` on `/rosout` under the node's name (if the node was made
+    /// with rosout enabled).
+    pub fn rosout(&self, level: LogLevel, message: &str) {
+        match self {
+            Node::Dds(n) => {
+                use ros2_client::dds::RosoutRaw;
+                let now = ros2_client::builtin_interfaces::Time::now();
+                n.rosout_raw(now, level, n.base_name(), message, file!(), "", line!());
+            }
+            #[cfg(feature = "zenoh")]
+            Node::Zenoh(n) => {
+                if let Some(logger) = n.logger() {
+                    logger.log_at(level, message, file!(), "", line!());
+                }
+            }
+        }
+    }
+}
+
+/// A publisher of either middleware.
+pub enum Publisher<M: Serialize> {
+    /// On DDS.
+    Dds(dds::Publisher<M>),
+    /// On Zenoh.
+    #[cfg(feature = "zenoh")]
+    Zenoh(ros2_client::zenoh::Publisher<M>),
+}
+
+impl<M: Serialize> Publisher<M> {
+    /// Publishes `m` (DDS: `WouldBlock` with `m` back while a Reliable reader holds the
+    /// writer's history).
+    pub fn publish(&self, m: M) -> WriteResult<(), M> {
+        match self {
+            Publisher::Dds(p) => p.publish(m),
+            #[cfg(feature = "zenoh")]
+            Publisher::Zenoh(p) => p.publish(m),
+        }
+    }
+
+    /// The writer's id: its DDS GUID, or the XXH3-128 of its Zenoh liveliness key.
+    pub fn gid(&self) -> Gid {
+        match self {
+            Publisher::Dds(p) => p.gid(),
+            #[cfg(feature = "zenoh")]
+            Publisher::Zenoh(p) => p.gid(),
+        }
+    }
+
+    /// The readers it has matched: the larger of ros2-client's match count and the graph's
+    /// count of the topic's readers (DDS: the match count is exact for peers of other
+    /// participants, but not kept for nodes that share one, `--composed`, whose status
+    /// events go to whichever node's spinner takes them first; the graph sees those).
+    pub fn readers_found(&self, node: &Node, topic: &str) -> usize {
+        let matched = match (self, node) {
+            (Publisher::Dds(p), Node::Dds(n)) => p.get_subscription_count(n),
+            #[cfg(feature = "zenoh")]
+            _ => 0,
+        };
+        matched.max(node.subscription_count(topic))
+    }
+}
+
+/// A subscription of either middleware.
+pub enum Subscription<M> {
+    /// On DDS.
+    Dds(Box<dds::Subscription<M>>),
+    /// On Zenoh.
+    #[cfg(feature = "zenoh")]
+    Zenoh(ros2_client::zenoh::Subscription<M>),
+}
+
+impl<M: DeserializeOwned + 'static> Subscription<M> {
+    /// The next sample that has arrived, without waiting.
+    pub fn take(&self) -> ReadResult<Option<(M, MessageInfo)>> {
+        match self {
+            Subscription::Dds(s) => s.take(),
+            #[cfg(feature = "zenoh")]
+            Subscription::Zenoh(s) => s.try_take(),
+        }
+    }
+
+    /// The next sample, when it arrives.
+    pub async fn async_take(&self) -> ReadResult<(M, MessageInfo)> {
+        match self {
+            Subscription::Dds(s) => s.async_take().await,
+            #[cfg(feature = "zenoh")]
+            Subscription::Zenoh(s) => s.async_take().await,
+        }
+    }
+
+    /// The writers it has matched, counted as [`Publisher::readers_found`] counts readers.
+    pub fn writers_found(&self, node: &Node, topic: &str) -> usize {
+        let matched = match (self, node) {
+            (Subscription::Dds(s), Node::Dds(n)) => s.get_publisher_count(n),
+            #[cfg(feature = "zenoh")]
+            _ => 0,
+        };
+        matched.max(node.publisher_count(topic))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rmw_implementation_names_the_middleware() {
+        assert_eq!(Middleware::from_rmw_implementation("rmw_zenoh_cpp").unwrap(), Middleware::Zenoh);
+        for dds in ["rmw_fastrtps_cpp", "rmw_cyclonedds_cpp", " rmw_connextdds "] {
+            assert_eq!(Middleware::from_rmw_implementation(dds).unwrap(), Middleware::Dds);
+        }
+        let e = Middleware::from_rmw_implementation("rmw_foo").unwrap_err().to_string();
+        assert!(e.contains("RMW_IMPLEMENTATION: `rmw_foo`") && e.contains("rmw_zenoh_cpp"), "{e}");
+    }
+}

@@ -1,0 +1,141 @@
+"""The suite over Zenoh, seen by a real Zenoh client no one here wrote (issue 26, deliverable 3).
+
+`eclipse-zenoh` (Python) is a client of `wncs-node router`; the suite of live_launch.yaml runs in
+lockstep with `--middleware zenoh` (rmw_zenoh's wire protocol through ros2-client), its nodes peers
+of that router. The client:
+
+* subscribes to the rmw_zenoh key expressions of /fe/mcu/estimate and /diagnostics
+  (`<domain>/<topic>/<type>/<type hash>`), decodes the CDR payloads with `rosbags`' types
+  registered from msgs/ and checks the rmw_zenoh attachment (sequence number, source timestamp,
+  writer id) of every sample;
+* publishes a FaultInjection SET on /fault_injection/command under its rmw_zenoh key, with the
+  real type hash, during the start delay: the injector acts on it and the supervisor scores it;
+* lists the graph's nodes with a liveliness query on `@ros2_lv/<domain>/**`.
+
+Run by scripts/pytest inside a private network namespace.
+"""
+
+import json
+import socket
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import numpy
+import zenoh
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+ROOT = Path(__file__).resolve().parents[2]
+NODE_EXE = ROOT / "target" / "debug" / "wncs-node"
+LAUNCH = ROOT / "nodes" / "tests" / "data" / "live_launch.yaml"
+MSGS = ROOT / "msgs" / "msg"
+TYPE_DESCRIPTIONS = ROOT / "target" / "ros" / "wncs_msgs" / "share" / "wncs_msgs" / "msg"
+ROUTER = ("127.0.0.1", 7447)
+
+
+def typestore():
+    """rosbags' Kilted types with ours registered from msgs/*.msg."""
+    store = get_typestore(Stores.LATEST)
+    types = {}
+    for f in sorted(MSGS.glob("*.msg")):
+        types.update(get_types_from_msg(f.read_text(), f"wncs_msgs/msg/{f.stem}"))
+    store.register(types)
+    return store
+
+
+def type_hash(name):
+    """The REP-2016 hash rosidl computed for wncs_msgs/msg/<name>."""
+    found = list(TYPE_DESCRIPTIONS.rglob(f"{name}.json"))
+    assert found, f"no type description of {name} under {TYPE_DESCRIPTIONS}"
+    doc = json.loads(found[0].read_text())
+    return next(h["hash_string"] for h in doc["type_hashes"] if h["type_name"] == f"wncs_msgs/msg/{name}")
+
+
+def attachment(zbytes):
+    """rmw_zenoh's attachment: (sequence number, source timestamp ns, writer id)."""
+    raw = zbytes.to_bytes()
+    assert len(raw) == 33 and raw[16] == 16, raw
+    seq, stamp = struct.unpack_from("<qq", raw)
+    return seq, stamp, raw[17:]
+
+
+def wait_for_router(proc, seconds=20):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        assert proc.poll() is None, proc.communicate()[0]
+        try:
+            socket.create_connection(ROUTER, timeout=0.2).close()
+            return
+        except OSError:
+            time.sleep(0.1)
+    raise AssertionError("wncs-node router did not listen")
+
+
+def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_path):
+    store = typestore()
+    out = tmp_path / "out"
+    listing = subprocess.run([str(NODE_EXE), "launch", str(LAUNCH), "--list-nodes"], capture_output=True, text=True,
+                             check=True).stdout
+    nodes = [n["name"] for n in json.loads(listing)["nodes"]]
+    router = subprocess.Popen([str(NODE_EXE), "router"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    suite = None
+    try:
+        wait_for_router(router)
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("connect/endpoints", json.dumps([f"tcp/{ROUTER[0]}:{ROUTER[1]}"]))
+        with zenoh.open(conf) as session:
+            estimates, diagnostics = [], []
+            session.declare_subscriber("0/fe/mcu/estimate/wncs_msgs::msg::dds_::FaultEstimate_/*",
+                                       lambda s: estimates.append((str(s.key_expr), s.payload.to_bytes(),
+                                                                   attachment(s.attachment))))
+            session.declare_subscriber("0/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/*",
+                                       lambda s: diagnostics.append(s.payload.to_bytes()))
+            suite = subprocess.Popen([str(NODE_EXE), "launch", str(LAUNCH), "--middleware", "zenoh", "--out", str(out),
+                                      "--start-delay", "8"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            # The graph, while the nodes wait out the start delay.
+            listed, end = set(), time.monotonic() + 60
+            while not set(nodes) <= listed and time.monotonic() < end and suite.poll() is None:
+                for reply in session.liveliness().get("@ros2_lv/0/**"):
+                    parts = str(reply.ok.key_expr).split("/")
+                    if parts[5] == "NN":
+                        listed.add(parts[8])
+                time.sleep(0.2)
+            assert set(nodes) <= listed, (nodes, listed)
+            # The injection, under the command topic's rmw_zenoh key.
+            cmd = store.types["wncs_msgs/msg/FaultInjection"](
+                header=store.types["std_msgs/msg/Header"](
+                    stamp=store.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="zenoh_client"),
+                action=0, name="zenoh_bias", topic="/tank2/level", channel="tank2.sensor", kind="bias",
+                magnitude=0.05, pattern=numpy.array([], dtype=numpy.uint8), start_slot=20000, end_slot=140000, slot=0)
+            key = f"0/fault_injection/command/wncs_msgs::msg::dds_::FaultInjection_/{type_hash('FaultInjection')}"
+            gid = bytes(range(16))
+            note = struct.pack("<qqB", 1, time.time_ns(), 16) + gid
+            session.put(key, bytes(store.serialize_cdr(cmd, "wncs_msgs/msg/FaultInjection")), attachment=note)
+            log = suite.communicate(timeout=400)[0]
+    finally:
+        for p in (suite, router):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.communicate()
+    assert suite.returncode == 0, log[-4000:]
+    assert "over zenoh" in log, log[-2000:]
+
+    # Every estimate of the MCU, decoded from rmw_zenoh samples, with its attachment.
+    decoded = [store.deserialize_cdr(payload, "wncs_msgs/msg/FaultEstimate") for _, payload, _ in estimates]
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(decoded) > 6000 and [m.slot for m in decoded] == sorted(m.slot for m in decoded)
+    seqs = [a[0] for _, _, a in estimates]
+    assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), "sequence numbers of one writer, none lost"
+    assert len({a[2] for _, _, a in estimates}) == 1 and estimates[0][2][2] != bytes(16)
+    # The bias the client injected is in the estimates and scored by the supervisor.
+    (score,) = summary["injections"]
+    assert score["name"] == "zenoh_bias" and abs(score["estimated_amplitude"] - 0.05) < 0.05 * 0.05, score
+    channel = list(decoded[0].channels).index("tank2.sensor")
+    late = [m.estimate[channel] for m in decoded if 100000 <= m.slot < 140000]
+    assert late and abs(sum(late) / len(late) - 0.05) < 0.005, late[:5]
+    # The supervisor's records on /diagnostics.
+    arrays = [store.deserialize_cdr(p, "diagnostic_msgs/msg/DiagnosticArray") for p in diagnostics]
+    names = {s.name for a in arrays for s in a.status}
+    assert any(n.startswith("wncs: fault estimator") for n in names), names
