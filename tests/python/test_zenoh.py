@@ -12,10 +12,17 @@ of that router. The client:
   real type hash, during the start delay: the injector acts on it and the supervisor scores it;
 * lists the graph's nodes with a liveliness query on `@ros2_lv/<domain>/**`.
 
+A second run, with `RMW_IMPLEMENTATION=rmw_zenoh_cpp` as a ROS 2 user sets it, is recorded by
+`wncs bag record` over Zenoh, and the nodes' /rosout records reach the client.
+
 Run by scripts/pytest inside a private network namespace.
 """
 
+import contextlib
+import csv
 import json
+import os
+import signal
 import socket
 import struct
 import subprocess
@@ -60,16 +67,35 @@ def attachment(zbytes):
     return seq, stamp, raw[17:]
 
 
-def wait_for_router(proc, seconds=20):
-    end = time.monotonic() + seconds
-    while time.monotonic() < end:
-        assert proc.poll() is None, proc.communicate()[0]
-        try:
-            socket.create_connection(ROUTER, timeout=0.2).close()
-            return
-        except OSError:
-            time.sleep(0.1)
-    raise AssertionError("wncs-node router did not listen")
+def stop(*procs):
+    """Kills those of `procs` (None: not started) still running."""
+    for p in procs:
+        if p is not None and p.poll() is None:
+            p.kill()
+            p.communicate()
+
+
+@contextlib.contextmanager
+def zenoh_client():
+    """`wncs-node router` on the host's router address, and a Zenoh client session of it."""
+    router = subprocess.Popen([str(NODE_EXE), "router"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        end = time.monotonic() + 20
+        while True:
+            assert router.poll() is None, router.communicate()[0]
+            assert time.monotonic() < end, "wncs-node router did not listen"
+            try:
+                socket.create_connection(ROUTER, timeout=0.2).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("connect/endpoints", json.dumps([f"tcp/{ROUTER[0]}:{ROUTER[1]}"]))
+        with zenoh.open(conf) as session:
+            yield session
+    finally:
+        stop(router)
 
 
 def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_path):
@@ -78,14 +104,9 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
     listing = subprocess.run([str(NODE_EXE), "launch", str(LAUNCH), "--list-nodes"], capture_output=True, text=True,
                              check=True).stdout
     nodes = [n["name"] for n in json.loads(listing)["nodes"]]
-    router = subprocess.Popen([str(NODE_EXE), "router"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     suite = None
     try:
-        wait_for_router(router)
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"client"')
-        conf.insert_json5("connect/endpoints", json.dumps([f"tcp/{ROUTER[0]}:{ROUTER[1]}"]))
-        with zenoh.open(conf) as session:
+        with zenoh_client() as session:
             estimates, diagnostics = [], []
             session.declare_subscriber("0/fe/mcu/estimate/wncs_msgs::msg::dds_::FaultEstimate_/*",
                                        lambda s: estimates.append((str(s.key_expr), s.payload.to_bytes(),
@@ -115,10 +136,7 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
             session.put(key, bytes(store.serialize_cdr(cmd, "wncs_msgs/msg/FaultInjection")), attachment=note)
             log = suite.communicate(timeout=400)[0]
     finally:
-        for p in (suite, router):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.communicate()
+        stop(suite)
     assert suite.returncode == 0, log[-4000:]
     assert "over zenoh" in log, log[-2000:]
 
@@ -139,3 +157,50 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
     arrays = [store.deserialize_cdr(p, "diagnostic_msgs/msg/DiagnosticArray") for p in diagnostics]
     names = {s.name for a in arrays for s in a.status}
     assert any(n.startswith("wncs: fault estimator") for n in names), names
+
+
+def test_a_run_over_zenoh_is_recorded_and_logs_to_rosout(tmp_path):
+    """`RMW_IMPLEMENTATION=rmw_zenoh_cpp`, as a ROS 2 user sets it: `wncs bag record` over Zenoh
+    records every estimate of a lockstep run (those of the supervisor's trace, in slot order), and
+    the nodes' /rosout records reach the Zenoh client."""
+    from rosbags.highlevel import AnyReader
+
+    store = typestore()
+    env = {**os.environ, "RMW_IMPLEMENTATION": "rmw_zenoh_cpp", "ROS_DISTRO": "kilted"}
+    wncs = ROOT / "target" / "debug" / "wncs"
+    noisy = ROOT / "nodes" / "tests" / "data" / "noisy_short_launch.yaml"
+    bag, out = tmp_path / "run", tmp_path / "out"
+    rec = None
+    try:
+        with zenoh_client() as session:
+            logs = []
+            session.declare_subscriber("0/rosout/rcl_interfaces::msg::dds_::Log_/*",
+                                       lambda s: logs.append(s.payload.to_bytes()))
+            rec = subprocess.Popen([str(wncs), "bag", "record", "--launch", str(noisy), "--out", str(bag)],
+                                   stderr=subprocess.PIPE, text=True, env=env)
+            line = rec.stderr.readline()
+            assert "recording" in line, line
+            suite = subprocess.run([str(wncs), "launch", str(noisy), "--out", str(out), "--start-delay", "3"],
+                                   capture_output=True, text=True, env=env, timeout=300)
+            assert suite.returncode == 0, suite.stderr[-3000:]
+            assert "over zenoh" in suite.stderr, suite.stderr[-2000:]
+            time.sleep(0.5)
+            rec.send_signal(signal.SIGINT)
+            _, err = rec.communicate(timeout=60)
+            assert rec.returncode == 0, err
+    finally:
+        stop(rec)
+    with AnyReader([bag], default_typestore=store) as reader:
+        estimates = {}
+        for conn, _, raw in reader.messages():
+            if conn.topic == "/fe/mcu/estimate":
+                msg = reader.deserialize(raw, conn.msgtype)
+                estimates[msg.slot] = list(msg.estimate)
+    with (out / "trace.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(estimates) == len(rows) == 1200
+    channels = [k[len("fhat_"):] for k in rows[0] if k.startswith("fhat_")]
+    for row, slot in zip(rows, sorted(estimates)):
+        assert [float(row[f"fhat_{c}"]) for c in channels] == estimates[slot]
+    records = [store.deserialize_cdr(p, "rcl_interfaces/msg/Log") for p in logs]
+    assert {"clock", "supervisor", "recorder"} <= {r.name for r in records}, {r.name for r in records}
