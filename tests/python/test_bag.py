@@ -21,24 +21,13 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from wncs_typestore import typestore
 
 ROOT = Path(__file__).resolve().parents[2]
 WNCS = ROOT / "target" / "debug" / "wncs"
 LAUNCH = ROOT / "nodes" / "tests" / "data" / "noisy_short_launch.yaml"
 GOLDEN = ROOT / "tests" / "data" / "golden" / "centralized"
-MSGS = ROOT / "msgs" / "msg"
 ENV = {**os.environ, "ROS_DISTRO": "kilted", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-
-
-def typestore():
-    """The standard ROS 2 types plus wncs_msgs from its .msg files (the source of truth)."""
-    store = get_typestore(Stores.LATEST)
-    types = {}
-    for f in sorted(MSGS.glob("*.msg")):
-        types.update(get_types_from_msg(f.read_text(), f"wncs_msgs/msg/{f.stem}"))
-    store.register(types)
-    return store
 
 
 @pytest.fixture(scope="module")

@@ -31,24 +31,13 @@ from pathlib import Path
 
 import numpy
 import zenoh
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from wncs_typestore import typestore
 
 ROOT = Path(__file__).resolve().parents[2]
 NODE_EXE = ROOT / "target" / "debug" / "wncs-node"
 LAUNCH = ROOT / "nodes" / "tests" / "data" / "live_launch.yaml"
-MSGS = ROOT / "msgs" / "msg"
 TYPE_DESCRIPTIONS = ROOT / "target" / "ros" / "wncs_msgs" / "share" / "wncs_msgs" / "msg"
 ROUTER = ("127.0.0.1", 7447)
-
-
-def typestore():
-    """rosbags' Kilted types with ours registered from msgs/*.msg."""
-    store = get_typestore(Stores.LATEST)
-    types = {}
-    for f in sorted(MSGS.glob("*.msg")):
-        types.update(get_types_from_msg(f.read_text(), f"wncs_msgs/msg/{f.stem}"))
-    store.register(types)
-    return store
 
 
 def type_hash(name):
