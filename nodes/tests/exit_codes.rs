@@ -113,7 +113,7 @@ fn middleware_choices_and_zenoh_configurations_found_bad_exit_2() {
         &["RMW_IMPLEMENTATION", "rmw_foo", "rmw_zenoh_cpp"],
     );
     rejects_in(&ns, &["RMW_IMPLEMENTATION=rmw_foo"], &["play", &bag()], &["RMW_IMPLEMENTATION", "rmw_foo"]);
-    rejects(&ns, &cat(&zenoh, &["--intra-process"]), &["launch.intra_process", "zenoh"]);
+    rejects(&ns, &cat(&zenoh, &["--intra-process"]), &["--intra-process", "zenoh"]);
     rejects_in(&ns, &["ZENOH_CONFIG_OVERRIDE=nonsense"], &zenoh, &["ZENOH_CONFIG_OVERRIDE", "key=value"]);
     rejects_in(&ns, &["ZENOH_CONFIG_OVERRIDE=mode=nonsense"], &zenoh, &["ZENOH_CONFIG_OVERRIDE", "mode"]);
     rejects_in(

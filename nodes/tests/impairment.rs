@@ -608,8 +608,8 @@ fn keeps_estimating_across_an_impaired_link(middleware: &str) {
     if report.overruns == 0 && middleware == "dds" {
         assert_eq!(through, queued, "every queued packet went through the delayer");
     } else if report.overruns == 0 {
-        // Over TCP the delayer holds up to 0.3 % more packets than the rules counted (seen
-        // in 3 of 3 runs; why is not known), never fewer.
+        // Over TCP the delayer held 0.2-0.3 % more packets than the rules counted in 3 of 3
+        // runs (why is not known), never fewer: up to 1 % more is taken.
         assert!(through >= queued && through <= queued + queued / 100, "{through} held of {queued} queued");
     } else {
         assert!(through <= out_queue + in_queue && through > 0, "{through} of {} queued", out_queue + in_queue);

@@ -296,9 +296,10 @@ impl Launch {
         }
         suite.middleware = choose_middleware(file, o.middleware, spec.middleware)?;
         if suite.middleware == Middleware::Zenoh {
+            let intra_field = if o.intra_process { "--intra-process" } else { "launch.intra_process" };
             let refused = match (suite.security.is_some(), intra_process) {
                 (true, _) => Some(("launch.security", "DDS Security secures DDS only: run a secured suite on `dds`")),
-                (_, true) => Some(("launch.intra_process", "intra-process delivery is built on DDS here: use `dds`")),
+                (_, true) => Some((intra_field, "intra-process delivery is built on DDS here: use `dds`")),
                 _ => None,
             };
             if let Some((field, why)) = refused {

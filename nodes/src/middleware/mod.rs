@@ -19,6 +19,7 @@ use ros2_client::{Gid, MessageInfo, MessageTypeName, Name, NodeName, NodeOptions
 use ros2_client::{ReadResult, WriteResult};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
+use wncs::params::InputError;
 
 /// The middleware of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -83,7 +84,12 @@ impl Middleware {
 pub fn context(middleware: Middleware, security: Option<&crate::security::Security>, enclave: &str) -> Result<Context> {
     match middleware {
         Middleware::Dds => Ok(Context::Dds(crate::context::secured_context(security, enclave)?)),
-        Middleware::Zenoh if security.is_some() => bail!("DDS Security secures DDS only, not middleware zenoh"),
+        Middleware::Zenoh if security.is_some() => Err(InputError::new(
+            std::path::Path::new("(environment)"),
+            "ROS_SECURITY_ENABLE",
+            "DDS Security secures DDS only, not middleware zenoh",
+        )
+        .into()),
         #[cfg(feature = "zenoh")]
         Middleware::Zenoh => zenoh::context(),
         #[cfg(not(feature = "zenoh"))]
@@ -130,8 +136,9 @@ impl Context {
         })
     }
 
-    /// Who the context is in the run's roster: the DDS participant's GUID prefix, or the
-    /// Zenoh session's id, in hex.
+    /// Who the context is in the run's roster: the DDS participant's GUID prefix in hex, or
+    /// the Zenoh session's id (which no reader admits by: a Zenoh writer's id does not say
+    /// whose session it is on, [`crate::runtime::NodeCtx::subscribe`]).
     pub fn participant(&self) -> String {
         match self {
             Context::Dds(c) => {
@@ -235,12 +242,12 @@ impl Node {
             Node::Dds(n) => {
                 use ros2_client::dds::RosoutRaw;
                 let now = ros2_client::builtin_interfaces::Time::now();
-                n.rosout_raw(now, level, n.base_name(), message, file!(), "", line!());
+                n.rosout_raw(now, level, n.base_name(), message, file!(), "<unknown_func>", line!());
             }
             #[cfg(feature = "zenoh")]
             Node::Zenoh(n) => {
                 if let Some(logger) = n.logger() {
-                    logger.log_at(level, message, file!(), "", line!());
+                    logger.log_at(level, message, file!(), "<unknown_func>", line!());
                 }
             }
         }

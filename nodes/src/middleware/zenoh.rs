@@ -91,7 +91,8 @@ fn any_address(range: DiscoveryRange) -> &'static str {
     }
 }
 
-/// Publications block rather than drop (module docs).
+/// Publications block rather than drop (module docs); a setting of the publishing sessions
+/// (a router forwards each sample with its publisher's congestion control).
 fn blocking_publications(config: &mut Config, source: Source) -> Result<()> {
     set(config, "qos/publication", r#"[{key_exprs: ["**"], config: {congestion_control: "block"}}]"#, source)
 }
@@ -139,7 +140,6 @@ pub fn router_config(listen: &[String], connect: &[String]) -> Result<Config> {
             set(&mut c, "scouting/multicast/enabled", "false", source)?;
             let port = ROUTER.rsplit(':').next().unwrap_or("7447");
             set(&mut c, "listen/endpoints", &format!(r#"["tcp/{}:{port}"]"#, any_address(range)), source)?;
-            blocking_publications(&mut c, source)?;
             c
         }
     };
@@ -160,7 +160,10 @@ pub fn open_router(config: Config) -> Result<Session> {
 }
 
 /// A router for the run's nodes, unless one answers on [`ROUTER`] already or the nodes'
-/// sessions are configured otherwise (`ZENOH_SESSION_CONFIG_URI`): `None` then.
+/// sessions are configured otherwise (`ZENOH_SESSION_CONFIG_URI`): `None` then (also when
+/// another process took [`ROUTER`] between the look and the start). It listens on
+/// [`ROUTER`] only; `ZENOH_ROUTER_CONFIG_URI` and `ZENOH_CONFIG_OVERRIDE` are for
+/// `wncs-node router`.
 pub fn ensure_router() -> Result<Option<Session>> {
     if std::env::var("ZENOH_SESSION_CONFIG_URI").is_ok_and(|v| !v.trim().is_empty()) {
         return Ok(None);
@@ -174,6 +177,9 @@ pub fn ensure_router() -> Result<Option<Session>> {
     set(&mut config, "mode", r#""router""#, source)?;
     set(&mut config, "scouting/multicast/enabled", "false", source)?;
     set(&mut config, "listen/endpoints", &format!(r#"["tcp/{ROUTER}"]"#), source)?;
-    blocking_publications(&mut config, source)?;
-    open_router(config).map(Some)
+    match open_router(config) {
+        Ok(router) => Ok(Some(router)),
+        Err(_) if TcpStream::connect_timeout(&address, Duration::from_millis(200)).is_ok() => Ok(None),
+        Err(e) => Err(e),
+    }
 }

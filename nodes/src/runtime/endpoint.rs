@@ -330,7 +330,7 @@ pub trait Endpoint: Sync {
     fn matching(&self, node: &Node) -> (&str, usize, usize);
 }
 
-/// `create()` of a DDS endpoint, again while it fails with "sending on a full channel":
+/// `create()` of an endpoint, again while a DDS one fails with "sending on a full channel":
 /// its participant's event loop takes new endpoints through a bounded channel, which a
 /// composed suite of a hundred nodes creating its endpoints at once can fill
 /// (docs/nodes-notes.md). The failed endpoint is dropped, which removes it from discovery
