@@ -522,7 +522,7 @@ fn router(listen: &[String], connect: &[String]) -> Result<(), Error> {
 /// `wncs-node router` in a build without Zenoh.
 #[cfg(not(feature = "zenoh"))]
 fn router(_: &[String], _: &[String]) -> Result<(), Error> {
-    Err(Error::flag("router", "this wncs-node was built without the `zenoh` cargo feature"))
+    Err(Error::flag("router", wncs_nodes::middleware::NOT_BUILT))
 }
 
 fn play(

@@ -322,7 +322,7 @@ impl Launch {
 }
 
 /// The run's middleware: `flag` (`--middleware`) if given, else `RMW_IMPLEMENTATION` if
-/// set and not empty ([`Middleware::from_rmw_implementation`]), else the launch file's
+/// set and not empty ([`Middleware::from_env`]), else the launch file's
 /// `middleware` (`in_file`), else DDS.
 ///
 /// # Errors
@@ -333,23 +333,17 @@ fn choose_middleware(
     flag: Option<Middleware>,
     in_file: Option<Middleware>,
 ) -> Result<Middleware, InputError> {
-    let env = std::env::var("RMW_IMPLEMENTATION").ok().filter(|v| !v.trim().is_empty());
     let environment = Path::new("(environment)");
-    let (chosen, source, field) = match (flag, env, in_file) {
-        (Some(m), _, _) => (m, Path::new("(command line)"), "--middleware"),
-        (None, Some(v), _) => {
-            let m = Middleware::from_rmw_implementation(&v)
-                .map_err(|e| InputError::new(environment, "RMW_IMPLEMENTATION", e))?;
-            (m, environment, "RMW_IMPLEMENTATION")
-        }
-        (None, None, m) => (m.unwrap_or_default(), file, "launch.middleware"),
+    let from_env = || Middleware::from_env().map_err(|e| InputError::new(environment, "RMW_IMPLEMENTATION", e));
+    let (chosen, source, field) = match flag {
+        Some(m) => (m, Path::new("(command line)"), "--middleware"),
+        None => match from_env()? {
+            Some(m) => (m, environment, "RMW_IMPLEMENTATION"),
+            None => (in_file.unwrap_or_default(), file, "launch.middleware"),
+        },
     };
     if chosen == Middleware::Zenoh && !cfg!(feature = "zenoh") {
-        return Err(InputError::new(
-            source,
-            field,
-            "zenoh: this wncs-node was built without the `zenoh` cargo feature",
-        ));
+        return Err(InputError::new(source, field, crate::middleware::NOT_BUILT));
     }
     Ok(chosen)
 }

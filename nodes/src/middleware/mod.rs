@@ -3,7 +3,8 @@
 //! `<domain>/<topic>/<type>/<hash>`, an attachment of sequence number, source timestamp and
 //! writer id on every sample, liveliness tokens for the graph), both through ros2-client.
 //!
-//! [`Middleware`] is chosen per run ([`Middleware::select`]); [`Context`], [`Node`],
+//! [`Middleware`] is chosen per run (`--middleware`, then [`Middleware::from_env`], then
+//! the launch file's `middleware`); [`Context`], [`Node`],
 //! [`Publisher`] and [`Subscription`] hold ros2-client's entities of either backend and
 //! offer the operations the suite's nodes use. What only DDS has here (DDS Security, the
 //! intra-process delivery, the parameter and injector services, the check for writers of
@@ -61,19 +62,32 @@ impl Middleware {
         }
     }
 
-    /// `flag` if given, else `RMW_IMPLEMENTATION`'s if set and not empty, else DDS: the
-    /// middleware of a tool that has no launch file (the player).
+    /// The middleware `RMW_IMPLEMENTATION` asks for, if it is set and not empty.
+    ///
+    /// # Errors
+    /// An `RMW_IMPLEMENTATION` that names no middleware ([`Self::from_rmw_implementation`]).
+    pub fn from_env() -> Result<Option<Self>> {
+        match std::env::var("RMW_IMPLEMENTATION") {
+            Ok(v) if !v.trim().is_empty() => Self::from_rmw_implementation(&v).map(Some),
+            _ => Ok(None),
+        }
+    }
+
+    /// `flag` if given, else [`Self::from_env`]'s, else DDS: the middleware of a tool that
+    /// has no launch file (the player).
     ///
     /// # Errors
     /// An `RMW_IMPLEMENTATION` that names no middleware.
     pub fn given_or_from_env(flag: Option<Middleware>) -> Result<Self> {
-        match (flag, std::env::var("RMW_IMPLEMENTATION")) {
-            (Some(m), _) => Ok(m),
-            (None, Ok(v)) if !v.trim().is_empty() => Self::from_rmw_implementation(&v),
-            _ => Ok(Middleware::Dds),
+        match flag {
+            Some(m) => Ok(m),
+            None => Ok(Self::from_env()?.unwrap_or_default()),
         }
     }
 }
+
+/// What a build without the `zenoh` cargo feature says when asked for Zenoh.
+pub const NOT_BUILT: &str = "middleware zenoh: this wncs-node was built without the `zenoh` cargo feature";
 
 /// The process's context on `middleware`: a DDS participant, secured with the credentials
 /// of `enclave` when `security` is given ([`crate::context::secured_context`]), or a
@@ -93,7 +107,7 @@ pub fn context(middleware: Middleware, security: Option<&crate::security::Securi
         #[cfg(feature = "zenoh")]
         Middleware::Zenoh => zenoh::context(),
         #[cfg(not(feature = "zenoh"))]
-        Middleware::Zenoh => bail!("middleware zenoh: this wncs-node was built without the `zenoh` cargo feature"),
+        Middleware::Zenoh => bail!(NOT_BUILT),
     }
 }
 
