@@ -13,7 +13,7 @@ use crate::Error;
 use crate::Mode;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::ros2::LogLevel;
-use ros2_client::{MessageTypeName, NodeOptions};
+use ros2_client::NodeOptions;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -74,8 +74,7 @@ impl<M: RosMessage> Playing for Typed<M> {
 /// A Reliable, volatile, deep publisher of `M` on `topic`.
 fn typed_publisher<M: RosMessage>(node: &mut Node, topic: &str) -> Result<Publisher<M>> {
     let q = qos::qos(TopicClass::Estimate, Mode::Lockstep, 1.0);
-    node.create_publisher::<M>(topic, MessageTypeName::new(M::PACKAGE, M::NAME), &q)
-        .with_context(|| format!("player: publisher {topic}"))
+    node.create_publisher::<M>(topic, &q).with_context(|| format!("player: publisher {topic}"))
 }
 
 /// Where a topic of a bag is played.

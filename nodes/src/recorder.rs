@@ -21,7 +21,7 @@ use crate::Error;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::qos::History;
 use ros2_client::ros2::LogLevel;
-use ros2_client::{MessageTypeName, NodeOptions};
+use ros2_client::NodeOptions;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use wncs_bag::{ChannelId, QosProfile as BagQos, Reliability, TopicSpec, Writer, WriterOptions};
 use wncs_msgs::{msg, RosMessage};
@@ -102,10 +102,8 @@ impl Recorder<'_> {
         // The reader keeps what it receives until the recorder takes it, whatever history
         // the writers keep (realtime samples and ticks are KeepLast(1)).
         let deep = qos::reader(q.clone()).history(History::KeepLast { depth: qos::LOCKSTEP_DEPTH });
-        let subscription = crate::runtime::when_not_full(|| {
-            self.node.create_subscription::<M>(name, MessageTypeName::new(M::PACKAGE, M::NAME), &deep)
-        })
-        .with_context(|| format!("recorder: subscription {name}"))?;
+        let subscription = crate::runtime::when_not_full(|| self.node.create_subscription::<M>(name, &deep))
+            .with_context(|| format!("recorder: subscription {name}"))?;
         let reliable = matches!(q.reliability, ros2_client::qos::Reliability::Reliable { .. });
         let type_name = M::ros_type_name();
         let spec = TopicSpec {

@@ -199,13 +199,15 @@ fn realtime_priority_reaches_every_thread() {
     realtime_runs_and_reports(&["--realtime-priority", "11"], "dds", Some(11));
 }
 
-/// Realtime over Zenoh, one process per node: the watchdog and the latency (from the
-/// writers' attachment timestamps) reported as over DDS, the transport named. Not composed:
-/// on an overloaded machine a composed realtime suite over Zenoh can block for good
-/// (docs/zenoh.md, "Known hazard").
+/// Realtime over Zenoh, one process per node and composed: the watchdog and the latency
+/// (from the writers' attachment timestamps) reported as over DDS, the transport named.
+/// Composed, the nodes' publishers deliver to their own session's subscriptions on their
+/// own thread; the subscriptions' KeepLast queues drop rather than wait, so a starved suite
+/// loses samples but never blocks.
 #[test]
 fn realtime_over_zenoh_runs_and_reports_its_transport() {
     realtime_runs_and_reports(&["--middleware", "zenoh"], "zenoh", None);
+    realtime_runs_and_reports(&["--composed", "--middleware", "zenoh"], "zenoh", None);
 }
 
 /// Composed with intra-process delivery, realtime: the queues carry the sensor samples

@@ -1,16 +1,20 @@
 """The suite over Zenoh, seen by a real Zenoh client no one here wrote (issue 26, deliverable 3).
 
 `eclipse-zenoh` (Python) is a client of `wncs-node router`; the suite of live_launch.yaml runs in
-lockstep with `--middleware zenoh` (rmw_zenoh's wire protocol through ros2-client), its nodes peers
-of that router. The client:
+lockstep with `--middleware zenoh` (rmw_zenoh's wire protocol), its nodes peers of that router.
+The client:
 
 * subscribes to the rmw_zenoh key expressions of /fe/mcu/estimate and /diagnostics
-  (`<domain>/<topic>/<type>/<type hash>`), decodes the CDR payloads with `rosbags`' types
-  registered from msgs/ and checks the rmw_zenoh attachment (sequence number, source timestamp,
-  writer id) of every sample;
+  (`<domain>/<topic>/<type>/<type hash>`) with the types' real hashes (rosidl's, rosbags'), as an
+  rmw_zenoh subscriber names them, decodes the CDR payloads with `rosbags`' types registered from
+  msgs/ and checks the rmw_zenoh attachment (sequence number, source timestamp, writer id) of
+  every sample;
 * publishes a FaultInjection SET on /fault_injection/command under its rmw_zenoh key, with the
   real type hash, during the start delay: the injector acts on it and the supervisor scores it;
-* lists the graph's nodes with a liveliness query on `@ros2_lv/<domain>/**`.
+* lists the graph's nodes with a liveliness query on `@ros2_lv/<domain>/**`, and checks every
+  publisher's and subscription's token: its node, its type hash, its QoS;
+* joins /tdma/run (TransientLocal) after the clock sent the roster, with zenoh-ext's advanced
+  subscriber, and gets it from the publisher's cache.
 
 A second run, with `RMW_IMPLEMENTATION=rmw_zenoh_cpp` as a ROS 2 user sets it, is recorded by
 `wncs bag record` over Zenoh, and the nodes' /rosout records reach the client.
@@ -31,6 +35,7 @@ from pathlib import Path
 
 import numpy
 import zenoh
+import zenoh.ext
 from wncs_typestore import typestore
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,6 +59,25 @@ def attachment(zbytes):
     assert len(raw) == 33 and raw[16] == 16, raw
     seq, stamp = struct.unpack_from("<qq", raw)
     return seq, stamp, raw[17:]
+
+
+def check_entity_tokens(store, tokens):
+    """The nodes' liveliness tokens (split at `/`), as rmw_zenoh's graph reads them: every publisher
+    and subscription belongs to a node token of the same session and node id, names its type's
+    real REP-2011 hash (rosbags computes it), and carries the topic's QoS (rmw_zenoh's delta
+    encoding: Reliable, Volatile and KeepLast are the defaults and stay empty)."""
+    nodes = {(t[2], t[3]): t[8] for t in tokens if t[5] == "NN"}
+    entities = [t for t in tokens if t[5] in ("MP", "MS")]
+    assert len(entities) > 2 * len(nodes), entities[:3]
+    qos = {}
+    for t in entities:
+        assert nodes.get((t[2], t[3])) == t[8], ("no node token of the entity", t)
+        package, _, _, name = t[10].split("::")
+        assert t[11] == store.hash_rihs01(f"{package}/msg/{name[:-1]}"), t
+        qos[(t[5], t[9], t[8])] = t[12]
+    # The MCU's estimates are Reliable, Volatile, deep (`wncs_nodes::qos`), its acks also TransientLocal.
+    assert qos[("MP", "%fe%mcu%estimate", "mcu")].startswith("::,4096:"), qos
+    assert qos[("MP", "%tdma%ack", "mcu")].startswith(":1:,4096:"), qos
 
 
 def stop(*procs):
@@ -97,22 +121,40 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
     try:
         with zenoh_client() as session:
             estimates, diagnostics = [], []
-            session.declare_subscriber("0/fe/mcu/estimate/wncs_msgs::msg::dds_::FaultEstimate_/*",
+            # The keys name the types' real hashes, rosidl's and rosbags', as rmw_zenoh's subscribers do.
+            session.declare_subscriber(f"0/fe/mcu/estimate/wncs_msgs::msg::dds_::FaultEstimate_/{type_hash('FaultEstimate')}",
                                        lambda s: estimates.append((str(s.key_expr), s.payload.to_bytes(),
                                                                    attachment(s.attachment))))
-            session.declare_subscriber("0/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/*",
+            roster_key = f"0/tdma/run/wncs_msgs::msg::dds_::RunMembers_/{type_hash('RunMembers')}"
+            rosters, late_rosters = [], []
+            session.declare_subscriber(roster_key, lambda s: rosters.append(s.payload.to_bytes()))
+            diagnostic_hash = store.hash_rihs01("diagnostic_msgs/msg/DiagnosticArray")
+            session.declare_subscriber(f"0/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/{diagnostic_hash}",
                                        lambda s: diagnostics.append(s.payload.to_bytes()))
             suite = subprocess.Popen([str(NODE_EXE), "launch", str(LAUNCH), "--middleware", "zenoh", "--out", str(out),
                                       "--start-delay", "8"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             # The graph, while the nodes wait out the start delay.
             listed, end = set(), time.monotonic() + 60
             while not set(nodes) <= listed and time.monotonic() < end and suite.poll() is None:
-                for reply in session.liveliness().get("@ros2_lv/0/**"):
-                    parts = str(reply.ok.key_expr).split("/")
-                    if parts[5] == "NN":
-                        listed.add(parts[8])
+                tokens = [str(reply.ok.key_expr).split("/") for reply in session.liveliness().get("@ros2_lv/0/**")]
+                listed = {t[8] for t in tokens if t[5] == "NN"}
                 time.sleep(0.2)
             assert set(nodes) <= listed, (nodes, listed)
+            check_entity_tokens(store, [t for t in tokens if t[8] in nodes])
+            # TransientLocal: the clock sends the run's roster once; a subscriber that joins after
+            # that gets it from the publisher's cache (zenoh-ext's history query, as rmw_zenoh's).
+            end = time.monotonic() + 60
+            while not rosters and time.monotonic() < end and suite.poll() is None:
+                time.sleep(0.1)
+            assert len(rosters) == 1, "the roster, sent once"
+            late = zenoh.ext.declare_advanced_subscriber(
+                session, roster_key, lambda s: late_rosters.append(s.payload.to_bytes()),
+                history=zenoh.ext.HistoryConfig(detect_late_publishers=True))
+            end = time.monotonic() + 20
+            while not late_rosters and time.monotonic() < end:
+                time.sleep(0.1)
+            assert late_rosters == rosters, "a late joiner gets the latched roster"
+            late.undeclare()
             # The injection, under the command topic's rmw_zenoh key.
             cmd = store.types["wncs_msgs/msg/FaultInjection"](
                 header=store.types["std_msgs/msg/Header"](

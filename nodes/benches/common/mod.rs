@@ -6,10 +6,9 @@ mod netns;
 pub use netns::in_network_namespace;
 
 use anyhow::{bail, Context as _, Result};
-use ros2_client::{MessageTypeName, NodeOptions, QosProfile};
+use ros2_client::{NodeOptions, QosProfile};
 use std::time::{Duration, Instant};
 use wncs_msgs::msg::Measurement;
-use wncs_msgs::RosMessage;
 use wncs_nodes::middleware::{Context, Node, Publisher, Subscription};
 use wncs_nodes::qos::{self, TopicClass};
 use wncs_nodes::Mode;
@@ -45,11 +44,10 @@ impl End {
             })
             .detach();
         }
-        let type_name = || MessageTypeName::new(Measurement::PACKAGE, Measurement::NAME);
-        let publisher = node.create_publisher(out, type_name(), q).with_context(|| format!("{name}: publisher"))?;
+        let publisher = node.create_publisher(out, q).with_context(|| format!("{name}: publisher"))?;
         let subscriptions = inputs
             .iter()
-            .map(|t| node.create_subscription(t, type_name(), &qos::reader(q.clone())))
+            .map(|t| node.create_subscription(t, &qos::reader(q.clone())))
             .collect::<Result<Vec<_>>>()
             .with_context(|| format!("{name}: subscription"))?;
         Ok(End { node, publisher, subscriptions, out: out.to_string(), inputs: inputs.to_vec() })

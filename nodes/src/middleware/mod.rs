@@ -1,11 +1,12 @@
 //! The middleware under the suite's nodes (DESIGN.md section 4, issue 26): DDS through
 //! RustDDS, the default, or Zenoh with rmw_zenoh's wire protocol (key expressions
 //! `<domain>/<topic>/<type>/<hash>`, an attachment of sequence number, source timestamp and
-//! writer id on every sample, liveliness tokens for the graph), both through ros2-client.
+//! writer id on every sample, liveliness tokens for the graph): DDS through ros2-client,
+//! Zenoh through ros2-client's nodes and [`zenoh`]'s own publishers and subscriptions.
 //!
 //! [`Middleware`] is chosen per run (`--middleware`, then [`Middleware::from_env`], then
 //! the launch file's `middleware`); [`Context`], [`Node`],
-//! [`Publisher`] and [`Subscription`] hold ros2-client's entities of either backend and
+//! [`Publisher`] and [`Subscription`] hold the entities of either backend and
 //! offer the operations the suite's nodes use. What only DDS has here (DDS Security, the
 //! intra-process delivery, the parameter and injector services, the check for writers of
 //! another run) is reached through [`Context::dds`] and [`Node::dds_mut`].
@@ -18,9 +19,9 @@ use ros2_client::dds;
 use ros2_client::ros2::LogLevel;
 use ros2_client::{Gid, MessageInfo, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
 use ros2_client::{ReadResult, WriteResult};
-use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use wncs::params::InputError;
+use wncs_msgs::RosMessage;
 
 /// The middleware of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
@@ -118,7 +119,7 @@ pub enum Context {
     Dds(dds::Context),
     /// On a Zenoh session.
     #[cfg(feature = "zenoh")]
-    Zenoh(ros2_client::zenoh::Context),
+    Zenoh(zenoh::Context),
 }
 
 impl Context {
@@ -171,7 +172,7 @@ pub enum Node {
     Dds(Box<dds::Node>),
     /// On Zenoh.
     #[cfg(feature = "zenoh")]
-    Zenoh(Box<ros2_client::zenoh::Node>),
+    Zenoh(Box<zenoh::Node>),
 }
 
 /// `name` as a ROS 2 name, or an error naming it.
@@ -189,45 +190,27 @@ impl Node {
         }
     }
 
-    /// A publisher of `M` (type `type_name`) on topic `name` with `qos`.
-    pub fn create_publisher<M: Serialize>(
-        &mut self,
-        name: &str,
-        type_name: MessageTypeName,
-        qos: &QosProfile,
-    ) -> Result<Publisher<M>> {
-        let ros_name = ros_name(name)?;
+    /// A publisher of `M` on topic `name` with `qos`.
+    pub fn create_publisher<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<Publisher<M>> {
         Ok(match self {
             Node::Dds(n) => {
-                let topic = n.create_topic(&ros_name, type_name, qos)?;
+                let topic = n.create_topic(&ros_name(name)?, MessageTypeName::new(M::PACKAGE, M::NAME), qos)?;
                 Publisher::Dds(n.create_publisher(&topic, Some(qos.clone()))?)
             }
             #[cfg(feature = "zenoh")]
-            Node::Zenoh(n) => {
-                let topic = n.create_topic(&ros_name, type_name, qos);
-                Publisher::Zenoh(n.create_publisher(&topic, Some(qos.clone()))?)
-            }
+            Node::Zenoh(n) => Publisher::Zenoh(n.create_publisher(name, qos)?),
         })
     }
 
-    /// A subscription of `M` (type `type_name`) on topic `name` with `qos`.
-    pub fn create_subscription<M: DeserializeOwned + 'static>(
-        &mut self,
-        name: &str,
-        type_name: MessageTypeName,
-        qos: &QosProfile,
-    ) -> Result<Subscription<M>> {
-        let ros_name = ros_name(name)?;
+    /// A subscription of `M` on topic `name` with `qos`.
+    pub fn create_subscription<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<Subscription<M>> {
         Ok(match self {
             Node::Dds(n) => {
-                let topic = n.create_topic(&ros_name, type_name, qos)?;
+                let topic = n.create_topic(&ros_name(name)?, MessageTypeName::new(M::PACKAGE, M::NAME), qos)?;
                 Subscription::Dds(Box::new(n.create_subscription(&topic, Some(qos.clone()))?))
             }
             #[cfg(feature = "zenoh")]
-            Node::Zenoh(n) => {
-                let topic = n.create_topic(&ros_name, type_name, qos);
-                Subscription::Zenoh(n.create_subscription(&topic, Some(qos.clone()))?)
-            }
+            Node::Zenoh(n) => Subscription::Zenoh(Box::new(n.create_subscription(name, qos)?)),
         })
     }
 
@@ -236,7 +219,7 @@ impl Node {
         match self {
             Node::Dds(n) => n.publisher_count(name),
             #[cfg(feature = "zenoh")]
-            Node::Zenoh(n) => n.publisher_count(name),
+            Node::Zenoh(n) => n.ros().publisher_count(name),
         }
     }
 
@@ -245,7 +228,7 @@ impl Node {
         match self {
             Node::Dds(n) => n.subscription_count(name),
             #[cfg(feature = "zenoh")]
-            Node::Zenoh(n) => n.subscription_count(name),
+            Node::Zenoh(n) => n.ros().subscription_count(name),
         }
     }
 
@@ -260,7 +243,7 @@ impl Node {
             }
             #[cfg(feature = "zenoh")]
             Node::Zenoh(n) => {
-                if let Some(logger) = n.logger() {
+                if let Some(logger) = n.ros().logger() {
                     logger.log_at(level, message, file!(), "<unknown_func>", line!());
                 }
             }
@@ -274,10 +257,10 @@ pub enum Publisher<M: Serialize> {
     Dds(dds::Publisher<M>),
     /// On Zenoh.
     #[cfg(feature = "zenoh")]
-    Zenoh(ros2_client::zenoh::Publisher<M>),
+    Zenoh(zenoh::Publisher<M>),
 }
 
-impl<M: Serialize> Publisher<M> {
+impl<M: RosMessage> Publisher<M> {
     /// Publishes `m` (DDS: `WouldBlock` with `m` back while a Reliable reader holds the
     /// writer's history).
     pub fn publish(&self, m: M) -> WriteResult<(), M> {
@@ -317,16 +300,16 @@ pub enum Subscription<M> {
     Dds(Box<dds::Subscription<M>>),
     /// On Zenoh.
     #[cfg(feature = "zenoh")]
-    Zenoh(ros2_client::zenoh::Subscription<M>),
+    Zenoh(Box<zenoh::Subscription<M>>),
 }
 
-impl<M: DeserializeOwned + 'static> Subscription<M> {
+impl<M: RosMessage> Subscription<M> {
     /// The next sample that has arrived, without waiting.
     pub fn take(&self) -> ReadResult<Option<(M, MessageInfo)>> {
         match self {
             Subscription::Dds(s) => s.take(),
             #[cfg(feature = "zenoh")]
-            Subscription::Zenoh(s) => s.try_take(),
+            Subscription::Zenoh(s) => s.take(),
         }
     }
 

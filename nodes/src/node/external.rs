@@ -34,7 +34,7 @@ enum Reader {
 }
 
 /// Takes every message that has arrived on `s`, mapping each to its value.
-fn newest<M: serde::de::DeserializeOwned + 'static>(
+fn newest<M: wncs_msgs::RosMessage>(
     s: &Subscription<M>,
     topic: &str,
     value: impl Fn(&M) -> Option<f64>,

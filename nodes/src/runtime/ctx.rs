@@ -14,7 +14,7 @@ use crate::suite::{topic, Role, Suite};
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::qos::{History, Reliability, WhenFull};
 use ros2_client::ros2::LogLevel;
-use ros2_client::{MessageTypeName, NodeOptions, QosProfile};
+use ros2_client::{NodeOptions, QosProfile};
 use smol::Timer;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -23,8 +23,7 @@ use wncs_msgs::RosMessage;
 
 /// A publisher of `M` on `name` with `qos`, on `node` (of the suite's node `owner`).
 fn publisher_of<M: RosMessage>(node: &mut Node, owner: &str, name: &str, qos: &QosProfile) -> Result<Publisher<M>> {
-    when_not_full(|| node.create_publisher(name, MessageTypeName::new(M::PACKAGE, M::NAME), qos))
-        .with_context(|| format!("{owner}: publisher {name}"))
+    when_not_full(|| node.create_publisher(name, qos)).with_context(|| format!("{owner}: publisher {name}"))
 }
 
 /// A subscription of `M` on `name` with `qos`, on `node` (of the suite's node `owner`).
@@ -34,8 +33,7 @@ fn subscription_of<M: RosMessage>(
     name: &str,
     qos: &QosProfile,
 ) -> Result<Subscription<M>> {
-    when_not_full(|| node.create_subscription(name, MessageTypeName::new(M::PACKAGE, M::NAME), qos))
-        .with_context(|| format!("{owner}: subscription {name}"))
+    when_not_full(|| node.create_subscription(name, qos)).with_context(|| format!("{owner}: subscription {name}"))
 }
 
 /// A node of the suite: its ROS 2 node, the clock's ticks and its acks.

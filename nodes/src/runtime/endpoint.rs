@@ -345,13 +345,13 @@ pub(crate) fn when_not_full<T, E: std::fmt::Display>(mut create: impl FnMut() ->
     create()
 }
 
-impl<M: Serialize + Send + Sync> Endpoint for Out<M> {
+impl<M: RosMessage + Send + Sync> Endpoint for Out<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
         (&self.topic, self.publisher.readers_found(node, &self.topic), self.readers)
     }
 }
 
-impl<M: serde::de::DeserializeOwned + Send + Sync + 'static> Endpoint for In<M> {
+impl<M: RosMessage + Send + Sync> Endpoint for In<M> {
     fn matching(&self, node: &Node) -> (&str, usize, usize) {
         (&self.topic, self.subscription.writers_found(node, &self.topic), self.writers)
     }

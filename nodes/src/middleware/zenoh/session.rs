@@ -4,7 +4,8 @@
 //! `tcp/127.0.0.1:7447` ([`ROUTER`]), learns the other peers from it (gossip scouting) and
 //! then talks to them directly; multicast scouting is off, and with
 //! `ROS_AUTOMATIC_DISCOVERY_RANGE` `LOCALHOST` (the default) it listens on loopback only,
-//! so nothing leaves the machine. `ZENOH_SESSION_CONFIG_URI` names a JSON5 file that
+//! so nothing leaves the machine. Samples are timestamped, as the cache of a TransientLocal
+//! publisher needs ([`super::pubsub`]). `ZENOH_SESSION_CONFIG_URI` names a JSON5 file that
 //! replaces this configuration, and `ZENOH_CONFIG_OVERRIDE` (`key=value;...`, JSON5 values)
 //! changes entries of either, as in rmw_zenoh.
 //!
@@ -12,13 +13,9 @@
 //! configuration comes from `ZENOH_ROUTER_CONFIG_URI`, the same overrides, and the
 //! endpoints given on its command line. The launcher starts one in its own process for a
 //! run when no router answers on [`ROUTER`] ([`ensure_router`]).
-//!
-//! Every publication blocks rather than drops when a link's queue is full (`qos/publication`
-//! with `congestion_control: block`): ros2-client's Zenoh publishers take no QoS of their
-//! own, and a lockstep run must lose no sample.
 
-use super::Context;
 use crate::context::{from_env, DiscoveryRange};
+use crate::middleware::Context;
 use anyhow::{anyhow, Context as _, Result};
 use ros2_client::zenoh::ContextOptions;
 use std::net::{SocketAddr, TcpStream};
@@ -91,12 +88,6 @@ fn any_address(range: DiscoveryRange) -> &'static str {
     }
 }
 
-/// Publications block rather than drop (module docs); a setting of the publishing sessions
-/// (a router forwards each sample with its publisher's congestion control).
-fn blocking_publications(config: &mut Config, source: Source) -> Result<()> {
-    set(config, "qos/publication", r#"[{key_exprs: ["**"], config: {congestion_control: "block"}}]"#, source)
-}
-
 /// A node's session configuration (module docs).
 pub fn session_config() -> Result<Config> {
     let (_, range) = from_env()?;
@@ -109,7 +100,7 @@ pub fn session_config() -> Result<Config> {
             set(&mut c, "connect/endpoints", &format!(r#"["tcp/{ROUTER}"]"#), source)?;
             set(&mut c, "listen/endpoints", &format!(r#"["tcp/{}:0"]"#, any_address(range)), source)?;
             set(&mut c, "scouting/multicast/enabled", "false", source)?;
-            blocking_publications(&mut c, source)?;
+            set(&mut c, "timestamping/enabled", "true", source)?;
             c
         }
     };
@@ -123,7 +114,7 @@ pub fn context() -> Result<Context> {
     let (domain, _) = from_env()?;
     let options = ContextOptions::new().domain_id(domain).zenoh_config(session_config()?);
     let context = ros2_client::zenoh::Context::with_options(options).context("opening the Zenoh session")?;
-    Ok(Context::Zenoh(context))
+    Ok(Context::Zenoh(super::Context::new(context)))
 }
 
 /// A router's configuration: `ZENOH_ROUTER_CONFIG_URI`'s file, or listening on `listen`

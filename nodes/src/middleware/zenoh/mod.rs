@@ -1,0 +1,110 @@
+//! Zenoh as rmw_zenoh speaks it (DESIGN.md section 4): sessions and routers
+//! ([`session`]), the key expressions, liveliness tokens and QoS strings of the graph
+//! ([`liveliness`]), and the publishers and subscriptions of the data ([`pubsub`]).
+//!
+//! ros2-client's Zenoh backend gives each node its liveliness token, its `/rosout` logger
+//! and the graph cache the suite counts readers and writers with. The data path is this
+//! module's own, on the same session: ros2-client's puts an all-zero placeholder for every
+//! type hash that is not in its table (so an rmw_zenoh subscriber, which names the hash in
+//! its key, would never match ours), takes no QoS, and queues what arrives in a 256-sample
+//! channel that makes the publisher wait when full.
+
+mod liveliness;
+mod pubsub;
+mod session;
+
+pub use pubsub::{Publisher, Subscription};
+pub use session::{context, ensure_router, open_router, router_config, session_config, ROUTER};
+
+use anyhow::Result;
+use liveliness::Owner;
+use ros2_client::{NodeName, NodeOptions, QosProfile};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use wncs_msgs::RosMessage;
+
+/// The first id of this module's entities in a node: above those ros2-client gives the
+/// node's own (its rosout logger counts from 0), so no two entities of a node share one.
+const FIRST_ENTITY_ID: u64 = 1 << 32;
+
+/// A ros2-client context on a Zenoh session, and the number of nodes made on it.
+#[derive(Clone)]
+pub struct Context {
+    ros: ros2_client::zenoh::Context,
+    nodes: Arc<AtomicU64>,
+}
+
+impl Context {
+    fn new(ros: ros2_client::zenoh::Context) -> Self {
+        Context { ros, nodes: Arc::new(AtomicU64::new(0)) }
+    }
+
+    /// The session every node of the context is on.
+    pub fn session(&self) -> &zenoh::Session {
+        self.ros.session()
+    }
+
+    /// The node `name` in namespace `/` with `options`.
+    ///
+    /// Its id in the context is the count of nodes made before it: the id ros2-client gives
+    /// it and puts in its liveliness token (`tests/python/test_zenoh.py` checks that every
+    /// publisher's token names a node's id), as every node of the context is made here.
+    ///
+    /// # Errors
+    /// ros2-client's failure to make the node.
+    pub fn new_node(&self, name: NodeName, options: NodeOptions) -> Result<Node> {
+        let node_id = self.nodes.fetch_add(1, Ordering::Relaxed);
+        let owner = Owner {
+            domain: self.ros.domain_id(),
+            zid: self.session().zid().to_string(),
+            node_id,
+            namespace: name.namespace().to_owned(),
+            name: name.base_name().to_owned(),
+        };
+        let ros = self.ros.new_node(name, options)?;
+        Ok(Node { ros, session: self.session().clone(), owner, entities: AtomicU64::new(FIRST_ENTITY_ID) })
+    }
+}
+
+/// A node on a Zenoh session: ros2-client's (token, rosout, graph) and this module's
+/// publishers and subscriptions.
+pub struct Node {
+    ros: ros2_client::zenoh::Node,
+    session: zenoh::Session,
+    owner: Owner,
+    entities: AtomicU64,
+}
+
+impl Node {
+    /// ros2-client's node.
+    pub fn ros(&self) -> &ros2_client::zenoh::Node {
+        &self.ros
+    }
+
+    /// `name` resolved in the node's namespace `/`.
+    fn qualified(name: &str) -> String {
+        if name.starts_with('/') {
+            name.to_owned()
+        } else {
+            format!("/{name}")
+        }
+    }
+
+    /// A publisher of `M` on topic `name` with `qos`.
+    ///
+    /// # Errors
+    /// The session refuses it.
+    pub fn create_publisher<M: RosMessage>(&self, name: &str, qos: &QosProfile) -> Result<Publisher<M>> {
+        let id = self.entities.fetch_add(1, Ordering::Relaxed);
+        Publisher::new(&self.session, &self.owner, id, &Self::qualified(name), qos)
+    }
+
+    /// A subscription of `M` on topic `name` with `qos`.
+    ///
+    /// # Errors
+    /// The session refuses it.
+    pub fn create_subscription<M: RosMessage>(&self, name: &str, qos: &QosProfile) -> Result<Subscription<M>> {
+        let id = self.entities.fetch_add(1, Ordering::Relaxed);
+        Subscription::new(&self.session, &self.owner, id, &Self::qualified(name), qos)
+    }
+}
