@@ -11,6 +11,8 @@ The client:
   every sample;
 * publishes a FaultInjection SET on /fault_injection/command under its rmw_zenoh key, with the
   real type hash, during the start delay: the injector acts on it and the supervisor scores it;
+* calls the injector's ListFaults service as an rmw_zenoh client does (a query with the request
+  and the attachment) and finds the fault it injected; a request that is no CDR gets no reply;
 * lists the graph's nodes with a liveliness query on `@ros2_lv/<domain>/**`, and checks every
   publisher's and subscription's token: its node, its type hash, its QoS;
 * joins /tdma/run (TransientLocal) after the clock sent the roster, with zenoh-ext's advanced
@@ -41,16 +43,25 @@ from wncs_typestore import typestore
 ROOT = Path(__file__).resolve().parents[2]
 NODE_EXE = ROOT / "target" / "debug" / "wncs-node"
 LAUNCH = ROOT / "nodes" / "tests" / "data" / "live_launch.yaml"
-TYPE_DESCRIPTIONS = ROOT / "target" / "ros" / "wncs_msgs" / "share" / "wncs_msgs" / "msg"
+TYPE_DESCRIPTIONS = ROOT / "target" / "ros" / "wncs_msgs" / "share" / "wncs_msgs"
 ROUTER = ("127.0.0.1", 7447)
 
 
-def type_hash(name):
-    """The REP-2016 hash rosidl computed for wncs_msgs/msg/<name>."""
-    found = list(TYPE_DESCRIPTIONS.rglob(f"{name}.json"))
-    assert found, f"no type description of {name} under {TYPE_DESCRIPTIONS}"
+def type_hash(name, kind="msg"):
+    """The REP-2016 hash rosidl computed for wncs_msgs/<kind>/<name>."""
+    found = list((TYPE_DESCRIPTIONS / kind).rglob(f"{name}.json"))
+    assert found, f"no type description of {name} under {TYPE_DESCRIPTIONS / kind}"
     doc = json.loads(found[0].read_text())
-    return next(h["hash_string"] for h in doc["type_hashes"] if h["type_name"] == f"wncs_msgs/msg/{name}")
+    return next(h["hash_string"] for h in doc["type_hashes"] if h["type_name"] == f"wncs_msgs/{kind}/{name}")
+
+
+def call(session, key, request, seq, gid):
+    """A service call as an rmw_zenoh client makes it: a query on the service's key with the CDR
+    request and the attachment (sequence number, time, client id). The replies' payloads and
+    attachments."""
+    note = struct.pack("<qqB", seq, time.time_ns(), 16) + gid
+    replies = session.get(key, payload=request, attachment=note, timeout=10.0)
+    return [(r.ok.payload.to_bytes(), attachment(r.ok.attachment)) for r in replies if r.ok is not None]
 
 
 def attachment(zbytes):
@@ -165,6 +176,23 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
             gid = bytes(range(16))
             note = struct.pack("<qqB", 1, time.time_ns(), 16) + gid
             session.put(key, bytes(store.serialize_cdr(cmd, "wncs_msgs/msg/FaultInjection")), attachment=note)
+            # The injector's ListFaults service lists it, answering as rmw_zenoh's servers do.
+            list_key = f"0/fault_injector/list_faults/wncs_msgs::srv::dds_::ListFaults_/{type_hash('ListFaults', 'srv')}"
+            request = bytes(store.serialize_cdr(store.types["wncs_msgs/msg/ListFaults_Request"](),
+                                                "wncs_msgs/msg/ListFaults_Request"))
+            listed_faults, end = [], time.monotonic() + 30
+            for seq in range(1, 1000):
+                replies = call(session, list_key, request, seq, gid)
+                assert len(replies) == 1, replies
+                payload, (reply_seq, _, reply_gid) = replies[0]
+                assert (reply_seq, reply_gid) == (seq, gid), "the reply echoes the call's sequence number and id"
+                answer = store.deserialize_cdr(payload, "wncs_msgs/msg/ListFaults_Response")
+                listed_faults = [f.name for f in answer.faults]
+                if "zenoh_bias" in listed_faults or time.monotonic() > end:
+                    break
+                time.sleep(0.2)
+            assert "zenoh_bias" in listed_faults and len(answer.active) == len(listed_faults), listed_faults
+            assert call(session, list_key, b"not CDR", seq + 1, gid) == [], "a bad request is dropped"
             log = suite.communicate(timeout=400)[0]
     finally:
         stop(suite)

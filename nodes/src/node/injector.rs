@@ -18,11 +18,12 @@
 //! and the run stays deterministic (the event says from which slot it acted). The services
 //! are answered from the same loop without waiting, in both clock modes.
 
-use crate::runtime::{node_service, Endpoint, In, NodeCtx, Out};
+use crate::middleware::Node;
+use crate::runtime::{node_service, Endpoint, In, NodeCtx, Out, SERVICE_QOS};
 use crate::suite::topic;
 use anyhow::anyhow;
 use anyhow::Result;
-use ros2_client::dds::Server;
+use ros2_client::dds::Server as DdsServer;
 use std::time::{Duration, Instant};
 use wncs::sim::injection::{Injection, InjectionSpec, Packet, Proxy};
 use wncs_msgs::msg::{Command, FaultInjection, Measurement};
@@ -171,9 +172,21 @@ struct Wire<T>(T);
 
 impl<T: serde::Serialize + serde::de::DeserializeOwned> ros2_client::Message for Wire<T> {}
 
+/// The DDS server of `S`, its messages wrapped for ros2-client.
+type DdsServerOf<S> = DdsServer<Wire<<S as RosService>::Request>, Wire<<S as RosService>::Response>>;
+
+/// A service's server on the node's middleware.
+enum Server<S: RosService> {
+    /// On DDS, with the DDS-RPC mapping of rmw_fastrtps ([`node_service`]).
+    Dds(Box<DdsServerOf<S>>),
+    /// On Zenoh, as rmw_zenoh serves it.
+    #[cfg(feature = "zenoh")]
+    Zenoh(crate::middleware::zenoh::Server<S>),
+}
+
 /// A service of the injector, answered from its loop.
 struct Service<S: RosService> {
-    server: Server<Wire<S::Request>, Wire<S::Response>>,
+    server: Server<S>,
     /// The service's name, for the log.
     name: String,
     /// Its reply topic on DDS (`rr/<node>/<base>Reply`).
@@ -181,16 +194,19 @@ struct Service<S: RosService> {
 }
 
 impl<S: RosService> Service<S> {
-    /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`, [`node_service`]).
+    /// Serves `S` as `~/<base>` of the node (`/fault_injector/<base>`).
     fn new(ctx: &mut NodeCtx<'_>, base: &str) -> Result<Self> {
-        let node = ctx.node.dds_mut().ok_or_else(|| anyhow!("{}: services are served on DDS only", ctx.name))?;
-        let server = node_service(node, &ctx.name, base, S::PACKAGE, S::NAME)?;
+        let server = match &mut ctx.node {
+            Node::Dds(node) => Server::Dds(Box::new(node_service(node, &ctx.name, base, S::PACKAGE, S::NAME)?)),
+            #[cfg(feature = "zenoh")]
+            Node::Zenoh(node) => Server::Zenoh(node.create_server(&format!("/{}/{base}", ctx.name), &SERVICE_QOS)?),
+        };
         Ok(Service { server, name: format!("/{}/{base}", ctx.name), reply: format!("rr/{}/{base}Reply", ctx.name) })
     }
 
-    /// Waits (up to 2 s, blocking the loop) until the client of `id` has a response reader
-    /// this node's participant knows: a response sent before is lost, as the parameter
-    /// services' `until_reader_of` says. Only a client's first request ever waits.
+    /// Waits (up to 2 s, blocking the loop) until the DDS client of `id` has a response
+    /// reader this node's participant knows: a response sent before is lost, as the
+    /// parameter services' `until_reader_of` says. Only a client's first request ever waits.
     fn until_client_reads(&self, ctx: &NodeCtx<'_>, id: &ros2_client::RmwRequestId) {
         let Some(participant) = ctx.context.dds().map(|c| c.domain_participant()) else { return };
         let client = ros2_client::dds::rustdds::GUID::from(id.writer_gid);
@@ -210,19 +226,28 @@ impl<S: RosService> Service<S> {
     fn serve(&self, ctx: &NodeCtx<'_>, mut answer: impl FnMut(S::Request) -> S::Response) -> bool {
         let mut any = false;
         loop {
-            match self.server.receive_request() {
-                Ok(Some((id, Wire(request)))) => {
-                    any = true;
-                    let response = Wire(answer(request));
-                    self.until_client_reads(ctx, &id);
-                    if let Err(e) = self.server.send_response(id, response) {
-                        ctx.error(&format!("{}: answering a request: {e:?}", self.name));
+            let answered = match &self.server {
+                Server::Dds(server) => match server.receive_request() {
+                    Ok(Some((id, Wire(request)))) => {
+                        let response = Wire(answer(request));
+                        self.until_client_reads(ctx, &id);
+                        Some(server.send_response(id, response).map_err(|e| anyhow!("{e:?}")))
                     }
-                }
-                Ok(None) => return any,
-                Err(e) => {
-                    ctx.error(&format!("{}: reading a request: {e:?}", self.name));
-                    return any;
+                    Ok(None) => None,
+                    Err(e) => Some(Err(anyhow!("reading a request: {e:?}"))),
+                },
+                #[cfg(feature = "zenoh")]
+                Server::Zenoh(server) => server.take().map(|taken| {
+                    let (request, call) = taken?;
+                    server.reply(call, &answer(request))
+                }),
+            };
+            match answered {
+                None => return any,
+                Some(Ok(())) => any = true,
+                Some(Err(e)) => {
+                    any = true;
+                    ctx.error(&format!("{}: answering a request: {e:#}", self.name));
                 }
             }
         }
@@ -368,14 +393,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
     }
     let mut control: In<FaultInjection> = ctx.subscribe(topic::INJECTION_COMMAND)?;
     let events: Out<FaultInjection> = ctx.publish(topic::INJECTION_EVENTS)?;
-    // The services are on DDS only so far; over Zenoh the command topic is the way in.
-    let services = match ctx.context.dds() {
-        Some(_) => Some(Services::new(ctx)?),
-        None => {
-            ctx.info("its services are offered on DDS only: over Zenoh use /fault_injection/command");
-            None
-        }
-    };
+    let services = Services::new(ctx)?;
     let mut endpoints: Vec<&dyn Endpoint> = vec![&control, &events];
     for l in &measurements {
         endpoints.extend([&l.input as &dyn Endpoint, &l.output]);
@@ -390,7 +408,7 @@ pub async fn run(ctx: &mut NodeCtx<'_>) -> Result<()> {
         for c in control.drain()? {
             apply_command(ctx, &mut faults, &c);
         }
-        let mut busy = services.as_ref().is_some_and(|s| s.serve(ctx, &mut faults));
+        let mut busy = services.serve(ctx, &mut faults);
         for l in &mut measurements {
             busy |= l.pump(ctx, &mut faults.live, &events)?;
         }

@@ -14,6 +14,8 @@ pub enum Kind {
     Publisher,
     /// `MS`: a subscription.
     Subscription,
+    /// `SS`: a service server.
+    ServiceServer,
 }
 
 impl Kind {
@@ -21,6 +23,7 @@ impl Kind {
         match self {
             Kind::Publisher => "MP",
             Kind::Subscription => "MS",
+            Kind::ServiceServer => "SS",
         }
     }
 }

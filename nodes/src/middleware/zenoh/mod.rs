@@ -1,6 +1,7 @@
 //! Zenoh as rmw_zenoh speaks it (DESIGN.md section 4): sessions and routers
 //! ([`session`]), the key expressions, liveliness tokens and QoS strings of the graph
-//! ([`liveliness`]), and the publishers and subscriptions of the data ([`pubsub`]).
+//! ([`liveliness`]), the publishers and subscriptions of the data ([`pubsub`]) and the
+//! service servers ([`service`]).
 //!
 //! ros2-client's Zenoh backend gives each node its liveliness token, its `/rosout` logger
 //! and the graph cache the suite counts readers and writers with. The data path is this
@@ -11,9 +12,11 @@
 
 mod liveliness;
 mod pubsub;
+mod service;
 mod session;
 
 pub use pubsub::{Publisher, Subscription};
+pub use service::{Call, Server};
 pub use session::{context, ensure_router, open_router, router_config, session_config, ROUTER};
 
 use anyhow::Result;
@@ -21,7 +24,7 @@ use liveliness::Owner;
 use ros2_client::{NodeName, NodeOptions, QosProfile};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
-use wncs_msgs::RosMessage;
+use wncs_msgs::{RosMessage, RosService};
 
 /// The first id of this module's entities in a node: above those ros2-client gives the
 /// node's own (its rosout logger counts from 0), so no two entities of a node share one.
@@ -106,5 +109,14 @@ impl Node {
     pub fn create_subscription<M: RosMessage>(&self, name: &str, qos: &QosProfile) -> Result<Subscription<M>> {
         let id = self.entities.fetch_add(1, Ordering::Relaxed);
         Subscription::new(&self.session, &self.owner, id, &Self::qualified(name), qos)
+    }
+
+    /// A server of `S` as `name` whose token announces `qos`.
+    ///
+    /// # Errors
+    /// The session refuses it.
+    pub fn create_server<S: RosService>(&self, name: &str, qos: &QosProfile) -> Result<Server<S>> {
+        let id = self.entities.fetch_add(1, Ordering::Relaxed);
+        Server::new(&self.session, &self.owner, id, &Self::qualified(name), qos)
     }
 }

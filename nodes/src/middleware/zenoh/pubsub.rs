@@ -49,15 +49,16 @@ fn depth(history: History) -> Option<usize> {
 }
 
 /// rmw_zenoh's attachment: sequence number, source time (ns since the epoch), writer id.
+/// A service call's carries the client's, and its reply echoes them ([`super::service`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Attachment {
-    sequence: i64,
-    source_ns: i64,
-    gid: [u8; 16],
+pub(super) struct Attachment {
+    pub(super) sequence: i64,
+    pub(super) source_ns: i64,
+    pub(super) gid: [u8; 16],
 }
 
 impl Attachment {
-    fn to_bytes(self) -> zenoh::bytes::ZBytes {
+    pub(super) fn to_bytes(self) -> zenoh::bytes::ZBytes {
         let mut s = ZSerializer::new();
         s.serialize(self.sequence);
         s.serialize(self.source_ns);
@@ -65,10 +66,9 @@ impl Attachment {
         s.finish()
     }
 
-    /// The attachment of `sample`, if it has a well-formed one (a plain Zenoh client may
-    /// send none).
-    fn of(sample: &Sample) -> Option<Self> {
-        let mut d = ZDeserializer::new(sample.attachment()?);
+    /// The attachment in `bytes`, if they are a well-formed one.
+    pub(super) fn from_bytes(bytes: &zenoh::bytes::ZBytes) -> Option<Self> {
+        let mut d = ZDeserializer::new(bytes);
         Some(Attachment {
             sequence: d.deserialize().ok()?,
             source_ns: d.deserialize().ok()?,
@@ -78,7 +78,7 @@ impl Attachment {
 }
 
 /// Nanoseconds since the Unix epoch, now.
-fn now_ns() -> i64 {
+pub(super) fn now_ns() -> i64 {
     let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
     i64::try_from(since.as_nanos()).unwrap_or(i64::MAX)
 }
@@ -199,7 +199,7 @@ impl<M: RosMessage> Subscription<M> {
         let callback = Callback::from(move |sample: Sample| {
             let arrived = Arrived {
                 payload: sample.payload().to_bytes().into_owned(),
-                attachment: Attachment::of(&sample),
+                attachment: sample.attachment().and_then(Attachment::from_bytes),
                 received_ns: now_ns(),
             };
             let waiting = {
