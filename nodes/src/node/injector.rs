@@ -19,7 +19,7 @@
 //! are answered from the same loop without waiting, in both clock modes.
 
 use crate::middleware::Node;
-use crate::runtime::{node_service, Endpoint, In, NodeCtx, Out, SERVICE_QOS};
+use crate::runtime::{node_service, Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::anyhow;
 use anyhow::Result;
@@ -199,7 +199,9 @@ impl<S: RosService> Service<S> {
         let server = match &mut ctx.node {
             Node::Dds(node) => Server::Dds(Box::new(node_service(node, &ctx.name, base, S::PACKAGE, S::NAME)?)),
             #[cfg(feature = "zenoh")]
-            Node::Zenoh(node) => Server::Zenoh(node.create_server(&format!("/{}/{base}", ctx.name), &SERVICE_QOS)?),
+            Node::Zenoh(node) => {
+                Server::Zenoh(node.create_server(&format!("/{}/{base}", ctx.name), &crate::runtime::SERVICE_QOS)?)
+            }
         };
         Ok(Service { server, name: format!("/{}/{base}", ctx.name), reply: format!("rr/{}/{base}Reply", ctx.name) })
     }
