@@ -21,10 +21,10 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
+from wncs_record import WNCS, record_run
 from wncs_typestore import typestore
 
 ROOT = Path(__file__).resolve().parents[2]
-WNCS = ROOT / "target" / "debug" / "wncs"
 LAUNCH = ROOT / "nodes" / "tests" / "data" / "noisy_short_launch.yaml"
 GOLDEN = ROOT / "tests" / "data" / "golden" / "centralized"
 ENV = {**os.environ, "ROS_DISTRO": "kilted", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
@@ -37,17 +37,7 @@ def recorded(tmp_path_factory):
     assert WNCS.exists(), f"{WNCS} missing: build with cargo test --workspace first"
     tmp = tmp_path_factory.mktemp("bag")
     bag, out = tmp / "run", tmp / "out"
-    rec = subprocess.Popen([str(WNCS), "bag", "record", "--launch", str(LAUNCH), "--out", str(bag)],
-                           stderr=subprocess.PIPE, text=True, env=ENV)
-    line = rec.stderr.readline()
-    assert "recording" in line, line
-    suite = subprocess.run([str(WNCS), "launch", str(LAUNCH), "--out", str(out), "--start-delay", "3"],
-                           capture_output=True, text=True, env=ENV, timeout=300)
-    assert suite.returncode == 0, suite.stderr[-3000:]
-    time.sleep(0.5)
-    rec.send_signal(signal.SIGINT)
-    _, err = rec.communicate(timeout=60)
-    assert rec.returncode == 0, err
+    record_run(LAUNCH, bag, out, ENV)
     return bag, out
 
 

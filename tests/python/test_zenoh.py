@@ -28,7 +28,6 @@ import contextlib
 import csv
 import json
 import os
-import signal
 import socket
 import struct
 import subprocess
@@ -38,6 +37,7 @@ from pathlib import Path
 import numpy
 import zenoh
 import zenoh.ext
+from wncs_record import record_run
 from wncs_typestore import typestore
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -226,29 +226,14 @@ def test_a_run_over_zenoh_is_recorded_and_logs_to_rosout(tmp_path):
 
     store = typestore()
     env = {**os.environ, "RMW_IMPLEMENTATION": "rmw_zenoh_cpp", "ROS_DISTRO": "kilted"}
-    wncs = ROOT / "target" / "debug" / "wncs"
     noisy = ROOT / "nodes" / "tests" / "data" / "noisy_short_launch.yaml"
     bag, out = tmp_path / "run", tmp_path / "out"
-    rec = None
-    try:
-        with zenoh_client() as session:
-            logs = []
-            session.declare_subscriber("0/rosout/rcl_interfaces::msg::dds_::Log_/*",
-                                       lambda s: logs.append(s.payload.to_bytes()))
-            rec = subprocess.Popen([str(wncs), "bag", "record", "--launch", str(noisy), "--out", str(bag)],
-                                   stderr=subprocess.PIPE, text=True, env=env)
-            line = rec.stderr.readline()
-            assert "recording" in line, line
-            suite = subprocess.run([str(wncs), "launch", str(noisy), "--out", str(out), "--start-delay", "3"],
-                                   capture_output=True, text=True, env=env, timeout=300)
-            assert suite.returncode == 0, suite.stderr[-3000:]
-            assert "over zenoh" in suite.stderr, suite.stderr[-2000:]
-            time.sleep(0.5)
-            rec.send_signal(signal.SIGINT)
-            _, err = rec.communicate(timeout=60)
-            assert rec.returncode == 0, err
-    finally:
-        stop(rec)
+    with zenoh_client() as session:
+        logs = []
+        session.declare_subscriber("0/rosout/rcl_interfaces::msg::dds_::Log_/*",
+                                   lambda s: logs.append(s.payload.to_bytes()))
+        stderr = record_run(noisy, bag, out, env)
+        assert "over zenoh" in stderr, stderr[-2000:]
     with AnyReader([bag], default_typestore=store) as reader:
         estimates = {}
         for conn, _, raw in reader.messages():
