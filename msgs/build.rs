@@ -1,13 +1,16 @@
 //! Generates the Rust types of `msg/*.msg` and `srv/*.srv` (package `wncs_msgs`) and of the
-//! standard interfaces they and the nodes use (`ros_interfaces/<package>/msg/*.msg`).
+//! standard interfaces they and the nodes use (`ros_interfaces/<package>/{msg,srv}/`).
 //!
 //! The `.msg` and `.srv` files are the single source of truth (DESIGN.md section 5): a field
 //! added there appears here at the next build, in the same order, so the CDR bytes the nodes
 //! write are the ones rosidl-generated readers expect. Supported: the ROS 2 primitive
 //! types, `string`, bounded strings (`string<=N`, unbounded here), nested messages
 //! (`pkg/Type` or a type of the same package), unbounded, bounded and fixed arrays, and
-//! constants. Default values are rejected with the file and line, not ignored. A `.srv`
-//! file is two such texts split by a `---` line: its request and its response.
+//! constants. A default value is accepted where it is the type's zero (rcl_interfaces'
+//! `bool read_only false`), which the generated `Default` gives; any other is rejected with
+//! the file and line, not ignored. A `.srv` file is two such texts split by a `---` line:
+//! its request and its response. A package's services are `srv/*.srv` (`wncs_msgs`) or
+//! `ros_interfaces/<package>/srv/*.srv`.
 //!
 //! Each type also gets its ROS 2 type description hash (`RosMessage::TYPE_HASH`,
 //! `RosService::TYPE_HASH`, `RIHS01_<sha256>`, REP 2011), computed as
@@ -210,9 +213,16 @@ fn parse_text(package: &str, name: &str, text: &str, path: &Path, first_line: us
             });
             continue;
         }
-        if rest.contains(char::is_whitespace) {
-            return Err(at(format!("default values are not supported: `{body}`")));
-        }
+        let rest = match rest.split_once(char::is_whitespace) {
+            Some((name, default)) if is_zero(ty, default.trim()) => name,
+            Some(_) => {
+                return Err(at(format!(
+                    "default values other than the type's zero (which the generated `Default` gives) \
+                     are not supported: `{body}`"
+                )))
+            }
+            None => rest,
+        };
         let (base, array) = match ty.split_once('[') {
             Some((b, a)) => (b, Some(a.trim_end_matches(']'))),
             None => (ty, None),
@@ -235,6 +245,17 @@ fn parse_text(package: &str, name: &str, text: &str, path: &Path, first_line: us
         msg.fields.push(Field { name: rest.to_string(), rust_type, doc: comment, ros_type });
     }
     Ok(msg)
+}
+
+/// Whether `value` is the zero of the scalar `.msg` type `ty` (`false`, `0`, `0.0`, `""`): a
+/// default the generated `Default` gives, as rcl_interfaces' `bool read_only false`.
+fn is_zero(ty: &str, value: &str) -> bool {
+    match primitive(ty) {
+        Some("bool") => value == "false",
+        Some("String") => value == "\"\"" || value == "''",
+        Some(_) => value.parse::<f64>().is_ok_and(|v| v == 0.0),
+        None => false,
+    }
 }
 
 /// One parsed `.srv` file (`pub(crate)` for `tests/type_hash_algorithm.rs`).
@@ -521,13 +542,8 @@ fn emit_service(out: &mut String, s: &Srv, file: &Path, hashes: [&str; 4]) {
     );
 }
 
-/// The `.msg` files of `dir`, sorted.
-pub(crate) fn msg_files(dir: &Path) -> Result<Vec<PathBuf>, String> {
-    interface_files(dir, "msg")
-}
-
 /// The files of `dir` named `*.<ext>`, sorted.
-fn interface_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, String> {
+pub(crate) fn interface_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, String> {
     let mut files: Vec<PathBuf> = fs::read_dir(dir)
         .map_err(|e| format!("{}: {e}", dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -537,48 +553,78 @@ fn interface_files(dir: &Path, ext: &str) -> Result<Vec<PathBuf>, String> {
     Ok(files)
 }
 
+/// The interfaces of one package: its messages and services, each with its file (relative
+/// to the crate).
+struct Package {
+    name: String,
+    msgs: Vec<(PathBuf, Msg)>,
+    srvs: Vec<(PathBuf, Srv)>,
+}
+
+impl Package {
+    /// The package whose `msg/` and `srv/` directories are in `dir` (either may be absent).
+    fn read(name: &str, dir: &Path, root: &Path) -> Result<Self, String> {
+        let relative = |f: &Path| f.strip_prefix(root).unwrap_or(f).to_path_buf();
+        let files =
+            |kind: &str| if dir.join(kind).is_dir() { interface_files(&dir.join(kind), kind) } else { Ok(vec![]) };
+        let msgs =
+            files("msg")?.into_iter().map(|f| Ok((relative(&f), parse(name, &f)?))).collect::<Result<_, String>>()?;
+        let srvs = files("srv")?
+            .into_iter()
+            .map(|f| Ok((relative(&f), parse_srv(name, &f)?)))
+            .collect::<Result<_, String>>()?;
+        Ok(Package { name: name.to_string(), msgs, srvs })
+    }
+
+    /// The Rust path of its module `kind` (`msg`, `srv`) in the crate: `wncs_msgs`' at the
+    /// top, the others' under the package's name.
+    fn module(&self, kind: &str) -> String {
+        if self.name == "wncs_msgs" {
+            kind.to_string()
+        } else {
+            format!("{}::{kind}", self.name)
+        }
+    }
+}
+
+/// `text` indented by `levels` times four spaces (empty lines stay empty).
+fn indent(text: &str, levels: usize) -> String {
+    let pad = " ".repeat(4 * levels);
+    text.lines().map(|l| if l.is_empty() { String::new() } else { format!("{pad}{l}") }).collect::<Vec<_>>().join("\n")
+}
+
 fn main() -> Result<(), String> {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").map_err(|e| e.to_string())?);
-    let mut packages: BTreeMap<String, PathBuf> = BTreeMap::new();
-    packages.insert("wncs_msgs".into(), root.join("msg"));
-    for e in fs::read_dir(root.join("ros_interfaces")).map_err(|e| e.to_string())?.flatten() {
-        packages.insert(e.file_name().to_string_lossy().into_owned(), e.path().join("msg"));
+    // A directory makes cargo rerun this on a change anywhere below it.
+    for dir in ["msg", "srv", "ros_interfaces"] {
+        println!("cargo:rerun-if-changed={}", root.join(dir).display());
     }
-    let mut parsed: Vec<(&String, Vec<(PathBuf, Msg)>)> = Vec::new();
-    for (package, dir) in &packages {
-        println!("cargo:rerun-if-changed={}", dir.display());
-        let mut msgs = Vec::new();
-        for file in msg_files(dir)? {
-            println!("cargo:rerun-if-changed={}", file.display());
-            let m = parse(package, &file)?;
-            msgs.push((file.strip_prefix(&root).unwrap_or(&file).to_path_buf(), m));
-        }
-        parsed.push((package, msgs));
-    }
-    let srv_dir = root.join("srv");
-    println!("cargo:rerun-if-changed={}", srv_dir.display());
-    let mut services: Vec<(PathBuf, Srv)> = Vec::new();
-    for file in interface_files(&srv_dir, "srv")? {
-        println!("cargo:rerun-if-changed={}", file.display());
-        let s = parse_srv("wncs_msgs", &file)?;
-        services.push((file.strip_prefix(&root).unwrap_or(&file).to_path_buf(), s));
+    let mut packages = vec![Package::read("wncs_msgs", &root, &root)?];
+    let mut standard: Vec<PathBuf> =
+        fs::read_dir(root.join("ros_interfaces")).map_err(|e| e.to_string())?.flatten().map(|e| e.path()).collect();
+    standard.sort();
+    for dir in standard {
+        let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        packages.push(Package::read(&name, &dir, &root)?);
     }
     // What only the services' type hashes need: the service types rosidl derives, and the
     // event info their event messages use.
     let build_rs = Path::new("build.rs");
     let event_info = parse_text("service_msgs", "ServiceEventInfo", SERVICE_EVENT_INFO, build_rs, 0)?;
-    let derived: Vec<(&Path, [(String, Msg); 2])> =
-        services.iter().map(|(f, s)| (f.as_path(), service_types("wncs_msgs", s))).collect();
-    let mut types: BTreeMap<String, (&Path, &Msg)> = parsed
+    let derived: Vec<(&Path, [(String, Msg); 2])> = packages
         .iter()
-        .flat_map(|(package, msgs)| {
-            msgs.iter().map(move |(f, m)| (format!("{package}/msg/{}", m.name), (f.as_path(), m)))
-        })
+        .flat_map(|p| p.srvs.iter().map(move |(f, s)| (f.as_path(), service_types(&p.name, s))))
         .collect();
+    let mut types: BTreeMap<String, (&Path, &Msg)> = BTreeMap::new();
     types.insert("service_msgs/msg/ServiceEventInfo".into(), (build_rs, &event_info));
-    for (f, s) in &services {
-        types.insert(format!("wncs_msgs/srv/{}_Request", s.name), (f.as_path(), &s.request));
-        types.insert(format!("wncs_msgs/srv/{}_Response", s.name), (f.as_path(), &s.response));
+    for p in &packages {
+        for (f, m) in &p.msgs {
+            types.insert(format!("{}/msg/{}", p.name, m.name), (f.as_path(), m));
+        }
+        for (f, s) in &p.srvs {
+            types.insert(format!("{}/srv/{}_Request", p.name, s.name), (f.as_path(), &s.request));
+            types.insert(format!("{}/srv/{}_Response", p.name, s.name), (f.as_path(), &s.response));
+        }
     }
     for (f, both) in &derived {
         for (name, m) in both {
@@ -587,52 +633,58 @@ fn main() -> Result<(), String> {
     }
     let mut out = String::from("// Generated by msgs/build.rs from the .msg and .srv files. Do not edit.\n\n");
     let mut registry = Vec::new();
-    let mut hashes = Vec::new();
-    for (package, msgs) in &parsed {
-        let mut body = String::new();
-        for (rel, m) in msgs {
-            let full_name = format!("{package}/msg/{}", m.name);
-            let hash = type_hash(&full_name, &types)?;
-            emit(&mut body, m, rel, &hash);
-            registry.push(format!("({full_name:?}, {:?})", m.text));
-            let path = if *package == "wncs_msgs" {
-                format!("msg::{}", m.name)
-            } else {
-                format!("{package}::msg::{}", m.name)
-            };
-            hashes.push(format!("({full_name:?}, <{path} as RosMessage>::TYPE_HASH)"));
-        }
-        let body =
-            body.lines().map(|l| if l.is_empty() { String::new() } else { format!("    {l}") }).collect::<Vec<_>>();
-        if *package == "wncs_msgs" {
-            let _ =
-                writeln!(out, "/// Messages of `wncs_msgs` (`msg/*.msg`).\npub mod msg {{\n{}\n}}\n", body.join("\n"));
-        } else {
-            let _ = writeln!(
-                out,
-                "/// The standard interfaces of `{package}` that wncs uses.\npub mod {package} {{\n    /// Messages.\n    pub mod msg {{\n{}\n    }}\n}}\n",
-                body.iter().map(|l| if l.is_empty() { l.clone() } else { format!("    {l}") }).collect::<Vec<_>>().join("\n")
-            );
-        }
-    }
-    let mut body = String::new();
     let mut service_registry = Vec::new();
-    for (rel, s) in &services {
-        let full_name = format!("wncs_msgs/srv/{}", s.name);
-        let hash = |suffix: &str| type_hash(&format!("{full_name}{suffix}"), &types);
-        emit_service(&mut body, s, rel, [&hash("")?, &hash("_Request")?, &hash("_Response")?, &hash("_Event")?]);
-        service_registry.push(format!("({full_name:?}, {:?})", s.text));
-        for (suffix, konst) in [
-            ("", "TYPE_HASH"),
-            ("_Request", "REQUEST_TYPE_HASH"),
-            ("_Response", "RESPONSE_TYPE_HASH"),
-            ("_Event", "EVENT_TYPE_HASH"),
-        ] {
-            hashes.push(format!("(\"{full_name}{suffix}\", <srv::{} as RosService>::{konst})", s.name));
+    let mut hashes = Vec::new();
+    for p in &packages {
+        let mut msgs = String::new();
+        for (rel, m) in &p.msgs {
+            let full_name = format!("{}/msg/{}", p.name, m.name);
+            let hash = type_hash(&full_name, &types)?;
+            emit(&mut msgs, m, rel, &hash);
+            registry.push(format!("({full_name:?}, {:?})", m.text));
+            hashes.push(format!("({full_name:?}, <{}::{} as RosMessage>::TYPE_HASH)", p.module("msg"), m.name));
         }
+        let mut srvs = String::new();
+        for (rel, s) in &p.srvs {
+            let full_name = format!("{}/srv/{}", p.name, s.name);
+            let hash = |suffix: &str| type_hash(&format!("{full_name}{suffix}"), &types);
+            emit_service(&mut srvs, s, rel, [&hash("")?, &hash("_Request")?, &hash("_Response")?, &hash("_Event")?]);
+            service_registry.push(format!("({full_name:?}, {:?})", s.text));
+            for (suffix, konst) in [
+                ("", "TYPE_HASH"),
+                ("_Request", "REQUEST_TYPE_HASH"),
+                ("_Response", "RESPONSE_TYPE_HASH"),
+                ("_Event", "EVENT_TYPE_HASH"),
+            ] {
+                hashes.push(format!(
+                    "(\"{full_name}{suffix}\", <{}::{} as RosService>::{konst})",
+                    p.module("srv"),
+                    s.name
+                ));
+            }
+        }
+        if p.name == "wncs_msgs" {
+            let _ =
+                writeln!(out, "/// Messages of `wncs_msgs` (`msg/*.msg`).\npub mod msg {{\n{}\n}}\n", indent(&msgs, 1));
+            let _ =
+                writeln!(out, "/// Services of `wncs_msgs` (`srv/*.srv`).\npub mod srv {{\n{}\n}}\n", indent(&srvs, 1));
+            continue;
+        }
+        let mut modules = Vec::new();
+        if !msgs.is_empty() {
+            modules.push(format!("/// Messages.\npub mod msg {{\n{}\n}}", indent(&msgs, 1)));
+        }
+        if !srvs.is_empty() {
+            modules.push(format!("/// Services.\npub mod srv {{\n{}\n}}", indent(&srvs, 1)));
+        }
+        let _ = writeln!(
+            out,
+            "/// The standard interfaces of `{}` that wncs uses.\npub mod {} {{\n{}\n}}\n",
+            p.name,
+            p.name,
+            indent(&modules.join("\n\n"), 1)
+        );
     }
-    let body = body.lines().map(|l| if l.is_empty() { String::new() } else { format!("    {l}") }).collect::<Vec<_>>();
-    let _ = writeln!(out, "/// Services of `wncs_msgs` (`srv/*.srv`).\npub mod srv {{\n{}\n}}\n", body.join("\n"));
     let _ = writeln!(
         out,
         "/// Every service of the crate: `(pkg/srv/Type, .srv text)`.\npub const SERVICES: &[(&str, &str)] = &[{}];",

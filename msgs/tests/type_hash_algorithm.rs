@@ -19,7 +19,7 @@ fn sample_hashes_are_rosidls() {
     let expected: BTreeMap<String, String> =
         serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", fixture.display()));
 
-    let files = build::msg_files(&data.join("rihs_samples/msg")).unwrap();
+    let files = build::interface_files(&data.join("rihs_samples/msg"), "msg").unwrap();
     let msgs: Vec<(std::path::PathBuf, build::Msg)> =
         files.into_iter().map(|f| (f.clone(), build::parse("rihs_samples", &f).unwrap())).collect();
     let types: BTreeMap<String, (&Path, &build::Msg)> =
@@ -44,7 +44,8 @@ fn a_missing_nested_type_names_the_file() {
 }
 
 /// A `.srv` file without exactly one `---` line is a build error naming the file; the
-/// response's lines are numbered as in the file.
+/// response's lines are numbered as in the file, and a default other than the type's zero
+/// is refused there (a zero, as rcl_interfaces' `bool read_only false`, is what `Default` gives).
 #[test]
 fn a_service_needs_one_separator() {
     let dir = std::env::temp_dir().join(format!("wncs-msgs-srv-{}", std::process::id()));
@@ -54,7 +55,7 @@ fn a_service_needs_one_separator() {
     let none = build::parse_srv("wncs_msgs", &file).err().unwrap();
     std::fs::write(&file, "string name\n---\nbool ok extra\n").unwrap();
     let default = build::parse_srv("wncs_msgs", &file).err().unwrap();
-    std::fs::write(&file, "string name\n---\nbool ok\n").unwrap();
+    std::fs::write(&file, "string name\n---\nbool ok false\nfloat64 gain 0.0\nstring note \"\"\n").unwrap();
     let good = build::parse_srv("wncs_msgs", &file).unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     assert!(none.contains("Bad.srv") && none.contains("found 0"), "{none}");

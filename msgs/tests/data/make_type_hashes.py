@@ -24,12 +24,14 @@ SERVICE_PARTS = ("", "_Request", "_Response", "_Event")
 
 
 def generated_types():
-    """pkg/msg/Type of every .msg file the crate generates a type from (as build.rs finds them),
-    and per .srv file pkg/srv/Type with its _Request, _Response and _Event."""
-    dirs = {"wncs_msgs": MSGS / "msg"}
-    dirs.update({p.name: p / "msg" for p in (MSGS / "ros_interfaces").iterdir() if p.is_dir()})
-    msgs = [f"{pkg}/msg/{f.stem}" for pkg, d in dirs.items() for f in d.glob("*.msg")]
-    srvs = [f"wncs_msgs/srv/{f.stem}{part}" for f in (MSGS / "srv").glob("*.srv") for part in SERVICE_PARTS]
+    """pkg/msg/Type of every .msg file the crate generates a type from (as build.rs finds them:
+    msg/ and srv/ of the crate and of each ros_interfaces/<package>), and per .srv file
+    pkg/srv/Type with its _Request, _Response and _Event."""
+    dirs = {"wncs_msgs": MSGS}
+    dirs.update({p.name: p for p in (MSGS / "ros_interfaces").iterdir() if p.is_dir()})
+    msgs = [f"{pkg}/msg/{f.stem}" for pkg, d in dirs.items() for f in (d / "msg").glob("*.msg")]
+    srvs = [f"{pkg}/srv/{f.stem}{part}" for pkg, d in dirs.items() for f in (d / "srv").glob("*.srv")
+            for part in SERVICE_PARTS]
     return sorted(msgs + srvs)
 
 
