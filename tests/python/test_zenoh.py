@@ -15,6 +15,10 @@ The client:
   and the attachment) and finds the fault it injected; a request that is no CDR gets no reply;
 * lists the graph's nodes with a liveliness query on `@ros2_lv/<domain>/**`, and checks every
   publisher's and subscription's token: its node, its type hash, its QoS;
+* lists, describes, gets and sets the supervisor's parameters through rcl_interfaces' services on
+  their rmw_zenoh keys (the hashes from the ROS 2 wheel's type descriptions, the requests from its
+  .srv files), as `ros2 param` over rmw_zenoh would, and gets each accepted set on
+  /parameter_events;
 * joins /tdma/run (TransientLocal) after the clock sent the roster, with zenoh-ext's advanced
   subscriber, and gets it from the publisher's cache.
 
@@ -28,6 +32,7 @@ import contextlib
 import csv
 import json
 import os
+import re
 import socket
 import struct
 import subprocess
@@ -37,22 +42,100 @@ from pathlib import Path
 import numpy
 import zenoh
 import zenoh.ext
+from rosbags.typesys import get_types_from_msg
 from wncs_record import record_run
 from wncs_typestore import typestore
 
 ROOT = Path(__file__).resolve().parents[2]
 NODE_EXE = ROOT / "target" / "debug" / "wncs-node"
 LAUNCH = ROOT / "nodes" / "tests" / "data" / "live_launch.yaml"
-TYPE_DESCRIPTIONS = ROOT / "target" / "ros" / "wncs_msgs" / "share" / "wncs_msgs"
+#: Where rosidl's type descriptions are: wncs_msgs' own build, and the ROS 2 wheels' share/.
+SHARES = {"wncs_msgs": ROOT / "target" / "ros" / "wncs_msgs" / "share" / "wncs_msgs",
+          "rcl_interfaces": ROOT / "target" / "py" / "share" / "rcl_interfaces"}
 ROUTER = ("127.0.0.1", 7447)
+#: The rcl_interfaces parameter services the test calls (every node serves them and GetParameterTypes).
+PARAMETER_SERVICES = ["ListParameters", "GetParameters", "DescribeParameters", "SetParameters",
+                      "SetParametersAtomically"]
 
 
-def type_hash(name, kind="msg"):
-    """The REP-2016 hash rosidl computed for wncs_msgs/<kind>/<name>."""
-    found = list((TYPE_DESCRIPTIONS / kind).rglob(f"{name}.json"))
-    assert found, f"no type description of {name} under {TYPE_DESCRIPTIONS / kind}"
+def type_hash(name, kind="msg", package="wncs_msgs"):
+    """The REP-2016 hash rosidl computed for <package>/<kind>/<name>."""
+    found = list((SHARES[package] / kind).rglob(f"{name}.json"))
+    assert found, f"no type description of {name} under {SHARES[package] / kind}"
     doc = json.loads(found[0].read_text())
-    return next(h["hash_string"] for h in doc["type_hashes"] if h["type_name"] == f"wncs_msgs/{kind}/{name}")
+    return next(h["hash_string"] for h in doc["type_hashes"] if h["type_name"] == f"{package}/{kind}/{name}")
+
+
+def register_parameter_services(store):
+    """rcl_interfaces' parameter services, from the .srv files of the ROS 2 wheel, as the messages
+    `rcl_interfaces/msg/<Name>_Request` and `_Response` (rosbags knows no services)."""
+    types = {}
+    for name in PARAMETER_SERVICES:
+        request, response = (SHARES["rcl_interfaces"] / "srv" / f"{name}.srv").read_text().split("\n---\n")
+        types.update(get_types_from_msg(request, f"rcl_interfaces/msg/{name}_Request"))
+        types.update(get_types_from_msg(response, f"rcl_interfaces/msg/{name}_Response"))
+    store.register(types)
+
+
+def parameter_call(session, store, node, service, seq, gid, **fields):
+    """Calls rcl_interfaces/srv/<service> of `node` as an rmw_zenoh client (`ros2 param` over
+    rmw_zenoh): the decoded response."""
+    base = re.sub(r"(?<!^)(?=[A-Z])", "_", service).lower()
+    key = f"0/{node}/{base}/rcl_interfaces::srv::dds_::{service}_/{type_hash(service, 'srv', 'rcl_interfaces')}"
+    request = store.types[f"rcl_interfaces/msg/{service}_Request"](**fields)
+    replies = call(session, key, bytes(store.serialize_cdr(request, f"rcl_interfaces/msg/{service}_Request")), seq, gid)
+    assert len(replies) == 1, (service, replies)
+    payload, (reply_seq, _, reply_gid) = replies[0]
+    assert (reply_seq, reply_gid) == (seq, gid), "the reply echoes the call's sequence number and id"
+    return store.deserialize_cdr(payload, f"rcl_interfaces/msg/{service}_Response")
+
+
+def double_parameter(store, name, value):
+    """An rcl_interfaces/msg/Parameter of type double."""
+    empty = {"byte_array_value": numpy.array([], dtype=numpy.uint8),
+             "bool_array_value": numpy.array([], dtype=numpy.bool_),
+             "integer_array_value": numpy.array([], dtype=numpy.int64),
+             "double_array_value": numpy.array([], dtype=numpy.float64), "string_array_value": []}
+    v = store.types["rcl_interfaces/msg/ParameterValue"](type=3, bool_value=False, integer_value=0,
+                                                         double_value=value, string_value="", **empty)
+    return store.types["rcl_interfaces/msg/Parameter"](name=name, value=v)
+
+
+def check_parameters(session, store, events):
+    """The supervisor's parameters over rmw_zenoh's service keys with rcl_interfaces' real hashes:
+    listed, described (range, read-only), got, refused out of range with the reason, set and set
+    back (atomically), each accepted set announced on /parameter_events (`events`: its payloads)."""
+    gid = bytes(range(16, 32))
+    seq = iter(range(1, 100))
+    names = parameter_call(session, store, "supervisor", "ListParameters", next(seq), gid,
+                           prefixes=[], depth=0).result.names
+    assert {"sensor_threshold", "run_id"} <= set(names), names
+    described = parameter_call(session, store, "supervisor", "DescribeParameters", next(seq), gid,
+                               names=["sensor_threshold", "run_id"]).descriptors
+    assert [d.name for d in described] == ["sensor_threshold", "run_id"]
+    assert len(described[0].floating_point_range) == 1 and not described[0].read_only and described[1].read_only
+    (value,) = parameter_call(session, store, "supervisor", "GetParameters", next(seq), gid,
+                              names=["sensor_threshold"]).values
+    assert value.type == 3, value
+    threshold = value.double_value
+    (refused,) = parameter_call(session, store, "supervisor", "SetParameters", next(seq), gid,
+                                parameters=[double_parameter(store, "sensor_threshold", -1.0)]).results
+    assert not refused.successful and "must be in" in refused.reason, refused
+    (halved,) = parameter_call(session, store, "supervisor", "SetParameters", next(seq), gid,
+                               parameters=[double_parameter(store, "sensor_threshold", threshold / 2)]).results
+    assert halved.successful, halved
+    (now,) = parameter_call(session, store, "supervisor", "GetParameters", next(seq), gid,
+                            names=["sensor_threshold"]).values
+    assert now.double_value == threshold / 2
+    back = parameter_call(session, store, "supervisor", "SetParametersAtomically", next(seq), gid,
+                          parameters=[double_parameter(store, "sensor_threshold", threshold)]).result
+    assert back.successful, back
+    end = time.monotonic() + 10
+    while len(events) < 2 and time.monotonic() < end:
+        time.sleep(0.05)
+    announced = [store.deserialize_cdr(p, "rcl_interfaces/msg/ParameterEvent") for p in events]
+    assert [(e.node, [(c.name, c.value.double_value) for c in e.changed_parameters]) for e in announced] == [
+        ("/supervisor", [("sensor_threshold", threshold / 2)]), ("/supervisor", [("sensor_threshold", threshold)])]
 
 
 def call(session, key, request, seq, gid):
@@ -124,6 +207,7 @@ def zenoh_client():
 
 def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_path):
     store = typestore()
+    register_parameter_services(store)
     out = tmp_path / "out"
     listing = subprocess.run([str(NODE_EXE), "launch", str(LAUNCH), "--list-nodes"], capture_output=True, text=True,
                              check=True).stdout
@@ -142,6 +226,10 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
             diagnostic_hash = store.hash_rihs01("diagnostic_msgs/msg/DiagnosticArray")
             session.declare_subscriber(f"0/diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/{diagnostic_hash}",
                                        lambda s: diagnostics.append(s.payload.to_bytes()))
+            events = []
+            session.declare_subscriber(
+                f"0/parameter_events/rcl_interfaces::msg::dds_::ParameterEvent_/"
+                f"{store.hash_rihs01('rcl_interfaces/msg/ParameterEvent')}", lambda s: events.append(s.payload.to_bytes()))
             suite = subprocess.Popen([str(NODE_EXE), "launch", str(LAUNCH), "--middleware", "zenoh", "--out", str(out),
                                       "--start-delay", "8"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
             # The graph, while the nodes wait out the start delay.
@@ -152,6 +240,7 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
                 time.sleep(0.2)
             assert set(nodes) <= listed, (nodes, listed)
             check_entity_tokens(store, [t for t in tokens if t[8] in nodes])
+            check_parameters(session, store, events)
             # TransientLocal: the clock sends the run's roster once; a subscriber that joins after
             # that gets it from the publisher's cache (zenoh-ext's history query, as rmw_zenoh's).
             end = time.monotonic() + 60
@@ -198,6 +287,7 @@ def test_a_zenoh_client_reads_the_suite_injects_a_fault_and_lists_the_graph(tmp_
         stop(suite)
     assert suite.returncode == 0, log[-4000:]
     assert "over zenoh" in log, log[-2000:]
+    assert "parameter sensor_threshold = " in log, log[-4000:]
 
     # Every estimate of the MCU, decoded from rmw_zenoh samples, with its attachment.
     decoded = [store.deserialize_cdr(payload, "wncs_msgs/msg/FaultEstimate") for _, payload, _ in estimates]

@@ -8,8 +8,8 @@
 //! the launch file's `middleware`); [`Context`], [`Node`],
 //! [`Publisher`] and [`Subscription`] hold the entities of either backend and
 //! offer the operations the suite's nodes use. What only DDS has here (DDS Security, the
-//! intra-process delivery, the parameter and injector services, the check for writers of
-//! another run) is reached through [`Context::dds`] and [`Node::dds_mut`].
+//! intra-process delivery, the check for writers of another run) is reached through
+//! [`Context::dds`] and [`Node::dds_mut`].
 
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
@@ -251,6 +251,15 @@ impl Node {
     }
 }
 
+/// A generated service request or response (`wncs_msgs`) as ros2-client's DDS servers send
+/// and receive it: its `Message`, which a type of another crate cannot implement here. The
+/// CDR bytes are the inner type's.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Wire<T>(pub T);
+
+impl<T: Serialize + serde::de::DeserializeOwned> ros2_client::Message for Wire<T> {}
+
 /// A publisher of either middleware.
 pub enum Publisher<M: Serialize> {
     /// On DDS.
@@ -345,5 +354,15 @@ mod tests {
         }
         let e = Middleware::from_rmw_implementation("rmw_foo").unwrap_err().to_string();
         assert!(e.contains("RMW_IMPLEMENTATION: `rmw_foo`") && e.contains("rmw_zenoh_cpp"), "{e}");
+    }
+
+    /// Services' messages go over the wire as the inner types' CDR bytes.
+    #[test]
+    fn wire_is_transparent() {
+        fn cdr_bytes<T: Serialize>(t: &T) -> Vec<u8> {
+            cdr_encoding::to_vec::<T, byteorder::LittleEndian>(t).unwrap()
+        }
+        let r = wncs_msgs::srv::SetFaultResponse { accepted: true, message: "ok".into() };
+        assert_eq!(cdr_bytes(&Wire(r.clone())), cdr_bytes(&r));
     }
 }

@@ -18,7 +18,7 @@
 //! and the run stays deterministic (the event says from which slot it acted). The services
 //! are answered from the same loop without waiting, in both clock modes.
 
-use crate::middleware::Node;
+use crate::middleware::{Node, Wire};
 use crate::runtime::{node_service, Endpoint, In, NodeCtx, Out};
 use crate::suite::topic;
 use anyhow::anyhow;
@@ -162,15 +162,6 @@ fn cleared_message(name: &str, n: usize) -> String {
         (false, _) => format!("CLEAR {name}: {n} cleared"),
     }
 }
-
-/// A `wncs_msgs` service request or response as ros2-client sends and receives it (its
-/// `Message`, which a type of another crate cannot implement here); the CDR bytes are the
-/// inner type's.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-#[serde(transparent)]
-struct Wire<T>(T);
-
-impl<T: serde::Serialize + serde::de::DeserializeOwned> ros2_client::Message for Wire<T> {}
 
 /// The DDS server of `S`, its messages wrapped for ros2-client.
 type DdsServerOf<S> = DdsServer<Wire<<S as RosService>::Request>, Wire<<S as RosService>::Response>>;
@@ -554,17 +545,5 @@ mod tests {
         assert_eq!(f.list(0.001).active, [true, false]);
         f.live[0].deactivated = true;
         assert_eq!(f.list(0.001).active, [false, false]);
-    }
-
-    /// The services' messages go over the wire as the inner types' CDR bytes.
-    #[test]
-    fn wire_is_transparent() {
-        let r = SetFaultResponse { accepted: true, message: "ok".into() };
-        let a = cdr_bytes(&Wire(r.clone()));
-        assert_eq!(a, cdr_bytes(&r));
-    }
-
-    fn cdr_bytes<T: serde::Serialize>(t: &T) -> Vec<u8> {
-        cdr_encoding::to_vec::<T, byteorder::LittleEndian>(t).unwrap()
     }
 }

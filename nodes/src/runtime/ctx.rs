@@ -70,10 +70,9 @@ pub struct NodeCtx<'a> {
 }
 
 impl<'a> NodeCtx<'a> {
-    /// The node of `role` on `context`; on DDS with its spinner running on smol's global
-    /// executor (it answers graph queries) and its parameters `params` served (on Zenoh
-    /// they are not served yet); its suite topics go through `intra` between the nodes of
-    /// the process when given.
+    /// The node of `role` on `context` with its parameters `params` served; on DDS with its
+    /// spinner running on smol's global executor (it answers graph queries); its suite
+    /// topics go through `intra` between the nodes of the process when given.
     pub fn new(
         suite: &'a Suite,
         role: Role,
@@ -85,8 +84,8 @@ impl<'a> NodeCtx<'a> {
         let options = NodeOptions::new().enable_rosout(true).start_parameter_services(false);
         let mut node = context.new_node(&name, options).with_context(|| format!("creating node {name}"))?;
         let params = Arc::new(params);
-        if let (Some(dds_node), Some(dds)) = (node.dds_mut(), context.dds()) {
-            params.serve(dds_node, &dds.domain_participant(), &name)?;
+        params.serve(&mut node, context, &name)?;
+        if let Some(dds_node) = node.dds_mut() {
             let spinner = dds_node.spinner().with_context(|| format!("{name}: spinner"))?;
             smol::spawn(async move {
                 let _ = spinner.spin().await;

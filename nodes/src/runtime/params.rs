@@ -2,34 +2,39 @@
 //! read-only) and served on the six `rcl_interfaces` parameter services under the node's
 //! name (`/<node>/list_parameters`, `get_parameters`, `get_parameter_types`,
 //! `describe_parameters`, `set_parameters`, `set_parameters_atomically`), as rclcpp and
-//! rclpy serve them, so `ros2 param` and rclpy's `AsyncParameterClient` work on every node.
+//! rclpy serve them, so `ros2 param` and rclpy's `AsyncParameterClient` work on every node:
+//! over DDS with rmw_fastrtps's DDS-RPC mapping, over Zenoh as rmw_zenoh's queryables, with
+//! the services' own type hashes (`wncs_msgs::rcl_interfaces`, from the `.srv` files).
 //!
 //! ros2-client's own services describe no range and no read-only flag, so the node starts
 //! without them and serves these instead. A set is checked against the declaration
 //! (declared, writable, of the declared type, within the range) and refused with the
-//! reason in `SetParametersResult`; an accepted value is stored at once and taken by the
-//! node at its next step ([`Params::take_changes`]), which logs it.
+//! reason in `SetParametersResult`; an accepted value is stored at once, announced on
+//! `/parameter_events` and taken by the node at its next step ([`Params::take_changes`]),
+//! which logs it.
 
+use crate::middleware::{Context, Node, Publisher, Wire};
 use anyhow::{anyhow, Context as _, Result};
-use ros2_client::builtin_interfaces::Time;
 use ros2_client::dds::rustdds::{DomainParticipant, GUID};
-use ros2_client::dds::{Node, Publisher, Server, ServiceMapping};
-use ros2_client::parameters::raw::{
-    FloatingPointRange, IntegerRange, Parameter, ParameterDescriptor, ParameterEvent, ParameterType, ParameterValue,
-    SetParametersResult,
-};
+use ros2_client::dds::{Node as DdsNode, Server, ServiceMapping};
 use ros2_client::qos::{Durability, History, WhenFull};
-use ros2_client::rcl_interfaces::{
-    DescribeParametersRequest, DescribeParametersResponse, GetParameterTypesRequest, GetParameterTypesResponse,
-    GetParametersRequest, GetParametersResponse, ListParametersRequest, ListParametersResponse, ListParametersResult,
-    SetParametersAtomicallyResponse, SetParametersRequest, SetParametersResponse,
-};
-use ros2_client::{Message, MessageTypeName, Name, QosProfile, ServiceTypeName};
+use ros2_client::{Message, Name, QosProfile, ServiceTypeName};
 use smol::Timer;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::{Duration, Instant, SystemTime};
+use wncs_msgs::builtin_interfaces::msg::Time;
+use wncs_msgs::rcl_interfaces::msg::{
+    FloatingPointRange, IntegerRange, ListParametersResult, Parameter, ParameterDescriptor, ParameterEvent,
+    ParameterType, ParameterValue, SetParametersResult,
+};
+use wncs_msgs::rcl_interfaces::srv::{
+    DescribeParameters, DescribeParametersResponse, GetParameterTypes, GetParameterTypesResponse, GetParameters,
+    GetParametersResponse, ListParameters, ListParametersRequest, ListParametersResponse, SetParameters,
+    SetParametersAtomically, SetParametersAtomicallyResponse, SetParametersResponse,
+};
+use wncs_msgs::RosService;
 
 /// The QoS of a node's services: rmw's services default (reliable, volatile, keep last 10).
 pub const SERVICE_QOS: QosProfile = QosProfile::publisher_default()
@@ -51,49 +56,38 @@ impl Value {
     /// The `rcl_interfaces/ParameterType` code.
     fn type_code(&self) -> u8 {
         match self {
-            Value::Bool(_) => ParameterType::BOOL,
-            Value::Integer(_) => ParameterType::INTEGER,
-            Value::Double(_) => ParameterType::DOUBLE,
-            Value::Text(_) => ParameterType::STRING,
-            Value::Texts(_) => ParameterType::STRING_ARRAY,
+            Value::Bool(_) => ParameterType::PARAMETER_BOOL,
+            Value::Integer(_) => ParameterType::PARAMETER_INTEGER,
+            Value::Double(_) => ParameterType::PARAMETER_DOUBLE,
+            Value::Text(_) => ParameterType::PARAMETER_STRING,
+            Value::Texts(_) => ParameterType::PARAMETER_STRING_ARRAY,
         }
     }
 
     /// The value as the services send it.
     fn to_raw(&self) -> ParameterValue {
-        let mut raw = ParameterValue {
-            ptype: self.type_code(),
-            boolean_value: false,
-            int_value: 0,
-            double_value: 0.0,
-            string_value: String::new(),
-            byte_array: Vec::new(),
-            bool_array: Vec::new(),
-            int_array: Vec::new(),
-            double_array: Vec::new(),
-            string_array: Vec::new(),
-        };
+        let mut raw = ParameterValue { r#type: self.type_code(), ..ParameterValue::default() };
         match self {
-            Value::Bool(b) => raw.boolean_value = *b,
-            Value::Integer(i) => raw.int_value = *i,
+            Value::Bool(b) => raw.bool_value = *b,
+            Value::Integer(i) => raw.integer_value = *i,
             Value::Double(d) => raw.double_value = *d,
             Value::Text(s) => raw.string_value = s.clone(),
-            Value::Texts(v) => raw.string_array = v.clone(),
+            Value::Texts(v) => raw.string_array_value = v.clone(),
         }
         raw
     }
 
     /// `raw` as a value of the same type as `self`, or the reason it is not one.
     fn like(&self, raw: &ParameterValue) -> Result<Value, String> {
-        if raw.ptype != self.type_code() {
-            return Err(format!("is of type {}, not {}", type_name(self.type_code()), type_name(raw.ptype)));
+        if raw.r#type != self.type_code() {
+            return Err(format!("is of type {}, not {}", type_name(self.type_code()), type_name(raw.r#type)));
         }
         Ok(match self {
-            Value::Bool(_) => Value::Bool(raw.boolean_value),
-            Value::Integer(_) => Value::Integer(raw.int_value),
+            Value::Bool(_) => Value::Bool(raw.bool_value),
+            Value::Integer(_) => Value::Integer(raw.integer_value),
             Value::Double(_) => Value::Double(raw.double_value),
             Value::Text(_) => Value::Text(raw.string_value.clone()),
-            Value::Texts(_) => Value::Texts(raw.string_array.clone()),
+            Value::Texts(_) => Value::Texts(raw.string_array_value.clone()),
         })
     }
 }
@@ -113,16 +107,16 @@ impl fmt::Display for Value {
 /// The name ROS 2 gives a `ParameterType` code.
 fn type_name(code: u8) -> &'static str {
     match code {
-        ParameterType::NOT_SET => "not set",
-        ParameterType::BOOL => "bool",
-        ParameterType::INTEGER => "integer",
-        ParameterType::DOUBLE => "double",
-        ParameterType::STRING => "string",
-        ParameterType::BYTE_ARRAY => "byte array",
-        ParameterType::BOOL_ARRAY => "bool array",
-        ParameterType::INTEGER_ARRAY => "integer array",
-        ParameterType::DOUBLE_ARRAY => "double array",
-        ParameterType::STRING_ARRAY => "string array",
+        ParameterType::PARAMETER_NOT_SET => "not set",
+        ParameterType::PARAMETER_BOOL => "bool",
+        ParameterType::PARAMETER_INTEGER => "integer",
+        ParameterType::PARAMETER_DOUBLE => "double",
+        ParameterType::PARAMETER_STRING => "string",
+        ParameterType::PARAMETER_BYTE_ARRAY => "byte array",
+        ParameterType::PARAMETER_BOOL_ARRAY => "bool array",
+        ParameterType::PARAMETER_INTEGER_ARRAY => "integer array",
+        ParameterType::PARAMETER_DOUBLE_ARRAY => "double array",
+        ParameterType::PARAMETER_STRING_ARRAY => "string array",
         _ => "unknown",
     }
 }
@@ -273,80 +267,90 @@ impl Params {
         ListParametersResult { names, prefixes: prefixes.into_iter().collect() }
     }
 
-    /// Serves the six parameter services of node `node_name` on `node` of `participant`,
-    /// each on its own task of smol's global executor for as long as the process runs.
-    pub fn serve(self: &Arc<Self>, node: &mut Node, participant: &DomainParticipant, node_name: &str) -> Result<()> {
+    /// Serves the six parameter services of node `node_name` on `node` of `context`, and
+    /// announces accepted sets on its `/parameter_events`, for as long as the node lives:
+    /// on DDS each service on its own task of smol's global executor, on Zenoh each
+    /// answered as its requests arrive.
+    pub fn serve(self: &Arc<Self>, node: &mut Node, context: &Context, node_name: &str) -> Result<()> {
+        let participant = context.dds().map(|c| c.domain_participant());
+        let mut services = Services { node, participant, node_name };
         let p = Arc::clone(self);
-        spawn(
-            node,
-            participant.clone(),
-            node_name,
-            "list_parameters",
-            "ListParameters",
-            move |r: ListParametersRequest| ListParametersResponse { result: p.list(&r) },
-        )?;
+        services.serve::<ListParameters>("list_parameters", move |r| ListParametersResponse { result: p.list(&r) })?;
         let p = Arc::clone(self);
-        spawn(
-            node,
-            participant.clone(),
-            node_name,
-            "get_parameters",
-            "GetParameters",
-            move |r: GetParametersRequest| {
-                let declared = p.declared.lock().expect("parameters");
-                let not_set = ParameterValue { ptype: ParameterType::NOT_SET, ..Value::Bool(false).to_raw() };
-                let values =
-                    r.names.iter().map(|n| declared.get(n).map_or_else(|| not_set.clone(), |d| d.value.to_raw()));
-                GetParametersResponse { values: values.collect() }
-            },
-        )?;
+        services.serve::<GetParameters>("get_parameters", move |r| {
+            let declared = p.declared.lock().expect("parameters");
+            let not_set = ParameterValue { r#type: ParameterType::PARAMETER_NOT_SET, ..ParameterValue::default() };
+            let values = r.names.iter().map(|n| declared.get(n).map_or_else(|| not_set.clone(), |d| d.value.to_raw()));
+            GetParametersResponse { values: values.collect() }
+        })?;
         let p = Arc::clone(self);
-        spawn(
-            node,
-            participant.clone(),
-            node_name,
-            "get_parameter_types",
-            "GetParameterTypes",
-            move |r: GetParameterTypesRequest| {
-                let declared = p.declared.lock().expect("parameters");
-                let types =
-                    r.names.iter().map(|n| declared.get(n).map_or(ParameterType::NOT_SET, |d| d.value.type_code()));
-                GetParameterTypesResponse { values: types.collect() }
-            },
-        )?;
+        services.serve::<GetParameterTypes>("get_parameter_types", move |r| {
+            let declared = p.declared.lock().expect("parameters");
+            let types = r
+                .names
+                .iter()
+                .map(|n| declared.get(n).map_or(ParameterType::PARAMETER_NOT_SET, |d| d.value.type_code()));
+            GetParameterTypesResponse { types: types.collect() }
+        })?;
         let p = Arc::clone(self);
-        spawn(
-            node,
-            participant.clone(),
-            node_name,
-            "describe_parameters",
-            "DescribeParameters",
-            move |r: DescribeParametersRequest| {
-                let declared = p.declared.lock().expect("parameters");
-                let described = r.names.iter().filter_map(|n| declared.get(n).map(|d| d.descriptor(n)));
-                DescribeParametersResponse { values: described.collect() }
-            },
-        )?;
-        let setter = Arc::new(Setter { params: Arc::clone(self), events: Events::new(node, node_name)? });
+        services.serve::<DescribeParameters>("describe_parameters", move |r| {
+            let declared = p.declared.lock().expect("parameters");
+            let described = r.names.iter().filter_map(|n| declared.get(n).map(|d| d.descriptor(n)));
+            DescribeParametersResponse { descriptors: described.collect() }
+        })?;
+        let events = Events::new(services.node, node_name)?;
+        let setter = Arc::new(Setter { params: Arc::clone(self), events });
         let each = Arc::clone(&setter);
-        spawn(
-            node,
-            participant.clone(),
-            node_name,
-            "set_parameters",
-            "SetParameters",
-            move |r: SetParametersRequest| SetParametersResponse {
-                results: r.parameter.iter().map(|one| each.set(std::slice::from_ref(one))).collect(),
-            },
-        )?;
-        spawn(
-            node,
-            participant.clone(),
-            node_name,
-            "set_parameters_atomically",
-            "SetParametersAtomically",
-            move |r: SetParametersRequest| SetParametersAtomicallyResponse { result: setter.set(&r.parameter) },
-        )
+        services.serve::<SetParameters>("set_parameters", move |r| SetParametersResponse {
+            results: r.parameters.iter().map(|one| each.set(std::slice::from_ref(one))).collect(),
+        })?;
+        services.serve::<SetParametersAtomically>("set_parameters_atomically", move |r| {
+            SetParametersAtomicallyResponse { result: setter.set(&r.parameters) }
+        })
+    }
+}
+
+/// Where [`Params::serve`] serves: the node, its DDS participant (on DDS) and its name.
+struct Services<'a> {
+    node: &'a mut Node,
+    participant: Option<DomainParticipant>,
+    node_name: &'a str,
+}
+
+impl Services<'_> {
+    /// Serves `S` as `/<node_name>/<base>`, answering each request with `answer`: on DDS
+    /// (rmw_fastrtps's DDS-RPC mapping) on a task of its own, where a request that cannot
+    /// be read or answered is dropped (the client times out); on Zenoh as rmw_zenoh serves
+    /// it ([`crate::middleware::zenoh::Node::serve`]).
+    fn serve<S: RosService>(
+        &mut self,
+        base: &str,
+        answer: impl Fn(S::Request) -> S::Response + Send + Sync + 'static,
+    ) -> Result<()> {
+        let node_name = self.node_name;
+        match (&mut *self.node, &self.participant) {
+            (Node::Dds(node), Some(participant)) => {
+                let server: Server<Wire<S::Request>, Wire<S::Response>> =
+                    node_service(node, node_name, base, S::PACKAGE, S::NAME)?;
+                let (participant, reply) = (participant.clone(), format!("rr/{node_name}/{base}Reply"));
+                smol::spawn(async move {
+                    loop {
+                        if let Ok((id, Wire(request))) = server.async_receive_request().await {
+                            let response = Wire(answer(request));
+                            until_reader_of(&participant, &reply, GUID::from(id.writer_gid)).await;
+                            let _ = server.async_send_response(id, response).await;
+                        }
+                    }
+                })
+                .detach();
+                Ok(())
+            }
+            (Node::Dds(_), None) => Err(anyhow!("{node_name}: a DDS node without a DDS participant")),
+            #[cfg(feature = "zenoh")]
+            (Node::Zenoh(node), _) => node
+                .serve::<S>(&format!("/{node_name}/{base}"), &SERVICE_QOS, answer)
+                .with_context(|| format!("{node_name}: service /{node_name}/{base}")),
+        }
     }
 }
 
@@ -379,23 +383,17 @@ struct Events {
 
 impl Events {
     fn new(node: &mut Node, node_name: &str) -> Result<Self> {
-        let topic = node
-            .create_topic(
-                &Name::new("/", "parameter_events").map_err(|e| anyhow!("/parameter_events: {e:?}"))?,
-                MessageTypeName::new("rcl_interfaces", "ParameterEvent"),
-                &PARAMETER_EVENTS_QOS,
-            )
-            .with_context(|| format!("{node_name}: topic /parameter_events"))?;
         let writer = node
-            .create_publisher(&topic, None)
+            .create_publisher("/parameter_events", &PARAMETER_EVENTS_QOS)
             .with_context(|| format!("{node_name}: publishing /parameter_events"))?;
         Ok(Events { writer, node: format!("/{node_name}") })
     }
 
     /// Announces `params` as changed.
     fn announce(&self, params: &[Parameter]) {
+        let since = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).unwrap_or_default();
         let event = ParameterEvent {
-            stamp: Time::now(),
+            stamp: Time { sec: i32::try_from(since.as_secs()).unwrap_or(i32::MAX), nanosec: since.subsec_nanos() },
             node: self.node.clone(),
             new_parameters: Vec::new(),
             changed_parameters: params.to_vec(),
@@ -415,7 +413,7 @@ const PARAMETER_EVENTS_QOS: QosProfile = QosProfile::publisher_default()
 /// The server of service `<package>/<ty>` as `/<node_name>/<base>` on `node`, with the
 /// DDS-RPC mapping of rmw_fastrtps ("enhanced") and [`SERVICE_QOS`].
 pub fn node_service<Req, Resp>(
-    node: &mut Node,
+    node: &mut DdsNode,
     node_name: &str,
     base: &str,
     package: &str,
@@ -429,36 +427,6 @@ where
     let name = Name::new(&namespace, base).map_err(|e| anyhow!("service {namespace}/{base}: {e:?}"))?;
     node.create_server(ServiceMapping::Enhanced, &name, &ServiceTypeName::new(package, ty), SERVICE_QOS, SERVICE_QOS)
         .with_context(|| format!("{node_name}: service {namespace}/{base}"))
-}
-
-/// Serves `rcl_interfaces/<ty>` as `/<node_name>/<base>` (rmw_fastrtps's DDS-RPC mapping)
-/// on `node` of `participant`, answering each request with `answer`, on a task of its
-/// own. A request that cannot be read or answered is dropped (the client times out).
-fn spawn<Req, Resp>(
-    node: &mut Node,
-    participant: DomainParticipant,
-    node_name: &str,
-    base: &str,
-    ty: &str,
-    answer: impl Fn(Req) -> Resp + Send + 'static,
-) -> Result<()>
-where
-    Req: Message + Clone + Send + Sync + 'static,
-    Resp: Message + Send + Sync + 'static,
-{
-    let server: Server<Req, Resp> = node_service(node, node_name, base, "rcl_interfaces", ty)?;
-    let reply = format!("rr/{node_name}/{base}Reply");
-    smol::spawn(async move {
-        loop {
-            if let Ok((id, request)) = server.async_receive_request().await {
-                let response = answer(request);
-                until_reader_of(&participant, &reply, GUID::from(id.writer_gid)).await;
-                let _ = server.async_send_response(id, response).await;
-            }
-        }
-    })
-    .detach();
-    Ok(())
 }
 
 /// Waits (up to 2 s) until `participant` has discovered a reader of `topic` in the
@@ -547,7 +515,7 @@ mod tests {
         let p = supervisor();
         let d = p.declared.lock().unwrap();
         let s = d["sensor_threshold"].descriptor("sensor_threshold");
-        assert_eq!((s.r#type, s.read_only, s.floating_point_range.len()), (ParameterType::DOUBLE, false, 1));
+        assert_eq!((s.r#type, s.read_only, s.floating_point_range.len()), (ParameterType::PARAMETER_DOUBLE, false, 1));
         assert!(d["topics"].descriptor("topics").read_only);
     }
 

@@ -22,6 +22,7 @@ pub use session::{context, ensure_router, open_router, router_config, session_co
 use anyhow::Result;
 use liveliness::Owner;
 use ros2_client::{NodeName, NodeOptions, QosProfile};
+use service::Answering;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use wncs_msgs::{RosMessage, RosService};
@@ -65,17 +66,25 @@ impl Context {
             name: name.base_name().to_owned(),
         };
         let ros = self.ros.new_node(name, options)?;
-        Ok(Node { ros, session: self.session().clone(), owner, entities: AtomicU64::new(FIRST_ENTITY_ID) })
+        Ok(Node {
+            ros,
+            session: self.session().clone(),
+            owner,
+            entities: AtomicU64::new(FIRST_ENTITY_ID),
+            answering: Vec::new(),
+        })
     }
 }
 
 /// A node on a Zenoh session: ros2-client's (token, rosout, graph) and this module's
-/// publishers and subscriptions.
+/// publishers, subscriptions and service servers.
 pub struct Node {
     ros: ros2_client::zenoh::Node,
     session: zenoh::Session,
     owner: Owner,
     entities: AtomicU64,
+    /// The services it answers itself ([`Node::serve`]), served while it lives.
+    answering: Vec<Answering>,
 }
 
 impl Node {
@@ -118,5 +127,22 @@ impl Node {
     pub fn create_server<S: RosService>(&self, name: &str, qos: &QosProfile) -> Result<Server<S>> {
         let id = self.entities.fetch_add(1, Ordering::Relaxed);
         Server::new(&self.session, &self.owner, id, &Self::qualified(name), qos)
+    }
+
+    /// Serves `S` as `name` (its token announcing `qos`) for as long as the node lives,
+    /// answering each request with `answer` as it arrives ([`Answering`]).
+    ///
+    /// # Errors
+    /// The session refuses it.
+    pub fn serve<S: RosService>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+        answer: impl Fn(S::Request) -> S::Response + Send + Sync + 'static,
+    ) -> Result<()> {
+        let id = self.entities.fetch_add(1, Ordering::Relaxed);
+        let server = Answering::new::<S>(&self.session, &self.owner, id, &Self::qualified(name), qos, answer)?;
+        self.answering.push(server);
+        Ok(())
     }
 }

@@ -84,7 +84,7 @@ pub(super) fn now_ns() -> i64 {
 }
 
 /// An entity's liveliness token on `session`, declared now.
-fn declare_token(session: &Session, token: &str) -> anyhow::Result<LivelinessToken> {
+pub(super) fn declare_token(session: &Session, token: &str) -> anyhow::Result<LivelinessToken> {
     session.liveliness().declare_token(token).wait().map_err(|e| anyhow::anyhow!("declaring {token}: {e}"))
 }
 

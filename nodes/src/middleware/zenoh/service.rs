@@ -4,9 +4,13 @@
 //! request (its CDR payload, its attachment the client's sequence number, time and id),
 //! each answer a reply on the same key whose attachment echoes the client's sequence number
 //! and id, so the client matches it to its call.
+//!
+//! A [`Server`] queues the requests for its node's loop to answer (the injector's services,
+//! answered between slots); an [`Answering`] server answers each one as it arrives, on
+//! Zenoh's thread (the parameter services, which only read and set the node's parameters).
 
 use super::liveliness::{self, Kind, Owner};
-use super::pubsub::{now_ns, Attachment};
+use super::pubsub::{declare_token, now_ns, Attachment};
 use crate::cdr;
 use anyhow::{anyhow, Result};
 use ros2_client::QosProfile;
@@ -17,17 +21,73 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::query::{Query, Queryable};
 use zenoh::{Session, Wait};
 
-/// A request taken from a server, to be answered with [`Server::reply`].
+/// A service's queryable and liveliness token: what keeps it served.
+struct Endpoint {
+    _queryable: Queryable<()>,
+    _token: LivelinessToken,
+}
+
+impl Endpoint {
+    /// Serves `S` as `name` (a ROS 2 name), entity `entity_id` of `owner`, on `session`,
+    /// handing each query to `on_query`; `qos` is what its token announces.
+    fn new<S: RosService>(
+        session: &Session,
+        owner: &Owner,
+        entity_id: u64,
+        name: &str,
+        qos: &QosProfile,
+        on_query: impl Fn(Query) + Send + Sync + 'static,
+    ) -> Result<Self> {
+        let dds_type = format!("{}::srv::dds_::{}_", S::PACKAGE, S::NAME);
+        let key = liveliness::topic_key(owner.domain, name, &dds_type, S::TYPE_HASH);
+        let token = liveliness::entity_token(owner, entity_id, Kind::ServiceServer, name, &dds_type, S::TYPE_HASH, qos);
+        let queryable = session
+            .declare_queryable(key)
+            .complete(true)
+            .callback(on_query)
+            .wait()
+            .map_err(|e| anyhow!("service {name}: {e}"))?;
+        Ok(Endpoint { _queryable: queryable, _token: declare_token(session, &token)? })
+    }
+}
+
+/// `query` as a request of `S` to the service `name`, with the client's attachment.
+///
+/// # Errors
+/// No payload, no attachment, or not the request's CDR.
+fn request_of<S: RosService>(name: &str, query: &Query) -> Result<(S::Request, Attachment)> {
+    let attachment = query.attachment().and_then(Attachment::from_bytes).ok_or_else(|| {
+        anyhow!("{name}: a request without rmw_zenoh's attachment (sequence number, time, client id)")
+    })?;
+    let payload = query.payload().ok_or_else(|| anyhow!("{name}: a request without a payload"))?;
+    let ty = format!("{}/srv/{}_Request", S::PACKAGE, S::NAME);
+    Ok((cdr::decode_as::<S::Request>(name, &ty, &payload.to_bytes())?, attachment))
+}
+
+/// Answers `query` (of the client of `attachment`) to the service `name` with `response`.
+///
+/// # Errors
+/// The reply cannot be encoded or sent (the client has gone).
+fn reply<S: RosService>(name: &str, query: &Query, attachment: Attachment, response: &S::Response) -> Result<()> {
+    let payload = cdr::encode(name, response)?;
+    let attachment = Attachment { source_ns: now_ns(), ..attachment };
+    query
+        .reply(query.key_expr().clone(), payload)
+        .attachment(attachment.to_bytes())
+        .wait()
+        .map_err(|e| anyhow!("{name}: replying: {e}"))
+}
+
+/// A request taken from a [`Server`], to be answered with [`Server::reply`].
 pub struct Call {
     query: Query,
     attachment: Attachment,
 }
 
-/// A server of service `S` on a Zenoh session.
+/// A server of service `S` whose requests wait in a queue for [`Server::take`].
 pub struct Server<S: RosService> {
     queries: Arc<Mutex<VecDeque<Query>>>,
-    _queryable: Queryable<()>,
-    _token: LivelinessToken,
+    _endpoint: Endpoint,
     name: String,
     service: std::marker::PhantomData<fn(S)>,
 }
@@ -39,41 +99,19 @@ impl<S: RosService> Server<S> {
     /// # Errors
     /// The session refuses the queryable or its token.
     pub fn new(session: &Session, owner: &Owner, entity_id: u64, name: &str, qos: &QosProfile) -> Result<Self> {
-        let dds_type = format!("{}::srv::dds_::{}_", S::PACKAGE, S::NAME);
-        let key = liveliness::topic_key(owner.domain, name, &dds_type, S::TYPE_HASH);
-        let token = liveliness::entity_token(owner, entity_id, Kind::ServiceServer, name, &dds_type, S::TYPE_HASH, qos);
         let queries = Arc::new(Mutex::new(VecDeque::new()));
         let arrivals = Arc::clone(&queries);
-        let queryable = session
-            .declare_queryable(key)
-            .complete(true)
-            .callback(move |q| arrivals.lock().unwrap_or_else(PoisonError::into_inner).push_back(q))
-            .wait()
-            .map_err(|e| anyhow!("service {name}: {e}"))?;
-        let token = session.liveliness().declare_token(token).wait().map_err(|e| anyhow!("service {name}: {e}"))?;
-        Ok(Server {
-            queries,
-            _queryable: queryable,
-            _token: token,
-            name: name.to_owned(),
-            service: std::marker::PhantomData,
-        })
+        let endpoint = Endpoint::new::<S>(session, owner, entity_id, name, qos, move |q| {
+            arrivals.lock().unwrap_or_else(PoisonError::into_inner).push_back(q);
+        })?;
+        Ok(Server { queries, _endpoint: endpoint, name: name.to_owned(), service: std::marker::PhantomData })
     }
 
     /// The oldest request that has arrived, decoded; `Some(Err)` for one that is no request
     /// of `S` (no payload, no attachment, not the request's CDR), which is dropped.
     pub fn take(&self) -> Option<Result<(S::Request, Call)>> {
         let query = self.queries.lock().unwrap_or_else(PoisonError::into_inner).pop_front()?;
-        let request = (|| {
-            let attachment = query.attachment().and_then(Attachment::from_bytes).ok_or_else(|| {
-                anyhow!("{}: a request without rmw_zenoh's attachment (sequence number, time, client id)", self.name)
-            })?;
-            let payload = query.payload().ok_or_else(|| anyhow!("{}: a request without a payload", self.name))?;
-            let ty = format!("{}/srv/{}_Request", S::PACKAGE, S::NAME);
-            let request = cdr::decode_as::<S::Request>(&self.name, &ty, &payload.to_bytes())?;
-            Ok((request, attachment))
-        })();
-        Some(request.map(|(request, attachment)| (request, Call { query, attachment })))
+        Some(request_of::<S>(&self.name, &query).map(|(request, attachment)| (request, Call { query, attachment })))
     }
 
     /// Answers `call` with `response`.
@@ -81,12 +119,36 @@ impl<S: RosService> Server<S> {
     /// # Errors
     /// The reply cannot be encoded or sent (the client has gone).
     pub fn reply(&self, call: Call, response: &S::Response) -> Result<()> {
-        let payload = cdr::encode(&self.name, response)?;
-        let attachment = Attachment { source_ns: now_ns(), ..call.attachment };
-        call.query
-            .reply(call.query.key_expr().clone(), payload)
-            .attachment(attachment.to_bytes())
-            .wait()
-            .map_err(|e| anyhow!("{}: replying: {e}", self.name))
+        reply::<S>(&self.name, &call.query, call.attachment, response)
+    }
+}
+
+/// A server that answers each request as it arrives, on the session's thread.
+pub struct Answering {
+    _endpoint: Endpoint,
+}
+
+impl Answering {
+    /// Serves `S` as `name` as [`Server::new`] does, answering each request with `answer`.
+    /// A query that is no request of `S`, or whose reply cannot be sent, gets no answer (the
+    /// client times out, as a DDS client of a request it could not send).
+    ///
+    /// # Errors
+    /// The session refuses the queryable or its token.
+    pub fn new<S: RosService>(
+        session: &Session,
+        owner: &Owner,
+        entity_id: u64,
+        name: &str,
+        qos: &QosProfile,
+        answer: impl Fn(S::Request) -> S::Response + Send + Sync + 'static,
+    ) -> Result<Self> {
+        let service = name.to_owned();
+        let endpoint = Endpoint::new::<S>(session, owner, entity_id, name, qos, move |query| {
+            if let Ok((request, attachment)) = request_of::<S>(&service, &query) {
+                let _ = reply::<S>(&service, &query, attachment, &answer(request));
+            }
+        })?;
+        Ok(Answering { _endpoint: endpoint })
     }
 }
