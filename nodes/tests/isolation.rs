@@ -1,7 +1,8 @@
 //! Run isolation (DESIGN.md section 3, `wncs_nodes::runtime::Members`): a run's nodes take
 //! samples only from the writers of their own run. Two suites on one domain run as if
 //! alone, or the second refuses to start naming the foreign writer; forged samples played
-//! from a bag beside a run are dropped and counted, and the run's trace is unchanged.
+//! from a bag beside a run are dropped and counted, and the run's trace is unchanged. The
+//! refusal and the forged samples are checked over Zenoh too.
 
 mod common;
 
@@ -104,22 +105,51 @@ fn two_suites_on_one_domain_run_as_if_alone() {
     }
 }
 
-/// A suite started while another one runs on the domain refuses to start (exit 2), naming
-/// a topic and the foreign writer; the first runs on and writes the trace it writes alone.
-#[test]
-fn a_second_suite_is_refused_while_the_first_runs() {
+/// A router of its own in `ns` (`wncs-node router`), for the Zenoh runs of a test: the
+/// launcher's would stop with the run that started it. Killed on drop.
+struct Router(Child);
+
+impl Router {
+    /// Started, once it listens on 7447 (`ss` in the namespace; at most 60 s).
+    fn start(ns: &Netns) -> Router {
+        let router = ns.command(exe()).arg("router").stdout(Stdio::null()).stderr(Stdio::null()).spawn();
+        let router = Router(router.expect("ip netns exec runs"));
+        let end = std::time::Instant::now() + Duration::from_secs(60);
+        let ss = ["netns", "exec", &ns.name, "ss", "-Htln", "sport", "=", ":7447"];
+        let listening = || std::process::Command::new("ip").args(ss).output().is_ok_and(|o| !o.stdout.is_empty());
+        while !listening() {
+            assert!(std::time::Instant::now() < end, "the router did not listen on 7447 within 60 s");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        router
+    }
+}
+
+impl Drop for Router {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A suite started while another one runs on the domain over `middleware` refuses to
+/// start (exit 2), naming a topic and the foreign writer; the first runs on and writes the
+/// trace it writes alone.
+fn second_suite_refused(middleware: &str) {
     let alone = std::thread::spawn(|| solo("noisy_short.yaml", PERIODS));
     let ns = Netns::new();
+    let _router = (middleware == "zenoh").then(|| Router::start(&ns));
+    let over = ["--middleware", middleware];
     let dir = tempfile::tempdir().unwrap();
     let (first_file, second_file) =
         (launch_file(dir.path(), "noisy_short.yaml"), launch_file(dir.path(), "decentralized_short.yaml"));
-    let first = start(&ns, LAUNCH, &first_file, &dir.path().join("first"), PERIODS);
+    let first = start(&ns, LAUNCH, &first_file, &dir.path().join("first"), &[PERIODS, &over].concat());
     std::thread::sleep(Duration::from_secs(5));
     // The composed suite straight (no launcher that would start it again), started once
     // more if RustDDS's start-up deadlock holds it (exit 3).
     let mut second = None;
     for _ in 0..3 {
-        let run = wait(start(&ns, COMPOSED, &second_file, &dir.path().join("second"), &[]), Duration::from_secs(120));
+        let run = wait(start(&ns, COMPOSED, &second_file, &dir.path().join("second"), &over), Duration::from_secs(120));
         if run.status.code() != Some(3) {
             second = Some(run);
             break;
@@ -129,45 +159,80 @@ fn a_second_suite_is_refused_while_the_first_runs() {
     let log = stderr(&second);
     assert_eq!(second.status.code(), Some(2), "{log}");
     assert!(log.contains("not started: its topics have writers that are not of this run"), "{log}");
-    assert!(log.contains(" (writer 01"), "the foreign writer is named: {log}");
+    // A DDS writer is named by its participant's GUID prefix (RustDDS's begin with 01), a
+    // Zenoh one by its session, known from the writer's liveliness token.
+    let named = if middleware == "zenoh" {
+        !log.contains(" (writer ?.") && log.contains(" (writer ")
+    } else {
+        log.contains(" (writer 01")
+    };
+    assert!(named, "the foreign writer is named: {log}");
     assert!(log.contains("--allow-foreign-writers"), "{log}");
     let first = wait(first, Duration::from_secs(300));
     assert!(first.status.success(), "{}", stderr(&first));
     assert!(trace(&dir.path().join("first")) == alone.join().unwrap(), "the first suite's trace changed");
 }
 
-/// Forged sensor samples played from a bag beside a lockstep run (the player starts first
-/// and plays through the run) are dropped, named and counted: the trace is the trace of
-/// the run without the player.
 #[test]
-fn forged_samples_from_a_bag_are_dropped_and_the_run_is_unchanged() {
-    let alone = solo("noisy_short.yaml", &[]);
+fn a_second_suite_is_refused_while_the_first_runs() {
+    second_suite_refused("dds");
+}
+
+/// Over Zenoh a writer is known by the liveliness token its id hashes, which names its
+/// session: the clock finds the other suite's writers there.
+#[test]
+fn a_second_suite_is_refused_while_the_first_runs_over_zenoh() {
+    second_suite_refused("zenoh");
+}
+
+/// Forged sensor samples played from a bag over `middleware` beside a lockstep run (the
+/// player starts first and plays through the run: 3 minutes of samples, the run alone takes
+/// seconds) are dropped, named and counted: the trace is `alone`, the trace of the run
+/// without the player.
+fn forged_samples_dropped(middleware: &str, alone: &[u8]) {
     let ns = Netns::new();
+    let _router = (middleware == "zenoh").then(|| Router::start(&ns));
+    let over = ["--middleware", middleware];
     let dir = tempfile::tempdir().unwrap();
     let file = launch_file(dir.path(), "noisy_short.yaml");
-    let bag = forged_bag(dir.path(), 60_000);
+    let bag = forged_bag(dir.path(), 180_000);
+    let player_log = dir.path().join("player.log");
     let mut player = ns
         .command(exe())
         .args(["play", bag.to_str().unwrap(), "--delay", "0.5"])
+        .args(over)
         .stdout(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(std::fs::File::create(&player_log).unwrap())
         .spawn()
         .expect("ip netns exec runs");
     std::thread::sleep(Duration::from_secs(1));
     let out = dir.path().join("out");
-    let run = wait(start(&ns, LAUNCH, &file, &out, &["--allow-foreign-writers"]), Duration::from_secs(300));
+    let run = wait(
+        start(&ns, LAUNCH, &file, &out, &[&["--allow-foreign-writers"][..], &over].concat()),
+        Duration::from_secs(300),
+    );
     let still_playing = player.try_wait().unwrap().is_none();
     let _ = player.kill();
     let _ = player.wait();
     let log = stderr(&run);
     assert!(run.status.success(), "{log}");
-    assert!(still_playing, "the player played through the run");
-    assert!(trace(&out) == alone, "the forged samples changed the trace");
+    let played = std::fs::read_to_string(&player_log).unwrap_or_default();
+    assert!(still_playing, "the player played through the run over {middleware}: {played}");
+    assert!(trace(&out) == alone, "the forged samples changed the trace over {middleware}");
     assert!(log.contains("dropping samples on /tank1/level from writer "), "{log}");
+    assert!(!log.contains("from writer ?."), "the player's session is known: {log}");
     let counted = log
         .lines()
         .filter(|l| l.contains("dropped samples of writers not of run `"))
         .filter_map(|l| l.split(": ").last()?.split(" on /tank1/level").next()?.parse::<u64>().ok())
         .max();
     assert!(counted.is_some_and(|n| n > 0), "a count of dropped /tank1/level samples: {log}");
+}
+
+/// Over DDS and over Zenoh (a lockstep trace is the same over both, `lockstep.rs`).
+#[test]
+fn forged_samples_from_a_bag_are_dropped_and_the_run_is_unchanged() {
+    let alone = solo("noisy_short.yaml", &[]);
+    forged_samples_dropped("zenoh", &alone);
+    forged_samples_dropped("dds", &alone);
 }

@@ -7,9 +7,9 @@
 //! [`Middleware`] is chosen per run (`--middleware`, then [`Middleware::from_env`], then
 //! the launch file's `middleware`); [`Context`], [`Node`],
 //! [`Publisher`] and [`Subscription`] hold the entities of either backend and
-//! offer the operations the suite's nodes use. What only DDS has here (DDS Security, the
-//! intra-process delivery, the check for writers of another run) is reached through
-//! [`Context::dds`] and [`Node::dds_mut`].
+//! offer the operations the suite's nodes use, and [`Participants`] says whose a writer is
+//! (run isolation). What only DDS has here (DDS Security, the intra-process delivery) is
+//! reached through [`Context::dds`] and [`Node::dds_mut`].
 
 #[cfg(feature = "zenoh")]
 pub mod zenoh;
@@ -20,6 +20,7 @@ use ros2_client::ros2::LogLevel;
 use ros2_client::{Gid, MessageInfo, MessageTypeName, Name, NodeName, NodeOptions, QosProfile};
 use ros2_client::{ReadResult, WriteResult};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeSet;
 use wncs::params::InputError;
 use wncs_msgs::RosMessage;
 
@@ -152,18 +153,94 @@ impl Context {
     }
 
     /// Who the context is in the run's roster: the DDS participant's GUID prefix in hex, or
-    /// the Zenoh session's id (which no reader admits by: a Zenoh writer's id does not say
-    /// whose session it is on, [`crate::runtime::NodeCtx::subscribe`]).
+    /// the Zenoh session's id, as [`Participants::of`] names a writer's.
     pub fn participant(&self) -> String {
         match self {
             Context::Dds(c) => {
                 use ros2_client::dds::rustdds::RTPSEntity;
-                crate::runtime::participant_hex(c.domain_participant().guid())
+                hex(&c.domain_participant().guid().to_bytes()[..12])
             }
             #[cfg(feature = "zenoh")]
             Context::Zenoh(c) => c.session().zid().to_string(),
         }
     }
+
+    /// Whose the writers that samples on this context name are.
+    pub fn participants(&self) -> Participants {
+        match self {
+            Context::Dds(_) => Participants::Dds,
+            #[cfg(feature = "zenoh")]
+            Context::Zenoh(c) => Participants::Zenoh(std::sync::Arc::clone(c.writers())),
+        }
+    }
+
+    /// The writers `(topic, writer)` on `topics` that discovery knows: DDS's discovered
+    /// writers, or the Zenoh graph's publishers whose tokens are declared.
+    pub fn writers_on(&self, topics: &BTreeSet<String>) -> Vec<(String, Gid)> {
+        let mut found: Vec<(String, Gid)> = match self {
+            Context::Dds(c) => c
+                .domain_participant()
+                .discovered_writers()
+                .iter()
+                .filter_map(|w| {
+                    let topic = w.publication_topic_data.topic_name.strip_prefix("rt")?;
+                    topics.contains(topic).then(|| (topic.to_string(), Gid::from(w.writer_proxy.remote_writer_guid)))
+                })
+                .collect(),
+            #[cfg(feature = "zenoh")]
+            Context::Zenoh(c) => c
+                .writers()
+                .alive()
+                .into_iter()
+                .filter(|(_, w)| topics.contains(&w.topic))
+                .map(|(gid, w)| (w.topic, Gid::from(gid)))
+                .collect(),
+        };
+        found.sort();
+        found
+    }
+}
+
+/// Whose a writer is, as the run's roster names participants ([`Context::participant`]):
+/// a DDS writer's GUID begins with its participant's prefix; a Zenoh writer's id is the hash
+/// of its liveliness token, which the session's directory of the graph's publishers
+/// ([`zenoh::Writers`]) looks up.
+#[derive(Clone, Default)]
+pub enum Participants {
+    /// DDS's GUIDs.
+    #[default]
+    Dds,
+    /// A Zenoh session's directory of the graph's publishers.
+    #[cfg(feature = "zenoh")]
+    Zenoh(std::sync::Arc<zenoh::Writers>),
+}
+
+impl Participants {
+    /// The participant (DDS: the GUID prefix, 24 hex digits) or session (Zenoh: its id) of
+    /// `writer`; `None` for a Zenoh writer whose token the session has not seen.
+    pub fn of(&self, writer: Gid) -> Option<String> {
+        match self {
+            Participants::Dds => Some(hex(&writer.to_bytes16()[..12])),
+            #[cfg(feature = "zenoh")]
+            Participants::Zenoh(w) => w.writer(&writer.to_bytes16()).map(|w| w.session),
+        }
+    }
+
+    /// `writer` as reports name it: its participant, `.`, and the rest of its id (DDS: the
+    /// entity id; Zenoh: the writer id, after `?` for a session not known).
+    pub fn writer_name(&self, writer: Gid) -> String {
+        let bytes = writer.to_bytes16();
+        match self {
+            Participants::Dds => format!("{}.{}", hex(&bytes[..12]), hex(&bytes[12..])),
+            #[cfg(feature = "zenoh")]
+            Participants::Zenoh(_) => format!("{}.{}", self.of(writer).unwrap_or_else(|| "?".into()), hex(&bytes)),
+        }
+    }
+}
+
+/// `bytes` in lower-case hex.
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// A ROS 2 node of either middleware.
@@ -219,7 +296,7 @@ impl Node {
         match self {
             Node::Dds(n) => n.publisher_count(name),
             #[cfg(feature = "zenoh")]
-            Node::Zenoh(n) => n.ros().publisher_count(name),
+            Node::Zenoh(n) => n.publisher_count(name),
         }
     }
 

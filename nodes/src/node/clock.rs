@@ -20,7 +20,7 @@
 //! wall time, realtime beacon jitter) come back in [`ClockReport`].
 
 use crate::runtime::Stopped;
-use crate::runtime::{participant_hex, request_stop, stop_requested, writer_hex, In, NodeCtx, NotReady, Out, Refused};
+use crate::runtime::{request_stop, stop_requested, In, NodeCtx, NotReady, Out, Refused};
 use crate::suite::topic;
 use crate::Mode;
 use anyhow::Result;
@@ -153,9 +153,13 @@ async fn wait_until_ready(
             let missing = short.iter().map(|n| format!("{n}{what}")).collect();
             return Err(NotReady { after: started.elapsed(), missing }.into());
         }
-        if let Some((a, writer)) = acks.next_from(Duration::from_millis(100)).await? {
-            if a.run_id == suite.run_id && nodes.contains(&a.node) {
-                let p = writer.map_or_else(|| own.clone(), participant_hex);
+        let Some((a, writer)) = acks.next_from(Duration::from_millis(100)).await? else { continue };
+        // Handed over in the process: the clock's own participant. A Zenoh writer whose
+        // session is not known is not counted (the acknowledgements' reader, ready, knows
+        // every writer of the run).
+        let participant = writer.map_or_else(|| Some(own.clone()), |w| ctx.members.participant_of(w));
+        if a.run_id == suite.run_id && nodes.contains(&a.node) {
+            if let Some(p) = participant {
                 match participants.get(&a.node) {
                     Some(q) if *q != p => return Err(Refused::twin_node(&suite.run_id, &a.node, q, &p).into()),
                     _ => participants.insert(a.node.clone(), p),
@@ -200,24 +204,15 @@ fn publish_roster(
 }
 
 /// The writers `(topic, writer)` on the run's topics ([`crate::suite::Suite::run_topics`])
-/// that DDS discovery knows and whose participant is not of the run (none on Zenoh).
+/// that discovery knows and whose participant is not of the run.
 fn foreign_writers(ctx: &NodeCtx<'_>) -> Vec<(String, String)> {
-    let topics = ctx.suite.run_topics();
     let members = &ctx.members;
-    // Zenoh's writer ids do not say whose session they are on: the check is DDS's.
-    let Some(dds) = ctx.context.dds() else { return Vec::new() };
-    let mut found: Vec<(String, String)> = dds
-        .domain_participant()
-        .discovered_writers()
-        .iter()
-        .filter_map(|w| {
-            let topic = w.publication_topic_data.topic_name.strip_prefix("rt")?;
-            let writer = w.writer_proxy.remote_writer_guid;
-            (topics.contains(topic) && !members.includes(writer)).then(|| (topic.to_string(), writer_hex(writer)))
-        })
-        .collect();
-    found.sort();
-    found
+    ctx.context
+        .writers_on(&ctx.suite.run_topics())
+        .into_iter()
+        .filter(|(_, w)| !members.includes(*w))
+        .map(|(topic, w)| (topic, members.writer_name(w)))
+        .collect()
 }
 
 /// The start delay, stoppable: a stop request (SIGINT/SIGTERM) ends it within 100 ms.

@@ -7,7 +7,7 @@ use super::members::Members;
 use super::params::Params;
 use super::stop::{stop_requested, NotReady, Stopped};
 use crate::intra::IntraProcess;
-use crate::middleware::{Context, Middleware, Node, Publisher, Subscription};
+use crate::middleware::{Context, Node, Publisher, Subscription};
 use crate::qos;
 use crate::qos::TopicClass;
 use crate::suite::{topic, Role, Suite};
@@ -98,7 +98,7 @@ impl<'a> NodeCtx<'a> {
             name,
             node,
             context: context.clone(),
-            members: Arc::default(),
+            members: Arc::new(Members::new(context.participants())),
             params,
             intra,
             mirror: None,
@@ -174,11 +174,8 @@ impl<'a> NodeCtx<'a> {
         };
         let intra = self.intra.map(|i| i.reader(name, depth)).transpose()?;
         let subscription = subscription_of::<M>(&mut self.node, &self.name, name, &q)?;
-        // The roster is taken by its run id; the operators' topic is open to them. A Zenoh
-        // writer's id does not say whose session it is on, so only DDS admits by member.
-        let by_member = name != topic::RUN
-            && !self.suite.open_to_outside_writers(name)
-            && self.context.middleware() == Middleware::Dds;
+        // The roster is taken by its run id; the operators' topic is open to them.
+        let by_member = name != topic::RUN && !self.suite.open_to_outside_writers(name);
         let members = by_member.then(|| Arc::clone(&self.members));
         Ok(In::new(subscription, intra, name.to_string(), self.suite.writers(name), members))
     }

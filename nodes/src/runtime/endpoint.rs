@@ -8,7 +8,7 @@ use super::stop::{stop_requested, Stopped, POLL};
 use crate::intra::{IntraReader, IntraWriter};
 use crate::middleware::{Node, Publisher, Subscription};
 use anyhow::{anyhow, Result};
-use ros2_client::dds::rustdds::GUID;
+use ros2_client::Gid;
 use serde::Serialize;
 use smol::Timer;
 use std::collections::BTreeMap;
@@ -111,9 +111,11 @@ impl<M: RosMessage> Out<M> {
     }
 }
 
-/// Wall-clock nanoseconds since the epoch (0 before it), the time base of [`Stamp`].
+/// Wall-clock nanoseconds since the epoch (0 before it), the time base of [`Stamp`] and of
+/// the middleware's source and arrival times.
 pub(crate) fn wall_clock_ns() -> i64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos() as i64)
+    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+    i64::try_from(since.as_nanos()).unwrap_or(i64::MAX)
 }
 
 /// When a message was sent and when it arrived: wall-clock nanoseconds since the epoch
@@ -181,11 +183,11 @@ impl<M: RosMessage + Slotted> In<M> {
     /// The next message as it arrives with its writer (`None`: handed over in the
     /// process), or `None` after `timeout`; for a reader that buffers nothing by slot (the
     /// clock's acknowledgements).
-    pub async fn next_from(&mut self, timeout: Duration) -> Result<Option<(M, Option<GUID>)>> {
+    pub async fn next_from(&mut self, timeout: Duration) -> Result<Option<(M, Option<Gid>)>> {
         self.receive(timeout).await
     }
 
-    async fn receive(&mut self, timeout: Duration) -> Result<Option<(M, Option<GUID>)>> {
+    async fn receive(&mut self, timeout: Duration) -> Result<Option<(M, Option<Gid>)>> {
         enum Got<M> {
             Dds(ros2_client::ReadResult<(M, ros2_client::MessageInfo)>),
             Handed(crate::intra::Handed<M>),
@@ -214,7 +216,7 @@ impl<M: RosMessage + Slotted> In<M> {
                 }
                 Got::Dds(Ok((m, info))) => {
                     if let Some(m) = self.accept_dds(m, &info) {
-                        return Ok(Some((m, Some(GUID::from(info.publisher_gid())))));
+                        return Ok(Some((m, Some(info.publisher_gid()))));
                     }
                 }
                 Got::Dds(Err(e)) => return Err(anyhow!("reading {}: {e:?}", self.topic)),
@@ -230,7 +232,7 @@ impl<M: RosMessage + Slotted> In<M> {
         if self.intra.as_ref().is_some_and(|r| r.is_own(info)) {
             return None;
         }
-        if self.members.as_ref().is_some_and(|v| !v.admits(&self.topic, GUID::from(info.publisher_gid()))) {
+        if self.members.as_ref().is_some_and(|v| !v.admits(&self.topic, info.publisher_gid())) {
             return None;
         }
         self.record(&m, info.source_timestamp().map(|t| t.to_nanos()));

@@ -11,53 +11,21 @@
 //! the end of the run. Nothing about the writers changes, so outside readers (rclpy, the
 //! recorder) see every suite alike; `/fault_injection/command` stays open to outside tools.
 
-use ros2_client::dds::rustdds::GUID;
+use crate::middleware::Participants;
+use ros2_client::Gid;
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, OnceLock};
 
-/// The participant of the entity `guid` (a participant, or one of its writers) as the
-/// roster writes it: its GUID prefix, 24 hex digits.
-pub fn participant_hex(guid: GUID) -> String {
-    hex(&guid.to_bytes()[..12])
-}
-
-/// A writer's GUID as the reports name it: its participant's prefix, `.`, its entity id.
-pub fn writer_hex(writer: GUID) -> String {
-    let bytes = writer.to_bytes();
-    format!("{}.{}", hex(&bytes[..12]), hex(&bytes[12..]))
-}
-
-/// The GUID prefix of the entity `guid`: its participant's.
-fn prefix(guid: GUID) -> [u8; 12] {
-    let mut p = [0; 12];
-    p.copy_from_slice(&guid.to_bytes()[..12]);
-    p
-}
-
-/// The prefix [`participant_hex`] wrote as `hex`.
-fn prefix_of_hex(hex: &str) -> Option<[u8; 12]> {
-    let mut p = [0; 12];
-    if hex.len() != 24 || !hex.is_ascii() {
-        return None;
-    }
-    for (b, pair) in p.iter_mut().zip(hex.as_bytes().chunks(2)) {
-        *b = u8::from_str_radix(std::str::from_utf8(pair).ok()?, 16).ok()?;
-    }
-    Some(p)
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// The participants of a run and what a node dropped from writers outside them.
-#[derive(Debug, Default)]
+#[derive(Default)]
 pub struct Members {
-    /// The run's participants (GUID prefixes), once the roster has come.
-    roster: OnceLock<BTreeSet<[u8; 12]>>,
+    /// Whose the writers are.
+    participants: Participants,
+    /// The run's participants, as [`Participants::of`] names them, once the roster has come.
+    roster: OnceLock<BTreeSet<String>>,
     /// Samples dropped per writer (its GUID) and topic.
-    dropped: Mutex<BTreeMap<[u8; 16], BTreeMap<String, Drops>>>,
+    dropped: Mutex<BTreeMap<Gid, BTreeMap<String, Drops>>>,
     /// Whether a writer was dropped from for the first time since [`Members::first_drops`].
     news: AtomicBool,
 }
@@ -71,10 +39,26 @@ struct Drops {
 }
 
 impl Members {
-    /// Sets the run's participants, as [`participant_hex`] writes them (the first roster
-    /// counts, later ones are ignored; an entry that is not 24 hex digits names no one).
+    /// The members of a run whose writers `participants` says the participants of, before
+    /// its roster has come.
+    pub fn new(participants: Participants) -> Self {
+        Members { participants, ..Members::default() }
+    }
+
+    /// The participant of `writer` ([`Participants::of`]).
+    pub fn participant_of(&self, writer: Gid) -> Option<String> {
+        self.participants.of(writer)
+    }
+
+    /// `writer` as reports name it ([`Participants::writer_name`]).
+    pub fn writer_name(&self, writer: Gid) -> String {
+        self.participants.writer_name(writer)
+    }
+
+    /// Sets the run's participants, as [`crate::middleware::Context::participant`] names
+    /// them (the first roster counts, later ones are ignored).
     pub fn set(&self, participants: impl IntoIterator<Item = String>) {
-        let _ = self.roster.set(participants.into_iter().filter_map(|p| prefix_of_hex(&p)).collect());
+        let _ = self.roster.set(participants.into_iter().collect());
     }
 
     /// Whether the roster has come.
@@ -83,19 +67,19 @@ impl Members {
     }
 
     /// Whether `writer` belongs to one of the run's participants (`false` before the roster).
-    pub fn includes(&self, writer: GUID) -> bool {
-        self.roster.get().is_some_and(|r| r.contains(&prefix(writer)))
+    pub fn includes(&self, writer: Gid) -> bool {
+        self.roster.get().is_some_and(|r| self.participant_of(writer).is_some_and(|p| r.contains(&p)))
     }
 
     /// Whether a sample on `topic` by `writer` is admitted: always before the roster has
     /// come (a node reads its inputs only after it, [`super::NodeCtx::ready`]), afterwards
     /// only from the run's participants. A dropped sample is counted.
-    pub fn admits(&self, topic: &str, writer: GUID) -> bool {
+    pub fn admits(&self, topic: &str, writer: Gid) -> bool {
         if !self.known() || self.includes(writer) {
             return true;
         }
         let mut dropped = self.dropped.lock().unwrap_or_else(|e| e.into_inner());
-        let topics = dropped.entry(writer.to_bytes()).or_default();
+        let topics = dropped.entry(writer).or_default();
         match topics.get_mut(topic) {
             Some(d) => d.count += 1,
             None => {
@@ -117,7 +101,7 @@ impl Members {
         for (writer, topics) in dropped.iter_mut() {
             for (topic, d) in topics.iter_mut().filter(|(_, d)| !d.reported) {
                 d.reported = true;
-                firsts.push((topic.clone(), writer_hex(GUID::from_bytes(*writer))));
+                firsts.push((topic.clone(), self.writer_name(*writer)));
             }
         }
         firsts.sort();
@@ -130,7 +114,7 @@ impl Members {
         let mut all: Vec<((String, String), u64)> = dropped
             .iter()
             .flat_map(|(writer, topics)| {
-                topics.iter().map(|(topic, d)| ((topic.clone(), writer_hex(GUID::from_bytes(*writer))), d.count))
+                topics.iter().map(|(topic, d)| ((topic.clone(), self.writer_name(*writer)), d.count))
             })
             .collect();
         all.sort();
@@ -171,10 +155,10 @@ impl Refused {
 mod tests {
     use super::*;
 
-    fn writer(participant: u8, entity: u8) -> GUID {
+    fn writer(participant: u8, entity: u8) -> Gid {
         let mut bytes = [participant; 16];
         bytes[12..].copy_from_slice(&[0, 0, entity, 0x02]);
-        GUID::from_bytes(bytes)
+        Gid::from(bytes)
     }
 
     /// Before the roster every sample is admitted; after it only the run's participants'
@@ -184,7 +168,7 @@ mod tests {
         let m = Members::default();
         assert!(m.admits("/tank1/level", writer(9, 1)));
         assert!(m.dropped().is_empty());
-        m.set([participant_hex(writer(1, 0)), "not a participant".into()]);
+        m.set([m.participant_of(writer(1, 0)).unwrap(), "not a participant".into()]);
         assert!(m.known());
         assert!(m.admits("/tank1/level", writer(1, 3)));
         assert!(!m.admits("/tank1/level", writer(9, 1)));

@@ -28,7 +28,7 @@ mod stop;
 pub use ctx::NodeCtx;
 pub(crate) use endpoint::{wall_clock_ns, when_not_full};
 pub use endpoint::{Endpoint, In, Out, Slotted, Stamp};
-pub use members::{participant_hex, writer_hex, Members, Refused};
+pub use members::{Members, Refused};
 pub(crate) use params::reader_found;
 pub use params::{node_service, Params, Value, SERVICE_QOS};
 pub(crate) use stop::set_started;

@@ -85,6 +85,19 @@ pub fn entity_token(
     )
 }
 
+/// The session (`zid`, hex) and topic (a ROS 2 name) of the publisher whose liveliness
+/// token is `token` ([`entity_token`]'s form, from any rmw_zenoh node); `None` for a token
+/// of any other entity.
+pub fn publisher_of(token: &str) -> Option<(String, String)> {
+    let chunks: Vec<&str> = token.split('/').collect();
+    match chunks.as_slice() {
+        ["@ros2_lv", _domain, zid, _node, _entity, "MP", _enclave, _namespace, _name, topic, ..] => {
+            Some(((*zid).to_owned(), format!("/{}", topic.replace('%', "/").trim_start_matches('/'))))
+        }
+        _ => None,
+    }
+}
+
 /// The writer id rmw_zenoh gives an entity: the XXH3-128 of its liveliness token, low 64
 /// bits first, each half little endian.
 pub fn gid(token: &str) -> [u8; 16] {
@@ -147,6 +160,9 @@ mod tests {
         let token = entity_token(&owner(), 9, Kind::Publisher, "/fe/mcu/estimate", "T_", hash, &q);
         assert_eq!(token, "@ros2_lv/7/a1b2/3/9/MP/%/%/mcu/%fe%mcu%estimate/T_/RIHS01_00ff/::,7:,:,:,,");
         assert_ne!(gid(&token), gid(&token.replace("MP", "MS")));
+        assert_eq!(publisher_of(&token), Some(("a1b2".into(), "/fe/mcu/estimate".into())));
+        assert_eq!(publisher_of(&token.replace("/MP/", "/MS/")), None);
+        assert_eq!(publisher_of("@ros2_lv/7/a1b2/3"), None, "a node's token");
     }
 
     #[test]

@@ -1,10 +1,11 @@
 //! Zenoh as rmw_zenoh speaks it (DESIGN.md section 4): sessions and routers
 //! ([`session`]), the key expressions, liveliness tokens and QoS strings of the graph
-//! ([`liveliness`]), the publishers and subscriptions of the data ([`pubsub`]) and the
-//! service servers ([`service`]).
+//! ([`liveliness`]), the publishers and subscriptions of the data ([`pubsub`]), the
+//! service servers ([`service`]) and the graph's publishers by writer id ([`writers`]).
 //!
 //! ros2-client's Zenoh backend gives each node its liveliness token, its `/rosout` logger
-//! and the graph cache the suite counts readers and writers with. The data path is this
+//! and the graph cache the suite counts readers with; writers are counted in [`Writers`],
+//! which run isolation asks whose a writer is. The data path is this
 //! module's own, on the same session: ros2-client's puts an all-zero placeholder for every
 //! type hash that is not in its table (so an rmw_zenoh subscriber, which names the hash in
 //! its key, would never match ours), takes no QoS, and queues what arrives in a 256-sample
@@ -14,10 +15,12 @@ mod liveliness;
 mod pubsub;
 mod service;
 mod session;
+mod writers;
 
 pub use pubsub::{Publisher, Subscription};
 pub use service::{Call, Server};
 pub use session::{context, ensure_router, open_router, router_config, session_config, ROUTER};
+pub use writers::{Writer, Writers};
 
 use anyhow::Result;
 use liveliness::Owner;
@@ -31,16 +34,28 @@ use wncs_msgs::{RosMessage, RosService};
 /// node's own (its rosout logger counts from 0), so no two entities of a node share one.
 const FIRST_ENTITY_ID: u64 = 1 << 32;
 
-/// A ros2-client context on a Zenoh session, and the number of nodes made on it.
+/// A ros2-client context on a Zenoh session, the number of nodes made on it and the
+/// domain's publishers it knows.
 #[derive(Clone)]
 pub struct Context {
     ros: ros2_client::zenoh::Context,
     nodes: Arc<AtomicU64>,
+    writers: Arc<Writers>,
 }
 
 impl Context {
-    fn new(ros: ros2_client::zenoh::Context) -> Self {
-        Context { ros, nodes: Arc::new(AtomicU64::new(0)) }
+    /// The context of ros2-client's `ros`, with its directory of the domain's publishers.
+    ///
+    /// # Errors
+    /// The session refuses the directory's liveliness subscriber.
+    fn new(ros: ros2_client::zenoh::Context) -> Result<Self> {
+        let writers = Writers::declare(ros.session(), ros.domain_id())?;
+        Ok(Context { ros, nodes: Arc::new(AtomicU64::new(0)), writers })
+    }
+
+    /// The domain's publishers the session knows, by writer id.
+    pub fn writers(&self) -> &Arc<Writers> {
+        &self.writers
     }
 
     /// The session every node of the context is on.
@@ -69,6 +84,7 @@ impl Context {
         Ok(Node {
             ros,
             session: self.session().clone(),
+            writers: Arc::clone(&self.writers),
             owner,
             entities: AtomicU64::new(FIRST_ENTITY_ID),
             answering: Vec::new(),
@@ -81,6 +97,7 @@ impl Context {
 pub struct Node {
     ros: ros2_client::zenoh::Node,
     session: zenoh::Session,
+    writers: Arc<Writers>,
     owner: Owner,
     entities: AtomicU64,
     /// The services it answers itself ([`Node::serve`]), served while it lives.
@@ -91,6 +108,12 @@ impl Node {
     /// ros2-client's node.
     pub fn ros(&self) -> &ros2_client::zenoh::Node {
         &self.ros
+    }
+
+    /// The writers of topic `name` the graph knows ([`Writers::on_topic`]), this node's own
+    /// among them.
+    pub fn publisher_count(&self, name: &str) -> usize {
+        self.writers.on_topic(&Self::qualified(name))
     }
 
     /// `name` resolved in the node's namespace `/`.

@@ -114,7 +114,7 @@ pub fn context() -> Result<Context> {
     let (domain, _) = from_env()?;
     let options = ContextOptions::new().domain_id(domain).zenoh_config(session_config()?);
     let context = ros2_client::zenoh::Context::with_options(options).context("opening the Zenoh session")?;
-    Ok(Context::Zenoh(super::Context::new(context)))
+    Ok(Context::Zenoh(super::Context::new(context)?))
 }
 
 /// A router's configuration: `ZENOH_ROUTER_CONFIG_URI`'s file, or listening on `listen`
