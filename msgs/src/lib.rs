@@ -133,10 +133,23 @@ pub fn type_hash(full_name: &str) -> Option<&'static str> {
     TYPE_HASHES.iter().find(|(n, _)| *n == full_name).map(|(_, h)| *h)
 }
 
+impl builtin_interfaces::msg::Time {
+    /// The stamp `ns` nanoseconds after the epoch (the seconds saturate at `i32::MAX`,
+    /// the year 2038 of ROS 2's `int32 sec`).
+    ///
+    /// ```
+    /// use wncs_msgs::builtin_interfaces::msg::Time;
+    /// assert_eq!(Time::from_nanos(2_500_000_001), Time { sec: 2, nanosec: 500_000_001 });
+    /// ```
+    pub fn from_nanos(ns: u128) -> Self {
+        let sec = i32::try_from(ns / 1_000_000_000).unwrap_or(i32::MAX);
+        builtin_interfaces::msg::Time { sec, nanosec: (ns % 1_000_000_000) as u32 }
+    }
+}
+
 /// Slot time as a ROS 2 stamp: `slot * t_slot` seconds of sim time (DESIGN.md section 3).
 pub fn slot_stamp(slot: u64, t_slot: f64) -> builtin_interfaces::msg::Time {
-    let ns = (slot as f64 * t_slot * 1e9).round() as u128;
-    builtin_interfaces::msg::Time { sec: (ns / 1_000_000_000) as i32, nanosec: (ns % 1_000_000_000) as u32 }
+    builtin_interfaces::msg::Time::from_nanos((slot as f64 * t_slot * 1e9).round() as u128)
 }
 
 /// A header stamped with slot time.

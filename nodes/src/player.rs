@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use wncs::params::InputError;
 use wncs_bag::Reader;
+use wncs_msgs::builtin_interfaces::msg::Time;
 use wncs_msgs::{diagnostic_msgs, msg, rosgraph_msgs, RosMessage};
 
 /// How to play.
@@ -112,10 +113,6 @@ fn publisher_for(node: &mut Node, route: &Route, type_name: &str) -> Result<Opti
     }))
 }
 
-fn stamp(ns: u64) -> wncs_msgs::builtin_interfaces::msg::Time {
-    wncs_msgs::builtin_interfaces::msg::Time { sec: (ns / 1_000_000_000) as i32, nanosec: (ns % 1_000_000_000) as u32 }
-}
-
 /// Plays the bag at `path` (a directory or one file; mcap or sqlite3) with `options`,
 /// until its end or SIGINT/SIGTERM ([`crate::runtime::stop_requested`]).
 ///
@@ -176,7 +173,7 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
             if let Some((every, c)) = &clock {
                 if now >= next_clock {
                     let t = bag_time(now - started);
-                    c.publish(rosgraph_msgs::msg::Clock { clock: stamp(t) })
+                    c.publish(rosgraph_msgs::msg::Clock { clock: Time::from_nanos(t.into()) })
                         .map_err(|e| anyhow!("publishing on /clock: {e:?}"))?;
                     next_clock += *every;
                 }

@@ -22,7 +22,7 @@ use anyhow::{anyhow, Context as _, Result};
 use ros2_client::qos::History;
 use ros2_client::ros2::LogLevel;
 use ros2_client::NodeOptions;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 use wncs_bag::{ChannelId, QosProfile as BagQos, Reliability, TopicSpec, Writer, WriterOptions};
 use wncs_msgs::{msg, RosMessage};
 
@@ -53,15 +53,11 @@ struct Typed<M: RosMessage> {
     channel: ChannelId,
 }
 
-fn now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos() as u64)
-}
-
 impl<M: RosMessage> Recording for Typed<M> {
     fn drain(&mut self, bag: &mut Writer) -> Result<u64> {
         let mut n = 0;
         while let Some((m, info)) = self.subscription.take().map_err(|e| anyhow!("reading {}: {e:?}", self.topic))? {
-            let log_time = now_ns();
+            let log_time = u64::try_from(crate::runtime::wall_clock_ns()).unwrap_or(0);
             let publish_time =
                 info.source_timestamp().map_or(log_time, |t| (t.to_nanos()).try_into().unwrap_or(log_time));
             bag.write(self.channel, log_time, publish_time, &crate::cdr::encode(&self.topic, &m)?)?;

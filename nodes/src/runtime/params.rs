@@ -23,7 +23,7 @@ use smol::Timer;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant, SystemTime};
+use std::time::{Duration, Instant};
 use wncs_msgs::builtin_interfaces::msg::Time;
 use wncs_msgs::rcl_interfaces::msg::{
     FloatingPointRange, IntegerRange, ListParametersResult, Parameter, ParameterDescriptor, ParameterEvent,
@@ -391,9 +391,8 @@ impl Events {
 
     /// Announces `params` as changed.
     fn announce(&self, params: &[Parameter]) {
-        let since = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).unwrap_or_default();
         let event = ParameterEvent {
-            stamp: Time { sec: i32::try_from(since.as_secs()).unwrap_or(i32::MAX), nanosec: since.subsec_nanos() },
+            stamp: Time::from_nanos(u128::try_from(super::wall_clock_ns()).unwrap_or(0)),
             node: self.node.clone(),
             new_parameters: Vec::new(),
             changed_parameters: params.to_vec(),

@@ -20,6 +20,7 @@
 
 use super::liveliness::{self, Kind, Owner};
 use crate::cdr;
+use crate::runtime::wall_clock_ns;
 use ros2_client::qos::{Durability, History, Reliability};
 use ros2_client::{Gid, MessageInfo, QosProfile, ROSTime, ReadError, ReadResult, WriteError, WriteResult};
 use std::collections::VecDeque;
@@ -75,12 +76,6 @@ impl Attachment {
             gid: d.deserialize().ok()?,
         })
     }
-}
-
-/// Nanoseconds since the Unix epoch, now.
-pub(super) fn now_ns() -> i64 {
-    let since = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
-    i64::try_from(since.as_nanos()).unwrap_or(i64::MAX)
 }
 
 /// An entity's liveliness token on `session`, declared now.
@@ -142,7 +137,7 @@ impl<M: RosMessage> Publisher<M> {
             Err(e) => return Err(WriteError::Serialization { reason: e.to_string(), data: m }),
         };
         let sequence = self.sequence.fetch_add(1, Ordering::Relaxed) + 1;
-        let attachment = Attachment { sequence, source_ns: now_ns(), gid: self.gid };
+        let attachment = Attachment { sequence, source_ns: wall_clock_ns(), gid: self.gid };
         self.publisher
             .put(payload)
             .attachment(attachment.to_bytes())
@@ -200,7 +195,7 @@ impl<M: RosMessage> Subscription<M> {
             let arrived = Arrived {
                 payload: sample.payload().to_bytes().into_owned(),
                 attachment: sample.attachment().and_then(Attachment::from_bytes),
-                received_ns: now_ns(),
+                received_ns: wall_clock_ns(),
             };
             let waiting = {
                 let mut q = arrivals.lock().unwrap_or_else(PoisonError::into_inner);

@@ -10,8 +10,9 @@
 //! Zenoh's thread (the parameter services, which only read and set the node's parameters).
 
 use super::liveliness::{self, Kind, Owner};
-use super::pubsub::{declare_token, now_ns, Attachment};
+use super::pubsub::{declare_token, Attachment};
 use crate::cdr;
+use crate::runtime::wall_clock_ns;
 use anyhow::{anyhow, Result};
 use ros2_client::QosProfile;
 use std::collections::VecDeque;
@@ -70,7 +71,7 @@ fn request_of<S: RosService>(name: &str, query: &Query) -> Result<(S::Request, A
 /// The reply cannot be encoded or sent (the client has gone).
 fn reply<S: RosService>(name: &str, query: &Query, attachment: Attachment, response: &S::Response) -> Result<()> {
     let payload = cdr::encode(name, response)?;
-    let attachment = Attachment { source_ns: now_ns(), ..attachment };
+    let attachment = Attachment { source_ns: wall_clock_ns(), ..attachment };
     query
         .reply(query.key_expr().clone(), payload)
         .attachment(attachment.to_bytes())
