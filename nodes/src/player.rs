@@ -68,7 +68,8 @@ impl<M: RosMessage> Playing for Typed<M> {
     fn publish(&self, data: &[u8]) -> Result<()> {
         let m: M = crate::cdr::decode(&self.topic, data)
             .map_err(|e| InputError::new(&self.bag, &self.from, format!("{e:#}")))?;
-        self.publisher.publish(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
+        // A slow Reliable reader slows the play, as it slows a run; it does not end it.
+        self.publisher.publish_held(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
     }
 }
 
@@ -173,7 +174,7 @@ pub fn play(path: &Path, options: &PlayOptions) -> Result<PlayReport, Error> {
             if let Some((every, c)) = &clock {
                 if now >= next_clock {
                     let t = bag_time(now - started);
-                    c.publish(rosgraph_msgs::msg::Clock { clock: Time::from_nanos(t.into()) })
+                    c.publish_held(rosgraph_msgs::msg::Clock { clock: Time::from_nanos(t.into()) })
                         .map_err(|e| anyhow!("publishing on /clock: {e:?}"))?;
                     next_clock += *every;
                 }

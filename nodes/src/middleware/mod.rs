@@ -357,6 +357,19 @@ impl<M: RosMessage> Publisher<M> {
         }
     }
 
+    /// Publishes `m`, again for as long as a Reliable reader holds the writer (its history
+    /// full of samples that reader has not acknowledged: RustDDS's `WouldBlock` after each
+    /// blocking time): a slow reader, of this run or of another one on the domain, slows the
+    /// writer but never loses a sample. A stop request ends the wait with the `WouldBlock`.
+    pub fn publish_held(&self, mut m: M) -> WriteResult<(), M> {
+        loop {
+            match self.publish(m) {
+                Err(ros2_client::WriteError::WouldBlock { data }) if !crate::runtime::stop_requested() => m = data,
+                done => return done,
+            }
+        }
+    }
+
     /// The writer's id: its DDS GUID, or the XXH3-128 of its Zenoh liveliness key.
     pub fn gid(&self) -> Gid {
         match self {

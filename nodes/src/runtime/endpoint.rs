@@ -96,18 +96,10 @@ impl<M: RosMessage> Out<M> {
         self.publish_held(&self.publisher, m)
     }
 
-    /// Publishes `m` on DDS, again for as long as a Reliable reader holds the writer (its
-    /// history full of samples that reader has not acknowledged: RustDDS's `WouldBlock`
-    /// after each blocking time): a slow reader, of this run or of another one on the
-    /// domain, slows the run but never loses a sample. A stop request ends the wait.
-    fn publish_held(&self, publisher: &Publisher<M>, mut m: M) -> Result<()> {
-        loop {
-            match publisher.publish(m) {
-                Ok(()) => return Ok(()),
-                Err(ros2_client::WriteError::WouldBlock { data }) if !stop_requested() => m = data,
-                Err(e) => return Err(anyhow!("publishing on {}: {e:?}", self.topic)),
-            }
-        }
+    /// Publishes `m` on `publisher`, waiting for a slow Reliable reader
+    /// ([`Publisher::publish_held`]): it slows the run but never loses a sample.
+    fn publish_held(&self, publisher: &Publisher<M>, m: M) -> Result<()> {
+        publisher.publish_held(m).map_err(|e| anyhow!("publishing on {}: {e:?}", self.topic))
     }
 }
 
