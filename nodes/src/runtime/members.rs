@@ -13,7 +13,7 @@
 
 use crate::middleware::Participants;
 use ros2_client::Gid;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, HashSet};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, OnceLock};
 
@@ -24,6 +24,9 @@ pub struct Members {
     participants: Participants,
     /// The run's participants, as [`Participants::of`] names them, once the roster has come.
     roster: OnceLock<BTreeSet<String>>,
+    /// The writers found to be of the run: a writer's participant never changes, so each
+    /// later sample of theirs is admitted by one look-up, without naming the participant.
+    admitted: Mutex<HashSet<Gid>>,
     /// Samples dropped per writer (its GUID) and topic.
     dropped: Mutex<BTreeMap<Gid, BTreeMap<String, Drops>>>,
     /// Whether a writer was dropped from for the first time since [`Members::first_drops`].
@@ -68,7 +71,16 @@ impl Members {
 
     /// Whether `writer` belongs to one of the run's participants (`false` before the roster).
     pub fn includes(&self, writer: Gid) -> bool {
-        self.roster.get().is_some_and(|r| self.participant_of(writer).is_some_and(|p| r.contains(&p)))
+        let Some(roster) = self.roster.get() else { return false };
+        let mut admitted = self.admitted.lock().unwrap_or_else(|e| e.into_inner());
+        if admitted.contains(&writer) {
+            return true;
+        }
+        let member = self.participant_of(writer).is_some_and(|p| roster.contains(&p));
+        if member {
+            admitted.insert(writer);
+        }
+        member
     }
 
     /// Whether a sample on `topic` by `writer` is admitted: always before the roster has
@@ -171,6 +183,7 @@ mod tests {
         m.set([m.participant_of(writer(1, 0)).unwrap(), "not a participant".into()]);
         assert!(m.known());
         assert!(m.admits("/tank1/level", writer(1, 3)));
+        assert!(m.admits("/tank1/coupling", writer(1, 3)), "a member's later samples too");
         assert!(!m.admits("/tank1/level", writer(9, 1)));
         assert!(!m.admits("/tank1/level", writer(9, 1)));
         assert!(!m.admits("/tdma/slot", writer(9, 2)));
